@@ -1,0 +1,215 @@
+//! Arguments shared by the subcommands: input selection and tracker flags.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use crate::data::frames::MissingFrames;
+use crate::data::input::{FrameSource, InputSpec};
+use crate::data::results::{DetectionOptions, ScoreTransform};
+use crate::tracker::config::{Lifecycle, Matcher, Metric, Motion, Preset, TrackerConfig, UpdateFn};
+
+/// The bundled demo dataset (a `cbmot synth` output).
+pub fn demo_dir() -> PathBuf {
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
+    if built.is_dir() {
+        built
+    } else {
+        PathBuf::from("data/demo")
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct InputArgs {
+    /// nuScenes dataroot (frame order, ground truth, ego poses). Default: the bundled demo.
+    #[arg(long, value_name = "DIR", conflicts_with = "frames")]
+    pub dataroot: Option<PathBuf>,
+    /// nuScenes version folder, e.g. v1.0-trainval. Default: from <dataroot>/synth_info.json.
+    #[arg(long)]
+    pub version: Option<String>,
+    /// Split: val, mini_val, ... or a key of <dataroot>/<version>/splits.json.
+    #[arg(long)]
+    pub split: Option<String>,
+    /// Frame order as a frames file {"frames": [{"token", "timestamp", "first"}]} instead of a dataroot.
+    #[arg(long, value_name = "FILE")]
+    pub frames: Option<PathBuf>,
+    /// Detection results (nuScenes format). Default: <dataroot>/detections.json.
+    #[arg(long, value_name = "FILE")]
+    pub detections: Option<PathBuf>,
+    /// How to read detection scores: `sigmoid` for detectors that write logits.
+    #[arg(long, value_enum, default_value_t = ScoreTransform::None)]
+    pub score_transform: ScoreTransform,
+    /// Skip (and count) boxes whose class is not one of the ten nuScenes detection classes.
+    #[arg(long)]
+    pub skip_unknown_classes: bool,
+    /// Treat a frame with no entry in the detections file as an empty frame instead of an error.
+    #[arg(long)]
+    pub missing_frames_empty: bool,
+}
+
+#[derive(serde::Deserialize)]
+struct SynthInfo {
+    version: String,
+    split: String,
+}
+
+impl InputArgs {
+    /// The dataroot in use, if frames come from one.
+    pub fn dataroot(&self) -> Option<PathBuf> {
+        if self.frames.is_some() {
+            return self.dataroot.clone();
+        }
+        Some(self.dataroot.clone().unwrap_or_else(demo_dir))
+    }
+
+    /// Resolves defaults (demo dataset, synth_info.json) into an input specification.
+    pub fn spec(&self) -> Result<InputSpec> {
+        let options = DetectionOptions {
+            score_transform: self.score_transform,
+            skip_unknown_classes: self.skip_unknown_classes,
+        };
+        let missing = if self.missing_frames_empty {
+            MissingFrames::Empty
+        } else {
+            MissingFrames::Error
+        };
+        if let Some(f) = &self.frames {
+            let Some(d) = &self.detections else {
+                bail!("--frames needs --detections FILE")
+            };
+            return Ok(InputSpec {
+                detections: d.clone(),
+                frames: FrameSource::File(f.clone()),
+                options,
+                missing,
+            });
+        }
+        let root = self.dataroot().expect("dataroot when no frames file");
+        let (version, split) = self.version_split(&root)?;
+        let detections = self
+            .detections
+            .clone()
+            .unwrap_or_else(|| root.join("detections.json"));
+        Ok(InputSpec {
+            detections,
+            frames: FrameSource::NuScenes {
+                dataroot: root,
+                version,
+                split,
+            },
+            options,
+            missing,
+        })
+    }
+
+    /// Version and split, from the flags or the dataroot's synth_info.json.
+    pub fn version_split(&self, root: &Path) -> Result<(String, String)> {
+        match (&self.version, &self.split) {
+            (Some(v), Some(s)) => Ok((v.clone(), s.clone())),
+            _ => {
+                let p = root.join("synth_info.json");
+                let info: SynthInfo = serde_json::from_slice(
+                    &std::fs::read(&p).with_context(|| format!("{}: no --version/--split given and no synth_info.json to default them from", p.display()))?,
+                )
+                .with_context(|| format!("{}: malformed", p.display()))?;
+                Ok((
+                    self.version.clone().unwrap_or(info.version),
+                    self.split.clone().unwrap_or(info.split),
+                ))
+            }
+        }
+    }
+}
+
+/// `--max-age`: a number of frames, or `unlimited`.
+fn parse_max_age(s: &str) -> std::result::Result<MaxAge, String> {
+    match s {
+        "unlimited" | "inf" | "none" => Ok(MaxAge(None)),
+        _ => s
+            .parse::<u32>()
+            .map(|v| MaxAge(Some(v)))
+            .map_err(|_| format!("expected a number of frames or 'unlimited', got {s:?}")),
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct MaxAge(pub Option<u32>);
+
+#[derive(Args, Debug, Clone, Default)]
+pub struct TrackerArgs {
+    /// Starting configuration; every flag below overrides it.
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    #[arg(long, value_enum)]
+    pub matcher: Option<Matcher>,
+    #[arg(long, value_enum)]
+    pub metric: Option<Metric>,
+    #[arg(long, value_enum)]
+    pub motion: Option<Motion>,
+    /// Score update function f(ĉ, s).
+    #[arg(long, value_enum)]
+    pub update: Option<UpdateFn>,
+    /// σ, subtracted from every tracklet's score each frame.
+    #[arg(long, value_name = "SIGMA")]
+    pub score_decay: Option<f64>,
+    /// Misses after which a tracklet dies (a number, or `unlimited`).
+    #[arg(long, value_parser = parse_max_age, value_name = "N|unlimited")]
+    pub max_age: Option<MaxAge>,
+    /// Matches before a tracklet is output.
+    #[arg(long)]
+    pub min_hits: Option<u32>,
+    /// Detection threshold: births at or below it start inactive.
+    #[arg(long)]
+    pub det_th: Option<f64>,
+    /// Active threshold: a coasting tracklet stays active while its score is above it.
+    #[arg(long)]
+    pub active_th: Option<f64>,
+    /// Deletion threshold: a coasting tracklet dies when its score is at or below it.
+    #[arg(long)]
+    pub dlt_th: Option<f64>,
+    /// Which death rules run: max-age, score, or both (the reference).
+    #[arg(long, value_enum)]
+    pub lifecycle: Option<Lifecycle>,
+}
+
+impl TrackerArgs {
+    pub fn config(&self, default_preset: Preset) -> Result<TrackerConfig> {
+        let mut c = TrackerConfig::preset(self.preset.unwrap_or(default_preset));
+        if let Some(v) = self.matcher {
+            c.matcher = v;
+        }
+        if let Some(v) = self.metric {
+            c.metric = v;
+        }
+        if let Some(v) = self.motion {
+            c.motion = v;
+        }
+        if let Some(v) = self.update {
+            c.update = v;
+        }
+        if let Some(v) = self.score_decay {
+            c.score_decay = v;
+        }
+        if let Some(v) = self.max_age {
+            c.max_age = v.0;
+        }
+        if let Some(v) = self.min_hits {
+            c.min_hits = v;
+        }
+        if let Some(v) = self.det_th {
+            c.det_th = v;
+        }
+        if let Some(v) = self.active_th {
+            c.active_th = v;
+        }
+        if let Some(v) = self.dlt_th {
+            c.dlt_th = v;
+        }
+        if let Some(v) = self.lifecycle {
+            c.lifecycle = v;
+        }
+        c.validate().map_err(anyhow::Error::msg)?;
+        Ok(c)
+    }
+}

@@ -1,0 +1,59 @@
+//! The command line: one file per subcommand; arguments → configuration → library calls.
+
+pub mod args;
+pub mod synth;
+pub mod track;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "cbmot",
+    version,
+    about = "Confidence-based 3D multi-object tracking, every decision visible"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Track detections and write nuScenes tracking results.
+    Track(track::TrackArgs),
+    /// Generate a synthetic nuScenes-format dataroot with detections and camera tracklets.
+    Synth(synth::SynthArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Track(a) => track::run(a),
+        Command::Synth(a) => synth::run(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// A progress bar on stderr for long runs; hidden when quiet, short or not a terminal.
+pub fn progress(len: u64, quiet: bool, what: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if quiet || len < 500 || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames ({eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}

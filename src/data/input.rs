@@ -1,0 +1,72 @@
+//! The whole input of a run: frame order from a frames file or a nuScenes dataroot, plus the
+//! detections of each frame.
+
+use std::path::{Path, PathBuf};
+
+use super::error::Result;
+use super::frames::{assemble, read_frames_file, FrameMeta, MissingFrames};
+use super::results::{read_detections, DetectionOptions};
+use crate::detections::Frame;
+
+/// Where the frame order comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FrameSource {
+    /// `{"frames": [{"token", "timestamp", "first"}]}`, the reference's form.
+    File(PathBuf),
+    /// A nuScenes dataroot, version and split.
+    NuScenes {
+        dataroot: PathBuf,
+        version: String,
+        split: String,
+    },
+}
+
+impl FrameSource {
+    pub fn load(&self) -> Result<Vec<FrameMeta>> {
+        match self {
+            FrameSource::File(p) => read_frames_file(p),
+            FrameSource::NuScenes {
+                dataroot,
+                version,
+                split,
+            } => Ok(super::nuscenes::split_samples(dataroot, version, split)?.frames),
+        }
+    }
+}
+
+/// Everything needed to build the frames of a run.
+#[derive(Clone, Debug)]
+pub struct InputSpec {
+    pub detections: PathBuf,
+    pub frames: FrameSource,
+    pub options: DetectionOptions,
+    pub missing: MissingFrames,
+}
+
+/// Loaded input: frames in processing order, plus what was skipped.
+#[derive(Debug)]
+pub struct Input {
+    pub frames: Vec<Frame>,
+    pub skipped_classes: Vec<(String, usize)>,
+}
+
+impl InputSpec {
+    pub fn load(&self) -> Result<Input> {
+        let order = self.frames.load()?;
+        let set = read_detections(&self.detections, self.options)?;
+        let skipped_classes = set.skipped_classes.clone();
+        let frames = assemble(&self.detections, order, set, self.missing)?;
+        Ok(Input {
+            frames,
+            skipped_classes,
+        })
+    }
+}
+
+/// The frames file of a run, when it comes from a file (for recording properties).
+pub fn frames_path(spec: &InputSpec) -> Option<&Path> {
+    match &spec.frames {
+        FrameSource::File(p) => Some(p),
+        FrameSource::NuScenes { .. } => None,
+    }
+}

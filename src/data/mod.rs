@@ -1,0 +1,12 @@
+//! Readers and writers at the edge: nuScenes results and tables, frames files; typed errors
+//! carrying file, token and field.
+
+pub mod atomic;
+pub mod error;
+pub mod frames;
+pub mod input;
+pub mod nuscenes;
+pub mod output;
+pub mod results;
+
+pub use error::{Error, Result};

@@ -1,0 +1,431 @@
+//! A nuScenes dataroot: the minimal tables (spec nuscenes-eval §2.1), splits, frame order,
+//! ground truth and ego poses.
+
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+use serde::Deserialize;
+
+use super::error::{Error, Result};
+use super::frames::FrameMeta;
+use crate::detections::Class;
+
+const SPLITS_JSON: &str = include_str!("../../data/nuscenes_splits.json");
+
+/// Predefined split names (devkit 1.2.0) and the version suffix each requires.
+pub const PREDEFINED_SPLITS: [(&str, &str); 7] = [
+    ("train", "trainval"),
+    ("val", "trainval"),
+    ("test", "test"),
+    ("mini_train", "mini"),
+    ("mini_val", "mini"),
+    ("train_detect", "trainval"),
+    ("train_track", "trainval"),
+];
+
+/// The scene names of a predefined split (vendored from the devkit).
+pub fn predefined_split(name: &str) -> Option<Vec<String>> {
+    let all: HashMap<String, Vec<String>> =
+        serde_json::from_str(SPLITS_JSON).expect("vendored splits are valid JSON");
+    all.get(name).cloned()
+}
+
+/// The scene names of `split` for `version`: predefined, or from `<dataroot>/<version>/splits.json`.
+pub fn split_scenes(dataroot: &Path, version: &str, split: &str) -> Result<Vec<String>> {
+    if let Some(&(_, suffix)) = PREDEFINED_SPLITS.iter().find(|(n, _)| *n == split) {
+        if !version.ends_with(suffix) {
+            return Err(Error::file(
+                &dataroot.join(version),
+                format!("split {split:?} needs a version ending in {suffix:?}, got {version:?}"),
+            ));
+        }
+        return Ok(predefined_split(split).expect("predefined split is vendored"));
+    }
+    let path = dataroot.join(version).join("splits.json");
+    let bytes = std::fs::read(&path).map_err(|e| {
+        Error::file(&path, format!("{split:?} is not a predefined split, and its custom split file cannot be read: {e}"))
+    })?;
+    let mut custom: HashMap<String, Vec<String>> =
+        serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))?;
+    custom.remove(split).ok_or_else(|| {
+        let mut names: Vec<_> = custom.keys().cloned().collect();
+        names.sort();
+        Error::file(
+            &path,
+            format!("no split named {split:?} (it has: {})", names.join(", ")),
+        )
+    })
+}
+
+#[derive(Deserialize)]
+struct SceneRec {
+    token: String,
+    name: String,
+    first_sample_token: String,
+}
+
+#[derive(Deserialize)]
+struct SampleRec {
+    token: String,
+    timestamp: i64,
+    scene_token: String,
+    #[serde(default)]
+    next: String,
+}
+
+#[derive(Deserialize)]
+struct SampleDataRec {
+    sample_token: String,
+    ego_pose_token: String,
+    calibrated_sensor_token: String,
+    is_key_frame: bool,
+}
+
+#[derive(Deserialize)]
+struct CalibRec {
+    token: String,
+    sensor_token: String,
+}
+
+#[derive(Deserialize)]
+struct SensorRec {
+    token: String,
+    channel: String,
+}
+
+#[derive(Deserialize)]
+struct EgoPoseRec {
+    token: String,
+    translation: [f64; 3],
+}
+
+#[derive(Deserialize)]
+struct AnnRec {
+    sample_token: String,
+    instance_token: String,
+    translation: [f64; 3],
+    size: [f64; 3],
+    rotation: [f64; 4],
+    num_lidar_pts: i64,
+    num_radar_pts: i64,
+}
+
+#[derive(Deserialize)]
+struct InstanceRec {
+    token: String,
+    category_token: String,
+}
+
+#[derive(Deserialize)]
+struct CategoryRec {
+    token: String,
+    name: String,
+}
+
+fn table_path(dataroot: &Path, version: &str, name: &str) -> PathBuf {
+    dataroot.join(version).join(format!("{name}.json"))
+}
+
+fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
+    let path = table_path(dataroot, version, name);
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))
+}
+
+/// The samples of a split in processing order: the sample table order (as the reference), each
+/// scene's samples checked to be contiguous, chained by `next` and in time order.
+pub struct SplitSamples {
+    pub frames: Vec<FrameMeta>,
+    /// Timestamps in µs, parallel to `frames`.
+    pub timestamps_us: Vec<i64>,
+}
+
+pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<SplitSamples> {
+    let names: HashSet<String> = split_scenes(dataroot, version, split)?
+        .into_iter()
+        .collect();
+    let scenes: Vec<SceneRec> = read_table(dataroot, version, "scene")?;
+    let samples: Vec<SampleRec> = read_table(dataroot, version, "sample")?;
+    let sample_path = table_path(dataroot, version, "sample");
+    let in_split: HashMap<&str, &SceneRec> = scenes
+        .iter()
+        .filter(|s| names.contains(&s.name))
+        .map(|s| (s.token.as_str(), s))
+        .collect();
+    if in_split.is_empty() {
+        return Err(Error::file(
+            &table_path(dataroot, version, "scene"),
+            format!(
+                "none of the {} scenes of split {split:?} is in this database",
+                names.len()
+            ),
+        ));
+    }
+    let mut frames: Vec<FrameMeta> = Vec::new();
+    let mut ts = Vec::new();
+    let mut done: HashSet<&str> = HashSet::new();
+    let mut prev: Option<&SampleRec> = None;
+    for s in &samples {
+        let Some(scene) = in_split.get(s.scene_token.as_str()) else {
+            prev = None;
+            continue;
+        };
+        let first = s.token == scene.first_sample_token;
+        let loc = || format!("sample {}", s.token);
+        match prev {
+            Some(p) if p.scene_token == s.scene_token => {
+                if first || p.next != s.token {
+                    return Err(Error::field(&sample_path, loc(), "next", format!(
+                        "samples of scene {} are not in chain order in the sample table (previous sample {} points to {:?})",
+                        scene.name, p.token, p.next
+                    )));
+                }
+                if s.timestamp < p.timestamp {
+                    return Err(Error::field(
+                        &sample_path,
+                        loc(),
+                        "timestamp",
+                        format!("goes backwards inside scene {}", scene.name),
+                    ));
+                }
+            }
+            _ => {
+                if !first {
+                    return Err(Error::field(
+                        &sample_path,
+                        loc(),
+                        "scene_token",
+                        format!(
+                            "samples of scene {} are not contiguous, or its first sample is not {}",
+                            scene.name, scene.first_sample_token
+                        ),
+                    ));
+                }
+                if !done.insert(s.scene_token.as_str()) {
+                    return Err(Error::field(
+                        &sample_path,
+                        loc(),
+                        "scene_token",
+                        format!("scene {} appears twice", scene.name),
+                    ));
+                }
+            }
+        }
+        frames.push(FrameMeta {
+            token: s.token.clone(),
+            // Per frame µs → s as the reference converts (spec §14.5).
+            timestamp: (s.timestamp as f64) * 1e-6,
+            first,
+            scene: Some(scene.name.clone()),
+        });
+        ts.push(s.timestamp);
+        prev = Some(s);
+    }
+    Ok(SplitSamples {
+        frames,
+        timestamps_us: ts,
+    })
+}
+
+/// The nuScenes category of a tracking class, or a bike rack.
+pub fn category_class(name: &str) -> Option<Class> {
+    Some(match name {
+        "vehicle.bicycle" => Class::Bicycle,
+        "vehicle.bus.bendy" | "vehicle.bus.rigid" => Class::Bus,
+        "vehicle.car" => Class::Car,
+        "vehicle.motorcycle" => Class::Motorcycle,
+        "human.pedestrian.adult"
+        | "human.pedestrian.child"
+        | "human.pedestrian.construction_worker"
+        | "human.pedestrian.police_officer" => Class::Pedestrian,
+        "vehicle.trailer" => Class::Trailer,
+        "vehicle.truck" => Class::Truck,
+        _ => return None,
+    })
+}
+
+/// A ground-truth box of a tracking class.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GtBox {
+    pub instance: String,
+    pub class: Class,
+    pub translation: [f64; 3],
+    pub size: [f64; 3],
+    pub rotation: [f64; 4],
+    /// num_lidar_pts + num_radar_pts.
+    pub num_pts: i64,
+}
+
+/// One sample of the ground truth.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GtSample {
+    pub token: String,
+    pub scene: String,
+    pub timestamp_us: i64,
+    /// Ego position from the key-frame LIDAR_TOP sample_data.
+    pub ego: [f64; 3],
+    /// Annotations of the seven tracking classes, in annotation-table order.
+    pub boxes: Vec<GtBox>,
+    /// Bike-rack annotations (translation, size, rotation), for the bike-rack filter.
+    pub bike_racks: Vec<([f64; 3], [f64; 3], [f64; 4])>,
+}
+
+/// Ground truth of a split, samples in frame order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroundTruth {
+    pub samples: Vec<GtSample>,
+}
+
+/// Loads ground truth and ego poses of a split.
+pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTruth> {
+    let order = split_samples(dataroot, version, split)?;
+    let want: HashMap<&str, usize> = order
+        .frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.token.as_str(), i))
+        .collect();
+
+    let sensors: Vec<SensorRec> = read_table(dataroot, version, "sensor")?;
+    let lidar: HashSet<String> = sensors
+        .into_iter()
+        .filter(|s| s.channel == "LIDAR_TOP")
+        .map(|s| s.token)
+        .collect();
+    let calib: Vec<CalibRec> = read_table(dataroot, version, "calibrated_sensor")?;
+    let lidar_calib: HashSet<String> = calib
+        .into_iter()
+        .filter(|c| lidar.contains(&c.sensor_token))
+        .map(|c| c.token)
+        .collect();
+    let sd: Vec<SampleDataRec> = read_table(dataroot, version, "sample_data")?;
+    let mut pose_of: HashMap<String, String> = HashMap::new();
+    for r in sd {
+        if r.is_key_frame
+            && want.contains_key(r.sample_token.as_str())
+            && lidar_calib.contains(&r.calibrated_sensor_token)
+        {
+            pose_of.insert(r.sample_token, r.ego_pose_token);
+        }
+    }
+    let poses: Vec<EgoPoseRec> = read_table(dataroot, version, "ego_pose")?;
+    let needed: HashSet<&str> = pose_of.values().map(|s| s.as_str()).collect();
+    let pose: HashMap<String, [f64; 3]> = poses
+        .into_iter()
+        .filter(|p| needed.contains(p.token.as_str()))
+        .map(|p| (p.token, p.translation))
+        .collect();
+
+    let cats: Vec<CategoryRec> = read_table(dataroot, version, "category")?;
+    let cat: HashMap<String, String> = cats.into_iter().map(|c| (c.token, c.name)).collect();
+    let inst: Vec<InstanceRec> = read_table(dataroot, version, "instance")?;
+    let inst_cat: HashMap<String, String> = inst
+        .into_iter()
+        .map(|i| (i.token, i.category_token))
+        .collect();
+
+    let mut samples: Vec<GtSample> = order
+        .frames
+        .iter()
+        .zip(&order.timestamps_us)
+        .map(|(f, &ts)| {
+            let ego = pose_of
+                .get(&f.token)
+                .and_then(|p| pose.get(p))
+                .copied()
+                .ok_or_else(|| {
+                    Error::file(
+                        &table_path(dataroot, version, "sample_data"),
+                        format!(
+                            "sample {} has no key-frame LIDAR_TOP sample_data with an ego pose",
+                            f.token
+                        ),
+                    )
+                })?;
+            Ok(GtSample {
+                token: f.token.clone(),
+                scene: f.scene.clone().unwrap_or_default(),
+                timestamp_us: ts,
+                ego,
+                boxes: Vec::new(),
+                bike_racks: Vec::new(),
+            })
+        })
+        .collect::<Result<_>>()?;
+
+    let ann_path = table_path(dataroot, version, "sample_annotation");
+    let anns: Vec<AnnRec> = read_table(dataroot, version, "sample_annotation")?;
+    for a in anns {
+        let Some(&k) = want.get(a.sample_token.as_str()) else {
+            continue;
+        };
+        let cat_name = inst_cat
+            .get(&a.instance_token)
+            .and_then(|c| cat.get(c))
+            .ok_or_else(|| {
+                Error::file(
+                    &ann_path,
+                    format!("instance {} has no category", a.instance_token),
+                )
+            })?;
+        if cat_name == "static_object.bicycle_rack" {
+            samples[k]
+                .bike_racks
+                .push((a.translation, a.size, a.rotation));
+        } else if let Some(class) = category_class(cat_name) {
+            samples[k].boxes.push(GtBox {
+                instance: a.instance_token,
+                class,
+                translation: a.translation,
+                size: a.size,
+                rotation: a.rotation,
+                num_pts: a.num_lidar_pts + a.num_radar_pts,
+            });
+        }
+    }
+    Ok(GroundTruth { samples })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vendored_split_sizes() {
+        let n = |s: &str| predefined_split(s).unwrap().len();
+        assert_eq!((n("train"), n("val"), n("test")), (700, 150, 150));
+        assert_eq!(
+            (
+                n("mini_train"),
+                n("mini_val"),
+                n("train_detect"),
+                n("train_track")
+            ),
+            (8, 2, 350, 350)
+        );
+        assert_eq!(
+            predefined_split("mini_val").unwrap(),
+            vec!["scene-0103", "scene-0916"]
+        );
+        let val: HashSet<_> = predefined_split("val").unwrap().into_iter().collect();
+        assert!(predefined_split("mini_val")
+            .unwrap()
+            .iter()
+            .all(|s| val.contains(s)));
+        let train: HashSet<_> = predefined_split("train").unwrap().into_iter().collect();
+        assert!(!predefined_split("mini_train")
+            .unwrap()
+            .iter()
+            .all(|s| train.contains(s)));
+    }
+
+    #[test]
+    fn predefined_split_needs_matching_version() {
+        let e = split_scenes(Path::new("/nonexistent"), "v1.0-mini", "val")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("trainval"), "{e}");
+        assert!(split_scenes(Path::new("/nonexistent"), "v1.0-trainval", "val").is_ok());
+    }
+}

@@ -1,0 +1,13 @@
+//! cbmot: the confidence-based 3D multi-object tracker of Benbarka, Schröder and Zell
+//! ("Score refinement for confidence-based 3D multi-object tracking") as a visual debugger.
+//!
+//! Data flows one way: sources (`data`, `synth`) → the pure tracker core (`tracker`) → sinks
+//! (writers, evaluation, recordings). The core does no I/O.
+
+pub mod assignment;
+pub mod cli;
+pub mod data;
+pub mod detections;
+pub mod geometry;
+pub mod synth;
+pub mod tracker;

@@ -1,0 +1,195 @@
+//! Filtering / motion models: where a tracklet is expected in the next frame.
+//!
+//! The point tracker keeps no filter: the detection is back-projected by its own velocity
+//! (spec §5). The Kalman variants predict the tracklet forward instead (spec §10).
+
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+
+/// Back-projection offset of a detection into the previous frame: (−v·τ), in f64.
+pub fn back_projection(velocity: [f64; 2], tau: f64) -> [f64; 2] {
+    [(-velocity[0]) * tau, (-velocity[1]) * tau]
+}
+
+/// Kalman filter state of a tracklet.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Kalman {
+    /// The reference's constant-acceleration filter: x = [p, v, a] (2-D each), F with τ² (quirk Q7).
+    Ca {
+        x: SVector<f64, 6>,
+        p: SMatrix<f64, 6, 6>,
+    },
+    /// Constant velocity: x = [p, v].
+    Cv {
+        x: SVector<f64, 4>,
+        p: SMatrix<f64, 4, 4>,
+    },
+}
+
+/// Process noise spectral density of the CV model (m²/s³): accelerations of about 1.4 m/s².
+const CV_ACCEL_VAR: f64 = 2.0;
+/// Measurement noise of the CV model (m²): detector centres are good to about 0.5 m.
+const CV_MEAS_VAR: f64 = 0.25;
+
+impl Kalman {
+    pub fn new_ca(pos: [f64; 2], vel: [f64; 2]) -> Self {
+        let x = SVector::<f64, 6>::from([pos[0], pos[1], vel[0], vel[1], 0.0, 0.0]);
+        Kalman::Ca {
+            x,
+            p: SMatrix::<f64, 6, 6>::identity() * 10.0,
+        }
+    }
+
+    pub fn new_cv(pos: [f64; 2], vel: [f64; 2]) -> Self {
+        let x = SVector::<f64, 4>::from([pos[0], pos[1], vel[0], vel[1]]);
+        let p =
+            SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::from([1.0, 1.0, 10.0, 10.0]));
+        Kalman::Cv { x, p }
+    }
+
+    pub fn position(&self) -> [f64; 2] {
+        match self {
+            Kalman::Ca { x, .. } => [x[0], x[1]],
+            Kalman::Cv { x, .. } => [x[0], x[1]],
+        }
+    }
+
+    pub fn velocity(&self) -> [f64; 2] {
+        match self {
+            Kalman::Ca { x, .. } => [x[2], x[3]],
+            Kalman::Cv { x, .. } => [x[2], x[3]],
+        }
+    }
+
+    pub fn predict(&mut self, tau: f64) {
+        match self {
+            Kalman::Ca { x, p } => {
+                let mut f = SMatrix::<f64, 6, 6>::identity();
+                let t2 = tau * tau;
+                f[(0, 2)] = tau;
+                f[(1, 3)] = tau;
+                f[(0, 4)] = t2;
+                f[(1, 5)] = t2;
+                f[(2, 4)] = tau;
+                f[(3, 5)] = tau;
+                *x = f * *x;
+                *p = f * *p * f.transpose() + SMatrix::<f64, 6, 6>::identity();
+            }
+            Kalman::Cv { x, p } => {
+                let mut f = SMatrix::<f64, 4, 4>::identity();
+                f[(0, 2)] = tau;
+                f[(1, 3)] = tau;
+                // Discrete white-noise acceleration model.
+                let (t2, t3) = (tau * tau / 2.0, tau * tau * tau / 3.0);
+                let mut q = SMatrix::<f64, 4, 4>::zeros();
+                for k in 0..2 {
+                    q[(k, k)] = t3 * CV_ACCEL_VAR;
+                    q[(k, k + 2)] = t2 * CV_ACCEL_VAR;
+                    q[(k + 2, k)] = t2 * CV_ACCEL_VAR;
+                    q[(k + 2, k + 2)] = tau * CV_ACCEL_VAR;
+                }
+                *x = f * *x;
+                *p = f * *p * f.transpose() + q;
+            }
+        }
+    }
+
+    fn meas_var(&self) -> f64 {
+        match self {
+            Kalman::Ca { .. } => 1.0,
+            Kalman::Cv { .. } => CV_MEAS_VAR,
+        }
+    }
+
+    /// Innovation covariance S = H P Hᵀ + R of the position measurement.
+    pub fn innovation_cov(&self) -> Matrix2<f64> {
+        let pp = match self {
+            Kalman::Ca { p, .. } => p.fixed_view::<2, 2>(0, 0).into_owned(),
+            Kalman::Cv { p, .. } => p.fixed_view::<2, 2>(0, 0).into_owned(),
+        };
+        pp + Matrix2::identity() * self.meas_var()
+    }
+
+    /// Mahalanobis distance of a measured position from the predicted one.
+    pub fn mahalanobis(&self, z: [f64; 2]) -> f64 {
+        let pos = self.position();
+        let y = Vector2::new(z[0] - pos[0], z[1] - pos[1]);
+        match self.innovation_cov().try_inverse() {
+            Some(si) => (y.transpose() * si * y)[(0, 0)].max(0.0).sqrt(),
+            None => f64::INFINITY,
+        }
+    }
+
+    /// Measurement update with a position, Joseph form (as the reference's filterpy does).
+    pub fn update(&mut self, z: [f64; 2]) {
+        let r = self.meas_var();
+        match self {
+            Kalman::Ca { x, p } => joseph_update::<6>(x, p, z, r),
+            Kalman::Cv { x, p } => joseph_update::<4>(x, p, z, r),
+        }
+    }
+}
+
+fn joseph_update<const N: usize>(
+    x: &mut SVector<f64, N>,
+    p: &mut SMatrix<f64, N, N>,
+    z: [f64; 2],
+    r: f64,
+) {
+    let mut h = SMatrix::<f64, 2, N>::zeros();
+    h[(0, 0)] = 1.0;
+    h[(1, 1)] = 1.0;
+    let rm = Matrix2::identity() * r;
+    let y = Vector2::new(z[0], z[1]) - h * *x;
+    let s = h * *p * h.transpose() + rm;
+    // S is symmetric positive definite (P is, R = r·I with r > 0), so the inverse exists.
+    let si = s.try_inverse().unwrap_or_else(Matrix2::zeros);
+    let k = *p * h.transpose() * si;
+    *x += k * y;
+    let ikh = SMatrix::<f64, N, N>::identity() - k * h;
+    *p = ikh * *p * ikh.transpose() + k * rm * k.transpose();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ca_predict_uses_tau_squared() {
+        let mut k = Kalman::new_ca([0.0, 0.0], [1.0, 0.0]);
+        if let Kalman::Ca { x, .. } = &mut k {
+            x[4] = 2.0; // a_x
+        }
+        k.predict(0.5);
+        // p = v τ + a τ² = 0.5 + 2·0.25 (not ½ a τ²).
+        assert_eq!(k.position(), [1.0, 0.0]);
+        assert_eq!(k.velocity(), [2.0, 0.0]);
+    }
+
+    #[test]
+    fn update_pulls_towards_the_measurement() {
+        let mut k = Kalman::new_ca([0.0, 0.0], [0.0, 0.0]);
+        k.predict(0.0);
+        k.update([1.0, -1.0]);
+        let p = k.position();
+        // τ = 0: P = 10 + Q = 11, R = 1 → gain 11/12.
+        assert!(
+            (p[0] - 11.0 / 12.0).abs() < 1e-12 && (p[1] + 11.0 / 12.0).abs() < 1e-12,
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn cv_moves_at_constant_velocity_and_gates_by_mahalanobis() {
+        let mut k = Kalman::new_cv([0.0, 0.0], [2.0, 1.0]);
+        k.predict(0.5);
+        assert_eq!(k.position(), [1.0, 0.5]);
+        assert!(k.mahalanobis([1.0, 0.5]) == 0.0);
+        assert!(k.mahalanobis([5.0, 0.5]) > k.mahalanobis([2.0, 0.5]));
+    }
+
+    #[test]
+    fn back_projection_is_minus_v_tau() {
+        assert_eq!(back_projection([2.0, -4.0], 0.5), [-1.0, 2.0]);
+        assert_eq!(back_projection([2.0, -4.0], 0.0), [-0.0, 0.0]);
+    }
+}
