@@ -12,11 +12,7 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
         return Vec::new();
     }
     let transpose = cols < rows;
-    let (nr, nc) = if transpose {
-        (cols, rows)
-    } else {
-        (rows, cols)
-    };
+    let (nr, nc) = if transpose { (cols, rows) } else { (rows, cols) };
     let c: Vec<f64> = if transpose {
         let mut t = vec![0.0; rows * cols];
         for i in 0..rows {
@@ -68,10 +64,7 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
                 }
             }
             min_val = lowest;
-            assert!(
-                min_val.is_finite(),
-                "cost matrix is infeasible (non-finite costs)"
-            );
+            assert!(min_val.is_finite(), "cost matrix is infeasible (non-finite costs)");
             let j = remaining[index];
             sc[j] = true;
             num_remaining -= 1;
@@ -107,8 +100,7 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
     }
 
     if transpose {
-        let mut out: Vec<(usize, usize)> =
-            col4row.iter().enumerate().map(|(j, &i)| (i, j)).collect();
+        let mut out: Vec<(usize, usize)> = col4row.iter().enumerate().map(|(j, &i)| (i, j)).collect();
         out.sort_unstable();
         out
     } else {
@@ -126,15 +118,7 @@ mod tests {
 
     fn brute_force(cost: &[f64], rows: usize, cols: usize) -> f64 {
         // Enumerate injective maps from the smaller side.
-        fn rec(
-            cost: &[f64],
-            rows: usize,
-            cols: usize,
-            i: usize,
-            used: &mut Vec<bool>,
-            acc: f64,
-            best: &mut f64,
-        ) {
+        fn rec(cost: &[f64], rows: usize, cols: usize, i: usize, used: &mut Vec<bool>, acc: f64, best: &mut f64) {
             if i == rows {
                 *best = best.min(acc);
                 return;
@@ -142,15 +126,7 @@ mod tests {
             for j in 0..cols {
                 if !used[j] {
                     used[j] = true;
-                    rec(
-                        cost,
-                        rows,
-                        cols,
-                        i + 1,
-                        used,
-                        acc + cost[i * cols + j],
-                        best,
-                    );
+                    rec(cost, rows, cols, i + 1, used, acc + cost[i * cols + j], best);
                     used[j] = false;
                 }
             }

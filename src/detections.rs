@@ -33,15 +33,8 @@ impl Class {
         Class::TrafficCone,
     ];
     /// The nuScenes tracking classes (written to tracking output), sorted by name.
-    pub const TRACKING: [Class; 7] = [
-        Class::Bicycle,
-        Class::Bus,
-        Class::Car,
-        Class::Motorcycle,
-        Class::Pedestrian,
-        Class::Trailer,
-        Class::Truck,
-    ];
+    pub const TRACKING: [Class; 7] =
+        [Class::Bicycle, Class::Bus, Class::Car, Class::Motorcycle, Class::Pedestrian, Class::Trailer, Class::Truck];
 
     pub fn name(self) -> &'static str {
         match self {

@@ -79,15 +79,10 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * pts.len());
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> =
+            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
         for &p in iter {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
-            {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
                 hull.pop();
             }
             hull.push(p);
@@ -99,10 +94,7 @@ pub fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
 
 fn z_range(b: &BoxGeom) -> (f64, f64) {
     // nuScenes translation is the box centre.
-    (
-        b.translation[2] - b.size[2] / 2.0,
-        b.translation[2] + b.size[2] / 2.0,
-    )
+    (b.translation[2] - b.size[2] / 2.0, b.translation[2] + b.size[2] / 2.0)
 }
 
 /// BEV IoU of two boxes.
@@ -131,11 +123,7 @@ pub fn iou_giou_3d(a: &BoxGeom, b: &BoxGeom) -> (f64, f64) {
     let all: Vec<[f64; 2]> = pa.iter().chain(pb.iter()).copied().collect();
     let hull = polygon_area(&convex_hull(&all)) * (a1.max(b1) - a0.min(b0));
     let iou = if union > 0.0 { inter / union } else { 0.0 };
-    let giou = if hull > 0.0 {
-        iou - (hull - union) / hull
-    } else {
-        iou
-    };
+    let giou = if hull > 0.0 { iou - (hull - union) / hull } else { iou };
     (iou, giou)
 }
 
@@ -144,12 +132,7 @@ mod tests {
     use super::*;
 
     fn bx(x: f64, y: f64, w: f64, l: f64, yaw: f64) -> BoxGeom {
-        BoxGeom {
-            translation: [x, y, 0.0],
-            size: [w, l, 2.0],
-            rotation: yaw_quat(yaw),
-            velocity: [0.0, 0.0],
-        }
+        BoxGeom { translation: [x, y, 0.0], size: [w, l, 2.0], rotation: yaw_quat(yaw), velocity: [0.0, 0.0] }
     }
 
     #[test]

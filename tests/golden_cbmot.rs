@@ -49,36 +49,23 @@ fn run_case(name: &str, c: Case) {
     let mut buf = Vec::new();
     write_tracking_to(&mut buf, &frames, &outputs, Meta::lidar(false)).unwrap();
     let ours: Value = serde_json::from_slice(&buf).unwrap();
-    let expected: Value = serde_json::from_slice(
-        &std::fs::read(golden().join(format!("expected/{name}.json"))).unwrap(),
-    )
-    .unwrap();
+    let expected: Value =
+        serde_json::from_slice(&std::fs::read(golden().join(format!("expected/{name}.json"))).unwrap()).unwrap();
     compare(&ours, &expected, c.motion != Motion::Point);
 }
 
 fn sort_key(b: &Value) -> (String, f64, f64) {
     let t = b["translation"].as_array().unwrap();
-    (
-        b["tracking_id"].as_str().unwrap().to_string(),
-        t[0].as_f64().unwrap(),
-        t[1].as_f64().unwrap(),
-    )
+    (b["tracking_id"].as_str().unwrap().to_string(), t[0].as_f64().unwrap(), t[1].as_f64().unwrap())
 }
 
 fn nums(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
 }
 
 fn compare(ours: &Value, exp: &Value, kf: bool) {
     assert_eq!(ours["meta"], exp["meta"], "meta");
-    let (o, e) = (
-        ours["results"].as_object().unwrap(),
-        exp["results"].as_object().unwrap(),
-    );
+    let (o, e) = (ours["results"].as_object().unwrap(), exp["results"].as_object().unwrap());
     assert_eq!(o.len(), e.len(), "number of sample tokens");
     let mut total = 0;
     for (tok, eb) in e {
@@ -88,9 +75,7 @@ fn compare(ours: &Value, exp: &Value, kf: bool) {
         assert_eq!(ob.len(), eb.len(), "box count at {tok}");
         let by = |a: &&Value, b: &&Value| {
             let (ka, kb) = (sort_key(a), sort_key(b));
-            ka.0.cmp(&kb.0)
-                .then(ka.1.total_cmp(&kb.1))
-                .then(ka.2.total_cmp(&kb.2))
+            ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1)).then(ka.2.total_cmp(&kb.2))
         };
         eb.sort_by(by);
         ob.sort_by(by);
@@ -99,11 +84,7 @@ fn compare(ours: &Value, exp: &Value, kf: bool) {
             for k in ["sample_token", "tracking_id", "tracking_name"] {
                 assert_eq!(x[k], y[k], "{k} at {ctx}");
             }
-            assert_eq!(
-                x["tracking_score"].as_f64(),
-                y["tracking_score"].as_f64(),
-                "tracking_score at {ctx}"
-            );
+            assert_eq!(x["tracking_score"].as_f64(), y["tracking_score"].as_f64(), "tracking_score at {ctx}");
             for k in ["size", "rotation"] {
                 assert_eq!(nums(&x[k]), nums(&y[k]), "{k} at {ctx}");
             }
@@ -152,235 +133,26 @@ macro_rules! case {
 
 // name, input, σ, update, A, H, det-th, active-th, dlt-th, motion (the golden README's table;
 // "none†" with σ = 0 is overwrite).
-case!(
-    count_maxage3,
-    "small",
-    0.0,
-    Overwrite,
-    3,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    count_default,
-    "small",
-    0.0,
-    Overwrite,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    conf_mult,
-    "small",
-    0.2,
-    Multiplication,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
+case!(count_maxage3, "small", 0.0, Overwrite, 3, 1, 0.0, 1.0, 0.0, POINT);
+case!(count_default, "small", 0.0, Overwrite, 40, 1, 0.0, 1.0, 0.0, POINT);
+case!(conf_mult, "small", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.0, POINT);
 case!(conf_add, "small", 0.2, Addition, 40, 1, 0.0, 1.0, 0.0, POINT);
 case!(conf_max, "small", 0.2, Max, 40, 1, 0.0, 1.0, 0.0, POINT);
-case!(
-    conf_paradd,
-    "small",
-    0.2,
-    ParallelAddition,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
+case!(conf_paradd, "small", 0.2, ParallelAddition, 40, 1, 0.0, 1.0, 0.0, POINT);
 case!(conf_same, "small", 0.2, Overwrite, 40, 1, 0.0, 1.0, 0.0, POINT);
-case!(
-    conf_mult_active05_del01,
-    "small",
-    0.2,
-    Multiplication,
-    40,
-    1,
-    0.0,
-    0.5,
-    0.1,
-    POINT
-);
-case!(
-    conf_mult_minhits2_detth03,
-    "small",
-    0.2,
-    Multiplication,
-    40,
-    2,
-    0.3,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    conf_mult_maxage3_decay01,
-    "small",
-    0.1,
-    Multiplication,
-    3,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    kf_count_maxage3,
-    "small",
-    0.0,
-    Overwrite,
-    3,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    KF
-);
-case!(
-    kf_conf_mult,
-    "small",
-    0.2,
-    Multiplication,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    KF
-);
-case!(
-    edge_count_maxage3,
-    "edge",
-    0.0,
-    Overwrite,
-    3,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    edge_count_default,
-    "edge",
-    0.0,
-    Overwrite,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    edge_conf_mult,
-    "edge",
-    0.2,
-    Multiplication,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    edge_conf_add,
-    "edge",
-    0.2,
-    Addition,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
+case!(conf_mult_active05_del01, "small", 0.2, Multiplication, 40, 1, 0.0, 0.5, 0.1, POINT);
+case!(conf_mult_minhits2_detth03, "small", 0.2, Multiplication, 40, 2, 0.3, 1.0, 0.0, POINT);
+case!(conf_mult_maxage3_decay01, "small", 0.1, Multiplication, 3, 1, 0.0, 1.0, 0.0, POINT);
+case!(kf_count_maxage3, "small", 0.0, Overwrite, 3, 1, 0.0, 1.0, 0.0, KF);
+case!(kf_conf_mult, "small", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.0, KF);
+case!(edge_count_maxage3, "edge", 0.0, Overwrite, 3, 1, 0.0, 1.0, 0.0, POINT);
+case!(edge_count_default, "edge", 0.0, Overwrite, 40, 1, 0.0, 1.0, 0.0, POINT);
+case!(edge_conf_mult, "edge", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.0, POINT);
+case!(edge_conf_add, "edge", 0.2, Addition, 40, 1, 0.0, 1.0, 0.0, POINT);
 case!(edge_conf_max, "edge", 0.2, Max, 40, 1, 0.0, 1.0, 0.0, POINT);
-case!(
-    edge_conf_paradd,
-    "edge",
-    0.2,
-    ParallelAddition,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    POINT
-);
-case!(
-    edge_conf_same_del01,
-    "edge",
-    0.2,
-    Overwrite,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.1,
-    POINT
-);
-case!(
-    edge_conf_mult_minhits2_detth03_active05,
-    "edge",
-    0.2,
-    Multiplication,
-    40,
-    2,
-    0.3,
-    0.5,
-    0.0,
-    POINT
-);
-case!(
-    edge_conf_mult_del03,
-    "edge",
-    0.2,
-    Multiplication,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.3,
-    POINT
-);
-case!(
-    edge_conf_mult_decay01_del02,
-    "edge",
-    0.1,
-    Multiplication,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.2,
-    POINT
-);
-case!(
-    edge_kf_conf_mult,
-    "edge",
-    0.2,
-    Multiplication,
-    40,
-    1,
-    0.0,
-    1.0,
-    0.0,
-    KF
-);
+case!(edge_conf_paradd, "edge", 0.2, ParallelAddition, 40, 1, 0.0, 1.0, 0.0, POINT);
+case!(edge_conf_same_del01, "edge", 0.2, Overwrite, 40, 1, 0.0, 1.0, 0.1, POINT);
+case!(edge_conf_mult_minhits2_detth03_active05, "edge", 0.2, Multiplication, 40, 2, 0.3, 0.5, 0.0, POINT);
+case!(edge_conf_mult_del03, "edge", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.3, POINT);
+case!(edge_conf_mult_decay01_del02, "edge", 0.1, Multiplication, 40, 1, 0.0, 1.0, 0.2, POINT);
+case!(edge_kf_conf_mult, "edge", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.0, KF);

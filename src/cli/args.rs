@@ -65,42 +65,17 @@ impl InputArgs {
 
     /// Resolves defaults (demo dataset, synth_info.json) into an input specification.
     pub fn spec(&self) -> Result<InputSpec> {
-        let options = DetectionOptions {
-            score_transform: self.score_transform,
-            skip_unknown_classes: self.skip_unknown_classes,
-        };
-        let missing = if self.missing_frames_empty {
-            MissingFrames::Empty
-        } else {
-            MissingFrames::Error
-        };
+        let options =
+            DetectionOptions { score_transform: self.score_transform, skip_unknown_classes: self.skip_unknown_classes };
+        let missing = if self.missing_frames_empty { MissingFrames::Empty } else { MissingFrames::Error };
         if let Some(f) = &self.frames {
-            let Some(d) = &self.detections else {
-                bail!("--frames needs --detections FILE")
-            };
-            return Ok(InputSpec {
-                detections: d.clone(),
-                frames: FrameSource::File(f.clone()),
-                options,
-                missing,
-            });
+            let Some(d) = &self.detections else { bail!("--frames needs --detections FILE") };
+            return Ok(InputSpec { detections: d.clone(), frames: FrameSource::File(f.clone()), options, missing });
         }
         let root = self.dataroot().expect("dataroot when no frames file");
         let (version, split) = self.version_split(&root)?;
-        let detections = self
-            .detections
-            .clone()
-            .unwrap_or_else(|| root.join("detections.json"));
-        Ok(InputSpec {
-            detections,
-            frames: FrameSource::NuScenes {
-                dataroot: root,
-                version,
-                split,
-            },
-            options,
-            missing,
-        })
+        let detections = self.detections.clone().unwrap_or_else(|| root.join("detections.json"));
+        Ok(InputSpec { detections, frames: FrameSource::NuScenes { dataroot: root, version, split }, options, missing })
     }
 
     /// Version and split, from the flags or the dataroot's synth_info.json.
@@ -109,14 +84,11 @@ impl InputArgs {
             (Some(v), Some(s)) => Ok((v.clone(), s.clone())),
             _ => {
                 let p = root.join("synth_info.json");
-                let info: SynthInfo = serde_json::from_slice(
-                    &std::fs::read(&p).with_context(|| format!("{}: no --version/--split given and no synth_info.json to default them from", p.display()))?,
-                )
+                let info: SynthInfo = serde_json::from_slice(&std::fs::read(&p).with_context(|| {
+                    format!("{}: no --version/--split given and no synth_info.json to default them from", p.display())
+                })?)
                 .with_context(|| format!("{}: malformed", p.display()))?;
-                Ok((
-                    self.version.clone().unwrap_or(info.version),
-                    self.split.clone().unwrap_or(info.split),
-                ))
+                Ok((self.version.clone().unwrap_or(info.version), self.split.clone().unwrap_or(info.split)))
             }
         }
     }

@@ -9,11 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "cbmot",
-    version,
-    about = "Confidence-based 3D multi-object tracking, every decision visible"
-)]
+#[command(name = "cbmot", version, about = "Confidence-based 3D multi-object tracking, every decision visible")]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

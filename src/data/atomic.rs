@@ -24,17 +24,10 @@ impl AtomicFile {
         if !dir.is_dir() {
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         }
-        let name = target
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
+        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
         let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
         let f = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        Ok(AtomicFile {
-            target: target.to_owned(),
-            tmp,
-            writer: Some(BufWriter::with_capacity(1 << 20, f)),
-        })
+        Ok(AtomicFile { target: target.to_owned(), tmp, writer: Some(BufWriter::with_capacity(1 << 20, f)) })
     }
 
     pub fn writer(&mut self) -> &mut BufWriter<File> {
@@ -48,9 +41,7 @@ impl AtomicFile {
 
     pub fn commit(mut self) -> Result<()> {
         let w = self.writer.take().expect("writer present until commit");
-        let f = w
-            .into_inner()
-            .map_err(|e| Error::io(&self.tmp, e.into_error()))?;
+        let f = w.into_inner().map_err(|e| Error::io(&self.tmp, e.into_error()))?;
         f.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
         drop(f);
         std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::io(&self.target, e))
@@ -67,10 +58,7 @@ impl Drop for AtomicFile {
 }
 
 /// Writes a whole file atomically.
-pub fn write_atomic(
-    target: &Path,
-    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<()> {
+pub fn write_atomic(target: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
     let mut a = AtomicFile::create(target)?;
     let tmp = a.tmp.clone();
     f(a.writer()).map_err(|e| Error::io(&tmp, e))?;

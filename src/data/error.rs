@@ -6,24 +6,11 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{path}:{line}:{column}: malformed JSON: {msg}")]
-    Json {
-        path: PathBuf,
-        line: usize,
-        column: usize,
-        msg: String,
-    },
+    Json { path: PathBuf, line: usize, column: usize, msg: String },
     #[error("{path}: {location}, field `{field}`: {msg}")]
-    Field {
-        path: PathBuf,
-        location: String,
-        field: String,
-        msg: String,
-    },
+    Field { path: PathBuf, location: String, field: String, msg: String },
     #[error("{path}: {msg}")]
     File { path: PathBuf, msg: String },
 }
@@ -32,10 +19,7 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     pub fn io(path: &Path, source: std::io::Error) -> Self {
-        Error::Io {
-            path: path.to_owned(),
-            source,
-        }
+        Error::Io { path: path.to_owned(), source }
     }
 
     pub fn json(path: &Path, e: serde_json::Error) -> Self {
@@ -45,33 +29,15 @@ impl Error {
             Some(k) => msg[..k].to_string(),
             None => msg,
         };
-        Error::Json {
-            path: path.to_owned(),
-            line: e.line(),
-            column: e.column(),
-            msg,
-        }
+        Error::Json { path: path.to_owned(), line: e.line(), column: e.column(), msg }
     }
 
-    pub fn field(
-        path: &Path,
-        location: impl Into<String>,
-        field: &str,
-        msg: impl Into<String>,
-    ) -> Self {
-        Error::Field {
-            path: path.to_owned(),
-            location: location.into(),
-            field: field.to_string(),
-            msg: msg.into(),
-        }
+    pub fn field(path: &Path, location: impl Into<String>, field: &str, msg: impl Into<String>) -> Self {
+        Error::Field { path: path.to_owned(), location: location.into(), field: field.to_string(), msg: msg.into() }
     }
 
     pub fn file(path: &Path, msg: impl Into<String>) -> Self {
-        Error::File {
-            path: path.to_owned(),
-            msg: msg.into(),
-        }
+        Error::File { path: path.to_owned(), msg: msg.into() }
     }
 }
 

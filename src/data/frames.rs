@@ -53,20 +53,10 @@ pub fn check_order(path: &Path, frames: &[FrameMeta]) -> Result<()> {
     for (i, f) in frames.iter().enumerate() {
         let loc = || format!("frame {i} (token {})", f.token);
         if i == 0 && !f.first {
-            return Err(Error::field(
-                path,
-                loc(),
-                "first",
-                "the first frame must start a scene (first: true)",
-            ));
+            return Err(Error::field(path, loc(), "first", "the first frame must start a scene (first: true)"));
         }
         if !f.timestamp.is_finite() {
-            return Err(Error::field(
-                path,
-                loc(),
-                "timestamp",
-                "not a finite number",
-            ));
+            return Err(Error::field(path, loc(), "timestamp", "not a finite number"));
         }
         if !seen.insert(f.token.as_str()) {
             return Err(Error::field(path, loc(), "token", "duplicate frame token"));
@@ -76,11 +66,7 @@ pub fn check_order(path: &Path, frames: &[FrameMeta]) -> Result<()> {
                 path,
                 loc(),
                 "timestamp",
-                format!(
-                    "goes backwards inside a scene ({} after {})",
-                    f.timestamp,
-                    frames[i - 1].timestamp
-                ),
+                format!("goes backwards inside a scene ({} after {})", f.timestamp, frames[i - 1].timestamp),
             ));
         }
     }
@@ -106,11 +92,7 @@ pub fn assemble(
     missing: MissingFrames,
 ) -> Result<Vec<Frame>> {
     let frame_tokens: HashSet<&str> = order.iter().map(|f| f.token.as_str()).collect();
-    if let Some((tok, _, _)) = dets
-        .samples
-        .iter()
-        .find(|(t, _, _)| !frame_tokens.contains(t.as_str()))
-    {
+    if let Some((tok, _, _)) = dets.samples.iter().find(|(t, _, _)| !frame_tokens.contains(t.as_str())) {
         return Err(Error::file(
             dets_path,
             format!("sample token {tok} has results but is not in the frame list (wrong split or frames file?)"),
@@ -151,29 +133,18 @@ mod tests {
     use super::*;
 
     fn fm(token: &str, ts: f64, first: bool) -> FrameMeta {
-        FrameMeta {
-            token: token.into(),
-            timestamp: ts,
-            first,
-            scene: None,
-        }
+        FrameMeta { token: token.into(), timestamp: ts, first, scene: None }
     }
 
     #[test]
     fn order_checks() {
         let p = Path::new("frames.json");
         assert!(check_order(p, &[fm("a", 0.0, true), fm("b", 0.5, false)]).is_ok());
-        let e = check_order(p, &[fm("a", 0.0, false)])
-            .unwrap_err()
-            .to_string();
+        let e = check_order(p, &[fm("a", 0.0, false)]).unwrap_err().to_string();
         assert!(e.contains("field `first`"), "{e}");
-        let e = check_order(p, &[fm("a", 0.0, true), fm("a", 0.5, false)])
-            .unwrap_err()
-            .to_string();
+        let e = check_order(p, &[fm("a", 0.0, true), fm("a", 0.5, false)]).unwrap_err().to_string();
         assert!(e.contains("duplicate frame token"), "{e}");
-        let e = check_order(p, &[fm("a", 1.0, true), fm("b", 0.5, false)])
-            .unwrap_err()
-            .to_string();
+        let e = check_order(p, &[fm("a", 1.0, true), fm("b", 0.5, false)]).unwrap_err().to_string();
         assert!(e.contains("goes backwards"), "{e}");
         // A new scene may start earlier in time.
         assert!(check_order(p, &[fm("a", 1.0, true), fm("b", 0.5, true)]).is_ok());

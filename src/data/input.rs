@@ -14,22 +14,16 @@ pub enum FrameSource {
     /// `{"frames": [{"token", "timestamp", "first"}]}`, the reference's form.
     File(PathBuf),
     /// A nuScenes dataroot, version and split.
-    NuScenes {
-        dataroot: PathBuf,
-        version: String,
-        split: String,
-    },
+    NuScenes { dataroot: PathBuf, version: String, split: String },
 }
 
 impl FrameSource {
     pub fn load(&self) -> Result<Vec<FrameMeta>> {
         match self {
             FrameSource::File(p) => read_frames_file(p),
-            FrameSource::NuScenes {
-                dataroot,
-                version,
-                split,
-            } => Ok(super::nuscenes::split_samples(dataroot, version, split)?.frames),
+            FrameSource::NuScenes { dataroot, version, split } => {
+                Ok(super::nuscenes::split_samples(dataroot, version, split)?.frames)
+            }
         }
     }
 }
@@ -56,10 +50,7 @@ impl InputSpec {
         let set = read_detections(&self.detections, self.options)?;
         let skipped_classes = set.skipped_classes.clone();
         let frames = assemble(&self.detections, order, set, self.missing)?;
-        Ok(Input {
-            frames,
-            skipped_classes,
-        })
+        Ok(Input { frames, skipped_classes })
     }
 }
 

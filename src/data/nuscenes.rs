@@ -26,8 +26,7 @@ pub const PREDEFINED_SPLITS: [(&str, &str); 7] = [
 
 /// The scene names of a predefined split (vendored from the devkit).
 pub fn predefined_split(name: &str) -> Option<Vec<String>> {
-    let all: HashMap<String, Vec<String>> =
-        serde_json::from_str(SPLITS_JSON).expect("vendored splits are valid JSON");
+    let all: HashMap<String, Vec<String>> = serde_json::from_str(SPLITS_JSON).expect("vendored splits are valid JSON");
     all.get(name).cloned()
 }
 
@@ -44,17 +43,16 @@ pub fn split_scenes(dataroot: &Path, version: &str, split: &str) -> Result<Vec<S
     }
     let path = dataroot.join(version).join("splits.json");
     let bytes = std::fs::read(&path).map_err(|e| {
-        Error::file(&path, format!("{split:?} is not a predefined split, and its custom split file cannot be read: {e}"))
+        Error::file(
+            &path,
+            format!("{split:?} is not a predefined split, and its custom split file cannot be read: {e}"),
+        )
     })?;
-    let mut custom: HashMap<String, Vec<String>> =
-        serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))?;
+    let mut custom: HashMap<String, Vec<String>> = serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))?;
     custom.remove(split).ok_or_else(|| {
         let mut names: Vec<_> = custom.keys().cloned().collect();
         names.sort();
-        Error::file(
-            &path,
-            format!("no split named {split:?} (it has: {})", names.join(", ")),
-        )
+        Error::file(&path, format!("no split named {split:?} (it has: {})", names.join(", ")))
     })
 }
 
@@ -142,24 +140,16 @@ pub struct SplitSamples {
 }
 
 pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<SplitSamples> {
-    let names: HashSet<String> = split_scenes(dataroot, version, split)?
-        .into_iter()
-        .collect();
+    let names: HashSet<String> = split_scenes(dataroot, version, split)?.into_iter().collect();
     let scenes: Vec<SceneRec> = read_table(dataroot, version, "scene")?;
     let samples: Vec<SampleRec> = read_table(dataroot, version, "sample")?;
     let sample_path = table_path(dataroot, version, "sample");
-    let in_split: HashMap<&str, &SceneRec> = scenes
-        .iter()
-        .filter(|s| names.contains(&s.name))
-        .map(|s| (s.token.as_str(), s))
-        .collect();
+    let in_split: HashMap<&str, &SceneRec> =
+        scenes.iter().filter(|s| names.contains(&s.name)).map(|s| (s.token.as_str(), s)).collect();
     if in_split.is_empty() {
         return Err(Error::file(
             &table_path(dataroot, version, "scene"),
-            format!(
-                "none of the {} scenes of split {split:?} is in this database",
-                names.len()
-            ),
+            format!("none of the {} scenes of split {split:?} is in this database", names.len()),
         ));
     }
     let mut frames: Vec<FrameMeta> = Vec::new();
@@ -222,10 +212,7 @@ pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<Spli
         ts.push(s.timestamp);
         prev = Some(s);
     }
-    Ok(SplitSamples {
-        frames,
-        timestamps_us: ts,
-    })
+    Ok(SplitSamples { frames, timestamps_us: ts })
 }
 
 /// The nuScenes category of a tracking class, or a bike rack.
@@ -280,25 +267,13 @@ pub struct GroundTruth {
 /// Loads ground truth and ego poses of a split.
 pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTruth> {
     let order = split_samples(dataroot, version, split)?;
-    let want: HashMap<&str, usize> = order
-        .frames
-        .iter()
-        .enumerate()
-        .map(|(i, f)| (f.token.as_str(), i))
-        .collect();
+    let want: HashMap<&str, usize> = order.frames.iter().enumerate().map(|(i, f)| (f.token.as_str(), i)).collect();
 
     let sensors: Vec<SensorRec> = read_table(dataroot, version, "sensor")?;
-    let lidar: HashSet<String> = sensors
-        .into_iter()
-        .filter(|s| s.channel == "LIDAR_TOP")
-        .map(|s| s.token)
-        .collect();
+    let lidar: HashSet<String> = sensors.into_iter().filter(|s| s.channel == "LIDAR_TOP").map(|s| s.token).collect();
     let calib: Vec<CalibRec> = read_table(dataroot, version, "calibrated_sensor")?;
-    let lidar_calib: HashSet<String> = calib
-        .into_iter()
-        .filter(|c| lidar.contains(&c.sensor_token))
-        .map(|c| c.token)
-        .collect();
+    let lidar_calib: HashSet<String> =
+        calib.into_iter().filter(|c| lidar.contains(&c.sensor_token)).map(|c| c.token).collect();
     let sd: Vec<SampleDataRec> = read_table(dataroot, version, "sample_data")?;
     let mut pose_of: HashMap<String, String> = HashMap::new();
     for r in sd {
@@ -311,38 +286,25 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     }
     let poses: Vec<EgoPoseRec> = read_table(dataroot, version, "ego_pose")?;
     let needed: HashSet<&str> = pose_of.values().map(|s| s.as_str()).collect();
-    let pose: HashMap<String, [f64; 3]> = poses
-        .into_iter()
-        .filter(|p| needed.contains(p.token.as_str()))
-        .map(|p| (p.token, p.translation))
-        .collect();
+    let pose: HashMap<String, [f64; 3]> =
+        poses.into_iter().filter(|p| needed.contains(p.token.as_str())).map(|p| (p.token, p.translation)).collect();
 
     let cats: Vec<CategoryRec> = read_table(dataroot, version, "category")?;
     let cat: HashMap<String, String> = cats.into_iter().map(|c| (c.token, c.name)).collect();
     let inst: Vec<InstanceRec> = read_table(dataroot, version, "instance")?;
-    let inst_cat: HashMap<String, String> = inst
-        .into_iter()
-        .map(|i| (i.token, i.category_token))
-        .collect();
+    let inst_cat: HashMap<String, String> = inst.into_iter().map(|i| (i.token, i.category_token)).collect();
 
     let mut samples: Vec<GtSample> = order
         .frames
         .iter()
         .zip(&order.timestamps_us)
         .map(|(f, &ts)| {
-            let ego = pose_of
-                .get(&f.token)
-                .and_then(|p| pose.get(p))
-                .copied()
-                .ok_or_else(|| {
-                    Error::file(
-                        &table_path(dataroot, version, "sample_data"),
-                        format!(
-                            "sample {} has no key-frame LIDAR_TOP sample_data with an ego pose",
-                            f.token
-                        ),
-                    )
-                })?;
+            let ego = pose_of.get(&f.token).and_then(|p| pose.get(p)).copied().ok_or_else(|| {
+                Error::file(
+                    &table_path(dataroot, version, "sample_data"),
+                    format!("sample {} has no key-frame LIDAR_TOP sample_data with an ego pose", f.token),
+                )
+            })?;
             Ok(GtSample {
                 token: f.token.clone(),
                 scene: f.scene.clone().unwrap_or_default(),
@@ -363,16 +325,9 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         let cat_name = inst_cat
             .get(&a.instance_token)
             .and_then(|c| cat.get(c))
-            .ok_or_else(|| {
-                Error::file(
-                    &ann_path,
-                    format!("instance {} has no category", a.instance_token),
-                )
-            })?;
+            .ok_or_else(|| Error::file(&ann_path, format!("instance {} has no category", a.instance_token)))?;
         if cat_name == "static_object.bicycle_rack" {
-            samples[k]
-                .bike_racks
-                .push((a.translation, a.size, a.rotation));
+            samples[k].bike_racks.push((a.translation, a.size, a.rotation));
         } else if let Some(class) = category_class(cat_name) {
             samples[k].boxes.push(GtBox {
                 instance: a.instance_token,
@@ -395,36 +350,17 @@ mod tests {
     fn vendored_split_sizes() {
         let n = |s: &str| predefined_split(s).unwrap().len();
         assert_eq!((n("train"), n("val"), n("test")), (700, 150, 150));
-        assert_eq!(
-            (
-                n("mini_train"),
-                n("mini_val"),
-                n("train_detect"),
-                n("train_track")
-            ),
-            (8, 2, 350, 350)
-        );
-        assert_eq!(
-            predefined_split("mini_val").unwrap(),
-            vec!["scene-0103", "scene-0916"]
-        );
+        assert_eq!((n("mini_train"), n("mini_val"), n("train_detect"), n("train_track")), (8, 2, 350, 350));
+        assert_eq!(predefined_split("mini_val").unwrap(), vec!["scene-0103", "scene-0916"]);
         let val: HashSet<_> = predefined_split("val").unwrap().into_iter().collect();
-        assert!(predefined_split("mini_val")
-            .unwrap()
-            .iter()
-            .all(|s| val.contains(s)));
+        assert!(predefined_split("mini_val").unwrap().iter().all(|s| val.contains(s)));
         let train: HashSet<_> = predefined_split("train").unwrap().into_iter().collect();
-        assert!(!predefined_split("mini_train")
-            .unwrap()
-            .iter()
-            .all(|s| train.contains(s)));
+        assert!(!predefined_split("mini_train").unwrap().iter().all(|s| train.contains(s)));
     }
 
     #[test]
     fn predefined_split_needs_matching_version() {
-        let e = split_scenes(Path::new("/nonexistent"), "v1.0-mini", "val")
-            .unwrap_err()
-            .to_string();
+        let e = split_scenes(Path::new("/nonexistent"), "v1.0-mini", "val").unwrap_err().to_string();
         assert!(e.contains("trainval"), "{e}");
         assert!(split_scenes(Path::new("/nonexistent"), "v1.0-trainval", "val").is_ok());
     }

@@ -9,12 +9,7 @@ use crate::detections::Frame;
 use crate::tracker::OutputBox;
 
 /// Writes one entry per frame, in frame order, boxes in list order.
-pub fn write_tracking(
-    path: &Path,
-    frames: &[Frame],
-    outputs: &[Vec<OutputBox>],
-    meta: Meta,
-) -> Result<()> {
+pub fn write_tracking(path: &Path, frames: &[Frame], outputs: &[Vec<OutputBox>], meta: Meta) -> Result<()> {
     write_atomic(path, |w| write_tracking_to(w, frames, outputs, meta))
 }
 
@@ -39,10 +34,7 @@ pub fn write_tracking_to(
             }
             id.clear();
             let _ = write!(id, "{}", b.id);
-            serde_json::to_writer(
-                &mut *w,
-                &TrackingOut::new(&f.token, &b.geom, &id, b.class, b.score),
-            )?;
+            serde_json::to_writer(&mut *w, &TrackingOut::new(&f.token, &b.geom, &id, b.class, b.score))?;
         }
         w.write_all(b"]")?;
     }
@@ -57,15 +49,9 @@ pub fn write_detections(path: &Path, frames: &[Frame], meta: &serde_json::Value)
     write_atomic(path, |w| {
         write_results(
             w,
-            frames.iter().map(|f| {
-                (
-                    f.token.as_str(),
-                    f.detections.iter().map(|d| DetectionOut {
-                        token: &f.token,
-                        det: d,
-                    }),
-                )
-            }),
+            frames
+                .iter()
+                .map(|f| (f.token.as_str(), f.detections.iter().map(|d| DetectionOut { token: &f.token, det: d }))),
             meta,
         )
     })

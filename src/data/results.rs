@@ -28,10 +28,7 @@ impl<'de> serde::Deserialize<'de> for NumList {
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 f.write_str("a list of numbers")
             }
-            fn visit_seq<A: SeqAccess<'de>>(
-                self,
-                mut s: A,
-            ) -> std::result::Result<NumList, A::Error> {
+            fn visit_seq<A: SeqAccess<'de>>(self, mut s: A) -> std::result::Result<NumList, A::Error> {
                 let mut out = NumList::default();
                 while let Some(v) = s.next_element::<f64>()? {
                     if out.len < 4 {
@@ -72,12 +69,8 @@ fn strip_pos(e: impl fmt::Display) -> String {
     }
 }
 
-fn field<'de, A: MapAccess<'de>, T: serde::Deserialize<'de>>(
-    m: &mut A,
-    key: &str,
-) -> std::result::Result<T, A::Error> {
-    m.next_value::<T>()
-        .map_err(|e| de::Error::custom(format!("field `{key}`: {}", strip_pos(e))))
+fn field<'de, A: MapAccess<'de>, T: serde::Deserialize<'de>>(m: &mut A, key: &str) -> std::result::Result<T, A::Error> {
+    m.next_value::<T>().map_err(|e| de::Error::custom(format!("field `{key}`: {}", strip_pos(e))))
 }
 
 impl<'de> serde::Deserialize<'de> for RawRecord {
@@ -88,10 +81,7 @@ impl<'de> serde::Deserialize<'de> for RawRecord {
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 f.write_str("a box object")
             }
-            fn visit_map<A: MapAccess<'de>>(
-                self,
-                mut m: A,
-            ) -> std::result::Result<RawRecord, A::Error> {
+            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> std::result::Result<RawRecord, A::Error> {
                 let mut r = RawRecord::default();
                 while let Some(k) = m.next_key::<std::borrow::Cow<'de, str>>()? {
                     match k.as_ref() {
@@ -131,21 +121,14 @@ impl<'de> DeserializeSeed<'de> for BoxList<'_> {
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 write!(f, "a list of boxes for sample {}", self.0)
             }
-            fn visit_seq<A: SeqAccess<'de>>(
-                self,
-                mut s: A,
-            ) -> std::result::Result<Self::Value, A::Error> {
+            fn visit_seq<A: SeqAccess<'de>>(self, mut s: A) -> std::result::Result<Self::Value, A::Error> {
                 let mut out = Vec::with_capacity(s.size_hint().unwrap_or(64));
                 loop {
                     match s.next_element::<RawRecord>() {
                         Ok(Some(r)) => out.push(r),
                         Ok(None) => return Ok(out),
                         Err(e) => {
-                            return Err(de::Error::custom(format!(
-                                "{}, {}",
-                                record(self.0, out.len()),
-                                strip_pos(e)
-                            )))
+                            return Err(de::Error::custom(format!("{}, {}", record(self.0, out.len()), strip_pos(e))))
                         }
                     }
                 }
@@ -167,17 +150,12 @@ impl<'de> DeserializeSeed<'de> for ResultsMap {
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 f.write_str("an object mapping sample tokens to box lists")
             }
-            fn visit_map<A: MapAccess<'de>>(
-                self,
-                mut m: A,
-            ) -> std::result::Result<Self::Value, A::Error> {
+            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> std::result::Result<Self::Value, A::Error> {
                 let mut out: Vec<(String, Vec<RawRecord>)> = Vec::new();
                 let mut seen = std::collections::HashSet::new();
                 while let Some(tok) = m.next_key::<String>()? {
                     if !seen.insert(tok.clone()) {
-                        return Err(de::Error::custom(format!(
-                            "duplicate sample token {tok} in `results`"
-                        )));
+                        return Err(de::Error::custom(format!("duplicate sample token {tok} in `results`")));
                     }
                     let list = m.next_value_seed(BoxList(&tok))?;
                     out.push((tok, list));
@@ -204,10 +182,7 @@ impl<'de> serde::Deserialize<'de> for RawResults {
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 f.write_str(r#"a results object {"meta": ..., "results": {...}}"#)
             }
-            fn visit_map<A: MapAccess<'de>>(
-                self,
-                mut m: A,
-            ) -> std::result::Result<RawResults, A::Error> {
+            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> std::result::Result<RawResults, A::Error> {
                 let mut r = RawResults::default();
                 let mut have_results = false;
                 while let Some(k) = m.next_key::<String>()? {
@@ -243,17 +218,7 @@ pub fn parse_results(path: &Path, bytes: &[u8]) -> Result<RawResults> {
 }
 
 /// How detection scores are read.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum ScoreTransform {
     /// Scores are probabilities in [0, 1].
@@ -282,31 +247,13 @@ pub struct DetectionSet {
     pub skipped_classes: Vec<(String, usize)>,
 }
 
-fn take_vec(
-    path: &Path,
-    loc: &dyn Fn() -> String,
-    name: &str,
-    v: &Option<NumList>,
-    n: usize,
-) -> Result<[f64; 4]> {
-    let v = v
-        .as_ref()
-        .ok_or_else(|| Error::field(path, loc(), name, "missing"))?;
+fn take_vec(path: &Path, loc: &dyn Fn() -> String, name: &str, v: &Option<NumList>, n: usize) -> Result<[f64; 4]> {
+    let v = v.as_ref().ok_or_else(|| Error::field(path, loc(), name, "missing"))?;
     if v.len != n {
-        return Err(Error::field(
-            path,
-            loc(),
-            name,
-            format!("expected {n} numbers, found {}", v.len),
-        ));
+        return Err(Error::field(path, loc(), name, format!("expected {n} numbers, found {}", v.len)));
     }
     if let Some(x) = v.vals[..n].iter().find(|x| !x.is_finite()) {
-        return Err(Error::field(
-            path,
-            loc(),
-            name,
-            format!("not a finite number: {x}"),
-        ));
+        return Err(Error::field(path, loc(), name, format!("not a finite number: {x}")));
     }
     Ok(v.vals)
 }
@@ -316,42 +263,21 @@ pub fn geom_of(path: &Path, loc: &dyn Fn() -> String, r: &RawRecord) -> Result<B
     let t = take_vec(path, loc, "translation", &r.translation, 3)?;
     let s = take_vec(path, loc, "size", &r.size, 3)?;
     if s[..3].iter().any(|&x| x < 0.0) {
-        return Err(Error::field(
-            path,
-            loc(),
-            "size",
-            format!("negative size {:?}", &s[..3]),
-        ));
+        return Err(Error::field(path, loc(), "size", format!("negative size {:?}", &s[..3])));
     }
     let q = take_vec(path, loc, "rotation", &r.rotation, 4)?;
     if q.iter().map(|x| x * x).sum::<f64>() == 0.0 {
         return Err(Error::field(path, loc(), "rotation", "zero quaternion"));
     }
     let v = take_vec(path, loc, "velocity", &r.velocity, 2)?;
-    Ok(BoxGeom {
-        translation: [t[0], t[1], t[2]],
-        size: [s[0], s[1], s[2]],
-        rotation: q,
-        velocity: [v[0], v[1]],
-    })
+    Ok(BoxGeom { translation: [t[0], t[1], t[2]], size: [s[0], s[1], s[2]], rotation: q, velocity: [v[0], v[1]] })
 }
 
 /// A score field, transformed and checked to be in [0, 1].
-pub fn score_of(
-    path: &Path,
-    loc: &dyn Fn() -> String,
-    name: &str,
-    v: Option<f64>,
-    tr: ScoreTransform,
-) -> Result<f64> {
+pub fn score_of(path: &Path, loc: &dyn Fn() -> String, name: &str, v: Option<f64>, tr: ScoreTransform) -> Result<f64> {
     let raw = v.ok_or_else(|| Error::field(path, loc(), name, "missing"))?;
     if !raw.is_finite() {
-        return Err(Error::field(
-            path,
-            loc(),
-            name,
-            format!("not a finite number: {raw}"),
-        ));
+        return Err(Error::field(path, loc(), name, format!("not a finite number: {raw}")));
     }
     let s = match tr {
         ScoreTransform::None => raw,
@@ -370,26 +296,16 @@ pub fn score_of(
 
 fn check_token(path: &Path, loc: &dyn Fn() -> String, token: &str, r: &RawRecord) -> Result<()> {
     match &r.sample_token {
-        Some(t) if t != token => Err(Error::field(
-            path,
-            loc(),
-            "sample_token",
-            format!("is {t}, but the box is listed under {token}"),
-        )),
+        Some(t) if t != token => {
+            Err(Error::field(path, loc(), "sample_token", format!("is {t}, but the box is listed under {token}")))
+        }
         _ => Ok(()),
     }
 }
 
 /// Validates a detection results file into detections.
-pub fn validate_detections(
-    path: &Path,
-    raw: RawResults,
-    opts: DetectionOptions,
-) -> Result<DetectionSet> {
-    let mut set = DetectionSet {
-        meta: raw.meta,
-        ..Default::default()
-    };
+pub fn validate_detections(path: &Path, raw: RawResults, opts: DetectionOptions) -> Result<DetectionSet> {
+    let mut set = DetectionSet { meta: raw.meta, ..Default::default() };
     let mut skipped: HashMap<String, usize> = HashMap::new();
     for (token, records) in raw.results {
         let mut dets = Vec::with_capacity(records.len());
@@ -397,18 +313,10 @@ pub fn validate_detections(
         for (i, r) in records.into_iter().enumerate() {
             let loc = || record(&token, i);
             check_token(path, &loc, &token, &r)?;
-            let name = r
-                .detection_name
-                .as_deref()
-                .ok_or_else(|| Error::field(path, loc(), "detection_name", "missing"))?;
+            let name =
+                r.detection_name.as_deref().ok_or_else(|| Error::field(path, loc(), "detection_name", "missing"))?;
             let geom = geom_of(path, &loc, &r)?;
-            let score = score_of(
-                path,
-                &loc,
-                "detection_score",
-                r.detection_score,
-                opts.score_transform,
-            )?;
+            let score = score_of(path, &loc, "detection_score", r.detection_score, opts.score_transform)?;
             let Some(class) = Class::from_name(name) else {
                 if opts.skip_unknown_classes {
                     *skipped.entry(name.to_string()).or_default() += 1;
@@ -419,7 +327,10 @@ pub fn validate_detections(
                     path,
                     loc(),
                     "detection_name",
-                    format!("unknown class {name:?} (known: {}; pass --skip-unknown-classes to skip such boxes)", known_classes()),
+                    format!(
+                        "unknown class {name:?} (known: {}; pass --skip-unknown-classes to skip such boxes)",
+                        known_classes()
+                    ),
                 ));
             };
             let mut extra = r.extra;
@@ -433,13 +344,7 @@ pub fn validate_detections(
             if let Some(v) = r.tracking_id {
                 extra.push(("tracking_id".into(), v));
             }
-            dets.push(Detection {
-                geom,
-                class,
-                score,
-                attribute: r.attribute_name.unwrap_or_default(),
-                extra,
-            });
+            dets.push(Detection { geom, class, score, attribute: r.attribute_name.unwrap_or_default(), extra });
         }
         set.index.insert(token.clone(), set.samples.len());
         set.samples.push((token, dets, n_skipped));
@@ -451,11 +356,7 @@ pub fn validate_detections(
 }
 
 fn known_classes() -> String {
-    Class::ALL
-        .iter()
-        .map(|c| c.name())
-        .collect::<Vec<_>>()
-        .join(", ")
+    Class::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
 }
 
 /// Reads and validates a detection results file.
@@ -489,19 +390,14 @@ pub struct TrackingSet {
 
 /// Validates tracking results. `tracking_name` may be any of the ten classes.
 pub fn validate_tracking(path: &Path, raw: RawResults) -> Result<TrackingSet> {
-    let mut set = TrackingSet {
-        meta: raw.meta,
-        ..Default::default()
-    };
+    let mut set = TrackingSet { meta: raw.meta, ..Default::default() };
     for (token, records) in raw.results {
         let mut boxes = Vec::with_capacity(records.len());
         for (i, r) in records.into_iter().enumerate() {
             let loc = || record(&token, i);
             check_token(path, &loc, &token, &r)?;
-            let name = r
-                .tracking_name
-                .as_deref()
-                .ok_or_else(|| Error::field(path, loc(), "tracking_name", "missing"))?;
+            let name =
+                r.tracking_name.as_deref().ok_or_else(|| Error::field(path, loc(), "tracking_name", "missing"))?;
             let class = Class::from_name(name).ok_or_else(|| {
                 Error::field(
                     path,
@@ -511,13 +407,7 @@ pub fn validate_tracking(path: &Path, raw: RawResults) -> Result<TrackingSet> {
                 )
             })?;
             let geom = geom_of(path, &loc, &r)?;
-            let score = score_of(
-                path,
-                &loc,
-                "tracking_score",
-                r.tracking_score,
-                ScoreTransform::None,
-            )?;
+            let score = score_of(path, &loc, "tracking_score", r.tracking_score, ScoreTransform::None)?;
             let id = match r.tracking_id {
                 Some(Value::String(s)) => s,
                 Some(Value::Number(n)) => n.to_string(),
@@ -565,13 +455,7 @@ pub struct Meta {
 
 impl Meta {
     pub fn lidar(use_camera: bool) -> Self {
-        Meta {
-            use_camera,
-            use_lidar: true,
-            use_radar: false,
-            use_map: false,
-            use_external: false,
-        }
+        Meta { use_camera, use_lidar: true, use_radar: false, use_map: false, use_external: false }
     }
 }
 
@@ -667,8 +551,7 @@ mod tests {
 
     #[test]
     fn reads_boxes_and_keeps_extra_fields() {
-        let s =
-            format!(r#"{{"meta": {{"use_lidar": true}}, "results": {{"a": [{BOX}], "b": []}}}}"#);
+        let s = format!(r#"{{"meta": {{"use_lidar": true}}, "results": {{"a": [{BOX}], "b": []}}}}"#);
         let raw = parse_results(p(), s.as_bytes()).unwrap();
         let set = validate_detections(p(), raw, DetectionOptions::default()).unwrap();
         assert_eq!(set.samples.len(), 2);

@@ -1,1 +1,75 @@
+//! The scenario generator: a seeded nuScenes-format dataroot (the tables the devkit loads, a
+//! custom split) with LIDAR-like detections and camera-like tracklets.
+//!
+//! Every scene draws from its own RNG stream (seed, scene index), so scenes can be generated in
+//! parallel and a dataset is reproduced byte for byte from its options.
 
+mod scene;
+mod write;
+
+use serde::{Deserialize, Serialize};
+
+pub use scene::{generate_scene, SynthScene};
+pub use write::{write_dataroot, Summary};
+
+/// Generator options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SynthConfig {
+    pub seed: u64,
+    pub scenes: usize,
+    pub frames: usize,
+    /// Objects per scene (not all are in range at once).
+    pub objects: usize,
+    /// Scale of the LIDAR detection position noise (1 = about 0.1 m near, 0.5 m at 50 m).
+    pub lidar_noise: f64,
+    /// Scale of the camera tracklet noise (depth noise grows with range).
+    pub camera_noise: f64,
+    /// Probability that a visible object is missed in a frame (occlusion gaps come on top).
+    pub miss_rate: f64,
+    /// Mean number of false-positive detections per frame.
+    pub false_positives: f64,
+    /// nuScenes version folder name and custom split name.
+    pub version: String,
+    pub split: String,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            seed: 0,
+            scenes: 3,
+            frames: 40,
+            objects: 40,
+            lidar_noise: 1.0,
+            camera_noise: 1.0,
+            miss_rate: 0.08,
+            false_positives: 4.0,
+            version: "v1.0-synth".into(),
+            split: "synth_val".into(),
+        }
+    }
+}
+
+impl SynthConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        if self.scenes == 0 || self.frames == 0 {
+            return Err("--scenes and --frames must be at least 1".into());
+        }
+        for (n, v) in [
+            ("--lidar-noise", self.lidar_noise),
+            ("--camera-noise", self.camera_noise),
+            ("--false-positives", self.false_positives),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{n} must be a non-negative number, got {v}"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.miss_rate) {
+            return Err(format!("--miss-rate must be in [0, 1], got {}", self.miss_rate));
+        }
+        if self.version.is_empty() || self.version.contains(['/', '\\']) {
+            return Err(format!("--version must be a folder name, got {:?}", self.version));
+        }
+        Ok(())
+    }
+}

@@ -56,13 +56,8 @@ pub enum UpdateFn {
 }
 
 impl UpdateFn {
-    pub const ALL: [UpdateFn; 5] = [
-        UpdateFn::Overwrite,
-        UpdateFn::Addition,
-        UpdateFn::Max,
-        UpdateFn::Multiplication,
-        UpdateFn::ParallelAddition,
-    ];
+    pub const ALL: [UpdateFn; 5] =
+        [UpdateFn::Overwrite, UpdateFn::Addition, UpdateFn::Max, UpdateFn::Multiplication, UpdateFn::ParallelAddition];
     pub fn name(self) -> &'static str {
         match self {
             UpdateFn::Overwrite => "overwrite",
@@ -157,8 +152,7 @@ pub const CENTER_GATES: ClassTable = ClassTable([
 
 /// Minimum IoU (BEV or 3D) for a valid pair. Small and lenient for small, fast objects;
 /// the nuScenes key frames are 0.5 s apart, so boxes overlap less than at KITTI's 10 Hz.
-pub const IOU_THRESHOLDS: ClassTable =
-    ClassTable([0.01, 0.1, 0.1, 0.01, 0.01, 0.1, 0.1, 0.1, 0.1, 0.01]);
+pub const IOU_THRESHOLDS: ClassTable = ClassTable([0.01, 0.1, 0.1, 0.01, 0.01, 0.1, 0.1, 0.1, 0.1, 0.01]);
 
 /// Minimum GIoU for a valid pair (AB3DMOT uses -0.5 on KITTI for every class).
 pub const GIOU_THRESHOLDS: ClassTable = ClassTable([-0.5; 10]);
@@ -184,15 +178,8 @@ impl TrackerConfig {
             thresholds: None,
         };
         match p {
-            Preset::CountBased => TrackerConfig {
-                max_age: Some(3),
-                ..base
-            },
-            Preset::Cbmot => TrackerConfig {
-                score_decay: 0.2,
-                update: UpdateFn::Multiplication,
-                ..base
-            },
+            Preset::CountBased => TrackerConfig { max_age: Some(3), ..base },
+            Preset::Cbmot => TrackerConfig { score_decay: 0.2, update: UpdateFn::Multiplication, ..base },
         }
     }
 
@@ -220,18 +207,14 @@ impl TrackerConfig {
             }
         }
         if !(0.0..=1.0).contains(&self.score_decay) {
-            return Err(format!(
-                "--score-decay must be in [0, 1], got {}",
-                self.score_decay
-            ));
+            return Err(format!("--score-decay must be in [0, 1], got {}", self.score_decay));
         }
         if self.max_age == Some(0) {
             return Err("--max-age must be at least 1 (or 'unlimited')".into());
         }
         if self.metric == Metric::Mahalanobis && self.motion == Motion::Point {
             return Err(
-                "--metric mahalanobis needs a Kalman filter for its covariance: use --motion kf-ca or kf-cv"
-                    .into(),
+                "--metric mahalanobis needs a Kalman filter for its covariance: use --motion kf-ca or kf-cv".into()
             );
         }
         if let Some(t) = &self.thresholds {
@@ -260,19 +243,10 @@ mod tests {
     #[test]
     fn presets_are_the_papers() {
         let c = TrackerConfig::preset(Preset::CountBased);
-        assert_eq!(
-            (c.max_age, c.score_decay, c.update),
-            (Some(3), 0.0, UpdateFn::Overwrite)
-        );
+        assert_eq!((c.max_age, c.score_decay, c.update), (Some(3), 0.0, UpdateFn::Overwrite));
         let b = TrackerConfig::preset(Preset::Cbmot);
-        assert_eq!(
-            (b.max_age, b.score_decay, b.update),
-            (Some(40), 0.2, UpdateFn::Multiplication)
-        );
-        assert_eq!(
-            (b.min_hits, b.det_th, b.active_th, b.dlt_th),
-            (1, 0.0, 1.0, 0.0)
-        );
+        assert_eq!((b.max_age, b.score_decay, b.update), (Some(40), 0.2, UpdateFn::Multiplication));
+        assert_eq!((b.min_hits, b.det_th, b.active_th, b.dlt_th), (1, 0.0, 1.0, 0.0));
     }
 
     #[test]

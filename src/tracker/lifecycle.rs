@@ -16,12 +16,7 @@ pub fn birth_active(cfg: &TrackerConfig, s: f64, no_tracklets: bool) -> u32 {
 
 /// Decision for an unmatched tracklet whose score has already been decayed to `c`.
 /// `age` is its age before this miss. Returns the new (age, active) or why it dies.
-pub fn coast(
-    cfg: &TrackerConfig,
-    age: u32,
-    active: u32,
-    c: f64,
-) -> Result<(u32, u32), DeathReason> {
+pub fn coast(cfg: &TrackerConfig, age: u32, active: u32, c: f64) -> Result<(u32, u32), DeathReason> {
     if cfg.age_kills() && cfg.max_age.is_some_and(|a| age >= a) {
         return Err(DeathReason::MaxAge);
     }

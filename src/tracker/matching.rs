@@ -74,11 +74,7 @@ fn pair_cost(metric: Metric, threshold: f64, d: &DetView, t: &TrackView) -> Opti
 }
 
 /// Valid pairs per detection, in ascending tracklet index.
-fn candidates(
-    cfg: &TrackerConfig,
-    dets: &[DetView],
-    tracks: &[TrackView],
-) -> Vec<Vec<(usize, f64)>> {
+fn candidates(cfg: &TrackerConfig, dets: &[DetView], tracks: &[TrackView]) -> Vec<Vec<(usize, f64)>> {
     let th = cfg.thresholds();
     // Bucket tracklets by class: pairs of different classes are never valid.
     let mut by_class: [Vec<usize>; 10] = Default::default();
@@ -113,12 +109,7 @@ pub fn associate(cfg: &TrackerConfig, dets: &[DetView], tracks: &[TrackView]) ->
         Matcher::Greedy => greedy(&cands, tracks.len()),
         Matcher::Hungarian => hungarian(&cands, tracks.len()),
     };
-    Association {
-        det_match,
-        det_candidates,
-        track_candidates,
-        candidate_pairs: pairs,
-    }
+    Association { det_match, det_candidates, track_candidates, candidate_pairs: pairs }
 }
 
 /// The reference's greedy assignment (spec §5.6): detections in file order each take the free
@@ -170,10 +161,7 @@ pub fn hungarian(cands: &[Vec<(usize, f64)>], n_tracks: usize) -> Vec<Option<(us
     for (k, &j) in cols.iter().enumerate() {
         col_of[j] = k;
     }
-    let sum: f64 = rows
-        .iter()
-        .flat_map(|&i| cands[i].iter().map(|&(_, c)| c))
-        .sum();
+    let sum: f64 = rows.iter().flat_map(|&i| cands[i].iter().map(|&(_, c)| c)).sum();
     let sentinel = sum + 1.0;
     let (r, c) = (rows.len(), cols.len());
     let mut m = vec![sentinel; r * c];

@@ -88,14 +88,7 @@ pub struct Tracker {
 
 impl Tracker {
     pub fn new(cfg: TrackerConfig) -> Self {
-        Tracker {
-            cfg,
-            tracks: Vec::new(),
-            counter: 0,
-            ts_prev: 0.0,
-            scene: -1,
-            births: 0,
-        }
+        Tracker { cfg, tracks: Vec::new(), counter: 0, ts_prev: 0.0, scene: -1, births: 0 }
     }
 
     pub fn config(&self) -> &TrackerConfig {
@@ -114,11 +107,7 @@ impl Tracker {
     }
 
     /// One frame of the pipeline. Returns the boxes written for this frame, in list order.
-    pub fn step(
-        &mut self,
-        input: FrameInput,
-        mut trace: Option<&mut FrameTrace>,
-    ) -> Vec<OutputBox> {
+    pub fn step(&mut self, input: FrameInput, mut trace: Option<&mut FrameTrace>) -> Vec<OutputBox> {
         // A copy keeps the borrow checker out of the way of `self.counter`; it is a few words.
         let cfg_owned = self.cfg.clone();
         let cfg = &cfg_owned;
@@ -153,10 +142,7 @@ impl Tracker {
                 for k in &old {
                     t.tracklets.push(step_of(
                         k,
-                        StepKind::Died {
-                            reason: DeathReason::EmptyFrame,
-                            candidates: 0,
-                        },
+                        StepKind::Died { reason: DeathReason::EmptyFrame, candidates: 0 },
                         None,
                         Some(k.c),
                         None,
@@ -173,10 +159,7 @@ impl Tracker {
         let motion = cfg.motion;
         let dets = input.detections;
         // §5.2: back-projection of each detection into the previous frame.
-        let offs: Vec<[f64; 2]> = dets
-            .iter()
-            .map(|d| back_projection(d.geom.velocity, tau))
-            .collect();
+        let offs: Vec<[f64; 2]> = dets.iter().map(|d| back_projection(d.geom.velocity, tau)).collect();
         let no_tracklets = self.tracks.is_empty();
 
         // Predict (Kalman: every tracklet, coasting ones too).
@@ -198,9 +181,7 @@ impl Tracker {
                     let ct = [d.geom.translation[0], d.geom.translation[1]];
                     let gate_pos = match motion {
                         // f32(ct) + f32(off), added in f32 (spec §5.4, §14.2).
-                        Motion::Point => {
-                            [ct[0] as f32 + off[0] as f32, ct[1] as f32 + off[1] as f32]
-                        }
+                        Motion::Point => [ct[0] as f32 + off[0] as f32, ct[1] as f32 + off[1] as f32],
                         Motion::KfCa | Motion::KfCv => [ct[0] as f32, ct[1] as f32],
                     };
                     let mut geom = d.geom;
@@ -208,12 +189,7 @@ impl Tracker {
                         geom.translation[0] += off[0];
                         geom.translation[1] += off[1];
                     }
-                    DetView {
-                        class: d.class,
-                        gate_pos,
-                        meas: ct,
-                        geom,
-                    }
+                    DetView { class: d.class, gate_pos, meas: ct, geom }
                 })
                 .collect();
             let track_views: Vec<TrackView> = self
@@ -224,12 +200,7 @@ impl Tracker {
                     let mut geom = k.geom;
                     geom.translation[0] = pos[0];
                     geom.translation[1] = pos[1];
-                    TrackView {
-                        class: k.class,
-                        gate_pos: [pos[0] as f32, pos[1] as f32],
-                        geom,
-                        kf: k.kf.as_ref(),
-                    }
+                    TrackView { class: k.class, gate_pos: [pos[0] as f32, pos[1] as f32], geom, kf: k.kf.as_ref() }
                 })
                 .collect();
             Some(matching::associate(cfg, &det_views, &track_views))
@@ -266,10 +237,7 @@ impl Tracker {
                     id: prev.id,
                     class: d.class,
                     geom,
-                    src: DetRef {
-                        frame: input.index,
-                        index: i as u32,
-                    },
+                    src: DetRef { frame: input.index, index: i as u32 },
                     ct,
                     off: offs[i],
                     kf,
@@ -282,10 +250,7 @@ impl Tracker {
                     let out = is_written(cfg, &k);
                     steps.push(step_of(
                         &k,
-                        StepKind::Matched {
-                            det: i as u32,
-                            cost,
-                        },
+                        StepKind::Matched { det: i as u32, cost },
                         Some(predicted_position(prev)),
                         Some(prev.c),
                         Some(c_hat),
@@ -316,10 +281,7 @@ impl Tracker {
                 id: self.counter,
                 class: d.class,
                 geom: d.geom,
-                src: DetRef {
-                    frame: input.index,
-                    index: i as u32,
-                },
+                src: DetRef { frame: input.index, index: i as u32 },
                 ct,
                 off: offs[i],
                 kf,
@@ -337,10 +299,7 @@ impl Tracker {
                 let out = is_written(cfg, &k);
                 steps.push(step_of(
                     &k,
-                    StepKind::Born {
-                        det: i as u32,
-                        reason,
-                    },
+                    StepKind::Born { det: i as u32, reason },
                     None,
                     None,
                     None,
@@ -422,13 +381,7 @@ impl Tracker {
         self.tracks
             .iter()
             .filter(|k| is_written(&self.cfg, k))
-            .map(|k| OutputBox {
-                id: k.id,
-                class: k.class,
-                score: k.c,
-                geom: k.geom,
-                src: k.src,
-            })
+            .map(|k| OutputBox { id: k.id, class: k.class, score: k.c, geom: k.geom, src: k.src })
             .collect()
     }
 }

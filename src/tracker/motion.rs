@@ -14,15 +14,9 @@ pub fn back_projection(velocity: [f64; 2], tau: f64) -> [f64; 2] {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Kalman {
     /// The reference's constant-acceleration filter: x = [p, v, a] (2-D each), F with τ² (quirk Q7).
-    Ca {
-        x: SVector<f64, 6>,
-        p: SMatrix<f64, 6, 6>,
-    },
+    Ca { x: SVector<f64, 6>, p: SMatrix<f64, 6, 6> },
     /// Constant velocity: x = [p, v].
-    Cv {
-        x: SVector<f64, 4>,
-        p: SMatrix<f64, 4, 4>,
-    },
+    Cv { x: SVector<f64, 4>, p: SMatrix<f64, 4, 4> },
 }
 
 /// Process noise spectral density of the CV model (m²/s³): accelerations of about 1.4 m/s².
@@ -33,16 +27,12 @@ const CV_MEAS_VAR: f64 = 0.25;
 impl Kalman {
     pub fn new_ca(pos: [f64; 2], vel: [f64; 2]) -> Self {
         let x = SVector::<f64, 6>::from([pos[0], pos[1], vel[0], vel[1], 0.0, 0.0]);
-        Kalman::Ca {
-            x,
-            p: SMatrix::<f64, 6, 6>::identity() * 10.0,
-        }
+        Kalman::Ca { x, p: SMatrix::<f64, 6, 6>::identity() * 10.0 }
     }
 
     pub fn new_cv(pos: [f64; 2], vel: [f64; 2]) -> Self {
         let x = SVector::<f64, 4>::from([pos[0], pos[1], vel[0], vel[1]]);
-        let p =
-            SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::from([1.0, 1.0, 10.0, 10.0]));
+        let p = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::from([1.0, 1.0, 10.0, 10.0]));
         Kalman::Cv { x, p }
     }
 
@@ -129,12 +119,7 @@ impl Kalman {
     }
 }
 
-fn joseph_update<const N: usize>(
-    x: &mut SVector<f64, N>,
-    p: &mut SMatrix<f64, N, N>,
-    z: [f64; 2],
-    r: f64,
-) {
+fn joseph_update<const N: usize>(x: &mut SVector<f64, N>, p: &mut SMatrix<f64, N, N>, z: [f64; 2], r: f64) {
     let mut h = SMatrix::<f64, 2, N>::zeros();
     h[(0, 0)] = 1.0;
     h[(1, 1)] = 1.0;
@@ -172,10 +157,7 @@ mod tests {
         k.update([1.0, -1.0]);
         let p = k.position();
         // τ = 0: P = 10 + Q = 11, R = 1 → gain 11/12.
-        assert!(
-            (p[0] - 11.0 / 12.0).abs() < 1e-12 && (p[1] + 11.0 / 12.0).abs() < 1e-12,
-            "{p:?}"
-        );
+        assert!((p[0] - 11.0 / 12.0).abs() < 1e-12 && (p[1] + 11.0 / 12.0).abs() < 1e-12, "{p:?}");
     }
 
     #[test]

@@ -54,10 +54,7 @@ pub enum StepKind {
     /// (0: none was close enough; > 0: it lost them to other tracklets).
     Coasting { candidates: u32 },
     /// Unmatched and deleted.
-    Died {
-        reason: DeathReason,
-        candidates: u32,
-    },
+    Died { reason: DeathReason, candidates: u32 },
 }
 
 /// One tracklet's step.
@@ -121,9 +118,7 @@ pub struct FrameTrace {
 
 impl FrameTrace {
     pub fn births(&self) -> impl Iterator<Item = &TrackletStep> {
-        self.tracklets
-            .iter()
-            .filter(|t| matches!(t.kind, StepKind::Born { .. }))
+        self.tracklets.iter().filter(|t| matches!(t.kind, StepKind::Born { .. }))
     }
     pub fn deaths(&self) -> impl Iterator<Item = &TrackletStep> {
         self.tracklets.iter().filter(|t| t.is_death())

@@ -1,0 +1,352 @@
+//! Writes a generated dataset as a nuScenes dataroot the official devkit loads.
+
+use std::path::Path;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::scene::{token, Det, SynthScene};
+use super::{generate_scene, SynthConfig};
+use crate::data::atomic::write_atomic;
+use crate::data::results::{write_results, Meta};
+use crate::data::Result;
+
+/// A 1×1 greyscale PNG: the devkit insists that the map file exists, and never reads it.
+const PLACEHOLDER_PNG: [u8; 67] = [
+    137, 80, 78, 71, 13, 10, 26, 10, 0, 0, 0, 13, 73, 72, 68, 82, 0, 0, 0, 1, 0, 0, 0, 1, 8, 0, 0, 0, 0, 58, 126, 155,
+    85, 0, 0, 0, 10, 73, 68, 65, 84, 120, 156, 99, 96, 0, 0, 0, 2, 0, 1, 72, 175, 164, 113, 0, 0, 0, 0, 73, 69, 78, 68,
+    174, 66, 96, 130,
+];
+
+const CATEGORIES: [&str; 11] = [
+    "vehicle.car",
+    "vehicle.truck",
+    "vehicle.bus.rigid",
+    "vehicle.trailer",
+    "vehicle.bicycle",
+    "vehicle.motorcycle",
+    "human.pedestrian.adult",
+    "human.pedestrian.child",
+    "movable_object.barrier",
+    "movable_object.trafficcone",
+    "static_object.bicycle_rack",
+];
+
+/// What was generated.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub scenes: usize,
+    pub frames: usize,
+    pub annotations: usize,
+    pub detections: usize,
+    pub camera_boxes: usize,
+}
+
+#[derive(Serialize)]
+struct Info<'a> {
+    version: &'a str,
+    split: &'a str,
+    /// The same split under the key the golden datasets use.
+    eval_set: &'a str,
+    scenes: Vec<&'a str>,
+    generator: &'a SynthConfig,
+}
+
+struct Globals {
+    log: String,
+    map: String,
+    sensor: String,
+    calib: String,
+    categories: Vec<String>,
+}
+
+fn tables<W: std::io::Write + ?Sized>(w: &mut W, items: impl Iterator<Item = impl Serialize>) -> std::io::Result<()> {
+    w.write_all(b"[")?;
+    for (i, it) in items.enumerate() {
+        if i > 0 {
+            w.write_all(b",\n")?;
+        }
+        serde_json::to_writer(&mut *w, &it)?;
+    }
+    w.write_all(b"]\n")
+}
+
+fn write_table<T: Serialize>(dir: &Path, name: &str, items: impl Iterator<Item = T>) -> Result<()> {
+    write_atomic(&dir.join(format!("{name}.json")), |w| tables(w, items))
+}
+
+#[derive(Serialize)]
+struct DetOut<'a> {
+    sample_token: &'a str,
+    translation: [f64; 3],
+    size: [f64; 3],
+    rotation: [f64; 4],
+    velocity: [f64; 2],
+    detection_name: &'a str,
+    detection_score: f64,
+    attribute_name: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tracking_name: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tracking_score: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tracking_id: Option<u64>,
+}
+
+fn det_out<'a>(tok: &'a str, d: &'a Det, cam_id: Option<u64>) -> DetOut<'a> {
+    DetOut {
+        sample_token: tok,
+        translation: d.translation,
+        size: d.size,
+        rotation: d.rotation,
+        velocity: d.velocity,
+        detection_name: d.class.name(),
+        detection_score: d.score,
+        attribute_name: d.attribute,
+        tracking_name: cam_id.map(|_| d.class.name()),
+        tracking_score: cam_id.map(|_| d.score),
+        tracking_id: cam_id,
+    }
+}
+
+/// Generates and writes a dataset into `dir`.
+pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
+    let scenes: Vec<SynthScene> = (0..cfg.scenes).into_par_iter().map(|k| generate_scene(cfg, k)).collect();
+    let mut grng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5EED_CB30_7000_0001);
+    let g = Globals {
+        log: token(&mut grng),
+        map: token(&mut grng),
+        sensor: token(&mut grng),
+        calib: token(&mut grng),
+        categories: CATEGORIES.iter().map(|_| token(&mut grng)).collect(),
+    };
+    let cat_token = |name: &str| -> &str {
+        let k = CATEGORIES.iter().position(|c| *c == name).expect("generator uses known categories");
+        &g.categories[k]
+    };
+    let tdir = dir.join(&cfg.version);
+    std::fs::create_dir_all(&tdir).map_err(|e| crate::data::Error::io(&tdir, e))?;
+    let mdir = dir.join("maps");
+    std::fs::create_dir_all(&mdir).map_err(|e| crate::data::Error::io(&mdir, e))?;
+    write_atomic(&mdir.join("synthetic.png"), |w| w.write_all(&PLACEHOLDER_PNG))?;
+
+    use serde_json::json;
+    write_table(&tdir, "attribute", std::iter::empty::<()>())?;
+    write_table(&tdir, "visibility", std::iter::empty::<()>())?;
+    write_table(
+        &tdir,
+        "category",
+        CATEGORIES
+            .iter()
+            .enumerate()
+            .map(|(i, c)| json!({"token": g.categories[i], "name": c, "description": "synthetic", "index": i})),
+    )?;
+    write_table(
+        &tdir,
+        "sensor",
+        std::iter::once(json!({"token": g.sensor, "channel": "LIDAR_TOP", "modality": "lidar"})),
+    )?;
+    write_table(
+        &tdir,
+        "calibrated_sensor",
+        std::iter::once(
+            json!({"token": g.calib, "sensor_token": g.sensor, "translation": [0.94, 0.0, 1.84], "rotation": [1.0, 0.0, 0.0, 0.0], "camera_intrinsic": []}),
+        ),
+    )?;
+    write_table(
+        &tdir,
+        "log",
+        std::iter::once(
+            json!({"token": g.log, "logfile": "synthetic-log", "vehicle": "synth", "date_captured": "2018-08-01", "location": "synthetic"}),
+        ),
+    )?;
+    write_table(
+        &tdir,
+        "map",
+        std::iter::once(
+            json!({"token": g.map, "log_tokens": [g.log], "category": "semantic_prior", "filename": "maps/synthetic.png"}),
+        ),
+    )?;
+    write_table(
+        &tdir,
+        "scene",
+        scenes.iter().map(|s| {
+            json!({"token": s.token, "log_token": g.log, "nbr_samples": s.samples.len(),
+                "first_sample_token": s.samples[0].token, "last_sample_token": s.samples[s.samples.len() - 1].token,
+                "name": s.name, "description": "synthetic scene"})
+        }),
+    )?;
+    let prev_next = |s: &SynthScene, i: usize, f: &dyn Fn(usize) -> String| -> (String, String) {
+        (if i > 0 { f(i - 1) } else { String::new() }, if i + 1 < s.samples.len() { f(i + 1) } else { String::new() })
+    };
+    write_table(
+        &tdir,
+        "sample",
+        scenes.iter().flat_map(|s| {
+            s.samples.iter().enumerate().map(move |(i, x)| {
+                let (p, n) = prev_next(s, i, &|k| s.samples[k].token.clone());
+                json!({"token": x.token, "timestamp": x.timestamp, "prev": p, "next": n, "scene_token": s.token})
+            })
+        }),
+    )?;
+    let calib = g.calib.as_str();
+    write_table(
+        &tdir,
+        "sample_data",
+        scenes.iter().flat_map(|s| {
+            s.samples.iter().enumerate().map(move |(i, x)| {
+                let (p, n) = prev_next(s, i, &|k| s.samples[k].sd_token.clone());
+                json!({"token": x.sd_token, "sample_token": x.token, "ego_pose_token": x.ego_token,
+                    "calibrated_sensor_token": calib, "timestamp": x.timestamp, "fileformat": "pcd", "is_key_frame": true,
+                    "height": 0, "width": 0, "filename": format!("samples/LIDAR_TOP/{}.pcd.bin", x.sd_token), "prev": p, "next": n})
+            })
+        }),
+    )?;
+    write_table(
+        &tdir,
+        "ego_pose",
+        scenes.iter().flat_map(|s| {
+            s.samples.iter().map(|x| {
+                json!({"token": x.ego_token, "timestamp": x.timestamp, "translation": x.ego,
+                    "rotation": crate::geometry::yaw_quat(x.ego_yaw)})
+            })
+        }),
+    )?;
+    write_table(
+        &tdir,
+        "instance",
+        scenes.iter().flat_map(|s| {
+            s.instances.iter().map(|i| {
+                json!({"token": i.token, "category_token": cat_token(i.category), "nbr_annotations": i.n_anns,
+                    "first_annotation_token": i.first_ann, "last_annotation_token": i.last_ann})
+            })
+        }),
+    )?;
+    #[derive(Serialize)]
+    struct AnnOut<'a> {
+        token: &'a str,
+        sample_token: &'a str,
+        instance_token: &'a str,
+        attribute_tokens: [(); 0],
+        translation: [f64; 3],
+        size: [f64; 3],
+        rotation: [f64; 4],
+        prev: &'a str,
+        next: &'a str,
+        num_lidar_pts: i64,
+        num_radar_pts: i64,
+    }
+    let names: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
+    write_atomic(&tdir.join("splits.json"), |w| {
+        serde_json::to_writer(&mut *w, &json!({ cfg.split.clone(): names }))?;
+        w.write_all(b"\n")
+    })?;
+
+    // The three large files are independent: write them concurrently.
+    let (r_ann, (r_det, r_cam)) = rayon::join(
+        || -> Result<()> {
+            write_table(
+                &tdir,
+                "sample_annotation",
+                scenes.iter().flat_map(|s| {
+                    s.samples.iter().flat_map(move |x| {
+                        x.anns.iter().map(move |a| AnnOut {
+                            token: &a.token,
+                            sample_token: &x.token,
+                            instance_token: &s.instances[a.instance].token,
+                            attribute_tokens: [],
+                            translation: a.translation,
+                            size: a.size,
+                            rotation: a.rotation,
+                            prev: &a.prev,
+                            next: &a.next,
+                            num_lidar_pts: a.num_lidar_pts,
+                            num_radar_pts: a.num_radar_pts,
+                        })
+                    })
+                }),
+            )?;
+            Ok(())
+        },
+        || {
+            rayon::join(
+                || {
+                    write_atomic(&dir.join("detections.json"), |w| {
+                        write_results(
+                            w,
+                            scenes.iter().flat_map(|s| {
+                                s.samples
+                                    .iter()
+                                    .map(|x| (x.token.as_str(), x.dets.iter().map(|d| det_out(&x.token, d, None))))
+                            }),
+                            &Meta::lidar(false),
+                        )
+                    })
+                },
+                || {
+                    let cam_meta = Meta {
+                        use_camera: true,
+                        use_lidar: false,
+                        use_radar: false,
+                        use_map: false,
+                        use_external: false,
+                    };
+                    write_atomic(&dir.join("camera_tracks.json"), |w| {
+                        write_results(
+                            w,
+                            scenes.iter().flat_map(|s| {
+                                s.samples.iter().map(|x| {
+                                    (x.token.as_str(), x.cams.iter().map(|c| det_out(&x.token, &c.det, Some(c.id))))
+                                })
+                            }),
+                            &cam_meta,
+                        )
+                    })
+                },
+            )
+        },
+    );
+    r_ann?;
+    r_det?;
+    r_cam?;
+    write_atomic(&dir.join("frames.json"), |w| {
+        w.write_all(b"{\"frames\": [")?;
+        let mut first_item = true;
+        for s in &scenes {
+            for (i, x) in s.samples.iter().enumerate() {
+                if !first_item {
+                    w.write_all(b", ")?;
+                }
+                first_item = false;
+                serde_json::to_writer(
+                    &mut *w,
+                    &json!({"token": x.token, "timestamp": (x.timestamp as f64) * 1e-6, "first": i == 0}),
+                )?;
+            }
+        }
+        w.write_all(b"]}\n")
+    })?;
+    write_atomic(&dir.join("synth_info.json"), |w| {
+        serde_json::to_writer_pretty(
+            &mut *w,
+            &Info {
+                version: &cfg.version,
+                split: &cfg.split,
+                eval_set: &cfg.split,
+                scenes: names.clone(),
+                generator: cfg,
+            },
+        )?;
+        w.write_all(b"\n")
+    })?;
+
+    Ok(Summary {
+        scenes: scenes.len(),
+        frames: scenes.iter().map(|s| s.samples.len()).sum(),
+        annotations: scenes.iter().flat_map(|s| &s.samples).map(|x| x.anns.len()).sum(),
+        detections: scenes.iter().flat_map(|s| &s.samples).map(|x| x.dets.len()).sum(),
+        camera_boxes: scenes.iter().flat_map(|s| &s.samples).map(|x| x.cams.len()).sum(),
+    })
+}
