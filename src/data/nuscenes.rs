@@ -133,6 +133,7 @@ fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -
 
 /// The samples of a split in processing order: the sample table order (as the reference), each
 /// scene's samples checked to be contiguous, chained by `next` and in time order.
+#[derive(Debug)]
 pub struct SplitSamples {
     pub frames: Vec<FrameMeta>,
     /// Timestamps in µs, parallel to `frames`.
