@@ -185,5 +185,8 @@ fn regex_like_position(e: &str) -> bool {
     let mut parts = rest.splitn(3, ':');
     let line = parts.next().unwrap_or("");
     let col = parts.next().unwrap_or("");
-    !line.is_empty() && line.chars().all(|c| c.is_ascii_digit()) && !col.is_empty() && col.chars().all(|c| c.is_ascii_digit())
+    !line.is_empty()
+        && line.chars().all(|c| c.is_ascii_digit())
+        && !col.is_empty()
+        && col.chars().all(|c| c.is_ascii_digit())
 }

@@ -13,7 +13,11 @@ use cbmot::synth::{write_dataroot, SynthConfig};
 fn spec(root: &Path, dets: &Path) -> InputSpec {
     InputSpec {
         detections: dets.to_owned(),
-        frames: FrameSource::NuScenes { dataroot: root.to_owned(), version: "v1.0-synth".into(), split: "synth_val".into() },
+        frames: FrameSource::NuScenes {
+            dataroot: root.to_owned(),
+            version: "v1.0-synth".into(),
+            split: "synth_val".into(),
+        },
         options: DetectionOptions::default(),
         missing: MissingFrames::Error,
     }
@@ -87,10 +91,16 @@ fn bundled_demo_is_regenerated_byte_for_byte() {
     // `cbmot synth --out data/demo` with every option at its default.
     write_dataroot(dir.path(), &SynthConfig::default()).unwrap();
     let (ours, theirs) = (files(dir.path()), files(&demo));
-    let rel = |v: &[std::path::PathBuf], base: &Path| v.iter().map(|p| p.strip_prefix(base).unwrap().to_owned()).collect::<Vec<_>>();
+    let rel = |v: &[std::path::PathBuf], base: &Path| {
+        v.iter().map(|p| p.strip_prefix(base).unwrap().to_owned()).collect::<Vec<_>>()
+    };
     assert_eq!(rel(&ours, dir.path()), rel(&theirs, &demo));
     for (a, b) in ours.iter().zip(&theirs) {
-        assert!(std::fs::read(a).unwrap() == std::fs::read(b).unwrap(), "{} differs; regenerate with `cargo run --release -- synth --out data/demo`", b.display());
+        assert!(
+            std::fs::read(a).unwrap() == std::fs::read(b).unwrap(),
+            "{} differs; regenerate with `cargo run --release -- synth --out data/demo`",
+            b.display()
+        );
     }
     let total: u64 = theirs.iter().map(|p| p.metadata().unwrap().len()).sum();
     assert!(total < 5_000_000, "demo is {total} bytes");
@@ -118,7 +128,7 @@ fn custom_split_from_splits_json() {
     let order = cbmot::data::nuscenes::split_samples(&root, "v0-synthetic", "my_split").unwrap();
     assert_eq!(order.frames.iter().filter(|f| f.first).count(), 3);
     // µs → s per frame as the reference converts.
-    assert_eq!(order.frames[0].timestamp, 1533000000001057i64 as f64 * 1e-6);
+    assert_eq!(order.frames[0].timestamp, std::hint::black_box(1533000000001057i64) as f64 * 1e-6);
     let e = cbmot::data::nuscenes::split_samples(&root, "v0-synthetic", "nope").unwrap_err().to_string();
     assert!(e.contains("no split named \"nope\"") && e.contains("my_split"), "{e}");
 }

@@ -109,7 +109,8 @@ struct ObjSpec {
 }
 
 /// (class, share, nuScenes category, size w l h, typical speed m/s, moving share)
-const MIX: [(Class, f64, &str, [f64; 3], f64, f64); 9] = [
+type ClassMix = (Class, f64, &'static str, [f64; 3], f64, f64);
+const MIX: [ClassMix; 9] = [
     (Class::Car, 0.40, "vehicle.car", [1.95, 4.6, 1.7], 8.0, 0.6),
     (Class::Pedestrian, 0.22, "human.pedestrian.adult", [0.65, 0.7, 1.75], 1.3, 0.8),
     (Class::Truck, 0.08, "vehicle.truck", [2.5, 7.0, 3.0], 7.0, 0.5),
@@ -415,7 +416,7 @@ fn random_fp(rng: &mut ChaCha8Rng, ego: &Ego, i: usize, unit: &Normal<f64>) -> D
     }
 }
 
-fn pick_class(rng: &mut ChaCha8Rng) -> (Class, f64, &'static str, [f64; 3], f64, f64) {
+fn pick_class(rng: &mut ChaCha8Rng) -> ClassMix {
     let x: f64 = rng.gen();
     let mut acc = 0.0;
     for m in MIX {

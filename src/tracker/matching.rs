@@ -210,6 +210,6 @@ mod tests {
     fn f32_gate_boundary() {
         // A pair a hair over 1 m in f64 but exactly 1 m in f32 is inside the 1 m gate.
         let d = center_distance_f32([1000.0f32, 500.0], [1001.0000001f64 as f32, 500.0]);
-        assert!(!(d > 1.0f32));
+        assert!(d <= 1.0f32);
     }
 }

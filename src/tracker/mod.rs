@@ -435,13 +435,12 @@ fn step_of(
     }
 }
 
+/// A consumer of each frame's trace and written boxes.
+pub type TraceSink<'a> = dyn FnMut(&FrameTrace, &[OutputBox]) + 'a;
+
 /// Runs a tracker over an ordered frame list, collecting the written boxes per frame.
 /// `on_trace` sees every frame's trace when given.
-pub fn run(
-    cfg: &TrackerConfig,
-    frames: &[Frame],
-    mut on_trace: Option<&mut dyn FnMut(&FrameTrace, &[OutputBox])>,
-) -> Vec<Vec<OutputBox>> {
+pub fn run(cfg: &TrackerConfig, frames: &[Frame], mut on_trace: Option<&mut TraceSink>) -> Vec<Vec<OutputBox>> {
     let mut tracker = Tracker::new(cfg.clone());
     let mut trace = FrameTrace::default();
     frames

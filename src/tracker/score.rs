@@ -57,7 +57,8 @@ mod tests {
         }
         assert_eq!(c, 0.20000000000000004);
         assert!(c > 0.2);
-        assert!(0.5 - 3.0 * 0.1 < 0.2);
+        let k = std::hint::black_box(3.0);
+        assert!(0.5 - k * 0.1 < 0.2);
     }
 
     #[test]

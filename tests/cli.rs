@@ -1,0 +1,113 @@
+//! The binary as a user runs it.
+
+mod common;
+
+use std::process::Command;
+
+fn cbmot() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cbmot"));
+    c.current_dir(common::root());
+    c
+}
+
+#[test]
+fn track_on_the_demo_writes_a_valid_submission() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tracks.json");
+    let o = cbmot().args(["track", "--quiet", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = String::from_utf8_lossy(&o.stderr);
+    assert!(summary.contains("120 frames") && summary.contains("IDs written"), "{summary}");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(v["results"].as_object().unwrap().len(), 120);
+    assert_eq!(v["meta"]["use_lidar"], true);
+    assert_eq!(v["meta"]["use_camera"], false);
+    let b = &v["results"].as_object().unwrap().values().find(|l| !l.as_array().unwrap().is_empty()).unwrap()[0];
+    let keys: Vec<&str> = b.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    let mut expected = vec![
+        "sample_token",
+        "translation",
+        "size",
+        "rotation",
+        "velocity",
+        "tracking_id",
+        "tracking_name",
+        "tracking_score",
+    ];
+    expected.sort();
+    let mut keys_sorted = keys.clone();
+    keys_sorted.sort();
+    assert_eq!(keys_sorted, expected);
+    assert!(b["tracking_id"].is_string());
+    // No temporary file is left beside the output.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn print_config_shows_preset_with_overrides() {
+    let o =
+        cbmot().args(["track", "--preset", "count-based", "--score-decay", "0.1", "--print-config"]).output().unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["max_age"], 3);
+    assert_eq!(v["score_decay"], 0.1);
+    assert_eq!(v["update"], "overwrite");
+    let o = cbmot().args(["track", "--max-age", "unlimited", "--print-config"]).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["max_age"], serde_json::Value::Null);
+    assert_eq!(v["update"], "multiplication");
+}
+
+#[test]
+fn bad_input_fails_with_a_message_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames =
+        common::write(dir.path(), "frames.json", r#"{"frames": [{"token": "a", "timestamp": 1.0, "first": true}]}"#);
+    let dets = common::write(dir.path(), "dets.json", r#"{"results": {"a": [{"translation": [1, 2]}]}}"#);
+    let out = dir.path().join("tracks.json");
+    let o = cbmot()
+        .args(["track", "--quiet", "--frames"])
+        .arg(&frames)
+        .arg("--detections")
+        .arg(&dets)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("dets.json: sample a, record 0"), "{e}");
+    assert!(!out.exists());
+    let o = cbmot().args(["track", "--score-decay", "nan", "--print-config"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--score-decay"));
+}
+
+#[test]
+fn synth_writes_a_dataroot_that_track_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("ds");
+    let o =
+        cbmot().args(["synth", "--scenes", "2", "--frames", "6", "--seed", "3", "--out"]).arg(&root).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "detections.json",
+        "camera_tracks.json",
+        "frames.json",
+        "synth_info.json",
+        "maps/synthetic.png",
+        "v1.0-synth/sample.json",
+        "v1.0-synth/splits.json",
+    ] {
+        assert!(root.join(f).is_file(), "{f}");
+    }
+    let o = cbmot()
+        .args(["track", "--quiet", "--dataroot"])
+        .arg(&root)
+        .arg("--out")
+        .arg(dir.path().join("t.json"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("12 frames"));
+}
