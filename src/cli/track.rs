@@ -8,9 +8,9 @@ use anyhow::Result;
 use clap::Args;
 
 use super::args::{InputArgs, TrackerArgs};
-use crate::data::output::write_tracking;
+use crate::data::output::TrackingWriter;
 use crate::data::results::Meta;
-use crate::tracker::{FrameInput, Preset, Tracker};
+use crate::tracker::{FrameInput, OutputBox, Preset, Tracker};
 
 #[derive(Args, Debug)]
 pub struct TrackArgs {
@@ -24,6 +24,9 @@ pub struct TrackArgs {
     /// Print the effective tracker configuration as JSON and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Load and validate the input, then stop (checks a file; the baseline of the benchmark).
+    #[arg(long)]
+    pub parse_only: bool,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -41,28 +44,54 @@ pub fn run(a: TrackArgs) -> Result<()> {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
     }
     let frames = input.frames;
+    if a.parse_only {
+        let n_det: usize = frames.iter().map(|f| f.detections.len()).sum();
+        eprintln!("{} frames, {} detections: valid, {:.2} s", frames.len(), n_det, t0.elapsed().as_secs_f64());
+        return Ok(());
+    }
+    let t_loaded = t0.elapsed().as_secs_f64();
     let bar = super::progress(frames.len() as u64, a.quiet, "tracking");
     let mut tracker = Tracker::new(cfg);
-    let mut outputs = Vec::with_capacity(frames.len());
+    let mut writer = TrackingWriter::create(&a.out, Meta::lidar(false))?;
     // Distinct written IDs, counted per scene (IDs restart in every scene).
-    let (mut written_ids, mut scene_ids) = (0usize, HashSet::new());
-    for (i, f) in frames.iter().enumerate() {
-        if f.first {
-            written_ids += scene_ids.len();
-            scene_ids.clear();
+    let (mut written_ids, mut scene_ids, mut n_box) = (0usize, HashSet::new(), 0usize);
+    // Writing overlaps tracking: the tracker sends each frame's boxes to a writer thread.
+    let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<OutputBox>)>(1024);
+    let frames_ref = &frames;
+    let (written, t_tracked) = std::thread::scope(|s| {
+        let w = s.spawn(move || -> crate::data::Result<()> {
+            for (i, out) in rx {
+                writer.frame(&frames_ref[i].token, &out)?;
+            }
+            writer.finish()
+        });
+        for (i, f) in frames.iter().enumerate() {
+            if f.first {
+                written_ids += scene_ids.len();
+                scene_ids.clear();
+            }
+            let out = tracker.step(FrameInput::from_frame(i, f), None);
+            scene_ids.extend(out.iter().map(|b| b.id));
+            n_box += out.len();
+            if tx.send((i, out)).is_err() {
+                break; // the writer failed; its error is reported below
+            }
+            if i % 64 == 0 {
+                bar.set_position(i as u64);
+            }
         }
-        let out = tracker.step(FrameInput::from_frame(i, f), None);
-        scene_ids.extend(out.iter().map(|b| b.id));
-        outputs.push(out);
-        if i % 64 == 0 {
-            bar.set_position(i as u64);
-        }
-    }
+        drop(tx);
+        let t_tracked = t0.elapsed().as_secs_f64();
+        (w.join().expect("writer thread"), t_tracked)
+    });
+    written?;
     written_ids += scene_ids.len();
     bar.finish_and_clear();
-    write_tracking(&a.out, &frames, &outputs, Meta::lidar(false))?;
+    if std::env::var_os("CBMOT_TIMING").is_some() {
+        let end = t0.elapsed().as_secs_f64();
+        eprintln!("timing: load {t_loaded:.2} s, track {:.2} s, write (after tracking) {:.2} s", t_tracked - t_loaded, end - t_tracked);
+    }
     let n_det: usize = frames.iter().map(|f| f.detections.len()).sum();
-    let n_box: usize = outputs.iter().map(|o| o.len()).sum();
     eprintln!(
         "{} frames, {} detections, {} tracklets born, {} IDs written, {} boxes, {:.2} s → {}",
         frames.len(),

@@ -2,45 +2,86 @@
 
 use std::path::Path;
 
-use super::atomic::write_atomic;
-use super::error::Result;
+use super::atomic::{write_atomic, AtomicFile};
+use super::error::{Error, Result};
 use super::results::{write_results, Meta, TrackingOut};
 use crate::detections::Frame;
 use crate::tracker::OutputBox;
 
 /// Writes one entry per frame, in frame order, boxes in list order.
 pub fn write_tracking(path: &Path, frames: &[Frame], outputs: &[Vec<OutputBox>], meta: Meta) -> Result<()> {
-    write_atomic(path, |w| write_tracking_to(w, frames, outputs, meta))
+    let mut w = TrackingWriter::create(path, meta)?;
+    for (f, out) in frames.iter().zip(outputs) {
+        w.frame(&f.token, out)?;
+    }
+    w.finish()
 }
 
-pub fn write_tracking_to(
-    w: &mut dyn std::io::Write,
-    frames: &[Frame],
-    outputs: &[Vec<OutputBox>],
+pub fn write_tracking_to(w: &mut dyn std::io::Write, frames: &[Frame], outputs: &[Vec<OutputBox>], meta: Meta) -> std::io::Result<()> {
+    let mut s = TrackingStream::new(meta);
+    for (f, out) in frames.iter().zip(outputs) {
+        s.frame(w, &f.token, out)?;
+    }
+    s.finish(w)
+}
+
+/// The submission format written frame by frame.
+struct TrackingStream {
     meta: Meta,
-) -> std::io::Result<()> {
-    use std::fmt::Write as _;
-    let mut id = String::with_capacity(12);
-    w.write_all(b"{\"results\": {")?;
-    for (k, (f, out)) in frames.iter().zip(outputs).enumerate() {
-        if k > 0 {
-            w.write_all(b", ")?;
-        }
-        serde_json::to_writer(&mut *w, &f.token)?;
+    frames: usize,
+    id: String,
+}
+
+impl TrackingStream {
+    fn new(meta: Meta) -> Self {
+        TrackingStream { meta, frames: 0, id: String::with_capacity(12) }
+    }
+
+    fn frame(&mut self, w: &mut dyn std::io::Write, token: &str, out: &[OutputBox]) -> std::io::Result<()> {
+        use std::fmt::Write as _;
+        w.write_all(if self.frames == 0 { b"{\"results\": {" } else { b", " })?;
+        self.frames += 1;
+        serde_json::to_writer(&mut *w, token)?;
         w.write_all(b": [")?;
         for (n, b) in out.iter().enumerate() {
             if n > 0 {
                 w.write_all(b", ")?;
             }
-            id.clear();
-            let _ = write!(id, "{}", b.id);
-            serde_json::to_writer(&mut *w, &TrackingOut::new(&f.token, &b.geom, &id, b.class, b.score))?;
+            self.id.clear();
+            let _ = write!(self.id, "{}", b.id);
+            serde_json::to_writer(&mut *w, &TrackingOut::new(token, &b.geom, &self.id, b.class, b.score))?;
         }
-        w.write_all(b"]")?;
+        w.write_all(b"]")
     }
-    w.write_all(b"}, \"meta\": ")?;
-    serde_json::to_writer(&mut *w, &meta)?;
-    w.write_all(b"}\n")
+
+    fn finish(self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        w.write_all(if self.frames == 0 { b"{\"results\": {}, \"meta\": " } else { b"}, \"meta\": " })?;
+        serde_json::to_writer(&mut *w, &self.meta)?;
+        w.write_all(b"}\n")
+    }
+}
+
+/// A tracking-results file written frame by frame; it appears only on [`TrackingWriter::finish`].
+pub struct TrackingWriter {
+    file: AtomicFile,
+    stream: TrackingStream,
+}
+
+impl TrackingWriter {
+    pub fn create(path: &Path, meta: Meta) -> Result<Self> {
+        Ok(TrackingWriter { file: AtomicFile::create(path)?, stream: TrackingStream::new(meta) })
+    }
+
+    pub fn frame(&mut self, token: &str, out: &[OutputBox]) -> Result<()> {
+        let tmp = self.file.temp_path().to_owned();
+        self.stream.frame(self.file.writer(), token, out).map_err(|e| Error::io(&tmp, e))
+    }
+
+    pub fn finish(mut self) -> Result<()> {
+        let tmp = self.file.temp_path().to_owned();
+        self.stream.finish(self.file.writer()).map_err(|e| Error::io(&tmp, e))?;
+        self.file.commit()
+    }
 }
 
 /// Writes detections back as a detection results file (extras carried through).

@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""cbmot benchmarks: whole-process wall time and peak memory, with baselines measured in the same run.
+
+Usage: python3 scripts/bench.py [synth|track|all] [--runs N] [--dir bench-out]
+
+`synth` times `cbmot synth` on the 150 scenes x 40 frames x ~200 detections set.
+`track` times `cbmot track` on that set against `cbmot track --parse-only` (reading, parsing and
+validating the same detections file), with the output on the working disk and on tmpfs.
+Each figure is the median of N runs (default 3) after one warm-up run, so the input is in the page cache.
+"""
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BIN = os.path.join(ROOT, "target", "release", "cbmot")
+BIG = ["--scenes", "150", "--frames", "40", "--objects", "500", "--false-positives", "10"]
+
+
+def run(cmd):
+    """Runs cmd, returns (seconds, peak RSS in MB)."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, ru = os.wait4(p.pid, 0)
+    dt = time.perf_counter() - t0
+    err = p.stderr.read().decode()
+    if os.waitstatus_to_exitcode(status) != 0:
+        sys.exit(f"failed: {' '.join(cmd)}\n{err}")
+    return dt, ru.ru_maxrss / 1024.0
+
+
+def measure(name, cmd, runs):
+    run(cmd)  # warm-up: page cache, lazy allocations
+    res = [run(cmd) for _ in range(runs)]
+    t = statistics.median(r[0] for r in res)
+    m = max(r[1] for r in res)
+    print(f"  {name:<44} {t:7.2f} s   peak {m:7.0f} MB   (runs: {', '.join(f'{r[0]:.2f}' for r in res)})")
+    return t, m
+
+
+def ensure_big(d):
+    root = os.path.join(d, "synth150")
+    if not os.path.exists(os.path.join(root, "synth_info.json")):
+        subprocess.check_call([BIN, "synth", "--out", root] + BIG, stderr=subprocess.DEVNULL)
+    return root
+
+
+def bench_synth(d, runs):
+    print("synth: 150 scenes x 40 frames, --objects 500 --false-positives 10")
+    out = os.path.join(d, "synth150-timing")
+    t, _ = measure("cbmot synth " + " ".join(BIG), [BIN, "synth", "--out", out] + BIG, runs)
+    size = sum(os.path.getsize(os.path.join(dp, f)) for dp, _, fs in os.walk(out) for f in fs)
+    dets = os.path.getsize(os.path.join(out, "detections.json"))
+    print(f"  output {size / 1e6:.0f} MB in all, detections.json {dets / 1e6:.0f} MB")
+
+
+def bench_track(d, runs):
+    root = ensure_big(d)
+    dets = os.path.getsize(os.path.join(root, "detections.json"))
+    print(f"track: {root} (detections.json {dets / 1e6:.0f} MB)")
+    base, _ = measure("baseline: cbmot track --parse-only", [BIN, "track", "--dataroot", root, "--parse-only"], runs)
+    t_disk, m = measure("cbmot track (output on the working disk)", [BIN, "track", "-q", "--dataroot", root, "--out", os.path.join(d, "tracks.json")], runs)
+    shm = "/dev/shm" if os.path.isdir("/dev/shm") else d
+    t_shm, _ = measure(f"cbmot track (output on {shm})", [BIN, "track", "-q", "--dataroot", root, "--out", os.path.join(shm, "cbmot-bench-tracks.json")], runs)
+    print(f"  ratio track / parse: {t_disk / base:.2f} (disk), {t_shm / base:.2f} ({shm}); peak memory {m:.0f} MB")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "all"])
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--dir", default=os.path.join(ROOT, "bench-out"))
+    a = ap.parse_args()
+    os.makedirs(a.dir, exist_ok=True)
+    subprocess.check_call(["cargo", "build", "--release", "--quiet"], cwd=ROOT)
+    print(f"machine: {os.cpu_count()} cores; cbmot {subprocess.check_output([BIN, '--version']).decode().strip()}")
+    if a.what in ("synth", "all"):
+        bench_synth(a.dir, a.runs)
+    if a.what in ("track", "all"):
+        bench_track(a.dir, a.runs)
+
+
+if __name__ == "__main__":
+    main()
