@@ -89,7 +89,11 @@ pub fn run(a: TrackArgs) -> Result<()> {
     bar.finish_and_clear();
     if std::env::var_os("CBMOT_TIMING").is_some() {
         let end = t0.elapsed().as_secs_f64();
-        eprintln!("timing: load {t_loaded:.2} s, track {:.2} s, write (after tracking) {:.2} s", t_tracked - t_loaded, end - t_tracked);
+        eprintln!(
+            "timing: load {t_loaded:.2} s, track {:.2} s, write (after tracking) {:.2} s",
+            t_tracked - t_loaded,
+            end - t_tracked
+        );
     }
     let n_det: usize = frames.iter().map(|f| f.detections.len()).sum();
     eprintln!(

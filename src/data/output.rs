@@ -17,7 +17,12 @@ pub fn write_tracking(path: &Path, frames: &[Frame], outputs: &[Vec<OutputBox>],
     w.finish()
 }
 
-pub fn write_tracking_to(w: &mut dyn std::io::Write, frames: &[Frame], outputs: &[Vec<OutputBox>], meta: Meta) -> std::io::Result<()> {
+pub fn write_tracking_to(
+    w: &mut dyn std::io::Write,
+    frames: &[Frame],
+    outputs: &[Vec<OutputBox>],
+    meta: Meta,
+) -> std::io::Result<()> {
     let mut s = TrackingStream::new(meta);
     for (f, out) in frames.iter().zip(outputs) {
         s.frame(w, &f.token, out)?;
