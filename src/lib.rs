@@ -8,6 +8,7 @@ pub mod assignment;
 pub mod cli;
 pub mod data;
 pub mod detections;
+pub mod eval;
 pub mod geometry;
 pub mod synth;
 pub mod tracker;

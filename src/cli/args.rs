@@ -48,10 +48,12 @@ pub struct InputArgs {
     pub missing_frames_empty: bool,
 }
 
+/// `synth_info.json` of a generated dataroot (`split`, or `eval_set` as the golden datasets name it).
 #[derive(serde::Deserialize)]
 struct SynthInfo {
     version: String,
-    split: String,
+    split: Option<String>,
+    eval_set: Option<String>,
 }
 
 impl InputArgs {
@@ -88,7 +90,9 @@ impl InputArgs {
                     format!("{}: no --version/--split given and no synth_info.json to default them from", p.display())
                 })?)
                 .with_context(|| format!("{}: malformed", p.display()))?;
-                Ok((self.version.clone().unwrap_or(info.version), self.split.clone().unwrap_or(info.split)))
+                let split = self.split.clone().or(info.split).or(info.eval_set);
+                let split = split.with_context(|| format!("{}: no split given and none recorded", p.display()))?;
+                Ok((self.version.clone().unwrap_or(info.version), split))
             }
         }
     }

@@ -30,7 +30,9 @@ impl<'de> serde::Deserialize<'de> for NumList {
             }
             fn visit_seq<A: SeqAccess<'de>>(self, mut s: A) -> std::result::Result<NumList, A::Error> {
                 let mut out = NumList::default();
-                while let Some(v) = s.next_element::<f64>()? {
+                // null stands for NaN (Python's json writes NaN, which the eval reader maps to null).
+                while let Some(v) = s.next_element::<Option<f64>>()? {
+                    let v = v.unwrap_or(f64::NAN);
                     if out.len < 4 {
                         out.vals[out.len] = v;
                     }
@@ -91,10 +93,14 @@ impl<'de> serde::Deserialize<'de> for RawRecord {
                         "rotation" => r.rotation = Some(field(&mut m, &k)?),
                         "velocity" => r.velocity = Some(field(&mut m, &k)?),
                         "detection_name" => r.detection_name = Some(field(&mut m, &k)?),
-                        "detection_score" => r.detection_score = Some(field(&mut m, &k)?),
+                        "detection_score" => {
+                            r.detection_score = Some(field::<_, Option<f64>>(&mut m, &k)?.unwrap_or(f64::NAN))
+                        }
                         "attribute_name" => r.attribute_name = Some(field(&mut m, &k)?),
                         "tracking_name" => r.tracking_name = Some(field(&mut m, &k)?),
-                        "tracking_score" => r.tracking_score = Some(field(&mut m, &k)?),
+                        "tracking_score" => {
+                            r.tracking_score = Some(field::<_, Option<f64>>(&mut m, &k)?.unwrap_or(f64::NAN))
+                        }
                         "tracking_id" => r.tracking_id = Some(field(&mut m, &k)?),
                         _ => {
                             let v: Value = field(&mut m, &k)?;

@@ -1,0 +1,8 @@
+//! Evaluation: a CLEAR-MOT accumulator shared by the benchmarks, and the nuScenes tracking
+//! metrics identical to the official devkit, with per-frame failure events.
+
+pub mod clear;
+pub mod input;
+pub mod numeric;
+pub mod nuscenes;
+pub mod report;

@@ -1,0 +1,721 @@
+//! nuScenes tracking evaluation, identical to the official devkit 1.2.0 (`tracking_nips_2019`).
+//! The algorithm and its numerics follow the project's evaluation specification section by
+//! section (§ numbers below).
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::clear::{Accumulator, Event, EventKind, TrackStats};
+use super::numeric::{devkit_distance, hypot_distance, np_interp, np_mean, recall_grid, slerp};
+use crate::data::nuscenes::GroundTruth;
+use crate::detections::Class;
+
+/// §1: class ranges (m), in `Class::TRACKING` order.
+pub const CLASS_RANGE: [f64; 7] = [40.0, 50.0, 50.0, 40.0, 40.0, 50.0, 50.0];
+pub const DIST_TH_TP: f64 = 2.0;
+pub const NUM_THRESHOLDS: usize = 40;
+pub const MAX_BOXES_PER_SAMPLE: usize = 500;
+
+/// Weights of the interpolation of track holes (§4.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Interpolation {
+    /// The devkit 1.2.0 weights, mirrored in time (the official numbers).
+    #[default]
+    Devkit,
+    /// The corrected linear weights.
+    Linear,
+}
+
+/// Centre distance arithmetic (§9.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum DistanceMode {
+    /// The devkit's scikit-learn/OpenBLAS arithmetic, bit for bit.
+    #[default]
+    Devkit,
+    /// The geometric distance.
+    Hypot,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct EvalConfig {
+    pub interpolation: Interpolation,
+    pub distance: DistanceMode,
+}
+
+/// A box taking part in the evaluation (GT or prediction).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalBox {
+    pub class: Class,
+    /// Interned id: GT instance token or prediction tracking_id.
+    pub id: u32,
+    pub translation: [f64; 3],
+    pub size: [f64; 3],
+    pub rotation: [f64; 4],
+    pub velocity: [f64; 2],
+    pub score: f64,
+    pub num_pts: i64,
+    /// Index of the box in its sample's input list; None for interpolated boxes.
+    pub source: Option<u32>,
+}
+
+/// Predictions by sample, in frame order of the GT.
+#[derive(Clone, Debug, Default)]
+pub struct Predictions {
+    /// Per GT sample (same order as `GroundTruth::samples`).
+    pub samples: Vec<Vec<EvalBox>>,
+    /// Display names of the interned ids.
+    pub ids: Vec<String>,
+}
+
+/// Interns ids (exact JSON values: the string "7" and the number 7 differ).
+#[derive(Default)]
+pub struct Interner {
+    map: HashMap<String, u32>,
+    pub names: Vec<String>,
+}
+
+impl Interner {
+    pub fn id(&mut self, key: &str, display: &str) -> u32 {
+        if let Some(&k) = self.map.get(key) {
+            return k;
+        }
+        let k = self.names.len() as u32;
+        self.map.insert(key.to_string(), k);
+        self.names.push(display.to_string());
+        k
+    }
+}
+
+/// §3.3 bike-rack test, as the devkit's `points_in_box` (box corners and dot products).
+fn in_bike_rack(p: [f64; 3], (t, s, q): &([f64; 3], [f64; 3], [f64; 4])) -> bool {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let [w, x, y, z] = q.map(|v| v / n);
+    let r = [
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+    ];
+    let (bw, bl, bh) = (s[0], s[1], s[2]);
+    let corner = |cx: f64, cy: f64, cz: f64| -> [f64; 3] {
+        let c = [bl / 2.0 * cx, bw / 2.0 * cy, bh / 2.0 * cz];
+        std::array::from_fn(|i| r[i][0] * c[0] + r[i][1] * c[1] + r[i][2] * c[2] + t[i])
+    };
+    // Devkit corner order: 0 = (+,+,+), 1 = (+,−,+), 3 = (+,+,−), 4 = (−,+,+).
+    let p1 = corner(1.0, 1.0, 1.0);
+    let px = corner(-1.0, 1.0, 1.0);
+    let py = corner(1.0, -1.0, 1.0);
+    let pz = corner(1.0, 1.0, -1.0);
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let v = sub(p, p1);
+    [sub(px, p1), sub(py, p1), sub(pz, p1)].iter().all(|&e| {
+        let ev = dot(e, v);
+        0.0 <= ev && ev <= dot(e, e)
+    })
+}
+
+/// §3.2–3.3: range, points and bike-rack filters of one sample's boxes.
+fn filter_boxes(boxes: &[EvalBox], ego: [f64; 3], racks: &[([f64; 3], [f64; 3], [f64; 4])]) -> Vec<EvalBox> {
+    boxes
+        .iter()
+        .filter(|b| {
+            let (dx, dy) = (b.translation[0] - ego[0], b.translation[1] - ego[1]);
+            let ego_dist = (dx * dx + dy * dy).sqrt();
+            ego_dist < CLASS_RANGE[b.class.index()]
+        })
+        .filter(|b| b.num_pts != 0)
+        .filter(|b| {
+            !matches!(b.class, Class::Bicycle | Class::Motorcycle)
+                || !racks.iter().any(|r| in_bike_rack(b.translation, r))
+        })
+        .cloned()
+        .collect()
+}
+
+/// One scene's frames after filtering, score averaging and interpolation.
+#[derive(Clone, Debug)]
+pub struct SceneBoxes {
+    pub name: String,
+    /// Indices into `GroundTruth::samples`.
+    pub samples: Vec<usize>,
+    pub gt: Vec<Vec<EvalBox>>,
+    pub pred: Vec<Vec<EvalBox>>,
+}
+
+/// §4.2: fills the holes of every track (grouped by id, all classes together).
+fn interpolate(frames: &mut [Vec<EvalBox>], ts: &[i64], mode: Interpolation) {
+    // Per id, in order of first appearance: (timestamp, frame, index) of its boxes.
+    let mut order: Vec<u32> = Vec::new();
+    let mut tracks: HashMap<u32, Vec<(i64, usize, usize)>> = HashMap::new();
+    for (f, boxes) in frames.iter().enumerate() {
+        for (k, b) in boxes.iter().enumerate() {
+            let e = tracks.entry(b.id).or_insert_with(|| {
+                order.push(b.id);
+                Vec::new()
+            });
+            e.push((ts[f], f, k));
+        }
+    }
+    let mut added: Vec<Vec<EvalBox>> = vec![Vec::new(); frames.len()];
+    for (f, &t) in ts.iter().enumerate() {
+        for id in &order {
+            let tr = &tracks[id];
+            let (first, last) = (tr[0].0, tr[tr.len() - 1].0);
+            if !(first <= t && t <= last) || tr.iter().any(|e| e.0 == t) {
+                continue;
+            }
+            let jr = tr.partition_point(|e| e.0 <= t);
+            let (l, r) = (tr[jr - 1], tr[jr]);
+            let (lb, rb) = (&frames[l.1][l.2], &frames[r.1][r.2]);
+            let w = match mode {
+                Interpolation::Devkit => (r.0 - t) as f64 / (r.0 - l.0) as f64,
+                Interpolation::Linear => (t - l.0) as f64 / (r.0 - l.0) as f64,
+            };
+            let mix = |a: f64, b: f64| (1.0 - w) * a + w * b;
+            added[f].push(EvalBox {
+                class: rb.class,
+                id: rb.id,
+                translation: std::array::from_fn(|k| mix(lb.translation[k], rb.translation[k])),
+                size: std::array::from_fn(|k| mix(lb.size[k], rb.size[k])),
+                rotation: slerp(lb.rotation, rb.rotation, w),
+                velocity: std::array::from_fn(|k| mix(lb.velocity[k], rb.velocity[k])),
+                score: mix(lb.score, rb.score),
+                num_pts: -1,
+                source: None,
+            });
+        }
+    }
+    for (f, a) in added.into_iter().enumerate() {
+        frames[f].extend(a);
+    }
+}
+
+/// §3–4 for every scene: GT and predictions filtered, prediction scores averaged per track,
+/// both interpolated.
+pub fn prepare(gt: &GroundTruth, gt_boxes: &[Vec<EvalBox>], preds: &Predictions, cfg: &EvalConfig) -> Vec<SceneBoxes> {
+    let mut scenes: Vec<SceneBoxes> = Vec::new();
+    for (i, s) in gt.samples.iter().enumerate() {
+        if scenes.last().is_none_or(|sc| sc.name != s.scene) {
+            scenes.push(SceneBoxes { name: s.scene.clone(), samples: Vec::new(), gt: Vec::new(), pred: Vec::new() });
+        }
+        let sc = scenes.last_mut().expect("pushed above");
+        sc.samples.push(i);
+        sc.gt.push(filter_boxes(&gt_boxes[i], s.ego, &s.bike_racks));
+        sc.pred.push(filter_boxes(&preds.samples[i], s.ego, &s.bike_racks));
+    }
+    scenes.par_iter_mut().for_each(|sc| {
+        // §4.1: track-average score, over the filtered boxes, in frame and list order.
+        let mut scores: HashMap<u32, Vec<f64>> = HashMap::new();
+        for b in sc.pred.iter().flatten() {
+            scores.entry(b.id).or_default().push(b.score);
+        }
+        let mean: HashMap<u32, f64> = scores.into_iter().map(|(k, v)| (k, np_mean(&v))).collect();
+        for b in sc.pred.iter_mut().flatten() {
+            b.score = mean[&b.id];
+        }
+        let ts: Vec<i64> = sc.samples.iter().map(|&i| gt.samples[i].timestamp_us).collect();
+        interpolate(&mut sc.gt, &ts, cfg.interpolation);
+        interpolate(&mut sc.pred, &ts, cfg.interpolation);
+    });
+    scenes
+}
+
+/// A GT box in a pass: (id, xy).
+type GtItem = (u32, [f64; 2]);
+/// A prediction in a pass: (id, xy, score).
+type PredItem = (u32, [f64; 2], f64);
+/// Sees each processed frame's events: (scene, frame in scene, events, GT, thresholded predictions).
+type EventSink<'a> = dyn FnMut(usize, usize, &[Event], &[GtItem], &[PredItem]) + 'a;
+
+/// The per-frame, per-class lists a matching pass works on.
+struct ClassFrames {
+    /// Per scene, per frame: GT and predictions of the class, in list order.
+    scenes: Vec<Vec<(Vec<GtItem>, Vec<PredItem>)>>,
+    gt_box_count: usize,
+    gt_track_ids: usize,
+}
+
+fn class_frames(scenes: &[SceneBoxes], class: Class) -> ClassFrames {
+    let mut gt_ids = std::collections::HashSet::new();
+    let mut count = 0;
+    let out = scenes
+        .iter()
+        .map(|sc| {
+            sc.gt
+                .iter()
+                .zip(&sc.pred)
+                .map(|(g, p)| {
+                    let g: Vec<(u32, [f64; 2])> = g
+                        .iter()
+                        .filter(|b| b.class == class)
+                        .map(|b| (b.id, [b.translation[0], b.translation[1]]))
+                        .collect();
+                    count += g.len();
+                    gt_ids.extend(g.iter().map(|x| x.0));
+                    let p = p
+                        .iter()
+                        .filter(|b| b.class == class)
+                        .map(|b| (b.id, [b.translation[0], b.translation[1]], b.score))
+                        .collect();
+                    (g, p)
+                })
+                .collect()
+        })
+        .collect();
+    ClassFrames { scenes: out, gt_box_count: count, gt_track_ids: gt_ids.len() }
+}
+
+/// Counts of one matching pass.
+#[derive(Clone, Debug, Default)]
+struct PassResult {
+    tp: usize,
+    ids: usize,
+    fn_: usize,
+    fp: usize,
+    frames: usize,
+    dist_sum: f64,
+    tracks: HashMap<u32, TrackStats>,
+    /// Scores of predictions whose id was MATCHed in their frame (threshold pass only).
+    match_scores: Vec<f64>,
+}
+
+/// Kinds of failure event (and true positives), as the evaluation counts them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FailureKind {
+    Tp,
+    Fp,
+    Fn,
+    IdSwitch,
+    Fragmentation,
+}
+
+/// A failure event of one frame, for the recorder and `--events`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrameEvent {
+    pub kind: FailureKind,
+    pub class: Class,
+    /// GT instance (display name) and its position, for matches, switches and misses.
+    pub gt: Option<(String, [f64; 2])>,
+    /// Prediction id and position, for matches, switches and false positives.
+    pub pred: Option<(String, [f64; 2])>,
+    pub distance: Option<f64>,
+    /// For a switch: the prediction id the object was paired with before.
+    pub previous_pred: Option<String>,
+}
+
+/// One pass over every scene (§5.2) with predictions of score ≥ `tau` (all when None).
+fn run_pass(
+    cf: &ClassFrames,
+    tau: Option<f64>,
+    dmode: DistanceMode,
+    mut on_events: Option<&mut EventSink>,
+) -> PassResult {
+    let mut r = PassResult::default();
+    let mut frame_idx: u32 = 0;
+    let mut events = Vec::new();
+    let mut dist = Vec::new();
+    let mut pred: Vec<(u32, [f64; 2], f64)> = Vec::new();
+    for (si, scene) in cf.scenes.iter().enumerate() {
+        let mut acc = Accumulator::new();
+        for (fi, (g, p_all)) in scene.iter().enumerate() {
+            pred.clear();
+            pred.extend(p_all.iter().filter(|x| tau.is_none_or(|t| x.2 >= t)));
+            if g.is_empty() && pred.is_empty() {
+                continue;
+            }
+            let (n, m) = (g.len(), pred.len());
+            dist.clear();
+            for a in g {
+                for b in &pred {
+                    let d = match dmode {
+                        DistanceMode::Devkit => devkit_distance(a.1, b.1, n, m),
+                        DistanceMode::Hypot => hypot_distance(a.1, b.1),
+                    };
+                    dist.push(if d < DIST_TH_TP { d } else { f64::NAN });
+                }
+            }
+            let oids: Vec<u32> = g.iter().map(|x| x.0).collect();
+            let hids: Vec<u32> = pred.iter().map(|x| x.0).collect();
+            events.clear();
+            acc.update(&oids, &hids, &mut dist, &mut events);
+            let mut matched_h: Vec<u32> = Vec::new();
+            for e in &events {
+                match e.kind {
+                    EventKind::Match => {
+                        r.tp += 1;
+                        r.dist_sum += e.d;
+                        matched_h.push(hids[e.h.expect("match has a hypothesis")]);
+                    }
+                    EventKind::Switch => {
+                        r.ids += 1;
+                        r.dist_sum += e.d;
+                    }
+                    EventKind::Miss => r.fn_ += 1,
+                    EventKind::Fp => r.fp += 1,
+                }
+                if let Some(o) = e.o {
+                    r.tracks.entry(oids[o]).or_default().record(frame_idx, e.kind != EventKind::Miss);
+                }
+            }
+            if tau.is_none() {
+                r.match_scores.extend(pred.iter().filter(|x| matched_h.contains(&x.0)).map(|x| x.2));
+            }
+            if let Some(cb) = on_events.as_deref_mut() {
+                cb(si, fi, &events, g, &pred);
+            }
+            frame_idx += 1;
+            r.frames += 1;
+        }
+    }
+    r
+}
+
+/// The 15 per-threshold metrics, in the devkit's details order.
+pub const THRESHOLD_METRICS: [&str; 15] =
+    ["gt", "tp", "motar", "mota", "motp", "faf", "mt", "ml", "fp", "fn", "ids", "frag", "recall", "tid", "lgd"];
+
+/// The 17 summary metrics, in the devkit's summary order.
+pub const SUMMARY_METRICS: [&str; 17] = [
+    "amota", "amotp", "recall", "motar", "gt", "mota", "motp", "mt", "ml", "faf", "tp", "fp", "fn", "ids", "frag",
+    "tid", "lgd",
+];
+
+fn pass_metrics(r: &PassResult, gt: usize) -> [f64; 15] {
+    let gtf = gt as f64;
+    let (tp, ids, fn_, fp) = (r.tp as f64, r.ids as f64, r.fn_ as f64, r.fp as f64);
+    let mota = (1.0 - (fn_ + ids + fp) / gtf).max(0.0);
+    let rr = tp / gtf;
+    let num = (fn_ + ids + fp) - (1.0 - rr) * gtf;
+    let den = rr * gtf;
+    let motar = if den == 0.0 { f64::NAN } else { (1.0 - num / den).max(0.0) };
+    let motp = if tp + ids == 0.0 { f64::NAN } else { r.dist_sum / (tp + ids) };
+    let recall = (tp + ids) / gtf;
+    let faf = fp / r.frames as f64 * 100.0;
+    let (mut mt, mut ml, mut frag) = (0usize, 0usize, 0usize);
+    let (mut tid, mut lgd, mut matched) = (0.0f64, 0.0f64, 0usize);
+    for st in r.tracks.values() {
+        let ratio = st.tracked as f64 / st.events as f64;
+        if ratio >= 0.8 {
+            mt += 1;
+        }
+        if ratio < 0.2 {
+            ml += 1;
+        }
+        if let Some(ft) = st.first_tracked {
+            frag += st.frag as usize;
+            tid += (ft - st.first_frame) as f64 * 0.5;
+            lgd += st.lgd_frames() as f64 * 0.5;
+            matched += 1;
+        }
+    }
+    let (tid, lgd) = if matched == 0 { (f64::NAN, f64::NAN) } else { (tid / matched as f64, lgd / matched as f64) };
+    [gtf, tp, motar, mota, motp, faf, mt as f64, ml as f64, fp, fn_, ids, frag as f64, recall, tid, lgd]
+}
+
+/// Per-class result: the 40-value arrays and the summary values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassResult {
+    pub class: Class,
+    pub confidence: [f64; 40],
+    pub recall_hypo: [f64; 40],
+    /// In `THRESHOLD_METRICS` order.
+    pub arrays: [[f64; 40]; 15],
+    /// In `SUMMARY_METRICS` order.
+    pub summary: [f64; 17],
+    /// Index of the best-MOTA threshold.
+    pub best: Option<usize>,
+}
+
+fn worst_value(metric: &str, gt_box_count: usize, gt_tracks: usize) -> f64 {
+    match metric {
+        "mota" | "motar" | "recall" | "tp" | "mt" => 0.0,
+        "motp" => 2.0,
+        "faf" => 500.0,
+        "tid" | "lgd" => 20.0,
+        "gt" | "fn" => gt_box_count as f64,
+        "ml" => gt_tracks as f64,
+        _ => f64::NAN, // fp, ids, frag
+    }
+}
+
+/// §5–6 for one class.
+fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (ClassResult, ClassFrames) {
+    let cf = class_frames(scenes, class);
+    let nan40 = [f64::NAN; 40];
+    let mut res = ClassResult {
+        class,
+        confidence: nan40,
+        recall_hypo: nan40,
+        arrays: [nan40; 15],
+        summary: [f64::NAN; 17],
+        best: None,
+    };
+    if cf.gt_box_count == 0 {
+        return (res, cf);
+    }
+    // §5.3 thresholds from the unthresholded pass.
+    let base = run_pass(&cf, None, cfg.distance, None);
+    let mut scores = base.match_scores.clone();
+    if !scores.is_empty() {
+        scores.sort_by(|a, b| b.total_cmp(a));
+        let rec: Vec<f64> = (0..scores.len()).map(|k| (k + 1) as f64 / cf.gt_box_count as f64).collect();
+        let grid = recall_grid();
+        let max_rec = rec[rec.len() - 1];
+        let mut thr = [f64::NAN; 40];
+        for (i, &x) in grid.iter().enumerate() {
+            thr[i] = if x > max_rec { f64::NAN } else { np_interp(x, &rec, &scores) };
+        }
+        thr.reverse();
+        let mut g = grid;
+        g.reverse();
+        res.confidence = thr;
+        res.recall_hypo = g;
+    }
+    // §5.4: one pass per distinct finite threshold.
+    let mut distinct: Vec<f64> = Vec::new();
+    for &t in res.confidence.iter().filter(|t| !t.is_nan()) {
+        if !distinct.contains(&t) {
+            distinct.push(t);
+        }
+    }
+    let per: Vec<[f64; 15]> = distinct
+        .par_iter()
+        .map(|&t| pass_metrics(&run_pass(&cf, Some(t), cfg.distance, None), cf.gt_box_count))
+        .collect();
+    if per.is_empty() {
+        // §5.5: no threshold reached.
+        for (k, name) in THRESHOLD_METRICS.iter().enumerate() {
+            res.arrays[k] = [worst_value(name, cf.gt_box_count, cf.gt_track_ids); 40];
+        }
+        res.confidence = nan40;
+    } else {
+        for i in 0..40 {
+            let t = res.confidence[i];
+            if t.is_nan() {
+                continue;
+            }
+            let k = distinct.iter().position(|&d| d == t).expect("distinct threshold");
+            for (m, arr) in res.arrays.iter_mut().enumerate() {
+                arr[i] = per[k][m];
+            }
+        }
+    }
+    // §6: summary at the first best-MOTA threshold; AMOTA/AMOTP over all 40.
+    let idx = |name: &str| THRESHOLD_METRICS.iter().position(|m| *m == name).expect("metric");
+    let mota = &res.arrays[idx("mota")];
+    let mut best: Option<usize> = None;
+    for i in 0..40 {
+        if !mota[i].is_nan() && best.is_none_or(|b| mota[i] > mota[b]) {
+            best = Some(i);
+        }
+    }
+    res.best = best;
+    let motar = &res.arrays[idx("motar")];
+    let motp = &res.arrays[idx("motp")];
+    let amota = if motar.iter().all(|v| v.is_nan()) {
+        f64::NAN
+    } else {
+        np_mean(&motar.map(|v| if v.is_nan() { 0.0 } else { v }))
+    };
+    let amotp = if motp.iter().all(|v| v.is_nan()) {
+        f64::NAN
+    } else {
+        np_mean(&motp.map(|v| if v.is_nan() { 2.0 } else { v }))
+    };
+    for (k, name) in SUMMARY_METRICS.iter().enumerate() {
+        res.summary[k] = match *name {
+            "amota" => amota,
+            "amotp" => amotp,
+            m => best.map_or(f64::NAN, |b| res.arrays[idx(m)][b]),
+        };
+    }
+    (res, cf)
+}
+
+/// The whole evaluation's result.
+#[derive(Clone, Debug)]
+pub struct EvalResult {
+    pub classes: Vec<ClassResult>,
+    /// In `SUMMARY_METRICS` order.
+    pub overall: [f64; 17],
+    pub config: EvalConfig,
+    pub meta: serde_json::Value,
+    pub seconds: f64,
+}
+
+/// §7: sums for counts, NaN-ignoring means for the rest.
+fn overall(classes: &[ClassResult]) -> [f64; 17] {
+    let mut out = [0.0; 17];
+    for (k, name) in SUMMARY_METRICS.iter().enumerate() {
+        let vals: Vec<f64> = classes.iter().map(|c| c.summary[k]).filter(|v| !v.is_nan()).collect();
+        out[k] = if matches!(*name, "mt" | "ml" | "tp" | "fp" | "fn" | "ids" | "frag") {
+            // np.nansum: all-NaN gives 0.
+            vals.iter().sum()
+        } else if vals.is_empty() {
+            f64::NAN
+        } else {
+            np_mean(&vals)
+        };
+    }
+    out
+}
+
+/// GT boxes of every sample as evaluation boxes, ids interned from instance tokens.
+pub fn gt_boxes(gt: &GroundTruth) -> (Vec<Vec<EvalBox>>, Vec<String>) {
+    let mut int = Interner::default();
+    let boxes = gt
+        .samples
+        .iter()
+        .map(|s| {
+            s.boxes
+                .iter()
+                .enumerate()
+                .map(|(k, b)| EvalBox {
+                    class: b.class,
+                    id: int.id(&b.instance, &b.instance),
+                    translation: b.translation,
+                    size: b.size,
+                    rotation: b.rotation,
+                    velocity: [0.0, 0.0],
+                    score: -1.0,
+                    num_pts: b.num_pts,
+                    source: Some(k as u32),
+                })
+                .collect()
+        })
+        .collect();
+    (boxes, int.names)
+}
+
+/// Evaluates predictions against ground truth.
+pub fn evaluate(gt: &GroundTruth, preds: &Predictions, meta: serde_json::Value, cfg: &EvalConfig) -> EvalResult {
+    let t0 = std::time::Instant::now();
+    let (gtb, _) = gt_boxes(gt);
+    let scenes = prepare(gt, &gtb, preds, cfg);
+    let classes: Vec<ClassResult> = Class::TRACKING.par_iter().map(|&c| evaluate_class(&scenes, c, cfg).0).collect();
+    let overall = overall(&classes);
+    EvalResult { classes, overall, config: *cfg, meta, seconds: t0.elapsed().as_secs_f64() }
+}
+
+/// Per-frame failure events (TP pairs, FPs, FNs, ID switches, fragmentations) of every class at
+/// its best-MOTA threshold, or at `threshold` for every class when given.
+pub fn failure_events(
+    gt: &GroundTruth,
+    preds: &Predictions,
+    result: &EvalResult,
+    threshold: Option<f64>,
+) -> Vec<SampleEvents> {
+    let (gtb, gt_names) = gt_boxes(gt);
+    let scenes = prepare(gt, &gtb, preds, &result.config);
+    let mut out: Vec<SampleEvents> =
+        gt.samples.iter().map(|s| SampleEvents { token: s.token.clone(), events: Vec::new() }).collect();
+    for cr in &result.classes {
+        let tau = match threshold {
+            Some(t) => t,
+            None => match cr.best {
+                Some(b) => cr.confidence[b],
+                None => continue,
+            },
+        };
+        let cf = class_frames(&scenes, cr.class);
+        // Per GT object: tracked at least once, and missed since it was last tracked.
+        let mut state: HashMap<u32, (bool, bool)> = HashMap::new();
+        let mut cb = |si: usize, fi: usize, ev: &[Event], g: &[(u32, [f64; 2])], p: &[(u32, [f64; 2], f64)]| {
+            let list = &mut out[scenes[si].samples[fi]].events;
+            for e in ev {
+                let gtv = e.o.map(|o| (gt_names[g[o].0 as usize].clone(), g[o].1));
+                let pv = e.h.map(|h| (preds.ids[p[h].0 as usize].clone(), p[h].1));
+                let kind = match e.kind {
+                    EventKind::Match => FailureKind::Tp,
+                    EventKind::Switch => FailureKind::IdSwitch,
+                    EventKind::Miss => FailureKind::Fn,
+                    EventKind::Fp => FailureKind::Fp,
+                };
+                if let Some(o) = e.o {
+                    let st = state.entry(g[o].0).or_insert((false, false));
+                    if e.kind == EventKind::Miss {
+                        st.1 |= st.0;
+                    } else {
+                        if st.0 && st.1 {
+                            // Tracked again after a miss: the track was fragmented.
+                            list.push(FrameEvent {
+                                kind: FailureKind::Fragmentation,
+                                class: cr.class,
+                                gt: gtv.clone(),
+                                pred: pv.clone(),
+                                distance: None,
+                                previous_pred: None,
+                            });
+                        }
+                        *st = (true, false);
+                    }
+                }
+                list.push(FrameEvent {
+                    kind,
+                    class: cr.class,
+                    gt: gtv,
+                    pred: pv,
+                    distance: e.d.is_finite().then_some(e.d),
+                    previous_pred: e.prev_hid.map(|h| preds.ids[h as usize].clone()),
+                });
+            }
+        };
+        run_pass(&cf, Some(tau), result.config.distance, Some(&mut cb));
+    }
+    out
+}
+
+/// The failure events of one sample.
+#[derive(Clone, Debug, Serialize)]
+pub struct SampleEvents {
+    pub token: String,
+    pub events: Vec<FrameEvent>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn w6_interpolation_weights() {
+        let mk = |x: f64| EvalBox {
+            class: Class::Car,
+            id: 0,
+            translation: [x, 0.0, 0.0],
+            size: [1.0; 3],
+            rotation: [1.0, 0.0, 0.0, 0.0],
+            velocity: [0.0; 2],
+            score: 0.3,
+            num_pts: 5,
+            source: Some(0),
+        };
+        let ts = [0, 500_000, 1_000_000, 1_500_000];
+        for (mode, expect) in [(Interpolation::Devkit, [20.0, 10.0]), (Interpolation::Linear, [10.0, 20.0])] {
+            let mut frames = vec![vec![mk(0.0)], vec![], vec![], vec![mk(30.0)]];
+            interpolate(&mut frames, &ts, mode);
+            assert_eq!(frames[1][0].translation[0], expect[0]);
+            assert_eq!(frames[2][0].translation[0], expect[1]);
+            assert_eq!(frames[1][0].score, 0.3);
+            assert_eq!(frames[1][0].num_pts, -1);
+        }
+    }
+
+    #[test]
+    fn bike_rack_is_inclusive_box_test() {
+        let rack = ([10.0, 5.0, 0.5], [2.0, 4.0, 1.0], [1.0, 0.0, 0.0, 0.0]);
+        assert!(in_bike_rack([10.0, 5.0, 0.5], &rack));
+        assert!(in_bike_rack([12.0, 6.0, 1.0], &rack)); // on the corner
+        assert!(!in_bike_rack([12.1, 5.0, 0.5], &rack));
+        assert!(!in_bike_rack([10.0, 6.1, 0.5], &rack));
+        // Rotated by 90°: the length now lies along y.
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let rot = ([10.0, 5.0, 0.5], [2.0, 4.0, 1.0], [h, 0.0, 0.0, h]);
+        assert!(in_bike_rack([10.0, 6.9, 0.5], &rot));
+        assert!(!in_bike_rack([11.5, 5.0, 0.5], &rot));
+    }
+}

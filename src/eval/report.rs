@@ -1,0 +1,156 @@
+//! Evaluation outputs: the devkit's `metrics_summary.json` and `metrics_details.json` (with
+//! Python's bare `NaN` token, which serde_json cannot write), and a terminal table.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::nuscenes::{DistanceMode, EvalResult, Interpolation, SUMMARY_METRICS, THRESHOLD_METRICS};
+use crate::data::atomic::write_atomic;
+use crate::data::Result;
+use crate::detections::Class;
+
+/// The devkit's `cfg` block for `tracking_nips_2019`.
+pub const CFG_JSON: &str = r#"{"tracking_names": ["bicycle", "bus", "car", "motorcycle", "pedestrian", "trailer", "truck"], "pretty_tracking_names": {"bicycle": "Bicycle", "bus": "Bus", "car": "Car", "motorcycle": "Motorcycle", "pedestrian": "Pedestrian", "trailer": "Trailer", "truck": "Truck"}, "tracking_colors": {"bicycle": "C9", "bus": "C2", "car": "C0", "motorcycle": "C6", "pedestrian": "C5", "trailer": "C3", "truck": "C1"}, "class_range": {"car": 50, "truck": 50, "bus": 50, "trailer": 50, "pedestrian": 40, "motorcycle": 40, "bicycle": 40}, "dist_fcn": "center_distance", "dist_th_tp": 2.0, "min_recall": 0.1, "max_boxes_per_sample": 500, "metric_worst": {"amota": 0.0, "amotp": 2.0, "recall": 0.0, "motar": 0.0, "mota": 0.0, "motp": 2.0, "mt": 0.0, "ml": -1.0, "faf": 500, "gt": -1, "tp": 0.0, "fp": -1.0, "fn": -1.0, "ids": -1.0, "frag": -1.0, "tid": 20, "lgd": 20}, "num_thresholds": 40}"#;
+
+/// A float as Python's json writes it: `NaN` for NaN, else the shortest round-trip form with a
+/// decimal point or exponent.
+pub fn py_float(v: f64) -> String {
+    if v.is_nan() {
+        "NaN".into()
+    } else if v.is_infinite() {
+        if v > 0.0 {
+            "Infinity".into()
+        } else {
+            "-Infinity".into()
+        }
+    } else {
+        // serde_json writes the shortest round-trip form ("1.0", "0.1", "1e-5").
+        serde_json::to_string(&v).expect("finite float")
+    }
+}
+
+/// Non-default switches in force, for the `cbmot_eval` key (spec §8.3).
+fn switches(r: &EvalResult) -> Option<String> {
+    let mut parts = Vec::new();
+    if r.config.interpolation == Interpolation::Linear {
+        parts.push("\"interp\": \"linear\"".to_string());
+    }
+    if r.config.distance == DistanceMode::Hypot {
+        parts.push("\"distance\": \"hypot\"".to_string());
+    }
+    (!parts.is_empty()).then(|| format!("{{{}}}", parts.join(", ")))
+}
+
+pub fn summary_json(r: &EvalResult, extra: Option<&str>) -> String {
+    let mut s = String::from("{\n  \"label_metrics\": {\n");
+    for (k, m) in SUMMARY_METRICS.iter().enumerate() {
+        let _ = writeln!(s, "    \"{m}\": {{");
+        for (ci, c) in r.classes.iter().enumerate() {
+            let sep = if ci + 1 < r.classes.len() { "," } else { "" };
+            let _ = writeln!(s, "      \"{}\": {}{sep}", c.class.name(), py_float(c.summary[k]));
+        }
+        let _ = writeln!(s, "    }}{}", if k + 1 < SUMMARY_METRICS.len() { "," } else { "" });
+    }
+    let _ = writeln!(s, "  }},\n  \"eval_time\": {},", py_float(r.seconds));
+    let _ = writeln!(s, "  \"cfg\": {CFG_JSON},");
+    for (k, m) in SUMMARY_METRICS.iter().enumerate() {
+        let _ = writeln!(s, "  \"{m}\": {},", py_float(r.overall[k]));
+    }
+    if let Some(sw) = switches(r) {
+        let _ = writeln!(s, "  \"cbmot_eval\": {sw},");
+    }
+    if let Some(e) = extra {
+        let _ = writeln!(s, "  {e},");
+    }
+    let _ = writeln!(s, "  \"meta\": {}\n}}", serde_json::to_string(&r.meta).expect("meta is JSON"));
+    s
+}
+
+fn arr(v: &[f64; 40]) -> String {
+    let items: Vec<String> = v.iter().map(|&x| py_float(x)).collect();
+    format!("[{}]", items.join(", "))
+}
+
+pub fn details_json(r: &EvalResult) -> String {
+    let mut s = String::from("{\n");
+    for (ci, c) in r.classes.iter().enumerate() {
+        let _ = write!(
+            s,
+            "  \"{}\": {{\n    \"confidence\": {},\n    \"recall_hypo\": {}",
+            c.class.name(),
+            arr(&c.confidence),
+            arr(&c.recall_hypo)
+        );
+        for (k, m) in THRESHOLD_METRICS.iter().enumerate() {
+            let _ = write!(s, ",\n    \"{m}\": {}", arr(&c.arrays[k]));
+        }
+        let _ = write!(s, "\n  }}{}\n", if ci + 1 < r.classes.len() { "," } else { "" });
+    }
+    s.push_str("}\n");
+    s
+}
+
+/// Writes `metrics_summary.json` and `metrics_details.json` into `dir`, atomically.
+pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::data::Error::io(dir, e))?;
+    let summary = summary_json(r, None);
+    write_atomic(&dir.join("metrics_summary.json"), |w| w.write_all(summary.as_bytes()))?;
+    let details = details_json(r);
+    write_atomic(&dir.join("metrics_details.json"), |w| w.write_all(details.as_bytes()))
+}
+
+/// The readable table: per class and overall.
+pub fn table(r: &EvalResult) -> String {
+    let cols = ["amota", "amotp", "mota", "motar", "recall", "fp", "fn", "ids", "frag", "mt", "ml"];
+    let idx = |m: &str| SUMMARY_METRICS.iter().position(|x| *x == m).expect("metric");
+    let fmt = |m: &str, v: f64| -> String {
+        if v.is_nan() {
+            "-".into()
+        } else if matches!(m, "fp" | "fn" | "ids" | "frag" | "mt" | "ml") {
+            format!("{v:.0}")
+        } else {
+            format!("{v:.3}")
+        }
+    };
+    let mut s = format!("{:<12}", "class");
+    for c in cols {
+        let _ = write!(s, "{:>8}", c.to_uppercase());
+    }
+    s.push('\n');
+    let rows = r.classes.iter().map(|c| (c.class.name(), c.summary)).chain(std::iter::once(("overall", r.overall)));
+    for (name, vals) in rows {
+        let _ = write!(s, "{name:<12}");
+        for c in cols {
+            let _ = write!(s, "{:>8}", fmt(c, vals[idx(c)]));
+        }
+        s.push('\n');
+    }
+    if let Some(sw) = switches(r) {
+        let _ = writeln!(s, "note: non-default evaluation {sw}; these are not devkit numbers");
+    }
+    s
+}
+
+/// The metrics as one JSON object (`cbmot eval --json`): overall and per class, NaN as null.
+pub fn json_value(r: &EvalResult) -> serde_json::Value {
+    let num = |v: f64| if v.is_nan() { serde_json::Value::Null } else { serde_json::json!(v) };
+    let mut overall = serde_json::Map::new();
+    for (k, m) in SUMMARY_METRICS.iter().enumerate() {
+        overall.insert(m.to_string(), num(r.overall[k]));
+    }
+    let mut classes = serde_json::Map::new();
+    for c in &r.classes {
+        let mut o = serde_json::Map::new();
+        for (k, m) in SUMMARY_METRICS.iter().enumerate() {
+            o.insert(m.to_string(), num(c.summary[k]));
+        }
+        o.insert("best_threshold".into(), c.best.map_or(serde_json::Value::Null, |b| num(c.confidence[b])));
+        classes.insert(c.class.name().to_string(), serde_json::Value::Object(o));
+    }
+    serde_json::json!({"overall": overall, "classes": classes, "config": r.config})
+}
+
+/// Looks up a class result by class.
+pub fn class_result(r: &EvalResult, c: Class) -> Option<&super::nuscenes::ClassResult> {
+    r.classes.iter().find(|x| x.class == c)
+}
