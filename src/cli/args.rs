@@ -20,7 +20,7 @@ pub fn demo_dir() -> PathBuf {
     }
 }
 
-#[derive(Args, Debug, Clone)]
+#[derive(Args, Debug, Clone, Default)]
 pub struct InputArgs {
     /// nuScenes dataroot (frame order, ground truth, ego poses). Default: the bundled demo.
     #[arg(long, value_name = "DIR", conflicts_with = "frames")]

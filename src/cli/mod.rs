@@ -1,6 +1,7 @@
 //! The command line: one file per subcommand; arguments → configuration → library calls.
 
 pub mod args;
+pub mod eval;
 pub mod synth;
 pub mod track;
 
@@ -19,6 +20,8 @@ pub struct Cli {
 pub enum Command {
     /// Track detections and write nuScenes tracking results.
     Track(track::TrackArgs),
+    /// Evaluate tracking results with the nuScenes tracking metrics (identical to the devkit).
+    Eval(eval::EvalArgs),
     /// Generate a synthetic nuScenes-format dataroot with detections and camera tracklets.
     Synth(synth::SynthArgs),
 }
@@ -28,6 +31,7 @@ pub fn main() -> ExitCode {
     let r = match cli.command {
         Command::Track(a) => track::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Eval(a) => eval::run(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

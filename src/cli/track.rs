@@ -24,6 +24,11 @@ pub struct TrackArgs {
     /// Print the effective tracker configuration as JSON and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Evaluate right after tracking (needs a dataroot with ground truth), without re-reading the tracks.
+    #[arg(long)]
+    pub eval: bool,
+    #[command(flatten)]
+    pub eval_opts: super::eval::EvalOptions,
     /// Load and validate the input, then stop (checks a file; the baseline of the benchmark).
     #[arg(long)]
     pub parse_only: bool,
@@ -57,6 +62,8 @@ pub fn run(a: TrackArgs) -> Result<()> {
     let (mut written_ids, mut scene_ids, mut n_box) = (0usize, HashSet::new(), 0usize);
     // Writing overlaps tracking: the tracker sends each frame's boxes to a writer thread.
     let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<OutputBox>)>(1024);
+    // With --eval the boxes also stay in memory for the evaluator.
+    let mut kept: Vec<Vec<OutputBox>> = Vec::new();
     let frames_ref = &frames;
     let (written, t_tracked) = std::thread::scope(|s| {
         let w = s.spawn(move || -> crate::data::Result<()> {
@@ -73,6 +80,9 @@ pub fn run(a: TrackArgs) -> Result<()> {
             let out = tracker.step(FrameInput::from_frame(i, f), None);
             scene_ids.extend(out.iter().map(|b| b.id));
             n_box += out.len();
+            if a.eval {
+                kept.push(out.clone());
+            }
             if tx.send((i, out)).is_err() {
                 break; // the writer failed; its error is reported below
             }
@@ -106,5 +116,15 @@ pub fn run(a: TrackArgs) -> Result<()> {
         t0.elapsed().as_secs_f64(),
         a.out.display()
     );
+    if a.eval {
+        let Some(root) = a.input.dataroot() else {
+            anyhow::bail!("--eval needs ground truth: give --dataroot (a frames file has none)")
+        };
+        let (version, split) = a.input.version_split(&root)?;
+        let gt = crate::data::nuscenes::load_gt(&root, &version, &split)?;
+        let preds = crate::eval::input::from_tracker(&gt, &frames, &kept)?;
+        let meta = serde_json::to_value(Meta::lidar(false))?;
+        a.eval_opts.report(&gt, &preds, meta)?;
+    }
     Ok(())
 }

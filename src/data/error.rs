@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {err}")]
+    Io { path: PathBuf, err: std::io::Error },
     #[error("{path}:{line}:{column}: malformed JSON: {msg}")]
     Json { path: PathBuf, line: usize, column: usize, msg: String },
     #[error("{path}: {location}, field `{field}`: {msg}")]
@@ -19,7 +19,7 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     pub fn io(path: &Path, source: std::io::Error) -> Self {
-        Error::Io { path: path.to_owned(), source }
+        Error::Io { path: path.to_owned(), err: source }
     }
 
     pub fn json(path: &Path, e: serde_json::Error) -> Self {

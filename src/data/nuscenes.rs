@@ -99,9 +99,12 @@ struct EgoPoseRec {
 }
 
 #[derive(Deserialize)]
-struct AnnRec {
-    sample_token: String,
-    instance_token: String,
+struct AnnRec<'a> {
+    // Borrowed from the file's bytes: the annotation table is the largest one.
+    #[serde(borrow)]
+    sample_token: std::borrow::Cow<'a, str>,
+    #[serde(borrow)]
+    instance_token: std::borrow::Cow<'a, str>,
     translation: [f64; 3],
     size: [f64; 3],
     rotation: [f64; 4],
@@ -318,20 +321,21 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         .collect::<Result<_>>()?;
 
     let ann_path = table_path(dataroot, version, "sample_annotation");
-    let anns: Vec<AnnRec> = read_table(dataroot, version, "sample_annotation")?;
+    let ann_bytes = std::fs::read(&ann_path).map_err(|e| Error::io(&ann_path, e))?;
+    let anns: Vec<AnnRec> = serde_json::from_slice(&ann_bytes).map_err(|e| Error::json(&ann_path, e))?;
     for a in anns {
-        let Some(&k) = want.get(a.sample_token.as_str()) else {
+        let Some(&k) = want.get(a.sample_token.as_ref()) else {
             continue;
         };
         let cat_name = inst_cat
-            .get(&a.instance_token)
+            .get(a.instance_token.as_ref())
             .and_then(|c| cat.get(c))
             .ok_or_else(|| Error::file(&ann_path, format!("instance {} has no category", a.instance_token)))?;
         if cat_name == "static_object.bicycle_rack" {
             samples[k].bike_racks.push((a.translation, a.size, a.rotation));
         } else if let Some(class) = category_class(cat_name) {
             samples[k].boxes.push(GtBox {
-                instance: a.instance_token,
+                instance: a.instance_token.into_owned(),
                 class,
                 translation: a.translation,
                 size: a.size,

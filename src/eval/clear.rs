@@ -40,65 +40,102 @@ impl Accumulator {
 
     /// One frame. `dist` is row-major `oids.len() × hids.len()`; NaN marks pairs that cannot match.
     /// Events come in motmetrics' order: kept pairings, assigned pairs, misses, false positives.
-    pub fn update(&mut self, oids: &[u32], hids: &[u32], dist: &mut [f64], events: &mut Vec<Event>) {
+    pub fn update(&mut self, oids: &[u32], hids: &[u32], dist: &[f64], events: &mut Vec<Event>) {
+        let m = hids.len();
+        let edges: Vec<(usize, usize, f64)> = (0..oids.len())
+            .flat_map(|i| (0..m).map(move |j| (i, j)))
+            .filter_map(|(i, j)| dist.get(i * m + j).filter(|d| d.is_finite()).map(|&d| (i, j, d)))
+            .collect();
+        self.update_sparse(oids, hids, &edges, events);
+    }
+
+    /// One frame given only its matchable pairs `(object, hypothesis, distance)`, sorted by
+    /// object then hypothesis. Same result as [`Accumulator::update`] on the dense matrix.
+    pub fn update_sparse(
+        &mut self,
+        oids: &[u32],
+        hids: &[u32],
+        edges: &[(usize, usize, f64)],
+        events: &mut Vec<Event>,
+    ) {
         let (n, m) = (oids.len(), hids.len());
-        debug_assert!(n == 0 || m == 0 || dist.len() == n * m);
         let mut used_o = vec![false; n];
         let mut used_h = vec![false; m];
         if n > 0 && m > 0 {
+            // Row ranges into `edges`.
+            let mut row_start = vec![0usize; n + 1];
+            for &(i, _, _) in edges {
+                row_start[i + 1] += 1;
+            }
+            for i in 0..n {
+                row_start[i + 1] += row_start[i];
+            }
+            let edge =
+                |i: usize, j: usize| edges[row_start[i]..row_start[i + 1]].iter().find(|e| e.1 == j).map(|e| e.2);
             // 1. Re-establish previous pairings: the first unused hypothesis with the same id.
+            let mut by_id: Option<HashMap<u32, Vec<usize>>> = None;
             for i in 0..n {
                 let Some(&hprev) = self.last.get(&oids[i]) else { continue };
-                let Some(j) = (0..m).find(|&j| !used_h[j] && hids[j] == hprev) else { continue };
-                if dist[i * m + j].is_finite() {
+                let idx = by_id.get_or_insert_with(|| {
+                    let mut h: HashMap<u32, Vec<usize>> = HashMap::new();
+                    for (j, &id) in hids.iter().enumerate() {
+                        h.entry(id).or_default().push(j);
+                    }
+                    h
+                });
+                let Some(j) = idx.get(&hprev).and_then(|js| js.iter().copied().find(|&j| !used_h[j])) else { continue };
+                if let Some(d) = edge(i, j) {
                     used_o[i] = true;
                     used_h[j] = true;
-                    events.push(Event {
-                        kind: EventKind::Match,
-                        o: Some(i),
-                        h: Some(j),
-                        d: dist[i * m + j],
-                        prev_hid: None,
-                    });
+                    events.push(Event { kind: EventKind::Match, o: Some(i), h: Some(j), d, prev_hid: None });
                 }
             }
-            // 2. Assignment on the rest, with motmetrics' finite stand-in for missing edges.
-            for i in 0..n {
-                for j in 0..m {
-                    if used_o[i] || used_h[j] {
-                        dist[i * m + j] = f64::NAN;
-                    }
-                }
+            // 2. Assignment on the rest.
+            let rest: Vec<(usize, usize, f64)> =
+                edges.iter().copied().filter(|e| !used_o[e.0] && !used_h[e.1]).collect();
+            let mut deg_o = vec![0u32; n];
+            let mut deg_h = vec![0u32; m];
+            for &(i, j, _) in &rest {
+                deg_o[i] += 1;
+                deg_h[j] += 1;
             }
-            let mut maxabs: Option<f64> = None;
-            for &d in dist.iter() {
-                if d.is_finite() {
-                    maxabs = Some(maxabs.map_or(d.abs(), |v: f64| v.max(d.abs())));
+            // When every object and hypothesis has at most one matchable partner, the optimum
+            // is exactly those pairs (they are disjoint, and each is its row's only option), so
+            // the solver is not needed; otherwise run it on motmetrics' full matrix, whose
+            // finite stand-in for missing edges decides ties as the devkit's run does.
+            let pairs: Vec<(usize, usize, f64)> = if rest.is_empty() {
+                Vec::new()
+            } else if deg_o.iter().all(|&k| k <= 1) && deg_h.iter().all(|&k| k <= 1) {
+                rest
+            } else {
+                let mx = rest.iter().map(|e| e.2.abs()).fold(0.0f64, f64::max);
+                let big = 2.0 * (n.min(m) as f64) * (mx + 1.0) + 1.0;
+                let mut costs = vec![big; n * m];
+                let mut valid = vec![f64::NAN; n * m];
+                for &(i, j, d) in &rest {
+                    costs[i * m + j] = d;
+                    valid[i * m + j] = d;
                 }
-            }
-            if let Some(mx) = maxabs {
-                let c = mx + 1.0;
-                let big = 2.0 * (n.min(m) as f64) * c + 1.0;
-                let costs: Vec<f64> = dist.iter().map(|&d| if d.is_finite() { d } else { big }).collect();
-                for (i, j) in linear_sum_assignment(&costs, n, m) {
-                    let d = dist[i * m + j];
-                    if !d.is_finite() {
-                        continue;
-                    }
-                    let (o, h) = (oids[i], hids[j]);
-                    let prev = self.last.get(&o).copied();
-                    let kind = if prev.is_some_and(|p| p != h) { EventKind::Switch } else { EventKind::Match };
-                    used_o[i] = true;
-                    used_h[j] = true;
-                    events.push(Event {
-                        kind,
-                        o: Some(i),
-                        h: Some(j),
-                        d,
-                        prev_hid: if kind == EventKind::Switch { prev } else { None },
-                    });
-                    self.last.insert(o, h);
-                }
+                linear_sum_assignment(&costs, n, m)
+                    .into_iter()
+                    .filter(|&(i, j)| valid[i * m + j].is_finite())
+                    .map(|(i, j)| (i, j, valid[i * m + j]))
+                    .collect()
+            };
+            for (i, j, d) in pairs {
+                let (o, h) = (oids[i], hids[j]);
+                let prev = self.last.get(&o).copied();
+                let kind = if prev.is_some_and(|p| p != h) { EventKind::Switch } else { EventKind::Match };
+                used_o[i] = true;
+                used_h[j] = true;
+                events.push(Event {
+                    kind,
+                    o: Some(i),
+                    h: Some(j),
+                    d,
+                    prev_hid: if kind == EventKind::Switch { prev } else { None },
+                });
+                self.last.insert(o, h);
             }
         }
         for (i, u) in used_o.iter().enumerate() {
@@ -186,8 +223,8 @@ mod tests {
     fn w1_most_matches_beat_the_closest_pair() {
         let mut acc = Accumulator::new();
         let mut ev = Vec::new();
-        let mut d = d2(&[[0.0, 0.0], [1.9, 0.6]], &[[0.1, 0.0], [-1.0, 1.62]]);
-        acc.update(&[1, 2], &[10, 11], &mut d, &mut ev);
+        let d = d2(&[[0.0, 0.0], [1.9, 0.6]], &[[0.1, 0.0], [-1.0, 1.62]]);
+        acc.update(&[1, 2], &[10, 11], &d, &mut ev);
         let pairs: Vec<(usize, usize)> =
             ev.iter().filter(|e| e.kind == EventKind::Match).map(|e| (e.o.unwrap(), e.h.unwrap())).collect();
         assert_eq!(pairs.len(), 2);
@@ -198,9 +235,9 @@ mod tests {
     fn w2_previous_pairing_is_kept() {
         let mut acc = Accumulator::new();
         let mut ev = Vec::new();
-        acc.update(&[1], &[10], &mut d2(&[[0.0, 0.0]], &[[0.5, 0.0]]), &mut ev);
+        acc.update(&[1], &[10], &d2(&[[0.0, 0.0]], &[[0.5, 0.0]]), &mut ev);
         ev.clear();
-        acc.update(&[1], &[10, 11], &mut d2(&[[0.0, 0.0]], &[[1.9, 0.0], [0.0, 0.0]]), &mut ev);
+        acc.update(&[1], &[10, 11], &d2(&[[0.0, 0.0]], &[[1.9, 0.0], [0.0, 0.0]]), &mut ev);
         assert_eq!(kinds(&ev), vec![EventKind::Match, EventKind::Fp]);
         assert_eq!(ev[0].h, Some(0));
     }
@@ -211,7 +248,7 @@ mod tests {
         let mut all = Vec::new();
         for h in [10, 11, 10, 10] {
             let mut ev = Vec::new();
-            acc.update(&[1], &[h], &mut [0.0], &mut ev);
+            acc.update(&[1], &[h], &[0.0], &mut ev);
             all.extend(kinds(&ev));
         }
         use EventKind::*;
@@ -223,8 +260,8 @@ mod tests {
         for (f, h) in [(0u32, Some(10)), (1, None), (2, Some(11))] {
             let mut ev = Vec::new();
             match h {
-                Some(h) => acc.update(&[1], &[h], &mut [0.0], &mut ev),
-                None => acc.update(&[1], &[], &mut [], &mut ev),
+                Some(h) => acc.update(&[1], &[h], &[0.0], &mut ev),
+                None => acc.update(&[1], &[], &[], &mut ev),
             }
             st.record(f, ev[0].kind != Miss);
             all.extend(kinds(&ev));

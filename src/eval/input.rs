@@ -9,7 +9,7 @@ use serde_json::Value;
 use super::nuscenes::{EvalBox, Interner, Predictions, MAX_BOXES_PER_SAMPLE};
 use crate::data::error::{record, Error, Result};
 use crate::data::nuscenes::{GroundTruth, PREDEFINED_SPLITS};
-use crate::data::results::{parse_results, RawRecord};
+use crate::data::results::{parse_results, RawRecord, RawResults};
 use crate::detections::{Class, Frame};
 use crate::tracker::OutputBox;
 
@@ -144,11 +144,25 @@ fn eval_box(path: &Path, token: &str, i: usize, r: &RawRecord, ids: &mut Interne
 
 /// Reads tracking results for the GT's samples, with the devkit's rules (spec §2.3).
 pub fn read_tracking_results(path: &Path, gt: &GroundTruth, split: &str, cov: Coverage) -> Result<EvalInput> {
+    let raw = parse_tracking_file(path)?;
+    validate_tracking_results(path, raw, gt, split, cov)
+}
+
+/// Parses a tracking-results file, Python's NaN tokens included (no validation yet).
+pub fn parse_tracking_file(path: &Path) -> Result<RawResults> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let strict = python_json_to_strict(&bytes);
-    let raw = parse_results(path, strict.as_deref().unwrap_or(&bytes))?;
-    drop(strict);
-    drop(bytes);
+    parse_results(path, strict.as_deref().unwrap_or(&bytes))
+}
+
+/// Checks parsed tracking results against the GT's samples (coverage, fields, box limits).
+pub fn validate_tracking_results(
+    path: &Path,
+    raw: RawResults,
+    gt: &GroundTruth,
+    split: &str,
+    cov: Coverage,
+) -> Result<EvalInput> {
     let meta = raw.meta.ok_or_else(|| Error::file(path, "missing top-level field `meta`"))?;
     let predefined = PREDEFINED_SPLITS.iter().any(|(n, _)| *n == split);
     let pos: HashMap<&str, usize> = gt.samples.iter().enumerate().map(|(i, s)| (s.token.as_str(), i)).collect();

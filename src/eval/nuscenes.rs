@@ -228,18 +228,47 @@ pub fn prepare(gt: &GroundTruth, gt_boxes: &[Vec<EvalBox>], preds: &Predictions,
 type GtItem = (u32, [f64; 2]);
 /// A prediction in a pass: (id, xy, score).
 type PredItem = (u32, [f64; 2], f64);
+/// A pair that may be matchable: (gt index, prediction index, the two devkit distance variants).
+type Candidate = (u32, u32, f64, f64);
 /// Sees each processed frame's events: (scene, frame in scene, events, GT, thresholded predictions).
 type EventSink<'a> = dyn FnMut(usize, usize, &[Event], &[GtItem], &[PredItem]) + 'a;
 
 /// The per-frame, per-class lists a matching pass works on.
 struct ClassFrames {
-    /// Per scene, per frame: GT and predictions of the class, in list order.
-    scenes: Vec<Vec<(Vec<GtItem>, Vec<PredItem>)>>,
+    /// Per scene, per frame: GT and predictions of the class, in list order, and the pairs
+    /// that can be within the gate: (gt, pred, distance if (n = 1) xor (m = 1), distance otherwise).
+    scenes: Vec<Vec<(Vec<GtItem>, Vec<PredItem>, Vec<Candidate>)>>,
     gt_box_count: usize,
     gt_track_ids: usize,
+    /// One more than the largest GT id (per-track statistics are indexed by id).
+    gt_id_end: usize,
 }
 
-fn class_frames(scenes: &[SceneBoxes], class: Class) -> ClassFrames {
+/// Pairs closer than the gate plus a margin far above the devkit's round-off (~1e-4 m), with
+/// both distance variants: every pair the devkit could match is here.
+fn candidates(g: &[GtItem], p: &[PredItem], dmode: DistanceMode) -> Vec<Candidate> {
+    const MARGIN: f64 = DIST_TH_TP + 0.01;
+    let mut out = Vec::new();
+    for (i, a) in g.iter().enumerate() {
+        for (j, b) in p.iter().enumerate() {
+            if (a.1[0] - b.1[0]).abs() >= MARGIN || (a.1[1] - b.1[1]).abs() >= MARGIN {
+                continue;
+            }
+            let (gemv, gemm) = match dmode {
+                // Any n ≥ 2 with m = 1 selects the gemv path; n = m = 1 the dot path.
+                DistanceMode::Devkit => (devkit_distance(a.1, b.1, 2, 1), devkit_distance(a.1, b.1, 1, 1)),
+                DistanceMode::Hypot => {
+                    let d = hypot_distance(a.1, b.1);
+                    (d, d)
+                }
+            };
+            out.push((i as u32, j as u32, gemv, gemm));
+        }
+    }
+    out
+}
+
+fn class_frames(scenes: &[SceneBoxes], class: Class, dmode: DistanceMode) -> ClassFrames {
     let mut gt_ids = std::collections::HashSet::new();
     let mut count = 0;
     let out = scenes
@@ -256,17 +285,19 @@ fn class_frames(scenes: &[SceneBoxes], class: Class) -> ClassFrames {
                         .collect();
                     count += g.len();
                     gt_ids.extend(g.iter().map(|x| x.0));
-                    let p = p
+                    let p: Vec<PredItem> = p
                         .iter()
                         .filter(|b| b.class == class)
                         .map(|b| (b.id, [b.translation[0], b.translation[1]], b.score))
                         .collect();
-                    (g, p)
+                    let c = candidates(&g, &p, dmode);
+                    (g, p, c)
                 })
                 .collect()
         })
         .collect();
-    ClassFrames { scenes: out, gt_box_count: count, gt_track_ids: gt_ids.len() }
+    let gt_id_end = gt_ids.iter().max().map_or(0, |&m| m as usize + 1);
+    ClassFrames { scenes: out, gt_box_count: count, gt_track_ids: gt_ids.len(), gt_id_end }
 }
 
 /// Counts of one matching pass.
@@ -278,7 +309,8 @@ struct PassResult {
     fp: usize,
     frames: usize,
     dist_sum: f64,
-    tracks: HashMap<u32, TrackStats>,
+    /// Indexed by GT id; ids without events have `events == 0`.
+    tracks: Vec<TrackStats>,
     /// Scores of predictions whose id was MATCHed in their frame (threshold pass only).
     match_scores: Vec<f64>,
 }
@@ -309,40 +341,46 @@ pub struct FrameEvent {
 }
 
 /// One pass over every scene (§5.2) with predictions of score ≥ `tau` (all when None).
-fn run_pass(
-    cf: &ClassFrames,
-    tau: Option<f64>,
-    dmode: DistanceMode,
-    mut on_events: Option<&mut EventSink>,
-) -> PassResult {
-    let mut r = PassResult::default();
+fn run_pass(cf: &ClassFrames, tau: Option<f64>, mut on_events: Option<&mut EventSink>) -> PassResult {
+    let mut r = PassResult { tracks: vec![TrackStats::default(); cf.gt_id_end], ..Default::default() };
     let mut frame_idx: u32 = 0;
     let mut events = Vec::new();
-    let mut dist = Vec::new();
+    let mut edges: Vec<(usize, usize, f64)> = Vec::new();
     let mut pred: Vec<(u32, [f64; 2], f64)> = Vec::new();
+    let mut keep: Vec<usize> = Vec::new();
     for (si, scene) in cf.scenes.iter().enumerate() {
         let mut acc = Accumulator::new();
-        for (fi, (g, p_all)) in scene.iter().enumerate() {
+        for (fi, (g, p_all, cand)) in scene.iter().enumerate() {
             pred.clear();
-            pred.extend(p_all.iter().filter(|x| tau.is_none_or(|t| x.2 >= t)));
+            keep.clear();
+            for x in p_all {
+                if tau.is_none_or(|t| x.2 >= t) {
+                    keep.push(pred.len());
+                    pred.push(*x);
+                } else {
+                    keep.push(usize::MAX);
+                }
+            }
             if g.is_empty() && pred.is_empty() {
                 continue;
             }
             let (n, m) = (g.len(), pred.len());
-            dist.clear();
-            for a in g {
-                for b in &pred {
-                    let d = match dmode {
-                        DistanceMode::Devkit => devkit_distance(a.1, b.1, n, m),
-                        DistanceMode::Hypot => hypot_distance(a.1, b.1),
-                    };
-                    dist.push(if d < DIST_TH_TP { d } else { f64::NAN });
+            edges.clear();
+            for &(i, jall, gemv, gemm) in cand {
+                let j = keep[jall as usize];
+                if j == usize::MAX {
+                    continue;
+                }
+                // The devkit's arithmetic depends on the matrix shape of this pass (§9.1).
+                let d = if (n == 1) != (m == 1) { gemv } else { gemm };
+                if d < DIST_TH_TP {
+                    edges.push((i as usize, j, d));
                 }
             }
             let oids: Vec<u32> = g.iter().map(|x| x.0).collect();
             let hids: Vec<u32> = pred.iter().map(|x| x.0).collect();
             events.clear();
-            acc.update(&oids, &hids, &mut dist, &mut events);
+            acc.update_sparse(&oids, &hids, &edges, &mut events);
             let mut matched_h: Vec<u32> = Vec::new();
             for e in &events {
                 match e.kind {
@@ -359,7 +397,7 @@ fn run_pass(
                     EventKind::Fp => r.fp += 1,
                 }
                 if let Some(o) = e.o {
-                    r.tracks.entry(oids[o]).or_default().record(frame_idx, e.kind != EventKind::Miss);
+                    r.tracks[oids[o] as usize].record(frame_idx, e.kind != EventKind::Miss);
                 }
             }
             if tau.is_none() {
@@ -398,7 +436,7 @@ fn pass_metrics(r: &PassResult, gt: usize) -> [f64; 15] {
     let faf = fp / r.frames as f64 * 100.0;
     let (mut mt, mut ml, mut frag) = (0usize, 0usize, 0usize);
     let (mut tid, mut lgd, mut matched) = (0.0f64, 0.0f64, 0usize);
-    for st in r.tracks.values() {
+    for st in r.tracks.iter().filter(|t| t.events > 0) {
         let ratio = st.tracked as f64 / st.events as f64;
         if ratio >= 0.8 {
             mt += 1;
@@ -445,7 +483,7 @@ fn worst_value(metric: &str, gt_box_count: usize, gt_tracks: usize) -> f64 {
 
 /// §5–6 for one class.
 fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (ClassResult, ClassFrames) {
-    let cf = class_frames(scenes, class);
+    let cf = class_frames(scenes, class, cfg.distance);
     let nan40 = [f64::NAN; 40];
     let mut res = ClassResult {
         class,
@@ -459,7 +497,7 @@ fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (Cla
         return (res, cf);
     }
     // §5.3 thresholds from the unthresholded pass.
-    let base = run_pass(&cf, None, cfg.distance, None);
+    let base = run_pass(&cf, None, None);
     let mut scores = base.match_scores.clone();
     if !scores.is_empty() {
         scores.sort_by(|a, b| b.total_cmp(a));
@@ -483,10 +521,8 @@ fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (Cla
             distinct.push(t);
         }
     }
-    let per: Vec<[f64; 15]> = distinct
-        .par_iter()
-        .map(|&t| pass_metrics(&run_pass(&cf, Some(t), cfg.distance, None), cf.gt_box_count))
-        .collect();
+    let per: Vec<[f64; 15]> =
+        distinct.par_iter().map(|&t| pass_metrics(&run_pass(&cf, Some(t), None), cf.gt_box_count)).collect();
     if per.is_empty() {
         // §5.5: no threshold reached.
         for (k, name) in THRESHOLD_METRICS.iter().enumerate() {
@@ -597,7 +633,11 @@ pub fn evaluate(gt: &GroundTruth, preds: &Predictions, meta: serde_json::Value, 
     let t0 = std::time::Instant::now();
     let (gtb, _) = gt_boxes(gt);
     let scenes = prepare(gt, &gtb, preds, cfg);
+    let t_prep = t0.elapsed().as_secs_f64();
     let classes: Vec<ClassResult> = Class::TRACKING.par_iter().map(|&c| evaluate_class(&scenes, c, cfg).0).collect();
+    if std::env::var_os("CBMOT_TIMING").is_some() {
+        eprintln!("timing: eval prepare {t_prep:.2} s, classes {:.2} s", t0.elapsed().as_secs_f64() - t_prep);
+    }
     let overall = overall(&classes);
     EvalResult { classes, overall, config: *cfg, meta, seconds: t0.elapsed().as_secs_f64() }
 }
@@ -622,7 +662,7 @@ pub fn failure_events(
                 None => continue,
             },
         };
-        let cf = class_frames(&scenes, cr.class);
+        let cf = class_frames(&scenes, cr.class, result.config.distance);
         // Per GT object: tracked at least once, and missed since it was last tracked.
         let mut state: HashMap<u32, (bool, bool)> = HashMap::new();
         let mut cb = |si: usize, fi: usize, ev: &[Event], g: &[(u32, [f64; 2])], p: &[(u32, [f64; 2], f64)]| {
@@ -665,7 +705,7 @@ pub fn failure_events(
                 });
             }
         };
-        run_pass(&cf, Some(tau), result.config.distance, Some(&mut cb));
+        run_pass(&cf, Some(tau), Some(&mut cb));
     }
     out
 }
