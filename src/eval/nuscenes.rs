@@ -230,6 +230,8 @@ type GtItem = (u32, [f64; 2]);
 type PredItem = (u32, [f64; 2], f64);
 /// A pair that may be matchable: (gt index, prediction index, the two devkit distance variants).
 type Candidate = (u32, u32, f64, f64);
+/// One frame of one class: GT, predictions, candidate pairs.
+type ClassFrame = (Vec<GtItem>, Vec<PredItem>, Vec<Candidate>);
 /// Sees each processed frame's events: (scene, frame in scene, events, GT, thresholded predictions).
 type EventSink<'a> = dyn FnMut(usize, usize, &[Event], &[GtItem], &[PredItem]) + 'a;
 
@@ -237,7 +239,7 @@ type EventSink<'a> = dyn FnMut(usize, usize, &[Event], &[GtItem], &[PredItem]) +
 struct ClassFrames {
     /// Per scene, per frame: GT and predictions of the class, in list order, and the pairs
     /// that can be within the gate: (gt, pred, distance if (n = 1) xor (m = 1), distance otherwise).
-    scenes: Vec<Vec<(Vec<GtItem>, Vec<PredItem>, Vec<Candidate>)>>,
+    scenes: Vec<Vec<ClassFrame>>,
     gt_box_count: usize,
     gt_track_ids: usize,
     /// One more than the largest GT id (per-track statistics are indexed by id).
