@@ -4,6 +4,8 @@
 Usage: python3 scripts/bench.py [synth|track|all] [--runs N] [--dir bench-out]
 
 `synth` times `cbmot synth` on the 150 scenes x 40 frames x ~200 detections set.
+`eval` times `cbmot eval` on that set, and the official devkit on a 2-scene subset of the same
+density (from target/devkit-venv, which .ci/run creates).
 `track` times `cbmot track` on that set against `cbmot track --parse-only` (reading, parsing and
 validating the same detections file), with the output on the working disk and on tmpfs.
 Each figure is the median of N runs (default 3) after one warm-up run, so the input is in the page cache.
@@ -68,9 +70,31 @@ def bench_track(d, runs):
     print(f"  ratio track / parse: {t_disk / base:.2f} (disk), {t_shm / base:.2f} ({shm}); peak memory {m:.0f} MB")
 
 
+def bench_eval(d, runs):
+    root = ensure_big(d)
+    tracks = os.path.join(d, "tracks.json")
+    if not os.path.exists(tracks):
+        subprocess.check_call([BIN, "track", "-q", "--dataroot", root, "--out", tracks], stderr=subprocess.DEVNULL)
+    print(f"eval: {root}, 150 scenes (6000 samples)")
+    t_big, m = measure("cbmot eval (150 scenes)", [BIN, "eval", "--dataroot", root, "--results", tracks], runs)
+    # The devkit on a subset of the same density (2 scenes of the same generator settings).
+    sub = os.path.join(d, "synth2")
+    if not os.path.exists(os.path.join(sub, "synth_info.json")):
+        subprocess.check_call([BIN, "synth", "--out", sub, "--scenes", "2"] + BIG[2:], stderr=subprocess.DEVNULL)
+        subprocess.check_call([BIN, "track", "-q", "--dataroot", sub, "--out", os.path.join(sub, "tracks.json")], stderr=subprocess.DEVNULL)
+    py = os.path.join(ROOT, "target", "devkit-venv", "bin", "python")
+    if not os.path.exists(py):
+        print("  (devkit comparison skipped: run .ci/run once to create target/devkit-venv)")
+        return
+    t_sub, _ = measure("cbmot eval (2 scenes)", [BIN, "eval", "--dataroot", sub, "--results", os.path.join(sub, "tracks.json")], runs)
+    t_dk, _ = measure("nuscenes-devkit 1.2.0 (2 scenes)", [py, os.path.join(ROOT, "scripts", "devkit_eval.py"), sub, "v1.0-synth", "synth_val", os.path.join(sub, "tracks.json"), os.path.join(d, "devkit-out")], 1)
+    print(f"  devkit / cbmot on the 2-scene subset: {t_dk / t_sub:.0f}x; devkit per scene {t_dk / 2:.1f} s "
+          f"(x150 = {t_dk * 75 / 60:.0f} min, extrapolated); cbmot 150 scenes {t_big:.2f} s, peak {m:.0f} MB")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "eval", "all"])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--dir", default=os.path.join(ROOT, "bench-out"))
     a = ap.parse_args()
@@ -81,6 +105,8 @@ def main():
         bench_synth(a.dir, a.runs)
     if a.what in ("track", "all"):
         bench_track(a.dir, a.runs)
+    if a.what in ("eval", "all"):
+        bench_eval(a.dir, a.runs)
 
 
 if __name__ == "__main__":
