@@ -10,5 +10,6 @@ pub mod data;
 pub mod detections;
 pub mod eval;
 pub mod geometry;
+pub mod record;
 pub mod synth;
 pub mod tracker;

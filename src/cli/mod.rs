@@ -1,7 +1,10 @@
 //! The command line: one file per subcommand; arguments → configuration → library calls.
 
 pub mod args;
+pub mod compare;
 pub mod eval;
+pub mod replay;
+pub mod session;
 pub mod synth;
 pub mod track;
 
@@ -18,6 +21,10 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Replay detections through the tracker and record every step to a Rerun .rrd file.
+    Replay(replay::ReplayArgs),
+    /// Two tracker configurations on the same frames, side by side in one Rerun recording.
+    Compare(compare::CompareArgs),
     /// Track detections and write nuScenes tracking results.
     Track(track::TrackArgs),
     /// Evaluate tracking results with the nuScenes tracking metrics (identical to the devkit).
@@ -30,6 +37,8 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Track(a) => track::run(a),
+        Command::Replay(a) => replay::run(a),
+        Command::Compare(a) => compare::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Eval(a) => eval::run(a),
     };

@@ -1,0 +1,124 @@
+//! `cbmot replay`: replay detections through the tracker and record every step to Rerun.
+
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use clap::Args;
+
+use super::args::{InputArgs, TrackerArgs};
+use super::session::{command_line, human_bytes, interrupt_flag, spawn_viewer, CropArgs, Session};
+use crate::eval::report::table;
+use crate::record::{blueprint, FrameView, Recording, RunRecorder};
+use crate::tracker::trace::FrameTrace;
+use crate::tracker::{FrameInput, Preset, Tracker};
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub tracker: TrackerArgs,
+    #[command(flatten)]
+    pub crop: CropArgs,
+    /// Output recording. Default: cbmot-demo.rrd for the bundled demo, cbmot-replay.rrd otherwise.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Name of the run's subtree in the recording. Default: the preset name.
+    #[arg(long)]
+    pub label: Option<String>,
+}
+
+pub fn run(a: ReplayArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let cfg = a.tracker.config(Preset::Cbmot)?;
+    let is_demo = a.input.dataroot.is_none() && a.input.frames.is_none();
+    let out =
+        a.out.clone().unwrap_or_else(|| PathBuf::from(if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" }));
+    let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
+    let session = Session::load(&a.input, &a.crop)?;
+    let eval = session.evaluate(&cfg)?;
+    let stop = interrupt_flag();
+
+    let mut run = RunRecorder::new(&label, a.crop.max_series);
+    let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
+    let recording = Recording::create(&out, &name, blueprint::replay(&run.paths, &session.scene_names))?;
+    run.begin(recording.stream())?;
+    let mut tracker = Tracker::new(cfg.clone());
+    let mut trace = FrameTrace::default();
+    let mut n_rec = 0usize;
+    for (i, f) in session.frames.iter().enumerate() {
+        if stop.load(Ordering::SeqCst) {
+            drop(recording);
+            bail!("interrupted: no recording written");
+        }
+        let outb = tracker.step(FrameInput::from_frame(i, f), Some(&mut trace));
+        if !session.recorded[i] {
+            continue;
+        }
+        let (scene_index, _) = session.scene_of[i];
+        let gt = session.gt_of[i].and_then(|k| session.gt.as_ref().map(|g| &g.samples[k]));
+        let events = eval.as_ref().and_then(|(_, ev)| session.gt_of[i].map(|k| ev[k].events.as_slice()));
+        recording.set_time(n_rec as i64, f.timestamp);
+        run.frame(
+            recording.stream(),
+            &FrameView {
+                frame_index: n_rec as i64,
+                timestamp: f.timestamp,
+                scene_index,
+                scene: &session.scene_names[scene_index as usize],
+                frame: f,
+                trace: &trace,
+                out: &outb,
+                ego: gt.map(|g| g.ego),
+                gt,
+                events,
+            },
+        )?;
+        n_rec += 1;
+    }
+    run.finish(recording.stream())?;
+    let mut md = format!(
+        "# cbmot {} replay\n\ncommand: `{}`\n\nrun `{}`, scenes: {}\n\nframes recorded: {n_rec} of {}\n\n## configuration\n\n```json\n{}\n```\n\n## inputs\n\n{}\n",
+        env!("CARGO_PKG_VERSION"),
+        command_line(),
+        label,
+        session.scene_names.join(", "),
+        session.frames.len(),
+        serde_json::to_string_pretty(&cfg)?,
+        session.input_table()
+    );
+    md.push_str(&format!(
+        "\n## recording\n\nscore series: {} tracklets (matched at least once), {} skipped\n\nscene origins (subtracted from global coordinates): {}\n",
+        run.series_written,
+        run.series_skipped,
+        if run.origins.is_empty() {
+            "none: every frame is centred on its ego position (global orientation kept)".to_string()
+        } else {
+            run.origins.iter().map(|(s, o)| format!("{s} ({:.3}, {:.3})", o[0], o[1])).collect::<Vec<_>>().join("; ")
+        }
+    ));
+    if let Some((r, _)) = &eval {
+        md.push_str(&format!(
+            "\n## evaluation (nuScenes, failure events at each class's best-MOTA threshold)\n\n```\n{}```\n",
+            table(r)
+        ));
+    }
+    recording.properties(&md)?;
+    let written = recording.finish()?.expect("file recording");
+    let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
+    eprintln!(
+        "recorded {n_rec} frames of {} scene(s), {} score series, {} in {:.2} s → {}",
+        session.scene_names.len(),
+        run.series_written,
+        human_bytes(size),
+        t0.elapsed().as_secs_f64(),
+        written.display()
+    );
+    println!("open it with: rerun {}", written.display());
+    if a.crop.spawn {
+        spawn_viewer(&written);
+    }
+    Ok(())
+}

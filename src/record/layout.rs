@@ -1,0 +1,101 @@
+//! The entity-path layout of a recording, and its colours, in one place.
+
+use rerun::Rgba32;
+
+use crate::detections::Class;
+
+/// Paths of one run's subtree `/<run>/…` (see docs/recording.md).
+#[derive(Clone, Debug)]
+pub struct Paths {
+    pub run: String,
+}
+
+impl Paths {
+    pub fn new(run: &str) -> Self {
+        Paths { run: sanitize(run) }
+    }
+    pub fn world(&self) -> String {
+        format!("{}/world", self.run)
+    }
+    pub fn world_item(&self, item: &str) -> String {
+        format!("{}/world/{item}", self.run)
+    }
+    pub fn scores_root(&self) -> String {
+        format!("{}/scores", self.run)
+    }
+    /// The score series of one tracklet: `/<run>/scores/<scene>/T<id>`.
+    pub fn score(&self, scene: &str, id: u32) -> String {
+        format!("{}/scores/{}/T{id}", self.run, sanitize(scene))
+    }
+    pub fn stats_root(&self) -> String {
+        format!("{}/stats", self.run)
+    }
+    pub fn stat(&self, name: &str) -> String {
+        format!("{}/stats/{name}", self.run)
+    }
+    pub fn events(&self) -> String {
+        format!("{}/events", self.run)
+    }
+}
+
+/// Entity path parts may not contain `/` or spaces; keep names readable.
+pub fn sanitize(s: &str) -> String {
+    let out: String = s
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' })
+        .collect();
+    if out.is_empty() {
+        "run".into()
+    } else {
+        out
+    }
+}
+
+/// A stable, well-separated colour per (scene, id): golden-ratio hues.
+pub fn id_color(scene: u32, id: u32) -> Rgba32 {
+    let h = ((id as f64 * 0.618_033_988_75 + scene as f64 * 0.137) % 1.0) * 6.0;
+    let (s, v) = (0.75, 0.95);
+    let c = v * s;
+    let x = c * (1.0 - ((h % 2.0) - 1.0).abs());
+    let (r, g, b) = match h as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    let to = |u: f64| ((u + m) * 255.0).round() as u8;
+    Rgba32::from_rgb(to(r), to(g), to(b))
+}
+
+/// Detection colour by score: dark blue (0) → teal → yellow (1), a viridis-like ramp.
+pub fn score_color(s: f64) -> Rgba32 {
+    let stops = [(0.0, [68.0, 1.0, 84.0]), (0.5, [33.0, 145.0, 140.0]), (1.0, [253.0, 231.0, 37.0])];
+    let s = s.clamp(0.0, 1.0);
+    let (a, b) = if s <= 0.5 { (stops[0], stops[1]) } else { (stops[1], stops[2]) };
+    let t = (s - a.0) / (b.0 - a.0);
+    let c: [u8; 3] = std::array::from_fn(|k| (a.1[k] + t * (b.1[k] - a.1[k])).round() as u8);
+    Rgba32::from_rgb(c[0], c[1], c[2])
+}
+
+/// Class colours of the annotation context (class id = index + 1).
+pub fn class_color(c: Class) -> Rgba32 {
+    match c {
+        Class::Car => Rgba32::from_rgb(80, 160, 255),
+        Class::Truck => Rgba32::from_rgb(40, 90, 200),
+        Class::Bus => Rgba32::from_rgb(150, 90, 230),
+        Class::Trailer => Rgba32::from_rgb(120, 120, 200),
+        Class::Pedestrian => Rgba32::from_rgb(255, 160, 60),
+        Class::Bicycle => Rgba32::from_rgb(230, 80, 130),
+        Class::Motorcycle => Rgba32::from_rgb(220, 60, 60),
+        Class::ConstructionVehicle => Rgba32::from_rgb(200, 180, 60),
+        Class::Barrier => Rgba32::from_rgb(160, 160, 160),
+        Class::TrafficCone => Rgba32::from_rgb(255, 110, 0),
+    }
+}
+
+pub fn class_id(c: Class) -> u16 {
+    c.index() as u16 + 1
+}
