@@ -1,8 +1,8 @@
 # cbmot tasks. `just` is optional: every recipe is one plain command you can run yourself.
 
-# Track the bundled demo (writes tracks.json).
+# Replay the bundled demo into cbmot-demo.rrd (open it with `rerun cbmot-demo.rrd`).
 demo:
-    cargo run --release -- track
+    cargo run --release -- replay
 
 # The whole test suite (the README's test command).
 test:

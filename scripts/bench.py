@@ -6,6 +6,7 @@ Usage: python3 scripts/bench.py [synth|track|all] [--runs N] [--dir bench-out]
 `synth` times `cbmot synth` on the 150 scenes x 40 frames x ~200 detections set.
 `eval` times `cbmot eval` on that set, and the official devkit on a 2-scene subset of the same
 density (from target/devkit-venv, which .ci/run creates).
+`replay` times `cbmot replay` on that set (whole, --no-gt, and one scene) against `cbmot track`.
 `track` times `cbmot track` on that set against `cbmot track --parse-only` (reading, parsing and
 validating the same detections file), with the output on the working disk and on tmpfs.
 Each figure is the median of N runs (default 3) after one warm-up run, so the input is in the page cache.
@@ -92,9 +93,25 @@ def bench_eval(d, runs):
           f"(x150 = {t_dk * 75 / 60:.0f} min, extrapolated); cbmot 150 scenes {t_big:.2f} s, peak {m:.0f} MB")
 
 
+def bench_replay(d, runs):
+    root = ensure_big(d)
+    print(f"replay: {root}, 150 scenes")
+    t_track, _ = measure("baseline: cbmot track", [BIN, "track", "-q", "--dataroot", root, "--out", os.path.join(d, "tracks.json")], runs)
+    rrd = os.path.join(d, "replay150.rrd")
+    t_rep, m = measure("cbmot replay (GT, evaluation, failure events)", [BIN, "replay", "--dataroot", root, "--out", rrd], runs)
+    size = os.path.getsize(rrd)
+    rrd2 = os.path.join(d, "replay150-nogt.rrd")
+    t_nogt, _ = measure("cbmot replay --no-gt", [BIN, "replay", "--no-gt", "--dataroot", root, "--out", rrd2], runs)
+    size2 = os.path.getsize(rrd2)
+    crop = os.path.join(d, "replay-one-scene.rrd")
+    t_crop, _ = measure("cbmot replay --scene synth-0000", [BIN, "replay", "--dataroot", root, "--scene", "synth-0000", "--out", crop], runs)
+    print(f"  ratio replay / track: {t_rep / t_track:.2f} (with GT), {t_nogt / t_track:.2f} (--no-gt); "
+          f".rrd {size / 1e6:.0f} MB (--no-gt {size2 / 1e6:.0f} MB), one-scene crop {os.path.getsize(crop) / 1e6:.1f} MB; peak {m:.0f} MB")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "eval", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "eval", "replay", "all"])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--dir", default=os.path.join(ROOT, "bench-out"))
     a = ap.parse_args()
@@ -107,6 +124,8 @@ def main():
         bench_track(a.dir, a.runs)
     if a.what in ("eval", "all"):
         bench_eval(a.dir, a.runs)
+    if a.what in ("replay", "all"):
+        bench_replay(a.dir, a.runs)
 
 
 if __name__ == "__main__":

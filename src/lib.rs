@@ -10,6 +10,7 @@ pub mod data;
 pub mod detections;
 pub mod eval;
 pub mod geometry;
+pub mod plot;
 pub mod record;
 pub mod synth;
 pub mod tracker;

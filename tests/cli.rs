@@ -111,3 +111,36 @@ fn synth_writes_a_dataroot_that_track_reads() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("12 frames"));
 }
+
+#[test]
+fn track_eval_writes_devkit_files_events_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = cbmot()
+        .args(["track", "-q", "--eval", "--json", "--out"])
+        .arg(dir.path().join("t.json"))
+        .arg("--eval-out")
+        .arg(dir.path().join("m"))
+        .arg("--plots")
+        .arg(dir.path().join("p"))
+        .arg("--events")
+        .arg(dir.path().join("ev.json"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let amota = v["overall"]["amota"].as_f64().unwrap();
+    assert!(amota > 0.5 && amota < 1.0, "{amota}");
+    let summary = std::fs::read_to_string(dir.path().join("m/metrics_summary.json")).unwrap();
+    assert!(summary.contains("\"label_metrics\"") && summary.contains("NaN"), "trailer has no GT in the demo: NaN");
+    let car = std::fs::read(dir.path().join("p/car.png")).unwrap();
+    assert_eq!(&car[..8], b"\x89PNG\r\n\x1a\n");
+    let ev: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("ev.json")).unwrap()).unwrap();
+    let n_fp = ev
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|s| s["events"].as_array().unwrap())
+        .filter(|e| e["kind"] == "fp")
+        .count();
+    assert_eq!(n_fp as f64, v["overall"]["fp"].as_f64().unwrap(), "events agree with the table");
+}

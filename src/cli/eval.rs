@@ -37,6 +37,9 @@ pub struct EvalOptions {
     /// Write metrics_summary.json and metrics_details.json (the devkit's files) into DIR.
     #[arg(long = "eval-out", value_name = "DIR")]
     pub eval_out: Option<PathBuf>,
+    /// Write PNG curves of MOTA, MOTAR and recall against the score threshold, one per class, into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
     /// Print the metrics as JSON on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -76,6 +79,10 @@ impl EvalOptions {
         if let Some(dir) = &self.eval_out {
             write_outputs(dir, &r)?;
             eprintln!("wrote {}/metrics_summary.json and metrics_details.json", dir.display());
+        }
+        if let Some(dir) = &self.plots {
+            let files = crate::plot::eval_curves(dir, &r).map_err(anyhow::Error::msg)?;
+            eprintln!("wrote {} plots into {}", files.len(), dir.display());
         }
         if let Some(p) = &self.events {
             let ev = failure_events(gt, preds, &r, self.events_threshold);
