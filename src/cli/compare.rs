@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser};
 
 use super::args::{InputArgs, TrackerArgs};
-use super::session::{command_line, human_bytes, interrupt_flag, spawn_viewer, CropArgs, Session};
+use super::session::{command_line, finish_recording, interrupt_flag, CropArgs, Session};
 use crate::detections::{Class, DetRef};
 use crate::eval::report::table;
 use crate::record::{blueprint, layout::sanitize, FrameView, Recording, RunRecorder};
@@ -226,20 +226,10 @@ pub fn run(a: CompareArgs) -> Result<()> {
         }
     }
     recording.properties(&md)?;
-    let written = recording.finish()?.expect("file recording");
-    let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
-    eprintln!(
-        "recorded {n_rec} frames: {la} vs {lb}; boxes only {la} writes: {}, only {lb}: {}, linked differently: {}; {} in {:.2} s → {}",
-        only.0,
-        only.1,
-        linked,
-        human_bytes(size),
-        t0.elapsed().as_secs_f64(),
-        written.display()
+    let summary = format!(
+        "recorded {n_rec} frames: {la} vs {lb}; boxes only {la} writes: {}, only {lb}: {}, linked differently: {linked}",
+        only.0, only.1
     );
-    println!("open it with: rerun {}", written.display());
-    if a.crop.spawn {
-        spawn_viewer(&written);
-    }
+    finish_recording(recording, &summary, t0, a.crop.spawn)?;
     Ok(())
 }

@@ -8,7 +8,7 @@ use anyhow::{bail, Result};
 use clap::Args;
 
 use super::args::{InputArgs, TrackerArgs};
-use super::session::{command_line, human_bytes, interrupt_flag, spawn_viewer, CropArgs, Session};
+use super::session::{command_line, finish_recording, interrupt_flag, CropArgs, Session};
 use crate::eval::report::table;
 use crate::record::{blueprint, FrameView, Recording, RunRecorder};
 use crate::tracker::trace::FrameTrace;
@@ -106,19 +106,11 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         ));
     }
     recording.properties(&md)?;
-    let written = recording.finish()?.expect("file recording");
-    let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
-    eprintln!(
-        "recorded {n_rec} frames of {} scene(s), {} score series, {} in {:.2} s → {}",
+    let summary = format!(
+        "recorded {n_rec} frames of {} scene(s), {} score series",
         session.scene_names.len(),
-        run.series_written,
-        human_bytes(size),
-        t0.elapsed().as_secs_f64(),
-        written.display()
+        run.series_written
     );
-    println!("open it with: rerun {}", written.display());
-    if a.crop.spawn {
-        spawn_viewer(&written);
-    }
+    finish_recording(recording, &summary, t0, a.crop.spawn)?;
     Ok(())
 }

@@ -196,6 +196,23 @@ pub fn spawn_viewer(path: &Path) {
     }
 }
 
+/// Closes a recording, moves it into place, reports it and opens the viewer if asked.
+pub fn finish_recording(
+    recording: crate::record::Recording,
+    summary: &str,
+    t0: std::time::Instant,
+    spawn: bool,
+) -> Result<()> {
+    let written = recording.finish()?.expect("file recording");
+    let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
+    eprintln!("{summary}; {} in {:.2} s → {}", human_bytes(size), t0.elapsed().as_secs_f64(), written.display());
+    println!("open it with: rerun {}", written.display());
+    if spawn {
+        spawn_viewer(&written);
+    }
+    Ok(())
+}
+
 pub fn human_bytes(n: u64) -> String {
     if n >= 1 << 20 {
         format!("{:.1} MB", n as f64 / 1e6)

@@ -482,11 +482,28 @@ fn place_objects(cfg: &SynthConfig, rng: &mut ChaCha8Rng, ego: &Ego, n: usize) -
     }
     // A bike rack with two parked bicycles inside it (removed by the evaluation's filter).
     let rack_p = [ego.pos[0][0] + 12.0, ego.pos[0][1] + 6.0];
-    objs.push(ObjSpec {
-        kind: Kind::BikeRack,
-        category: "static_object.bicycle_rack",
-        size: [2.0, 4.0, 1.2],
-        p0: rack_p,
+    objs.push(parked(Kind::BikeRack, "static_object.bicycle_rack", [2.0, 4.0, 1.2], rack_p, n, ""));
+    for dy in [-0.8, 0.8] {
+        let p = [rack_p[0] + 0.0, rack_p[1] + dy];
+        objs.push(parked(Kind::Class(Class::Bicycle), "vehicle.bicycle", [0.6, 1.7, 1.2], p, n, "cycle.without_rider"));
+    }
+    objs
+}
+
+/// A static object present for the whole scene, never occluded.
+fn parked(
+    kind: Kind,
+    category: &'static str,
+    size: [f64; 3],
+    p0: [f64; 2],
+    n: usize,
+    attribute: &'static str,
+) -> ObjSpec {
+    ObjSpec {
+        kind,
+        category,
+        size,
+        p0,
         z: 0.6,
         yaw0: 0.0,
         speed: 0.0,
@@ -496,27 +513,8 @@ fn place_objects(cfg: &SynthConfig, rng: &mut ChaCha8Rng, ego: &Ego, n: usize) -
         t1: n,
         gap: (0, 0),
         zero_points: false,
-        attribute: "",
-    });
-    for dy in [-0.8, 0.8] {
-        objs.push(ObjSpec {
-            kind: Kind::Class(Class::Bicycle),
-            category: "vehicle.bicycle",
-            size: [0.6, 1.7, 1.2],
-            p0: [rack_p[0] + 0.0, rack_p[1] + dy],
-            z: 0.6,
-            yaw0: 0.0,
-            speed: 0.0,
-            yaw_rate: 0.0,
-            follows_ego: None,
-            t0: 0,
-            t1: n,
-            gap: (0, 0),
-            zero_points: false,
-            attribute: "cycle.without_rider",
-        });
+        attribute,
     }
-    objs
 }
 
 /// Positions, headings and velocities of an object over its frames [t0, t1).
