@@ -38,7 +38,9 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         a.out.clone().unwrap_or_else(|| PathBuf::from(if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" }));
     let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
     let session = Session::load(&a.input, &a.crop)?;
+    let t_load = t0.elapsed().as_secs_f64();
     let eval = session.evaluate(&cfg)?;
+    let t_eval = t0.elapsed().as_secs_f64();
     let stop = interrupt_flag();
 
     let mut run = RunRecorder::new(&label, a.crop.max_series);
@@ -79,6 +81,13 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         n_rec += 1;
     }
     run.finish(recording.stream())?;
+    if std::env::var_os("CBMOT_TIMING").is_some() {
+        eprintln!(
+            "timing: load {t_load:.2} s, evaluate {:.2} s, record {:.2} s",
+            t_eval - t_load,
+            t0.elapsed().as_secs_f64() - t_eval
+        );
+    }
     let mut md = format!(
         "# cbmot {} replay\n\ncommand: `{}`\n\nrun `{}`, scenes: {}\n\nframes recorded: {n_rec} of {}\n\n## configuration\n\n```json\n{}\n```\n\n## inputs\n\n{}\n",
         env!("CARGO_PKG_VERSION"),

@@ -79,6 +79,8 @@ pub struct RunRecorder {
     series: HashMap<u32, Series>,
     written: HashMap<u32, bool>,
     stats: Stats,
+    /// Event log rows: frame, time, text, level.
+    events: (Vec<i64>, Vec<f64>, Vec<String>, Vec<&'static str>),
     /// Tracklets with a score series, and those skipped (single-frame tracklets, or over the cap).
     pub series_written: usize,
     pub series_skipped: usize,
@@ -118,6 +120,7 @@ impl RunRecorder {
             series: HashMap::new(),
             written: HashMap::new(),
             stats: Stats::default(),
+            events: Default::default(),
             series_written: 0,
             series_skipped: 0,
             max_series,
@@ -153,6 +156,7 @@ impl RunRecorder {
 
     fn start_scene(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         self.finish_scene(rec)?;
+        let mut ev: Vec<(String, &'static str)> = Vec::new();
         self.scene_index = Some(v.scene_index);
         self.scene = v.scene.to_string();
         self.origin = v.ego.or_else(|| v.frame.detections.first().map(|d| d.geom.translation)).unwrap_or([0.0; 3]);
@@ -160,11 +164,11 @@ impl RunRecorder {
         if v.ego.is_none() {
             self.origins.push((self.scene.clone(), self.origin));
         }
-        rec.log(
-            self.paths.events(),
-            &TextLog::new(format!("scene {} starts (origin {:.1}, {:.1})", v.scene, self.origin[0], self.origin[1]))
-                .with_level(TextLogLevel::INFO),
-        )?;
+        ev.push((
+            format!("scene {} starts (origin {:.1}, {:.1})", v.scene, self.origin[0], self.origin[1]),
+            TextLogLevel::INFO,
+        ));
+        self.push_events(v, ev);
         Ok(())
     }
 
@@ -173,6 +177,9 @@ impl RunRecorder {
         if self.scene_index != Some(v.scene_index) {
             self.start_scene(rec, v)?;
         }
+        // Event texts of this frame; sent as columns at the end (one log call per event would
+        // cost more than the tracking itself on a large run).
+        let mut ev: Vec<(String, &'static str)> = Vec::new();
         // With ego poses the view is centred on the ego vehicle every frame (what moves around it
         // is what a perception engineer looks at); otherwise on the scene's origin.
         if let Some(e) = v.ego {
@@ -320,9 +327,9 @@ impl RunRecorder {
         let mut n_fp = 0.0;
         let mut n_fn = 0.0;
         let mut n_ids = 0.0;
-        if let Some(ev) = v.events {
+        if let Some(fev) = v.events {
             for (kind, name) in [(FailureKind::Fp, "fp"), (FailureKind::Fn, "fn"), (FailureKind::IdSwitch, "ids")] {
-                let sel: Vec<&FrameEvent> = ev.iter().filter(|e| e.kind == kind).collect();
+                let sel: Vec<&FrameEvent> = fev.iter().filter(|e| e.kind == kind).collect();
                 let pos = |e: &FrameEvent| {
                     e.pred
                         .as_ref()
@@ -361,10 +368,7 @@ impl RunRecorder {
                     _ => {
                         n_ids = sel.len() as f64;
                         for e in sel {
-                            rec.log(
-                                p.events(),
-                                &TextLog::new(format!("ID switch: {}", label(e))).with_level(TextLogLevel::WARN),
-                            )?;
+                            ev.push(((format!("ID switch: {}", label(e))).to_string(), TextLogLevel::WARN));
                         }
                     }
                 }
@@ -373,17 +377,13 @@ impl RunRecorder {
 
         // Events: births, output changes, deaths.
         if v.trace.wiped {
-            rec.log(
-                p.events(),
-                &TextLog::new("empty frame: every tracklet dropped (IDs keep counting)").with_level(TextLogLevel::WARN),
-            )?;
+            ev.push((("empty frame: every tracklet dropped (IDs keep counting)").to_string(), TextLogLevel::WARN));
         }
         for s in &v.trace.tracklets {
             match s.kind {
                 StepKind::Born { reason, .. } => {
-                    rec.log(
-                        p.events(),
-                        &TextLog::new(format!(
+                    ev.push((
+                        (format!(
                             "T{} born ({}): {} s={:.2}{}",
                             s.id,
                             birth_text(reason),
@@ -397,21 +397,22 @@ impl RunRecorder {
                                 ", not written yet"
                             }
                         ))
-                        .with_level(TextLogLevel::DEBUG),
-                    )?;
+                        .to_string(),
+                        TextLogLevel::DEBUG,
+                    ));
                 }
                 StepKind::Died { reason, .. } => {
-                    rec.log(
-                        p.events(),
-                        &TextLog::new(format!(
+                    ev.push((
+                        (format!(
                             "T{} died: {} (c after decay {:.3}, age {})",
                             s.id,
                             reason.describe(),
                             s.c_new,
                             s.age
                         ))
-                        .with_level(TextLogLevel::WARN),
-                    )?;
+                        .to_string(),
+                        TextLogLevel::WARN,
+                    ));
                 }
                 _ => {
                     let was = self.written.get(&s.id).copied().unwrap_or(false);
@@ -421,7 +422,7 @@ impl RunRecorder {
                         } else {
                             format!("T{} no longer written (active {}, c={:.3})", s.id, s.active_after, s.c_new)
                         };
-                        rec.log(p.events(), &TextLog::new(text).with_level(TextLogLevel::INFO))?;
+                        ev.push(((text).to_string(), TextLogLevel::INFO));
                     }
                 }
             }
@@ -468,7 +469,17 @@ impl RunRecorder {
             counts.extend([("fp", n_fp), ("fn", n_fn), ("ids", n_ids)]);
         }
         self.stats.push(f, t, &counts);
+        self.push_events(v, ev);
         Ok(())
+    }
+
+    fn push_events(&mut self, v: &FrameView, ev: Vec<(String, &'static str)>) {
+        for (text, level) in ev {
+            self.events.0.push(v.frame_index);
+            self.events.1.push(v.timestamp);
+            self.events.2.push(text);
+            self.events.3.push(level);
+        }
     }
 
     fn emit_series(&mut self, rec: &RecordingStream, id: u32) -> Result<()> {
@@ -526,9 +537,17 @@ impl RunRecorder {
         Ok(())
     }
 
-    /// Ends the run: remaining series and the per-frame counts.
+    /// Ends the run: remaining series, the event log and the per-frame counts.
     pub fn finish(&mut self, rec: &RecordingStream) -> Result<()> {
         self.finish_scene(rec)?;
+        let (frames, times, texts, levels) = std::mem::take(&mut self.events);
+        if !frames.is_empty() {
+            rec.send_columns(
+                self.paths.events(),
+                [TimeColumn::new_sequence("frame", frames), TimeColumn::new_timestamp_secs_since_epoch("time", times)],
+                TextLog::update_fields().with_many_text(texts).with_many_level(levels).columns_of_unit_batches()?,
+            )?;
+        }
         let st = std::mem::take(&mut self.stats);
         for (name, vals) in st.values {
             let mut vals = vals;
