@@ -144,3 +144,29 @@ fn track_eval_writes_devkit_files_events_and_plots() {
         .count();
     assert_eq!(n_fp as f64, v["overall"]["fp"].as_f64().unwrap(), "events agree with the table");
 }
+
+#[test]
+fn replay_ignores_rerun_off_and_writes_a_complete_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo.rrd");
+    let o = cbmot()
+        .env("RERUN", "off")
+        .args(["replay", "--scene", "synth-0001", "--frame-range", "5..15", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("RERUN=off is ignored") && stderr.contains("recorded 10 frames of 1 scene"), "{stderr}");
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(bytes.len() > 10_000, "{} bytes", bytes.len());
+    assert_eq!(&bytes[..4], b"RRF2", "an RRD file");
+    assert!(!dir.path().join("demo.rrd.partial").exists());
+    let o = cbmot()
+        .args(["compare", "--scene", "synth-0000", "--frame-range", "0..8", "--b", "cbmot --score-decay 0.1", "--out"])
+        .arg(dir.path().join("c.rrd"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("count-based vs cbmot_score-decay_0.1"));
+}

@@ -35,6 +35,16 @@ pub enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // RERUN=off would make the Rerun SDK drop everything silently (and its blueprint sender panic):
+    // a user who asks for a recording gets one. Done first, while the process has one thread.
+    if matches!(cli.command, Command::Replay(_) | Command::Compare(_)) {
+        if let Ok(v) = std::env::var("RERUN") {
+            if matches!(v.to_ascii_lowercase().as_str(), "off" | "0" | "false" | "no") {
+                eprintln!("note: RERUN={v} is ignored: cbmot writes the recording you asked for");
+                std::env::remove_var("RERUN");
+            }
+        }
+    }
     let r = match cli.command {
         Command::Track(a) => track::run(a),
         Command::Replay(a) => replay::run(a),
