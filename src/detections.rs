@@ -123,22 +123,6 @@ impl Frame {
     }
 }
 
-/// Scene boundaries of an ordered frame list: half-open ranges of frame indices.
-pub fn scene_ranges(frames: &[Frame]) -> Vec<std::ops::Range<usize>> {
-    let mut out = Vec::new();
-    let mut start = 0;
-    for (i, f) in frames.iter().enumerate() {
-        if f.first && i > start {
-            out.push(start..i);
-            start = i;
-        }
-    }
-    if start < frames.len() {
-        out.push(start..frames.len());
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,7 @@
 //! The whole input of a run: frame order from a frames file or a nuScenes dataroot, plus the
 //! detections of each frame.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use super::error::Result;
 use super::frames::{assemble, read_frames_file, FrameMeta, MissingFrames};
@@ -51,13 +51,5 @@ impl InputSpec {
         let skipped_classes = set.skipped_classes.clone();
         let frames = assemble(&self.detections, order, set, self.missing)?;
         Ok(Input { frames, skipped_classes })
-    }
-}
-
-/// The frames file of a run, when it comes from a file (for recording properties).
-pub fn frames_path(spec: &InputSpec) -> Option<&Path> {
-    match &spec.frames {
-        FrameSource::File(p) => Some(p),
-        FrameSource::NuScenes { .. } => None,
     }
 }

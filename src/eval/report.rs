@@ -7,7 +7,6 @@ use std::path::Path;
 use super::nuscenes::{DistanceMode, EvalResult, Interpolation, SUMMARY_METRICS, THRESHOLD_METRICS};
 use crate::data::atomic::write_atomic;
 use crate::data::Result;
-use crate::detections::Class;
 
 /// The devkit's `cfg` block for `tracking_nips_2019`.
 pub const CFG_JSON: &str = r#"{"tracking_names": ["bicycle", "bus", "car", "motorcycle", "pedestrian", "trailer", "truck"], "pretty_tracking_names": {"bicycle": "Bicycle", "bus": "Bus", "car": "Car", "motorcycle": "Motorcycle", "pedestrian": "Pedestrian", "trailer": "Trailer", "truck": "Truck"}, "tracking_colors": {"bicycle": "C9", "bus": "C2", "car": "C0", "motorcycle": "C6", "pedestrian": "C5", "trailer": "C3", "truck": "C1"}, "class_range": {"car": 50, "truck": 50, "bus": 50, "trailer": 50, "pedestrian": 40, "motorcycle": 40, "bicycle": 40}, "dist_fcn": "center_distance", "dist_th_tp": 2.0, "min_recall": 0.1, "max_boxes_per_sample": 500, "metric_worst": {"amota": 0.0, "amotp": 2.0, "recall": 0.0, "motar": 0.0, "mota": 0.0, "motp": 2.0, "mt": 0.0, "ml": -1.0, "faf": 500, "gt": -1, "tp": 0.0, "fp": -1.0, "fn": -1.0, "ids": -1.0, "frag": -1.0, "tid": 20, "lgd": 20}, "num_thresholds": 40}"#;
@@ -148,9 +147,4 @@ pub fn json_value(r: &EvalResult) -> serde_json::Value {
         classes.insert(c.class.name().to_string(), serde_json::Value::Object(o));
     }
     serde_json::json!({"overall": overall, "classes": classes, "config": r.config})
-}
-
-/// Looks up a class result by class.
-pub fn class_result(r: &EvalResult, c: Class) -> Option<&super::nuscenes::ClassResult> {
-    r.classes.iter().find(|x| x.class == c)
 }
