@@ -65,6 +65,7 @@ impl EvalOptions {
         EvalConfig {
             interpolation: if self.fixed_interpolation { Interpolation::Linear } else { Interpolation::Devkit },
             distance: self.distance,
+            parallel: true,
         }
     }
 

@@ -3,6 +3,7 @@
 //! matches and then minimises the total distance, then misses and false positives.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use crate::assignment::linear_sum_assignment;
 
@@ -27,15 +28,68 @@ pub struct Event {
     pub prev_hid: Option<u32>,
 }
 
-/// Accumulator state of one sequence (scene): the last hypothesis each object was paired with.
+/// Accumulator state of one sequence (scene): the last hypothesis each object was paired with,
+/// plus scratch space reused from frame to frame (the evaluation runs millions of frames).
+///
 #[derive(Default, Debug, Clone)]
 pub struct Accumulator {
-    last: HashMap<u32, u32>,
+    /// By object id: the last hypothesis id it was paired with.
+    last: HashMap<u32, u32, BuildHasherDefault<IdHasher>>,
+    scratch: Scratch,
+}
+
+/// A multiplicative hash for integer ids (FxHash's constant): the std SipHash showed up in
+/// profiles of the evaluation, and ids are not attacker-controlled keys.
+#[derive(Default, Clone, Copy)]
+pub struct IdHasher(u64);
+
+impl Hasher for IdHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_u32(&mut self, n: u32) {
+        self.write_u64(u64::from(n));
+    }
+    fn write_u64(&mut self, n: u64) {
+        self.0 = (self.0.rotate_left(5) ^ n).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+#[derive(Default, Debug, Clone)]
+struct Scratch {
+    used_o: Vec<bool>,
+    used_h: Vec<bool>,
+    row_start: Vec<usize>,
+    by_id: Vec<(u32, usize)>,
+    rest: Vec<(usize, usize, f64)>,
+    comp: Components,
+    pairs: Vec<(usize, usize, f64)>,
+    costs: Vec<f64>,
+    valid: Vec<f64>,
+}
+
+fn reset<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
+    v.clear();
+    v.resize(n, x);
 }
 
 impl Accumulator {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Forgets the pairings (a new sequence), keeping the scratch space.
+    pub fn clear(&mut self) {
+        self.last.clear();
+    }
+
+    fn last(&self, o: u32) -> Option<u32> {
+        self.last.get(&o).copied()
     }
 
     /// One frame. `dist` is row-major `oids.len() × hids.len()`; NaN marks pairs that cannot match.
@@ -59,75 +113,72 @@ impl Accumulator {
         events: &mut Vec<Event>,
     ) {
         let (n, m) = (oids.len(), hids.len());
-        let mut used_o = vec![false; n];
-        let mut used_h = vec![false; m];
+        let mut sc = std::mem::take(&mut self.scratch);
+        reset(&mut sc.used_o, n, false);
+        reset(&mut sc.used_h, m, false);
         if n > 0 && m > 0 {
             // Row ranges into `edges`.
-            let mut row_start = vec![0usize; n + 1];
+            reset(&mut sc.row_start, n + 1, 0);
             for &(i, _, _) in edges {
-                row_start[i + 1] += 1;
+                sc.row_start[i + 1] += 1;
             }
             for i in 0..n {
-                row_start[i + 1] += row_start[i];
+                sc.row_start[i + 1] += sc.row_start[i];
             }
-            let edge =
-                |i: usize, j: usize| edges[row_start[i]..row_start[i + 1]].iter().find(|e| e.1 == j).map(|e| e.2);
             // 1. Re-establish previous pairings: the first unused hypothesis with the same id.
-            let mut by_id: Option<HashMap<u32, Vec<usize>>> = None;
+            sc.by_id.clear();
             for i in 0..n {
-                let Some(&hprev) = self.last.get(&oids[i]) else { continue };
-                let idx = by_id.get_or_insert_with(|| {
-                    let mut h: HashMap<u32, Vec<usize>> = HashMap::new();
-                    for (j, &id) in hids.iter().enumerate() {
-                        h.entry(id).or_default().push(j);
-                    }
-                    h
-                });
-                let Some(j) = idx.get(&hprev).and_then(|js| js.iter().copied().find(|&j| !used_h[j])) else { continue };
-                if let Some(d) = edge(i, j) {
-                    used_o[i] = true;
-                    used_h[j] = true;
+                let Some(hprev) = self.last(oids[i]) else { continue };
+                if sc.by_id.is_empty() {
+                    // (id, position), sorted: the positions of one id in list order.
+                    sc.by_id.extend(hids.iter().enumerate().map(|(j, &id)| (id, j)));
+                    sc.by_id.sort_unstable();
+                }
+                let k0 = sc.by_id.partition_point(|e| e.0 < hprev);
+                let found = sc.by_id[k0..].iter().take_while(|e| e.0 == hprev).map(|e| e.1).find(|&j| !sc.used_h[j]);
+                let Some(j) = found else { continue };
+                let row = &edges[sc.row_start[i]..sc.row_start[i + 1]];
+                if let Some(d) = row.iter().find(|e| e.1 == j).map(|e| e.2) {
+                    sc.used_o[i] = true;
+                    sc.used_h[j] = true;
                     events.push(Event { kind: EventKind::Match, o: Some(i), h: Some(j), d, prev_hid: None });
                 }
             }
             // 2. Assignment on the rest.
-            let rest: Vec<(usize, usize, f64)> =
-                edges.iter().copied().filter(|e| !used_o[e.0] && !used_h[e.1]).collect();
-            let mut deg_o = vec![0u32; n];
-            let mut deg_h = vec![0u32; m];
-            for &(i, j, _) in &rest {
-                deg_o[i] += 1;
-                deg_h[j] += 1;
-            }
-            // When every object and hypothesis has at most one matchable partner, the optimum
-            // is exactly those pairs (they are disjoint, and each is its row's only option), so
-            // the solver is not needed; otherwise run it on motmetrics' full matrix, whose
-            // finite stand-in for missing edges decides ties as the devkit's run does.
-            let pairs: Vec<(usize, usize, f64)> = if rest.is_empty() {
-                Vec::new()
-            } else if deg_o.iter().all(|&k| k <= 1) && deg_h.iter().all(|&k| k <= 1) {
-                rest
-            } else {
-                let mx = rest.iter().map(|e| e.2.abs()).fold(0.0f64, f64::max);
+            sc.rest.clear();
+            sc.rest.extend(edges.iter().copied().filter(|e| !sc.used_o[e.0] && !sc.used_h[e.1]));
+            // The assignment maximises the number of matches, then minimises their summed
+            // distance. When that optimum is unique, any exact method finds what the devkit's
+            // solver finds: per connected component of the matchable pairs, a single pair, or a
+            // star (one object or one hypothesis) whose nearest partner is clearly nearest
+            // (margin far above the solver's round-off), is its component's unique optimum.
+            // Otherwise run the solver on motmetrics' full matrix, whose finite stand-in for
+            // missing edges decides ties as the devkit's run does.
+            sc.pairs.clear();
+            if !sc.rest.is_empty() && !unique_optimum(n, m, &sc.rest, &mut sc.comp, &mut sc.pairs) {
+                sc.pairs.clear();
+                let mx = sc.rest.iter().map(|e| e.2.abs()).fold(0.0f64, f64::max);
                 let big = 2.0 * (n.min(m) as f64) * (mx + 1.0) + 1.0;
-                let mut costs = vec![big; n * m];
-                let mut valid = vec![f64::NAN; n * m];
-                for &(i, j, d) in &rest {
-                    costs[i * m + j] = d;
-                    valid[i * m + j] = d;
+                reset(&mut sc.costs, n * m, big);
+                reset(&mut sc.valid, n * m, f64::NAN);
+                for &(i, j, d) in &sc.rest {
+                    sc.costs[i * m + j] = d;
+                    sc.valid[i * m + j] = d;
                 }
-                linear_sum_assignment(&costs, n, m)
-                    .into_iter()
-                    .filter(|&(i, j)| valid[i * m + j].is_finite())
-                    .map(|(i, j)| (i, j, valid[i * m + j]))
-                    .collect()
-            };
-            for (i, j, d) in pairs {
+                let valid = &sc.valid;
+                sc.pairs.extend(
+                    linear_sum_assignment(&sc.costs, n, m)
+                        .into_iter()
+                        .filter(|&(i, j)| valid[i * m + j].is_finite())
+                        .map(|(i, j)| (i, j, valid[i * m + j])),
+                );
+            }
+            for &(i, j, d) in &sc.pairs {
                 let (o, h) = (oids[i], hids[j]);
-                let prev = self.last.get(&o).copied();
+                let prev = self.last(o);
                 let kind = if prev.is_some_and(|p| p != h) { EventKind::Switch } else { EventKind::Match };
-                used_o[i] = true;
-                used_h[j] = true;
+                sc.used_o[i] = true;
+                sc.used_h[j] = true;
                 events.push(Event {
                     kind,
                     o: Some(i),
@@ -138,17 +189,108 @@ impl Accumulator {
                 self.last.insert(o, h);
             }
         }
-        for (i, u) in used_o.iter().enumerate() {
+        for (i, u) in sc.used_o.iter().enumerate() {
             if !u {
                 events.push(Event { kind: EventKind::Miss, o: Some(i), h: None, d: f64::NAN, prev_hid: None });
             }
         }
-        for (j, u) in used_h.iter().enumerate() {
+        for (j, u) in sc.used_h.iter().enumerate() {
             if !u {
                 events.push(Event { kind: EventKind::Fp, o: None, h: Some(j), d: f64::NAN, prev_hid: None });
             }
         }
+        self.scratch = sc;
     }
+}
+
+/// Scratch space of [`unique_optimum`].
+#[derive(Default, Debug, Clone)]
+struct Components {
+    parent: Vec<usize>,
+    /// Per root: (edges, distinct objects, distinct hypotheses) — counted on the fly.
+    edges: Vec<u32>,
+    objs: Vec<u32>,
+    hyps: Vec<u32>,
+    deg_o: Vec<u32>,
+    deg_h: Vec<u32>,
+    /// Per root: the best edge so far and the runner-up distance.
+    best: Vec<(usize, f64, f64)>,
+}
+
+fn find(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
+}
+
+/// Distances closer than this are treated as a possible tie (the solver's sums of duals and
+/// metre-scale distances carry round-off of order 1e-14).
+const TIE_MARGIN: f64 = 1e-9;
+
+/// Writes the assignment of `edges` (sorted by object) into `pairs`, sorted by object, when
+/// every connected component is a single pair or a star with a clear nearest pair; returns
+/// false (and leaves `pairs` unspecified) when some component needs the solver.
+fn unique_optimum(
+    n: usize,
+    m: usize,
+    edges: &[(usize, usize, f64)],
+    c: &mut Components,
+    pairs: &mut Vec<(usize, usize, f64)>,
+) -> bool {
+    let nodes = n + m;
+    c.parent.clear();
+    c.parent.extend(0..nodes);
+    reset(&mut c.deg_o, n, 0);
+    reset(&mut c.deg_h, m, 0);
+    for &(i, j, _) in edges {
+        c.deg_o[i] += 1;
+        c.deg_h[j] += 1;
+        let (a, b) = (find(&mut c.parent, i), find(&mut c.parent, n + j));
+        if a != b {
+            c.parent[a] = b;
+        }
+    }
+    reset(&mut c.edges, nodes, 0);
+    reset(&mut c.objs, nodes, 0);
+    reset(&mut c.hyps, nodes, 0);
+    reset(&mut c.best, nodes, (usize::MAX, f64::INFINITY, f64::INFINITY));
+    for (k, &(i, _, d)) in edges.iter().enumerate() {
+        let r = find(&mut c.parent, i);
+        c.edges[r] += 1;
+        let b = &mut c.best[r];
+        if d < b.1 {
+            *b = (k, d, b.1);
+        } else if d < b.2 {
+            b.2 = d;
+        }
+    }
+    for i in 0..n {
+        if c.deg_o[i] > 0 {
+            let r = find(&mut c.parent, i);
+            c.objs[r] += 1;
+        }
+    }
+    for j in 0..m {
+        if c.deg_h[j] > 0 {
+            let r = find(&mut c.parent, n + j);
+            c.hyps[r] += 1;
+        }
+    }
+    for r in 0..nodes {
+        if c.edges[r] == 0 {
+            continue;
+        }
+        let star = c.objs[r] == 1 || c.hyps[r] == 1;
+        let (k, d1, d2) = c.best[r];
+        if !star || (c.edges[r] > 1 && d2 - d1 <= TIE_MARGIN) {
+            return false;
+        }
+        pairs.push(edges[k]);
+    }
+    pairs.sort_unstable_by_key(|p| p.0);
+    true
 }
 
 /// Per-GT-track statistics for MT, ML, FRAG, TID and LGD (devkit definitions).

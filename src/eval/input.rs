@@ -221,7 +221,10 @@ pub fn validate_tracking_results(
 /// Predictions straight from the tracker (`cbmot track --eval`), as the written file would give.
 pub fn from_tracker(gt: &GroundTruth, frames: &[Frame], outputs: &[Vec<OutputBox>]) -> Result<Predictions> {
     let pos: HashMap<&str, usize> = frames.iter().enumerate().map(|(i, f)| (f.token.as_str(), i)).collect();
-    let mut ids = Interner::default();
+    // Tracker ids are small integers (they restart in every scene): interned through a table
+    // rather than as strings, with the same result as reading the written file.
+    let mut table: Vec<u32> = Vec::new();
+    let mut names: Vec<String> = Vec::new();
     let mut samples = Vec::with_capacity(gt.samples.len());
     for s in &gt.samples {
         let k = *pos.get(s.token.as_str()).ok_or_else(|| {
@@ -232,10 +235,17 @@ pub fn from_tracker(gt: &GroundTruth, frames: &[Frame], outputs: &[Vec<OutputBox
                 .iter()
                 .enumerate()
                 .map(|(i, b)| {
-                    let disp = b.id.to_string();
+                    let t = b.id as usize;
+                    if t >= table.len() {
+                        table.resize(t + 1, u32::MAX);
+                    }
+                    if table[t] == u32::MAX {
+                        table[t] = names.len() as u32;
+                        names.push(b.id.to_string());
+                    }
                     EvalBox {
                         class: b.class,
-                        id: ids.id(&format!("s{disp}"), &disp),
+                        id: table[t],
                         translation: b.geom.translation,
                         size: b.geom.size,
                         rotation: b.geom.rotation,
@@ -248,7 +258,7 @@ pub fn from_tracker(gt: &GroundTruth, frames: &[Frame], outputs: &[Vec<OutputBox
                 .collect(),
         );
     }
-    Ok(Predictions { samples, ids: ids.names })
+    Ok(Predictions { samples, ids: names })
 }
 
 #[cfg(test)]

@@ -40,10 +40,19 @@ pub enum DistanceMode {
     Hypot,
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct EvalConfig {
     pub interpolation: Interpolation,
     pub distance: DistanceMode,
+    /// Use the thread pool inside one evaluation (off when many evaluations run in parallel).
+    #[serde(skip)]
+    pub parallel: bool,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig { interpolation: Interpolation::Devkit, distance: DistanceMode::Devkit, parallel: true }
+    }
 }
 
 /// A box taking part in the evaluation (GT or prediction).
@@ -136,16 +145,6 @@ fn filter_boxes(boxes: &[EvalBox], ego: [f64; 3], racks: &[([f64; 3], [f64; 3], 
         .collect()
 }
 
-/// One scene's frames after filtering, score averaging and interpolation.
-#[derive(Clone, Debug)]
-pub struct SceneBoxes {
-    pub name: String,
-    /// Indices into `GroundTruth::samples`.
-    pub samples: Vec<usize>,
-    pub gt: Vec<Vec<EvalBox>>,
-    pub pred: Vec<Vec<EvalBox>>,
-}
-
 /// §4.2: fills the holes of every track (grouped by id, all classes together).
 fn interpolate(frames: &mut [Vec<EvalBox>], ts: &[i64], mode: Interpolation) {
     // Per id, in order of first appearance: (timestamp, frame, index) of its boxes.
@@ -194,34 +193,72 @@ fn interpolate(frames: &mut [Vec<EvalBox>], ts: &[i64], mode: Interpolation) {
     }
 }
 
-/// §3–4 for every scene: GT and predictions filtered, prediction scores averaged per track,
-/// both interpolated.
-pub fn prepare(gt: &GroundTruth, gt_boxes: &[Vec<EvalBox>], preds: &Predictions, cfg: &EvalConfig) -> Vec<SceneBoxes> {
-    let mut scenes: Vec<SceneBoxes> = Vec::new();
+/// §3–4 for the ground truth, done once per evaluation (or once per sweep): every scene's GT
+/// boxes filtered and interpolated.
+#[derive(Clone, Debug)]
+pub struct PreparedGt {
+    pub scenes: Vec<SceneGt>,
+    /// Display names of the interned GT ids.
+    pub names: Vec<String>,
+}
+
+/// One scene of the prepared ground truth.
+#[derive(Clone, Debug)]
+pub struct SceneGt {
+    pub name: String,
+    /// Indices into `GroundTruth::samples`.
+    pub samples: Vec<usize>,
+    pub gt: Vec<Vec<EvalBox>>,
+}
+
+pub fn prepare_gt(gt: &GroundTruth, cfg: &EvalConfig) -> PreparedGt {
+    let (gtb, names) = gt_boxes(gt);
+    let mut scenes: Vec<SceneGt> = Vec::new();
     for (i, s) in gt.samples.iter().enumerate() {
         if scenes.last().is_none_or(|sc| sc.name != s.scene) {
-            scenes.push(SceneBoxes { name: s.scene.clone(), samples: Vec::new(), gt: Vec::new(), pred: Vec::new() });
+            scenes.push(SceneGt { name: s.scene.clone(), samples: Vec::new(), gt: Vec::new() });
         }
         let sc = scenes.last_mut().expect("pushed above");
         sc.samples.push(i);
-        sc.gt.push(filter_boxes(&gt_boxes[i], s.ego, &s.bike_racks));
-        sc.pred.push(filter_boxes(&preds.samples[i], s.ego, &s.bike_racks));
+        sc.gt.push(filter_boxes(&gtb[i], s.ego, &s.bike_racks));
     }
     scenes.par_iter_mut().for_each(|sc| {
+        let ts: Vec<i64> = sc.samples.iter().map(|&i| gt.samples[i].timestamp_us).collect();
+        interpolate(&mut sc.gt, &ts, cfg.interpolation);
+    });
+    PreparedGt { scenes, names }
+}
+
+/// §3–4 for the predictions, per scene and frame of the prepared GT: filtered, scores averaged
+/// per track, interpolated.
+fn prepare_pred(gt: &GroundTruth, pg: &PreparedGt, preds: &Predictions, cfg: &EvalConfig) -> Vec<Vec<Vec<EvalBox>>> {
+    let one = |sc: &SceneGt| {
+        let mut pred: Vec<Vec<EvalBox>> = sc
+            .samples
+            .iter()
+            .map(|&i| {
+                let s = &gt.samples[i];
+                filter_boxes(&preds.samples[i], s.ego, &s.bike_racks)
+            })
+            .collect();
         // §4.1: track-average score, over the filtered boxes, in frame and list order.
         let mut scores: HashMap<u32, Vec<f64>> = HashMap::new();
-        for b in sc.pred.iter().flatten() {
+        for b in pred.iter().flatten() {
             scores.entry(b.id).or_default().push(b.score);
         }
         let mean: HashMap<u32, f64> = scores.into_iter().map(|(k, v)| (k, np_mean(&v))).collect();
-        for b in sc.pred.iter_mut().flatten() {
+        for b in pred.iter_mut().flatten() {
             b.score = mean[&b.id];
         }
         let ts: Vec<i64> = sc.samples.iter().map(|&i| gt.samples[i].timestamp_us).collect();
-        interpolate(&mut sc.gt, &ts, cfg.interpolation);
-        interpolate(&mut sc.pred, &ts, cfg.interpolation);
-    });
-    scenes
+        interpolate(&mut pred, &ts, cfg.interpolation);
+        pred
+    };
+    if cfg.parallel {
+        pg.scenes.par_iter().map(one).collect()
+    } else {
+        pg.scenes.iter().map(one).collect()
+    }
 }
 
 /// A GT box in a pass: (id, xy).
@@ -270,15 +307,17 @@ fn candidates(g: &[GtItem], p: &[PredItem], dmode: DistanceMode) -> Vec<Candidat
     out
 }
 
-fn class_frames(scenes: &[SceneBoxes], class: Class, dmode: DistanceMode) -> ClassFrames {
+fn class_frames(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, dmode: DistanceMode) -> ClassFrames {
     let mut gt_ids = std::collections::HashSet::new();
     let mut count = 0;
-    let out = scenes
+    let out = pg
+        .scenes
         .iter()
-        .map(|sc| {
+        .zip(pred)
+        .map(|(sc, sp)| {
             sc.gt
                 .iter()
-                .zip(&sc.pred)
+                .zip(sp)
                 .map(|(g, p)| {
                     let g: Vec<(u32, [f64; 2])> = g
                         .iter()
@@ -342,74 +381,114 @@ pub struct FrameEvent {
     pub previous_pred: Option<String>,
 }
 
+/// Buffers reused from frame to frame by a matching pass.
+#[derive(Default)]
+struct PassBuffers {
+    events: Vec<Event>,
+    edges: Vec<(usize, usize, f64)>,
+    pred: Vec<PredItem>,
+    keep: Vec<usize>,
+    oids: Vec<u32>,
+    hids: Vec<u32>,
+    matched_h: Vec<u32>,
+}
+
+/// One frame of a pass (§5.2) with predictions of score ≥ `tau` (all when None). The frame's
+/// index in the pass is `r.frames` (frames without GT and predictions are skipped).
+fn pass_frame(
+    r: &mut PassResult,
+    acc: &mut Accumulator,
+    b: &mut PassBuffers,
+    (g, p_all, cand): &ClassFrame,
+    tau: Option<f64>,
+    on_events: Option<(&mut EventSink, usize, usize)>,
+) {
+    let frame_idx = r.frames as u32;
+    // Branch-free compaction: scores above and below the threshold alternate unpredictably.
+    let t = tau.unwrap_or(f64::NEG_INFINITY);
+    b.pred.clear();
+    b.pred.resize(p_all.len(), (0, [0.0; 2], 0.0));
+    b.keep.clear();
+    b.keep.resize(p_all.len(), 0);
+    let mut cnt = 0usize;
+    for (x, k) in p_all.iter().zip(b.keep.iter_mut()) {
+        b.pred[cnt] = *x;
+        let kept = x.2 >= t;
+        *k = if kept { cnt } else { usize::MAX };
+        cnt += usize::from(kept);
+    }
+    b.pred.truncate(cnt);
+    if g.is_empty() && b.pred.is_empty() {
+        return;
+    }
+    let (n, m) = (g.len(), b.pred.len());
+    b.edges.clear();
+    for &(i, jall, gemv, gemm) in cand {
+        let j = b.keep[jall as usize];
+        if j == usize::MAX {
+            continue;
+        }
+        // The devkit's arithmetic depends on the matrix shape of this pass (§9.1).
+        let d = if (n == 1) != (m == 1) { gemv } else { gemm };
+        if d < DIST_TH_TP {
+            b.edges.push((i as usize, j, d));
+        }
+    }
+    if b.edges.is_empty() && on_events.is_none() {
+        // Nothing can match: misses and false positives only, pairings untouched (what the
+        // accumulator would do, without building its events).
+        r.fn_ += n;
+        r.fp += m;
+        for x in g {
+            r.tracks[x.0 as usize].record(frame_idx, false);
+        }
+        r.frames += 1;
+        return;
+    }
+    b.oids.clear();
+    b.oids.extend(g.iter().map(|x| x.0));
+    b.hids.clear();
+    b.hids.extend(b.pred.iter().map(|x| x.0));
+    b.events.clear();
+    acc.update_sparse(&b.oids, &b.hids, &b.edges, &mut b.events);
+    b.matched_h.clear();
+    for e in &b.events {
+        match e.kind {
+            EventKind::Match => {
+                r.tp += 1;
+                r.dist_sum += e.d;
+                b.matched_h.push(b.hids[e.h.expect("match has a hypothesis")]);
+            }
+            EventKind::Switch => {
+                r.ids += 1;
+                r.dist_sum += e.d;
+            }
+            EventKind::Miss => r.fn_ += 1,
+            EventKind::Fp => r.fp += 1,
+        }
+        if let Some(o) = e.o {
+            r.tracks[b.oids[o] as usize].record(frame_idx, e.kind != EventKind::Miss);
+        }
+    }
+    if tau.is_none() {
+        let matched = &b.matched_h;
+        r.match_scores.extend(b.pred.iter().filter(|x| matched.contains(&x.0)).map(|x| x.2));
+    }
+    if let Some((cb, si, fi)) = on_events {
+        cb(si, fi, &b.events, g, &b.pred);
+    }
+    r.frames += 1;
+}
+
 /// One pass over every scene (§5.2) with predictions of score ≥ `tau` (all when None).
 fn run_pass(cf: &ClassFrames, tau: Option<f64>, mut on_events: Option<&mut EventSink>) -> PassResult {
     let mut r = PassResult { tracks: vec![TrackStats::default(); cf.gt_id_end], ..Default::default() };
-    let mut frame_idx: u32 = 0;
-    let mut events = Vec::new();
-    let mut edges: Vec<(usize, usize, f64)> = Vec::new();
-    let mut pred: Vec<(u32, [f64; 2], f64)> = Vec::new();
-    let mut keep: Vec<usize> = Vec::new();
+    let mut b = PassBuffers::default();
+    let mut acc = Accumulator::new();
     for (si, scene) in cf.scenes.iter().enumerate() {
-        let mut acc = Accumulator::new();
-        for (fi, (g, p_all, cand)) in scene.iter().enumerate() {
-            pred.clear();
-            keep.clear();
-            for x in p_all {
-                if tau.is_none_or(|t| x.2 >= t) {
-                    keep.push(pred.len());
-                    pred.push(*x);
-                } else {
-                    keep.push(usize::MAX);
-                }
-            }
-            if g.is_empty() && pred.is_empty() {
-                continue;
-            }
-            let (n, m) = (g.len(), pred.len());
-            edges.clear();
-            for &(i, jall, gemv, gemm) in cand {
-                let j = keep[jall as usize];
-                if j == usize::MAX {
-                    continue;
-                }
-                // The devkit's arithmetic depends on the matrix shape of this pass (§9.1).
-                let d = if (n == 1) != (m == 1) { gemv } else { gemm };
-                if d < DIST_TH_TP {
-                    edges.push((i as usize, j, d));
-                }
-            }
-            let oids: Vec<u32> = g.iter().map(|x| x.0).collect();
-            let hids: Vec<u32> = pred.iter().map(|x| x.0).collect();
-            events.clear();
-            acc.update_sparse(&oids, &hids, &edges, &mut events);
-            let mut matched_h: Vec<u32> = Vec::new();
-            for e in &events {
-                match e.kind {
-                    EventKind::Match => {
-                        r.tp += 1;
-                        r.dist_sum += e.d;
-                        matched_h.push(hids[e.h.expect("match has a hypothesis")]);
-                    }
-                    EventKind::Switch => {
-                        r.ids += 1;
-                        r.dist_sum += e.d;
-                    }
-                    EventKind::Miss => r.fn_ += 1,
-                    EventKind::Fp => r.fp += 1,
-                }
-                if let Some(o) = e.o {
-                    r.tracks[oids[o] as usize].record(frame_idx, e.kind != EventKind::Miss);
-                }
-            }
-            if tau.is_none() {
-                r.match_scores.extend(pred.iter().filter(|x| matched_h.contains(&x.0)).map(|x| x.2));
-            }
-            if let Some(cb) = on_events.as_deref_mut() {
-                cb(si, fi, &events, g, &pred);
-            }
-            frame_idx += 1;
-            r.frames += 1;
+        acc.clear();
+        for (fi, frame) in scene.iter().enumerate() {
+            pass_frame(&mut r, &mut acc, &mut b, frame, tau, on_events.as_deref_mut().map(|cb| (cb, si, fi)));
         }
     }
     r
@@ -484,8 +563,8 @@ fn worst_value(metric: &str, gt_box_count: usize, gt_tracks: usize) -> f64 {
 }
 
 /// §5–6 for one class.
-fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (ClassResult, ClassFrames) {
-    let cf = class_frames(scenes, class, cfg.distance);
+fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg: &EvalConfig) -> ClassResult {
+    let cf = class_frames(pg, pred, class, cfg.distance);
     let nan40 = [f64::NAN; 40];
     let mut res = ClassResult {
         class,
@@ -496,7 +575,7 @@ fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (Cla
         best: None,
     };
     if cf.gt_box_count == 0 {
-        return (res, cf);
+        return res;
     }
     // §5.3 thresholds from the unthresholded pass.
     let base = run_pass(&cf, None, None);
@@ -523,8 +602,9 @@ fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (Cla
             distinct.push(t);
         }
     }
+    let at = |&t: &f64| pass_metrics(&run_pass(&cf, Some(t), None), cf.gt_box_count);
     let per: Vec<[f64; 15]> =
-        distinct.par_iter().map(|&t| pass_metrics(&run_pass(&cf, Some(t), None), cf.gt_box_count)).collect();
+        if cfg.parallel { distinct.par_iter().map(at).collect() } else { distinct.iter().map(at).collect() };
     if per.is_empty() {
         // §5.5: no threshold reached.
         for (k, name) in THRESHOLD_METRICS.iter().enumerate() {
@@ -572,7 +652,7 @@ fn evaluate_class(scenes: &[SceneBoxes], class: Class, cfg: &EvalConfig) -> (Cla
             m => best.map_or(f64::NAN, |b| res.arrays[idx(m)][b]),
         };
     }
-    (res, cf)
+    res
 }
 
 /// The whole evaluation's result.
@@ -633,10 +713,29 @@ pub fn gt_boxes(gt: &GroundTruth) -> (Vec<Vec<EvalBox>>, Vec<String>) {
 /// Evaluates predictions against ground truth.
 pub fn evaluate(gt: &GroundTruth, preds: &Predictions, meta: serde_json::Value, cfg: &EvalConfig) -> EvalResult {
     let t0 = std::time::Instant::now();
-    let (gtb, _) = gt_boxes(gt);
-    let scenes = prepare(gt, &gtb, preds, cfg);
+    let pg = prepare_gt(gt, cfg);
+    let mut r = evaluate_prepared(gt, &pg, preds, meta, cfg);
+    r.seconds = t0.elapsed().as_secs_f64();
+    r
+}
+
+/// Evaluates predictions against ground truth prepared by [`prepare_gt`] with the same `cfg`.
+pub fn evaluate_prepared(
+    gt: &GroundTruth,
+    pg: &PreparedGt,
+    preds: &Predictions,
+    meta: serde_json::Value,
+    cfg: &EvalConfig,
+) -> EvalResult {
+    let t0 = std::time::Instant::now();
+    let pred = prepare_pred(gt, pg, preds, cfg);
     let t_prep = t0.elapsed().as_secs_f64();
-    let classes: Vec<ClassResult> = Class::TRACKING.par_iter().map(|&c| evaluate_class(&scenes, c, cfg).0).collect();
+    let one = |&c: &Class| evaluate_class(pg, &pred, c, cfg);
+    let classes: Vec<ClassResult> = if cfg.parallel {
+        Class::TRACKING.par_iter().map(one).collect()
+    } else {
+        Class::TRACKING.iter().map(one).collect()
+    };
     if std::env::var_os("CBMOT_TIMING").is_some() {
         eprintln!("timing: eval prepare {t_prep:.2} s, classes {:.2} s", t0.elapsed().as_secs_f64() - t_prep);
     }
@@ -652,8 +751,9 @@ pub fn failure_events(
     result: &EvalResult,
     threshold: Option<f64>,
 ) -> Vec<SampleEvents> {
-    let (gtb, gt_names) = gt_boxes(gt);
-    let scenes = prepare(gt, &gtb, preds, &result.config);
+    let pg = prepare_gt(gt, &result.config);
+    let pred = prepare_pred(gt, &pg, preds, &result.config);
+    let gt_names = &pg.names;
     let mut out: Vec<SampleEvents> =
         gt.samples.iter().map(|s| SampleEvents { token: s.token.clone(), events: Vec::new() }).collect();
     for cr in &result.classes {
@@ -664,11 +764,11 @@ pub fn failure_events(
                 None => continue,
             },
         };
-        let cf = class_frames(&scenes, cr.class, result.config.distance);
+        let cf = class_frames(&pg, &pred, cr.class, result.config.distance);
         // Per GT object: tracked at least once, and missed since it was last tracked.
         let mut state: HashMap<u32, (bool, bool)> = HashMap::new();
         let mut cb = |si: usize, fi: usize, ev: &[Event], g: &[(u32, [f64; 2])], p: &[(u32, [f64; 2], f64)]| {
-            let list = &mut out[scenes[si].samples[fi]].events;
+            let list = &mut out[pg.scenes[si].samples[fi]].events;
             for e in ev {
                 let gtv = e.o.map(|o| (gt_names[g[o].0 as usize].clone(), g[o].1));
                 let pv = e.h.map(|h| (preds.ids[p[h].0 as usize].clone(), p[h].1));
