@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """cbmot benchmarks: whole-process wall time and peak memory, with baselines measured in the same run.
 
-Usage: python3 scripts/bench.py [synth|track|all] [--runs N] [--dir bench-out]
+Usage: python3 scripts/bench.py [synth|track|eval|replay|sweep|all] [--runs N] [--dir bench-out]
 
 `synth` times `cbmot synth` on the 150 scenes x 40 frames x ~200 detections set.
 `eval` times `cbmot eval` on that set, and the official devkit on a 2-scene subset of the same
@@ -9,6 +9,7 @@ density (from target/devkit-venv, which .ci/run creates).
 `replay` times `cbmot replay` on that set (whole, --no-gt, and one scene) against `cbmot track`.
 `track` times `cbmot track` on that set against `cbmot track --parse-only` (reading, parsing and
 validating the same detections file), with the output on the working disk and on tmpfs.
+`sweep` times the paper's 270-point grid on that set (one run) against one `cbmot track` + `cbmot eval`.
 Each figure is the median of N runs (default 3) after one warm-up run, so the input is in the page cache.
 """
 import argparse
@@ -109,9 +110,24 @@ def bench_replay(d, runs):
           f".rrd {size / 1e6:.0f} MB (--no-gt {size2 / 1e6:.0f} MB), one-scene crop {os.path.getsize(crop) / 1e6:.1f} MB; peak {m:.0f} MB")
 
 
+def bench_sweep(d, runs):
+    root = ensure_big(d)
+    print(f"sweep: {root}, 150 scenes, the paper's 270-point grid")
+    tracks = os.path.join(d, "tracks.json")
+    t_track, _ = measure("baseline: cbmot track", [BIN, "track", "-q", "--dataroot", root, "--out", tracks], runs)
+    t_eval, _ = measure("baseline: cbmot eval", [BIN, "eval", "--dataroot", root, "--results", tracks], runs)
+    one = t_track + t_eval
+    # The whole grid is long: one timed run, no warm-up (the baselines warmed the page cache).
+    res = [run([BIN, "sweep", "-q", "--dataroot", root, "--out", os.path.join(d, "sweep150")]) for _ in range(1)]
+    t, m = res[0]
+    print(f"  {'cbmot sweep (270 points)':<44} {t:7.2f} s   peak {m:7.0f} MB")
+    print(f"  per point {t / 270:.2f} s; one track + eval {one:.2f} s; "
+          f"sweep / (270 x (track + eval)) = {t / (270 * one):.3f}; whole grid {t / 60:.1f} min")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "eval", "replay", "all"])
+    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "eval", "replay", "sweep", "all"])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--dir", default=os.path.join(ROOT, "bench-out"))
     a = ap.parse_args()
@@ -126,6 +142,8 @@ def main():
         bench_eval(a.dir, a.runs)
     if a.what in ("replay", "all"):
         bench_replay(a.dir, a.runs)
+    if a.what in ("sweep", "all"):
+        bench_sweep(a.dir, a.runs)
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ use cbmot::data::frames::MissingFrames;
 use cbmot::data::input::{FrameSource, InputSpec};
 use cbmot::data::output::write_tracking_to;
 use cbmot::data::results::{DetectionOptions, Meta};
+use cbmot::fusion::FusionConfig;
 use cbmot::tracker::config::{Motion, Preset, TrackerConfig, UpdateFn};
 use serde_json::Value;
 
@@ -47,11 +48,55 @@ fn run_case(name: &str, c: Case) {
     let outputs = cbmot::tracker::run(&cfg, &frames, None);
     // Go through the real writer and parse back: the comparison is on what a user gets.
     let mut buf = Vec::new();
-    write_tracking_to(&mut buf, &frames, &outputs, Meta::lidar(false)).unwrap();
+    write_tracking_to(&mut buf, &frames, &outputs, Meta::lidar(false), false).unwrap();
     let ours: Value = serde_json::from_slice(&buf).unwrap();
     let expected: Value =
         serde_json::from_slice(&std::fs::read(golden().join(format!("expected/{name}.json"))).unwrap()).unwrap();
     compare(&ours, &expected, c.motion != Motion::Point);
+}
+
+/// A fusion case (reference profile): the confidence-based preset, fusion with the README's
+/// σ₁ = 0.2, σ₂ = 0.4, θ_f = 0 and velocity gate 0.4 / 1.9 / 0.8.
+fn run_fusion_case(name: &str, input: &str, star: bool) {
+    let dir = golden().join(format!("data_{input}"));
+    let spec = InputSpec {
+        detections: dir.join("dets.json"),
+        frames: FrameSource::File(dir.join("frames_meta.json")),
+        options: DetectionOptions::default(),
+        missing: MissingFrames::Error,
+    };
+    let frames = spec.load().unwrap().frames;
+    let cams = cbmot::data::camera::read_camera(&dir.join("cam_tracks.json"), &frames).unwrap();
+    assert!(cams.warnings.is_empty(), "{:?}", cams.warnings);
+    let cfg = TrackerConfig::preset(Preset::Cbmot);
+    let fcfg = FusionConfig { star, reference_compat: true, ..FusionConfig::default() };
+    let outputs = cbmot::fusion::run(&cfg, &fcfg, &frames, &cams.frames);
+    let mut buf = Vec::new();
+    write_tracking_to(&mut buf, &frames, &outputs, Meta::lidar(true), true).unwrap();
+    let ours: Value = serde_json::from_slice(&buf).unwrap();
+    let expected: Value =
+        serde_json::from_slice(&std::fs::read(golden().join(format!("expected/{name}.json"))).unwrap()).unwrap();
+    compare(&ours, &expected, false);
+}
+
+#[test]
+fn fusion_mult_star() {
+    run_fusion_case("fusion_mult_star", "small", true);
+}
+
+#[test]
+fn fusion_mult_nostar() {
+    run_fusion_case("fusion_mult_nostar", "small", false);
+}
+
+#[test]
+fn edge_fusion_mult_star() {
+    run_fusion_case("edge_fusion_mult_star", "edge", true);
+}
+
+#[test]
+fn edge_fusion_mult_nostar() {
+    run_fusion_case("edge_fusion_mult_nostar", "edge", false);
 }
 
 fn sort_key(b: &Value) -> (String, f64, f64) {
@@ -156,3 +201,46 @@ case!(edge_conf_mult_minhits2_detth03_active05, "edge", 0.2, Multiplication, 40,
 case!(edge_conf_mult_del03, "edge", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.3, POINT);
 case!(edge_conf_mult_decay01_del02, "edge", 0.1, Multiplication, 40, 1, 0.0, 1.0, 0.2, POINT);
 case!(edge_kf_conf_mult, "edge", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.0, KF);
+
+/// The paper profile on the golden fusion inputs: the same boxes and scores as the reference,
+/// IDs unique within every frame.
+#[test]
+fn fusion_paper_profile_has_unique_ids_and_the_reference_boxes() {
+    for (input, star) in [("small", true), ("small", false), ("edge", true)] {
+        let dir = golden().join(format!("data_{input}"));
+        let spec = InputSpec {
+            detections: dir.join("dets.json"),
+            frames: FrameSource::File(dir.join("frames_meta.json")),
+            options: DetectionOptions::default(),
+            missing: MissingFrames::Error,
+        };
+        let frames = spec.load().unwrap().frames;
+        let cams = cbmot::data::camera::read_camera(&dir.join("cam_tracks.json"), &frames).unwrap();
+        let cfg = TrackerConfig::preset(Preset::Cbmot);
+        let run = |reference_compat| {
+            let f = FusionConfig { star, reference_compat, ..FusionConfig::default() };
+            cbmot::fusion::run(&cfg, &f, &frames, &cams.frames)
+        };
+        let (paper, reference) = (run(false), run(true));
+        let mut dup_ref = 0;
+        for (p, r) in paper.iter().zip(&reference) {
+            let key = |b: &cbmot::tracker::OutputBox| (b.geom.translation.map(f64::to_bits), b.score.to_bits());
+            let (mut kp, mut kr): (Vec<_>, Vec<_>) = (p.iter().map(key).collect(), r.iter().map(key).collect());
+            kp.sort();
+            kr.sort();
+            assert_eq!(kp, kr, "{input}: the profiles differ only in IDs");
+            let mut ids: Vec<u32> = p.iter().map(|b| b.id).collect();
+            ids.sort_unstable();
+            let n = ids.len();
+            ids.dedup();
+            assert_eq!(ids.len(), n, "{input}: duplicate ID in a frame (paper profile)");
+            let mut rid: Vec<u32> = r.iter().map(|b| b.id).collect();
+            rid.sort_unstable();
+            let m = rid.len();
+            rid.dedup();
+            dup_ref += m - rid.len();
+        }
+        // The reference does write duplicates on these inputs (README: D3), so the check bites.
+        assert!(dup_ref > 0, "{input}: no duplicate in the reference profile");
+    }
+}

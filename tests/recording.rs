@@ -75,6 +75,7 @@ fn recording_agrees_with_trace_and_output() {
                 ego: None,
                 gt: None,
                 events: None,
+                fusion: None,
             },
         )
         .unwrap();
@@ -177,6 +178,97 @@ fn recording_agrees_with_trace_and_output() {
 
     // 4. The properties document is there.
     assert!(all.iter().any(|c| c.entity_path().to_string().contains("__properties")));
+}
+
+/// Text rows of one entity, with their frames.
+fn texts(all: &[Chunk], path: &str) -> Vec<(i64, String)> {
+    let mut log = Vec::new();
+    for c in all.iter().filter(|c| c.entity_path().to_string().trim_start_matches('/') == path) {
+        let comp = rerun::TextLog::descriptor_text().component;
+        for (f, v) in frames_of(c).iter().zip(c.iter_component::<Text>(comp)) {
+            if let Some(t) = v.first() {
+                log.push((*f, t.to_string()));
+            }
+        }
+    }
+    log
+}
+
+#[test]
+fn the_fusion_step_is_recorded() {
+    use cbmot::fusion::{FusedTracker, FusionConfig, FusionTrace};
+    use cbmot::record::FusionView;
+    let dir = tempfile::tempdir().unwrap();
+    write_dataroot(dir.path(), &SynthConfig { seed: 9, scenes: 1, frames: 16, objects: 15, ..Default::default() })
+        .unwrap();
+    let frames = InputSpec {
+        detections: dir.path().join("detections.json"),
+        frames: FrameSource::File(dir.path().join("frames.json")),
+        options: DetectionOptions::default(),
+        missing: MissingFrames::Error,
+    }
+    .load()
+    .unwrap()
+    .frames;
+    let cams = cbmot::data::camera::read_camera(&dir.path().join("camera_tracks.json"), &frames).unwrap().frames;
+    let cfg = TrackerConfig::preset(Preset::Cbmot);
+    let mut ft = FusedTracker::new(cfg, FusionConfig { star: true, ..Default::default() }, &frames);
+    let mut run = RunRecorder::new("cbmot", 10_000);
+    let (recording, storage) = Recording::memory("test", blueprint::replay(&run.paths, &[])).unwrap();
+    run.begin(recording.stream()).unwrap();
+    let (mut n_pairs, mut births) = (Vec::new(), Vec::new());
+    for (i, f) in frames.iter().enumerate() {
+        let (mut tr, mut ftr) = (FrameTrace::default(), FusionTrace::default());
+        let (out, fused) = ft.step(i, &cams[i], Some(&mut tr), Some(&mut ftr));
+        recording.set_time(i as i64, f.timestamp);
+        run.frame(
+            recording.stream(),
+            &FrameView {
+                frame_index: i as i64,
+                timestamp: f.timestamp,
+                scene_index: 0,
+                scene: "s",
+                frame: f,
+                trace: &tr,
+                out: &out,
+                ego: None,
+                gt: None,
+                events: None,
+                fusion: Some(FusionView { cams: &cams[i], trace: &ftr, fused: &fused }),
+            },
+        )
+        .unwrap();
+        n_pairs.push(ftr.pairs.len());
+        births.extend(ftr.births.iter().map(|&b| (i as i64, b)));
+    }
+    run.finish(recording.stream()).unwrap();
+    recording.stream().flush_blocking().unwrap();
+    let all = chunks(&storage);
+    drop(recording);
+    // Cross-modal pair lines: one strip per accepted pair, every frame.
+    let mut strips: HashMap<i64, usize> = HashMap::new();
+    for c in all.iter().filter(|c| c.entity_path().to_string().trim_start_matches('/') == "cbmot/world/fusion/pairs") {
+        let comp = rerun::LineStrips3D::descriptor_strips().component;
+        for (f, v) in frames_of(c).iter().zip(c.iter_component::<LineStrip3D>(comp)) {
+            *strips.entry(*f).or_default() += v.len();
+        }
+    }
+    assert!(n_pairs.iter().sum::<usize>() > 10, "{n_pairs:?}");
+    for (i, &n) in n_pairs.iter().enumerate() {
+        assert_eq!(strips.get(&(i as i64)).copied().unwrap_or(0), n, "frame {i}");
+    }
+    // Fusion births in the log at their frames; fused-score series exist.
+    let log = texts(&all, "cbmot/events");
+    assert!(!births.is_empty());
+    for (f, b) in &births {
+        let want = format!("F{b} born");
+        assert!(log.iter().any(|(g, t)| g == f && t.starts_with(&want)), "{want} at {f} missing");
+    }
+    assert!(all.iter().any(|c| c.entity_path().to_string().contains("cbmot/scores/s/F")));
+    for e in ["fusion/camera", "fusion/lidar", "fusion/fused"] {
+        let p = format!("cbmot/world/{e}");
+        assert!(all.iter().any(|c| c.entity_path().to_string().trim_start_matches('/') == p), "{p}");
+    }
 }
 
 #[test]

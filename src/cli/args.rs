@@ -189,3 +189,111 @@ impl TrackerArgs {
         Ok(c)
     }
 }
+
+/// Late fusion with camera tracklets (off unless `--fusion` is given; `cbmot fuse` turns it on).
+#[derive(Args, Debug, Clone, Default)]
+pub struct FusionArgs {
+    /// Fuse the LIDAR tracklets with camera tracklets by this rule (confidence = the paper's).
+    #[arg(long, value_enum, value_name = "RULE")]
+    pub fusion: Option<crate::fusion::FusionRule>,
+    /// Camera tracklets (tracking-results format). Default: <dataroot>/camera_tracks.json.
+    #[arg(long, value_name = "FILE")]
+    pub camera: Option<PathBuf>,
+    /// σ₁: decay of LIDAR tracklet scores in the fusion.
+    #[arg(long, value_name = "SIGMA")]
+    pub decay_lidar: Option<f64>,
+    /// σ₂: decay of camera tracklet scores in the fusion.
+    #[arg(long, value_name = "SIGMA")]
+    pub decay_camera: Option<f64>,
+    /// ★: decay only tracklets the other modality did not confirm (the authors' fusion run).
+    #[arg(long)]
+    pub star: bool,
+    /// θ_f: fused items scoring below it are dropped.
+    #[arg(long, value_name = "TH")]
+    pub fusion_dlt_th: Option<f64>,
+    /// Velocity gate: minimum factor.
+    #[arg(long)]
+    pub fusion_v_min: Option<f64>,
+    /// Velocity gate: maximum factor.
+    #[arg(long)]
+    pub fusion_v_max: Option<f64>,
+    /// Velocity gate: exponent w of (speed / median speed).
+    #[arg(long)]
+    pub fusion_v_weight: Option<f64>,
+    /// Reproduce the reference implementation's fusion exactly, ID defects included (IDs "3.0",
+    /// lost ID merges, duplicate IDs in a frame).
+    #[arg(long)]
+    pub reference_compat: bool,
+}
+
+impl FusionArgs {
+    /// The fusion configuration, or None when fusion is off (`default_rule` for `cbmot fuse`).
+    pub fn config(
+        &self,
+        default_rule: Option<crate::fusion::FusionRule>,
+    ) -> Result<Option<crate::fusion::FusionConfig>> {
+        let Some(rule) = self.fusion.or(default_rule) else {
+            let set = self.camera.is_some()
+                || self.decay_lidar.is_some()
+                || self.decay_camera.is_some()
+                || self.star
+                || self.fusion_dlt_th.is_some()
+                || self.reference_compat;
+            if set {
+                bail!("fusion options given without --fusion RULE (or use `cbmot fuse`)");
+            }
+            return Ok(None);
+        };
+        let mut c = crate::fusion::FusionConfig {
+            rule,
+            star: self.star,
+            reference_compat: self.reference_compat,
+            ..Default::default()
+        };
+        if let Some(v) = self.decay_lidar {
+            c.decay_lidar = v;
+        }
+        if let Some(v) = self.decay_camera {
+            c.decay_camera = v;
+        }
+        if let Some(v) = self.fusion_dlt_th {
+            c.dlt_th = v;
+        }
+        if let Some(v) = self.fusion_v_min {
+            c.v_min = v;
+        }
+        if let Some(v) = self.fusion_v_max {
+            c.v_max = v;
+        }
+        if let Some(v) = self.fusion_v_weight {
+            c.v_weight = v;
+        }
+        c.validate().map_err(anyhow::Error::msg)?;
+        Ok(Some(c))
+    }
+
+    /// The camera tracklet file: the flag, or the dataroot's camera_tracks.json.
+    pub fn camera_path(&self, input: &InputArgs) -> Result<PathBuf> {
+        if let Some(p) = &self.camera {
+            return Ok(p.clone());
+        }
+        match input.dataroot() {
+            Some(r) => Ok(r.join("camera_tracks.json")),
+            None => bail!("fusion needs camera tracklets: give --camera FILE"),
+        }
+    }
+
+    /// Reads the camera tracklets for `frames` (warnings printed).
+    pub fn load(
+        &self,
+        input: &InputArgs,
+        frames: &[crate::detections::Frame],
+    ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
+        let p = self.camera_path(input)?;
+        let c = crate::data::camera::read_camera(&p, frames).context("reading the camera tracklets")?;
+        for w in &c.warnings {
+            eprintln!("warning: {w}");
+        }
+        Ok(c.frames)
+    }
+}

@@ -8,11 +8,12 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser};
 
-use super::args::{InputArgs, TrackerArgs};
+use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::session::{command_line, finish_recording, interrupt_flag, CropArgs, Session};
 use crate::detections::{Class, DetRef};
 use crate::eval::report::table;
-use crate::record::{blueprint, layout::sanitize, FrameView, Recording, RunRecorder};
+use crate::fusion::{CameraBox, FusedBox, FusedTracker, FusionConfig, FusionTrace};
+use crate::record::{blueprint, layout::sanitize, FrameView, FusionView, Recording, RunRecorder};
 use crate::tracker::config::{Preset, TrackerConfig};
 use crate::tracker::trace::FrameTrace;
 use crate::tracker::{FrameInput, OutputBox, Tracker};
@@ -44,10 +45,29 @@ pub struct CompareArgs {
 struct SideSpec {
     #[command(flatten)]
     tracker: TrackerArgs,
+    #[command(flatten)]
+    fusion: FusionArgs,
+}
+
+/// One side of a comparison.
+pub struct Side {
+    pub cfg: TrackerConfig,
+    pub fusion: Option<FusionConfig>,
+    fusion_args: FusionArgs,
+    pub label: String,
 }
 
 /// "cbmot --score-decay 0.1" → its configuration and a label ("cbmot_score-decay_0.1").
 pub fn parse_side(spec: &str) -> Result<(TrackerConfig, String)> {
+    let s = parse_side_full(spec)?;
+    if s.fusion.is_some() {
+        bail!("{spec:?}: fusion flags are read by `cbmot compare` only");
+    }
+    Ok((s.cfg, s.label))
+}
+
+/// A side with its tracker and fusion flags, e.g. "cbmot --fusion confidence --star".
+pub fn parse_side_full(spec: &str) -> Result<Side> {
     let mut words: Vec<&str> = spec.split_whitespace().collect();
     let mut preset = Preset::Cbmot;
     if let Some(first) = words.first().filter(|w| !w.starts_with('-')) {
@@ -60,12 +80,13 @@ pub fn parse_side(spec: &str) -> Result<(TrackerConfig, String)> {
     }
     let side = SideSpec::try_parse_from(&words).map_err(|e| anyhow::anyhow!("{spec:?}: {e}"))?;
     let cfg = side.tracker.config(preset).with_context(|| format!("{spec:?}"))?;
+    let fusion = side.fusion.config(None).with_context(|| format!("{spec:?}"))?;
     let mut label = preset.name().to_string();
     for w in &words {
         label.push('_');
         label.push_str(w.trim_start_matches('-'));
     }
-    Ok((cfg, sanitize(&label)))
+    Ok(Side { cfg, fusion, fusion_args: side.fusion, label: sanitize(&label) })
 }
 
 /// A written box's identity across runs: the detection it came from and its class.
@@ -75,8 +96,10 @@ fn identity(b: &OutputBox) -> (DetRef, Class) {
 
 pub fn run(a: CompareArgs) -> Result<()> {
     let t0 = Instant::now();
-    let (cfg_a, mut la) = parse_side(&a.a)?;
-    let (cfg_b, mut lb) = parse_side(&a.b)?;
+    let side_a = parse_side_full(&a.a)?;
+    let side_b = parse_side_full(&a.b)?;
+    let (cfg_a, mut la, fa) = (side_a.cfg.clone(), side_a.label.clone(), side_a.fusion.clone());
+    let (cfg_b, mut lb, fb) = (side_b.cfg.clone(), side_b.label.clone(), side_b.fusion.clone());
     if let Some(l) = &a.a_label {
         la = sanitize(l);
     }
@@ -88,7 +111,16 @@ pub fn run(a: CompareArgs) -> Result<()> {
         lb.push_str("_b");
     }
     let session = Session::load(&a.input, &a.crop)?;
-    let (eval_a, eval_b) = (session.evaluate(&cfg_a)?, session.evaluate(&cfg_b)?);
+    // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
+    let cams = |s: &Side| -> Result<Vec<Vec<CameraBox>>> {
+        match &s.fusion {
+            Some(_) => s.fusion_args.load(&a.input, &session.frames),
+            None => Ok(Vec::new()),
+        }
+    };
+    let (cams_a, cams_b) = (cams(&side_a)?, cams(&side_b)?);
+    let eval_a = session.evaluate(&cfg_a, fa.as_ref().map(|f| (f, cams_a.as_slice())))?;
+    let eval_b = session.evaluate(&cfg_b, fb.as_ref().map(|f| (f, cams_b.as_slice())))?;
     let stop = interrupt_flag();
     let mut ra = RunRecorder::new(&la, a.crop.max_series);
     let mut rb = RunRecorder::new(&lb, a.crop.max_series);
@@ -113,7 +145,10 @@ pub fn run(a: CompareArgs) -> Result<()> {
     let (mut prev_a, mut prev_b): (HashMap<u32, DetRef>, HashMap<u32, DetRef>) = (HashMap::new(), HashMap::new());
     let mut linked = 0usize;
     let (mut ta, mut tb) = (Tracker::new(cfg_a.clone()), Tracker::new(cfg_b.clone()));
+    let mut fta = fa.clone().map(|f| FusedTracker::new(cfg_a.clone(), f, &session.frames));
+    let mut ftb = fb.clone().map(|f| FusedTracker::new(cfg_b.clone(), f, &session.frames));
     let (mut tra, mut trb) = (FrameTrace::default(), FrameTrace::default());
+    let (mut fra, mut frb) = (FusionTrace::default(), FusionTrace::default());
     let mut n_rec = 0usize;
     let mut only = (0usize, 0usize);
     for (i, f) in session.frames.iter().enumerate() {
@@ -121,8 +156,25 @@ pub fn run(a: CompareArgs) -> Result<()> {
             drop(recording);
             bail!("interrupted: no recording written");
         }
-        let oa = ta.step(FrameInput::from_frame(i, f), Some(&mut tra));
-        let ob = tb.step(FrameInput::from_frame(i, f), Some(&mut trb));
+        // A fusing side writes its fused boxes; the LIDAR tracker's boxes are recorded beside.
+        let step = |t: &mut Tracker,
+                    ft: &mut Option<FusedTracker>,
+                    tr: &mut FrameTrace,
+                    fr: &mut FusionTrace,
+                    cams: &[Vec<CameraBox>]| match ft.as_mut() {
+            Some(ft) => {
+                let (l, fu) = ft.step(i, &cams[i], Some(tr), Some(fr));
+                (l, Some(fu))
+            }
+            None => (t.step(FrameInput::from_frame(i, f), Some(tr)), None),
+        };
+        let (la_out, fused_a) = step(&mut ta, &mut fta, &mut tra, &mut fra, &cams_a);
+        let (lb_out, fused_b) = step(&mut tb, &mut ftb, &mut trb, &mut frb, &cams_b);
+        let written = |l: Vec<OutputBox>, fu: &Option<Vec<FusedBox>>| match fu {
+            Some(v) => v.iter().map(FusedBox::output).collect(),
+            None => l,
+        };
+        let (oa, ob) = (written(la_out.clone(), &fused_a), written(lb_out.clone(), &fused_b));
         if !session.recorded[i] {
             continue;
         }
@@ -130,8 +182,12 @@ pub fn run(a: CompareArgs) -> Result<()> {
         let scene = &session.scene_names[scene_index as usize];
         let gt = session.gt_of[i].and_then(|k| session.gt.as_ref().map(|g| &g.samples[k]));
         recording.set_time(n_rec as i64, f.timestamp);
-        for (r, tr, out, ev) in [(&mut ra, &tra, &oa, &eval_a), (&mut rb, &trb, &ob, &eval_b)] {
+        for (r, tr, out, ev, fu, fr, cams) in [
+            (&mut ra, &tra, &la_out, &eval_a, &fused_a, &fra, &cams_a),
+            (&mut rb, &trb, &lb_out, &eval_b, &fused_b, &frb, &cams_b),
+        ] {
             let events = ev.as_ref().and_then(|(_, e)| session.gt_of[i].map(|k| e[k].events.as_slice()));
+            let fusion = fu.as_ref().map(|fu| FusionView { cams: &cams[i], trace: fr, fused: fu });
             r.frame(
                 rec,
                 &FrameView {
@@ -145,6 +201,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
                     ego: gt.map(|g| g.ego),
                     gt,
                     events,
+                    fusion,
                 },
             )?;
         }
@@ -216,8 +273,8 @@ pub fn run(a: CompareArgs) -> Result<()> {
         only.0,
         only.1,
         linked,
-        serde_json::to_string_pretty(&cfg_a)?,
-        serde_json::to_string_pretty(&cfg_b)?,
+        serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg_a, "fusion": fa}))?,
+        serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg_b, "fusion": fb}))?,
         session.input_table()
     );
     for (l, ev) in [(&la, &eval_a), (&lb, &eval_b)] {

@@ -3,8 +3,10 @@
 pub mod args;
 pub mod compare;
 pub mod eval;
+pub mod fuse;
 pub mod replay;
 pub mod session;
+pub mod sweep;
 pub mod synth;
 pub mod track;
 
@@ -27,8 +29,13 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Track detections and write nuScenes tracking results.
     Track(track::TrackArgs),
+    /// Track and fuse LIDAR tracklets with camera tracklets (late-fusion ensemble); `track` with
+    /// `--fusion confidence` by default, and `--ablation` for the paper's Table III.
+    Fuse(fuse::FuseArgs),
     /// Evaluate tracking results with the nuScenes tracking metrics (identical to the devkit).
     Eval(eval::EvalArgs),
+    /// The paper's ablation study: a grid over tracker hyperparameters, tracked and evaluated per point.
+    Sweep(sweep::SweepArgs),
     /// Generate a synthetic nuScenes-format dataroot with detections and camera tracklets.
     Synth(synth::SynthArgs),
 }
@@ -51,6 +58,8 @@ pub fn main() -> ExitCode {
         Command::Compare(a) => compare::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Fuse(a) => fuse::run(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,10 +7,11 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use clap::Args;
 
-use super::args::{InputArgs, TrackerArgs};
+use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::session::{command_line, finish_recording, interrupt_flag, CropArgs, Session};
 use crate::eval::report::table;
-use crate::record::{blueprint, FrameView, Recording, RunRecorder};
+use crate::fusion::{FusedTracker, FusionTrace};
+use crate::record::{blueprint, FrameView, FusionView, Recording, RunRecorder};
 use crate::tracker::trace::FrameTrace;
 use crate::tracker::{FrameInput, Preset, Tracker};
 
@@ -20,6 +21,8 @@ pub struct ReplayArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub tracker: TrackerArgs,
+    #[command(flatten)]
+    pub fusion: FusionArgs,
     #[command(flatten)]
     pub crop: CropArgs,
     /// Output recording. Default: cbmot-demo.rrd for the bundled demo, cbmot-replay.rrd otherwise.
@@ -33,13 +36,18 @@ pub struct ReplayArgs {
 pub fn run(a: ReplayArgs) -> Result<()> {
     let t0 = Instant::now();
     let cfg = a.tracker.config(Preset::Cbmot)?;
+    let fcfg = a.fusion.config(None)?;
     let is_demo = a.input.dataroot.is_none() && a.input.frames.is_none();
     let out =
         a.out.clone().unwrap_or_else(|| PathBuf::from(if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" }));
     let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
     let session = Session::load(&a.input, &a.crop)?;
+    let cams = match &fcfg {
+        Some(_) => a.fusion.load(&a.input, &session.frames)?,
+        None => Vec::new(),
+    };
     let t_load = t0.elapsed().as_secs_f64();
-    let eval = session.evaluate(&cfg)?;
+    let eval = session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())))?;
     let t_eval = t0.elapsed().as_secs_f64();
     let stop = interrupt_flag();
 
@@ -48,14 +56,22 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     let recording = Recording::create(&out, &name, blueprint::replay(&run.paths, &session.scene_names))?;
     run.begin(recording.stream())?;
     let mut tracker = Tracker::new(cfg.clone());
+    let mut fused_tracker = fcfg.clone().map(|f| FusedTracker::new(cfg.clone(), f, &session.frames));
     let mut trace = FrameTrace::default();
+    let mut ftrace = FusionTrace::default();
     let mut n_rec = 0usize;
     for (i, f) in session.frames.iter().enumerate() {
         if stop.load(Ordering::SeqCst) {
             drop(recording);
             bail!("interrupted: no recording written");
         }
-        let outb = tracker.step(FrameInput::from_frame(i, f), Some(&mut trace));
+        let (outb, fused) = match fused_tracker.as_mut() {
+            Some(ft) => {
+                let (l, fu) = ft.step(i, &cams[i], Some(&mut trace), Some(&mut ftrace));
+                (l, Some(fu))
+            }
+            None => (tracker.step(FrameInput::from_frame(i, f), Some(&mut trace)), None),
+        };
         if !session.recorded[i] {
             continue;
         }
@@ -76,6 +92,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
                 ego: gt.map(|g| g.ego),
                 gt,
                 events,
+                fusion: fused.as_ref().map(|fu| FusionView { cams: &cams[i], trace: &ftrace, fused: fu }),
             },
         )?;
         n_rec += 1;
@@ -95,7 +112,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         label,
         session.scene_names.join(", "),
         session.frames.len(),
-        serde_json::to_string_pretty(&cfg)?,
+        serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg, "fusion": fcfg}))?,
         session.input_table()
     );
     md.push_str(&format!(

@@ -15,6 +15,7 @@ use crate::data::input::FrameSource;
 use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::detections::Frame;
 use crate::eval::nuscenes::{evaluate, failure_events, EvalConfig, EvalResult, SampleEvents};
+use crate::fusion::{CameraBox, FusionConfig};
 use crate::tracker::config::TrackerConfig;
 
 #[derive(Args, Debug, Clone)]
@@ -133,12 +134,20 @@ impl Session {
         Ok(Session { frames, scene_of: scene_of.into_iter().collect(), scene_names, recorded, gt, gt_of, inputs })
     }
 
-    /// Tracks without a trace and evaluates: the metrics and failure events of a configuration.
-    pub fn evaluate(&self, cfg: &TrackerConfig) -> Result<Option<(EvalResult, Vec<SampleEvents>)>> {
+    /// Tracks (and fuses, with `fusion`) without a trace and evaluates: the metrics and failure
+    /// events of a configuration.
+    pub fn evaluate(
+        &self,
+        cfg: &TrackerConfig,
+        fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
+    ) -> Result<Option<(EvalResult, Vec<SampleEvents>)>> {
         let Some(gt) = &self.gt else { return Ok(None) };
-        let outputs = crate::tracker::run(cfg, &self.frames, None);
+        let outputs = match fusion {
+            None => crate::tracker::run(cfg, &self.frames, None),
+            Some((f, cams)) => crate::fusion::run(cfg, f, &self.frames, cams),
+        };
         let preds = crate::eval::input::from_tracker(gt, &self.frames, &outputs)?;
-        let meta = serde_json::json!({"use_camera": false, "use_lidar": true});
+        let meta = serde_json::json!({"use_camera": fusion.is_some(), "use_lidar": true});
         let r = evaluate(gt, &preds, meta, &EvalConfig::default());
         let ev = failure_events(gt, &preds, &r, None);
         Ok(Some((r, ev)))

@@ -7,9 +7,10 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 
-use super::args::{InputArgs, TrackerArgs};
+use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use crate::data::output::TrackingWriter;
 use crate::data::results::Meta;
+use crate::fusion::{FusedBox, FusedTracker, FusionRule};
 use crate::tracker::{FrameInput, OutputBox, Preset, Tracker};
 
 #[derive(Args, Debug)]
@@ -18,6 +19,8 @@ pub struct TrackArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub tracker: TrackerArgs,
+    #[command(flatten)]
+    pub fusion: FusionArgs,
     /// Output tracking results (nuScenes submission format).
     #[arg(long, default_value = "tracks.json")]
     pub out: PathBuf,
@@ -38,9 +41,20 @@ pub struct TrackArgs {
 }
 
 pub fn run(a: TrackArgs) -> Result<()> {
+    run_with(a, None)
+}
+
+/// `track`, with fusion on by default when `default_rule` is given (`cbmot fuse`).
+pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     let cfg = a.tracker.config(Preset::Cbmot)?;
+    let fcfg = a.fusion.config(default_rule)?;
     if a.print_config {
-        println!("{}", serde_json::to_string_pretty(&cfg)?);
+        // The tracker configuration; with fusion on, both under "tracker" and "fusion".
+        let v = match &fcfg {
+            None => serde_json::to_value(&cfg)?,
+            Some(f) => serde_json::json!({"tracker": cfg, "fusion": f}),
+        };
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     let t0 = Instant::now();
@@ -54,10 +68,16 @@ pub fn run(a: TrackArgs) -> Result<()> {
         eprintln!("{} frames, {} detections: valid, {:.2} s", frames.len(), n_det, t0.elapsed().as_secs_f64());
         return Ok(());
     }
+    let cams = match &fcfg {
+        Some(_) => a.fusion.load(&a.input, &frames)?,
+        None => Vec::new(),
+    };
     let t_loaded = t0.elapsed().as_secs_f64();
     let bar = super::progress(frames.len() as u64, a.quiet, "tracking");
-    let mut tracker = Tracker::new(cfg);
-    let mut writer = TrackingWriter::create(&a.out, Meta::lidar(false))?;
+    let mut tracker = Tracker::new(cfg.clone());
+    let mut fused = fcfg.clone().map(|f| FusedTracker::new(cfg.clone(), f, &frames));
+    let float_ids = fcfg.as_ref().is_some_and(|f| f.reference_compat);
+    let mut writer = TrackingWriter::create(&a.out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
     // Distinct written IDs, counted per scene (IDs restart in every scene).
     let (mut written_ids, mut scene_ids, mut n_box) = (0usize, HashSet::new(), 0usize);
     // Writing overlaps tracking: the tracker sends each frame's boxes to a writer thread.
@@ -77,7 +97,10 @@ pub fn run(a: TrackArgs) -> Result<()> {
                 written_ids += scene_ids.len();
                 scene_ids.clear();
             }
-            let out = tracker.step(FrameInput::from_frame(i, f), None);
+            let out = match fused.as_mut() {
+                Some(ft) => ft.step(i, &cams[i], None, None).1.iter().map(FusedBox::output).collect(),
+                None => tracker.step(FrameInput::from_frame(i, f), None),
+            };
             scene_ids.extend(out.iter().map(|b| b.id));
             n_box += out.len();
             if a.eval {
@@ -110,7 +133,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         "{} frames, {} detections, {} tracklets born, {} IDs written, {} boxes, {:.2} s → {}",
         frames.len(),
         n_det,
-        tracker.births(),
+        fused.as_ref().map_or(tracker.births(), |f| f.tracker.births()),
         written_ids,
         n_box,
         t0.elapsed().as_secs_f64(),
@@ -123,7 +146,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
         let (version, split) = a.input.version_split(&root)?;
         let gt = crate::data::nuscenes::load_gt(&root, &version, &split)?;
         let preds = crate::eval::input::from_tracker(&gt, &frames, &kept)?;
-        let meta = serde_json::to_value(Meta::lidar(false))?;
+        let meta = serde_json::to_value(Meta::lidar(fcfg.is_some()))?;
         a.eval_opts.report(&gt, &preds, meta)?;
     }
     Ok(())

@@ -2,6 +2,7 @@
 //! carrying file, token and field.
 
 pub mod atomic;
+pub mod camera;
 pub mod error;
 pub mod frames;
 pub mod input;

@@ -22,8 +22,10 @@ pub fn write_tracking_to(
     frames: &[Frame],
     outputs: &[Vec<OutputBox>],
     meta: Meta,
+    float_ids: bool,
 ) -> std::io::Result<()> {
     let mut s = TrackingStream::new(meta);
+    s.float_ids = float_ids;
     for (f, out) in frames.iter().zip(outputs) {
         s.frame(w, &f.token, out)?;
     }
@@ -35,11 +37,13 @@ struct TrackingStream {
     meta: Meta,
     frames: usize,
     id: String,
+    /// IDs as "3.0", as the reference's fusion writes them (spec §12 D4).
+    float_ids: bool,
 }
 
 impl TrackingStream {
     fn new(meta: Meta) -> Self {
-        TrackingStream { meta, frames: 0, id: String::with_capacity(12) }
+        TrackingStream { meta, frames: 0, id: String::with_capacity(12), float_ids: false }
     }
 
     fn frame(&mut self, w: &mut dyn std::io::Write, token: &str, out: &[OutputBox]) -> std::io::Result<()> {
@@ -54,6 +58,9 @@ impl TrackingStream {
             }
             self.id.clear();
             let _ = write!(self.id, "{}", b.id);
+            if self.float_ids {
+                self.id.push_str(".0");
+            }
             serde_json::to_writer(&mut *w, &TrackingOut::new(token, &b.geom, &self.id, b.class, b.score))?;
         }
         w.write_all(b"]")
@@ -75,6 +82,12 @@ pub struct TrackingWriter {
 impl TrackingWriter {
     pub fn create(path: &Path, meta: Meta) -> Result<Self> {
         Ok(TrackingWriter { file: AtomicFile::create(path)?, stream: TrackingStream::new(meta) })
+    }
+
+    /// Writes IDs as "3.0" (the reference's fusion output) instead of "3".
+    pub fn float_ids(mut self, on: bool) -> Self {
+        self.stream.float_ids = on;
+        self
     }
 
     pub fn frame(&mut self, token: &str, out: &[OutputBox]) -> Result<()> {

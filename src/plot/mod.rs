@@ -1,6 +1,8 @@
 //! PNG plots: the evaluation's per-class curves (MOTA, MOTAR and recall against the score
 //! threshold). Text is drawn with the bundled DejaVu Sans, so no system font is needed.
 
+pub mod contour;
+
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 

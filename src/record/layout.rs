@@ -27,6 +27,10 @@ impl Paths {
     pub fn score(&self, scene: &str, id: u32) -> String {
         format!("{}/scores/{}/T{id}", self.run, sanitize(scene))
     }
+    /// The fused-score series of one common ID: `/<run>/scores/<scene>/F<id>`.
+    pub fn fused_score(&self, scene: &str, id: u32) -> String {
+        format!("{}/scores/{}/F{id}", self.run, sanitize(scene))
+    }
     pub fn stats_root(&self) -> String {
         format!("{}/stats", self.run)
     }

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
-pub use run::{FrameView, RunRecorder};
+pub use run::{FrameView, FusionView, RunRecorder};
 
 /// The application id; blueprints bind to it.
 pub const APP_ID: &str = "cbmot";

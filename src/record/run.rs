@@ -12,6 +12,7 @@ use super::layout::{class_color, class_id, id_color, score_color, Paths};
 use crate::data::nuscenes::GtSample;
 use crate::detections::{Class, Frame};
 use crate::eval::nuscenes::{FailureKind, FrameEvent};
+use crate::fusion::{CameraBox, Dropped, FusedBox, FusionTrace, Origin};
 use crate::geometry::yaw_quat;
 use crate::tracker::trace::{BirthReason, FrameTrace, StepKind};
 use crate::tracker::OutputBox;
@@ -32,7 +33,20 @@ pub struct FrameView<'a> {
     pub ego: Option<[f64; 3]>,
     pub gt: Option<&'a GtSample>,
     pub events: Option<&'a [FrameEvent]>,
+    /// The late-fusion step, when fusion is on.
+    pub fusion: Option<FusionView<'a>>,
 }
+
+/// What the recorder needs of one frame's fusion step.
+pub struct FusionView<'a> {
+    pub cams: &'a [CameraBox],
+    pub trace: &'a FusionTrace,
+    pub fused: &'a [FusedBox],
+}
+
+/// Colours of the two modalities in the fusion view.
+const LIDAR_COLOR: (u8, u8, u8) = (0, 190, 255);
+const CAMERA_COLOR: (u8, u8, u8) = (255, 120, 0);
 
 #[derive(Default)]
 struct Series {
@@ -77,6 +91,8 @@ pub struct RunRecorder {
     scene: String,
     origin: [f64; 3],
     series: HashMap<u32, Series>,
+    /// Fused-score series by common ID.
+    fused_series: HashMap<u32, Series>,
     written: HashMap<u32, bool>,
     stats: Stats,
     /// Event log rows: frame, time, text, level.
@@ -118,6 +134,7 @@ impl RunRecorder {
             scene: String::new(),
             origin: [0.0; 3],
             series: HashMap::new(),
+            fused_series: HashMap::new(),
             written: HashMap::new(),
             stats: Stats::default(),
             events: Default::default(),
@@ -143,6 +160,8 @@ impl RunRecorder {
             ("fp", Rgba32::from_rgb(255, 0, 160)),
             ("fn", Rgba32::from_rgb(255, 140, 0)),
             ("ids", Rgba32::from_rgb(200, 0, 255)),
+            ("fused", Rgba32::from_rgb(255, 255, 255)),
+            ("cross-modal pairs", Rgba32::from_rgb(255, 230, 0)),
         ] {
             rec.log_static(self.paths.stat(name), &SeriesLines::new().with_names([name]).with_colors([color]))?;
         }
@@ -457,6 +476,11 @@ impl RunRecorder {
             self.emit_series(rec, s.id)?;
         }
 
+        let mut fusion_counts = Vec::new();
+        if let Some(fv) = &v.fusion {
+            self.fusion_frame(rec, v, fv, &mut ev)?;
+            fusion_counts = vec![("fused", fv.fused.len() as f64), ("cross-modal pairs", fv.trace.pairs.len() as f64)];
+        }
         let mut counts = vec![
             ("tracklets", v.trace.alive().count() as f64),
             ("active", v.out.len() as f64),
@@ -468,8 +492,154 @@ impl RunRecorder {
         if v.events.is_some() {
             counts.extend([("fp", n_fp), ("fn", n_fn), ("ids", n_ids)]);
         }
+        counts.extend(fusion_counts);
         self.stats.push(f, t, &counts);
         self.push_events(v, ev);
+        Ok(())
+    }
+
+    /// The fusion step: both modalities' tracklets in their colours, cross-modal pair lines, the
+    /// fused output, fused-score series and fusion births, ends, merges and renumberings.
+    fn fusion_frame(
+        &mut self,
+        rec: &RecordingStream,
+        v: &FrameView,
+        fv: &FusionView,
+        ev: &mut Vec<(String, &'static str)>,
+    ) -> Result<()> {
+        let o = self.origin;
+        let p = &self.paths;
+        let si = v.scene_index;
+        let (lr, lg, lb) = LIDAR_COLOR;
+        let (cr, cg, cb) = CAMERA_COLOR;
+        let lidar: Vec<_> = fv.trace.items.iter().filter(|i| !matches!(i.origin, Origin::Camera { .. })).collect();
+        rec.log(
+            p.world_item("fusion/lidar"),
+            &Boxes3D::from_centers_and_half_sizes(
+                lidar.iter().map(|i| rel([i.xy[0], i.xy[1], i.geom.translation[2]], o)),
+                lidar.iter().map(|i| half(i.geom.size)),
+            )
+            .with_quaternions(lidar.iter().map(|i| quat(i.geom.rotation)))
+            .with_labels(lidar.iter().map(|i| match i.origin {
+                Origin::Fused { track, camera } => format!("L{track}+C{camera} fs={:.2}", i.score),
+                Origin::Lidar { track } => format!("L{track} fs={:.2}", i.score),
+                Origin::Camera { .. } => String::new(),
+            }))
+            .with_show_labels(false)
+            .with_colors([Color::from_rgb(lr, lg, lb)])
+            .with_radii([0.03])
+            .with_fill_mode(FillMode::MajorWireframe),
+        )?;
+        rec.log(
+            p.world_item("fusion/camera"),
+            &Boxes3D::from_centers_and_half_sizes(
+                fv.cams.iter().map(|c| rel(c.geom.translation, o)),
+                fv.cams.iter().map(|c| half(c.geom.size)),
+            )
+            .with_quaternions(fv.cams.iter().map(|c| quat(c.geom.rotation)))
+            .with_labels(fv.cams.iter().map(|c| format!("C{} s={:.2}", c.id, c.score)))
+            .with_show_labels(false)
+            .with_colors([Color::from_rgb(cr, cg, cb)])
+            .with_radii([0.03])
+            .with_fill_mode(FillMode::MajorWireframe),
+        )?;
+        let pairs = &fv.trace.pairs;
+        rec.log(
+            p.world_item("fusion/pairs"),
+            &LineStrips3D::new(pairs.iter().map(|q| {
+                vec![rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]
+            }))
+            .with_labels(
+                pairs.iter().map(|q| format!("L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate)),
+            )
+            .with_show_labels(false)
+            .with_colors([Color::from_rgb(255, 230, 0)])
+            .with_radii([0.06]),
+        )?;
+        rec.log(
+            p.world_item("fusion/fused"),
+            &Boxes3D::from_centers_and_half_sizes(
+                fv.fused.iter().map(|b| rel(b.geom.translation, o)),
+                fv.fused.iter().map(|b| half(b.geom.size)),
+            )
+            .with_quaternions(fv.fused.iter().map(|b| quat(b.geom.rotation)))
+            .with_colors(fv.fused.iter().map(|b| Color::from(id_color(si, b.id))))
+            .with_labels(fv.fused.iter().map(|b| {
+                let from = match b.origin {
+                    Origin::Fused { .. } => "L+C",
+                    Origin::Lidar { .. } => "L",
+                    Origin::Camera { .. } => "C",
+                };
+                format!("F{} {from} fs={:.2}", b.id, b.score)
+            }))
+            .with_show_labels(true)
+            .with_class_ids(fv.fused.iter().map(|b| class_id(b.class)))
+            .with_fill_mode(FillMode::Solid),
+        )?;
+        let src = |o: Origin| match o {
+            Origin::Fused { track, camera } => format!("L{track} + C{camera}"),
+            Origin::Lidar { track } => format!("L{track} alone"),
+            Origin::Camera { camera } => format!("C{camera} alone"),
+        };
+        for &id in &fv.trace.births {
+            if let Some(it) = fv.trace.items.iter().find(|i| i.id == Some(id)) {
+                ev.push((format!("F{id} born from {} (fs={:.3})", src(it.origin), it.score), TextLogLevel::DEBUG));
+            } else {
+                ev.push((format!("F{id} born"), TextLogLevel::DEBUG));
+            }
+        }
+        for &(young, old) in &fv.trace.merges {
+            ev.push((format!("F{young} merged into the older F{old} (the younger ID gives way)"), TextLogLevel::INFO));
+        }
+        for &(dup, fresh) in &fv.trace.renumbered {
+            ev.push((format!("F{dup} twice in this frame: the second becomes F{fresh}"), TextLogLevel::WARN));
+        }
+        for &id in &fv.trace.ended {
+            ev.push((format!("F{id} no longer written"), TextLogLevel::INFO));
+        }
+        for it in &fv.trace.items {
+            if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
+                ev.push((
+                    format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", src(it.origin)),
+                    TextLogLevel::DEBUG,
+                ));
+            }
+        }
+        let (f, t) = (v.frame_index, v.timestamp);
+        for b in fv.fused {
+            let e = self.fused_series.entry(b.id).or_default();
+            e.frames.push(f);
+            e.times.push(t);
+            e.c.push(b.score);
+            e.hits += 1;
+        }
+        for &id in &fv.trace.ended {
+            self.emit_fused_series(rec, id)?;
+        }
+        Ok(())
+    }
+
+    fn emit_fused_series(&mut self, rec: &RecordingStream, id: u32) -> Result<()> {
+        let Some(s) = self.fused_series.remove(&id) else { return Ok(()) };
+        if s.hits < 2 || self.series_written >= self.max_series {
+            self.series_skipped += 1;
+            return Ok(());
+        }
+        self.series_written += 1;
+        let path = self.paths.fused_score(&self.scene, id);
+        let color = id_color(self.scene_index.unwrap_or(0), id);
+        rec.log_static(
+            path.clone(),
+            &SeriesLines::new().with_names([format!("F{id} fused")]).with_colors([color]).with_widths([2.5]),
+        )?;
+        rec.send_columns(
+            path,
+            [
+                TimeColumn::new_sequence("frame", s.frames.iter().copied()),
+                TimeColumn::new_timestamp_secs_since_epoch("time", s.times.iter().copied()),
+            ],
+            Scalars::new(s.c).columns_of_unit_batches()?,
+        )?;
         Ok(())
     }
 
@@ -532,6 +702,11 @@ impl RunRecorder {
         ids.sort_unstable();
         for id in ids {
             self.emit_series(rec, id)?;
+        }
+        let mut ids: Vec<u32> = self.fused_series.keys().copied().collect();
+        ids.sort_unstable();
+        for id in ids {
+            self.emit_fused_series(rec, id)?;
         }
         self.written.clear();
         Ok(())

@@ -1,0 +1,77 @@
+//! Camera tracklets for the late fusion: a tracking-results file aligned with the frame order.
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use super::error::{record, Error, Result};
+use super::results::read_tracking;
+use crate::detections::{Class, Frame};
+use crate::fusion::CameraBox;
+
+/// Camera tracklets per frame (same order as `frames`), and warnings about tokens.
+pub struct CameraInput {
+    pub frames: Vec<Vec<CameraBox>>,
+    pub warnings: Vec<String>,
+}
+
+/// Reads a camera tracklet file (nuScenes tracking-results layout, integer `tracking_id` ≥ 1).
+/// A frame missing from the file has no camera tracklets; tokens not in the frame order are
+/// ignored; both are reported as warnings.
+pub fn read_camera(path: &Path, frames: &[Frame]) -> Result<CameraInput> {
+    let set = read_tracking(path)?;
+    let mut out = Vec::with_capacity(frames.len());
+    let mut missing = 0usize;
+    let mut used = HashSet::new();
+    for f in frames {
+        let Some(&k) = set.index.get(&f.token) else {
+            missing += 1;
+            out.push(Vec::new());
+            continue;
+        };
+        used.insert(k);
+        let (token, boxes) = &set.samples[k];
+        let mut v = Vec::with_capacity(boxes.len());
+        for (i, b) in boxes.iter().enumerate() {
+            let id = parse_id(&b.id).map_err(|m| Error::field(path, record(token, i), "tracking_id", m))?;
+            let out_class = match &b.detection_name {
+                None => b.class,
+                Some(n) => Class::from_name(n).ok_or_else(|| {
+                    Error::field(path, record(token, i), "detection_name", format!("unknown class {n:?}"))
+                })?,
+            };
+            v.push(CameraBox { id, class: b.class, out_class, score: b.score, geom: b.geom });
+        }
+        out.push(v);
+    }
+    let mut warnings = Vec::new();
+    if missing > 0 {
+        warnings.push(format!("{}: {missing} frames have no entry (no camera tracklets there)", path.display()));
+    }
+    let extra = set.samples.len() - used.len();
+    if extra > 0 {
+        warnings.push(format!("{}: {extra} sample tokens are not in the frame order (ignored)", path.display()));
+    }
+    Ok(CameraInput { frames: out, warnings })
+}
+
+/// Camera IDs are integers ≥ 1 (the reference treats −1 as an ID it already knows).
+fn parse_id(s: &str) -> std::result::Result<u64, String> {
+    match s.parse::<i64>() {
+        Ok(v) if v >= 1 => Ok(v as u64),
+        Ok(v) => Err(format!("camera tracklet IDs must be integers ≥ 1, got {v}")),
+        Err(_) => Err(format!("camera tracklet IDs must be integers ≥ 1, got {s:?}")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids() {
+        assert_eq!(parse_id("7"), Ok(7));
+        assert!(parse_id("-1").unwrap_err().contains("≥ 1"));
+        assert!(parse_id("0").is_err());
+        assert!(parse_id("a7").is_err());
+    }
+}

@@ -1,0 +1,337 @@
+//! Hyperparameter sweeps: the paper's ablation grids (§V: AMOTA/MOTA over score decay × max age
+//! for every update function, then a line search over the score decay). Every point is a full
+//! tracking run evaluated in memory with the devkit-identical evaluator; detections and ground
+//! truth are read and the GT side of the evaluation prepared once for the whole sweep.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::data::nuscenes::GroundTruth;
+use crate::detections::{Class, Frame};
+use crate::eval::nuscenes::{evaluate_prepared, prepare_gt, EvalConfig, EvalResult, PreparedGt, SUMMARY_METRICS};
+use crate::fusion::{CameraBox, FusionConfig};
+use crate::tracker::config::{Metric, Motion, TrackerConfig, UpdateFn};
+use crate::tracker::OutputBox;
+
+/// The paper's score-decay values (its contour figures).
+pub const PAPER_SCORE_DECAY: [f64; 9] = [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5];
+/// The paper's max-age values.
+pub const PAPER_MAX_AGE: [u32; 6] = [1, 2, 3, 4, 5, 15];
+
+/// The values of every swept hyperparameter; an axis with one value is held fixed.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Grid {
+    pub update: Vec<UpdateFn>,
+    pub max_age: Vec<Option<u32>>,
+    pub score_decay: Vec<f64>,
+    pub min_hits: Vec<u32>,
+    pub det_th: Vec<f64>,
+    pub active_th: Vec<f64>,
+    pub dlt_th: Vec<f64>,
+    pub motion: Vec<Motion>,
+    pub metric: Vec<Metric>,
+}
+
+impl Grid {
+    /// The paper's grid (9 decays × 6 max ages × 5 update functions = 270 points); the other
+    /// hyperparameters fixed at `base`.
+    pub fn paper(base: &TrackerConfig) -> Grid {
+        Grid {
+            update: UpdateFn::ALL.to_vec(),
+            max_age: PAPER_MAX_AGE.iter().map(|&a| Some(a)).collect(),
+            score_decay: PAPER_SCORE_DECAY.to_vec(),
+            ..Grid::fixed(base)
+        }
+    }
+
+    /// One point: `base` itself.
+    pub fn fixed(base: &TrackerConfig) -> Grid {
+        Grid {
+            update: vec![base.update],
+            max_age: vec![base.max_age],
+            score_decay: vec![base.score_decay],
+            min_hits: vec![base.min_hits],
+            det_th: vec![base.det_th],
+            active_th: vec![base.active_th],
+            dlt_th: vec![base.dlt_th],
+            motion: vec![base.motion],
+            metric: vec![base.metric],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.update.len()
+            * self.max_age.len()
+            * self.score_decay.len()
+            * self.min_hits.len()
+            * self.det_th.len()
+            * self.active_th.len()
+            * self.dlt_th.len()
+            * self.motion.len()
+            * self.metric.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every point of the grid, score decay varying fastest, then max age, then the update
+    /// function; invalid combinations are an error naming the point.
+    pub fn configs(&self, base: &TrackerConfig) -> Result<Vec<TrackerConfig>, String> {
+        let mut out = Vec::with_capacity(self.len());
+        for &metric in &self.metric {
+            for &motion in &self.motion {
+                for &min_hits in &self.min_hits {
+                    for &det_th in &self.det_th {
+                        for &active_th in &self.active_th {
+                            for &dlt_th in &self.dlt_th {
+                                for &update in &self.update {
+                                    for &max_age in &self.max_age {
+                                        for &score_decay in &self.score_decay {
+                                            let c = TrackerConfig {
+                                                metric,
+                                                motion,
+                                                min_hits,
+                                                det_th,
+                                                active_th,
+                                                dlt_th,
+                                                update,
+                                                max_age,
+                                                score_decay,
+                                                ..base.clone()
+                                            };
+                                            c.validate().map_err(|e| format!("sweep point {}: {e}", out.len()))?;
+                                            out.push(c);
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Which part of the study a point belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stage {
+    Grid,
+    LineSearch,
+}
+
+/// One evaluated point.
+#[derive(Clone, Debug, Serialize)]
+pub struct Point {
+    pub stage: Stage,
+    pub config: TrackerConfig,
+    /// Overall metrics in `SUMMARY_METRICS` order (NaN where undefined).
+    #[serde(skip)]
+    pub overall: [f64; 17],
+    /// Per-class AMOTA in `Class::TRACKING` order.
+    #[serde(skip)]
+    pub class_amota: [f64; 7],
+    /// Wall time of this point's tracking and evaluation.
+    pub seconds: f64,
+}
+
+impl Point {
+    pub fn metric(&self, name: &str) -> f64 {
+        let k = SUMMARY_METRICS.iter().position(|m| *m == name).expect("summary metric");
+        self.overall[k]
+    }
+}
+
+/// The metric a sweep maximises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Objective {
+    Amota,
+    Mota,
+}
+
+impl Objective {
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Amota => "amota",
+            Objective::Mota => "mota",
+        }
+    }
+}
+
+/// The inputs shared by every point of a sweep.
+pub struct Study<'a> {
+    pub frames: &'a [Frame],
+    pub gt: &'a GroundTruth,
+    prepared: PreparedGt,
+    eval: EvalConfig,
+    /// Late fusion applied at every point, with the camera tracklets per frame.
+    fusion: Option<(FusionConfig, &'a [Vec<CameraBox>])>,
+}
+
+impl<'a> Study<'a> {
+    pub fn new(frames: &'a [Frame], gt: &'a GroundTruth, eval: EvalConfig) -> Study<'a> {
+        // Points run in parallel with each other; inside one point everything is sequential.
+        let eval = EvalConfig { parallel: false, ..eval };
+        Study { frames, gt, prepared: prepare_gt(gt, &eval), eval, fusion: None }
+    }
+
+    /// Every point fuses the LIDAR tracklets with `cams` by `cfg`.
+    pub fn with_fusion(mut self, cfg: FusionConfig, cams: &'a [Vec<CameraBox>]) -> Self {
+        self.fusion = Some((cfg, cams));
+        self
+    }
+
+    /// Evaluates written boxes (one list per frame), as `cbmot eval` would from their file.
+    pub fn score(&self, outputs: &[Vec<OutputBox>]) -> Result<EvalResult, crate::data::Error> {
+        let preds = crate::eval::input::from_tracker(self.gt, self.frames, outputs)?;
+        let meta = serde_json::json!({"use_camera": self.fusion.is_some(), "use_lidar": true});
+        Ok(evaluate_prepared(self.gt, &self.prepared, &preds, meta, &self.eval))
+    }
+
+    /// Tracks (and fuses) and evaluates one configuration: the numbers `cbmot track` +
+    /// `cbmot eval` give.
+    pub fn evaluate(&self, cfg: &TrackerConfig) -> Result<EvalResult, crate::data::Error> {
+        let t0 = std::time::Instant::now();
+        let outputs = match &self.fusion {
+            None => crate::tracker::run(cfg, self.frames, None),
+            Some((f, cams)) => crate::fusion::run(cfg, f, self.frames, cams),
+        };
+        let t1 = t0.elapsed().as_secs_f64();
+        let r = self.score(&outputs)?;
+        if std::env::var_os("CBMOT_TIMING").is_some() {
+            eprintln!("timing: point track {t1:.2} s, evaluate {:.2} s", t0.elapsed().as_secs_f64() - t1);
+        }
+        Ok(r)
+    }
+
+    /// Evaluates every configuration in parallel; `done` is called after each point.
+    pub fn run(
+        &self,
+        configs: &[TrackerConfig],
+        stage: Stage,
+        done: &(dyn Fn() + Sync),
+    ) -> Result<Vec<Point>, crate::data::Error> {
+        configs
+            .par_iter()
+            .map(|c| {
+                let t0 = std::time::Instant::now();
+                let r = self.evaluate(c)?;
+                done();
+                let mut class_amota = [f64::NAN; 7];
+                for cr in &r.classes {
+                    let k = Class::TRACKING.iter().position(|&t| t == cr.class).expect("tracking class");
+                    class_amota[k] = cr.summary[0];
+                }
+                Ok(Point {
+                    stage,
+                    config: c.clone(),
+                    overall: r.overall,
+                    class_amota,
+                    seconds: t0.elapsed().as_secs_f64(),
+                })
+            })
+            .collect()
+    }
+}
+
+/// Index of the best point (NaN counts as worst; the first of equal points wins).
+pub fn best(points: &[Point], objective: Objective) -> Option<usize> {
+    let key = |p: &Point| {
+        let v = p.metric(objective.name());
+        if v.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            v
+        }
+    };
+    let mut b: Option<usize> = None;
+    for (i, p) in points.iter().enumerate() {
+        if b.is_none_or(|k| key(p) > key(&points[k])) {
+            b = Some(i);
+        }
+    }
+    b
+}
+
+/// The line-search values around `best` on the grid `values`: `steps` equal intervals spanning
+/// its neighbours on each side (clamped to [lo, hi]), without the values already evaluated.
+pub fn line_search_values(values: &[f64], best: f64, steps: usize, lo: f64, hi: f64) -> Vec<f64> {
+    let mut v: Vec<f64> = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    let k = v.iter().position(|&x| x == best).unwrap_or(0);
+    let (a, b) = match (k.checked_sub(1).map(|i| v[i]), v.get(k + 1).copied()) {
+        (Some(a), Some(b)) => (a, b),
+        (Some(a), None) => (a, (best + (best - a)).min(hi)),
+        (None, Some(b)) => ((best - (b - best)).max(lo), b),
+        // A single grid value: ±0.1 around it.
+        (None, None) => ((best - 0.1).max(lo), (best + 0.1).min(hi)),
+    };
+    let steps = steps.max(1);
+    let mut out = Vec::new();
+    for i in 0..=steps {
+        // Rounded to 1e-9 so 0.1 + 0.02 · 3 prints as 0.16, and grid values are recognised.
+        let x = ((a + (b - a) * i as f64 / steps as f64) * 1e9).round() / 1e9;
+        if !v.iter().any(|&g| (g - x).abs() < 1e-12) && !out.contains(&x) {
+            out.push(x);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tracker::config::Preset;
+
+    #[test]
+    fn the_paper_grid_has_270_points_in_order() {
+        let base = TrackerConfig::preset(Preset::Cbmot);
+        let g = Grid::paper(&base);
+        let c = g.configs(&base).unwrap();
+        assert_eq!(c.len(), 270);
+        assert_eq!((c[0].update, c[0].max_age, c[0].score_decay), (UpdateFn::Overwrite, Some(1), 0.0));
+        assert_eq!((c[1].max_age, c[1].score_decay), (Some(1), 0.05));
+        assert_eq!((c[9].max_age, c[9].score_decay), (Some(2), 0.0));
+        assert_eq!(c[54].update, UpdateFn::Addition);
+        assert!(c.iter().all(|x| x.min_hits == base.min_hits && x.motion == base.motion));
+    }
+
+    #[test]
+    fn invalid_points_are_named() {
+        let base = TrackerConfig::preset(Preset::Cbmot);
+        let g = Grid { metric: vec![Metric::Center, Metric::Mahalanobis], ..Grid::fixed(&base) };
+        let e = g.configs(&base).unwrap_err();
+        assert!(e.contains("sweep point 1") && e.contains("kf-ca"), "{e}");
+    }
+
+    #[test]
+    fn line_search_spans_the_neighbours() {
+        let v = line_search_values(&PAPER_SCORE_DECAY, 0.2, 10, 0.0, 1.0);
+        // 0.15 .. 0.25 in steps of 0.01, without 0.15, 0.2, 0.25.
+        assert_eq!(v, vec![0.16, 0.17, 0.18, 0.19, 0.21, 0.22, 0.23, 0.24]);
+        let v = line_search_values(&PAPER_SCORE_DECAY, 0.0, 5, 0.0, 1.0);
+        assert_eq!(v, vec![0.01, 0.02, 0.03, 0.04]);
+        let v = line_search_values(&PAPER_SCORE_DECAY, 0.5, 4, 0.0, 1.0);
+        assert_eq!(v, vec![0.45, 0.55, 0.6]);
+    }
+
+    #[test]
+    fn best_skips_nan_and_keeps_the_first_of_ties() {
+        let base = TrackerConfig::preset(Preset::Cbmot);
+        let mk = |amota: f64| Point {
+            stage: Stage::Grid,
+            config: base.clone(),
+            overall: [amota; 17],
+            class_amota: [f64::NAN; 7],
+            seconds: 0.0,
+        };
+        let pts = vec![mk(f64::NAN), mk(0.5), mk(0.7), mk(0.7)];
+        assert_eq!(best(&pts, Objective::Amota), Some(2));
+        assert_eq!(best(&[], Objective::Amota), None);
+    }
+}

@@ -1,0 +1,92 @@
+//! `cbmot sweep` against separate `cbmot track` + `cbmot eval` runs of the same settings.
+
+mod common;
+
+use std::process::Command;
+
+fn cbmot() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cbmot"));
+    c.current_dir(common::root());
+    c
+}
+
+fn run(c: &mut Command) -> std::process::Output {
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{:?}: {}", c, String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+#[test]
+fn a_sweep_point_has_exactly_the_metrics_of_track_then_eval() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    run(cbmot()
+        .args(["sweep", "-q", "--update", "multiplication,max", "--score-decay", "0.05,0.3", "--max-age", "2,40"])
+        .args(["--preset", "count-based", "--out"])
+        .arg(&out));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("sweep.json")).unwrap()).unwrap();
+    let points = doc["points"].as_array().unwrap();
+    assert_eq!(points.len(), 8);
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 9, "{csv}");
+    assert!(out.join("amota.png").is_file() && out.join("mota.png").is_file());
+    // Three of the points, each tracked to a file and evaluated from it.
+    for p in [&points[0], &points[3], &points[6]] {
+        let c = &p["config"];
+        let tracks = dir.path().join("t.json");
+        run(cbmot()
+            .args(["track", "-q", "--preset", "count-based"])
+            .args(["--update", c["update"].as_str().unwrap()])
+            .args(["--score-decay", &c["score_decay"].to_string()])
+            .args(["--max-age", &c["max_age"].to_string()])
+            .arg("--out")
+            .arg(&tracks));
+        let o = run(cbmot().args(["eval", "--json", "--results"]).arg(&tracks));
+        let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for m in ["amota", "amotp", "mota", "motp", "recall", "fp", "fn", "ids", "frag", "tp", "mt", "ml"] {
+            let (a, b) = (&p["metrics"][m], &e["overall"][m]);
+            assert!(a.is_number(), "{m}: {a}");
+            assert_eq!(a.as_f64(), b.as_f64(), "{m} at {c}: sweep {a} vs eval {b}");
+        }
+        for (class, v) in p["class_amota"].as_object().unwrap() {
+            assert_eq!(v.as_f64(), e["classes"][class]["amota"].as_f64(), "{class} AMOTA at {c}");
+        }
+    }
+}
+
+#[test]
+fn the_best_point_and_its_command_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let o = run(cbmot()
+        .args(["sweep", "-q", "--update", "multiplication", "--score-decay", "0.1,0.3", "--max-age", "3"])
+        .args(["--line-search", "score-decay", "--line-steps", "4", "--out"])
+        .arg(&out));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("sweep.json")).unwrap()).unwrap();
+    let points = doc["points"].as_array().unwrap();
+    // Grid 0.1, 0.3; the line search spans 0.1..0.3 in 4 steps around the better one.
+    let stages: Vec<&str> = points.iter().map(|p| p["stage"].as_str().unwrap()).collect();
+    assert_eq!(stages.iter().filter(|s| **s == "grid").count(), 2);
+    assert!(stages.iter().filter(|s| **s == "line-search").count() >= 2, "{stages:?}");
+    let best = doc["best"]["index"].as_u64().unwrap() as usize;
+    let amota = |p: &serde_json::Value| p["metrics"]["amota"].as_f64().unwrap_or(f64::NEG_INFINITY);
+    assert!(points.iter().all(|p| amota(p) <= amota(&points[best])));
+    let cmd = doc["best"]["command"].as_str().unwrap();
+    assert!(cmd.starts_with("cbmot track ") && cmd.contains("--update multiplication"), "{cmd}");
+    let summary = String::from_utf8_lossy(&o.stdout);
+    assert!(summary.contains(cmd), "{summary}");
+    // No contour plot with a single max age.
+    assert!(!out.join("amota.png").exists());
+}
+
+#[test]
+fn bad_grid_values_name_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = cbmot().args(["sweep", "--score-decay", "0,x", "--out"]).arg(dir.path()).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--score-decay") && err.contains("\"x\""), "{err}");
+    let o = cbmot().args(["sweep", "--score-decay", "2", "--out"]).arg(dir.path()).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("[0, 1]"));
+}
