@@ -81,6 +81,9 @@ fn candidates(cfg: &TrackerConfig, dets: &[DetView], tracks: &[TrackView]) -> Ve
     for (j, t) in tracks.iter().enumerate() {
         by_class[t.class.index()].push(j);
     }
+    if cfg.metric == Metric::Center {
+        return center_candidates(&th, dets, tracks, &by_class);
+    }
     dets.iter()
         .map(|d| {
             // Gates are keyed by the detection's class (quirk Q6).
@@ -89,6 +92,49 @@ fn candidates(cfg: &TrackerConfig, dets: &[DetView], tracks: &[TrackView]) -> Ve
                 .iter()
                 .filter_map(|&j| pair_cost(cfg.metric, thr, d, &tracks[j]).map(|c| (j, c)))
                 .collect()
+        })
+        .collect()
+}
+
+/// Centre-distance candidates through a window on x: each class's tracklets sorted by gating x,
+/// and only those within the gate plus 1 m on x are tested (the f32 distance of any other pair
+/// exceeds the gate, so the result is the full scan's, in the same ascending tracklet order).
+fn center_candidates(
+    th: &super::config::ClassTable,
+    dets: &[DetView],
+    tracks: &[TrackView],
+    by_class: &[Vec<usize>; 10],
+) -> Vec<Vec<(usize, f64)>> {
+    let sorted: Vec<Vec<(f32, usize)>> = by_class
+        .iter()
+        .map(|js| {
+            let mut v: Vec<(f32, usize)> = js.iter().map(|&j| (tracks[j].gate_pos[0], j)).collect();
+            // NaN positions sort last and never gate in (they are tested like the rest).
+            v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            v
+        })
+        .collect();
+    dets.iter()
+        .map(|d| {
+            let thr = th.get(d.class);
+            let list = &sorted[d.class.index()];
+            let x = d.gate_pos[0] as f64;
+            let (lo, hi) = (x - thr - 1.0, x + thr + 1.0);
+            let mut out: Vec<(usize, f64)> = if x.is_finite() {
+                let a = list.partition_point(|e| (e.0 as f64) < lo);
+                let b = list.partition_point(|e| (e.0 as f64) <= hi);
+                // NaN track positions are at the end, outside any window: test them too.
+                let nan = list.partition_point(|e| !e.0.is_nan());
+                list[a..b.max(a)]
+                    .iter()
+                    .chain(&list[nan..])
+                    .filter_map(|&(_, j)| pair_cost(Metric::Center, thr, d, &tracks[j]).map(|c| (j, c)))
+                    .collect()
+            } else {
+                list.iter().filter_map(|&(_, j)| pair_cost(Metric::Center, thr, d, &tracks[j]).map(|c| (j, c))).collect()
+            };
+            out.sort_unstable_by_key(|p| p.0);
+            out
         })
         .collect()
 }
