@@ -3,6 +3,7 @@
 
 pub mod clear;
 pub mod input;
+pub mod mot;
 pub mod numeric;
 pub mod nuscenes;
 pub mod report;
