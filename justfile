@@ -8,9 +8,18 @@ demo:
 test:
     cargo test
 
-# Benchmarks: synth and track on the 150-scene synthetic set, baselines measured in the same run.
+# Benchmarks: synth, track, eval, replay and sweep on the 150-scene synthetic set, baselines measured in the same run.
 bench:
     python3 scripts/bench.py all
+
+# The sweep benchmark alone: the paper's 270-point grid on the 150-scene set vs one track + eval.
+bench-sweep:
+    python3 scripts/bench.py sweep --runs 1
+
+# The paper's Table III (fusion variants and voting baselines) on the 150-scene set.
+table3:
+    test -f bench-out/synth150/synth_info.json || cargo run --release -- synth --out bench-out/synth150 --scenes 150 --frames 40 --objects 500 --false-positives 10
+    cargo run --release -- fuse --ablation --dataroot bench-out/synth150 --ablation-out bench-out/table3.md
 
 # Formatting and lints, as CI runs them.
 lint:

@@ -3,6 +3,8 @@
 //! tracking run evaluated in memory with the devkit-identical evaluator; detections and ground
 //! truth are read and the GT side of the evaluation prepared once for the whole sweep.
 
+use std::collections::HashMap;
+
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -136,6 +138,8 @@ pub struct Point {
     pub class_amota: [f64; 7],
     /// Wall time of this point's tracking and evaluation.
     pub seconds: f64,
+    /// The output was bit-identical to an earlier point's, whose evaluation was reused.
+    pub reused: bool,
 }
 
 impl Point {
@@ -195,47 +199,81 @@ impl<'a> Study<'a> {
     /// Tracks (and fuses) and evaluates one configuration: the numbers `cbmot track` +
     /// `cbmot eval` give.
     pub fn evaluate(&self, cfg: &TrackerConfig) -> Result<EvalResult, crate::data::Error> {
-        let t0 = std::time::Instant::now();
-        let outputs = match &self.fusion {
+        self.score(&self.track(cfg))
+    }
+
+    fn track(&self, cfg: &TrackerConfig) -> Vec<Vec<OutputBox>> {
+        match &self.fusion {
             None => crate::tracker::run(cfg, self.frames, None),
             Some((f, cams)) => crate::fusion::run(cfg, f, self.frames, cams),
-        };
-        let t1 = t0.elapsed().as_secs_f64();
-        let r = self.score(&outputs)?;
-        if std::env::var_os("CBMOT_TIMING").is_some() {
-            eprintln!("timing: point track {t1:.2} s, evaluate {:.2} s", t0.elapsed().as_secs_f64() - t1);
         }
-        Ok(r)
     }
 
     /// Evaluates every configuration in parallel; `done` is called after each point.
+    ///
+    /// Different settings often write identical boxes (e.g. with σ = 0.5 every tracklet dies on
+    /// its second miss, so max ages 2 to 15 agree): the evaluation of a bit-identical output is
+    /// reused, and `Point::reused` says so.
     pub fn run(
         &self,
         configs: &[TrackerConfig],
         stage: Stage,
         done: &(dyn Fn() + Sync),
     ) -> Result<Vec<Point>, crate::data::Error> {
+        let seen: std::sync::Mutex<HashMap<[u8; 32], Metrics>> = Default::default();
         configs
             .par_iter()
             .map(|c| {
                 let t0 = std::time::Instant::now();
-                let r = self.evaluate(c)?;
+                let outputs = self.track(c);
+                let key = output_hash(&outputs);
+                let hit = seen.lock().expect("not poisoned").get(&key).copied();
+                let (overall, class_amota, reused) = match hit {
+                    Some((o, a)) => (o, a, true),
+                    None => {
+                        let r = self.score(&outputs)?;
+                        let mut class_amota = [f64::NAN; 7];
+                        for cr in &r.classes {
+                            let k = Class::TRACKING.iter().position(|&t| t == cr.class).expect("tracking class");
+                            class_amota[k] = cr.summary[0];
+                        }
+                        seen.lock().expect("not poisoned").insert(key, (r.overall, class_amota));
+                        (r.overall, class_amota, false)
+                    }
+                };
                 done();
-                let mut class_amota = [f64::NAN; 7];
-                for cr in &r.classes {
-                    let k = Class::TRACKING.iter().position(|&t| t == cr.class).expect("tracking class");
-                    class_amota[k] = cr.summary[0];
-                }
                 Ok(Point {
                     stage,
                     config: c.clone(),
-                    overall: r.overall,
+                    overall,
                     class_amota,
                     seconds: t0.elapsed().as_secs_f64(),
+                    reused,
                 })
             })
             .collect()
     }
+}
+
+/// Overall metrics and per-class AMOTA of one evaluated output.
+type Metrics = ([f64; 17], [f64; 7]);
+
+/// A hash of everything the evaluation reads of an output (ids, classes, score and box bits).
+fn output_hash(outputs: &[Vec<OutputBox>]) -> [u8; 32] {
+    let mut h = blake3::Hasher::new();
+    for f in outputs {
+        h.update(&(f.len() as u64).to_le_bytes());
+        for b in f {
+            h.update(&b.id.to_le_bytes());
+            h.update(&[b.class.index() as u8]);
+            h.update(&b.score.to_bits().to_le_bytes());
+            let g = &b.geom;
+            for v in g.translation.iter().chain(&g.size).chain(&g.rotation).chain(&g.velocity) {
+                h.update(&v.to_bits().to_le_bytes());
+            }
+        }
+    }
+    *h.finalize().as_bytes()
 }
 
 /// Index of the best point (NaN counts as worst; the first of equal points wins).
@@ -329,6 +367,7 @@ mod tests {
             overall: [amota; 17],
             class_amota: [f64::NAN; 7],
             seconds: 0.0,
+            reused: false,
         };
         let pts = vec![mk(f64::NAN), mk(0.5), mk(0.7), mk(0.7)];
         assert_eq!(best(&pts, Objective::Amota), Some(2));

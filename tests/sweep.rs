@@ -90,3 +90,23 @@ fn bad_grid_values_name_the_flag() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("[0, 1]"));
 }
+
+#[test]
+fn a_reused_evaluation_is_that_of_the_identical_output() {
+    // σ 0.5: every tracklet dies on its second miss, so max ages 3 and 15 write the same boxes.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    run(cbmot()
+        .args(["sweep", "-q", "--update", "multiplication", "--score-decay", "0.5", "--max-age", "3,15", "--out"])
+        .arg(&out));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("sweep.json")).unwrap()).unwrap();
+    let p = doc["points"].as_array().unwrap();
+    assert_eq!((p[0]["reused"].as_bool(), p[1]["reused"].as_bool()), (Some(false), Some(true)));
+    let tracks = dir.path().join("t.json");
+    run(cbmot().args(["track", "-q", "--score-decay", "0.5", "--max-age", "15", "--out"]).arg(&tracks));
+    let o = run(cbmot().args(["eval", "--json", "--results"]).arg(&tracks));
+    let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for m in ["amota", "mota", "fp", "fn", "ids"] {
+        assert_eq!(p[1]["metrics"][m].as_f64(), e["overall"][m].as_f64(), "{m}");
+    }
+}

@@ -309,7 +309,7 @@ fn csv(points: &[Point]) -> String {
     for c in Class::TRACKING {
         let _ = write!(s, ",amota_{}", c.name());
     }
-    s.push_str(",seconds\n");
+    s.push_str(",seconds,reused\n");
     for p in points {
         let c = &p.config;
         let _ = write!(
@@ -334,7 +334,7 @@ fn csv(points: &[Point]) -> String {
         for v in p.class_amota {
             let _ = write!(s, ",{}", csv_num(v));
         }
-        let _ = writeln!(s, ",{:.3}", p.seconds);
+        let _ = writeln!(s, ",{:.3},{}", p.seconds, p.reused);
     }
     s
 }
@@ -354,6 +354,7 @@ fn point_json(p: &Point) -> serde_json::Value {
         Class::TRACKING.iter().zip(p.class_amota).map(|(c, v)| (c.name().to_string(), num_json(v))).collect();
     serde_json::json!({
         "stage": p.stage, "config": p.config, "metrics": metrics, "class_amota": classes, "seconds": p.seconds,
+        "reused": p.reused,
     })
 }
 
@@ -463,7 +464,12 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let mut points = study.run(&configs, Stage::Grid, &|| pb.inc(1))?;
     pb.finish_and_clear();
     let grid_s = t_grid.elapsed().as_secs_f64();
-    eprintln!("grid: {} points in {grid_s:.1} s ({:.2} s per point)", points.len(), grid_s / points.len() as f64);
+    let reused = points.iter().filter(|p| p.reused).count();
+    eprintln!(
+        "grid: {} points in {grid_s:.1} s ({:.2} s per point; {reused} wrote the same boxes as an earlier point, evaluation reused)",
+        points.len(),
+        grid_s / points.len() as f64
+    );
     let grid_best = best(&points, a.objective).expect("non-empty");
     let mut line_s = 0.0;
     if let Some(param) = a.line_search {

@@ -6,6 +6,7 @@ pub mod camera;
 pub mod error;
 pub mod frames;
 pub mod input;
+pub mod kitti;
 pub mod nuscenes;
 pub mod output;
 pub mod results;

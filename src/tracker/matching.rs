@@ -131,7 +131,9 @@ fn center_candidates(
                     .filter_map(|&(_, j)| pair_cost(Metric::Center, thr, d, &tracks[j]).map(|c| (j, c)))
                     .collect()
             } else {
-                list.iter().filter_map(|&(_, j)| pair_cost(Metric::Center, thr, d, &tracks[j]).map(|c| (j, c))).collect()
+                list.iter()
+                    .filter_map(|&(_, j)| pair_cost(Metric::Center, thr, d, &tracks[j]).map(|c| (j, c)))
+                    .collect()
             };
             out.sort_unstable_by_key(|p| p.0);
             out

@@ -1,0 +1,354 @@
+//! KITTI tracking files: AB3DMOT-style detections (15 comma-separated columns), label_02 ground
+//! truth (17 space-separated columns), the sequence map; the camera-to-tracker coordinate
+//! change; frames in sequence and frame order at 10 Hz.
+//!
+//! KITTI boxes are in rectified camera coordinates (x right, y down, z forward), located at the
+//! centre of their bottom face, size h w l, yaw `ry` about the camera's y axis. The tracker works
+//! in a z-up frame with the bird's-eye view in x-y, so boxes are converted on reading:
+//! X = z_cam (forward), Y = −x_cam (left), Z = −y_cam + h/2 (up, box centre), yaw = −ry − π/2
+//! (ry = 0 is a length along +x_cam, that is −Y), size [w, l, h] as nuScenes stores it.
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+use super::error::{Error, Result};
+use super::results::ScoreTransform;
+use crate::detections::{BoxGeom, Class, Detection, Frame};
+use crate::geometry::{quat_yaw, yaw_quat};
+
+/// KITTI's evaluated classes as the tracker's classes.
+pub fn class_of(name: &str) -> Option<Class> {
+    match name {
+        "Car" => Some(Class::Car),
+        "Pedestrian" => Some(Class::Pedestrian),
+        "Cyclist" => Some(Class::Bicycle),
+        _ => None,
+    }
+}
+
+pub fn class_name(c: Class) -> &'static str {
+    match c {
+        Class::Car => "Car",
+        Class::Pedestrian => "Pedestrian",
+        Class::Bicycle => "Cyclist",
+        _ => "DontCare",
+    }
+}
+
+/// A KITTI 3D box in camera coordinates, as the files hold it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CamBox {
+    pub h: f64,
+    pub w: f64,
+    pub l: f64,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub ry: f64,
+}
+
+impl CamBox {
+    /// The box in the tracker's z-up frame.
+    pub fn geom(&self) -> BoxGeom {
+        BoxGeom {
+            translation: [self.z, -self.x, -self.y + self.h / 2.0],
+            size: [self.w, self.l, self.h],
+            rotation: yaw_quat(wrap(-self.ry - PI / 2.0)),
+            velocity: [0.0, 0.0],
+        }
+    }
+
+    /// Back from the tracker's frame.
+    pub fn from_geom(g: &BoxGeom) -> CamBox {
+        let [w, l, h] = g.size;
+        let yaw = quat_yaw(g.rotation);
+        CamBox {
+            h,
+            w,
+            l,
+            x: -g.translation[1],
+            y: -(g.translation[2] - h / 2.0),
+            z: g.translation[0],
+            ry: wrap(-yaw - PI / 2.0),
+        }
+    }
+}
+
+/// An angle in [−π, π).
+pub fn wrap(a: f64) -> f64 {
+    let mut a = a % (2.0 * PI);
+    if a >= PI {
+        a -= 2.0 * PI;
+    }
+    if a < -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+/// One row of a detection file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KittiDet {
+    pub frame: u32,
+    pub class: Class,
+    pub bbox2d: [f64; 4],
+    /// As in the file (PointRCNN writes logits).
+    pub score: f64,
+    pub cam: CamBox,
+    pub alpha: f64,
+}
+
+/// One row of a label_02 file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KittiLabel {
+    pub frame: u32,
+    /// −1 for DontCare.
+    pub track_id: i64,
+    /// Car, Van, Truck, Pedestrian, Person, Cyclist, Tram, Misc, DontCare.
+    pub kind: String,
+    pub truncated: i64,
+    pub occluded: i64,
+    pub alpha: f64,
+    pub bbox2d: [f64; 4],
+    pub cam: CamBox,
+}
+
+fn nums(path: &Path, line: usize, cols: &[&str], names: &[&str]) -> Result<Vec<f64>> {
+    cols.iter()
+        .zip(names)
+        .map(|(c, n)| {
+            c.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| Error::field(path, format!("line {line}"), n, format!("not a finite number: {c:?}")))
+        })
+        .collect()
+}
+
+fn int(path: &Path, line: usize, s: &str, name: &str) -> Result<i64> {
+    s.parse::<i64>().map_err(|_| Error::field(path, format!("line {line}"), name, format!("not an integer: {s:?}")))
+}
+
+const DET_FIELDS: [&str; 15] =
+    ["frame", "type", "x1", "y1", "x2", "y2", "score", "h", "w", "l", "x", "y", "z", "rotation_y", "alpha"];
+
+/// Reads `detections/pointrcnn_<Class>/<seq>.txt`.
+pub fn read_detections(path: &Path) -> Result<Vec<KittiDet>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let ln = k + 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let c: Vec<&str> = line.split(',').map(str::trim).collect();
+        if c.len() != 15 {
+            return Err(Error::field(path, format!("line {ln}"), "columns", format!("expected 15, found {}", c.len())));
+        }
+        let frame = int(path, ln, c[0], "frame")?;
+        let class = match int(path, ln, c[1], "type")? {
+            1 => Class::Pedestrian,
+            2 => Class::Car,
+            3 => Class::Bicycle,
+            t => return Err(Error::field(path, format!("line {ln}"), "type", format!("{t} is not 1, 2 or 3"))),
+        };
+        let v = nums(path, ln, &c[2..], &DET_FIELDS[2..])?;
+        if frame < 0 {
+            return Err(Error::field(path, format!("line {ln}"), "frame", "negative"));
+        }
+        out.push(KittiDet {
+            frame: frame as u32,
+            class,
+            bbox2d: [v[0], v[1], v[2], v[3]],
+            score: v[4],
+            cam: CamBox { h: v[5], w: v[6], l: v[7], x: v[8], y: v[9], z: v[10], ry: v[11] },
+            alpha: v[12],
+        });
+    }
+    Ok(out)
+}
+
+const LABEL_FIELDS: [&str; 17] = [
+    "frame",
+    "track_id",
+    "type",
+    "truncated",
+    "occluded",
+    "alpha",
+    "x1",
+    "y1",
+    "x2",
+    "y2",
+    "h",
+    "w",
+    "l",
+    "x",
+    "y",
+    "z",
+    "rotation_y",
+];
+
+/// Reads `label_02/<seq>.txt`.
+pub fn read_labels(path: &Path) -> Result<Vec<KittiLabel>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let ln = k + 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let c: Vec<&str> = line.split_whitespace().collect();
+        if c.len() != 17 {
+            return Err(Error::field(path, format!("line {ln}"), "columns", format!("expected 17, found {}", c.len())));
+        }
+        let frame = int(path, ln, c[0], "frame")?;
+        if frame < 0 {
+            return Err(Error::field(path, format!("line {ln}"), "frame", "negative"));
+        }
+        let v = nums(path, ln, &c[5..], &LABEL_FIELDS[5..])?;
+        out.push(KittiLabel {
+            frame: frame as u32,
+            track_id: int(path, ln, c[1], "track_id")?,
+            kind: c[2].to_string(),
+            truncated: int(path, ln, c[3], "truncated")?,
+            occluded: int(path, ln, c[4], "occluded")?,
+            alpha: v[0],
+            bbox2d: [v[1], v[2], v[3], v[4]],
+            cam: CamBox { h: v[5], w: v[6], l: v[7], x: v[8], y: v[9], z: v[10], ry: v[11] },
+        });
+    }
+    Ok(out)
+}
+
+/// Reads a sequence map (`<seq> empty <first> <count>` per line): the sequences and frame counts.
+pub fn read_seqmap(path: &Path) -> Result<Vec<(String, u32)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let c: Vec<&str> = line.split_whitespace().collect();
+        if c.is_empty() {
+            continue;
+        }
+        if c.len() != 4 {
+            return Err(Error::field(
+                path,
+                format!("line {}", k + 1),
+                "columns",
+                "expected `<seq> empty <first> <count>`",
+            ));
+        }
+        let n = int(path, k + 1, c[3], "count")?;
+        out.push((c[0].to_string(), n.max(0) as u32));
+    }
+    Ok(out)
+}
+
+/// A KITTI tracking root (`detections/`, `label_02/`, `calib/`, the seqmap).
+#[derive(Clone, Debug)]
+pub struct KittiRoot {
+    pub root: PathBuf,
+    /// Detector folder prefix: `pointrcnn` reads `detections/pointrcnn_<Class>/`.
+    pub detector: String,
+}
+
+/// The token of a KITTI frame: `<seq>:<frame, 6 digits>`.
+pub fn token(seq: &str, frame: u32) -> String {
+    format!("{seq}:{frame:06}")
+}
+
+impl KittiRoot {
+    /// The sequences of a split: `val` (the seqmap), `train` (the other training sequences),
+    /// `all`, or a comma-separated list of sequence names.
+    pub fn sequences(&self, split: &str) -> Result<Vec<String>> {
+        let seqmap = self.root.join("evaluate_tracking.seqmap.val");
+        let all: Vec<String> = (0..21).map(|i| format!("{i:04}")).collect();
+        Ok(match split {
+            "val" => read_seqmap(&seqmap)?.into_iter().map(|s| s.0).collect(),
+            "train" => {
+                let val: Vec<String> = read_seqmap(&seqmap)?.into_iter().map(|s| s.0).collect();
+                all.into_iter().filter(|s| !val.contains(s)).collect()
+            }
+            "all" => all,
+            list => list.split(',').map(|s| s.trim().to_string()).collect(),
+        })
+    }
+
+    pub fn detection_file(&self, class: &str, seq: &str) -> PathBuf {
+        self.root.join("detections").join(format!("{}_{class}", self.detector)).join(format!("{seq}.txt"))
+    }
+
+    pub fn label_file(&self, seq: &str) -> PathBuf {
+        self.root.join("label_02").join(format!("{seq}.txt"))
+    }
+
+    /// Frames of the sequences, in sequence and frame order, 10 Hz; every frame from 0 to the
+    /// last frame of the labels (or of the detections, without labels). Detections of the three
+    /// classes, in file order Car, Pedestrian, Cyclist. Detections keep their row as `extra`.
+    pub fn frames(&self, seqs: &[String], transform: ScoreTransform) -> Result<Vec<Frame>> {
+        let mut out = Vec::new();
+        for seq in seqs {
+            let mut dets: Vec<KittiDet> = Vec::new();
+            for class in ["Car", "Pedestrian", "Cyclist"] {
+                let p = self.detection_file(class, seq);
+                dets.extend(read_detections(&p)?);
+            }
+            let lp = self.label_file(seq);
+            let last_label = if lp.is_file() { read_labels(&lp)?.iter().map(|l| l.frame).max() } else { None };
+            let last_det = dets.iter().map(|d| d.frame).max();
+            let n = last_label.max(last_det).map_or(0, |m| m + 1);
+            let mut frames: Vec<Frame> = (0..n)
+                .map(|f| Frame {
+                    token: token(seq, f),
+                    timestamp: f as f64 * 0.1,
+                    first: f == 0,
+                    scene: seq.clone(),
+                    detections: Vec::new(),
+                    skipped_unknown: 0,
+                })
+                .collect();
+            for d in dets {
+                let score = match transform {
+                    ScoreTransform::None => d.score,
+                    ScoreTransform::Sigmoid => 1.0 / (1.0 + (-d.score).exp()),
+                };
+                frames[d.frame as usize].detections.push(Detection {
+                    geom: d.cam.geom(),
+                    class: d.class,
+                    score,
+                    attribute: String::new(),
+                    extra: vec![
+                        ("alpha".into(), serde_json::json!(d.alpha)),
+                        ("bbox".into(), serde_json::json!(d.bbox2d)),
+                    ],
+                });
+            }
+            out.extend(frames);
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn camera_boxes_round_trip_through_the_tracker_frame() {
+        let b = CamBox { h: 1.5, w: 1.6, l: 4.2, x: 2.9, y: 1.6, z: 6.4, ry: -1.58 };
+        let g = b.geom();
+        // Forward is +X, the box centre is half its height above the bottom face.
+        assert_eq!(g.translation, [6.4, -2.9, -1.6 + 0.75]);
+        let back = CamBox::from_geom(&g);
+        for (p, q) in [(back.x, b.x), (back.y, b.y), (back.z, b.z), (back.ry, b.ry), (back.l, b.l)] {
+            assert!((p - q).abs() < 1e-12, "{back:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn heading_follows_the_length() {
+        // ry = 0: length along +x_cam = −Y; ry = π/2: turned towards −z_cam = −X.
+        let yaw = |ry: f64| quat_yaw(CamBox { h: 1.0, w: 1.0, l: 1.0, x: 0.0, y: 0.0, z: 0.0, ry }.geom().rotation);
+        assert!((yaw(0.0) + PI / 2.0).abs() < 1e-12);
+        assert!((yaw(PI / 2.0).abs() - PI).abs() < 1e-12);
+    }
+}
