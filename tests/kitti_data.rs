@@ -35,3 +35,47 @@ fn kitti_sequences_read_with_the_documented_counts() {
         assert!(l.iter().filter(|x| x.kind == "DontCare").all(|x| x.track_id == -1));
     }
 }
+
+#[test]
+fn kitti_tracking_writes_one_result_file_per_sequence() {
+    let Some(data) = common::shared_data() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("res");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+        .args(["track", "--preset", "count-based", "--score-transform", "sigmoid", "--kitti-split", "0001,0012"])
+        .arg("--kitti")
+        .arg(data.join("kitti"))
+        .arg("--kitti-out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Count-based with min-hits 1 and active-th 1 writes exactly the detections (spec §7), so
+    // every detection row comes back, in camera coordinates, with its 2D box and alpha.
+    for (seq, n) in [("0001", 4418 + 983 + 189), ("0012", 248 + 81 + 56)] {
+        let text = std::fs::read_to_string(out.join(format!("{seq}.txt"))).unwrap();
+        let rows: Vec<Vec<&str>> = text.lines().map(|l| l.split(' ').collect()).collect();
+        assert_eq!(rows.len(), n, "{seq}");
+        assert!(rows.iter().all(|r| r.len() == 18));
+        let dets = std::fs::read_to_string(data.join(format!("kitti/detections/pointrcnn_Car/{seq}.txt"))).unwrap();
+        let d: Vec<f64> = dets.lines().next().unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+        // The first Car detection of frame 0: h w l x y z ry and the 2D box, to the written precision.
+        let r = rows.iter().find(|r| r[0] == "0" && r[2] == "Car").unwrap();
+        let v: Vec<f64> = r[6..17].iter().map(|x| x.parse().unwrap()).collect();
+        for (k, want) in [
+            (0, d[2]),
+            (1, d[3]),
+            (2, d[4]),
+            (3, d[5]),
+            (4, d[7]),
+            (5, d[8]),
+            (6, d[9]),
+            (7, d[10]),
+            (8, d[11]),
+            (9, d[12]),
+            (10, d[13]),
+        ] {
+            assert!((v[k] - want).abs() < 1e-4, "{seq} column {k}: {} vs {want}", v[k]);
+        }
+    }
+}

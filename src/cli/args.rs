@@ -46,6 +46,16 @@ pub struct InputArgs {
     /// Treat a frame with no entry in the detections file as an empty frame instead of an error.
     #[arg(long)]
     pub missing_frames_empty: bool,
+    /// A KITTI tracking root (detections/<detector>_<Class>/, label_02/, the seqmap) instead of
+    /// nuScenes input. PointRCNN scores are logits: add `--score-transform sigmoid`.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["dataroot", "frames", "detections"])]
+    pub kitti: Option<PathBuf>,
+    /// KITTI sequences: val (the 11-sequence seqmap), train, all, or a list like 0001,0006.
+    #[arg(long, default_value = "val", value_name = "SPLIT")]
+    pub kitti_split: String,
+    /// KITTI detector folder prefix (detections/<detector>_Car/ …).
+    #[arg(long, default_value = "pointrcnn")]
+    pub kitti_detector: String,
 }
 
 /// `synth_info.json` of a generated dataroot (`split`, or `eval_set` as the golden datasets name it).
@@ -59,6 +69,9 @@ struct SynthInfo {
 impl InputArgs {
     /// The dataroot in use, if frames come from one.
     pub fn dataroot(&self) -> Option<PathBuf> {
+        if self.kitti.is_some() {
+            return None;
+        }
         if self.frames.is_some() {
             return self.dataroot.clone();
         }
@@ -70,6 +83,14 @@ impl InputArgs {
         let options =
             DetectionOptions { score_transform: self.score_transform, skip_unknown_classes: self.skip_unknown_classes };
         let missing = if self.missing_frames_empty { MissingFrames::Empty } else { MissingFrames::Error };
+        if let Some(k) = &self.kitti {
+            let frames = FrameSource::Kitti {
+                root: k.clone(),
+                split: self.kitti_split.clone(),
+                detector: self.kitti_detector.clone(),
+            };
+            return Ok(InputSpec { detections: k.join("detections"), frames, options, missing });
+        }
         if let Some(f) = &self.frames {
             let Some(d) = &self.detections else { bail!("--frames needs --detections FILE") };
             return Ok(InputSpec { detections: d.clone(), frames: FrameSource::File(f.clone()), options, missing });

@@ -116,6 +116,17 @@ impl Session {
         let (mut gt, mut gt_of) = (None, vec![None; frames.len()]);
         match &spec.frames {
             FrameSource::File(p) => inputs.push(p.clone()),
+            FrameSource::Kitti { root, detector, .. } => {
+                // The labels, shown as GT boxes; the failure events then use the nuScenes
+                // matching rules (centre distance), a debugging aid, not KITTI's metrics.
+                inputs.push(root.join("label_02"));
+                if !crop.no_gt {
+                    let k = crate::data::kitti::KittiRoot { root: root.clone(), detector: detector.clone() };
+                    let g = crate::data::kitti::ground_truth(&k, &frames)?;
+                    gt_of = (0..frames.len()).map(Some).collect();
+                    gt = Some(g);
+                }
+            }
             FrameSource::NuScenes { dataroot, version, split } => {
                 let t = dataroot.join(version);
                 inputs.extend(["scene", "sample", "sample_annotation"].map(|n| t.join(format!("{n}.json"))));

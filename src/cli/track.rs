@@ -32,6 +32,9 @@ pub struct TrackArgs {
     pub eval: bool,
     #[command(flatten)]
     pub eval_opts: super::eval::EvalOptions,
+    /// With --kitti: the folder for the per-sequence KITTI result files (<seq>.txt).
+    #[arg(long, value_name = "DIR", default_value = "kitti-out")]
+    pub kitti_out: PathBuf,
     /// Load and validate the input, then stop (checks a file; the baseline of the benchmark).
     #[arg(long)]
     pub parse_only: bool,
@@ -58,6 +61,9 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         return Ok(());
     }
     let t0 = Instant::now();
+    if a.input.kitti.is_some() {
+        return kitti(&a, &cfg, fcfg.is_some(), t0);
+    }
     let input = a.input.spec()?.load()?;
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
@@ -149,5 +155,33 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         let meta = serde_json::to_value(Meta::lidar(fcfg.is_some()))?;
         a.eval_opts.report(&gt, &preds, meta)?;
     }
+    Ok(())
+}
+
+/// `track --kitti`: KITTI sequences in, KITTI tracking result files out.
+fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: bool, t0: Instant) -> Result<()> {
+    if fusion {
+        anyhow::bail!("--fusion needs camera tracklets, which the KITTI input does not have");
+    }
+    if a.eval {
+        anyhow::bail!("--eval on KITTI is not implemented yet (the KITTI CLEAR-MOT evaluation is future work)");
+    }
+    let frames = a.input.spec()?.load()?.frames;
+    if a.parse_only {
+        let n: usize = frames.iter().map(|f| f.detections.len()).sum();
+        eprintln!("{} frames, {n} detections: valid, {:.2} s", frames.len(), t0.elapsed().as_secs_f64());
+        return Ok(());
+    }
+    let outputs = crate::tracker::run(cfg, &frames, None);
+    let files = crate::data::kitti::write_results(&a.kitti_out, &frames, &outputs)?;
+    let n_det: usize = frames.iter().map(|f| f.detections.len()).sum();
+    let n_box: usize = outputs.iter().map(|o| o.len()).sum();
+    eprintln!(
+        "{} frames of {} sequences, {n_det} detections, {n_box} boxes, {:.2} s → {}/",
+        frames.len(),
+        files.len(),
+        t0.elapsed().as_secs_f64(),
+        a.kitti_out.display()
+    );
     Ok(())
 }

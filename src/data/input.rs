@@ -15,6 +15,9 @@ pub enum FrameSource {
     File(PathBuf),
     /// A nuScenes dataroot, version and split.
     NuScenes { dataroot: PathBuf, version: String, split: String },
+    /// A KITTI tracking root (detections of `detector`, labels, seqmap) and a split: `val`,
+    /// `train`, `all` or a comma-separated list of sequences. Detections come from the root.
+    Kitti { root: PathBuf, split: String, detector: String },
 }
 
 impl FrameSource {
@@ -24,6 +27,7 @@ impl FrameSource {
             FrameSource::NuScenes { dataroot, version, split } => {
                 Ok(super::nuscenes::split_samples(dataroot, version, split)?.frames)
             }
+            FrameSource::Kitti { .. } => unreachable!("KITTI frames are read with their detections"),
         }
     }
 }
@@ -46,6 +50,11 @@ pub struct Input {
 
 impl InputSpec {
     pub fn load(&self) -> Result<Input> {
+        if let FrameSource::Kitti { root, split, detector } = &self.frames {
+            let k = super::kitti::KittiRoot { root: root.clone(), detector: detector.clone() };
+            let frames = k.frames(&k.sequences(split)?, self.options.score_transform)?;
+            return Ok(Input { frames, skipped_classes: Vec::new() });
+        }
         let order = self.frames.load()?;
         let set = read_detections(&self.detections, self.options)?;
         let skipped_classes = set.skipped_classes.clone();

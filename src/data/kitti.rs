@@ -328,6 +328,98 @@ impl KittiRoot {
     }
 }
 
+/// Writes tracking results in the KITTI tracking format, one `<seq>.txt` per sequence into
+/// `dir` (each atomically): `frame id type truncated occluded alpha x1 y1 x2 y2 h w l x y z ry
+/// score`, as AB3DMOT writes them (truncation and occlusion −1; the 2D box and alpha of the
+/// detection the box came from). Returns the files written.
+pub fn write_results(dir: &Path, frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox>]) -> Result<Vec<PathBuf>> {
+    use std::fmt::Write as _;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut files: Vec<(String, String)> = Vec::new();
+    for (f, out) in frames.iter().zip(outputs) {
+        if files.last().is_none_or(|(s, _)| *s != f.scene) {
+            files.push((f.scene.clone(), String::new()));
+        }
+        let text = &mut files.last_mut().expect("pushed").1;
+        let frame_no: u32 = f.token.rsplit(':').next().and_then(|s| s.parse().ok()).unwrap_or(0);
+        for b in out {
+            let c = CamBox::from_geom(&b.geom);
+            let det = frames.get(b.src.frame as usize).and_then(|g| g.detections.get(b.src.index as usize));
+            let extra = |k: &str| det.and_then(|d| d.extra.iter().find(|e| e.0 == k).map(|e| e.1.clone()));
+            let alpha = extra("alpha").and_then(|v| v.as_f64()).unwrap_or(-10.0);
+            let bb: Vec<f64> = extra("bbox")
+                .and_then(|v| serde_json::from_value(v).ok())
+                .unwrap_or_else(|| vec![-1.0, -1.0, -1.0, -1.0]);
+            let _ = writeln!(
+                text,
+                "{frame_no} {} {} -1 -1 {alpha:.6} {:.4} {:.4} {:.4} {:.4} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6} {:.6}",
+                b.id,
+                class_name(b.class),
+                bb[0],
+                bb[1],
+                bb[2],
+                bb[3],
+                c.h,
+                c.w,
+                c.l,
+                c.x,
+                c.y,
+                c.z,
+                c.ry,
+                b.score
+            );
+        }
+    }
+    let mut written = Vec::new();
+    for (seq, text) in files {
+        let p = dir.join(format!("{seq}.txt"));
+        super::atomic::write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+/// The labels of the frames' sequences as per-frame ground truth for the recorder: boxes of the
+/// three evaluated classes (Car, Pedestrian, Cyclist; Van, Person, Tram, Misc and DontCare
+/// regions are left out), instance `<seq>:<track_id>`, the sensor at the origin.
+pub fn ground_truth(root: &KittiRoot, frames: &[Frame]) -> Result<super::nuscenes::GroundTruth> {
+    use super::nuscenes::{GroundTruth, GtBox, GtSample};
+    let mut samples = Vec::with_capacity(frames.len());
+    let mut cache: Option<(String, Vec<KittiLabel>)> = None;
+    for f in frames {
+        if cache.as_ref().is_none_or(|c| c.0 != f.scene) {
+            cache = Some((f.scene.clone(), read_labels(&root.label_file(&f.scene))?));
+        }
+        let labels = &cache.as_ref().expect("set").1;
+        let frame_no: u32 = f.token.rsplit(':').next().and_then(|s| s.parse().ok()).unwrap_or(0);
+        let boxes = labels
+            .iter()
+            .filter(|l| l.frame == frame_no)
+            .filter_map(|l| {
+                let class = class_of(&l.kind)?;
+                let g = l.cam.geom();
+                Some(GtBox {
+                    instance: format!("{}:{}", f.scene, l.track_id),
+                    class,
+                    translation: g.translation,
+                    size: g.size,
+                    rotation: g.rotation,
+                    num_pts: 1,
+                })
+            })
+            .collect();
+        samples.push(GtSample {
+            token: f.token.clone(),
+            scene: f.scene.clone(),
+            timestamp_us: (f.timestamp * 1e6).round() as i64,
+            ego: [0.0, 0.0, 0.0],
+            boxes,
+            bike_racks: Vec::new(),
+        });
+    }
+    Ok(GroundTruth { samples })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
