@@ -74,7 +74,8 @@ pub fn parse_side_full(spec: &str) -> Result<Side> {
         preset = match *first {
             "count-based" => Preset::CountBased,
             "cbmot" => Preset::Cbmot,
-            other => bail!("{spec:?}: unknown preset {other:?} (count-based or cbmot)"),
+            "ab3dmot" => Preset::Ab3dmot,
+            other => bail!("{spec:?}: unknown preset {other:?} (count-based, cbmot or ab3dmot)"),
         };
         words.remove(0);
     }

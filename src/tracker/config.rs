@@ -42,6 +42,11 @@ pub enum Motion {
     KfCa,
     /// Textbook constant-velocity Kalman filter on (x, y, vx, vy).
     KfCv,
+    /// AB3DMOT's filter on the whole 3D box (x, y, z, θ, l, w, h, vx, vy, vz): constant
+    /// velocity per frame step, orientation correction; the filtered box is written.
+    #[value(name = "kf-3d")]
+    #[serde(rename = "kf-3d")]
+    Kf3d,
 }
 
 /// Score update function f(ĉ, s) of the paper (Table I).
@@ -89,6 +94,9 @@ pub enum Preset {
     CountBased,
     /// The paper's confidence-based tracker: score decay 0.2, multiplication, max-age 40.
     Cbmot,
+    /// AB3DMOT's KITTI setting: the 3D box Kalman filter, Hungarian matching on 3D GIoU
+    /// (car −0.2, pedestrian −0.4, cyclist −0.5), min-hits 3, max-age 2, coasting boxes written.
+    Ab3dmot,
 }
 
 impl Preset {
@@ -96,6 +104,7 @@ impl Preset {
         match self {
             Preset::CountBased => "count-based",
             Preset::Cbmot => "cbmot",
+            Preset::Ab3dmot => "ab3dmot",
         }
     }
 }
@@ -180,6 +189,23 @@ impl TrackerConfig {
         match p {
             Preset::CountBased => TrackerConfig { max_age: Some(3), ..base },
             Preset::Cbmot => TrackerConfig { score_decay: 0.2, update: UpdateFn::Multiplication, ..base },
+            Preset::Ab3dmot => {
+                let mut g = GIOU_THRESHOLDS;
+                g.0[Class::Car.index()] = -0.2;
+                g.0[Class::Pedestrian.index()] = -0.4;
+                TrackerConfig {
+                    matcher: Matcher::Hungarian,
+                    metric: Metric::Giou,
+                    motion: Motion::Kf3d,
+                    max_age: Some(2),
+                    min_hits: 3,
+                    // Coasting tracklets stay active (and written) until max-age, as AB3DMOT's
+                    // output rule writes them while time_since_update < max_age.
+                    active_th: 0.0,
+                    thresholds: Some(g),
+                    ..base
+                }
+            }
         }
     }
 
@@ -247,6 +273,12 @@ mod tests {
         let b = TrackerConfig::preset(Preset::Cbmot);
         assert_eq!((b.max_age, b.score_decay, b.update), (Some(40), 0.2, UpdateFn::Multiplication));
         assert_eq!((b.min_hits, b.det_th, b.active_th, b.dlt_th), (1, 0.0, 1.0, 0.0));
+        let a = TrackerConfig::preset(Preset::Ab3dmot);
+        assert_eq!((a.matcher, a.metric, a.motion), (Matcher::Hungarian, Metric::Giou, Motion::Kf3d));
+        assert_eq!((a.max_age, a.min_hits, a.score_decay, a.update), (Some(2), 3, 0.0, UpdateFn::Overwrite));
+        let t = a.thresholds();
+        assert_eq!((t.get(Class::Car), t.get(Class::Pedestrian), t.get(Class::Bicycle)), (-0.2, -0.4, -0.5));
+        a.validate().unwrap();
     }
 
     #[test]

@@ -182,7 +182,7 @@ impl Tracker {
                     let gate_pos = match motion {
                         // f32(ct) + f32(off), added in f32 (spec §5.4, §14.2).
                         Motion::Point => [ct[0] as f32 + off[0] as f32, ct[1] as f32 + off[1] as f32],
-                        Motion::KfCa | Motion::KfCv => [ct[0] as f32, ct[1] as f32],
+                        Motion::KfCa | Motion::KfCv | Motion::Kf3d => [ct[0] as f32, ct[1] as f32],
                     };
                     let mut geom = d.geom;
                     if motion == Motion::Point {
@@ -200,6 +200,10 @@ impl Tracker {
                     let mut geom = k.geom;
                     geom.translation[0] = pos[0];
                     geom.translation[1] = pos[1];
+                    if let Some(f @ Kalman::Box3d(_)) = &k.kf {
+                        // The whole predicted box takes part in (G)IoU matching.
+                        geom = f.box_geom(&k.geom);
+                    }
                     TrackView { class: k.class, gate_pos: [pos[0] as f32, pos[1] as f32], geom, kf: k.kf.as_ref() }
                 })
                 .collect();
@@ -226,12 +230,8 @@ impl Tracker {
                 let ct = [d.geom.translation[0], d.geom.translation[1]];
                 let mut kf = prev.kf.clone();
                 if let Some(f) = &mut kf {
-                    f.update(ct);
-                    let p = f.position();
-                    let v = f.velocity();
-                    geom.translation[0] = p[0];
-                    geom.translation[1] = p[1];
-                    geom.velocity = v;
+                    f.update_box(&d.geom);
+                    geom = f.box_geom(&d.geom);
                 }
                 let k = Tracklet {
                     id: prev.id,
@@ -276,6 +276,7 @@ impl Tracker {
                 Motion::Point => None,
                 Motion::KfCa => Some(Kalman::new_ca(ct, d.geom.velocity)),
                 Motion::KfCv => Some(Kalman::new_cv(ct, d.geom.velocity)),
+                Motion::Kf3d => Some(Kalman::new_box(&d.geom)),
             };
             let k = Tracklet {
                 id: self.counter,
@@ -329,6 +330,10 @@ impl Tracker {
                     if k.kf.is_none() {
                         // Coast by the offset of the last matched frame (quirk Q4).
                         k.ct = [k.ct[0] + (-k.off[0]), k.ct[1] + (-k.off[1])];
+                    }
+                    if let Some(f @ Kalman::Box3d(_)) = &k.kf {
+                        // AB3DMOT writes a coasting track at its predicted box.
+                        k.geom = f.box_geom(&k.geom);
                     }
                     if want {
                         let out = is_written(cfg, &k);

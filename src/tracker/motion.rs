@@ -5,6 +5,9 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
+use crate::detections::BoxGeom;
+use crate::geometry::{quat_yaw, yaw_quat};
+
 /// Back-projection offset of a detection into the previous frame: (−v·τ), in f64.
 pub fn back_projection(velocity: [f64; 2], tau: f64) -> [f64; 2] {
     [(-velocity[0]) * tau, (-velocity[1]) * tau]
@@ -17,6 +20,49 @@ pub enum Kalman {
     Ca { x: SVector<f64, 6>, p: SMatrix<f64, 6, 6> },
     /// Constant velocity: x = [p, v].
     Cv { x: SVector<f64, 4>, p: SMatrix<f64, 4, 4> },
+    /// AB3DMOT's 3D box filter: x = [x, y, z, θ, l, w, h, vx, vy, vz], constant velocity per
+    /// frame step, the whole box measured; `tau` is the last step's length, for velocities in m/s.
+    /// Boxed: the point tracker's tracklets should not carry 900 bytes of unused filter.
+    Box3d(Box<Box3dState>),
+}
+
+/// State of the AB3DMOT box filter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Box3dState {
+    pub x: SVector<f64, 10>,
+    pub p: SMatrix<f64, 10, 10>,
+    pub tau: f64,
+}
+
+/// An angle in [−π, π), as AB3DMOT's `within_range`.
+pub fn within_range(mut a: f64) -> f64 {
+    use std::f64::consts::PI;
+    if a >= PI {
+        a -= 2.0 * PI;
+    }
+    if a < -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
+/// AB3DMOT's orientation correction: turns the predicted heading by π when it and the observed
+/// one are more than 90° apart (a box seen from the other end), then unwraps across ±π.
+pub fn orientation_correction(pre: f64, obs: f64) -> (f64, f64) {
+    use std::f64::consts::PI;
+    let (mut pre, obs) = (within_range(pre), within_range(obs));
+    let d = (obs - pre).abs();
+    if d > PI / 2.0 && d < PI * 3.0 / 2.0 {
+        pre = within_range(pre + PI);
+    }
+    if (obs - pre).abs() >= PI * 3.0 / 2.0 {
+        if obs > 0.0 {
+            pre += 2.0 * PI;
+        } else {
+            pre -= 2.0 * PI;
+        }
+    }
+    (pre, obs)
 }
 
 /// Process noise spectral density of the CV model (m²/s³): accelerations of about 1.4 m/s².
@@ -36,17 +82,68 @@ impl Kalman {
         Kalman::Cv { x, p }
     }
 
+    /// AB3DMOT's initial filter: P = 10·I, velocities 10⁴ (one box says nothing of its speed).
+    pub fn new_box(g: &BoxGeom) -> Self {
+        let x = SVector::<f64, 10>::from([
+            g.translation[0],
+            g.translation[1],
+            g.translation[2],
+            quat_yaw(g.rotation),
+            g.size[1],
+            g.size[0],
+            g.size[2],
+            0.0,
+            0.0,
+            0.0,
+        ]);
+        let mut d = SVector::<f64, 10>::repeat(10.0);
+        for k in 7..10 {
+            d[k] = 10_000.0;
+        }
+        Kalman::Box3d(Box::new(Box3dState { x, p: SMatrix::<f64, 10, 10>::from_diagonal(&d), tau: 0.0 }))
+    }
+
     pub fn position(&self) -> [f64; 2] {
         match self {
             Kalman::Ca { x, .. } => [x[0], x[1]],
             Kalman::Cv { x, .. } => [x[0], x[1]],
+            Kalman::Box3d(b) => [b.x[0], b.x[1]],
         }
     }
 
+    /// Velocity in m/s.
     pub fn velocity(&self) -> [f64; 2] {
         match self {
             Kalman::Ca { x, .. } => [x[2], x[3]],
             Kalman::Cv { x, .. } => [x[2], x[3]],
+            Kalman::Box3d(b) => {
+                let (x, tau) = (&b.x, b.tau);
+                if tau > 0.0 {
+                    [x[7] / tau, x[8] / tau]
+                } else {
+                    [0.0, 0.0]
+                }
+            }
+        }
+    }
+
+    /// The filtered box (Box3d only; the others filter the centre alone).
+    pub fn box_geom(&self, template: &BoxGeom) -> BoxGeom {
+        match self {
+            Kalman::Box3d(b) => BoxGeom {
+                translation: [b.x[0], b.x[1], b.x[2]],
+                size: [b.x[5], b.x[4], b.x[6]],
+                rotation: yaw_quat(b.x[3]),
+                velocity: self.velocity(),
+            },
+            _ => {
+                let mut g = *template;
+                let p = self.position();
+                g.translation[0] = p[0];
+                g.translation[1] = p[1];
+                g.velocity = self.velocity();
+                g
+            }
         }
     }
 
@@ -80,12 +177,62 @@ impl Kalman {
                 *x = f * *x;
                 *p = f * *p * f.transpose() + q;
             }
+            Kalman::Box3d(b) => {
+                let Box3dState { x, p, tau: t } = &mut **b;
+                // One step per frame, whatever τ (AB3DMOT's model); Q = I, 0.01 for velocities.
+                let mut f = SMatrix::<f64, 10, 10>::identity();
+                for k in 0..3 {
+                    f[(k, k + 7)] = 1.0;
+                }
+                let mut q = SMatrix::<f64, 10, 10>::identity();
+                for k in 7..10 {
+                    q[(k, k)] = 0.01;
+                }
+                *x = f * *x;
+                *p = f * *p * f.transpose() + q;
+                x[3] = within_range(x[3]);
+                *t = tau;
+            }
         }
+    }
+
+    /// Measurement update with a whole box (Box3d), after AB3DMOT's orientation correction;
+    /// the other filters take its centre.
+    pub fn update_box(&mut self, g: &BoxGeom) {
+        let Kalman::Box3d(b) = self else {
+            self.update([g.translation[0], g.translation[1]]);
+            return;
+        };
+        let Box3dState { x, p, .. } = &mut **b;
+        let (pre, obs) = orientation_correction(x[3], quat_yaw(g.rotation));
+        x[3] = pre;
+        let z = SVector::<f64, 7>::from([
+            g.translation[0],
+            g.translation[1],
+            g.translation[2],
+            obs,
+            g.size[1],
+            g.size[0],
+            g.size[2],
+        ]);
+        let mut h = SMatrix::<f64, 7, 10>::zeros();
+        for k in 0..7 {
+            h[(k, k)] = 1.0;
+        }
+        let rm = SMatrix::<f64, 7, 7>::identity();
+        let y = z - h * *x;
+        let s = h * *p * h.transpose() + rm;
+        let si = s.try_inverse().unwrap_or_else(SMatrix::<f64, 7, 7>::zeros);
+        let k = *p * h.transpose() * si;
+        *x += k * y;
+        let ikh = SMatrix::<f64, 10, 10>::identity() - k * h;
+        *p = ikh * *p * ikh.transpose() + k * rm * k.transpose();
+        x[3] = within_range(x[3]);
     }
 
     fn meas_var(&self) -> f64 {
         match self {
-            Kalman::Ca { .. } => 1.0,
+            Kalman::Ca { .. } | Kalman::Box3d(_) => 1.0,
             Kalman::Cv { .. } => CV_MEAS_VAR,
         }
     }
@@ -95,6 +242,7 @@ impl Kalman {
         let pp = match self {
             Kalman::Ca { p, .. } => p.fixed_view::<2, 2>(0, 0).into_owned(),
             Kalman::Cv { p, .. } => p.fixed_view::<2, 2>(0, 0).into_owned(),
+            Kalman::Box3d(b) => b.p.fixed_view::<2, 2>(0, 0).into_owned(),
         };
         pp + Matrix2::identity() * self.meas_var()
     }
@@ -115,6 +263,7 @@ impl Kalman {
         match self {
             Kalman::Ca { x, p } => joseph_update::<6>(x, p, z, r),
             Kalman::Cv { x, p } => joseph_update::<4>(x, p, z, r),
+            Kalman::Box3d(b) => joseph_update::<10>(&mut b.x, &mut b.p, z, r),
         }
     }
 }
@@ -167,6 +316,39 @@ mod tests {
         assert_eq!(k.position(), [1.0, 0.5]);
         assert!(k.mahalanobis([1.0, 0.5]) == 0.0);
         assert!(k.mahalanobis([5.0, 0.5]) > k.mahalanobis([2.0, 0.5]));
+    }
+
+    #[test]
+    fn orientation_is_corrected_to_an_acute_angle() {
+        use std::f64::consts::PI;
+        // A box observed from the other end: the prediction turns by π.
+        let (pre, obs) = orientation_correction(0.1, 0.1 + PI - 0.05);
+        assert!((pre - (0.1 + PI - 2.0 * PI)).abs() < 1e-12 || (obs - pre).abs() < PI / 2.0, "{pre} {obs}");
+        assert!((obs - pre).abs() < PI / 2.0);
+        // Across ±π: unwrapped so that the difference is small.
+        let (pre, obs) = orientation_correction(PI - 0.05, -PI + 0.05);
+        assert!((obs - pre).abs() < 0.2, "{pre} {obs}");
+    }
+
+    #[test]
+    fn box_filter_moves_the_whole_box_at_constant_velocity() {
+        let g = BoxGeom {
+            translation: [0.0, 0.0, 1.0],
+            size: [1.8, 4.5, 1.5],
+            rotation: yaw_quat(0.3),
+            velocity: [0.0; 2],
+        };
+        let mut k = Kalman::new_box(&g);
+        for step in 1..=6 {
+            k.predict(0.1);
+            let mut m = g;
+            m.translation[0] = step as f64; // 1 m per frame = 10 m/s
+            k.update_box(&m);
+        }
+        let v = k.velocity();
+        assert!((v[0] - 10.0).abs() < 1.5, "{v:?}");
+        let b = k.box_geom(&g);
+        assert!((b.size[1] - 4.5).abs() < 1e-6 && (quat_yaw(b.rotation) - 0.3).abs() < 1e-6, "{b:?}");
     }
 
     #[test]
