@@ -97,7 +97,9 @@ fn a_reused_evaluation_is_that_of_the_identical_output() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sw");
     run(cbmot()
-        .args(["sweep", "-q", "--update", "multiplication", "--score-decay", "0.5", "--max-age", "3,15", "--out"])
+        // One worker: two identical points running at the same time would both be evaluated.
+        .args(["sweep", "-q", "-j", "1", "--update", "multiplication", "--score-decay", "0.5", "--max-age", "3,15"])
+        .arg("--out")
         .arg(&out));
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("sweep.json")).unwrap()).unwrap();
     let p = doc["points"].as_array().unwrap();
@@ -108,5 +110,6 @@ fn a_reused_evaluation_is_that_of_the_identical_output() {
     let e: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for m in ["amota", "mota", "fp", "fn", "ids"] {
         assert_eq!(p[1]["metrics"][m].as_f64(), e["overall"][m].as_f64(), "{m}");
+        assert_eq!(p[0]["metrics"][m].as_f64(), e["overall"][m].as_f64(), "{m}");
     }
 }
