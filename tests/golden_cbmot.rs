@@ -15,6 +15,17 @@ fn golden() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/cbmot")
 }
 
+/// The frames of a golden input set (dets.json in the order of frames_meta.json).
+fn load_frames(dir: &Path) -> Vec<cbmot::detections::Frame> {
+    let spec = InputSpec {
+        detections: dir.join("dets.json"),
+        frames: FrameSource::File(dir.join("frames_meta.json")),
+        options: DetectionOptions::default(),
+        missing: MissingFrames::Error,
+    };
+    spec.load().unwrap().frames
+}
+
 struct Case {
     input: &'static str,
     sigma: f64,
@@ -29,13 +40,7 @@ struct Case {
 
 fn run_case(name: &str, c: Case) {
     let dir = golden().join(format!("data_{}", c.input));
-    let spec = InputSpec {
-        detections: dir.join("dets.json"),
-        frames: FrameSource::File(dir.join("frames_meta.json")),
-        options: DetectionOptions::default(),
-        missing: MissingFrames::Error,
-    };
-    let frames = spec.load().unwrap().frames;
+    let frames = load_frames(&dir);
     let mut cfg = TrackerConfig::preset(Preset::CountBased);
     cfg.score_decay = c.sigma;
     cfg.update = c.update;
@@ -59,13 +64,7 @@ fn run_case(name: &str, c: Case) {
 /// σ₁ = 0.2, σ₂ = 0.4, θ_f = 0 and velocity gate 0.4 / 1.9 / 0.8.
 fn run_fusion_case(name: &str, input: &str, star: bool) {
     let dir = golden().join(format!("data_{input}"));
-    let spec = InputSpec {
-        detections: dir.join("dets.json"),
-        frames: FrameSource::File(dir.join("frames_meta.json")),
-        options: DetectionOptions::default(),
-        missing: MissingFrames::Error,
-    };
-    let frames = spec.load().unwrap().frames;
+    let frames = load_frames(&dir);
     let cams = cbmot::data::camera::read_camera(&dir.join("cam_tracks.json"), &frames).unwrap();
     assert!(cams.warnings.is_empty(), "{:?}", cams.warnings);
     let cfg = TrackerConfig::preset(Preset::Cbmot);
@@ -208,13 +207,7 @@ case!(edge_kf_conf_mult, "edge", 0.2, Multiplication, 40, 1, 0.0, 1.0, 0.0, KF);
 fn fusion_paper_profile_has_unique_ids_and_the_reference_boxes() {
     for (input, star) in [("small", true), ("small", false), ("edge", true)] {
         let dir = golden().join(format!("data_{input}"));
-        let spec = InputSpec {
-            detections: dir.join("dets.json"),
-            frames: FrameSource::File(dir.join("frames_meta.json")),
-            options: DetectionOptions::default(),
-            missing: MissingFrames::Error,
-        };
-        let frames = spec.load().unwrap().frames;
+        let frames = load_frames(&dir);
         let cams = cbmot::data::camera::read_camera(&dir.join("cam_tracks.json"), &frames).unwrap();
         let cfg = TrackerConfig::preset(Preset::Cbmot);
         let run = |reference_compat| {

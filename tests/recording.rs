@@ -27,6 +27,20 @@ fn chunks(storage: &rerun::sink::MemorySinkStorage) -> Vec<Chunk> {
     out
 }
 
+/// A synthetic dataroot in `dir` and its frames.
+fn synth_frames(dir: &std::path::Path, cfg: SynthConfig) -> Vec<cbmot::detections::Frame> {
+    write_dataroot(dir, &cfg).unwrap();
+    InputSpec {
+        detections: dir.join("detections.json"),
+        frames: FrameSource::File(dir.join("frames.json")),
+        options: DetectionOptions::default(),
+        missing: MissingFrames::Error,
+    }
+    .load()
+    .unwrap()
+    .frames
+}
+
 fn frames_of(c: &Chunk) -> Vec<i64> {
     c.timelines().get(&"frame".into()).map(|tc| tc.times_raw().to_vec()).unwrap_or_default()
 }
@@ -34,17 +48,8 @@ fn frames_of(c: &Chunk) -> Vec<i64> {
 #[test]
 fn recording_agrees_with_trace_and_output() {
     let dir = tempfile::tempdir().unwrap();
-    write_dataroot(dir.path(), &SynthConfig { seed: 5, scenes: 2, frames: 14, objects: 20, ..Default::default() })
-        .unwrap();
-    let frames = InputSpec {
-        detections: dir.path().join("detections.json"),
-        frames: FrameSource::File(dir.path().join("frames.json")),
-        options: DetectionOptions::default(),
-        missing: MissingFrames::Error,
-    }
-    .load()
-    .unwrap()
-    .frames;
+    let frames =
+        synth_frames(dir.path(), SynthConfig { seed: 5, scenes: 2, frames: 14, objects: 20, ..Default::default() });
 
     let cfg = TrackerConfig::preset(Preset::Cbmot);
     let mut run = RunRecorder::new("cbmot", 10_000);
@@ -199,17 +204,8 @@ fn the_fusion_step_is_recorded() {
     use cbmot::fusion::{FusedTracker, FusionConfig, FusionTrace};
     use cbmot::record::FusionView;
     let dir = tempfile::tempdir().unwrap();
-    write_dataroot(dir.path(), &SynthConfig { seed: 9, scenes: 1, frames: 16, objects: 15, ..Default::default() })
-        .unwrap();
-    let frames = InputSpec {
-        detections: dir.path().join("detections.json"),
-        frames: FrameSource::File(dir.path().join("frames.json")),
-        options: DetectionOptions::default(),
-        missing: MissingFrames::Error,
-    }
-    .load()
-    .unwrap()
-    .frames;
+    let frames =
+        synth_frames(dir.path(), SynthConfig { seed: 9, scenes: 1, frames: 16, objects: 15, ..Default::default() });
     let cams = cbmot::data::camera::read_camera(&dir.path().join("camera_tracks.json"), &frames).unwrap().frames;
     let cfg = TrackerConfig::preset(Preset::Cbmot);
     let mut ft = FusedTracker::new(cfg, FusionConfig { star: true, ..Default::default() }, &frames);
