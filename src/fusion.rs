@@ -553,8 +553,93 @@ impl<'a> FusedTracker<'a> {
 
 /// Tracks and fuses every frame; `cams[i]` are frame i's camera tracklets.
 pub fn run(cfg: &TrackerConfig, fcfg: &FusionConfig, frames: &[Frame], cams: &[Vec<CameraBox>]) -> Vec<Vec<OutputBox>> {
-    let mut ft = FusedTracker::new(cfg.clone(), fcfg.clone(), frames);
-    (0..frames.len()).map(|i| ft.step(i, &cams[i], None, None).1.iter().map(FusedBox::output).collect()).collect()
+    let mut p = Pipeline::new(cfg, Some((fcfg, cams)), frames);
+    (0..frames.len()).map(|i| p.step(i, None, None).into_written()).collect()
+}
+
+/// The written boxes of every frame: tracked, and fused when `fusion` is given.
+pub fn run_with(
+    cfg: &TrackerConfig,
+    fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
+    frames: &[Frame],
+) -> Vec<Vec<OutputBox>> {
+    match fusion {
+        None => crate::tracker::run(cfg, frames, None),
+        Some((f, cams)) => run(cfg, f, frames, cams),
+    }
+}
+
+/// The tracker alone, or the tracker and the fusion step: what a command steps frame by frame.
+pub enum Pipeline<'a> {
+    Lidar(Tracker, &'a [Frame]),
+    /// Boxed: the fusion state is large and one pipeline exists per run.
+    Fused(Box<FusedTracker<'a>>, &'a [Vec<CameraBox>]),
+}
+
+/// One frame of a [`Pipeline`].
+pub struct Step {
+    /// The LIDAR tracker's written boxes.
+    pub lidar: Vec<OutputBox>,
+    /// With fusion: the fused boxes, which are then what the pipeline writes.
+    pub fused: Option<Vec<FusedBox>>,
+}
+
+impl Step {
+    /// The boxes the pipeline writes.
+    pub fn written(&self) -> Vec<OutputBox> {
+        match &self.fused {
+            Some(f) => f.iter().map(FusedBox::output).collect(),
+            None => self.lidar.clone(),
+        }
+    }
+
+    pub fn into_written(self) -> Vec<OutputBox> {
+        match self.fused {
+            Some(f) => f.iter().map(FusedBox::output).collect(),
+            None => self.lidar,
+        }
+    }
+}
+
+impl<'a> Pipeline<'a> {
+    pub fn new(
+        cfg: &TrackerConfig,
+        fusion: Option<(&FusionConfig, &'a [Vec<CameraBox>])>,
+        frames: &'a [Frame],
+    ) -> Self {
+        match fusion {
+            None => Pipeline::Lidar(Tracker::new(cfg.clone()), frames),
+            Some((f, cams)) => Pipeline::Fused(Box::new(FusedTracker::new(cfg.clone(), f.clone(), frames)), cams),
+        }
+    }
+
+    pub fn tracker(&self) -> &Tracker {
+        match self {
+            Pipeline::Lidar(t, _) => t,
+            Pipeline::Fused(ft, _) => &ft.tracker,
+        }
+    }
+
+    /// Frame `i`, with the tracker's trace and (when fusing) the fusion trace if asked.
+    pub fn step(&mut self, i: usize, trace: Option<&mut FrameTrace>, ftrace: Option<&mut FusionTrace>) -> Step {
+        match self {
+            Pipeline::Lidar(t, frames) => {
+                Step { lidar: t.step(FrameInput::from_frame(i, &frames[i]), trace), fused: None }
+            }
+            Pipeline::Fused(ft, cams) => {
+                let (lidar, fused) = ft.step(i, &cams[i], trace, ftrace);
+                Step { lidar, fused: Some(fused) }
+            }
+        }
+    }
+
+    /// The camera tracklets of frame `i` (none without fusion).
+    pub fn cams(&self, i: usize) -> &[CameraBox] {
+        match self {
+            Pipeline::Lidar(..) => &[],
+            Pipeline::Fused(_, cams) => &cams[i],
+        }
+    }
 }
 
 #[cfg(test)]

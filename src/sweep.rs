@@ -203,10 +203,7 @@ impl<'a> Study<'a> {
     }
 
     fn track(&self, cfg: &TrackerConfig) -> Vec<Vec<OutputBox>> {
-        match &self.fusion {
-            None => crate::tracker::run(cfg, self.frames, None),
-            Some((f, cams)) => crate::fusion::run(cfg, f, self.frames, cams),
-        }
+        crate::fusion::run_with(cfg, self.fusion.as_ref().map(|(f, c)| (f, *c)), self.frames)
     }
 
     /// Evaluates every configuration in parallel; `done` is called after each point.

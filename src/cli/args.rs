@@ -304,6 +304,19 @@ impl FusionArgs {
         }
     }
 
+    /// The camera tracklets for `frames` when `fusion` is on (none otherwise).
+    pub fn cameras(
+        &self,
+        fusion: &Option<crate::fusion::FusionConfig>,
+        input: &InputArgs,
+        frames: &[crate::detections::Frame],
+    ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
+        match fusion {
+            Some(_) => self.load(input, frames),
+            None => Ok(Vec::new()),
+        }
+    }
+
     /// Reads the camera tracklets for `frames` (warnings printed).
     pub fn load(
         &self,

@@ -12,11 +12,11 @@ use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::session::{command_line, finish_recording, interrupt_flag, CropArgs, Session};
 use crate::detections::{Class, DetRef};
 use crate::eval::report::table;
-use crate::fusion::{CameraBox, FusedBox, FusedTracker, FusionConfig, FusionTrace};
+use crate::fusion::{FusionConfig, FusionTrace, Pipeline};
 use crate::record::{blueprint, layout::sanitize, FrameView, FusionView, Recording, RunRecorder};
 use crate::tracker::config::{Preset, TrackerConfig};
 use crate::tracker::trace::FrameTrace;
-use crate::tracker::{FrameInput, OutputBox, Tracker};
+use crate::tracker::OutputBox;
 
 #[derive(Args, Debug)]
 pub struct CompareArgs {
@@ -57,17 +57,9 @@ pub struct Side {
     pub label: String,
 }
 
-/// "cbmot --score-decay 0.1" → its configuration and a label ("cbmot_score-decay_0.1").
-pub fn parse_side(spec: &str) -> Result<(TrackerConfig, String)> {
-    let s = parse_side_full(spec)?;
-    if s.fusion.is_some() {
-        bail!("{spec:?}: fusion flags are read by `cbmot compare` only");
-    }
-    Ok((s.cfg, s.label))
-}
-
-/// A side with its tracker and fusion flags, e.g. "cbmot --fusion confidence --star".
-pub fn parse_side_full(spec: &str) -> Result<Side> {
+/// A side with its tracker and fusion flags, e.g. "cbmot --score-decay 0.1" or
+/// "cbmot --fusion confidence --star", and its label ("cbmot_score-decay_0.1").
+pub fn parse_side(spec: &str) -> Result<Side> {
     let mut words: Vec<&str> = spec.split_whitespace().collect();
     let mut preset = Preset::Cbmot;
     if let Some(first) = words.first().filter(|w| !w.starts_with('-')) {
@@ -97,8 +89,8 @@ fn identity(b: &OutputBox) -> (DetRef, Class) {
 
 pub fn run(a: CompareArgs) -> Result<()> {
     let t0 = Instant::now();
-    let side_a = parse_side_full(&a.a)?;
-    let side_b = parse_side_full(&a.b)?;
+    let side_a = parse_side(&a.a)?;
+    let side_b = parse_side(&a.b)?;
     let (cfg_a, mut la, fa) = (side_a.cfg.clone(), side_a.label.clone(), side_a.fusion.clone());
     let (cfg_b, mut lb, fb) = (side_b.cfg.clone(), side_b.label.clone(), side_b.fusion.clone());
     if let Some(l) = &a.a_label {
@@ -113,12 +105,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     }
     let session = Session::load(&a.input, &a.crop)?;
     // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
-    let cams = |s: &Side| -> Result<Vec<Vec<CameraBox>>> {
-        match &s.fusion {
-            Some(_) => s.fusion_args.load(&a.input, &session.frames),
-            None => Ok(Vec::new()),
-        }
-    };
+    let cams = |s: &Side| s.fusion_args.cameras(&s.fusion, &a.input, &session.frames);
     let (cams_a, cams_b) = (cams(&side_a)?, cams(&side_b)?);
     let eval_a = session.evaluate(&cfg_a, fa.as_ref().map(|f| (f, cams_a.as_slice())))?;
     let eval_b = session.evaluate(&cfg_b, fb.as_ref().map(|f| (f, cams_b.as_slice())))?;
@@ -145,9 +132,8 @@ pub fn run(a: CompareArgs) -> Result<()> {
     // Per run: track id → the detection its previous written box came from (this scene).
     let (mut prev_a, mut prev_b): (HashMap<u32, DetRef>, HashMap<u32, DetRef>) = (HashMap::new(), HashMap::new());
     let mut linked = 0usize;
-    let (mut ta, mut tb) = (Tracker::new(cfg_a.clone()), Tracker::new(cfg_b.clone()));
-    let mut fta = fa.clone().map(|f| FusedTracker::new(cfg_a.clone(), f, &session.frames));
-    let mut ftb = fb.clone().map(|f| FusedTracker::new(cfg_b.clone(), f, &session.frames));
+    let mut pa = Pipeline::new(&cfg_a, fa.as_ref().map(|f| (f, cams_a.as_slice())), &session.frames);
+    let mut pb = Pipeline::new(&cfg_b, fb.as_ref().map(|f| (f, cams_b.as_slice())), &session.frames);
     let (mut tra, mut trb) = (FrameTrace::default(), FrameTrace::default());
     let (mut fra, mut frb) = (FusionTrace::default(), FusionTrace::default());
     let mut n_rec = 0usize;
@@ -158,24 +144,9 @@ pub fn run(a: CompareArgs) -> Result<()> {
             bail!("interrupted: no recording written");
         }
         // A fusing side writes its fused boxes; the LIDAR tracker's boxes are recorded beside.
-        let step = |t: &mut Tracker,
-                    ft: &mut Option<FusedTracker>,
-                    tr: &mut FrameTrace,
-                    fr: &mut FusionTrace,
-                    cams: &[Vec<CameraBox>]| match ft.as_mut() {
-            Some(ft) => {
-                let (l, fu) = ft.step(i, &cams[i], Some(tr), Some(fr));
-                (l, Some(fu))
-            }
-            None => (t.step(FrameInput::from_frame(i, f), Some(tr)), None),
-        };
-        let (la_out, fused_a) = step(&mut ta, &mut fta, &mut tra, &mut fra, &cams_a);
-        let (lb_out, fused_b) = step(&mut tb, &mut ftb, &mut trb, &mut frb, &cams_b);
-        let written = |l: Vec<OutputBox>, fu: &Option<Vec<FusedBox>>| match fu {
-            Some(v) => v.iter().map(FusedBox::output).collect(),
-            None => l,
-        };
-        let (oa, ob) = (written(la_out.clone(), &fused_a), written(lb_out.clone(), &fused_b));
+        let sa = pa.step(i, Some(&mut tra), Some(&mut fra));
+        let sb = pb.step(i, Some(&mut trb), Some(&mut frb));
+        let (oa, ob) = (sa.written(), sb.written());
         if !session.recorded[i] {
             continue;
         }
@@ -183,12 +154,11 @@ pub fn run(a: CompareArgs) -> Result<()> {
         let scene = &session.scene_names[scene_index as usize];
         let gt = session.gt_of[i].and_then(|k| session.gt.as_ref().map(|g| &g.samples[k]));
         recording.set_time(n_rec as i64, f.timestamp);
-        for (r, tr, out, ev, fu, fr, cams) in [
-            (&mut ra, &tra, &la_out, &eval_a, &fused_a, &fra, &cams_a),
-            (&mut rb, &trb, &lb_out, &eval_b, &fused_b, &frb, &cams_b),
-        ] {
+        for (r, tr, st, ev, fr, p) in
+            [(&mut ra, &tra, &sa, &eval_a, &fra, &pa), (&mut rb, &trb, &sb, &eval_b, &frb, &pb)]
+        {
             let events = ev.as_ref().and_then(|(_, e)| session.gt_of[i].map(|k| e[k].events.as_slice()));
-            let fusion = fu.as_ref().map(|fu| FusionView { cams: &cams[i], trace: fr, fused: fu });
+            let fusion = st.fused.as_ref().map(|fu| FusionView { cams: p.cams(i), trace: fr, fused: fu });
             r.frame(
                 rec,
                 &FrameView {
@@ -198,7 +168,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
                     scene,
                     frame: f,
                     trace: tr,
-                    out,
+                    out: &st.lidar,
                     ego: gt.map(|g| g.ego),
                     gt,
                     events,

@@ -10,11 +10,10 @@ use clap::Args;
 use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::session::{command_line, finish_recording, interrupt_flag, CropArgs, Session};
 use crate::eval::report::table;
-use crate::fusion::{FusedTracker, FusionTrace};
+use crate::fusion::{FusionTrace, Pipeline};
 use crate::record::{blueprint, FrameView, FusionView, Recording, RunRecorder};
 use crate::tracker::trace::FrameTrace;
-use crate::tracker::{FrameInput, Preset, Tracker};
-
+use crate::tracker::Preset;
 #[derive(Args, Debug)]
 pub struct ReplayArgs {
     #[command(flatten)]
@@ -42,10 +41,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         a.out.clone().unwrap_or_else(|| PathBuf::from(if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" }));
     let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
     let session = Session::load(&a.input, &a.crop)?;
-    let cams = match &fcfg {
-        Some(_) => a.fusion.load(&a.input, &session.frames)?,
-        None => Vec::new(),
-    };
+    let cams = a.fusion.cameras(&fcfg, &a.input, &session.frames)?;
     let t_load = t0.elapsed().as_secs_f64();
     let eval = session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())))?;
     let t_eval = t0.elapsed().as_secs_f64();
@@ -55,8 +51,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let recording = Recording::create(&out, &name, blueprint::replay(&run.paths, &session.scene_names))?;
     run.begin(recording.stream())?;
-    let mut tracker = Tracker::new(cfg.clone());
-    let mut fused_tracker = fcfg.clone().map(|f| FusedTracker::new(cfg.clone(), f, &session.frames));
+    let mut pipeline = Pipeline::new(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), &session.frames);
     let mut trace = FrameTrace::default();
     let mut ftrace = FusionTrace::default();
     let mut n_rec = 0usize;
@@ -65,13 +60,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
             drop(recording);
             bail!("interrupted: no recording written");
         }
-        let (outb, fused) = match fused_tracker.as_mut() {
-            Some(ft) => {
-                let (l, fu) = ft.step(i, &cams[i], Some(&mut trace), Some(&mut ftrace));
-                (l, Some(fu))
-            }
-            None => (tracker.step(FrameInput::from_frame(i, f), Some(&mut trace)), None),
-        };
+        let step = pipeline.step(i, Some(&mut trace), Some(&mut ftrace));
         if !session.recorded[i] {
             continue;
         }
@@ -88,11 +77,11 @@ pub fn run(a: ReplayArgs) -> Result<()> {
                 scene: &session.scene_names[scene_index as usize],
                 frame: f,
                 trace: &trace,
-                out: &outb,
+                out: &step.lidar,
                 ego: gt.map(|g| g.ego),
                 gt,
                 events,
-                fusion: fused.as_ref().map(|fu| FusionView { cams: &cams[i], trace: &ftrace, fused: fu }),
+                fusion: step.fused.as_ref().map(|fu| FusionView { cams: pipeline.cams(i), trace: &ftrace, fused: fu }),
             },
         )?;
         n_rec += 1;

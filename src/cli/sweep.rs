@@ -445,10 +445,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     };
     let t_load = t0.elapsed().as_secs_f64();
     let fcfg = a.fusion.config(None)?;
-    let cams = match &fcfg {
-        Some(_) => a.fusion.load(&a.input, &frames)?,
-        None => Vec::new(),
-    };
+    let cams = a.fusion.cameras(&fcfg, &a.input, &frames)?;
     let mut study = Study::new(&frames, &gt, eval);
     if let Some(f) = &fcfg {
         study = study.with_fusion(f.clone(), &cams);

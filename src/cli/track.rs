@@ -10,8 +10,8 @@ use clap::Args;
 use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use crate::data::output::TrackingWriter;
 use crate::data::results::Meta;
-use crate::fusion::{FusedBox, FusedTracker, FusionRule};
-use crate::tracker::{FrameInput, OutputBox, Preset, Tracker};
+use crate::fusion::{FusionRule, Pipeline};
+use crate::tracker::{OutputBox, Preset};
 
 #[derive(Args, Debug)]
 pub struct TrackArgs {
@@ -74,14 +74,10 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         eprintln!("{} frames, {} detections: valid, {:.2} s", frames.len(), n_det, t0.elapsed().as_secs_f64());
         return Ok(());
     }
-    let cams = match &fcfg {
-        Some(_) => a.fusion.load(&a.input, &frames)?,
-        None => Vec::new(),
-    };
+    let cams = a.fusion.cameras(&fcfg, &a.input, &frames)?;
     let t_loaded = t0.elapsed().as_secs_f64();
     let bar = super::progress(frames.len() as u64, a.quiet, "tracking");
-    let mut tracker = Tracker::new(cfg.clone());
-    let mut fused = fcfg.clone().map(|f| FusedTracker::new(cfg.clone(), f, &frames));
+    let mut pipeline = Pipeline::new(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), &frames);
     let float_ids = fcfg.as_ref().is_some_and(|f| f.reference_compat);
     let mut writer = TrackingWriter::create(&a.out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
     // Distinct written IDs, counted per scene (IDs restart in every scene).
@@ -103,10 +99,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
                 written_ids += scene_ids.len();
                 scene_ids.clear();
             }
-            let out = match fused.as_mut() {
-                Some(ft) => ft.step(i, &cams[i], None, None).1.iter().map(FusedBox::output).collect(),
-                None => tracker.step(FrameInput::from_frame(i, f), None),
-            };
+            let out = pipeline.step(i, None, None).into_written();
             scene_ids.extend(out.iter().map(|b| b.id));
             n_box += out.len();
             if a.eval {
@@ -139,7 +132,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         "{} frames, {} detections, {} tracklets born, {} IDs written, {} boxes, {:.2} s → {}",
         frames.len(),
         n_det,
-        fused.as_ref().map_or(tracker.births(), |f| f.tracker.births()),
+        pipeline.tracker().births(),
         written_ids,
         n_box,
         t0.elapsed().as_secs_f64(),
