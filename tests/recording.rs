@@ -159,15 +159,7 @@ fn recording_agrees_with_trace_and_output() {
     assert!(n_matches > 50);
 
     // 3. Deaths appear in the event log at the frame they happen.
-    let mut log: Vec<(i64, String)> = Vec::new();
-    for c in all.iter().filter(|c| c.entity_path().to_string().trim_start_matches('/') == "cbmot/events") {
-        let comp = rerun::TextLog::descriptor_text().component;
-        for (f, v) in frames_of(c).iter().zip(c.iter_component::<Text>(comp)) {
-            if let Some(t) = v.first() {
-                log.push((*f, t.to_string()));
-            }
-        }
-    }
+    let log = texts(&all, "cbmot/events");
     let mut n_deaths = 0;
     for (i, t) in traces.iter().enumerate() {
         for d in t.deaths() {

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use super::track::TrackArgs;
 use crate::data::atomic::write_atomic;
-use crate::detections::{DetRef, Frame};
+use crate::detections::DetRef;
 use crate::eval::nuscenes::EvalResult;
 use crate::fusion::{CameraBox, FusionConfig, FusionRule};
 use crate::sweep::Study;
@@ -45,11 +45,9 @@ enum Row {
 }
 
 /// The camera tracklets as tracking results on their own (IDs as given).
-fn camera_only(frames: &[Frame], cams: &[Vec<CameraBox>]) -> Vec<Vec<OutputBox>> {
-    frames
-        .iter()
-        .zip(cams)
-        .map(|(_, c)| {
+fn camera_only(cams: &[Vec<CameraBox>]) -> Vec<Vec<OutputBox>> {
+    cams.iter()
+        .map(|c| {
             c.iter()
                 .filter(|b| b.out_class.is_tracking())
                 .map(|b| OutputBox {
@@ -97,7 +95,7 @@ fn ablation(a: &FuseArgs) -> Result<()> {
             let t = Instant::now();
             let outputs = match row {
                 Row::Lidar => crate::tracker::run(&cfg, &frames, None),
-                Row::Camera => camera_only(&frames, &cams),
+                Row::Camera => camera_only(&cams),
                 Row::Fusion(fc) => crate::fusion::run(&cfg, fc, &frames, &cams),
             };
             let r = study.score(&outputs)?;

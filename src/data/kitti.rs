@@ -256,6 +256,11 @@ pub fn token(seq: &str, frame: u32) -> String {
     format!("{seq}:{frame:06}")
 }
 
+/// The frame number of a token made by [`token`] (0 for another token).
+pub fn frame_of_token(token: &str) -> u32 {
+    token.rsplit(':').next().and_then(|s| s.parse().ok()).unwrap_or(0)
+}
+
 impl KittiRoot {
     /// The sequences of a split: `val` (the seqmap), `train` (the other training sequences),
     /// `all`, or a comma-separated list of sequence names.
@@ -341,7 +346,7 @@ pub fn write_results(dir: &Path, frames: &[Frame], outputs: &[Vec<crate::tracker
             files.push((f.scene.clone(), String::new()));
         }
         let text = &mut files.last_mut().expect("pushed").1;
-        let frame_no: u32 = f.token.rsplit(':').next().and_then(|s| s.parse().ok()).unwrap_or(0);
+        let frame_no = frame_of_token(&f.token);
         for b in out {
             let c = CamBox::from_geom(&b.geom);
             let det = frames.get(b.src.frame as usize).and_then(|g| g.detections.get(b.src.index as usize));
@@ -391,7 +396,7 @@ pub fn ground_truth(root: &KittiRoot, frames: &[Frame]) -> Result<super::nuscene
             cache = Some((f.scene.clone(), read_labels(&root.label_file(&f.scene))?));
         }
         let labels = &cache.as_ref().expect("set").1;
-        let frame_no: u32 = f.token.rsplit(':').next().and_then(|s| s.parse().ok()).unwrap_or(0);
+        let frame_no = frame_of_token(&f.token);
         let boxes = labels
             .iter()
             .filter(|l| l.frame == frame_no)
