@@ -21,6 +21,11 @@ table3:
     test -f bench-out/synth150/synth_info.json || cargo run --release -- synth --out bench-out/synth150 --scenes 150 --frames 40 --objects 500 --false-positives 10
     cargo run --release -- fuse --ablation --dataroot bench-out/synth150 --ablation-out bench-out/table3.md
 
+# The KITTI val-split table (count-based vs confidence-based per update function) into docs/kitti-table.md.
+kitti-table:
+    cargo build --release
+    python3 scripts/kitti_table.py
+
 # Formatting and lints, as CI runs them.
 lint:
     cargo fmt --check

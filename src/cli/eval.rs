@@ -24,11 +24,85 @@ pub struct EvalArgs {
     /// Split. Default: from <dataroot>/synth_info.json.
     #[arg(long)]
     pub split: Option<String>,
-    /// Tracking results (nuScenes submission format).
-    #[arg(long, value_name = "FILE", default_value = "tracks.json")]
-    pub results: PathBuf,
+    /// Tracking results: the nuScenes submission file (default tracks.json), or with --kitti the
+    /// folder of per-sequence KITTI result files (default kitti-out).
+    #[arg(long, value_name = "PATH")]
+    pub results: Option<PathBuf>,
     #[command(flatten)]
     pub opts: EvalOptions,
+    /// Evaluate KITTI tracking results against the label_02 files of this KITTI root (AB3DMOT's
+    /// 3D MOT evaluation) instead of nuScenes results.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["dataroot", "version", "split"])]
+    pub kitti: Option<PathBuf>,
+    /// KITTI sequences: val (the seqmap), train, all, or a list like 0001,0006.
+    #[arg(long, default_value = "val", value_name = "SPLIT")]
+    pub kitti_split: String,
+    #[command(flatten)]
+    pub kitti_eval: KittiEvalArgs,
+}
+
+/// The KITTI evaluation's own flags (`eval --kitti`, `track --kitti --eval`).
+#[derive(Args, Debug, Clone)]
+pub struct KittiEvalArgs {
+    /// 3D IoU thresholds of the KITTI evaluation, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "0.25,0.5,0.7", value_name = "T,..")]
+    pub iou_thresholds: Vec<f64>,
+    /// KITTI classes to evaluate, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "car,pedestrian,cyclist")]
+    pub kitti_classes: Vec<crate::eval::kitti::EvalClass>,
+}
+
+impl KittiEvalArgs {
+    /// Evaluates, prints (table or JSON) and writes `kitti_metrics.json` into `--eval-out`.
+    pub fn report(
+        &self,
+        root: &crate::data::kitti::KittiRoot,
+        seqs: &[String],
+        results: crate::data::kitti::Results,
+        opts: &EvalOptions,
+    ) -> Result<crate::eval::kitti::KittiEval> {
+        for &t in &self.iou_thresholds {
+            if !(t > 0.0 && t <= 1.0) {
+                anyhow::bail!("--iou-thresholds: {t} is not in (0, 1]");
+            }
+        }
+        let inputs = crate::data::kitti::eval_inputs(root, seqs, results)?;
+        let e = crate::eval::kitti::evaluate(&inputs, &self.kitti_classes, &self.iou_thresholds);
+        if e.tracker_rows_past_gt > 0 {
+            eprintln!(
+                "warning: {} tracker rows lie past the last frame of their sequence and are not evaluated",
+                e.tracker_rows_past_gt
+            );
+        }
+        if opts.json {
+            println!("{}", serde_json::to_string_pretty(&kitti_json(&e, false))?);
+        } else {
+            print!("{}", crate::eval::kitti::table(&e));
+        }
+        if let Some(dir) = &opts.eval_out {
+            let p = dir.join("kitti_metrics.json");
+            crate::data::atomic::write_atomic(&p, |w| {
+                serde_json::to_writer_pretty(w, &kitti_json(&e, true)).map_err(std::io::Error::other)
+            })?;
+            eprintln!("wrote {}", p.display());
+        }
+        Ok(e)
+    }
+}
+
+/// The KITTI metrics as JSON (non-finite values as null); the recall curves only when asked.
+fn kitti_json(e: &crate::eval::kitti::KittiEval, curves: bool) -> serde_json::Value {
+    let mut v = serde_json::to_value(e).unwrap_or_default();
+    if !curves {
+        if let Some(rs) = v.get_mut("results").and_then(|r| r.as_array_mut()) {
+            for r in rs {
+                if let Some(o) = r.as_object_mut() {
+                    o.remove("curve");
+                }
+            }
+        }
+    }
+    v
 }
 
 /// Options shared by `cbmot eval` and `cbmot track --eval`.
@@ -96,6 +170,15 @@ impl EvalOptions {
 
 pub fn run(a: EvalArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
+    if let Some(k) = &a.kitti {
+        let root = crate::data::kitti::KittiRoot { root: k.clone(), detector: String::new() };
+        let seqs = root.sequences(&a.kitti_split)?;
+        let dir = a.results.clone().unwrap_or_else(|| PathBuf::from("kitti-out"));
+        a.kitti_eval.report(&root, &seqs, crate::data::kitti::Results::Dir(&dir), &a.opts)?;
+        eprintln!("evaluated {} KITTI sequences in {:.2} s", seqs.len(), t0.elapsed().as_secs_f64());
+        return Ok(());
+    }
+    let results = a.results.clone().unwrap_or_else(|| PathBuf::from("tracks.json"));
     let root = a.dataroot.clone().unwrap_or_else(demo_dir);
     let input = super::args::InputArgs {
         dataroot: Some(root.clone()),
@@ -105,11 +188,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
     };
     let (version, split) = input.version_split(&root)?;
     // The two large files are independent: read them at the same time.
-    let (gt, raw) = rayon::join(|| load_gt(&root, &version, &split), || parse_tracking_file(&a.results));
+    let (gt, raw) = rayon::join(|| load_gt(&root, &version, &split), || parse_tracking_file(&results));
     let gt = gt?;
     let raw =
         raw.with_context(|| "reading the tracking results (produce them with `cbmot track --out FILE`)".to_string())?;
-    let res = validate_tracking_results(&a.results, raw, &gt, &split, Coverage { lenient: a.opts.lenient })?;
+    let res = validate_tracking_results(&results, raw, &gt, &split, Coverage { lenient: a.opts.lenient })?;
     if std::env::var_os("CBMOT_TIMING").is_some() {
         eprintln!("timing: inputs {:.2} s", t0.elapsed().as_secs_f64());
     }

@@ -32,6 +32,8 @@ pub struct TrackArgs {
     pub eval: bool,
     #[command(flatten)]
     pub eval_opts: super::eval::EvalOptions,
+    #[command(flatten)]
+    pub kitti_eval: super::eval::KittiEvalArgs,
     /// With --kitti: the folder for the per-sequence KITTI result files (<seq>.txt).
     #[arg(long, value_name = "DIR", default_value = "kitti-out")]
     pub kitti_out: PathBuf,
@@ -156,9 +158,6 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
     if fusion {
         anyhow::bail!("--fusion needs camera tracklets, which the KITTI input does not have");
     }
-    if a.eval {
-        anyhow::bail!("--eval on KITTI is not implemented yet (the KITTI CLEAR-MOT evaluation is future work)");
-    }
     let frames = a.input.spec()?.load()?.frames;
     if a.parse_only {
         let n: usize = frames.iter().map(|f| f.detections.len()).sum();
@@ -176,5 +175,16 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         t0.elapsed().as_secs_f64(),
         a.kitti_out.display()
     );
+    if a.eval {
+        // The rendered text, not the boxes in memory, so the numbers are those of `eval --kitti`
+        // on the files just written (same rounding).
+        let root = crate::data::kitti::KittiRoot {
+            root: a.input.kitti.clone().expect("KITTI input"),
+            detector: a.input.kitti_detector.clone(),
+        };
+        let seqs = root.sequences(&a.input.kitti_split)?;
+        let texts = crate::data::kitti::render_results(&frames, &outputs);
+        a.kitti_eval.report(&root, &seqs, crate::data::kitti::Results::Texts(&texts), &a.eval_opts)?;
+    }
     Ok(())
 }

@@ -220,7 +220,8 @@ pub fn read_labels(path: &Path) -> Result<Vec<KittiLabel>> {
     Ok(out)
 }
 
-/// Reads a sequence map (`<seq> empty <first> <count>` per line): the sequences and frame counts.
+/// Reads a sequence map (`<seq> empty <first> <last>` per line): the sequences and their frame
+/// counts, `last − first + 1` as the KITTI devkit counts them.
 pub fn read_seqmap(path: &Path) -> Result<Vec<(String, u32)>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut out = Vec::new();
@@ -234,11 +235,12 @@ pub fn read_seqmap(path: &Path) -> Result<Vec<(String, u32)>> {
                 path,
                 format!("line {}", k + 1),
                 "columns",
-                "expected `<seq> empty <first> <count>`",
+                "expected `<seq> empty <first> <last>`",
             ));
         }
-        let n = int(path, k + 1, c[3], "count")?;
-        out.push((c[0].to_string(), n.max(0) as u32));
+        let first = int(path, k + 1, c[2], "first")?;
+        let last = int(path, k + 1, c[3], "last")?;
+        out.push((c[0].to_string(), (last - first + 1).max(0) as u32));
     }
     Ok(out)
 }
@@ -333,13 +335,11 @@ impl KittiRoot {
     }
 }
 
-/// Writes tracking results in the KITTI tracking format, one `<seq>.txt` per sequence into
-/// `dir` (each atomically): `frame id type truncated occluded alpha x1 y1 x2 y2 h w l x y z ry
-/// score`, as AB3DMOT writes them (truncation and occlusion −1; the 2D box and alpha of the
-/// detection the box came from). Returns the files written.
-pub fn write_results(dir: &Path, frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox>]) -> Result<Vec<PathBuf>> {
+/// Tracking results in the KITTI tracking format, the text of one `<seq>.txt` per sequence:
+/// `frame id type truncated occluded alpha x1 y1 x2 y2 h w l x y z ry score`, as AB3DMOT writes
+/// them (truncation and occlusion −1; the 2D box and alpha of the detection the box came from).
+pub fn render_results(frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox>]) -> Vec<(String, String)> {
     use std::fmt::Write as _;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut files: Vec<(String, String)> = Vec::new();
     for (f, out) in frames.iter().zip(outputs) {
         if files.last().is_none_or(|(s, _)| *s != f.scene) {
@@ -375,13 +375,68 @@ pub fn write_results(dir: &Path, frames: &[Frame], outputs: &[Vec<crate::tracker
             );
         }
     }
+    files
+}
+
+/// Writes [`render_results`] into `dir`, each file atomically. Returns the files written.
+pub fn write_results(dir: &Path, frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox>]) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut written = Vec::new();
-    for (seq, text) in files {
+    for (seq, text) in render_results(frames, outputs) {
         let p = dir.join(format!("{seq}.txt"));
         super::atomic::write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
         written.push(p);
     }
     Ok(written)
+}
+
+/// Where the evaluated tracking results come from.
+pub enum Results<'a> {
+    /// A folder of `<seq>.txt` files.
+    Dir(&'a Path),
+    /// Rendered in memory by [`render_results`] (`track --kitti --eval`); a sequence without an
+    /// entry had no boxes.
+    Texts(&'a [(String, String)]),
+}
+
+/// The evaluation input of the sequences: labels, tracker rows, and frame counts (the seqmap's
+/// for its sequences, otherwise the labels' last frame + 1).
+pub fn eval_inputs(
+    root: &KittiRoot,
+    seqs: &[String],
+    results: Results,
+) -> Result<Vec<crate::eval::kitti::SequenceInput>> {
+    use crate::eval::kitti::{parse_rows, read_rows, SequenceInput};
+    let seqmap = root.root.join("evaluate_tracking.seqmap.val");
+    let counts: Vec<(String, u32)> = if seqmap.is_file() { read_seqmap(&seqmap)? } else { Vec::new() };
+    let mut out = Vec::with_capacity(seqs.len());
+    for seq in seqs {
+        let gt = read_rows(&root.label_file(seq), false)?;
+        let tracker = match results {
+            Results::Dir(d) => {
+                let p = d.join(format!("{seq}.txt"));
+                if !p.is_file() {
+                    return Err(Error::field(
+                        &p,
+                        "file",
+                        "sequence",
+                        format!("no results for sequence {seq} (one <seq>.txt per evaluated sequence)"),
+                    ));
+                }
+                read_rows(&p, true)?
+            }
+            Results::Texts(t) => match t.iter().find(|(s, _)| s == seq) {
+                Some((_, text)) => parse_rows(Path::new(&format!("<{seq}.txt in memory>")), text, true)?,
+                None => Vec::new(),
+            },
+        };
+        let n_frames = match counts.iter().find(|(s, _)| s == seq) {
+            Some(&(_, n)) => n as usize,
+            None => gt.iter().map(|r| r.frame + 1).max().unwrap_or(0),
+        };
+        out.push(SequenceInput { name: seq.clone(), n_frames, gt, tracker });
+    }
+    Ok(out)
 }
 
 /// The labels of the frames' sequences as per-frame ground truth for the recorder: boxes of the

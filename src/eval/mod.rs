@@ -3,6 +3,7 @@
 
 pub mod clear;
 pub mod input;
+pub mod kitti;
 pub mod mot;
 pub mod numeric;
 pub mod nuscenes;
