@@ -22,7 +22,18 @@ fn run(dataset: &str, results: &Path, cfg: EvalConfig) -> EvalResult {
     let (version, split) = (info["version"].as_str().unwrap(), info["eval_set"].as_str().unwrap());
     let gt = load_gt(&root, version, split).unwrap();
     let input = read_tracking_results(results, &gt, split, Coverage::default()).unwrap();
-    evaluate(&gt, &input.predictions, input.meta, &cfg)
+    let r = evaluate(&gt, &input.predictions, input.meta.clone(), &cfg);
+    // The single-threaded evaluation (the sweep's) replays unchanged frames from pass to pass:
+    // it must give the same bits.
+    let one = evaluate(&gt, &input.predictions, input.meta, &EvalConfig { parallel: false, ..cfg });
+    for (a, b) in r.classes.iter().zip(&one.classes) {
+        let bits = |c: &cbmot::eval::nuscenes::ClassResult| {
+            c.arrays.iter().flatten().chain(&c.summary).chain(&c.confidence).map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(bits(a), bits(b), "{dataset} {:?}: replaying evaluation differs", a.class);
+        assert_eq!(a.best, b.best);
+    }
+    r
 }
 
 const COUNTS: [&str; 8] = ["gt", "tp", "fp", "fn", "ids", "frag", "mt", "ml"];

@@ -36,6 +36,8 @@ pub struct Accumulator {
     /// By object id: the last hypothesis id it was paired with.
     last: HashMap<u32, u32, BuildHasherDefault<IdHasher>>,
     scratch: Scratch,
+    /// Whether the last frame needed the assignment solver (its ties depend on every column).
+    pub used_solver: bool,
 }
 
 /// A multiplicative hash for integer ids (FxHash's constant): the std SipHash showed up in
@@ -92,6 +94,16 @@ impl Accumulator {
         self.last.get(&o).copied()
     }
 
+    /// The hypothesis `o` was last paired with.
+    pub fn last_pairing(&self, o: u32) -> Option<u32> {
+        self.last(o)
+    }
+
+    /// Records that `o` was paired with `h` (replaying a frame whose events are known).
+    pub fn set_pairing(&mut self, o: u32, h: u32) {
+        self.last.insert(o, h);
+    }
+
     /// One frame. `dist` is row-major `oids.len() × hids.len()`; NaN marks pairs that cannot match.
     /// Events come in motmetrics' order: kept pairings, assigned pairs, misses, false positives.
     pub fn update(&mut self, oids: &[u32], hids: &[u32], dist: &[f64], events: &mut Vec<Event>) {
@@ -113,6 +125,7 @@ impl Accumulator {
         events: &mut Vec<Event>,
     ) {
         let (n, m) = (oids.len(), hids.len());
+        self.used_solver = false;
         let mut sc = std::mem::take(&mut self.scratch);
         reset(&mut sc.used_o, n, false);
         reset(&mut sc.used_h, m, false);
@@ -157,6 +170,7 @@ impl Accumulator {
             sc.pairs.clear();
             if !sc.rest.is_empty() && !unique_optimum(n, m, &sc.rest, &mut sc.comp, &mut sc.pairs) {
                 sc.pairs.clear();
+                self.used_solver = true;
                 let mx = sc.rest.iter().map(|e| e.2.abs()).fold(0.0f64, f64::max);
                 let big = 2.0 * (n.min(m) as f64) * (mx + 1.0) + 1.0;
                 reset(&mut sc.costs, n * m, big);

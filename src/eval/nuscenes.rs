@@ -268,7 +268,9 @@ type PredItem = (u32, [f64; 2], f64);
 /// A pair that may be matchable: (gt index, prediction index, the two devkit distance variants).
 type Candidate = (u32, u32, f64, f64);
 /// One frame of one class: GT, predictions, candidate pairs.
-type ClassFrame = (Vec<GtItem>, Vec<PredItem>, Vec<Candidate>);
+/// GT, predictions, candidate pairs, and per prediction whether it is linked: has a candidate
+/// pair, or shares its id with another prediction of the frame (all are then linked).
+type ClassFrame = (Vec<GtItem>, Vec<PredItem>, Vec<Candidate>, Vec<bool>);
 /// Sees each processed frame's events: (scene, frame in scene, events, GT, thresholded predictions).
 type EventSink<'a> = dyn FnMut(usize, usize, &[Event], &[GtItem], &[PredItem]) + 'a;
 
@@ -332,7 +334,16 @@ fn class_frames(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, dmode
                         .map(|b| (b.id, [b.translation[0], b.translation[1]], b.score))
                         .collect();
                     let c = candidates(&g, &p, dmode);
-                    (g, p, c)
+                    let mut linked = vec![false; p.len()];
+                    for x in &c {
+                        linked[x.1 as usize] = true;
+                    }
+                    let mut ids: Vec<u32> = p.iter().map(|x| x.0).collect();
+                    ids.sort_unstable();
+                    if ids.windows(2).any(|w| w[0] == w[1]) {
+                        linked.fill(true);
+                    }
+                    (g, p, c, linked)
                 })
                 .collect()
         })
@@ -393,15 +404,71 @@ struct PassBuffers {
     matched_h: Vec<u32>,
 }
 
+const NONE: u32 = u32::MAX;
+
+/// What each frame decided in an earlier pass of a class, to replay it in a later pass (higher
+/// threshold) when nothing it depends on changed. A frame's events depend on its GT, its kept
+/// predictions and the pairings its objects enter it with. Predictions without a candidate pair
+/// (and an id of their own) only ever become false positives and take no part in the
+/// assignment — unless the solver runs, whose ties depend on every column, or the count crosses
+/// 1, which switches the devkit's distance arithmetic. So with the same linked predictions kept
+/// (scores only rise with the threshold: the same count is the same set), the same entering
+/// pairings, and either the same kept count or no solver and no crossing of 1, the earlier
+/// matches are this pass's matches, and replaying them is exact: the same counts, the same
+/// distances added in the same order, the same pairings recorded; the rest are false positives.
+struct FrameCache {
+    /// Per frame, in pass order: predictions kept by the cached pass (NONE: nothing cached).
+    kept: Vec<u32>,
+    /// Per frame: linked predictions kept by the cached pass, and whether it ran the solver.
+    linked: Vec<u32>,
+    solver: Vec<bool>,
+    /// Per frame: matches and ID switches.
+    counts: Vec<[u32; 2]>,
+    /// Per frame: the start of its objects in the per-object arrays.
+    offset: Vec<usize>,
+    /// Per object of a frame: the pairing it entered with, the hypothesis it was paired with in
+    /// the frame (NONE: missed), and the distances of the matches in event order.
+    enter: Vec<u32>,
+    paired: Vec<u32>,
+    dist: Vec<f64>,
+    /// Frames replayed (statistics for the benchmark notes).
+    replayed: usize,
+}
+
+impl FrameCache {
+    fn new(cf: &ClassFrames) -> Self {
+        let mut offset = Vec::new();
+        let mut n = 0;
+        for scene in &cf.scenes {
+            for (g, _, _, _) in scene {
+                offset.push(n);
+                n += g.len();
+            }
+        }
+        FrameCache {
+            kept: vec![NONE; offset.len()],
+            linked: vec![NONE; offset.len()],
+            solver: vec![false; offset.len()],
+            counts: vec![[0; 2]; offset.len()],
+            offset,
+            enter: vec![NONE; n],
+            paired: vec![NONE; n],
+            dist: vec![0.0; n],
+            replayed: 0,
+        }
+    }
+}
+
 /// One frame of a pass (§5.2) with predictions of score ≥ `tau` (all when None). The frame's
 /// index in the pass is `r.frames` (frames without GT and predictions are skipped).
 fn pass_frame(
     r: &mut PassResult,
     acc: &mut Accumulator,
     b: &mut PassBuffers,
-    (g, p_all, cand): &ClassFrame,
+    (g, p_all, cand, linked): &ClassFrame,
     tau: Option<f64>,
     on_events: Option<(&mut EventSink, usize, usize)>,
+    cache: Option<(&mut FrameCache, usize)>,
 ) {
     let frame_idx = r.frames as u32;
     // Branch-free compaction: scores above and below the threshold alternate unpredictably.
@@ -411,17 +478,56 @@ fn pass_frame(
     b.keep.clear();
     b.keep.resize(p_all.len(), 0);
     let mut cnt = 0usize;
-    for (x, k) in p_all.iter().zip(b.keep.iter_mut()) {
+    let mut cnt_linked = 0u32;
+    for ((x, k), &l) in p_all.iter().zip(b.keep.iter_mut()).zip(linked) {
         b.pred[cnt] = *x;
         let kept = x.2 >= t;
         *k = if kept { cnt } else { usize::MAX };
         cnt += usize::from(kept);
+        cnt_linked += u32::from(kept & l);
     }
     b.pred.truncate(cnt);
     if g.is_empty() && b.pred.is_empty() {
         return;
     }
     let (n, m) = (g.len(), b.pred.len());
+    let mut cache = cache;
+    if let Some((c, f)) = cache.as_mut() {
+        let (f, off) = (*f, c.offset[*f]);
+        let cached = c.kept[f];
+        let mut same = cached != NONE
+            && c.linked[f] == cnt_linked
+            && (cached == cnt as u32 || (!c.solver[f] && (cached == 1) == (cnt == 1)));
+        for (k, x) in g.iter().enumerate() {
+            let e = acc.last_pairing(x.0).unwrap_or(NONE);
+            same &= c.enter[off + k] == e;
+            c.enter[off + k] = e;
+        }
+        if same {
+            let [tp, ids] = c.counts[f];
+            let matched = (tp + ids) as usize;
+            r.tp += tp as usize;
+            r.ids += ids as usize;
+            r.fn_ += n - matched;
+            r.fp += cnt - matched;
+            c.kept[f] = cnt as u32;
+            for &d in &c.dist[off..off + (tp + ids) as usize] {
+                r.dist_sum += d;
+            }
+            for (k, x) in g.iter().enumerate() {
+                let h = c.paired[off + k];
+                r.tracks[x.0 as usize].record(frame_idx, h != NONE);
+                if h != NONE {
+                    acc.set_pairing(x.0, h);
+                }
+            }
+            r.frames += 1;
+            c.replayed += 1;
+            return;
+        }
+        c.kept[f] = cnt as u32;
+        c.linked[f] = cnt_linked;
+    }
     b.edges.clear();
     for &(i, jall, gemv, gemm) in cand {
         let j = b.keep[jall as usize];
@@ -441,6 +547,12 @@ fn pass_frame(
         r.fp += m;
         for x in g {
             r.tracks[x.0 as usize].record(frame_idx, false);
+        }
+        if let Some((c, f)) = cache {
+            let off = c.offset[f];
+            c.counts[f] = [0, 0];
+            c.solver[f] = false;
+            c.paired[off..off + n].fill(NONE);
         }
         r.frames += 1;
         return;
@@ -474,6 +586,22 @@ fn pass_frame(
         let matched = &b.matched_h;
         r.match_scores.extend(b.pred.iter().filter(|x| matched.contains(&x.0)).map(|x| x.2));
     }
+    if let Some((c, f)) = cache {
+        let off = c.offset[f];
+        let mut counts = [0u32; 2];
+        let mut k = 0;
+        c.paired[off..off + n].fill(NONE);
+        for e in &b.events {
+            if matches!(e.kind, EventKind::Match | EventKind::Switch) {
+                counts[usize::from(e.kind == EventKind::Switch)] += 1;
+                c.dist[off + k] = e.d;
+                k += 1;
+                c.paired[off + e.o.expect("pair")] = b.hids[e.h.expect("pair")];
+            }
+        }
+        c.counts[f] = counts;
+        c.solver[f] = acc.used_solver;
+    }
     if let Some((cb, si, fi)) = on_events {
         cb(si, fi, &b.events, g, &b.pred);
     }
@@ -481,14 +609,28 @@ fn pass_frame(
 }
 
 /// One pass over every scene (§5.2) with predictions of score ≥ `tau` (all when None).
-fn run_pass(cf: &ClassFrames, tau: Option<f64>, mut on_events: Option<&mut EventSink>) -> PassResult {
+fn run_pass(cf: &ClassFrames, tau: Option<f64>, on_events: Option<&mut EventSink>) -> PassResult {
+    run_pass_cached(cf, tau, on_events, None)
+}
+
+/// [`run_pass`], replaying the frames whose inputs did not change since the pass that filled
+/// `cache` (passes must then come in increasing threshold order).
+fn run_pass_cached(
+    cf: &ClassFrames,
+    tau: Option<f64>,
+    mut on_events: Option<&mut EventSink>,
+    mut cache: Option<&mut FrameCache>,
+) -> PassResult {
     let mut r = PassResult { tracks: vec![TrackStats::default(); cf.gt_id_end], ..Default::default() };
     let mut b = PassBuffers::default();
     let mut acc = Accumulator::new();
+    let mut f = 0;
     for (si, scene) in cf.scenes.iter().enumerate() {
         acc.clear();
         for (fi, frame) in scene.iter().enumerate() {
-            pass_frame(&mut r, &mut acc, &mut b, frame, tau, on_events.as_deref_mut().map(|cb| (cb, si, fi)));
+            let events = on_events.as_deref_mut().map(|cb| (cb, si, fi));
+            pass_frame(&mut r, &mut acc, &mut b, frame, tau, events, cache.as_deref_mut().map(|c| (c, f)));
+            f += 1;
         }
     }
     r
@@ -578,7 +720,8 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
         return res;
     }
     // §5.3 thresholds from the unthresholded pass.
-    let base = run_pass(&cf, None, None);
+    let mut cache = (!cfg.parallel).then(|| FrameCache::new(&cf));
+    let base = run_pass_cached(&cf, None, None, cache.as_mut());
     let mut scores = base.match_scores.clone();
     if !scores.is_empty() {
         scores.sort_by(|a, b| b.total_cmp(a));
@@ -603,8 +746,24 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
         }
     }
     let at = |&t: &f64| pass_metrics(&run_pass(&cf, Some(t), None), cf.gt_box_count);
-    let per: Vec<[f64; 15]> =
-        if cfg.parallel { distinct.par_iter().map(at).collect() } else { distinct.iter().map(at).collect() };
+    let per: Vec<[f64; 15]> = match cache.as_mut() {
+        None => distinct.par_iter().map(at).collect(),
+        // One thread: the passes in increasing threshold order, each replaying the frames the
+        // previous one decided alike (on the dense benchmark set most frames of most classes).
+        Some(c) => {
+            let mut order: Vec<usize> = (0..distinct.len()).collect();
+            order.sort_by(|&a, &b| distinct[a].total_cmp(&distinct[b]));
+            let mut per = vec![[0.0; 15]; distinct.len()];
+            for k in order {
+                per[k] = pass_metrics(&run_pass_cached(&cf, Some(distinct[k]), None, Some(c)), cf.gt_box_count);
+            }
+            if std::env::var_os("CBMOT_TIMING").is_some() {
+                let frames = c.kept.len() * distinct.len();
+                eprintln!("timing: {class:?} replayed {} of {frames} frame passes", c.replayed);
+            }
+            per
+        }
+    };
     if per.is_empty() {
         // §5.5: no threshold reached.
         for (k, name) in THRESHOLD_METRICS.iter().enumerate() {
