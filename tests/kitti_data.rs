@@ -79,3 +79,27 @@ fn kitti_tracking_writes_one_result_file_per_sequence() {
         }
     }
 }
+
+#[test]
+fn calibration_projects_label_boxes_onto_their_2d_boxes() {
+    let Some(data) = common::shared_data() else { return };
+    let root = KittiRoot { root: data.join("kitti"), detector: "pointrcnn".into() };
+    for seq in ["0001", "0008"] {
+        let calib = cbmot::data::kitti::read_calib(&root.calib_file(seq)).unwrap();
+        // KITTI's 2D label boxes are the projections of the 3D boxes into image 2, clipped.
+        let mut err: Vec<f64> = read_labels(&root.label_file(seq))
+            .unwrap()
+            .iter()
+            .filter(|l| l.kind == "Car" && l.truncated == 0 && l.occluded == 0)
+            .filter_map(|l| {
+                let b = calib.box_2d(2, &l.cam, 1242.0, 375.0)?;
+                Some((0..4).map(|k| (b[k] - l.bbox2d[k]).abs()).fold(0.0, f64::max))
+            })
+            .collect();
+        assert!(err.len() > 50, "{seq}: {} boxes", err.len());
+        err.sort_by(f64::total_cmp);
+        let median = err[err.len() / 2];
+        eprintln!("{seq}: {} boxes, median worst-side error {median:.2} px", err.len());
+        assert!(median < 3.0, "{seq}: median corner error {median:.2} px");
+    }
+}

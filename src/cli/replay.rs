@@ -55,6 +55,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     let mut trace = FrameTrace::default();
     let mut ftrace = FusionTrace::default();
     let mut n_rec = 0usize;
+    let mut cam_scene = None;
     for (i, f) in session.frames.iter().enumerate() {
         if stop.load(Ordering::SeqCst) {
             drop(recording);
@@ -68,6 +69,13 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         let gt = session.gt_of[i].and_then(|k| session.gt.as_ref().map(|g| &g.samples[k]));
         let events = eval.as_ref().and_then(|(_, ev)| session.gt_of[i].map(|k| ev[k].events.as_slice()));
         recording.set_time(n_rec as i64, f.timestamp);
+        if cam_scene != Some(scene_index) {
+            cam_scene = Some(scene_index);
+            if let Some(Some(c)) = session.calib.get(scene_index as usize) {
+                // KITTI's image 2 is 1242 × 375 px (±2 px between sequences).
+                run.camera(recording.stream(), &c.p[2], 1242.0, 375.0)?;
+            }
+        }
         run.frame(
             recording.stream(),
             &FrameView {

@@ -67,6 +67,8 @@ pub struct Session {
     /// Per frame: its GT sample, if any.
     pub gt_of: Vec<Option<usize>>,
     pub inputs: Vec<PathBuf>,
+    /// Per scene: its KITTI calibration, when the input is KITTI and the file exists.
+    pub calib: Vec<Option<crate::data::kitti::Calib>>,
 }
 
 impl Session {
@@ -114,12 +116,18 @@ impl Session {
         }
         let mut inputs = vec![spec.detections.clone()];
         let (mut gt, mut gt_of) = (None, vec![None; frames.len()]);
+        let mut calib = Vec::new();
         match &spec.frames {
             FrameSource::File(p) => inputs.push(p.clone()),
             FrameSource::Kitti { root, detector, .. } => {
                 // The labels, shown as GT boxes; the failure events then use the nuScenes
                 // matching rules (centre distance), a debugging aid, not KITTI's metrics.
                 inputs.push(root.join("label_02"));
+                let k = crate::data::kitti::KittiRoot { root: root.clone(), detector: detector.clone() };
+                for s in &scene_names {
+                    let p = k.calib_file(s);
+                    calib.push(if p.is_file() { Some(crate::data::kitti::read_calib(&p)?) } else { None });
+                }
                 if !crop.no_gt {
                     let k = crate::data::kitti::KittiRoot { root: root.clone(), detector: detector.clone() };
                     let g = crate::data::kitti::ground_truth(&k, &frames)?;
@@ -142,7 +150,16 @@ impl Session {
                 }
             }
         }
-        Ok(Session { frames, scene_of: scene_of.into_iter().collect(), scene_names, recorded, gt, gt_of, inputs })
+        Ok(Session {
+            frames,
+            scene_of: scene_of.into_iter().collect(),
+            scene_names,
+            recorded,
+            gt,
+            gt_of,
+            inputs,
+            calib,
+        })
     }
 
     /// Tracks (and fuses, with `fusion`) without a trace and evaluates: the metrics and failure

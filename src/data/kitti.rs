@@ -245,6 +245,87 @@ pub fn read_seqmap(path: &Path) -> Result<Vec<(String, u32)>> {
     Ok(out)
 }
 
+/// A sequence's calibration (`calib/<seq>.txt`): the four camera projection matrices P0–P3
+/// (3×4, row-major, rectified camera 0 coordinates to pixels), the rectifying rotation R0_rect
+/// (3×3), and the LiDAR→camera and IMU→LiDAR extrinsics (3×4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calib {
+    pub p: [[f64; 12]; 4],
+    pub r0_rect: [f64; 9],
+    pub tr_velo_to_cam: [f64; 12],
+    pub tr_imu_to_velo: [f64; 12],
+}
+
+/// Reads a calibration file. Keys are `P0:` … (the tracking devkit's `R_rect` / `Tr_velo_cam` /
+/// `Tr_imu_velo` spellings are accepted too); every matrix must be present and complete.
+pub fn read_calib(path: &Path) -> Result<Calib> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut vals: Vec<(String, Vec<f64>)> = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let mut it = line.split_whitespace();
+        let Some(key) = it.next() else { continue };
+        let key = key.trim_end_matches(':').to_string();
+        let v = it
+            .map(|c| {
+                c.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+                    Error::field(path, format!("line {}", k + 1), &key, format!("not a finite number: {c:?}"))
+                })
+            })
+            .collect::<Result<Vec<f64>>>()?;
+        vals.push((key, v));
+    }
+    let get = |names: &[&str], n: usize| -> Result<Vec<f64>> {
+        let (key, v) = vals
+            .iter()
+            .find(|(k, _)| names.contains(&k.as_str()))
+            .ok_or_else(|| Error::field(path, "file", names[0], "missing"))?;
+        if v.len() != n {
+            return Err(Error::field(path, "file", key, format!("expected {n} values, found {}", v.len())));
+        }
+        Ok(v.clone())
+    };
+    let arr12 = |v: Vec<f64>| -> [f64; 12] { v.try_into().expect("length checked") };
+    Ok(Calib {
+        p: [arr12(get(&["P0"], 12)?), arr12(get(&["P1"], 12)?), arr12(get(&["P2"], 12)?), arr12(get(&["P3"], 12)?)],
+        r0_rect: get(&["R0_rect", "R_rect"], 9)?.try_into().expect("length checked"),
+        tr_velo_to_cam: arr12(get(&["Tr_velo_to_cam", "Tr_velo_cam"], 12)?),
+        tr_imu_to_velo: arr12(get(&["Tr_imu_to_velo", "Tr_imu_velo"], 12)?),
+    })
+}
+
+impl Calib {
+    /// Pixel position in the image of camera `cam` (2: the left colour camera the labels'
+    /// 2D boxes refer to) of a point in rectified camera coordinates; None behind the camera.
+    pub fn project(&self, cam: usize, x: [f64; 3]) -> Option<[f64; 2]> {
+        let p = &self.p[cam];
+        let row = |r: usize| p[4 * r] * x[0] + p[4 * r + 1] * x[1] + p[4 * r + 2] * x[2] + p[4 * r + 3];
+        let w = row(2);
+        (w > 1e-6).then(|| [row(0) / w, row(1) / w])
+    }
+
+    /// The 2D box (x1, y1, x2, y2) of a 3D box in the image of camera `cam`: the bounds of its
+    /// projected corners, clipped to a `width × height` image (KITTI's labels are clipped so);
+    /// None when a corner is behind the camera.
+    pub fn box_2d(&self, cam: usize, b: &CamBox, width: f64, height: f64) -> Option<[f64; 4]> {
+        let (s, c) = b.ry.sin_cos();
+        let mut bb = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for (dx, dz) in [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)] {
+            let (u, v) = (dx * b.l / 2.0, dz * b.w / 2.0);
+            let (x, z) = (b.x + c * u + s * v, b.z - s * u + c * v);
+            for y in [b.y, b.y - b.h] {
+                let q = self.project(cam, [x, y, z])?;
+                bb = [bb[0].min(q[0]), bb[1].min(q[1]), bb[2].max(q[0]), bb[3].max(q[1])];
+            }
+        }
+        Some([
+            bb[0].clamp(0.0, width - 1.0),
+            bb[1].clamp(0.0, height - 1.0),
+            bb[2].clamp(0.0, width - 1.0),
+            bb[3].clamp(0.0, height - 1.0),
+        ])
+    }
+}
+
 /// A KITTI tracking root (`detections/`, `label_02/`, `calib/`, the seqmap).
 #[derive(Clone, Debug)]
 pub struct KittiRoot {
@@ -282,6 +363,10 @@ impl KittiRoot {
 
     pub fn detection_file(&self, class: &str, seq: &str) -> PathBuf {
         self.root.join("detections").join(format!("{}_{class}", self.detector)).join(format!("{seq}.txt"))
+    }
+
+    pub fn calib_file(&self, seq: &str) -> PathBuf {
+        self.root.join("calib").join(format!("{seq}.txt"))
     }
 
     pub fn label_file(&self, seq: &str) -> PathBuf {
@@ -494,6 +579,26 @@ mod tests {
         for (p, q) in [(back.x, b.x), (back.y, b.y), (back.z, b.z), (back.ry, b.ry), (back.l, b.l)] {
             assert!((p - q).abs() < 1e-12, "{back:?} vs {b:?}");
         }
+    }
+
+    #[test]
+    fn calibration_reads_and_projects() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("0000.txt");
+        let m = "700 0 600 0 0 700 180 0 0 0 1 0";
+        let text =
+            format!("P0: {m}\nP1: {m}\nP2: {m}\nP3: {m}\nR_rect 1 0 0 0 1 0 0 0 1\nTr_velo_cam {m}\nTr_imu_velo {m}\n");
+        std::fs::write(&p, text).unwrap();
+        let c = read_calib(&p).unwrap();
+        assert_eq!(c.project(2, [1.0, 0.5, 10.0]), Some([670.0, 215.0]));
+        assert_eq!(c.project(2, [1.0, 0.5, -10.0]), None);
+        // A box straight ahead: symmetric about the principal point horizontally.
+        let b = CamBox { h: 1.5, w: 2.0, l: 4.0, x: 0.0, y: 1.5, z: 20.0, ry: 0.0 };
+        let bb = c.box_2d(2, &b, 1242.0, 375.0).unwrap();
+        assert!((bb[0] + bb[2] - 1200.0).abs() < 1e-9 && bb[3] > bb[1], "{bb:?}");
+        std::fs::write(&p, "P0: 1 2 3\n").unwrap();
+        let e = read_calib(&p).unwrap_err().to_string();
+        assert!(e.contains("P0") && e.contains("expected 12"), "{e}");
     }
 
     #[test]

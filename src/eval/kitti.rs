@@ -208,16 +208,11 @@ fn clip(subject: &[[f64; 2]], clip: &[[f64; 2]]) -> Vec<[f64; 2]> {
     out
 }
 
+/// The area of the convex hull of the clipped points, as the script takes it (qhull's volume):
+/// the strict clipping test can return a polygon that is not simple (for instance for two
+/// identical turned boxes), whose own shoelace area would differ.
 fn area(p: &[[f64; 2]]) -> f64 {
-    if p.len() < 3 {
-        return 0.0;
-    }
-    let mut a = 0.0;
-    for i in 0..p.len() {
-        let j = (i + 1) % p.len();
-        a += p[i][0] * p[j][1] - p[j][0] * p[i][1];
-    }
-    (a / 2.0).abs()
+    crate::geometry::polygon_area(&crate::geometry::convex_hull(p)).abs()
 }
 
 /// 3D IoU of two KITTI boxes as AB3DMOT's `iou(a, b, 'iou_3d')`: BEV intersection × vertical
@@ -776,7 +771,10 @@ mod tests {
 
     #[test]
     fn iou_of_shifted_and_turned_boxes() {
-        assert!((iou_3d(&cam(0.0, 10.0, 0.3), &cam(0.0, 10.0, 0.3)) - 1.0).abs() < 1e-12);
+        assert!((iou_3d(&cam(0.0, 10.0, 0.0), &cam(0.0, 10.0, 0.0)) - 1.0).abs() < 1e-12);
+        // Two identical turned boxes: the script's clipping returns extra points, its IoU is
+        // 1.0663578444670365 (computed with AB3DMOT's dist_metrics.iou), and so is this port's.
+        assert!((iou_3d(&cam(0.0, 10.0, 0.3), &cam(0.0, 10.0, 0.3)) - 1.0663578444670365).abs() < 1e-12);
         // Half the length along the length axis (x at ry = 0): intersection 1/2, union 3/2.
         assert!((iou_3d(&cam(0.0, 10.0, 0.0), &cam(2.0, 10.0, 0.0)) - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(iou_3d(&cam(0.0, 10.0, 0.0), &cam(5.0, 10.0, 0.0)), 0.0);

@@ -145,6 +145,24 @@ impl RunRecorder {
         }
     }
 
+    /// The camera the boxes were annotated in (KITTI's image 2), as a frustum at the sensor:
+    /// `p` is its 3×4 projection matrix (rectified camera coordinates to pixels), the image
+    /// `width × height`. Logged at the current time, so each scene can have its own.
+    pub fn camera(&self, rec: &RecordingStream, p: &[f64; 12], width: f64, height: f64) -> Result<()> {
+        // The tracker frame is x forward, y left, z up at the sensor: the camera's axes as
+        // Rerun names them (FLU), so no transform is needed.
+        rec.log(
+            self.paths.world_item("camera"),
+            &rerun::Pinhole::from_focal_length_and_resolution(
+                [p[0] as f32, p[5] as f32],
+                [width as f32, height as f32],
+            )
+            .with_principal_point([p[2] as f32, p[6] as f32])
+            .with_camera_xyz(rerun::components::ViewCoordinates::FLU)
+            .with_image_plane_distance(8.0),
+        )
+    }
+
     /// Static parts of the run: coordinate system and class annotation context.
     pub fn begin(&self, rec: &RecordingStream) -> Result<()> {
         rec.log_static(self.paths.world(), &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
