@@ -267,29 +267,58 @@ type GtItem = (u32, [f64; 2]);
 type PredItem = (u32, [f64; 2], f64);
 /// A pair that may be matchable: (gt index, prediction index, the two devkit distance variants).
 type Candidate = (u32, u32, f64, f64);
-/// One frame of one class: GT, predictions, candidate pairs.
-/// GT, predictions, candidate pairs, and per prediction whether it is linked: has a candidate
-/// pair, or shares its id with another prediction of the frame (all are then linked).
-type ClassFrame = (Vec<GtItem>, Vec<PredItem>, Vec<Candidate>, Vec<bool>);
 /// Sees each processed frame's events: (scene, frame in scene, events, GT, thresholded predictions).
 type EventSink<'a> = dyn FnMut(usize, usize, &[Event], &[GtItem], &[PredItem]) + 'a;
 
-/// The per-frame, per-class lists a matching pass works on.
+/// The per-frame, per-class lists a matching pass works on, flattened (one allocation per list
+/// instead of four per frame: a sweep builds these for every point).
 struct ClassFrames {
-    /// Per scene, per frame: GT and predictions of the class, in list order, and the pairs
-    /// that can be within the gate: (gt, pred, distance if (n = 1) xor (m = 1), distance otherwise).
-    scenes: Vec<Vec<ClassFrame>>,
+    /// Frame `f`'s GT, predictions and candidate pairs are `gt[gt_off[f]..gt_off[f + 1]]` and
+    /// so on; scene `s` is frames `scene_start[s]..scene_start[s + 1]`.
+    scene_start: Vec<usize>,
+    gt: Vec<GtItem>,
+    gt_off: Vec<usize>,
+    pred: Vec<PredItem>,
+    /// Per prediction: linked (a candidate pair, or an id shared within the frame).
+    linked: Vec<bool>,
+    pred_off: Vec<usize>,
+    /// Pairs that can be within the gate: (gt, pred, distance if (n = 1) xor (m = 1), distance otherwise).
+    cand: Vec<Candidate>,
+    cand_off: Vec<usize>,
     gt_box_count: usize,
     gt_track_ids: usize,
     /// One more than the largest GT id (per-track statistics are indexed by id).
     gt_id_end: usize,
 }
 
+/// One frame of [`ClassFrames`].
+#[derive(Clone, Copy)]
+struct FrameRef<'a> {
+    g: &'a [GtItem],
+    p: &'a [PredItem],
+    cand: &'a [Candidate],
+    linked: &'a [bool],
+}
+
+impl ClassFrames {
+    fn frames(&self) -> usize {
+        self.gt_off.len() - 1
+    }
+
+    fn frame(&self, f: usize) -> FrameRef<'_> {
+        FrameRef {
+            g: &self.gt[self.gt_off[f]..self.gt_off[f + 1]],
+            p: &self.pred[self.pred_off[f]..self.pred_off[f + 1]],
+            cand: &self.cand[self.cand_off[f]..self.cand_off[f + 1]],
+            linked: &self.linked[self.pred_off[f]..self.pred_off[f + 1]],
+        }
+    }
+}
+
 /// Pairs closer than the gate plus a margin far above the devkit's round-off (~1e-4 m), with
 /// both distance variants: every pair the devkit could match is here.
-fn candidates(g: &[GtItem], p: &[PredItem], dmode: DistanceMode) -> Vec<Candidate> {
+fn candidates(g: &[GtItem], p: &[PredItem], dmode: DistanceMode, out: &mut Vec<Candidate>) {
     const MARGIN: f64 = DIST_TH_TP + 0.01;
-    let mut out = Vec::new();
     for (i, a) in g.iter().enumerate() {
         for (j, b) in p.iter().enumerate() {
             if (a.1[0] - b.1[0]).abs() >= MARGIN || (a.1[1] - b.1[1]).abs() >= MARGIN {
@@ -306,50 +335,55 @@ fn candidates(g: &[GtItem], p: &[PredItem], dmode: DistanceMode) -> Vec<Candidat
             out.push((i as u32, j as u32, gemv, gemm));
         }
     }
-    out
 }
 
 fn class_frames(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, dmode: DistanceMode) -> ClassFrames {
     let mut gt_ids = std::collections::HashSet::new();
-    let mut count = 0;
-    let out = pg
-        .scenes
-        .iter()
-        .zip(pred)
-        .map(|(sc, sp)| {
-            sc.gt
-                .iter()
-                .zip(sp)
-                .map(|(g, p)| {
-                    let g: Vec<(u32, [f64; 2])> = g
-                        .iter()
-                        .filter(|b| b.class == class)
-                        .map(|b| (b.id, [b.translation[0], b.translation[1]]))
-                        .collect();
-                    count += g.len();
-                    gt_ids.extend(g.iter().map(|x| x.0));
-                    let p: Vec<PredItem> = p
-                        .iter()
-                        .filter(|b| b.class == class)
-                        .map(|b| (b.id, [b.translation[0], b.translation[1]], b.score))
-                        .collect();
-                    let c = candidates(&g, &p, dmode);
-                    let mut linked = vec![false; p.len()];
-                    for x in &c {
-                        linked[x.1 as usize] = true;
-                    }
-                    let mut ids: Vec<u32> = p.iter().map(|x| x.0).collect();
-                    ids.sort_unstable();
-                    if ids.windows(2).any(|w| w[0] == w[1]) {
-                        linked.fill(true);
-                    }
-                    (g, p, c, linked)
-                })
-                .collect()
-        })
-        .collect();
-    let gt_id_end = gt_ids.iter().max().map_or(0, |&m| m as usize + 1);
-    ClassFrames { scenes: out, gt_box_count: count, gt_track_ids: gt_ids.len(), gt_id_end }
+    let mut cf = ClassFrames {
+        scene_start: vec![0],
+        gt: Vec::new(),
+        gt_off: vec![0],
+        pred: Vec::new(),
+        linked: Vec::new(),
+        pred_off: vec![0],
+        cand: Vec::new(),
+        cand_off: vec![0],
+        gt_box_count: 0,
+        gt_track_ids: 0,
+        gt_id_end: 0,
+    };
+    let mut ids: Vec<u32> = Vec::new();
+    for (sc, sp) in pg.scenes.iter().zip(pred) {
+        for (g, p) in sc.gt.iter().zip(sp) {
+            let (g0, p0) = (cf.gt.len(), cf.pred.len());
+            cf.gt.extend(g.iter().filter(|b| b.class == class).map(|b| (b.id, [b.translation[0], b.translation[1]])));
+            cf.pred.extend(
+                p.iter().filter(|b| b.class == class).map(|b| (b.id, [b.translation[0], b.translation[1]], b.score)),
+            );
+            let (gs, ps) = (&cf.gt[g0..], &cf.pred[p0..]);
+            gt_ids.extend(gs.iter().map(|x| x.0));
+            let c0 = cf.cand.len();
+            candidates(gs, ps, dmode, &mut cf.cand);
+            cf.linked.resize(cf.pred.len(), false);
+            for x in &cf.cand[c0..] {
+                cf.linked[p0 + x.1 as usize] = true;
+            }
+            ids.clear();
+            ids.extend(ps.iter().map(|x| x.0));
+            ids.sort_unstable();
+            if ids.windows(2).any(|w| w[0] == w[1]) {
+                cf.linked[p0..].fill(true);
+            }
+            cf.gt_off.push(cf.gt.len());
+            cf.pred_off.push(cf.pred.len());
+            cf.cand_off.push(cf.cand.len());
+        }
+        cf.scene_start.push(cf.gt_off.len() - 1);
+    }
+    cf.gt_box_count = cf.gt.len();
+    cf.gt_track_ids = gt_ids.len();
+    cf.gt_id_end = gt_ids.iter().max().map_or(0, |&m| m as usize + 1);
+    cf
 }
 
 /// Counts of one matching pass.
@@ -437,14 +471,8 @@ struct FrameCache {
 
 impl FrameCache {
     fn new(cf: &ClassFrames) -> Self {
-        let mut offset = Vec::new();
-        let mut n = 0;
-        for scene in &cf.scenes {
-            for (g, _, _, _) in scene {
-                offset.push(n);
-                n += g.len();
-            }
-        }
+        let offset = cf.gt_off[..cf.frames()].to_vec();
+        let n = cf.gt.len();
         FrameCache {
             kept: vec![NONE; offset.len()],
             linked: vec![NONE; offset.len()],
@@ -465,7 +493,7 @@ fn pass_frame(
     r: &mut PassResult,
     acc: &mut Accumulator,
     b: &mut PassBuffers,
-    (g, p_all, cand, linked): &ClassFrame,
+    FrameRef { g, p: p_all, cand, linked }: FrameRef,
     tau: Option<f64>,
     on_events: Option<(&mut EventSink, usize, usize)>,
     cache: Option<(&mut FrameCache, usize)>,
@@ -624,13 +652,11 @@ fn run_pass_cached(
     let mut r = PassResult { tracks: vec![TrackStats::default(); cf.gt_id_end], ..Default::default() };
     let mut b = PassBuffers::default();
     let mut acc = Accumulator::new();
-    let mut f = 0;
-    for (si, scene) in cf.scenes.iter().enumerate() {
+    for (si, w) in cf.scene_start.windows(2).enumerate() {
         acc.clear();
-        for (fi, frame) in scene.iter().enumerate() {
-            let events = on_events.as_deref_mut().map(|cb| (cb, si, fi));
-            pass_frame(&mut r, &mut acc, &mut b, frame, tau, events, cache.as_deref_mut().map(|c| (c, f)));
-            f += 1;
+        for f in w[0]..w[1] {
+            let events = on_events.as_deref_mut().map(|cb| (cb, si, f - w[0]));
+            pass_frame(&mut r, &mut acc, &mut b, cf.frame(f), tau, events, cache.as_deref_mut().map(|c| (c, f)));
         }
     }
     r
