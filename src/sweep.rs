@@ -223,7 +223,11 @@ impl<'a> Study<'a> {
             .map(|c| {
                 let t0 = std::time::Instant::now();
                 let outputs = self.track(c);
+                let t_track = t0.elapsed().as_secs_f64();
                 let key = output_hash(&outputs);
+                if std::env::var_os("CBMOT_TIMING").is_some() {
+                    eprintln!("timing: point track {t_track:.2} s, hash {:.3} s", t0.elapsed().as_secs_f64() - t_track);
+                }
                 let hit = seen.lock().expect("not poisoned").get(&key).copied();
                 let (overall, class_amota, reused) = match hit {
                     Some((o, a)) => (o, a, true),
@@ -258,17 +262,21 @@ type Metrics = ([f64; 17], [f64; 7]);
 /// A hash of everything the evaluation reads of an output (ids, classes, score and box bits).
 fn output_hash(outputs: &[Vec<OutputBox>]) -> [u8; 32] {
     let mut h = blake3::Hasher::new();
+    // One update per frame: many tiny updates cost more than the hashing itself.
+    let mut buf: Vec<u8> = Vec::new();
     for f in outputs {
-        h.update(&(f.len() as u64).to_le_bytes());
+        buf.clear();
+        buf.extend_from_slice(&(f.len() as u64).to_le_bytes());
         for b in f {
-            h.update(&b.id.to_le_bytes());
-            h.update(&[b.class.index() as u8]);
-            h.update(&b.score.to_bits().to_le_bytes());
+            buf.extend_from_slice(&b.id.to_le_bytes());
+            buf.push(b.class.index() as u8);
+            buf.extend_from_slice(&b.score.to_bits().to_le_bytes());
             let g = &b.geom;
             for v in g.translation.iter().chain(&g.size).chain(&g.rotation).chain(&g.velocity) {
-                h.update(&v.to_bits().to_le_bytes());
+                buf.extend_from_slice(&v.to_bits().to_le_bytes());
             }
         }
+        h.update(&buf);
     }
     *h.finalize().as_bytes()
 }
