@@ -429,6 +429,12 @@ pub fn run(a: SweepArgs) -> Result<()> {
     if configs.is_empty() {
         bail!("the grid is empty");
     }
+    if a.input.kitti.is_some() {
+        bail!(
+            "sweep evaluates with the nuScenes metrics and does not take --kitti yet; run KITTI points with \
+             `cbmot track --kitti ... --eval` (scripts/kitti_table.py runs a set of them)"
+        );
+    }
     let Some(root) = a.input.dataroot() else { bail!("sweep needs ground truth: give --dataroot") };
     let spec = a.input.spec()?;
     let (version, split) = a.input.version_split(&root)?;
