@@ -113,16 +113,37 @@ pub struct KittiLabel {
     pub cam: CamBox,
 }
 
+/// A finite number from column text, or an error naming file, line and field.
+pub(crate) fn number(path: &Path, line: usize, s: &str, field: &str) -> Result<f64> {
+    s.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| Error::field(path, format!("line {line}"), field, format!("not a finite number: {s:?}")))
+}
+
 fn nums(path: &Path, line: usize, cols: &[&str], names: &[&str]) -> Result<Vec<f64>> {
-    cols.iter()
-        .zip(names)
-        .map(|(c, n)| {
-            c.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| Error::field(path, format!("line {line}"), n, format!("not a finite number: {c:?}")))
-        })
-        .collect()
+    cols.iter().zip(names).map(|(c, n)| number(path, line, c, n)).collect()
+}
+
+/// The non-empty lines of a KITTI text file split into columns (at commas, trimmed, or at
+/// white space), with their 1-based line numbers. A line whose column count `ok` refuses is an
+/// error naming the file and line; `want` says what was expected.
+pub(crate) fn columns<'t>(
+    path: &'t Path,
+    text: &'t str,
+    comma: bool,
+    ok: impl Fn(usize) -> bool + 't,
+    want: &'t str,
+) -> impl Iterator<Item = Result<(usize, Vec<&'t str>)>> + 't {
+    text.lines().enumerate().filter(|(_, line)| !line.trim().is_empty()).map(move |(k, line)| {
+        let c: Vec<&str> =
+            if comma { line.split(',').map(str::trim).collect() } else { line.split_whitespace().collect() };
+        if !ok(c.len()) {
+            let msg = format!("expected {want}, found {}", c.len());
+            return Err(Error::field(path, format!("line {}", k + 1), "columns", msg));
+        }
+        Ok((k + 1, c))
+    })
 }
 
 fn int(path: &Path, line: usize, s: &str, name: &str) -> Result<i64> {
@@ -136,15 +157,8 @@ const DET_FIELDS: [&str; 15] =
 pub fn read_detections(path: &Path) -> Result<Vec<KittiDet>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut out = Vec::new();
-    for (k, line) in text.lines().enumerate() {
-        let ln = k + 1;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let c: Vec<&str> = line.split(',').map(str::trim).collect();
-        if c.len() != 15 {
-            return Err(Error::field(path, format!("line {ln}"), "columns", format!("expected 15, found {}", c.len())));
-        }
+    for row in columns(path, &text, true, |n| n == 15, "15") {
+        let (ln, c) = row?;
         let frame = int(path, ln, c[0], "frame")?;
         let class = match int(path, ln, c[1], "type")? {
             1 => Class::Pedestrian,
@@ -168,7 +182,8 @@ pub fn read_detections(path: &Path) -> Result<Vec<KittiDet>> {
     Ok(out)
 }
 
-const LABEL_FIELDS: [&str; 17] = [
+/// The label_02 columns (and the first 17 of a tracking result row).
+pub(crate) const LABEL_FIELDS: [&str; 17] = [
     "frame",
     "track_id",
     "type",
@@ -192,15 +207,8 @@ const LABEL_FIELDS: [&str; 17] = [
 pub fn read_labels(path: &Path) -> Result<Vec<KittiLabel>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut out = Vec::new();
-    for (k, line) in text.lines().enumerate() {
-        let ln = k + 1;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let c: Vec<&str> = line.split_whitespace().collect();
-        if c.len() != 17 {
-            return Err(Error::field(path, format!("line {ln}"), "columns", format!("expected 17, found {}", c.len())));
-        }
+    for row in columns(path, &text, false, |n| n == 17, "17") {
+        let (ln, c) = row?;
         let frame = int(path, ln, c[0], "frame")?;
         if frame < 0 {
             return Err(Error::field(path, format!("line {ln}"), "frame", "negative"));
@@ -265,13 +273,7 @@ pub fn read_calib(path: &Path) -> Result<Calib> {
         let mut it = line.split_whitespace();
         let Some(key) = it.next() else { continue };
         let key = key.trim_end_matches(':').to_string();
-        let v = it
-            .map(|c| {
-                c.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                    Error::field(path, format!("line {}", k + 1), &key, format!("not a finite number: {c:?}"))
-                })
-            })
-            .collect::<Result<Vec<f64>>>()?;
+        let v = it.map(|c| number(path, k + 1, c, &key)).collect::<Result<Vec<f64>>>()?;
         vals.push((key, v));
     }
     let get = |names: &[&str], n: usize| -> Result<Vec<f64>> {

@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use crate::assignment::linear_sum_assignment;
 use crate::data::error::{Error, Result};
-use crate::data::kitti::CamBox;
+use crate::data::kitti::{columns, number, CamBox, LABEL_FIELDS};
 
 /// An evaluated class.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
@@ -86,29 +86,17 @@ pub struct Row {
 pub fn parse_rows(name: &Path, text: &str, results: bool) -> Result<Vec<Row>> {
     let mut out = Vec::new();
     let mut seen: HashMap<(usize, i64), usize> = HashMap::new();
-    for (k, line) in text.lines().enumerate() {
-        let ln = k + 1;
+    let want = if results { "17 or 18" } else { "17" };
+    for row in columns(name, text, false, |n| n == 17 || (results && n == 18), want) {
+        let (ln, c) = row?;
         let at = || format!("line {ln}");
-        let c: Vec<&str> = line.split_whitespace().collect();
-        if c.is_empty() {
-            continue;
-        }
-        if c.len() != 17 && !(results && c.len() == 18) {
-            let want = if results { "17 or 18" } else { "17" };
-            return Err(Error::field(name, at(), "columns", format!("expected {want}, found {}", c.len())));
-        }
-        let num = |i: usize, field: &str| -> Result<f64> {
-            c[i].parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| Error::field(name, at(), field, format!("not a finite number: {:?}", c[i])))
-        };
+        let num = |i: usize| number(name, ln, c[i], if i < 17 { LABEL_FIELDS[i] } else { "score" });
         // The script reads integers as int(float(s)), which truncates towards zero.
-        let frame = num(0, "frame")?;
+        let frame = num(0)?;
         if frame < 0.0 {
             return Err(Error::field(name, at(), "frame", "negative"));
         }
-        let track_id = num(1, "track_id")?.trunc() as i64;
+        let track_id = num(1)?.trunc() as i64;
         let kind = c[2].to_lowercase();
         if track_id < -1 {
             return Err(Error::field(name, at(), "track_id", format!("{track_id} is negative")));
@@ -116,19 +104,11 @@ pub fn parse_rows(name: &Path, text: &str, results: bool) -> Result<Vec<Row>> {
         let row = Row {
             frame: frame as usize,
             track_id,
-            truncation: num(3, "truncated")?.trunc() as i64,
-            occlusion: num(4, "occluded")?.trunc() as i64,
-            bbox: [num(6, "x1")?, num(7, "y1")?, num(8, "x2")?, num(9, "y2")?],
-            cam: CamBox {
-                h: num(10, "h")?,
-                w: num(11, "w")?,
-                l: num(12, "l")?,
-                x: num(13, "x")?,
-                y: num(14, "y")?,
-                z: num(15, "z")?,
-                ry: num(16, "rotation_y")?,
-            },
-            score: if c.len() == 18 { num(17, "score")? } else { -1.0 },
+            truncation: num(3)?.trunc() as i64,
+            occlusion: num(4)?.trunc() as i64,
+            bbox: [num(6)?, num(7)?, num(8)?, num(9)?],
+            cam: CamBox { h: num(10)?, w: num(11)?, l: num(12)?, x: num(13)?, y: num(14)?, z: num(15)?, ry: num(16)? },
+            score: if c.len() == 18 { num(17)? } else { -1.0 },
             kind,
         };
         if results && row.track_id != -1 {
