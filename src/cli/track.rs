@@ -165,7 +165,9 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         return Ok(());
     }
     let outputs = crate::tracker::run(cfg, &frames, None);
-    let files = crate::data::kitti::write_results(&a.kitti_out, &frames, &outputs)?;
+    // Rendered once: written, and with --eval evaluated as written (same rounding).
+    let texts = crate::data::kitti::render_results(&frames, &outputs);
+    let files = crate::data::kitti::write_results(&a.kitti_out, &texts)?;
     let n_det: usize = frames.iter().map(|f| f.detections.len()).sum();
     let n_box: usize = outputs.iter().map(|o| o.len()).sum();
     eprintln!(
@@ -176,14 +178,11 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         a.kitti_out.display()
     );
     if a.eval {
-        // The rendered text, not the boxes in memory, so the numbers are those of `eval --kitti`
-        // on the files just written (same rounding).
         let root = crate::data::kitti::KittiRoot {
             root: a.input.kitti.clone().expect("KITTI input"),
             detector: a.input.kitti_detector.clone(),
         };
         let seqs = root.sequences(&a.input.kitti_split)?;
-        let texts = crate::data::kitti::render_results(&frames, &outputs);
         a.kitti_eval.report(&root, &seqs, crate::data::kitti::Results::Texts(&texts), &a.eval_opts)?;
     }
     Ok(())

@@ -465,11 +465,12 @@ pub fn render_results(frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox
     files
 }
 
-/// Writes [`render_results`] into `dir`, each file atomically. Returns the files written.
-pub fn write_results(dir: &Path, frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox>]) -> Result<Vec<PathBuf>> {
+/// Writes the texts of [`render_results`] into `dir` as `<seq>.txt`, each file atomically.
+/// Returns the files written.
+pub fn write_results(dir: &Path, texts: &[(String, String)]) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut written = Vec::new();
-    for (seq, text) in render_results(frames, outputs) {
+    for (seq, text) in texts {
         let p = dir.join(format!("{seq}.txt"));
         super::atomic::write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
         written.push(p);
