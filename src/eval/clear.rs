@@ -90,13 +90,9 @@ impl Accumulator {
         self.last.clear();
     }
 
-    fn last(&self, o: u32) -> Option<u32> {
-        self.last.get(&o).copied()
-    }
-
     /// The hypothesis `o` was last paired with.
     pub fn last_pairing(&self, o: u32) -> Option<u32> {
-        self.last(o)
+        self.last.get(&o).copied()
     }
 
     /// Records that `o` was paired with `h` (replaying a frame whose events are known).
@@ -141,7 +137,7 @@ impl Accumulator {
             // 1. Re-establish previous pairings: the first unused hypothesis with the same id.
             sc.by_id.clear();
             for i in 0..n {
-                let Some(hprev) = self.last(oids[i]) else { continue };
+                let Some(hprev) = self.last_pairing(oids[i]) else { continue };
                 if sc.by_id.is_empty() {
                     // (id, position), sorted: the positions of one id in list order.
                     sc.by_id.extend(hids.iter().enumerate().map(|(j, &id)| (id, j)));
@@ -189,7 +185,7 @@ impl Accumulator {
             }
             for &(i, j, d) in &sc.pairs {
                 let (o, h) = (oids[i], hids[j]);
-                let prev = self.last(o);
+                let prev = self.last_pairing(o);
                 let kind = if prev.is_some_and(|p| p != h) { EventKind::Switch } else { EventKind::Match };
                 sc.used_o[i] = true;
                 sc.used_h[j] = true;

@@ -347,16 +347,14 @@ impl ClassData {
                 frames.push(fd);
             }
             out.tracker_rows_past_gt += trk.iter().skip(gt.len()).map(Vec::len).sum::<usize>();
-            // Trajectory counts: distinct IDs of rows that are not DontCare.
-            let distinct = |rows: &[Row]| {
-                let mut ids: Vec<i64> =
-                    rows.iter().filter(keep).filter(|r| r.kind != "dontcare").map(|r| r.track_id).collect();
-                ids.sort_unstable();
-                ids.dedup();
-                ids.len()
-            };
-            out.n_gt_trajectories += distinct(&s.gt);
-            out.n_tr_trajectories += distinct(&s.tracker);
+            // Trajectory counts: distinct IDs of rows that are not DontCare (for GT, the
+            // trajectories indexed above; tracker IDs also include DontCare-typed rows).
+            let mut ids: Vec<i64> =
+                s.tracker.iter().filter(keep).filter(|r| r.kind != "dontcare").map(|r| r.track_id).collect();
+            ids.sort_unstable();
+            ids.dedup();
+            out.n_gt_trajectories += gt_traj.len();
+            out.n_tr_trajectories += ids.len();
             out.seqs.push(SeqData { frames, n_traj: gt_traj.len(), tracks });
         }
         out

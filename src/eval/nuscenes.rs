@@ -458,9 +458,7 @@ struct FrameCache {
     solver: Vec<bool>,
     /// Per frame: matches and ID switches.
     counts: Vec<[u32; 2]>,
-    /// Per frame: the start of its objects in the per-object arrays.
-    offset: Vec<usize>,
-    /// Per object of a frame: the pairing it entered with, the hypothesis it was paired with in
+    /// Per object (indexed as the class's GT items, frame `f`'s from `gt_off[f]`): the pairing it entered with, the hypothesis it was paired with in
     /// the frame (NONE: missed), and the distances of the matches in event order.
     enter: Vec<u32>,
     paired: Vec<u32>,
@@ -471,14 +469,12 @@ struct FrameCache {
 
 impl FrameCache {
     fn new(cf: &ClassFrames) -> Self {
-        let offset = cf.gt_off[..cf.frames()].to_vec();
-        let n = cf.gt.len();
+        let (frames, n) = (cf.frames(), cf.gt.len());
         FrameCache {
-            kept: vec![NONE; offset.len()],
-            linked: vec![NONE; offset.len()],
-            solver: vec![false; offset.len()],
-            counts: vec![[0; 2]; offset.len()],
-            offset,
+            kept: vec![NONE; frames],
+            linked: vec![NONE; frames],
+            solver: vec![false; frames],
+            counts: vec![[0; 2]; frames],
             enter: vec![NONE; n],
             paired: vec![NONE; n],
             dist: vec![0.0; n],
@@ -496,7 +492,7 @@ fn pass_frame(
     FrameRef { g, p: p_all, cand, linked }: FrameRef,
     tau: Option<f64>,
     on_events: Option<(&mut EventSink, usize, usize)>,
-    cache: Option<(&mut FrameCache, usize)>,
+    mut cache: Option<(&mut FrameCache, usize, usize)>,
 ) {
     let frame_idx = r.frames as u32;
     // Branch-free compaction: scores above and below the threshold alternate unpredictably.
@@ -519,9 +515,8 @@ fn pass_frame(
         return;
     }
     let (n, m) = (g.len(), b.pred.len());
-    let mut cache = cache;
-    if let Some((c, f)) = cache.as_mut() {
-        let (f, off) = (*f, c.offset[*f]);
+    if let Some((c, f, off)) = cache.as_mut() {
+        let (f, off) = (*f, *off);
         let cached = c.kept[f];
         let mut same = cached != NONE
             && c.linked[f] == cnt_linked
@@ -539,7 +534,7 @@ fn pass_frame(
             r.fn_ += n - matched;
             r.fp += cnt - matched;
             c.kept[f] = cnt as u32;
-            for &d in &c.dist[off..off + (tp + ids) as usize] {
+            for &d in &c.dist[off..off + matched] {
                 r.dist_sum += d;
             }
             for (k, x) in g.iter().enumerate() {
@@ -576,8 +571,7 @@ fn pass_frame(
         for x in g {
             r.tracks[x.0 as usize].record(frame_idx, false);
         }
-        if let Some((c, f)) = cache {
-            let off = c.offset[f];
+        if let Some((c, f, off)) = cache {
             c.counts[f] = [0, 0];
             c.solver[f] = false;
             c.paired[off..off + n].fill(NONE);
@@ -614,8 +608,7 @@ fn pass_frame(
         let matched = &b.matched_h;
         r.match_scores.extend(b.pred.iter().filter(|x| matched.contains(&x.0)).map(|x| x.2));
     }
-    if let Some((c, f)) = cache {
-        let off = c.offset[f];
+    if let Some((c, f, off)) = cache {
         let mut counts = [0u32; 2];
         let mut k = 0;
         c.paired[off..off + n].fill(NONE);
@@ -656,7 +649,15 @@ fn run_pass_cached(
         acc.clear();
         for f in w[0]..w[1] {
             let events = on_events.as_deref_mut().map(|cb| (cb, si, f - w[0]));
-            pass_frame(&mut r, &mut acc, &mut b, cf.frame(f), tau, events, cache.as_deref_mut().map(|c| (c, f)));
+            pass_frame(
+                &mut r,
+                &mut acc,
+                &mut b,
+                cf.frame(f),
+                tau,
+                events,
+                cache.as_deref_mut().map(|c| (c, f, cf.gt_off[f])),
+            );
         }
     }
     r
