@@ -108,7 +108,8 @@ fn kitti_json(e: &crate::eval::kitti::KittiEval, curves: bool) -> serde_json::Va
 /// Options shared by `cbmot eval` and `cbmot track --eval`.
 #[derive(Args, Debug, Clone, Default)]
 pub struct EvalOptions {
-    /// Write metrics_summary.json and metrics_details.json (the devkit's files) into DIR.
+    /// Write metrics_summary.json and metrics_details.json (the devkit's files) into DIR; with
+    /// --kitti, kitti_metrics.json (every class, threshold and recall point).
     #[arg(long = "eval-out", value_name = "DIR")]
     pub eval_out: Option<PathBuf>,
     /// Write PNG curves of MOTA, MOTAR and recall against the score threshold, one per class, into DIR.
