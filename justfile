@@ -6,7 +6,7 @@ demo:
 
 # The whole test suite (the README's test command).
 test:
-    cargo test
+    cargo test --release
 
 # Benchmarks: synth, track, eval, replay and sweep on the 150-scene synthetic set, baselines measured in the same run.
 bench:
