@@ -13,7 +13,7 @@ use crate::tracker::trace::FrameTrace;
 use crate::tracker::{FrameInput, OutputBox, Tracker, Tracklet};
 
 /// How the two modalities' tracklets are combined.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FusionRule {
     /// The paper's score refinement across modalities (multiplication of decayed scores).
@@ -26,6 +26,13 @@ pub enum FusionRule {
     /// Voting: objects every modality sees.
     Unanimous,
 }
+
+crate::choices!(FusionRule {
+    Confidence = "confidence",
+    Affirmative = "affirmative",
+    Consensus = "consensus",
+    Unanimous = "unanimous",
+});
 
 impl FusionRule {
     pub fn name(self) -> &'static str {

@@ -2,9 +2,7 @@
 
 use cbmot::data::nuscenes::{GroundTruth, GtBox, GtSample};
 use cbmot::detections::Class;
-use cbmot::eval::nuscenes::{
-    evaluate, EvalBox, EvalConfig, EvalResult, Predictions, SUMMARY_METRICS, THRESHOLD_METRICS,
-};
+use cbmot::eval::nuscenes::{evaluate, EvalBox, EvalConfig, EvalResult, Predictions, THRESHOLD_METRICS};
 
 fn gt_box(inst: &str, class: Class, x: f64, y: f64) -> GtBox {
     GtBox {
@@ -55,7 +53,7 @@ fn car(r: &EvalResult) -> &cbmot::eval::nuscenes::ClassResult {
 }
 
 fn s(r: &EvalResult, m: &str) -> f64 {
-    car(r).summary[SUMMARY_METRICS.iter().position(|x| *x == m).unwrap()]
+    car(r).summary.get(m).unwrap()
 }
 
 fn arr<'a>(r: &'a EvalResult, m: &str) -> &'a [f64; 40] {
@@ -109,8 +107,8 @@ fn w7_one_class_end_to_end() {
         (50.0, 2.0, 0.0, 0.0, 0.0, 0.0, 8.0)
     );
     // Only car has GT: the overall values are the car values, and the other classes are NaN.
-    assert_eq!(r.overall[0], s(&r, "amota"));
-    assert!(r.classes.iter().filter(|c| c.class != Class::Car).all(|c| c.summary.iter().all(|v| v.is_nan())));
+    assert_eq!(r.overall.amota, s(&r, "amota"));
+    assert!(r.classes.iter().filter(|c| c.class != Class::Car).all(|c| c.summary.values().iter().all(|v| v.is_nan())));
 }
 
 #[test]
@@ -139,7 +137,7 @@ fn w8_the_ten_percent_recall_floor() {
             assert!(s(&r, "fp").is_nan() && s(&r, "ids").is_nan() && s(&r, "frag").is_nan());
             assert_eq!((s(&r, "ml"), s(&r, "faf"), s(&r, "tid"), s(&r, "lgd")), (1.0, 500.0, 20.0, 20.0));
             // The overall sums ignore the NaN counts.
-            assert_eq!(r.overall[SUMMARY_METRICS.iter().position(|x| *x == "fp").unwrap()], 0.0);
+            assert_eq!(r.overall.fp, 0.0);
         }
     }
 }
@@ -184,7 +182,7 @@ fn w10_a_class_without_gt_is_nan_and_not_penalised() {
         f.push(pred(1, Class::Trailer, k as f64, 5.0, 0.9));
     }
     let b = scene(g, p, &["p", "t"]);
-    assert_eq!(a.overall.map(|v| v.to_bits()), b.overall.map(|v| v.to_bits()));
+    assert_eq!(a.overall.values().map(|v| v.to_bits()), b.overall.values().map(|v| v.to_bits()));
     let trailer = b.classes.iter().find(|c| c.class == Class::Trailer).unwrap();
-    assert!(trailer.summary.iter().all(|v| v.is_nan()));
+    assert!(trailer.summary.values().iter().all(|v| v.is_nan()));
 }

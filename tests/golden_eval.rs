@@ -28,7 +28,13 @@ fn run(dataset: &str, results: &Path, cfg: EvalConfig) -> EvalResult {
     let one = evaluate(&gt, &input.predictions, input.meta, &EvalConfig { parallel: false, ..cfg });
     for (a, b) in r.classes.iter().zip(&one.classes) {
         let bits = |c: &cbmot::eval::nuscenes::ClassResult| {
-            c.arrays.iter().flatten().chain(&c.summary).chain(&c.confidence).map(|v| v.to_bits()).collect::<Vec<_>>()
+            c.arrays
+                .iter()
+                .flatten()
+                .chain(&c.summary.values())
+                .chain(&c.confidence)
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
         };
         assert_eq!(bits(a), bits(b), "{dataset} {:?}: replaying evaluation differs", a.class);
         assert_eq!(a.best, b.best);
@@ -153,7 +159,6 @@ fn edge_empty_evaluates_like_single_box() {
 #[test]
 fn fixed_interpolation_regression_values() {
     let cfg = EvalConfig { interpolation: Interpolation::Linear, ..Default::default() };
-    let idx = |m: &str| cbmot::eval::nuscenes::SUMMARY_METRICS.iter().position(|x| *x == m).unwrap();
     for (name, amota, ids) in [
         ("mini", 0.838725, 9.0),
         ("gaps_s5", 0.640537, 3.0),
@@ -163,12 +168,12 @@ fn fixed_interpolation_regression_values() {
     ] {
         let root = common::golden(&format!("nuscenes-eval/{name}"));
         let r = run(name, &root.join("results.json"), cfg);
-        assert!((r.overall[idx("amota")] - amota).abs() < 5e-7, "{name}: AMOTA {}", r.overall[idx("amota")]);
-        assert_eq!(r.overall[idx("ids")], ids, "{name}: IDS");
+        assert!((r.overall.amota - amota).abs() < 5e-7, "{name}: AMOTA {}", r.overall.amota);
+        assert_eq!(r.overall.ids, ids, "{name}: IDS");
         if name == "mini" {
-            assert!((r.overall[idx("amotp")] - 0.646572).abs() < 5e-7);
-            assert!((r.overall[idx("mota")] - 0.843388).abs() < 5e-7);
-            assert_eq!((r.overall[idx("tp")], r.overall[idx("fp")], r.overall[idx("fn")]), (1114.0, 78.0, 109.0));
+            assert!((r.overall.amotp - 0.646572).abs() < 5e-7);
+            assert!((r.overall.mota - 0.843388).abs() < 5e-7);
+            assert_eq!((r.overall.tp, r.overall.fp, r.overall.fn_), (1114.0, 78.0, 109.0));
         }
     }
 }

@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 
 use cbmot::detections::{BoxGeom, Class, Detection, Frame};
-use cbmot::tracker::config::{Matcher, Metric, Motion, Preset, TrackerConfig, UpdateFn};
+use cbmot::tracker::config::{Choice, Matcher, Metric, Motion, Preset, TrackerConfig, UpdateFn};
 use cbmot::tracker::trace::{BirthReason, DeathReason, FrameTrace, StepKind};
 use cbmot::tracker::{FrameInput, Tracker};
 use proptest::prelude::*;

@@ -3,12 +3,14 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use clap::Args;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use clap::{Arg, ArgMatches, Args};
 
 use crate::data::frames::MissingFrames;
 use crate::data::input::{FrameSource, InputSpec};
 use crate::data::results::{DetectionOptions, ScoreTransform};
-use crate::tracker::config::{Lifecycle, Matcher, Metric, Motion, Preset, TrackerConfig, UpdateFn};
+use crate::tracker::config::{Choice, Preset, TrackerConfig};
+use crate::tracker::params::{Kind, Param, Value, PARAMS};
 
 /// The bundled demo dataset (a `cbmot synth` output).
 pub fn demo_dir() -> PathBuf {
@@ -38,7 +40,7 @@ pub struct InputArgs {
     #[arg(long, value_name = "FILE")]
     pub detections: Option<PathBuf>,
     /// How to read detection scores: `sigmoid` for detectors that write logits.
-    #[arg(long, value_enum, default_value_t = ScoreTransform::None)]
+    #[arg(long, value_parser = choice::<ScoreTransform>(), default_value = "none")]
     pub score_transform: ScoreTransform,
     /// Skip (and count) boxes whose class is not one of the ten nuScenes detection classes.
     #[arg(long)]
@@ -119,92 +121,70 @@ impl InputArgs {
     }
 }
 
-/// `--max-age`: a number of frames, or `unlimited`.
-fn parse_max_age(s: &str) -> std::result::Result<MaxAge, String> {
-    match s {
-        "unlimited" | "inf" | "none" => Ok(MaxAge(None)),
-        _ => s
-            .parse::<u32>()
-            .map(|v| MaxAge(Some(v)))
-            .map_err(|_| format!("expected a number of frames or 'unlimited', got {s:?}")),
+/// A clap value parser for a [`Choice`]: its names are the possible values.
+pub fn choice<T: Choice + Send + Sync>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(T::NAMES).map(|s| T::from_name(&s).expect("one of the possible values"))
+}
+
+/// `--preset` and one flag per tracker hyperparameter, all from the parameter table
+/// ([`PARAMS`]): the flag is `--{name}`, its help and valid values are the parameter's own.
+#[derive(Debug, Clone, Default)]
+pub struct TrackerArgs {
+    pub preset: Option<Preset>,
+    /// The hyperparameters given on the command line, in table order.
+    pub overrides: Vec<(&'static Param, Value)>,
+}
+
+/// The flag of one hyperparameter, parsed and range-checked by its definition.
+pub fn param_arg(p: &'static Param, help: String) -> Arg {
+    let arg = Arg::new(p.name).long(p.name).help(help).value_name(p.value_name);
+    match p.kind {
+        Kind::Choice(names) => arg.value_parser(PossibleValuesParser::new(names).try_map(move |s| p.parse(&s))),
+        // Negative thresholds are values, not flags.
+        _ => arg.allow_negative_numbers(true).value_parser(move |s: &str| p.parse(s)),
     }
 }
 
-#[derive(Clone, Copy, Debug)]
-pub struct MaxAge(pub Option<u32>);
+impl clap::Args for TrackerArgs {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        let preset = Arg::new("preset")
+            .long("preset")
+            .help("Starting configuration; every flag below overrides it")
+            .value_parser(choice::<Preset>());
+        cmd.arg(preset).args(PARAMS.iter().map(|p| param_arg(p, p.help.to_string())))
+    }
 
-#[derive(Args, Debug, Clone, Default)]
-pub struct TrackerArgs {
-    /// Starting configuration; every flag below overrides it.
-    #[arg(long, value_enum)]
-    pub preset: Option<Preset>,
-    #[arg(long, value_enum)]
-    pub matcher: Option<Matcher>,
-    #[arg(long, value_enum)]
-    pub metric: Option<Metric>,
-    #[arg(long, value_enum)]
-    pub motion: Option<Motion>,
-    /// Score update function f(ĉ, s).
-    #[arg(long, value_enum)]
-    pub update: Option<UpdateFn>,
-    /// σ, subtracted from every tracklet's score each frame.
-    #[arg(long, value_name = "SIGMA")]
-    pub score_decay: Option<f64>,
-    /// Misses after which a tracklet dies (a number, or `unlimited`).
-    #[arg(long, value_parser = parse_max_age, value_name = "N|unlimited")]
-    pub max_age: Option<MaxAge>,
-    /// Matches before a tracklet is output.
-    #[arg(long)]
-    pub min_hits: Option<u32>,
-    /// Detection threshold: births at or below it start inactive.
-    #[arg(long)]
-    pub det_th: Option<f64>,
-    /// Active threshold: a coasting tracklet stays active while its score is above it.
-    #[arg(long)]
-    pub active_th: Option<f64>,
-    /// Deletion threshold: a coasting tracklet dies when its score is at or below it.
-    #[arg(long)]
-    pub dlt_th: Option<f64>,
-    /// Which death rules run: max-age, score, or both (the reference).
-    #[arg(long, value_enum)]
-    pub lifecycle: Option<Lifecycle>,
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
+}
+
+impl clap::FromArgMatches for TrackerArgs {
+    fn from_arg_matches(m: &ArgMatches) -> std::result::Result<Self, clap::Error> {
+        let mut a = TrackerArgs::default();
+        a.update_from_arg_matches(m)?;
+        Ok(a)
+    }
+
+    fn update_from_arg_matches(&mut self, m: &ArgMatches) -> std::result::Result<(), clap::Error> {
+        if let Some(p) = m.get_one::<Preset>("preset") {
+            self.preset = Some(*p);
+        }
+        for p in &PARAMS {
+            if let Some(v) = m.get_one::<Value>(p.name) {
+                self.overrides.retain(|(q, _)| q.name != p.name);
+                self.overrides.push((p, *v));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl TrackerArgs {
     pub fn config(&self, default_preset: Preset) -> Result<TrackerConfig> {
         let mut c = TrackerConfig::preset(self.preset.unwrap_or(default_preset));
-        if let Some(v) = self.matcher {
-            c.matcher = v;
-        }
-        if let Some(v) = self.metric {
-            c.metric = v;
-        }
-        if let Some(v) = self.motion {
-            c.motion = v;
-        }
-        if let Some(v) = self.update {
-            c.update = v;
-        }
-        if let Some(v) = self.score_decay {
-            c.score_decay = v;
-        }
-        if let Some(v) = self.max_age {
-            c.max_age = v.0;
-        }
-        if let Some(v) = self.min_hits {
-            c.min_hits = v;
-        }
-        if let Some(v) = self.det_th {
-            c.det_th = v;
-        }
-        if let Some(v) = self.active_th {
-            c.active_th = v;
-        }
-        if let Some(v) = self.dlt_th {
-            c.dlt_th = v;
-        }
-        if let Some(v) = self.lifecycle {
-            c.lifecycle = v;
+        for (p, v) in &self.overrides {
+            (p.set)(&mut c, *v);
         }
         c.validate().map_err(anyhow::Error::msg)?;
         Ok(c)
@@ -215,7 +195,7 @@ impl TrackerArgs {
 #[derive(Args, Debug, Clone, Default)]
 pub struct FusionArgs {
     /// Fuse the LIDAR tracklets with camera tracklets by this rule (confidence = the paper's).
-    #[arg(long, value_enum, value_name = "RULE")]
+    #[arg(long, value_parser = choice::<crate::fusion::FusionRule>(), value_name = "RULE")]
     pub fusion: Option<crate::fusion::FusionRule>,
     /// Camera tracklets (tracking-results format). Default: <dataroot>/camera_tracks.json.
     #[arg(long, value_name = "FILE")]

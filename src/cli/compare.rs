@@ -16,6 +16,7 @@ use crate::fusion::{FusionConfig, FusionTrace, Pipeline};
 use crate::record::{blueprint, layout::sanitize, FrameView, FusionView, Recording, RunRecorder};
 use crate::tracker::config::{Preset, TrackerConfig};
 use crate::tracker::trace::FrameTrace;
+use crate::tracker::Choice;
 use crate::tracker::OutputBox;
 
 #[derive(Args, Debug)]

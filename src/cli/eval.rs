@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::args::demo_dir;
+use super::args::{choice, demo_dir};
 use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::eval::input::{parse_tracking_file, validate_tracking_results, Coverage};
 use crate::eval::nuscenes::{
@@ -48,7 +48,7 @@ pub struct KittiEvalArgs {
     #[arg(long, value_delimiter = ',', default_value = "0.25,0.5,0.7", value_name = "T,..")]
     pub iou_thresholds: Vec<f64>,
     /// KITTI classes to evaluate, comma-separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "car,pedestrian,cyclist")]
+    #[arg(long, value_parser = choice::<crate::eval::kitti::EvalClass>(), value_delimiter = ',', default_value = "car,pedestrian,cyclist")]
     pub kitti_classes: Vec<crate::eval::kitti::EvalClass>,
 }
 
@@ -128,7 +128,7 @@ pub struct EvalOptions {
     #[arg(long)]
     pub fixed_interpolation: bool,
     /// Distance arithmetic: `devkit` (bit-exact emulation, default) or `hypot`.
-    #[arg(long, value_enum, default_value_t = DistanceMode::Devkit)]
+    #[arg(long, value_parser = choice::<DistanceMode>(), default_value = "devkit")]
     pub distance: DistanceMode,
     /// Missing samples count as empty and extra samples are ignored (with warnings), instead of errors.
     #[arg(long)]

@@ -15,6 +15,7 @@ use crate::detections::DetRef;
 use crate::eval::nuscenes::EvalResult;
 use crate::fusion::{CameraBox, FusionConfig, FusionRule};
 use crate::sweep::Study;
+use crate::tracker::Choice;
 use crate::tracker::{OutputBox, Preset};
 
 #[derive(Args, Debug)]
@@ -105,10 +106,7 @@ fn ablation(a: &FuseArgs) -> Result<()> {
     let mut md = String::new();
     let _ =
         writeln!(md, "| method | AMOTA | AMOTP | MOTA | recall | FP | FN | IDS |\n|---|---|---|---|---|---|---|---|");
-    let m = |r: &EvalResult, name: &str| {
-        let k = crate::eval::nuscenes::SUMMARY_METRICS.iter().position(|x| *x == name).expect("metric");
-        r.overall[k]
-    };
+    let m = |r: &EvalResult, name: &str| r.overall.get(name).expect("a summary metric");
     for ((name, _), (_, r)) in rows.iter().zip(&results) {
         let _ = writeln!(
             md,
@@ -126,7 +124,7 @@ fn ablation(a: &FuseArgs) -> Result<()> {
         md,
         "\nTracker: {} (update {}, score decay {}, max age {}); fusion gate v_min {} / v_max {} / w {}, θ_f {}, {} profile. {} frames, {:.1} s.",
         t.tracker.preset.unwrap_or(Preset::Cbmot).name(),
-        super::sweep::flag_name(&cfg.update),
+        cfg.update.name(),
         cfg.score_decay,
         cfg.max_age.map_or("unlimited".into(), |a| a.to_string()),
         base.v_min,

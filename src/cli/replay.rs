@@ -13,6 +13,7 @@ use crate::eval::report::table;
 use crate::fusion::{FusionTrace, Pipeline};
 use crate::record::{blueprint, FrameView, FusionView, Recording, RunRecorder};
 use crate::tracker::trace::FrameTrace;
+use crate::tracker::Choice;
 use crate::tracker::Preset;
 #[derive(Args, Debug)]
 pub struct ReplayArgs {

@@ -224,7 +224,7 @@ pub fn parse_results(path: &Path, bytes: &[u8]) -> Result<RawResults> {
 }
 
 /// How detection scores are read.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ScoreTransform {
     /// Scores are probabilities in [0, 1].
@@ -233,6 +233,8 @@ pub enum ScoreTransform {
     /// Scores are logits: s = 1 / (1 + e^−x).
     Sigmoid,
 }
+
+crate::choices!(ScoreTransform { None = "none", Sigmoid = "sigmoid" });
 
 /// Options for reading detections.
 #[derive(Clone, Copy, Debug, Default)]

@@ -31,13 +31,15 @@ use crate::data::error::{Error, Result};
 use crate::data::kitti::{columns, number, CamBox, LABEL_FIELDS};
 
 /// An evaluated class.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum EvalClass {
     Car,
     Pedestrian,
     Cyclist,
 }
+
+crate::choices!(EvalClass { Car = "car", Pedestrian = "pedestrian", Cyclist = "cyclist" });
 
 impl EvalClass {
     /// The script's order.

@@ -19,7 +19,7 @@ pub const NUM_THRESHOLDS: usize = 40;
 pub const MAX_BOXES_PER_SAMPLE: usize = 500;
 
 /// Weights of the interpolation of track holes (§4.3).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Interpolation {
     /// The devkit 1.2.0 weights, mirrored in time (the official numbers).
@@ -30,7 +30,7 @@ pub enum Interpolation {
 }
 
 /// Centre distance arithmetic (§9.1).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DistanceMode {
     /// The devkit's scikit-learn/OpenBLAS arithmetic, bit for bit.
@@ -39,6 +39,9 @@ pub enum DistanceMode {
     /// The geometric distance.
     Hypot,
 }
+
+crate::choices!(Interpolation { Devkit = "devkit", Linear = "linear" });
+crate::choices!(DistanceMode { Devkit = "devkit", Hypot = "hypot" });
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct EvalConfig {
@@ -705,6 +708,58 @@ fn pass_metrics(r: &PassResult, gt: usize) -> [f64; 15] {
     [gtf, tp, motar, mota, motp, faf, mt as f64, ml as f64, fp, fn_, ids, frag as f64, recall, tid, lgd]
 }
 
+/// The 17 summary metrics of one class or of all (NaN where undefined), named as the devkit
+/// names them (`fn_` is its "fn").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Summary {
+    pub amota: f64,
+    pub amotp: f64,
+    pub recall: f64,
+    pub motar: f64,
+    pub gt: f64,
+    pub mota: f64,
+    pub motp: f64,
+    pub mt: f64,
+    pub ml: f64,
+    pub faf: f64,
+    pub tp: f64,
+    pub fp: f64,
+    pub fn_: f64,
+    pub ids: f64,
+    pub frag: f64,
+    pub tid: f64,
+    pub lgd: f64,
+}
+
+impl Summary {
+    pub const NAN: Summary = Summary::from_values([f64::NAN; 17]);
+
+    /// The values in [`SUMMARY_METRICS`] order.
+    pub const fn values(&self) -> [f64; 17] {
+        let s = self;
+        [
+            s.amota, s.amotp, s.recall, s.motar, s.gt, s.mota, s.motp, s.mt, s.ml, s.faf, s.tp, s.fp, s.fn_, s.ids,
+            s.frag, s.tid, s.lgd,
+        ]
+    }
+
+    /// From values in [`SUMMARY_METRICS`] order.
+    pub const fn from_values(v: [f64; 17]) -> Summary {
+        let [amota, amotp, recall, motar, gt, mota, motp, mt, ml, faf, tp, fp, fn_, ids, frag, tid, lgd] = v;
+        Summary { amota, amotp, recall, motar, gt, mota, motp, mt, ml, faf, tp, fp, fn_, ids, frag, tid, lgd }
+    }
+
+    /// The metric the devkit calls `name`.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        SUMMARY_METRICS.iter().position(|m| *m == name).map(|k| self.values()[k])
+    }
+
+    /// (name, value) in the devkit's order.
+    pub fn iter(&self) -> impl Iterator<Item = (&'static str, f64)> {
+        SUMMARY_METRICS.into_iter().zip(self.values())
+    }
+}
+
 /// Per-class result: the 40-value arrays and the summary values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClassResult {
@@ -713,8 +768,7 @@ pub struct ClassResult {
     pub recall_hypo: [f64; 40],
     /// In `THRESHOLD_METRICS` order.
     pub arrays: [[f64; 40]; 15],
-    /// In `SUMMARY_METRICS` order.
-    pub summary: [f64; 17],
+    pub summary: Summary,
     /// Index of the best-MOTA threshold.
     pub best: Option<usize>,
 }
@@ -740,7 +794,7 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
         confidence: nan40,
         recall_hypo: nan40,
         arrays: [nan40; 15],
-        summary: [f64::NAN; 17],
+        summary: Summary::NAN,
         best: None,
     };
     if cf.gt_box_count == 0 {
@@ -831,13 +885,11 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
     } else {
         np_mean(&motp.map(|v| if v.is_nan() { 2.0 } else { v }))
     };
-    for (k, name) in SUMMARY_METRICS.iter().enumerate() {
-        res.summary[k] = match *name {
-            "amota" => amota,
-            "amotp" => amotp,
-            m => best.map_or(f64::NAN, |b| res.arrays[idx(m)][b]),
-        };
-    }
+    res.summary = Summary::from_values(SUMMARY_METRICS.map(|name| match name {
+        "amota" => amota,
+        "amotp" => amotp,
+        m => best.map_or(f64::NAN, |b| res.arrays[idx(m)][b]),
+    }));
     res
 }
 
@@ -845,18 +897,17 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
 #[derive(Clone, Debug)]
 pub struct EvalResult {
     pub classes: Vec<ClassResult>,
-    /// In `SUMMARY_METRICS` order.
-    pub overall: [f64; 17],
+    pub overall: Summary,
     pub config: EvalConfig,
     pub meta: serde_json::Value,
     pub seconds: f64,
 }
 
 /// §7: sums for counts, NaN-ignoring means for the rest.
-fn overall(classes: &[ClassResult]) -> [f64; 17] {
+fn overall(classes: &[ClassResult]) -> Summary {
     let mut out = [0.0; 17];
     for (k, name) in SUMMARY_METRICS.iter().enumerate() {
-        let vals: Vec<f64> = classes.iter().map(|c| c.summary[k]).filter(|v| !v.is_nan()).collect();
+        let vals: Vec<f64> = classes.iter().map(|c| c.summary.values()[k]).filter(|v| !v.is_nan()).collect();
         out[k] = if matches!(*name, "mt" | "ml" | "tp" | "fp" | "fn" | "ids" | "frag") {
             // np.nansum: all-NaN gives 0.
             vals.iter().sum()
@@ -866,7 +917,7 @@ fn overall(classes: &[ClassResult]) -> [f64; 17] {
             np_mean(&vals)
         };
     }
-    out
+    Summary::from_values(out)
 }
 
 /// GT boxes of every sample as evaluation boxes, ids interned from instance tokens.

@@ -46,14 +46,14 @@ pub fn summary_json(r: &EvalResult, extra: Option<&str>) -> String {
         let _ = writeln!(s, "    \"{m}\": {{");
         for (ci, c) in r.classes.iter().enumerate() {
             let sep = if ci + 1 < r.classes.len() { "," } else { "" };
-            let _ = writeln!(s, "      \"{}\": {}{sep}", c.class.name(), py_float(c.summary[k]));
+            let _ = writeln!(s, "      \"{}\": {}{sep}", c.class.name(), py_float(c.summary.values()[k]));
         }
         let _ = writeln!(s, "    }}{}", if k + 1 < SUMMARY_METRICS.len() { "," } else { "" });
     }
     let _ = writeln!(s, "  }},\n  \"eval_time\": {},", py_float(r.seconds));
     let _ = writeln!(s, "  \"cfg\": {CFG_JSON},");
     for (k, m) in SUMMARY_METRICS.iter().enumerate() {
-        let _ = writeln!(s, "  \"{m}\": {},", py_float(r.overall[k]));
+        let _ = writeln!(s, "  \"{m}\": {},", py_float(r.overall.values()[k]));
     }
     if let Some(sw) = switches(r) {
         let _ = writeln!(s, "  \"cbmot_eval\": {sw},");
@@ -101,7 +101,6 @@ pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
 /// The readable table: per class and overall.
 pub fn table(r: &EvalResult) -> String {
     let cols = ["amota", "amotp", "mota", "motar", "recall", "fp", "fn", "ids", "frag", "mt", "ml"];
-    let idx = |m: &str| SUMMARY_METRICS.iter().position(|x| *x == m).expect("metric");
     let fmt = |m: &str, v: f64| -> String {
         if v.is_nan() {
             "-".into()
@@ -120,7 +119,7 @@ pub fn table(r: &EvalResult) -> String {
     for (name, vals) in rows {
         let _ = write!(s, "{name:<12}");
         for c in cols {
-            let _ = write!(s, "{:>8}", fmt(c, vals[idx(c)]));
+            let _ = write!(s, "{:>8}", fmt(c, vals.get(c).expect("a summary metric")));
         }
         s.push('\n');
     }
@@ -135,13 +134,13 @@ pub fn json_value(r: &EvalResult) -> serde_json::Value {
     let num = |v: f64| if v.is_nan() { serde_json::Value::Null } else { serde_json::json!(v) };
     let mut overall = serde_json::Map::new();
     for (k, m) in SUMMARY_METRICS.iter().enumerate() {
-        overall.insert(m.to_string(), num(r.overall[k]));
+        overall.insert(m.to_string(), num(r.overall.values()[k]));
     }
     let mut classes = serde_json::Map::new();
     for c in &r.classes {
         let mut o = serde_json::Map::new();
         for (k, m) in SUMMARY_METRICS.iter().enumerate() {
-            o.insert(m.to_string(), num(c.summary[k]));
+            o.insert(m.to_string(), num(c.summary.values()[k]));
         }
         o.insert("best_threshold".into(), c.best.map_or(serde_json::Value::Null, |b| num(c.confidence[b])));
         classes.insert(c.class.name().to_string(), serde_json::Value::Object(o));

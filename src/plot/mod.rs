@@ -61,7 +61,7 @@ pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
             hi += 0.05;
         }
         let path = dir.join(format!("{}.png", c.class.name()));
-        let amota = c.summary[0];
+        let amota = c.summary.amota;
         render(&path, (900, 600), |root| {
             let mut chart = ChartBuilder::on(root)
                 .caption(format!("{}: AMOTA {:.3}", c.class.name(), amota), ("sans-serif", 26))

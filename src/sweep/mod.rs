@@ -185,7 +185,6 @@ pub enum Objective {
 
 crate::choices!(Objective { Amota = "amota", Mota = "mota" });
 
-
 /// The inputs shared by every point of a sweep.
 pub struct Study<'a> {
     pub frames: &'a [Frame],
@@ -378,7 +377,10 @@ mod tests {
         assert_eq!((c[9].max_age, c[9].score_decay), (Some(2), 0.0));
         assert_eq!(c[54].update, UpdateFn::Addition);
         assert!(c.iter().all(|x| x.min_hits == base.min_hits && x.motion == base.motion));
-        assert_eq!(c[269], TrackerConfig { update: UpdateFn::ParallelAddition, max_age: Some(15), score_decay: 0.5, ..base });
+        assert_eq!(
+            c[269],
+            TrackerConfig { update: UpdateFn::ParallelAddition, max_age: Some(15), score_decay: 0.5, ..base }
+        );
     }
 
     #[test]

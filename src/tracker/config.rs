@@ -4,8 +4,34 @@ use serde::{Deserialize, Serialize};
 
 use crate::detections::Class;
 
+/// A setting with a fixed set of named values: its names are how flags, files and recordings
+/// spell it (the same as its serde names).
+pub trait Choice: Copy + PartialEq + 'static {
+    const ALL: &'static [Self];
+    const NAMES: &'static [&'static str];
+
+    fn name(self) -> &'static str {
+        Self::NAMES[Self::ALL.iter().position(|&x| x == self).expect("every value is in ALL")]
+    }
+
+    fn from_name(s: &str) -> Option<Self> {
+        Self::NAMES.iter().position(|n| n.eq_ignore_ascii_case(s)).map(|i| Self::ALL[i])
+    }
+}
+
+/// Implements [`Choice`] from `Variant = "name"` pairs.
+#[macro_export]
+macro_rules! choices {
+    ($t:ty { $($v:ident = $n:literal),* $(,)? }) => {
+        impl $crate::tracker::config::Choice for $t {
+            const ALL: &'static [Self] = &[$(<$t>::$v),*];
+            const NAMES: &'static [&'static str] = &[$($n),*];
+        }
+    };
+}
+
 /// Data association algorithm.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Matcher {
     /// Detections in file order each take the nearest free tracklet (the reference).
@@ -15,7 +41,7 @@ pub enum Matcher {
 }
 
 /// Association cost.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Metric {
     /// BEV centre distance with per-class gates in metres (the reference).
@@ -23,7 +49,6 @@ pub enum Metric {
     /// Bird's-eye-view IoU of the rotated footprints.
     BevIou,
     /// 3D IoU (BEV intersection times vertical overlap).
-    #[value(name = "iou-3d")]
     #[serde(rename = "iou-3d")]
     Iou3d,
     /// 3D generalised IoU (AB3DMOT's choice); may be negative.
@@ -33,7 +58,7 @@ pub enum Metric {
 }
 
 /// Motion model / filter.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Motion {
     /// CenterPoint's point tracker: velocity back-projection (the reference default).
@@ -44,13 +69,12 @@ pub enum Motion {
     KfCv,
     /// AB3DMOT's filter on the whole 3D box (x, y, z, θ, l, w, h, vx, vy, vz): constant
     /// velocity per frame step, orientation correction; the filtered box is written.
-    #[value(name = "kf-3d")]
     #[serde(rename = "kf-3d")]
     Kf3d,
 }
 
 /// Score update function f(ĉ, s) of the paper (Table I).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum UpdateFn {
     Overwrite,
@@ -60,22 +84,8 @@ pub enum UpdateFn {
     ParallelAddition,
 }
 
-impl UpdateFn {
-    pub const ALL: [UpdateFn; 5] =
-        [UpdateFn::Overwrite, UpdateFn::Addition, UpdateFn::Max, UpdateFn::Multiplication, UpdateFn::ParallelAddition];
-    pub fn name(self) -> &'static str {
-        match self {
-            UpdateFn::Overwrite => "overwrite",
-            UpdateFn::Addition => "addition",
-            UpdateFn::Max => "max",
-            UpdateFn::Multiplication => "multiplication",
-            UpdateFn::ParallelAddition => "parallel-addition",
-        }
-    }
-}
-
 /// Which object-death rules run. The reference runs both.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Lifecycle {
     /// Only max-age kills a tracklet.
@@ -87,7 +97,7 @@ pub enum Lifecycle {
 }
 
 /// Named starting points, from the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Preset {
     /// The CenterPoint baseline: max-age 3, no decay, overwrite.
@@ -99,15 +109,18 @@ pub enum Preset {
     Ab3dmot,
 }
 
-impl Preset {
-    pub fn name(self) -> &'static str {
-        match self {
-            Preset::CountBased => "count-based",
-            Preset::Cbmot => "cbmot",
-            Preset::Ab3dmot => "ab3dmot",
-        }
-    }
-}
+crate::choices!(Matcher { Greedy = "greedy", Hungarian = "hungarian" });
+crate::choices!(Metric { Center = "center", BevIou = "bev-iou", Iou3d = "iou-3d", Giou = "giou", Mahalanobis = "mahalanobis" });
+crate::choices!(Motion { Point = "point", KfCa = "kf-ca", KfCv = "kf-cv", Kf3d = "kf-3d" });
+crate::choices!(UpdateFn {
+    Overwrite = "overwrite",
+    Addition = "addition",
+    Max = "max",
+    Multiplication = "multiplication",
+    ParallelAddition = "parallel-addition",
+});
+crate::choices!(Lifecycle { Count = "count", Confidence = "confidence", Both = "both" });
+crate::choices!(Preset { CountBased = "count-based", Cbmot = "cbmot", Ab3dmot = "ab3dmot" });
 
 /// Every knob of the tracker. Serde so it can be printed, stored in a recording and swept.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -219,29 +232,12 @@ impl TrackerConfig {
         })
     }
 
-    /// Checks values a user can get wrong; the core assumes a valid configuration.
+    /// Checks values a user can get wrong; the core assumes a valid configuration. Each
+    /// parameter's own range comes from its definition in [`super::params::PARAMS`].
     pub fn validate(&self) -> Result<(), String> {
-        let finite = [
-            ("score-decay", self.score_decay),
-            ("det-th", self.det_th),
-            ("active-th", self.active_th),
-            ("dlt-th", self.dlt_th),
-        ];
-        for (name, v) in finite {
-            if !v.is_finite() {
-                return Err(format!("--{name} must be a finite number, got {v}"));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.score_decay) {
-            return Err(format!("--score-decay must be in [0, 1], got {}", self.score_decay));
-        }
-        if self.max_age == Some(0) {
-            return Err("--max-age must be at least 1 (or 'unlimited')".into());
-        }
+        super::params::check_all(self)?;
         if self.metric == Metric::Mahalanobis && self.motion == Motion::Point {
-            return Err(
-                "--metric mahalanobis needs a Kalman filter for its covariance: use --motion kf-ca or kf-cv".into()
-            );
+            return Err("metric mahalanobis needs a Kalman filter for its covariance: motion kf-ca or kf-cv".into());
         }
         if let Some(t) = &self.thresholds {
             if t.0.iter().any(|v| !v.is_finite()) {
@@ -281,6 +277,31 @@ mod tests {
         a.validate().unwrap();
     }
 
+    fn names_are_serde_names<T: Choice + Serialize + std::fmt::Debug>() {
+        assert_eq!(T::ALL.len(), T::NAMES.len());
+        for (v, n) in T::ALL.iter().zip(T::NAMES) {
+            assert_eq!(serde_json::to_value(v).unwrap(), *n, "{v:?}");
+            assert_eq!(T::from_name(n), Some(*v));
+            assert_eq!(v.name(), *n);
+        }
+    }
+
+    #[test]
+    fn choice_names_are_the_file_names() {
+        names_are_serde_names::<Matcher>();
+        names_are_serde_names::<Metric>();
+        names_are_serde_names::<Motion>();
+        names_are_serde_names::<UpdateFn>();
+        names_are_serde_names::<Lifecycle>();
+        names_are_serde_names::<Preset>();
+        names_are_serde_names::<crate::fusion::FusionRule>();
+        names_are_serde_names::<crate::data::results::ScoreTransform>();
+        names_are_serde_names::<crate::eval::nuscenes::DistanceMode>();
+        names_are_serde_names::<crate::eval::nuscenes::Interpolation>();
+        names_are_serde_names::<crate::eval::kitti::EvalClass>();
+        names_are_serde_names::<crate::sweep::Objective>();
+    }
+
     #[test]
     fn config_round_trips_through_json() {
         let c = TrackerConfig::preset(Preset::Cbmot);
@@ -302,7 +323,7 @@ mod tests {
     fn validation_rejects_bad_values() {
         let mut c = TrackerConfig::preset(Preset::Cbmot);
         c.score_decay = f64::NAN;
-        assert!(c.validate().unwrap_err().contains("--score-decay"));
+        assert!(c.validate().unwrap_err().contains("score-decay"));
         let mut c = TrackerConfig::preset(Preset::Cbmot);
         c.max_age = Some(0);
         assert!(c.validate().is_err());

@@ -6,17 +6,18 @@ pub mod config;
 pub mod lifecycle;
 pub mod matching;
 pub mod motion;
+pub mod params;
 pub mod score;
 pub mod trace;
 
 use crate::detections::{BoxGeom, Class, DetRef, Detection, Frame};
 use crate::geometry::quat_yaw;
 use config::{Motion, TrackerConfig};
-use matching::{DetView, TrackView};
+use matching::{Association, DetView, TrackView};
 use motion::{back_projection, Kalman};
 use trace::{BirthReason, DeathReason, FrameTrace, StepKind, TrackletStep};
 
-pub use config::{Preset, UpdateFn};
+pub use config::{Choice, Preset, UpdateFn};
 
 /// A tracklet: the box it was last matched to, its motion state and its refined score.
 #[derive(Clone, Debug, PartialEq)]
@@ -106,288 +107,258 @@ impl Tracker {
         &self.tracks
     }
 
-    /// One frame of the pipeline. Returns the boxes written for this frame, in list order.
-    pub fn step(&mut self, input: FrameInput, mut trace: Option<&mut FrameTrace>) -> Vec<OutputBox> {
-        // A copy keeps the borrow checker out of the way of `self.counter`; it is a few words.
-        let cfg_owned = self.cfg.clone();
-        let cfg = &cfg_owned;
-        if let Some(t) = trace.as_deref_mut() {
-            *t = FrameTrace::default();
-        }
-        // Driver (spec §2): a scene start resets tracklets, IDs and the clock.
-        if input.first || self.scene < 0 {
-            self.scene += 1;
-            if let Some(t) = trace.as_deref_mut() {
-                t.scene_reset_ids = self.tracks.iter().map(|k| k.id).collect();
-            }
-            self.tracks.clear();
-            self.counter = 0;
-            self.ts_prev = input.timestamp;
-        }
-        let tau = input.timestamp - self.ts_prev;
-        self.ts_prev = input.timestamp;
-        if let Some(t) = trace.as_deref_mut() {
-            t.frame = input.index;
-            t.scene = self.scene as u32;
-            t.tau = tau;
-            t.detections = input.detections.len() as u32;
-            t.dropped_unknown = input.dropped_unknown as u32;
-        }
-
-        // §5.1: nothing detected at all wipes every tracklet; IDs keep counting.
+    /// One frame of the pipeline (paper Fig. 1). Returns the boxes written for this frame, in
+    /// list order; with `trace` given, also what was decided for every tracklet and why.
+    pub fn step(&mut self, input: FrameInput, trace: Option<&mut FrameTrace>) -> Vec<OutputBox> {
+        // A copy keeps the borrow checker out of the way of the tracklet list; it is a few words.
+        let cfg = self.cfg.clone();
+        let mut rec = StepRecorder::start(trace);
+        self.start_scene(&input, &mut rec);
+        let tau = self.advance_clock(input.timestamp);
+        rec.frame(&input, self.scene as u32, tau);
         if input.detections.is_empty() && input.dropped_unknown == 0 {
-            let old = std::mem::take(&mut self.tracks);
-            if let Some(t) = trace.as_deref_mut() {
-                t.wiped = !old.is_empty();
-                for k in &old {
-                    t.tracklets.push(step_of(
-                        k,
-                        StepKind::Died { reason: DeathReason::EmptyFrame, candidates: 0 },
-                        None,
-                        Some(k.c),
-                        None,
-                        None,
-                        k.c,
-                        false,
-                        None,
-                    ));
-                }
-            }
+            self.wipe(&mut rec);
             return Vec::new();
         }
-
-        let motion = cfg.motion;
         let dets = input.detections;
         // §5.2: back-projection of each detection into the previous frame.
         let offs: Vec<[f64; 2]> = dets.iter().map(|d| back_projection(d.geom.velocity, tau)).collect();
         let no_tracklets = self.tracks.is_empty();
-
-        // Predict (Kalman: every tracklet, coasting ones too).
-        if !no_tracklets {
-            for k in &mut self.tracks {
-                if let Some(kf) = &mut k.kf {
-                    kf.predict(tau);
-                }
-            }
-        }
-
-        let assoc = if no_tracklets {
-            None
-        } else {
-            let det_views: Vec<DetView> = dets
-                .iter()
-                .zip(&offs)
-                .map(|(d, off)| {
-                    let ct = [d.geom.translation[0], d.geom.translation[1]];
-                    let gate_pos = match motion {
-                        // f32(ct) + f32(off), added in f32 (spec §5.4, §14.2).
-                        Motion::Point => [ct[0] as f32 + off[0] as f32, ct[1] as f32 + off[1] as f32],
-                        Motion::KfCa | Motion::KfCv | Motion::Kf3d => [ct[0] as f32, ct[1] as f32],
-                    };
-                    let mut geom = d.geom;
-                    if motion == Motion::Point {
-                        geom.translation[0] += off[0];
-                        geom.translation[1] += off[1];
-                    }
-                    DetView { class: d.class, gate_pos, meas: ct, geom }
-                })
-                .collect();
-            let track_views: Vec<TrackView> = self
-                .tracks
-                .iter()
-                .map(|k| {
-                    let pos = predicted_position(k);
-                    let mut geom = k.geom;
-                    geom.translation[0] = pos[0];
-                    geom.translation[1] = pos[1];
-                    if let Some(f @ Kalman::Box3d(_)) = &k.kf {
-                        // The whole predicted box takes part in (G)IoU matching.
-                        geom = f.box_geom(&k.geom);
-                    }
-                    TrackView { class: k.class, gate_pos: [pos[0] as f32, pos[1] as f32], geom, kf: k.kf.as_ref() }
-                })
-                .collect();
-            Some(matching::associate(cfg, &det_views, &track_views))
-        };
-
+        self.predict(tau);
+        let assoc = (!no_tracklets).then(|| self.associate(&cfg, dets, &offs));
         let old = std::mem::take(&mut self.tracks);
-        let mut new_list: Vec<Tracklet> = Vec::with_capacity(old.len() + dets.len());
-        let mut deaths: Vec<TrackletStep> = Vec::new();
-        let mut matched_track = vec![false; old.len()];
-        let want = trace.is_some();
-        let mut steps: Vec<TrackletStep> = Vec::new();
+        let mut next = Vec::with_capacity(old.len() + dets.len());
+        let det_match = assoc.as_ref().map(|a| a.det_match.as_slice());
+        let matched = update_matched(&cfg, &input, &offs, &old, det_match, &mut next, &mut rec);
+        self.birth(&cfg, &input, &offs, assoc.as_ref(), &mut next, &mut rec);
+        coast_or_die(&cfg, old, &matched, assoc.as_ref(), &mut next, &mut rec);
+        self.tracks = next;
+        rec.finish(assoc.as_ref());
+        self.emit()
+    }
 
-        // §5.7a: matched pairs, ascending detection index.
-        if let Some(a) = &assoc {
-            for (i, m) in a.det_match.iter().enumerate() {
-                let Some((j, cost)) = *m else { continue };
-                matched_track[j] = true;
-                let prev = &old[j];
-                let d = &dets[i];
-                let c_hat = score::decay_matched(prev.c, cfg.score_decay);
-                let c = score::update(cfg.update, c_hat, d.score);
-                let mut geom = d.geom;
-                let ct = [d.geom.translation[0], d.geom.translation[1]];
-                let mut kf = prev.kf.clone();
-                if let Some(f) = &mut kf {
-                    f.update_box(&d.geom);
-                    geom = f.box_geom(&d.geom);
-                }
-                let k = Tracklet {
-                    id: prev.id,
-                    class: d.class,
-                    geom,
-                    src: DetRef { frame: input.index, index: i as u32 },
-                    ct,
-                    off: offs[i],
-                    kf,
-                    c,
-                    age: 1,
-                    active: prev.active + 1,
-                    hits: prev.hits + 1,
-                };
-                if want {
-                    let out = is_written(cfg, &k);
-                    steps.push(step_of(
-                        &k,
-                        StepKind::Matched { det: i as u32, cost },
-                        Some(predicted_position(prev)),
-                        Some(prev.c),
-                        Some(c_hat),
-                        Some(d.score),
-                        c,
-                        out,
-                        Some(prev.active),
-                    ));
-                }
-                new_list.push(k);
+    /// Driver (spec §2): a scene start resets tracklets, IDs and the clock.
+    fn start_scene(&mut self, input: &FrameInput, rec: &mut StepRecorder) {
+        if input.first || self.scene < 0 {
+            self.scene += 1;
+            rec.scene_reset(&self.tracks);
+            self.tracks.clear();
+            self.counter = 0;
+            self.ts_prev = input.timestamp;
+        }
+    }
+
+    /// Seconds since the previous frame (0 on a scene's first frame).
+    fn advance_clock(&mut self, timestamp: f64) -> f64 {
+        let tau = timestamp - self.ts_prev;
+        self.ts_prev = timestamp;
+        tau
+    }
+
+    /// §5.1: nothing detected at all wipes every tracklet; IDs keep counting.
+    fn wipe(&mut self, rec: &mut StepRecorder) {
+        let old = std::mem::take(&mut self.tracks);
+        rec.wiped(&old);
+    }
+
+    /// Predict: the Kalman variants move every tracklet, coasting ones too (the point tracker
+    /// back-projects the detections instead).
+    fn predict(&mut self, tau: f64) {
+        for k in &mut self.tracks {
+            if let Some(kf) = &mut k.kf {
+                kf.predict(tau);
             }
         }
+    }
 
-        // §5.7b / §5.3: unmatched detections are born, ascending index.
-        for (i, d) in dets.iter().enumerate() {
-            if assoc.as_ref().is_some_and(|a| a.det_match[i].is_some()) {
+    /// Associate: gates, costs and the assignment of this frame's detections to the tracklets.
+    fn associate(&self, cfg: &TrackerConfig, dets: &[Detection], offs: &[[f64; 2]]) -> Association {
+        let det_views: Vec<DetView> = dets.iter().zip(offs).map(|(d, off)| det_view(cfg.motion, d, *off)).collect();
+        let track_views: Vec<TrackView> = self.tracks.iter().map(track_view).collect();
+        matching::associate(cfg, &det_views, &track_views)
+    }
+
+    /// §5.7b / §5.3: unmatched detections are born, ascending index.
+    fn birth(
+        &mut self,
+        cfg: &TrackerConfig,
+        input: &FrameInput,
+        offs: &[[f64; 2]],
+        assoc: Option<&Association>,
+        next: &mut Vec<Tracklet>,
+        rec: &mut StepRecorder,
+    ) {
+        for (i, d) in input.detections.iter().enumerate() {
+            if assoc.is_some_and(|a| a.det_match[i].is_some()) {
                 continue;
             }
             self.counter += 1;
             self.births += 1;
-            let ct = [d.geom.translation[0], d.geom.translation[1]];
-            let kf = match motion {
-                Motion::Point => None,
-                Motion::KfCa => Some(Kalman::new_ca(ct, d.geom.velocity)),
-                Motion::KfCv => Some(Kalman::new_cv(ct, d.geom.velocity)),
-                Motion::Kf3d => Some(Kalman::new_box(&d.geom)),
+            let k = newborn(cfg, self.counter, input.index, i, d, offs[i], assoc.is_none());
+            let reason = match assoc {
+                None => BirthReason::NoTracklets,
+                Some(a) if a.det_candidates[i] == 0 => BirthReason::NoCandidate,
+                Some(_) => BirthReason::CandidatesTaken,
             };
-            let k = Tracklet {
-                id: self.counter,
-                class: d.class,
-                geom: d.geom,
-                src: DetRef { frame: input.index, index: i as u32 },
-                ct,
-                off: offs[i],
-                kf,
-                c: d.score,
-                age: 1,
-                active: lifecycle::birth_active(cfg, d.score, no_tracklets),
-                hits: 1,
-            };
-            if want {
-                let reason = match &assoc {
-                    None => BirthReason::NoTracklets,
-                    Some(a) if a.det_candidates[i] == 0 => BirthReason::NoCandidate,
-                    Some(_) => BirthReason::CandidatesTaken,
-                };
-                let out = is_written(cfg, &k);
-                steps.push(step_of(
-                    &k,
-                    StepKind::Born { det: i as u32, reason },
-                    None,
-                    None,
-                    None,
-                    Some(d.score),
-                    k.c,
-                    out,
-                    None,
-                ));
-            }
-            new_list.push(k);
+            rec.born(&k, i as u32, reason, d.score, is_written(cfg, &k));
+            next.push(k);
         }
-
-        // §5.7c: unmatched tracklets coast or die, ascending old index.
-        for (j, mut k) in old.into_iter().enumerate() {
-            if matched_track[j] {
-                continue;
-            }
-            let candidates = assoc.as_ref().map_or(0, |a| a.track_candidates[j]);
-            let c_prev = k.c;
-            let predicted = predicted_position(&k);
-            k.c = score::decay_unmatched(k.c, cfg.score_decay);
-            let active_before = k.active;
-            match lifecycle::coast(cfg, k.age, k.active, k.c) {
-                Ok((age, active)) => {
-                    k.age = age;
-                    k.active = active;
-                    if k.kf.is_none() {
-                        // Coast by the offset of the last matched frame (quirk Q4).
-                        k.ct = [k.ct[0] + (-k.off[0]), k.ct[1] + (-k.off[1])];
-                    }
-                    if let Some(f @ Kalman::Box3d(_)) = &k.kf {
-                        // AB3DMOT writes a coasting track at its predicted box.
-                        k.geom = f.box_geom(&k.geom);
-                    }
-                    if want {
-                        let out = is_written(cfg, &k);
-                        steps.push(step_of(
-                            &k,
-                            StepKind::Coasting { candidates },
-                            Some(predicted),
-                            Some(c_prev),
-                            Some(k.c),
-                            None,
-                            k.c,
-                            out,
-                            Some(active_before),
-                        ));
-                    }
-                    new_list.push(k);
-                }
-                Err(reason) => {
-                    if want {
-                        deaths.push(step_of(
-                            &k,
-                            StepKind::Died { reason, candidates },
-                            Some(predicted),
-                            Some(c_prev),
-                            Some(k.c),
-                            None,
-                            k.c,
-                            false,
-                            Some(active_before),
-                        ));
-                    }
-                }
-            }
-        }
-
-        self.tracks = new_list;
-        if let Some(t) = trace {
-            if let Some(a) = &assoc {
-                t.candidate_pairs = a.candidate_pairs;
-                t.matches = a.det_match.iter().filter(|m| m.is_some()).count() as u32;
-            }
-            steps.extend(deaths);
-            t.tracklets = steps;
-        }
-        self.output()
     }
 
-    /// §9: the written boxes, in list order.
-    fn output(&self) -> Vec<OutputBox> {
+    /// §9: emit the written boxes, in list order.
+    fn emit(&self) -> Vec<OutputBox> {
         self.tracks
             .iter()
             .filter(|k| is_written(&self.cfg, k))
             .map(|k| OutputBox { id: k.id, class: k.class, score: k.c, geom: k.geom, src: k.src })
             .collect()
+    }
+}
+
+/// How association sees a detection: its gating position (back-projected for the point tracker)
+/// and its box.
+fn det_view(motion: Motion, d: &Detection, off: [f64; 2]) -> DetView {
+    let ct = [d.geom.translation[0], d.geom.translation[1]];
+    let gate_pos = match motion {
+        // f32(ct) + f32(off), added in f32 (spec §5.4, §14.2).
+        Motion::Point => [ct[0] as f32 + off[0] as f32, ct[1] as f32 + off[1] as f32],
+        Motion::KfCa | Motion::KfCv | Motion::Kf3d => [ct[0] as f32, ct[1] as f32],
+    };
+    let mut geom = d.geom;
+    if motion == Motion::Point {
+        geom.translation[0] += off[0];
+        geom.translation[1] += off[1];
+    }
+    DetView { class: d.class, gate_pos, meas: ct, geom }
+}
+
+/// How association sees a tracklet: its predicted position and box.
+fn track_view(k: &Tracklet) -> TrackView<'_> {
+    let pos = predicted_position(k);
+    let mut geom = k.geom;
+    geom.translation[0] = pos[0];
+    geom.translation[1] = pos[1];
+    if let Some(f @ Kalman::Box3d(_)) = &k.kf {
+        // The whole predicted box takes part in (G)IoU matching.
+        geom = f.box_geom(&k.geom);
+    }
+    TrackView { class: k.class, gate_pos: [pos[0] as f32, pos[1] as f32], geom, kf: k.kf.as_ref() }
+}
+
+/// §5.7a: update the matched tracklets (score update, filter update), ascending detection index.
+/// Returns which of the old tracklets were matched.
+fn update_matched(
+    cfg: &TrackerConfig,
+    input: &FrameInput,
+    offs: &[[f64; 2]],
+    old: &[Tracklet],
+    det_match: Option<&[Option<(usize, f64)>]>,
+    next: &mut Vec<Tracklet>,
+    rec: &mut StepRecorder,
+) -> Vec<bool> {
+    let mut matched = vec![false; old.len()];
+    for (i, m) in det_match.unwrap_or_default().iter().enumerate() {
+        let Some((j, cost)) = *m else { continue };
+        matched[j] = true;
+        let (prev, d) = (&old[j], &input.detections[i]);
+        let c_hat = score::decay_matched(prev.c, cfg.score_decay);
+        let c = score::update(cfg.update, c_hat, d.score);
+        let mut geom = d.geom;
+        let mut kf = prev.kf.clone();
+        if let Some(f) = &mut kf {
+            f.update_box(&d.geom);
+            geom = f.box_geom(&d.geom);
+        }
+        let k = Tracklet {
+            id: prev.id,
+            class: d.class,
+            geom,
+            src: DetRef { frame: input.index, index: i as u32 },
+            ct: [d.geom.translation[0], d.geom.translation[1]],
+            off: offs[i],
+            kf,
+            c,
+            age: 1,
+            active: prev.active + 1,
+            hits: prev.hits + 1,
+        };
+        rec.matched(&k, prev, c_hat, d.score, StepKind::Matched { det: i as u32, cost }, is_written(cfg, &k));
+        next.push(k);
+    }
+    matched
+}
+
+/// A tracklet born from detection `i`.
+fn newborn(
+    cfg: &TrackerConfig,
+    id: u32,
+    frame: u32,
+    i: usize,
+    d: &Detection,
+    off: [f64; 2],
+    no_tracklets: bool,
+) -> Tracklet {
+    let ct = [d.geom.translation[0], d.geom.translation[1]];
+    let kf = match cfg.motion {
+        Motion::Point => None,
+        Motion::KfCa => Some(Kalman::new_ca(ct, d.geom.velocity)),
+        Motion::KfCv => Some(Kalman::new_cv(ct, d.geom.velocity)),
+        Motion::Kf3d => Some(Kalman::new_box(&d.geom)),
+    };
+    Tracklet {
+        id,
+        class: d.class,
+        geom: d.geom,
+        src: DetRef { frame, index: i as u32 },
+        ct,
+        off,
+        kf,
+        c: d.score,
+        age: 1,
+        active: lifecycle::birth_active(cfg, d.score, no_tracklets),
+        hits: 1,
+    }
+}
+
+/// §5.7c: unmatched tracklets coast (score decay, motion) or die (object death), ascending old
+/// index.
+fn coast_or_die(
+    cfg: &TrackerConfig,
+    old: Vec<Tracklet>,
+    matched: &[bool],
+    assoc: Option<&Association>,
+    next: &mut Vec<Tracklet>,
+    rec: &mut StepRecorder,
+) {
+    for (j, mut k) in old.into_iter().enumerate() {
+        if matched[j] {
+            continue;
+        }
+        let candidates = assoc.map_or(0, |a| a.track_candidates[j]);
+        let before = Before::of(&k);
+        k.c = score::decay_unmatched(k.c, cfg.score_decay);
+        match lifecycle::coast(cfg, k.age, k.active, k.c) {
+            Ok((age, active)) => {
+                k.age = age;
+                k.active = active;
+                coast(&mut k);
+                rec.coasting(&k, before, candidates, is_written(cfg, &k));
+                next.push(k);
+            }
+            Err(reason) => rec.died(&k, before, reason, candidates),
+        }
+    }
+}
+
+/// Moves a coasting tracklet's box on.
+fn coast(k: &mut Tracklet) {
+    if k.kf.is_none() {
+        // Coast by the offset of the last matched frame (quirk Q4).
+        k.ct = [k.ct[0] + (-k.off[0]), k.ct[1] + (-k.off[1])];
+    }
+    if let Some(f @ Kalman::Box3d(_)) = &k.kf {
+        // AB3DMOT writes a coasting track at its predicted box.
+        k.geom = f.box_geom(&k.geom);
     }
 }
 
@@ -404,23 +375,116 @@ fn predicted_position(k: &Tracklet) -> [f64; 2] {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn step_of(
-    k: &Tracklet,
-    kind: StepKind,
-    predicted: Option<[f64; 2]>,
-    c_prev: Option<f64>,
-    c_hat: Option<f64>,
-    s: Option<f64>,
-    c_new: f64,
-    output: bool,
-    active_before: Option<u32>,
-) -> TrackletStep {
+/// What a tracklet was before this frame's update, as the trace reports it.
+#[derive(Clone, Copy)]
+struct Before {
+    predicted: [f64; 2],
+    c_prev: f64,
+    active: u32,
+}
+
+impl Before {
+    fn of(k: &Tracklet) -> Self {
+        Before { predicted: predicted_position(k), c_prev: k.c, active: k.active }
+    }
+}
+
+/// Builds the frame's trace when one was asked for, and does nothing otherwise. Steps are kept
+/// in the order the stages see them (matched, born, coasting), deaths last.
+struct StepRecorder<'a> {
+    trace: Option<&'a mut FrameTrace>,
+    deaths: Vec<TrackletStep>,
+}
+
+impl<'a> StepRecorder<'a> {
+    fn start(mut trace: Option<&'a mut FrameTrace>) -> Self {
+        if let Some(t) = trace.as_deref_mut() {
+            *t = FrameTrace::default();
+        }
+        StepRecorder { trace, deaths: Vec::new() }
+    }
+
+    fn scene_reset(&mut self, tracks: &[Tracklet]) {
+        if let Some(t) = self.trace.as_deref_mut() {
+            t.scene_reset_ids = tracks.iter().map(|k| k.id).collect();
+        }
+    }
+
+    fn frame(&mut self, input: &FrameInput, scene: u32, tau: f64) {
+        if let Some(t) = self.trace.as_deref_mut() {
+            t.frame = input.index;
+            t.scene = scene;
+            t.tau = tau;
+            t.detections = input.detections.len() as u32;
+            t.dropped_unknown = input.dropped_unknown as u32;
+        }
+    }
+
+    fn wiped(&mut self, old: &[Tracklet]) {
+        if let Some(t) = self.trace.as_deref_mut() {
+            t.wiped = !old.is_empty();
+            for k in old {
+                let kind = StepKind::Died { reason: DeathReason::EmptyFrame, candidates: 0 };
+                t.tracklets.push(TrackletStep { c_prev: Some(k.c), ..step_of(k, kind, false) });
+            }
+        }
+    }
+
+    fn matched(&mut self, k: &Tracklet, prev: &Tracklet, c_hat: f64, s: f64, kind: StepKind, written: bool) {
+        if let Some(t) = self.trace.as_deref_mut() {
+            let before = Before::of(prev);
+            t.tracklets.push(TrackletStep { c_hat: Some(c_hat), s: Some(s), ..with_before(k, kind, written, before) });
+        }
+    }
+
+    fn born(&mut self, k: &Tracklet, det: u32, reason: BirthReason, s: f64, written: bool) {
+        if let Some(t) = self.trace.as_deref_mut() {
+            t.tracklets.push(TrackletStep { s: Some(s), ..step_of(k, StepKind::Born { det, reason }, written) });
+        }
+    }
+
+    fn coasting(&mut self, k: &Tracklet, before: Before, candidates: u32, written: bool) {
+        if let Some(t) = self.trace.as_deref_mut() {
+            let kind = StepKind::Coasting { candidates };
+            t.tracklets.push(TrackletStep { c_hat: Some(k.c), ..with_before(k, kind, written, before) });
+        }
+    }
+
+    fn died(&mut self, k: &Tracklet, before: Before, reason: DeathReason, candidates: u32) {
+        if self.trace.is_some() {
+            let kind = StepKind::Died { reason, candidates };
+            self.deaths.push(TrackletStep { c_hat: Some(k.c), ..with_before(k, kind, false, before) });
+        }
+    }
+
+    fn finish(self, assoc: Option<&Association>) {
+        if let Some(t) = self.trace {
+            if let Some(a) = assoc {
+                t.candidate_pairs = a.candidate_pairs;
+                t.matches = a.det_match.iter().filter(|m| m.is_some()).count() as u32;
+            }
+            t.tracklets.extend(self.deaths);
+        }
+    }
+}
+
+/// A tracklet's step with its state before the update.
+fn with_before(k: &Tracklet, kind: StepKind, written: bool, before: Before) -> TrackletStep {
+    TrackletStep {
+        predicted: Some(before.predicted),
+        c_prev: Some(before.c_prev),
+        active_before: Some(before.active),
+        ..step_of(k, kind, written)
+    }
+}
+
+/// A tracklet's step as it stands after the update; the before-fields are empty.
+fn step_of(k: &Tracklet, kind: StepKind, output: bool) -> TrackletStep {
     TrackletStep {
         id: k.id,
         class: k.class,
         kind,
-        predicted,
+        predicted: None,
         velocity: k.kf.as_ref().map_or(k.geom.velocity, |f| f.velocity()),
         center: {
             let p = predicted_position(k);
@@ -428,13 +492,13 @@ fn step_of(
         },
         size: k.geom.size,
         yaw: quat_yaw(k.geom.rotation),
-        c_prev,
-        c_hat,
-        s,
-        c_new,
+        c_prev: None,
+        c_hat: None,
+        s: None,
+        c_new: k.c,
         age: k.age,
         hits: k.hits,
-        active_before,
+        active_before: None,
         active_after: k.active,
         output,
     }
