@@ -116,6 +116,17 @@ pub struct Frame {
     pub skipped_unknown: usize,
 }
 
+/// The scenes of an ordered frame list, as index ranges: a scene starts at every frame flagged
+/// `first` and at the list's first frame (spec §2). The one place frames are cut into scenes.
+pub fn scene_ranges(frames: &[Frame]) -> Vec<std::ops::Range<usize>> {
+    let mut starts: Vec<usize> = (0..frames.len()).filter(|&i| i == 0 || frames[i].first).collect();
+    let ends: Vec<usize> = starts.iter().skip(1).copied().chain(std::iter::once(frames.len())).collect();
+    if frames.is_empty() {
+        starts.clear();
+    }
+    starts.into_iter().zip(ends).map(|(a, b)| a..b).collect()
+}
+
 impl Frame {
     /// A frame is empty (and wipes every track, spec §5.1) when nothing at all was detected.
     pub fn is_empty_input(&self) -> bool {
@@ -126,6 +137,25 @@ impl Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn frame(first: bool) -> Frame {
+        Frame {
+            token: String::new(),
+            timestamp: 0.0,
+            first,
+            scene: String::new(),
+            detections: vec![],
+            skipped_unknown: 0,
+        }
+    }
+
+    #[test]
+    fn scenes_start_at_first_frames_and_at_the_start() {
+        let f: Vec<Frame> = [false, false, true, true, false].into_iter().map(frame).collect();
+        assert_eq!(scene_ranges(&f), vec![0..2, 2..3, 3..5]);
+        assert_eq!(scene_ranges(&f[..1]), vec![0..1]);
+        assert!(scene_ranges(&[]).is_empty());
+    }
 
     #[test]
     fn class_names_round_trip_and_order() {

@@ -13,7 +13,7 @@ use clap::Args;
 use super::args::InputArgs;
 use crate::data::input::FrameSource;
 use crate::data::nuscenes::{load_gt, GroundTruth};
-use crate::detections::Frame;
+use crate::detections::{scene_ranges, Frame};
 use crate::eval::nuscenes::{evaluate, failure_events, EvalConfig, EvalResult, SampleEvents};
 use crate::fusion::{CameraBox, FusionConfig};
 use crate::tracker::config::TrackerConfig;
@@ -76,14 +76,8 @@ impl Session {
         let spec = input.spec()?;
         let mut frames = spec.load()?.frames;
         // Scene selection: keep whole scenes (tracking needs them from the start).
-        let mut names: Vec<String> = Vec::new();
-        let mut scene_of = Vec::with_capacity(frames.len());
-        for f in &frames {
-            if f.first || names.is_empty() {
-                names.push(f.scene.clone());
-            }
-            scene_of.push(names.len() - 1);
-        }
+        let ranges = scene_ranges(&frames);
+        let names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
         if !crop.scenes.is_empty() {
             let known: HashSet<&str> = names.iter().map(|s| s.as_str()).collect();
             for s in &crop.scenes {
@@ -94,21 +88,19 @@ impl Session {
                 }
             }
             let want: HashSet<&str> = crop.scenes.iter().map(|s| s.as_str()).collect();
-            let keep: Vec<bool> = scene_of.iter().map(|&k| want.contains(names[k].as_str())).collect();
+            let keep: Vec<bool> = ranges
+                .iter()
+                .zip(&names)
+                .flat_map(|(r, n)| std::iter::repeat_n(want.contains(n.as_str()), r.len()))
+                .collect();
             let mut it = keep.iter();
             frames.retain(|_| *it.next().expect("same length"));
         }
-        let mut scene_names = Vec::new();
-        let mut scene_of = Vec::with_capacity(frames.len());
-        let mut k_in = 0usize;
-        for f in &frames {
-            if f.first || scene_names.is_empty() {
-                scene_names.push(f.scene.clone());
-                k_in = 0;
-            }
-            scene_of.push(((scene_names.len() - 1) as u32, k_in));
-            k_in += 1;
-        }
+        let ranges = scene_ranges(&frames);
+        let scene_names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
+        // Per frame: its scene and its index in that scene.
+        let scene_of: Vec<(u32, usize)> =
+            ranges.iter().enumerate().flat_map(|(k, r)| (0..r.len()).map(move |i| (k as u32, i))).collect();
         let recorded =
             scene_of.iter().map(|&(_, k)| crop.range.is_none_or(|(a, b)| k >= a && k < b)).collect::<Vec<_>>();
         if !recorded.iter().any(|&r| r) {

@@ -89,7 +89,8 @@ impl clap::Args for AxisArgs {
                 .long(p.name)
                 .help(axis_help(p))
                 .value_name("LIST")
-                .allow_negative_numbers(true)
+                // A list or a range may start with a negative number.
+                .allow_hyphen_values(true)
                 .value_parser(move |s: &str| p.parse_list(s).map(Axis))
         }))
     }
@@ -231,21 +232,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     if configs.is_empty() {
         bail!("the grid is empty");
     }
-    if a.input.kitti.is_some() {
-        bail!(
-            "sweep evaluates with the nuScenes metrics and does not take --kitti yet; run KITTI points with \
-             `cbmot track --kitti ... --eval` (scripts/kitti_table.py runs a set of them)"
-        );
-    }
-    let Some(root) = a.input.dataroot() else { bail!("sweep needs ground truth: give --dataroot") };
-    let spec = a.input.spec()?;
-    let (version, split) = a.input.version_split(&root)?;
-    let (input, gt) = rayon::join(|| spec.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
-    let (input, gt) = (input?, gt?);
-    for (name, n) in &input.skipped_classes {
-        eprintln!("skipped {n} boxes of unknown class {name:?}");
-    }
-    let frames = input.frames;
+    let (frames, gt) = load_inputs(&a)?;
     let eval = EvalConfig {
         interpolation: if a.fixed_interpolation { Interpolation::Linear } else { Interpolation::Devkit },
         distance: a.distance,
@@ -264,9 +251,69 @@ pub fn run(a: SweepArgs) -> Result<()> {
         frames.len(),
         gt.samples.len()
     );
+    let (points, grid_best, times) = run_points(&a, &study, &grid, &configs)?;
+    let best_i = best(&points, a.objective).expect("non-empty");
+    let command = format!(
+        "cbmot track{} {}{}{} --eval",
+        input_flags(&a.input),
+        params::flags(&points[best_i].config),
+        fcfg.as_ref().map(fusion_flags).unwrap_or_default(),
+        a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default()
+    );
+    let (summary, plots) = write_reports(&a, &points, &grid, (best_i, grid_best), &command)?;
+    let doc = serde_json::json!({
+        "grid": grid,
+        "base": base,
+        "fusion": fcfg,
+        "objective": a.objective,
+        "eval": {"interpolation": eval.interpolation, "distance": eval.distance},
+        "frames": frames.len(),
+        "gt_samples": gt.samples.len(),
+        "points": points.iter().map(report::point_json).collect::<Vec<_>>(),
+        "best": {"index": best_i, "grid_index": grid_best, "command": command},
+        "seconds": {"inputs": t_load, "grid": times.0, "line_search": times.1, "total": t0.elapsed().as_secs_f64()},
+    });
+    write_atomic(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
+    print!("{summary}");
+    eprintln!(
+        "wrote {}/{{sweep.csv, sweep.json, summary.md{}}} in {:.1} s",
+        a.out.display(),
+        plots.iter().map(|p| format!(", {p}")).collect::<String>(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// The frames and the ground truth, read once for every point.
+fn load_inputs(a: &SweepArgs) -> Result<(Vec<crate::detections::Frame>, crate::data::nuscenes::GroundTruth)> {
+    if a.input.kitti.is_some() {
+        bail!(
+            "sweep evaluates with the nuScenes metrics and does not take --kitti yet; run KITTI points with \
+             `cbmot track --kitti ... --eval` (scripts/kitti_table.py runs a set of them)"
+        );
+    }
+    let Some(root) = a.input.dataroot() else { bail!("sweep needs ground truth: give --dataroot") };
+    let spec = a.input.spec()?;
+    let (version, split) = a.input.version_split(&root)?;
+    let (input, gt) = rayon::join(|| spec.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
+    let (input, gt) = (input?, gt?);
+    for (name, n) in &input.skipped_classes {
+        eprintln!("skipped {n} boxes of unknown class {name:?}");
+    }
+    Ok((input.frames, gt))
+}
+
+/// The grid's points, then the line search's; returns them with the grid's best point and
+/// the seconds of each stage.
+fn run_points(
+    a: &SweepArgs,
+    study: &Study,
+    grid: &Grid,
+    configs: &[TrackerConfig],
+) -> Result<(Vec<Point>, usize, (f64, f64))> {
     let pb = bar(configs.len() as u64, a.quiet, "grid");
     let t_grid = Instant::now();
-    let mut points = study.run(&configs, Stage::Grid, &|| pb.inc(1))?;
+    let mut points = study.run(configs, Stage::Grid, &|| pb.inc(1))?;
     pb.finish_and_clear();
     let grid_s = t_grid.elapsed().as_secs_f64();
     let reused = points.iter().filter(|p| p.reused).count();
@@ -278,7 +325,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let grid_best = best(&points, a.objective).expect("non-empty");
     let mut line_s = 0.0;
     if let Some(param) = a.line_search {
-        let line = line_search(&grid, &points[grid_best].config, param, a.line_steps as usize);
+        let line = line_search(grid, &points[grid_best].config, param, a.line_steps as usize);
         let t = Instant::now();
         let pb = bar(line.len() as u64, a.quiet, "line search");
         points.extend(study.run(&line, Stage::LineSearch, &|| pb.inc(1))?);
@@ -286,52 +333,31 @@ pub fn run(a: SweepArgs) -> Result<()> {
         line_s = t.elapsed().as_secs_f64();
         eprintln!("line search over {}: {} points in {line_s:.1} s", param.name, line.len());
     }
-    let best_i = best(&points, a.objective).expect("non-empty");
-    let bp = &points[best_i];
-    let command = format!(
-        "cbmot track{} {}{}{} --eval",
-        input_flags(&a.input),
-        params::flags(&bp.config),
-        fcfg.as_ref().map(fusion_flags).unwrap_or_default(),
-        a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default()
-    );
+    Ok((points, grid_best, (grid_s, line_s)))
+}
 
+/// sweep.csv, the contour plots and summary.md; returns the summary and the plots' names.
+fn write_reports(
+    a: &SweepArgs,
+    points: &[Point],
+    grid: &Grid,
+    (best_i, grid_best): (usize, usize),
+    command: &str,
+) -> Result<(String, Vec<String>)> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let csv_path = a.out.join("sweep.csv");
-    write_atomic(&csv_path, |w| w.write_all(report::csv(&points).as_bytes()))?;
+    write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(report::csv(points).as_bytes()))?;
     let mut plots = Vec::new();
+    let n_grid = points.iter().filter(|p| p.stage == Stage::Grid).count();
     for (m, title) in [("amota", "AMOTA"), ("mota", "MOTA")] {
-        let p = a.out.join(format!("{m}.png"));
-        let t = format!("{title} over score decay × max age ({} grid points, shared scale)", configs.len());
-        if contour(&p, &points, &grid, grid_best, m, &t)? {
-            plots.push(p);
+        let name = format!("{m}.png");
+        let t = format!("{title} over score decay × max age ({n_grid} grid points, shared scale)");
+        if contour(&a.out.join(&name), points, grid, grid_best, m, &t)? {
+            plots.push(name);
         }
     }
-    let plot_names: Vec<String> =
-        plots.iter().map(|p| p.file_name().unwrap_or_default().to_string_lossy().into_owned()).collect();
-    let summary = report::summary_md(a.objective, &points, best_i, grid_best, &command, &plot_names);
+    let summary = report::summary_md(a.objective, points, best_i, grid_best, command, &plots);
     write_atomic(&a.out.join("summary.md"), |w| w.write_all(summary.as_bytes()))?;
-    let doc = serde_json::json!({
-        "grid": grid,
-        "base": base,
-        "fusion": fcfg,
-        "objective": a.objective,
-        "eval": {"interpolation": eval.interpolation, "distance": eval.distance},
-        "frames": frames.len(),
-        "gt_samples": gt.samples.len(),
-        "points": points.iter().map(report::point_json).collect::<Vec<_>>(),
-        "best": {"index": best_i, "grid_index": grid_best, "command": command},
-        "seconds": {"inputs": t_load, "grid": grid_s, "line_search": line_s, "total": t0.elapsed().as_secs_f64()},
-    });
-    write_atomic(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
-    print!("{summary}");
-    eprintln!(
-        "wrote {}/{{sweep.csv, sweep.json, summary.md{}}} in {:.1} s",
-        a.out.display(),
-        plots.iter().map(|p| format!(", {}", p.file_name().unwrap_or_default().to_string_lossy())).collect::<String>(),
-        t0.elapsed().as_secs_f64()
-    );
-    Ok(())
+    Ok((summary, plots))
 }
 
 #[cfg(test)]

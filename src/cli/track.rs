@@ -81,48 +81,12 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     let bar = super::progress(frames.len() as u64, a.quiet, "tracking");
     let mut pipeline = Pipeline::new(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), &frames);
     let float_ids = fcfg.as_ref().is_some_and(|f| f.reference_compat);
-    let mut writer = TrackingWriter::create(&a.out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
-    // Distinct written IDs, counted per scene (IDs restart in every scene).
-    let (mut written_ids, mut scene_ids, mut n_box) = (0usize, HashSet::new(), 0usize);
-    // Writing overlaps tracking: the tracker sends each frame's boxes to a writer thread.
-    let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<OutputBox>)>(1024);
-    // With --eval the boxes also stay in memory for the evaluator.
-    let mut kept: Vec<Vec<OutputBox>> = Vec::new();
-    let frames_ref = &frames;
-    let (written, t_tracked) = std::thread::scope(|s| {
-        let w = s.spawn(move || -> crate::data::Result<()> {
-            for (i, out) in rx {
-                writer.frame(&frames_ref[i].token, &out)?;
-            }
-            writer.finish()
-        });
-        for (i, f) in frames.iter().enumerate() {
-            if f.first {
-                written_ids += scene_ids.len();
-                scene_ids.clear();
-            }
-            let out = pipeline.step(i, None, None).into_written();
-            scene_ids.extend(out.iter().map(|b| b.id));
-            n_box += out.len();
-            if a.eval {
-                kept.push(out.clone());
-            }
-            if tx.send((i, out)).is_err() {
-                break; // the writer failed; its error is reported below
-            }
-            if i % 64 == 0 {
-                bar.set_position(i as u64);
-            }
-        }
-        drop(tx);
-        let t_tracked = t0.elapsed().as_secs_f64();
-        (w.join().expect("writer thread"), t_tracked)
-    });
-    written?;
-    written_ids += scene_ids.len();
+    let writer = TrackingWriter::create(&a.out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
+    let t = track_to_file(&mut pipeline, &frames, writer, a.eval, &bar)?;
     bar.finish_and_clear();
     if std::env::var_os("CBMOT_TIMING").is_some() {
         let end = t0.elapsed().as_secs_f64();
+        let t_tracked = t.seconds + t_loaded;
         eprintln!(
             "timing: load {t_loaded:.2} s, track {:.2} s, write (after tracking) {:.2} s",
             t_tracked - t_loaded,
@@ -135,8 +99,8 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         frames.len(),
         n_det,
         pipeline.tracker().births(),
-        written_ids,
-        n_box,
+        t.written_ids,
+        t.boxes,
         t0.elapsed().as_secs_f64(),
         a.out.display()
     );
@@ -146,11 +110,69 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         };
         let (version, split) = a.input.version_split(&root)?;
         let gt = crate::data::nuscenes::load_gt(&root, &version, &split)?;
-        let preds = crate::eval::input::from_tracker(&gt, &frames, &kept)?;
+        let preds = crate::eval::input::from_tracker(&gt, &frames, &t.kept)?;
         let meta = serde_json::to_value(Meta::lidar(fcfg.is_some()))?;
         a.eval_opts.report(&gt, &preds, meta)?;
     }
     Ok(())
+}
+
+/// What tracking into a file produced.
+struct Tracked {
+    /// Distinct written IDs, counted per scene (IDs restart in every scene).
+    written_ids: usize,
+    boxes: usize,
+    /// Every frame's written boxes when asked to keep them (for `--eval`).
+    kept: Vec<Vec<OutputBox>>,
+    /// Seconds until the last frame was tracked.
+    seconds: f64,
+}
+
+/// Runs the pipeline over `frames` and writes each frame's boxes. Writing overlaps tracking:
+/// the tracker sends each frame's boxes to a writer thread.
+fn track_to_file(
+    pipeline: &mut Pipeline,
+    frames: &[crate::detections::Frame],
+    mut writer: TrackingWriter,
+    keep: bool,
+    bar: &indicatif::ProgressBar,
+) -> Result<Tracked> {
+    let t0 = Instant::now();
+    let (mut written_ids, mut scene_ids, mut boxes) = (0usize, HashSet::new(), 0usize);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<OutputBox>)>(1024);
+    let mut kept: Vec<Vec<OutputBox>> = Vec::new();
+    let (written, seconds) = std::thread::scope(|s| {
+        let w = s.spawn(move || -> crate::data::Result<()> {
+            for (i, out) in rx {
+                writer.frame(&frames[i].token, &out)?;
+            }
+            writer.finish()
+        });
+        for (i, f) in frames.iter().enumerate() {
+            if f.first {
+                written_ids += scene_ids.len();
+                scene_ids.clear();
+            }
+            let out = pipeline.step(i, None, None).into_written();
+            scene_ids.extend(out.iter().map(|b| b.id));
+            boxes += out.len();
+            if keep {
+                kept.push(out.clone());
+            }
+            if tx.send((i, out)).is_err() {
+                break; // the writer failed; its error is reported below
+            }
+            if i % 64 == 0 {
+                bar.set_position(i as u64);
+            }
+        }
+        drop(tx);
+        let seconds = t0.elapsed().as_secs_f64();
+        (w.join().expect("writer thread"), seconds)
+    });
+    written?;
+    written_ids += scene_ids.len();
+    Ok(Tracked { written_ids, boxes, kept, seconds })
 }
 
 /// `track --kitti`: KITTI sequences in, KITTI tracking result files out.

@@ -133,6 +133,25 @@ impl MotCounts {
     }
 }
 
+/// Ids numbered 0, 1, … in order of first appearance.
+fn dense_ids(ids: impl Iterator<Item = i64>) -> HashMap<i64, u32> {
+    let mut m: HashMap<i64, u32> = HashMap::new();
+    for id in ids {
+        let n = m.len() as u32;
+        m.entry(id).or_insert(n);
+    }
+    m
+}
+
+/// The list indices of each frame's boxes.
+fn by_frame(frames: impl Iterator<Item = i64>) -> HashMap<i64, Vec<usize>> {
+    let mut m: HashMap<i64, Vec<usize>> = HashMap::new();
+    for (k, f) in frames.enumerate() {
+        m.entry(f).or_default().push(k);
+    }
+    m
+}
+
 /// One sequence run through the accumulator frame by frame. `dist(o, h)` is the distance of a
 /// GT and a predicted box, or None when they cannot match. Frames are taken in increasing order
 /// over the union of the frames of both lists; boxes in list order within a frame.
@@ -144,25 +163,11 @@ pub fn evaluate_sequence<G, P>(
     let mut frames: Vec<i64> = gt.iter().map(|x| x.0).chain(pred.iter().map(|x| x.0)).collect();
     frames.sort_unstable();
     frames.dedup();
-    let mut by_frame_g: HashMap<i64, Vec<usize>> = HashMap::new();
-    for (k, x) in gt.iter().enumerate() {
-        by_frame_g.entry(x.0).or_default().push(k);
-    }
-    let mut by_frame_p: HashMap<i64, Vec<usize>> = HashMap::new();
-    for (k, x) in pred.iter().enumerate() {
-        by_frame_p.entry(x.0).or_default().push(k);
-    }
+    let by_frame_g = by_frame(gt.iter().map(|x| x.0));
+    let by_frame_p = by_frame(pred.iter().map(|x| x.0));
     // Dense ids (the accumulator and the statistics index by them).
-    let mut gid: HashMap<i64, u32> = HashMap::new();
-    for x in gt {
-        let n = gid.len() as u32;
-        gid.entry(x.1).or_insert(n);
-    }
-    let mut hid: HashMap<i64, u32> = HashMap::new();
-    for x in pred {
-        let n = hid.len() as u32;
-        hid.entry(x.1).or_insert(n);
-    }
+    let gid = dense_ids(gt.iter().map(|x| x.1));
+    let hid = dense_ids(pred.iter().map(|x| x.1));
     let mut acc = Accumulator::new();
     let mut stats = vec![TrackStats::default(); gid.len()];
     // Per (gt id, pred id): frames where the pair was matchable (identity metrics).
@@ -206,7 +211,16 @@ pub fn evaluate_sequence<G, P>(
         }
     }
     c.gt_ids = gid.len();
-    for s in &stats {
+    track_ratios(&mut c, &stats);
+    let ocount = id_counts(gt.iter().map(|x| gid[&x.1]), gid.len());
+    let hcount = id_counts(pred.iter().map(|x| hid[&x.1]), hid.len());
+    identity_metrics(&mut c, &ocount, &hcount, &co);
+    c
+}
+
+/// MT / PT / ML and fragmentations from each GT trajectory's tracked ratio.
+fn track_ratios(c: &mut MotCounts, stats: &[TrackStats]) {
+    for s in stats {
         let ratio = s.tracked as f64 / s.events as f64;
         if ratio >= 0.8 {
             c.mt += 1;
@@ -217,65 +231,70 @@ pub fn evaluate_sequence<G, P>(
         }
         c.frag += s.frag as usize;
     }
-    // Identity metrics: the one-to-one assignment of GT ids to predicted ids that minimises
-    // IDFP + IDFN (motmetrics' id_global_assignment); its cost does not depend on which optimum.
-    let (no, nh) = (gid.len(), hid.len());
-    let mut ocount = vec![0f64; no];
-    for x in gt {
-        ocount[gid[&x.1] as usize] += 1.0;
+}
+
+/// Boxes per dense id.
+fn id_counts(ids: impl Iterator<Item = u32>, n: usize) -> Vec<f64> {
+    let mut count = vec![0f64; n];
+    for i in ids {
+        count[i as usize] += 1.0;
     }
-    let mut hcount = vec![0f64; nh];
-    for x in pred {
-        hcount[hid[&x.1] as usize] += 1.0;
-    }
+    count
+}
+
+/// Identity metrics: the one-to-one assignment of GT ids to predicted ids that minimises
+/// IDFP + IDFN (motmetrics' id_global_assignment); its cost does not depend on which optimum.
+/// `co` counts, per (GT id, predicted id), the frames where the pair was matchable.
+fn identity_metrics(c: &mut MotCounts, ocount: &[f64], hcount: &[f64], co: &HashMap<(u32, u32), usize>) {
+    let (no, nh) = (ocount.len(), hcount.len());
     let n = no + nh;
-    if n > 0 {
-        let mut fp = vec![0f64; n * n];
-        let mut fnm = vec![0f64; n * n];
-        let mut valid = vec![true; n * n];
-        for r in no..n {
-            for cidx in 0..nh {
-                valid[r * n + cidx] = false;
-            }
-        }
-        for r in 0..no {
-            for cidx in nh..n {
-                valid[r * n + cidx] = false;
-            }
-        }
-        for r in 0..no {
-            for cidx in 0..nh {
-                fnm[r * n + cidx] = ocount[r];
-            }
-            fnm[r * n + nh + r] = ocount[r];
-            valid[r * n + nh + r] = true;
-        }
-        for cidx in 0..nh {
-            for r in 0..no {
-                fp[r * n + cidx] = hcount[cidx];
-            }
-            fp[(cidx + no) * n + cidx] = hcount[cidx];
-            valid[(cidx + no) * n + cidx] = true;
-        }
-        for (&(o, h), &k) in &co {
-            let idx = o as usize * n + h as usize;
-            fp[idx] -= k as f64;
-            fnm[idx] -= k as f64;
-        }
-        // Missing edges get motmetrics' finite stand-in (2 · n · (max + 1) + 1).
-        let mx = (0..n * n).filter(|&i| valid[i]).map(|i| (fp[i] + fnm[i]).abs()).fold(0.0, f64::max);
-        let big = 2.0 * n as f64 * (mx + 1.0) + 1.0;
-        let costs: Vec<f64> = (0..n * n).map(|i| if valid[i] { fp[i] + fnm[i] } else { big }).collect();
-        for (r, cidx) in linear_sum_assignment(&costs, n, n) {
-            let i = r * n + cidx;
-            if valid[i] {
-                c.idfp += fp[i];
-                c.idfn += fnm[i];
-            }
-        }
-        c.idtp = ocount.iter().sum::<f64>() - c.idfn;
+    if n == 0 {
+        return;
     }
-    c
+    let mut fp = vec![0f64; n * n];
+    let mut fnm = vec![0f64; n * n];
+    let mut valid = vec![true; n * n];
+    for r in no..n {
+        for cidx in 0..nh {
+            valid[r * n + cidx] = false;
+        }
+    }
+    for r in 0..no {
+        for cidx in nh..n {
+            valid[r * n + cidx] = false;
+        }
+    }
+    for r in 0..no {
+        for cidx in 0..nh {
+            fnm[r * n + cidx] = ocount[r];
+        }
+        fnm[r * n + nh + r] = ocount[r];
+        valid[r * n + nh + r] = true;
+    }
+    for cidx in 0..nh {
+        for r in 0..no {
+            fp[r * n + cidx] = hcount[cidx];
+        }
+        fp[(cidx + no) * n + cidx] = hcount[cidx];
+        valid[(cidx + no) * n + cidx] = true;
+    }
+    for (&(o, h), &k) in co {
+        let idx = o as usize * n + h as usize;
+        fp[idx] -= k as f64;
+        fnm[idx] -= k as f64;
+    }
+    // Missing edges get motmetrics' finite stand-in (2 · n · (max + 1) + 1).
+    let mx = (0..n * n).filter(|&i| valid[i]).map(|i| (fp[i] + fnm[i]).abs()).fold(0.0, f64::max);
+    let big = 2.0 * n as f64 * (mx + 1.0) + 1.0;
+    let costs: Vec<f64> = (0..n * n).map(|i| if valid[i] { fp[i] + fnm[i] } else { big }).collect();
+    for (r, cidx) in linear_sum_assignment(&costs, n, n) {
+        let i = r * n + cidx;
+        if valid[i] {
+            c.idfp += fp[i];
+            c.idfn += fnm[i];
+        }
+    }
+    c.idtp = ocount.iter().sum::<f64>() - c.idfn;
 }
 
 /// A MOTChallenge sequence: GT and tracker files, 2D IoU distance with `1 − IoU ≤ 0.5`.

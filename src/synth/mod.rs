@@ -53,22 +53,22 @@ impl Default for SynthConfig {
 impl SynthConfig {
     pub fn validate(&self) -> Result<(), String> {
         if self.scenes == 0 || self.frames == 0 {
-            return Err("--scenes and --frames must be at least 1".into());
+            return Err("scenes and frames must be at least 1".into());
         }
         for (n, v) in [
-            ("--lidar-noise", self.lidar_noise),
-            ("--camera-noise", self.camera_noise),
-            ("--false-positives", self.false_positives),
+            ("lidar-noise", self.lidar_noise),
+            ("camera-noise", self.camera_noise),
+            ("false-positives", self.false_positives),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{n} must be a non-negative number, got {v}"));
             }
         }
         if !(0.0..=1.0).contains(&self.miss_rate) {
-            return Err(format!("--miss-rate must be in [0, 1], got {}", self.miss_rate));
+            return Err(format!("miss-rate must be in [0, 1], got {}", self.miss_rate));
         }
         if self.version.is_empty() || self.version.contains(['/', '\\']) {
-            return Err(format!("--version must be a folder name, got {:?}", self.version));
+            return Err(format!("version must be a folder name, got {:?}", self.version));
         }
         Ok(())
     }

@@ -183,41 +183,13 @@ struct Ego {
 }
 
 pub fn generate_scene(cfg: &SynthConfig, k: usize) -> SynthScene {
-    // One stream per scene: (seed, scene) → ChaCha8.
+    // One stream per scene: (seed, scene) → ChaCha8. The stages below draw from it in this order.
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (k as u64).wrapping_add(1));
     let n = cfg.frames;
     let unit = Normal::new(0.0, 1.0).expect("valid normal");
-
-    // Timestamps: 2 Hz key frames with a few ms of jitter, scenes far apart.
-    let t_start: i64 = 1_533_000_000_000_000 + (k as i64) * 3_600_000_000;
-    let mut ts = Vec::with_capacity(n);
-    let mut t = t_start;
-    for i in 0..n {
-        if i > 0 {
-            t += 500_000 + rng.gen_range(-3_000..=3_000);
-        }
-        ts.push(t);
-    }
-
-    // Ego: a smooth drive, sometimes stopped.
-    let mut ego = Ego { pos: Vec::with_capacity(n), yaw: Vec::with_capacity(n), vel: Vec::with_capacity(n) };
-    let mut p = [rng.gen_range(300.0..2000.0), rng.gen_range(300.0..2000.0)];
-    let mut yaw: f64 = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
-    let speed = if rng.gen_bool(0.15) { 0.0 } else { rng.gen_range(3.0..12.0) };
-    let yaw_rate = rng.gen_range(-0.05..0.05);
-    for i in 0..n {
-        if i > 0 {
-            let dt = (ts[i] - ts[i - 1]) as f64 * 1e-6;
-            yaw += yaw_rate * dt;
-            p = [p[0] + speed * yaw.cos() * dt, p[1] + speed * yaw.sin() * dt];
-        }
-        ego.pos.push(p);
-        ego.yaw.push(yaw);
-        ego.vel.push([speed * yaw.cos(), speed * yaw.sin()]);
-    }
-
+    let ts = timestamps(&mut rng, k, n);
+    let ego = drive(&mut rng, &ts);
     let objs = place_objects(cfg, &mut rng, &ego, n);
-
     let scene_token = token(&mut rng);
     let mut samples: Vec<Sample> = (0..n)
         .map(|i| Sample {
@@ -234,160 +206,255 @@ pub fn generate_scene(cfg: &SynthConfig, k: usize) -> SynthScene {
         .collect();
     let mut instances = Vec::new();
     let mut cam_next_id: u64 = 1;
-
+    let mut draw = Draw { rng: &mut rng, unit: &unit, cfg };
     for o in &objs {
-        let inst = instances.len();
-        let mut inst_anns: Vec<(usize, usize)> = Vec::new(); // (sample, index in sample.anns)
-        let mut cam_id = 0u64;
-        let states = trajectory(o, &ego, &ts);
-        for i in o.t0..o.t1 {
-            let (pos, yaw, vel) = states[i - o.t0];
-            let d = ((pos[0] - ego.pos[i][0]).powi(2) + (pos[1] - ego.pos[i][1]).powi(2)).sqrt();
-            if d > ANN_RANGE {
-                continue;
-            }
-            let rot = yaw_quat(yaw);
-            let translation = [pos[0], pos[1], o.z];
-            let pts = if o.zero_points {
-                0
-            } else {
-                let area = o.size[0] * o.size[1] + o.size[1] * o.size[2];
-                ((area * 4000.0) / (1.0 + d * d * 0.8)).floor() as i64 + rng.gen_range(0..3)
-            };
-            let ann = Ann {
-                token: token(&mut rng),
-                instance: inst,
-                translation,
-                size: o.size,
-                rotation: rot,
-                num_lidar_pts: pts,
-                num_radar_pts: if matches!(o.kind, Kind::Class(Class::Car | Class::Truck | Class::Bus)) && pts > 0 {
-                    rng.gen_range(0..4)
-                } else {
-                    0
-                },
-                prev: String::new(),
-                next: String::new(),
-            };
-            inst_anns.push((i, samples[i].anns.len()));
-            samples[i].anns.push(ann);
-
-            let Kind::Class(class) = o.kind else { continue };
-            // LIDAR detection: misses grow with range and with few points.
-            let occluded = i >= o.gap.0 && i < o.gap.1;
-            let p_miss = (cfg.miss_rate + d / 400.0 + if pts < 5 { 0.5 } else { 0.0 }).min(0.98);
-            if !occluded && !rng.gen_bool(p_miss) {
-                let sigma = cfg.lidar_noise * (0.05 + 0.008 * d);
-                let q = (1.0 - d / 90.0).clamp(0.05, 1.0);
-                let score = sigmoid(2.8 * q - 0.6 + 0.8 * unit.sample(&mut rng));
-                let det_class = if rng.gen_bool(0.02) { confuse(class, &mut rng) } else { class };
-                let det = Det {
-                    translation: [
-                        pos[0] + sigma * unit.sample(&mut rng),
-                        pos[1] + sigma * unit.sample(&mut rng),
-                        o.z + 0.1 * cfg.lidar_noise * unit.sample(&mut rng),
-                    ],
-                    size: o.size.map(|s| s * (1.0 + 0.05 * unit.sample(&mut rng)).max(0.3)),
-                    rotation: yaw_quat(yaw + 0.05 * cfg.lidar_noise * unit.sample(&mut rng)),
-                    velocity: [
-                        vel[0] + cfg.lidar_noise * 0.3 * unit.sample(&mut rng),
-                        vel[1] + cfg.lidar_noise * 0.3 * unit.sample(&mut rng),
-                    ],
-                    class: det_class,
-                    score,
-                    attribute: o.attribute,
-                };
-                // Duplicates: a second, weaker box close by.
-                if rng.gen_bool(0.03) {
-                    let mut dup = det.clone();
-                    dup.translation[0] += 0.3 * unit.sample(&mut rng);
-                    dup.translation[1] += 0.3 * unit.sample(&mut rng);
-                    dup.score = (det.score * 0.4).min(0.3);
-                    samples[i].dets.push(dup);
-                }
-                samples[i].dets.push(det);
-            }
-            // Camera tracklet: tracking classes only, larger depth noise, lower scores, ID switches.
-            if class.is_tracking() && d < 60.0 && !rng.gen_bool((0.25 + d / 200.0).min(0.95)) {
-                if cam_id == 0 || rng.gen_bool(0.03) {
-                    cam_id = cam_next_id;
-                    cam_next_id += 1;
-                }
-                let (ex, ey) = (ego.pos[i][0], ego.pos[i][1]);
-                let ray = [(pos[0] - ex) / d.max(1e-6), (pos[1] - ey) / d.max(1e-6)];
-                let depth = cfg.camera_noise * (0.2 + 0.04 * d) * unit.sample(&mut rng);
-                let lat = cfg.camera_noise * 0.15 * unit.sample(&mut rng);
-                let score = sigmoid(1.6 * (1.0 - d / 60.0) - 0.7 + 0.7 * unit.sample(&mut rng));
-                samples[i].cams.push(Cam {
-                    det: Det {
-                        translation: [
-                            pos[0] + ray[0] * depth - ray[1] * lat,
-                            pos[1] + ray[1] * depth + ray[0] * lat,
-                            o.z,
-                        ],
-                        size: o.size.map(|s| s * (1.0 + 0.1 * unit.sample(&mut rng)).max(0.3)),
-                        rotation: yaw_quat(yaw + 0.1 * unit.sample(&mut rng)),
-                        velocity: [vel[0] + 0.6 * unit.sample(&mut rng), vel[1] + 0.6 * unit.sample(&mut rng)],
-                        class,
-                        score,
-                        attribute: o.attribute,
-                    },
-                    id: cam_id,
-                });
-            }
+        let inst_anns = observe_object(&mut draw, o, instances.len(), &ego, &ts, &mut samples, &mut cam_next_id);
+        if let Some(instance) = link_instance(&mut draw, o, &inst_anns, &mut samples) {
+            instances.push(instance);
         }
-        if inst_anns.is_empty() {
+    }
+    add_false_positives(&mut draw, &ego, &mut samples);
+    SynthScene { token: scene_token, name: format!("synth-{k:04}"), samples, instances }
+}
+
+/// The scene's random stream, its unit normal and the configuration, handed to each stage.
+struct Draw<'a> {
+    rng: &'a mut ChaCha8Rng,
+    unit: &'a Normal<f64>,
+    cfg: &'a SynthConfig,
+}
+
+impl Draw<'_> {
+    fn normal(&mut self) -> f64 {
+        self.unit.sample(&mut *self.rng)
+    }
+}
+
+/// Timestamps: 2 Hz key frames with a few ms of jitter, scenes far apart.
+fn timestamps(rng: &mut ChaCha8Rng, k: usize, n: usize) -> Vec<i64> {
+    let t_start: i64 = 1_533_000_000_000_000 + (k as i64) * 3_600_000_000;
+    let mut ts = Vec::with_capacity(n);
+    let mut t = t_start;
+    for i in 0..n {
+        if i > 0 {
+            t += 500_000 + rng.gen_range(-3_000..=3_000);
+        }
+        ts.push(t);
+    }
+    ts
+}
+
+/// Ego: a smooth drive, sometimes stopped.
+fn drive(rng: &mut ChaCha8Rng, ts: &[i64]) -> Ego {
+    let n = ts.len();
+    let mut ego = Ego { pos: Vec::with_capacity(n), yaw: Vec::with_capacity(n), vel: Vec::with_capacity(n) };
+    let mut p = [rng.gen_range(300.0..2000.0), rng.gen_range(300.0..2000.0)];
+    let mut yaw: f64 = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+    let speed = if rng.gen_bool(0.15) { 0.0 } else { rng.gen_range(3.0..12.0) };
+    let yaw_rate = rng.gen_range(-0.05..0.05);
+    for i in 0..n {
+        if i > 0 {
+            let dt = (ts[i] - ts[i - 1]) as f64 * 1e-6;
+            yaw += yaw_rate * dt;
+            p = [p[0] + speed * yaw.cos() * dt, p[1] + speed * yaw.sin() * dt];
+        }
+        ego.pos.push(p);
+        ego.yaw.push(yaw);
+        ego.vel.push([speed * yaw.cos(), speed * yaw.sin()]);
+    }
+    ego
+}
+
+/// One object over its lifetime: an annotation per frame in range, with its LIDAR detection
+/// and camera box when the sensors see it. Returns the (sample, annotation index) pairs.
+fn observe_object(
+    d: &mut Draw,
+    o: &ObjSpec,
+    inst: usize,
+    ego: &Ego,
+    ts: &[i64],
+    samples: &mut [Sample],
+    cam_next_id: &mut u64,
+) -> Vec<(usize, usize)> {
+    let mut inst_anns: Vec<(usize, usize)> = Vec::new();
+    let mut cam_id = 0u64;
+    let states = trajectory(o, ego, ts);
+    for i in o.t0..o.t1 {
+        let (pos, yaw, vel) = states[i - o.t0];
+        let dist = ((pos[0] - ego.pos[i][0]).powi(2) + (pos[1] - ego.pos[i][1]).powi(2)).sqrt();
+        if dist > ANN_RANGE {
             continue;
         }
-        for w in 0..inst_anns.len() {
-            let (si, ai) = inst_anns[w];
-            if w > 0 {
-                let (ps, pa) = inst_anns[w - 1];
-                samples[si].anns[ai].prev = samples[ps].anns[pa].token.clone();
+        let ann = annotation(d, o, inst, [pos[0], pos[1], o.z], yaw, dist);
+        let pts = ann.num_lidar_pts;
+        inst_anns.push((i, samples[i].anns.len()));
+        samples[i].anns.push(ann);
+        let Kind::Class(class) = o.kind else { continue };
+        let occluded = i >= o.gap.0 && i < o.gap.1;
+        lidar_detections(d, o, class, (pos, yaw, vel), dist, pts, occluded, &mut samples[i].dets);
+        // Camera tracklet: tracking classes only, larger depth noise, lower scores, ID switches.
+        if class.is_tracking() && dist < 60.0 && !d.rng.gen_bool((0.25 + dist / 200.0).min(0.95)) {
+            if cam_id == 0 || d.rng.gen_bool(0.03) {
+                cam_id = *cam_next_id;
+                *cam_next_id += 1;
             }
-            if w + 1 < inst_anns.len() {
-                let (ns, na) = inst_anns[w + 1];
-                samples[si].anns[ai].next = samples[ns].anns[na].token.clone();
-            }
+            let det = camera_box(d, o, class, (pos, yaw, vel), ego.pos[i], dist);
+            samples[i].cams.push(Cam { det, id: cam_id });
         }
-        let (fs, fa) = inst_anns[0];
-        let (ls, la) = *inst_anns.last().expect("non-empty");
-        instances.push(Instance {
-            token: token(&mut rng),
-            category: o.category,
-            first_ann: samples[fs].anns[fa].token.clone(),
-            last_ann: samples[ls].anns[la].token.clone(),
-            n_anns: inst_anns.len(),
-        });
     }
+    inst_anns
+}
 
-    // False positives: isolated low-score boxes, and a few ghosts that persist for some frames.
-    let fp_dist = Poisson::new(cfg.false_positives.max(1e-9)).expect("valid rate");
+/// The GT annotation of an object at distance `dist` from the ego.
+fn annotation(d: &mut Draw, o: &ObjSpec, inst: usize, translation: [f64; 3], yaw: f64, dist: f64) -> Ann {
+    let pts = if o.zero_points {
+        0
+    } else {
+        let area = o.size[0] * o.size[1] + o.size[1] * o.size[2];
+        ((area * 4000.0) / (1.0 + dist * dist * 0.8)).floor() as i64 + d.rng.gen_range(0..3)
+    };
+    Ann {
+        token: token(d.rng),
+        instance: inst,
+        translation,
+        size: o.size,
+        rotation: yaw_quat(yaw),
+        num_lidar_pts: pts,
+        num_radar_pts: if matches!(o.kind, Kind::Class(Class::Car | Class::Truck | Class::Bus)) && pts > 0 {
+            d.rng.gen_range(0..4)
+        } else {
+            0
+        },
+        prev: String::new(),
+        next: String::new(),
+    }
+}
+
+/// The LIDAR detection of an object (and sometimes a weaker duplicate): misses grow with range
+/// and with few points.
+#[allow(clippy::too_many_arguments)]
+fn lidar_detections(
+    d: &mut Draw,
+    o: &ObjSpec,
+    class: Class,
+    (pos, yaw, vel): ([f64; 2], f64, [f64; 2]),
+    dist: f64,
+    pts: i64,
+    occluded: bool,
+    out: &mut Vec<Det>,
+) {
+    let cfg = d.cfg;
+    let p_miss = (cfg.miss_rate + dist / 400.0 + if pts < 5 { 0.5 } else { 0.0 }).min(0.98);
+    if occluded || d.rng.gen_bool(p_miss) {
+        return;
+    }
+    let sigma = cfg.lidar_noise * (0.05 + 0.008 * dist);
+    let q = (1.0 - dist / 90.0).clamp(0.05, 1.0);
+    let score = sigmoid(2.8 * q - 0.6 + 0.8 * d.normal());
+    let det_class = if d.rng.gen_bool(0.02) { confuse(class, d.rng) } else { class };
+    let det = Det {
+        translation: [
+            pos[0] + sigma * d.normal(),
+            pos[1] + sigma * d.normal(),
+            o.z + 0.1 * cfg.lidar_noise * d.normal(),
+        ],
+        size: o.size.map(|s| s * (1.0 + 0.05 * d.normal()).max(0.3)),
+        rotation: yaw_quat(yaw + 0.05 * cfg.lidar_noise * d.normal()),
+        velocity: [vel[0] + cfg.lidar_noise * 0.3 * d.normal(), vel[1] + cfg.lidar_noise * 0.3 * d.normal()],
+        class: det_class,
+        score,
+        attribute: o.attribute,
+    };
+    // Duplicates: a second, weaker box close by.
+    if d.rng.gen_bool(0.03) {
+        let mut dup = det.clone();
+        dup.translation[0] += 0.3 * d.normal();
+        dup.translation[1] += 0.3 * d.normal();
+        dup.score = (det.score * 0.4).min(0.3);
+        out.push(dup);
+    }
+    out.push(det);
+}
+
+/// The camera's box of an object: noise mostly along the viewing ray (depth), lower scores.
+fn camera_box(
+    d: &mut Draw,
+    o: &ObjSpec,
+    class: Class,
+    (pos, yaw, vel): ([f64; 2], f64, [f64; 2]),
+    ego: [f64; 2],
+    dist: f64,
+) -> Det {
+    let cfg = d.cfg;
+    let ray = [(pos[0] - ego[0]) / dist.max(1e-6), (pos[1] - ego[1]) / dist.max(1e-6)];
+    let depth = cfg.camera_noise * (0.2 + 0.04 * dist) * d.normal();
+    let lat = cfg.camera_noise * 0.15 * d.normal();
+    let score = sigmoid(1.6 * (1.0 - dist / 60.0) - 0.7 + 0.7 * d.normal());
+    Det {
+        translation: [pos[0] + ray[0] * depth - ray[1] * lat, pos[1] + ray[1] * depth + ray[0] * lat, o.z],
+        size: o.size.map(|s| s * (1.0 + 0.1 * d.normal()).max(0.3)),
+        rotation: yaw_quat(yaw + 0.1 * d.normal()),
+        velocity: [vel[0] + 0.6 * d.normal(), vel[1] + 0.6 * d.normal()],
+        class,
+        score,
+        attribute: o.attribute,
+    }
+}
+
+/// Links an object's annotations (prev/next) and makes its instance; None when it was never
+/// annotated.
+fn link_instance(d: &mut Draw, o: &ObjSpec, inst_anns: &[(usize, usize)], samples: &mut [Sample]) -> Option<Instance> {
+    if inst_anns.is_empty() {
+        return None;
+    }
+    for w in 0..inst_anns.len() {
+        let (si, ai) = inst_anns[w];
+        if w > 0 {
+            let (ps, pa) = inst_anns[w - 1];
+            samples[si].anns[ai].prev = samples[ps].anns[pa].token.clone();
+        }
+        if w + 1 < inst_anns.len() {
+            let (ns, na) = inst_anns[w + 1];
+            samples[si].anns[ai].next = samples[ns].anns[na].token.clone();
+        }
+    }
+    let (fs, fa) = inst_anns[0];
+    let (ls, la) = *inst_anns.last().expect("non-empty");
+    Some(Instance {
+        token: token(d.rng),
+        category: o.category,
+        first_ann: samples[fs].anns[fa].token.clone(),
+        last_ann: samples[ls].anns[la].token.clone(),
+        n_anns: inst_anns.len(),
+    })
+}
+
+/// False positives: isolated low-score boxes, and a few ghosts that persist for some frames;
+/// then each frame's boxes are shuffled (detectors emit them in no particular object order).
+fn add_false_positives(d: &mut Draw, ego: &Ego, samples: &mut [Sample]) {
+    let fp_dist = Poisson::new(d.cfg.false_positives.max(1e-9)).expect("valid rate");
     let mut ghosts: Vec<(Det, usize)> = Vec::new();
     for (i, s) in samples.iter_mut().enumerate() {
-        let n_fp = if cfg.false_positives > 0.0 { fp_dist.sample(&mut rng) as usize } else { 0 };
+        let n_fp = if d.cfg.false_positives > 0.0 { fp_dist.sample(&mut *d.rng) as usize } else { 0 };
         for _ in 0..n_fp {
-            let fp = random_fp(&mut rng, &ego, i, &unit);
-            if rng.gen_bool(0.1) {
-                ghosts.push((fp.clone(), rng.gen_range(2..5)));
+            let fp = random_fp(d.rng, ego, i, d.unit);
+            if d.rng.gen_bool(0.1) {
+                ghosts.push((fp.clone(), d.rng.gen_range(2..5)));
             }
             s.dets.push(fp);
         }
         for (g, left) in ghosts.iter_mut() {
             if *left > 0 {
                 let mut b = g.clone();
-                b.translation[0] += 0.2 * unit.sample(&mut rng);
-                b.translation[1] += 0.2 * unit.sample(&mut rng);
+                b.translation[0] += 0.2 * d.normal();
+                b.translation[1] += 0.2 * d.normal();
                 s.dets.push(b);
                 *left -= 1;
             }
         }
         ghosts.retain(|(_, l)| *l > 0);
-        // Detectors emit boxes in no particular object order.
-        shuffle(&mut s.dets, &mut rng);
+        shuffle(&mut s.dets, d.rng);
     }
-
-    SynthScene { token: scene_token, name: format!("synth-{k:04}"), samples, instances }
 }
 
 fn sigmoid(x: f64) -> f64 {

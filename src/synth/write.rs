@@ -114,29 +114,56 @@ fn det_out<'a>(tok: &'a str, d: &'a Det, cam_id: Option<u64>) -> DetOut<'a> {
 /// Generates and writes a dataset into `dir`.
 pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     let scenes: Vec<SynthScene> = (0..cfg.scenes).into_par_iter().map(|k| generate_scene(cfg, k)).collect();
-    let mut grng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5EED_CB30_7000_0001);
-    let g = Globals {
-        log: token(&mut grng),
-        map: token(&mut grng),
-        sensor: token(&mut grng),
-        calib: token(&mut grng),
-        categories: CATEGORIES.iter().map(|_| token(&mut grng)).collect(),
-    };
-    let cat_token = |name: &str| -> &str {
-        let k = CATEGORIES.iter().position(|c| *c == name).expect("generator uses known categories");
-        &g.categories[k]
-    };
+    let g = Globals::new(cfg.seed);
     let tdir = dir.join(&cfg.version);
     std::fs::create_dir_all(&tdir).map_err(|e| crate::data::Error::io(&tdir, e))?;
     let mdir = dir.join("maps");
     std::fs::create_dir_all(&mdir).map_err(|e| crate::data::Error::io(&mdir, e))?;
     write_atomic(&mdir.join("synthetic.png"), |w| w.write_all(&PLACEHOLDER_PNG))?;
+    write_static_tables(&tdir, &g)?;
+    write_scene_tables(&tdir, &scenes, &g)?;
+    let names: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
+    write_atomic(&tdir.join("splits.json"), |w| {
+        serde_json::to_writer(&mut *w, &serde_json::json!({ cfg.split.clone(): names }))?;
+        w.write_all(b"\n")
+    })?;
+    write_large_files(dir, &tdir, &scenes)?;
+    write_frames_and_info(dir, cfg, &scenes, names)?;
+    Ok(Summary {
+        scenes: scenes.len(),
+        frames: scenes.iter().map(|s| s.samples.len()).sum(),
+        annotations: scenes.iter().flat_map(|s| &s.samples).map(|x| x.anns.len()).sum(),
+        detections: scenes.iter().flat_map(|s| &s.samples).map(|x| x.dets.len()).sum(),
+        camera_boxes: scenes.iter().flat_map(|s| &s.samples).map(|x| x.cams.len()).sum(),
+    })
+}
 
+impl Globals {
+    /// The tokens every scene shares, from their own seeded stream.
+    fn new(seed: u64) -> Globals {
+        let mut grng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_CB30_7000_0001);
+        Globals {
+            log: token(&mut grng),
+            map: token(&mut grng),
+            sensor: token(&mut grng),
+            calib: token(&mut grng),
+            categories: CATEGORIES.iter().map(|_| token(&mut grng)).collect(),
+        }
+    }
+
+    fn category(&self, name: &str) -> &str {
+        let k = CATEGORIES.iter().position(|c| *c == name).expect("generator uses known categories");
+        &self.categories[k]
+    }
+}
+
+/// The tables that do not depend on the scenes: categories, the sensor, the log and the map.
+fn write_static_tables(tdir: &Path, g: &Globals) -> Result<()> {
     use serde_json::json;
-    write_table(&tdir, "attribute", std::iter::empty::<()>())?;
-    write_table(&tdir, "visibility", std::iter::empty::<()>())?;
+    write_table(tdir, "attribute", std::iter::empty::<()>())?;
+    write_table(tdir, "visibility", std::iter::empty::<()>())?;
     write_table(
-        &tdir,
+        tdir,
         "category",
         CATEGORIES
             .iter()
@@ -144,33 +171,39 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
             .map(|(i, c)| json!({"token": g.categories[i], "name": c, "description": "synthetic", "index": i})),
     )?;
     write_table(
-        &tdir,
+        tdir,
         "sensor",
         std::iter::once(json!({"token": g.sensor, "channel": "LIDAR_TOP", "modality": "lidar"})),
     )?;
     write_table(
-        &tdir,
+        tdir,
         "calibrated_sensor",
         std::iter::once(
             json!({"token": g.calib, "sensor_token": g.sensor, "translation": [0.94, 0.0, 1.84], "rotation": [1.0, 0.0, 0.0, 0.0], "camera_intrinsic": []}),
         ),
     )?;
     write_table(
-        &tdir,
+        tdir,
         "log",
         std::iter::once(
             json!({"token": g.log, "logfile": "synthetic-log", "vehicle": "synth", "date_captured": "2018-08-01", "location": "synthetic"}),
         ),
     )?;
     write_table(
-        &tdir,
+        tdir,
         "map",
         std::iter::once(
             json!({"token": g.map, "log_tokens": [g.log], "category": "semantic_prior", "filename": "maps/synthetic.png"}),
         ),
     )?;
+    Ok(())
+}
+
+/// The per-scene tables: scenes, samples, sample data, ego poses and instances.
+fn write_scene_tables(tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result<()> {
+    use serde_json::json;
     write_table(
-        &tdir,
+        tdir,
         "scene",
         scenes.iter().map(|s| {
             json!({"token": s.token, "log_token": g.log, "nbr_samples": s.samples.len(),
@@ -182,7 +215,7 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
         (if i > 0 { f(i - 1) } else { String::new() }, if i + 1 < s.samples.len() { f(i + 1) } else { String::new() })
     };
     write_table(
-        &tdir,
+        tdir,
         "sample",
         scenes.iter().flat_map(|s| {
             s.samples.iter().enumerate().map(move |(i, x)| {
@@ -193,7 +226,7 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     )?;
     let calib = g.calib.as_str();
     write_table(
-        &tdir,
+        tdir,
         "sample_data",
         scenes.iter().flat_map(|s| {
             s.samples.iter().enumerate().map(move |(i, x)| {
@@ -205,7 +238,7 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
         }),
     )?;
     write_table(
-        &tdir,
+        tdir,
         "ego_pose",
         scenes.iter().flat_map(|s| {
             s.samples.iter().map(|x| {
@@ -215,40 +248,40 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
         }),
     )?;
     write_table(
-        &tdir,
+        tdir,
         "instance",
         scenes.iter().flat_map(|s| {
             s.instances.iter().map(|i| {
-                json!({"token": i.token, "category_token": cat_token(i.category), "nbr_annotations": i.n_anns,
+                json!({"token": i.token, "category_token": g.category(i.category), "nbr_annotations": i.n_anns,
                     "first_annotation_token": i.first_ann, "last_annotation_token": i.last_ann})
             })
         }),
     )?;
-    #[derive(Serialize)]
-    struct AnnOut<'a> {
-        token: &'a str,
-        sample_token: &'a str,
-        instance_token: &'a str,
-        attribute_tokens: [(); 0],
-        translation: [f64; 3],
-        size: [f64; 3],
-        rotation: [f64; 4],
-        prev: &'a str,
-        next: &'a str,
-        num_lidar_pts: i64,
-        num_radar_pts: i64,
-    }
-    let names: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
-    write_atomic(&tdir.join("splits.json"), |w| {
-        serde_json::to_writer(&mut *w, &json!({ cfg.split.clone(): names }))?;
-        w.write_all(b"\n")
-    })?;
+    Ok(())
+}
 
+#[derive(Serialize)]
+struct AnnOut<'a> {
+    token: &'a str,
+    sample_token: &'a str,
+    instance_token: &'a str,
+    attribute_tokens: [(); 0],
+    translation: [f64; 3],
+    size: [f64; 3],
+    rotation: [f64; 4],
+    prev: &'a str,
+    next: &'a str,
+    num_lidar_pts: i64,
+    num_radar_pts: i64,
+}
+
+/// The three large files (annotations, detections, camera tracklets), written concurrently.
+fn write_large_files(dir: &Path, tdir: &Path, scenes: &[SynthScene]) -> Result<()> {
     // The three large files are independent: write them concurrently.
     let (r_ann, (r_det, r_cam)) = rayon::join(
         || -> Result<()> {
             write_table(
-                &tdir,
+                tdir,
                 "sample_annotation",
                 scenes.iter().flat_map(|s| {
                     s.samples.iter().flat_map(move |x| {
@@ -311,10 +344,16 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     r_ann?;
     r_det?;
     r_cam?;
+    Ok(())
+}
+
+/// The frames file and `synth_info.json`.
+fn write_frames_and_info(dir: &Path, cfg: &SynthConfig, scenes: &[SynthScene], names: Vec<&str>) -> Result<()> {
+    use serde_json::json;
     write_atomic(&dir.join("frames.json"), |w| {
         w.write_all(b"{\"frames\": [")?;
         let mut first_item = true;
-        for s in &scenes {
+        for s in scenes {
             for (i, x) in s.samples.iter().enumerate() {
                 if !first_item {
                     w.write_all(b", ")?;
@@ -331,22 +370,10 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     write_atomic(&dir.join("synth_info.json"), |w| {
         serde_json::to_writer_pretty(
             &mut *w,
-            &Info {
-                version: &cfg.version,
-                split: &cfg.split,
-                eval_set: &cfg.split,
-                scenes: names.clone(),
-                generator: cfg,
-            },
+            &Info { version: &cfg.version, split: &cfg.split, eval_set: &cfg.split, scenes: names, generator: cfg },
         )?;
         w.write_all(b"\n")
     })?;
 
-    Ok(Summary {
-        scenes: scenes.len(),
-        frames: scenes.iter().map(|s| s.samples.len()).sum(),
-        annotations: scenes.iter().flat_map(|s| &s.samples).map(|x| x.anns.len()).sum(),
-        detections: scenes.iter().flat_map(|s| &s.samples).map(|x| x.dets.len()).sum(),
-        camera_boxes: scenes.iter().flat_map(|s| &s.samples).map(|x| x.cams.len()).sum(),
-    })
+    Ok(())
 }

@@ -332,7 +332,7 @@ mod tests {
         let up = param("update").unwrap();
         assert_eq!(up.parse_list("all").unwrap().len(), 5);
         assert!(up.parse("mul").unwrap_err().contains("parallel-addition"));
-        assert!(param("min-hits").unwrap().parse_list("0:2.5:1").is_err());
+        assert!(param("min-hits").unwrap().parse_list("0:2:0.5").unwrap_err().contains("whole number"));
     }
 
     #[test]
