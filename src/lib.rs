@@ -3,6 +3,9 @@
 //!
 //! Data flows one way: sources (`data`, `synth`) → the pure tracker core (`tracker`) → sinks
 //! (writers, evaluation, recordings). The core does no I/O.
+//!
+//! Comments cite the reference behaviour in docs/spec/ ("spec §5.4", "quirk Q4"): src/eval/ cites
+//! nuscenes-eval.md, everything else tracker.md (docs/spec/README.md; tests/spec_citations.rs).
 
 pub mod assignment;
 pub mod cli;

@@ -208,7 +208,7 @@ pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<Spli
         }
         frames.push(FrameMeta {
             token: s.token.clone(),
-            // Per frame µs → s as the reference converts (spec §14.5).
+            // Per frame µs → s as the reference converts (tracker spec §14.5).
             timestamp: (s.timestamp as f64) * 1e-6,
             first,
             scene: Some(scene.name.clone()),

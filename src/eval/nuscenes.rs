@@ -1,6 +1,6 @@
 //! nuScenes tracking evaluation, identical to the official devkit 1.2.0 (`tracking_nips_2019`).
-//! The algorithm and its numerics follow the project's evaluation specification section by
-//! section (§ numbers below).
+//! The algorithm and its numerics follow the evaluation spec (docs/spec/nuscenes-eval.md) section
+//! by section (§ numbers below).
 
 use std::collections::HashMap;
 
