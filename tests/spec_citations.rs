@@ -274,7 +274,12 @@ fn every_citation_in_src_resolves_in_docs_spec() {
     }
     // The scanner must find the citations there are (about 80 when this test was written).
     assert!(checked >= 40, "only {checked} citations found in src/: is the scanner broken?");
-    assert!(failures.is_empty(), "{} citation(s) in src/ do not resolve in docs/spec/:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} citation(s) in src/ do not resolve in docs/spec/:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -336,9 +341,83 @@ fn ranges_lists_labels_and_paper_sections_are_read() {
     assert_eq!(cites("// paper §III-D, its §V (§ numbers)"), vec![]);
     assert_eq!(
         cites("// ID defects D2–D4 (spec §12 D4), 3-D, Q8."),
-        vec![t("12"), Cite::Label("D2".into()), Cite::Label("D4".into()), Cite::Label("D4".into()), Cite::Label("Q8".into())]
+        vec![
+            t("12"),
+            Cite::Label("D2".into()),
+            Cite::Label("D4".into()),
+            Cite::Label("D4".into()),
+            Cite::Label("Q8".into())
+        ]
     );
     // Outside a comment a "Q1" is code, not a citation.
     assert_eq!(cites("let D2 = 1;"), vec![]);
     assert!(citations("// §x", "", Spec::Tracker, false)[0].is_err());
+}
+
+/// GitHub's anchor of a heading: lower case, spaces to hyphens, punctuation dropped.
+fn slug(heading: &str) -> String {
+    let text = heading.trim_start_matches('#').trim().to_lowercase();
+    text.chars()
+        .filter_map(|c| if c == ' ' { Some('-') } else { (c.is_alphanumeric() || "-_".contains(c)).then_some(c) })
+        .collect()
+}
+
+/// The anchors a link can name in a spec file: heading slugs and `<a id="…">`.
+fn link_targets(text: &str) -> BTreeSet<String> {
+    let mut ids: BTreeSet<String> = text.lines().filter(|l| l.starts_with('#')).map(slug).collect();
+    for (i, _) in text.match_indices("<a id=\"") {
+        let rest = &text[i + 7..];
+        ids.insert(rest[..rest.find('"').unwrap()].to_string());
+    }
+    ids
+}
+
+fn markdown_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            markdown_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "md") {
+            out.push(path);
+        }
+    }
+}
+
+#[test]
+fn links_into_docs_spec_resolve() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let spec_dir = spec_dir();
+    let mut pages = vec![root.join("README.md")];
+    markdown_files(&root.join("docs"), &mut pages);
+    let mut failures = Vec::new();
+    let mut links = 0;
+    for page in &pages {
+        let text = fs::read_to_string(page).unwrap();
+        for (i, _) in text.match_indices("](") {
+            let target = &text[i + 2..];
+            let Some(end) = target.find(')') else { continue };
+            let (file, anchor) = target[..end].split_once('#').unwrap_or((&target[..end], ""));
+            if file.contains("://") || file.is_empty() {
+                continue;
+            }
+            let path = page.parent().unwrap().join(file);
+            let in_spec = path.parent().and_then(|p| p.canonicalize().ok()) == spec_dir.canonicalize().ok()
+                || path.canonicalize().ok() == spec_dir.canonicalize().ok();
+            if !in_spec {
+                continue;
+            }
+            links += 1;
+            let line = text[..i].lines().count();
+            let page = page.strip_prefix(root).unwrap().display();
+            match fs::read_to_string(&path) {
+                Err(_) => failures.push(format!("{page}:{line}: {file} does not exist")),
+                Ok(t) if !anchor.is_empty() && !link_targets(&t).contains(anchor) => {
+                    failures.push(format!("{page}:{line}: {file} has no anchor #{anchor}"))
+                }
+                Ok(_) => {}
+            }
+        }
+    }
+    assert!(links >= 5, "only {links} links into docs/spec/ found");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
