@@ -198,7 +198,8 @@ struct Specs {
 
 impl Specs {
     fn load() -> Specs {
-        let read = |s: Spec| fs::read_to_string(spec_dir().join(s.file())).expect(s.file());
+        let read =
+            |s: Spec| fs::read_to_string(spec_dir().join(s.file())).unwrap_or_else(|e| panic!("{}: {e}", s.file()));
         Specs { tracker: anchors(&read(Spec::Tracker)), eval: anchors(&read(Spec::Eval)) }
     }
 
