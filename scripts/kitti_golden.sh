@@ -41,8 +41,8 @@ if [ -n "${CBMOT_SHARED_DATA:-}" ]; then
   kitti="$CBMOT_SHARED_DATA/kitti"
   cbmot="$repo/target/release/cbmot"
   # The runs tests/kitti_eval.rs tracks again (keep the flags in step with KITTI_RUNS there).
-  "$cbmot" track -q --kitti "$kitti" --score-transform sigmoid --preset ab3dmot --kitti-out "$work/trk/ab3dmot"
-  "$cbmot" track -q --kitti "$kitti" --score-transform sigmoid --preset ab3dmot --score-decay 0.1 \
+  "$cbmot" track -q --kitti "$kitti" --preset ab3dmot --kitti-out "$work/trk/ab3dmot"
+  "$cbmot" track -q --kitti "$kitti" --preset ab3dmot --score-transform sigmoid --lifecycle both --score-decay 0.1 \
     --update multiplication --max-age 40 --kitti-out "$work/trk/confidence"
   for r in ab3dmot confidence; do
     case_ "val-$r" "$kitti/label_02" "$kitti/evaluate_tracking.seqmap.val" "$work/trk/$r"

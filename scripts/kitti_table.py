@@ -1,17 +1,17 @@
 #!/usr/bin/env python3
-"""The KITTI val-split table: AB3DMOT-style count-based tracking against the confidence-based
-tracker with each score update function, on the PointRCNN detections, evaluated with cbmot's port
-of AB3DMOT's KITTI 3D MOT evaluation. Each row is one `cbmot track --kitti ... --eval` process,
-timed whole (tracking + evaluation at three IoU thresholds).
+"""The KITTI val-split table: AB3DMOT exact (`--preset ab3dmot`, its rows are AB3DMOT's own),
+score refinement on top of it with the paper's untuned values under several score maps, and
+score refinement tuned on the train split (`cbmot sweep --kitti --kitti-split train`), reported
+on val once. Each row is one `cbmot track --kitti ... --eval` process, timed whole.
 
 usage: python3 scripts/kitti_table.py [--kitti ../shared/data/kitti] [--out docs/kitti-table.md]
-                                      [--score-decay 0.2] [--decays 0.05,0.1,0.2,0.3]
 Needs a release build (cargo build --release).
 """
 import argparse
 import datetime
 import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -20,13 +20,16 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "target", "release", "cbmot")
 CLASSES = ["car", "pedestrian", "cyclist"]
-UPDATES = ["overwrite", "addition", "max", "multiplication", "parallel-addition"]
+REFINE = "--lifecycle both --score-decay 0.2 --max-age 40 --update multiplication"
+# The sweep on train: score decay, max age, update function and the score map.
+SWEEP = ("--score-decay 0.05:0.5:0.05 --max-age 10,20,40 --update multiplication,parallel-addition,max,addition "
+         "--lifecycle both")
 
 
 def run(kitti, flags):
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [BIN, "track", "-q", "--kitti", kitti, "--score-transform", "sigmoid", "--preset", "ab3dmot", *flags,
-               "--kitti-out", os.path.join(tmp, "out"), "--eval", "--json"]
+        cmd = [BIN, "track", "-q", "--kitti", kitti, *shlex.split(flags), "--kitti-out", os.path.join(tmp, "out"),
+               "--eval", "--json", "--iou-thresholds", "0.25,0.5"]
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True)
         secs = time.perf_counter() - t0
@@ -36,46 +39,63 @@ def run(kitti, flags):
     return {(r["class"], r["iou_threshold"]): r for r in res}, secs
 
 
+def tune(kitti, maps):
+    """The best sweep point on train over the score maps; returns (flags, objective, seconds)."""
+    best = None
+    for m in maps:
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [BIN, "sweep", "-q", "--kitti", kitti, "--kitti-split", "train", "--preset", "ab3dmot",
+                   *shlex.split(m), *shlex.split(SWEEP), "--out", tmp]
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, capture_output=True, text=True)
+            secs = time.perf_counter() - t0
+        if p.returncode != 0:
+            sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr}")
+        head, command = p.stdout.strip().splitlines()[-2:]
+        value = float(head.split(":")[1].split()[1])
+        flags = command.split("--preset ab3dmot", 1)[1].replace(" --eval", "").strip()
+        print(f"sweep on train with {m}: {head} ({secs:.1f} s)", file=sys.stderr)
+        if best is None or value > best[1]:
+            best = (f"--preset ab3dmot {m} {flags}", value, secs, m)
+    return best
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--kitti", default=os.path.join(ROOT, "..", "shared", "data", "kitti"))
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "kitti-table.md"))
-    ap.add_argument("--score-decay", default="0.2")
-    ap.add_argument("--decays", default="0.05,0.1,0.2,0.3")
     a = ap.parse_args()
-    conf = ["--score-decay", a.score_decay, "--max-age", "40"]
-    rows = [("count-based (AB3DMOT-style)", "--preset ab3dmot", [])]
-    rows += [(f"confidence, {u}", f"--preset ab3dmot --score-decay {a.score_decay} --max-age 40 --update {u}",
-              conf + ["--update", u]) for u in UPDATES]
-    decay_rows = [(f"confidence, multiplication, decay {d}", ["--score-decay", d, "--max-age", "40", "--update",
-                                                              "multiplication"]) for d in a.decays.split(",")]
+    kitti = os.path.abspath(a.kitti)
+    qmap = os.path.join(tempfile.mkdtemp(), "pointrcnn-train.json")
+    subprocess.run([BIN, "score-map", "--kitti", kitti, "--kitti-split", "train", "--out", qmap], check=True,
+                   capture_output=True)
+    maps = [("sigmoid", "--score-transform sigmoid"), ("sigmoid:4", "--score-transform sigmoid:4"),
+            ("quantile map (train)", f"--score-map {qmap}")]
+    rows = [("AB3DMOT exact", "--preset ab3dmot")]
+    rows += [(f"+ score refinement, {n}, untuned", f"--preset ab3dmot {m} {REFINE}") for n, m in maps]
+    # Tuned over the two maps that keep confident scores apart (the plain sigmoid squeezes them).
+    tuned, tv, tsecs, tmap = tune(kitti, [m for _, m in maps[1:]])
+    rows.append(("+ score refinement, tuned on train", tuned))
     results = []
-    for name, shown, flags in rows:
-        r, secs = run(a.kitti, flags)
-        results.append((name, shown, r, secs))
+    for name, flags in rows:
+        r, secs = run(kitti, flags)
+        results.append((name, flags, r, secs))
         print(f"{name}: {secs:.2f} s", file=sys.stderr)
-    decays = []
-    for name, flags in decay_rows:
-        r, secs = run(a.kitti, flags)
-        decays.append((name, r, secs))
 
-    L = []
-    L.append("# KITTI val split: count-based vs confidence-based")
+    L = ["# KITTI val split: AB3DMOT and score refinement on top of it", ""]
+    L.append(f"Generated by `python3 scripts/kitti_table.py` on {datetime.date.today().isoformat()}: every row is "
+             "one `cbmot track --kitti ../shared/data/kitti <flags> --eval` process on the 11 validation sequences "
+             "(PointRCNN detections, no ego-motion compensation), evaluated with AB3DMOT's KITTI 3D MOT rules "
+             "(cross-checked against AB3DMOT's script by `tests/kitti_eval.rs`). The first row's result rows are "
+             "AB3DMOT's own (`tests/ab3dmot_exact.rs`). MOTA, IDS, FP and FN are at each class's best-MOTA score "
+             "threshold, as AB3DMOT reports them. Time: whole process, tracking and evaluation at two IoU "
+             "thresholds, on this 2-core machine.")
     L.append("")
-    L.append("Generated by `python3 scripts/kitti_table.py` (`just kitti-table`) on "
-             f"{datetime.date.today().isoformat()}: every row is one `cbmot track --kitti ../shared/data/kitti "
-             "--score-transform sigmoid <flags> --eval` process on the 11 validation sequences (PointRCNN "
-             "detections, no ego-motion compensation), evaluated with AB3DMOT's KITTI 3D MOT rules "
-             "(`cbmot eval --kitti`, cross-checked against AB3DMOT's script by `tests/kitti_eval.rs`). "
-             "MOTA, IDS, FP and FN are at each class's best-MOTA score threshold, as AB3DMOT reports them. "
-             "Time: whole process (tracking, writing, and the evaluation of 3 classes at 3 IoU thresholds), "
-             "on this 2-core machine.")
+    L.append(f"The tuned row is the best point of `cbmot sweep --kitti ../shared/data/kitti --kitti-split train "
+             f"--preset ab3dmot <score map> {SWEEP}` (objective: the mean sAMOTA of the three classes at IoU 0.25) "
+             f"with `--score-transform sigmoid:4` and with the quantile map, each sweep on the 10 train sequences; its train objective "
+             f"is {tv:.4f} ({tsecs:.1f} s for the sweep with `{tmap}`). It was run on val once, for this table.")
     L.append("")
-    L.append("## 3D IoU 0.25 (AB3DMOT's main setting)")
-    L.append("")
-    head = "| tracker | " + " | ".join(f"{c} sAMOTA | MOTA | IDS | FP | FN" for c in CLASSES) + " | time |"
-    L.append(head)
-    L.append("|" + "---|" * (1 + 5 * len(CLASSES) + 1))
 
     def cells(r, t):
         out = []
@@ -88,35 +108,20 @@ def main():
             out += [f"{x['samota']:.4f}", f"{b['mota']:.4f}", str(b["id_switches"]), str(b["fp"]), str(b["fn_"])]
         return out
 
-    for name, shown, r, secs in results:
-        L.append(f"| {name} | " + " | ".join(cells(r, 0.25)) + f" | {secs:.2f} s |")
+    for t in (0.25, 0.5):
+        L.append(f"## 3D IoU {t}")
+        L.append("")
+        L.append("| tracker | " + " | ".join(f"{c} sAMOTA | MOTA | IDS | FP | FN" for c in CLASSES) + " | mean sAMOTA | time |")
+        L.append("|" + "---|" * (1 + 5 * len(CLASSES) + 2))
+        for name, _, r, secs in results:
+            mean = sum(r[(c, t)]["samota"] for c in CLASSES if (c, t) in r) / len(CLASSES)
+            L.append(f"| {name} | " + " | ".join(cells(r, t)) + f" | {mean:.4f} | {secs:.2f} s |")
+        L.append("")
+    L.append("Flags per row, after `--kitti ../shared/data/kitti` (the quantile map is written by "
+             "`cbmot score-map --kitti ../shared/data/kitti --kitti-split train --out FILE`):")
     L.append("")
-    L.append("Flags per row, after `--kitti ../shared/data/kitti --score-transform sigmoid`:")
-    L.append("")
-    for name, shown, _, _ in results:
-        L.append(f"- {name}: `{shown}`")
-    L.append("")
-    L.append("## sAMOTA at 3D IoU 0.5 and 0.7")
-    L.append("")
-    L.append("| tracker | " + " | ".join(f"{c} @0.5 | {c} @0.7" for c in CLASSES) + " |")
-    L.append("|" + "---|" * (1 + 2 * len(CLASSES)))
-    for name, _, r, _ in results:
-        vals = []
-        for c in CLASSES:
-            for t in (0.5, 0.7):
-                x = r.get((c, t))
-                vals.append("–" if x is None else f"{x['samota']:.4f}")
-        L.append(f"| {name} | " + " | ".join(vals) + " |")
-    L.append("")
-    L.append("## Score decay (multiplication, IoU 0.25)")
-    L.append("")
-    L.append("The table above uses the paper's nuScenes decay (0.2, cbmot's preset) untuned. How sAMOTA moves "
-             "with the decay on the same split (chosen after the fact, so not a held-out result):")
-    L.append("")
-    L.append("| run | " + " | ".join(f"{c} sAMOTA" for c in CLASSES) + " | time |")
-    L.append("|" + "---|" * (2 + len(CLASSES)))
-    for name, r, secs in decays:
-        L.append(f"| {name} | " + " | ".join(f"{r[(c, 0.25)]['samota']:.4f}" for c in CLASSES) + f" | {secs:.2f} s |")
+    for name, flags, _, _ in results:
+        L.append(f"- {name}: `{flags.replace(qmap, 'pointrcnn-train.json')}`")
     L.append("")
     text = "\n".join(L)
     tmp = a.out + ".tmp"

@@ -16,6 +16,7 @@ pub mod fusion;
 pub mod geometry;
 pub mod plot;
 pub mod record;
+pub mod score_map;
 pub mod sweep;
 pub mod synth;
 pub mod tracker;

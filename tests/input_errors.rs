@@ -90,7 +90,7 @@ fn score_outside_unit_interval_and_sigmoid() {
     assert!(e.contains("dets.json: sample t0, record 0, field `detection_score`"), "{e}");
     assert!(e.contains("--score-transform sigmoid"), "{e}");
     let mut r = Run::new();
-    r.options.score_transform = ScoreTransform::Sigmoid;
+    r.options.score_transform = ScoreTransform::Sigmoid { temperature: 1.0 };
     let inp = r.load(FRAMES, &logits).unwrap();
     let s = inp.frames[0].detections[0].score;
     assert!((s - 1.0 / (1.0 + (-3.5f64).exp())).abs() < 1e-15);

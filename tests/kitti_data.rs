@@ -21,7 +21,7 @@ fn kitti_sequences_read_with_the_documented_counts() {
         ("0012", 78, 144, 0, 64, 105, 248, 81, 56),
         ("0013", 340, 55, 69, 929, 935, 1147, 2043, 921),
     ] {
-        let f = root.frames(&[seq.to_string()], ScoreTransform::Sigmoid).unwrap();
+        let f = root.frames(&[seq.to_string()], ScoreTransform::Sigmoid { temperature: 1.0 }).unwrap();
         assert_eq!(f.len(), frames, "{seq} frames");
         assert!(f[0].first && f[1..].iter().all(|x| !x.first));
         assert!((f[10].timestamp - 1.0).abs() < 1e-12, "10 Hz");

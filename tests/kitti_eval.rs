@@ -133,7 +133,20 @@ const KITTI_RUNS: [(&str, &[&str]); 2] = [
     ("val-ab3dmot", &["--preset", "ab3dmot"]),
     (
         "val-confidence",
-        &["--preset", "ab3dmot", "--score-decay", "0.1", "--update", "multiplication", "--max-age", "40"],
+        &[
+            "--preset",
+            "ab3dmot",
+            "--score-transform",
+            "sigmoid",
+            "--lifecycle",
+            "both",
+            "--score-decay",
+            "0.1",
+            "--update",
+            "multiplication",
+            "--max-age",
+            "40",
+        ],
     ),
 ];
 
@@ -155,7 +168,7 @@ fn val_split_runs_match_the_reference_evaluator() {
         let out = tmp.path().join(case);
         let evald = tmp.path().join(format!("{case}-eval"));
         let (o, e) = (out.to_str().unwrap(), evald.to_str().unwrap());
-        let mut args = vec!["track", "-q", "--kitti", kitti.to_str().unwrap(), "--score-transform", "sigmoid"];
+        let mut args = vec!["track", "-q", "--kitti", kitti.to_str().unwrap()];
         args.extend_from_slice(flags);
         args.extend_from_slice(&["--kitti-out", o, "--eval", "--json", "--eval-out", e]);
         cbmot(&args);

@@ -7,8 +7,9 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Arg, ArgMatches, Args};
 
 use crate::data::frames::MissingFrames;
-use crate::data::input::{FrameSource, InputSpec};
+use crate::data::input::{FrameSource, Input, InputSpec};
 use crate::data::results::{DetectionOptions, ScoreTransform};
+use crate::score_map::ScoreMap;
 use crate::tracker::config::{Choice, Preset, TrackerConfig};
 use crate::tracker::params::{Kind, Param, Value, PARAMS};
 
@@ -39,9 +40,14 @@ pub struct InputArgs {
     /// Detection results (nuScenes format). Default: <dataroot>/detections.json.
     #[arg(long, value_name = "FILE")]
     pub detections: Option<PathBuf>,
-    /// How to read detection scores: `sigmoid` for detectors that write logits.
-    #[arg(long, value_parser = choice::<ScoreTransform>(), default_value = "none")]
+    /// How to read detection scores: `none`, `sigmoid` for detectors that write logits, or
+    /// `sigmoid:T` with a temperature T > 0 (s = 1 / (1 + e^(−x/T))).
+    #[arg(long, default_value = "none", value_name = "none|sigmoid|sigmoid:T")]
     pub score_transform: ScoreTransform,
+    /// Map raw scores with a quantile map fitted by `cbmot score-map` (instead of
+    /// --score-transform): each score becomes its level among the fitting split's scores.
+    #[arg(long, value_name = "FILE")]
+    pub score_map: Option<PathBuf>,
     /// Skip (and count) boxes whose class is not one of the ten nuScenes detection classes.
     #[arg(long)]
     pub skip_unknown_classes: bool,
@@ -101,6 +107,33 @@ impl InputArgs {
         let (version, split) = self.version_split(&root)?;
         let detections = self.detections.clone().unwrap_or_else(|| root.join("detections.json"));
         Ok(InputSpec { detections, frames: FrameSource::NuScenes { dataroot: root, version, split }, options, missing })
+    }
+
+    /// The detector the scores come from: `--kitti-detector`, or the detection file's name.
+    pub fn detector(&self) -> Result<String> {
+        if self.kitti.is_some() {
+            return Ok(self.kitti_detector.clone());
+        }
+        let spec = self.spec()?;
+        Ok(spec.detections.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default())
+    }
+
+    /// Reads the input, with `--score-map` applied.
+    pub fn load(&self) -> Result<Input> {
+        let map = match &self.score_map {
+            Some(p) => {
+                if self.score_transform != ScoreTransform::None {
+                    bail!("--score-map maps the raw scores: it cannot be combined with --score-transform");
+                }
+                Some(ScoreMap::read(p, &self.detector()?).map_err(anyhow::Error::msg)?)
+            }
+            None => None,
+        };
+        let mut input = self.spec()?.load()?;
+        if let Some(m) = map {
+            m.apply(&mut input.frames).map_err(anyhow::Error::msg)?;
+        }
+        Ok(input)
     }
 
     /// Version and split, from the flags or the dataroot's synth_info.json.

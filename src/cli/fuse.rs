@@ -70,9 +70,8 @@ fn ablation(a: &FuseArgs) -> Result<()> {
     // The rows' fusion settings start from the flags (velocity gate, θ_f, profile).
     let base = t.fusion.config(Some(FusionRule::Confidence))?.expect("a default rule");
     let Some(root) = t.input.dataroot() else { bail!("--ablation needs ground truth: give --dataroot") };
-    let spec = t.input.spec()?;
     let (version, split) = t.input.version_split(&root)?;
-    let (input, gt) = rayon::join(|| spec.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
+    let (input, gt) = rayon::join(|| t.input.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
     let (frames, gt) = (input?.frames, gt?);
     let cams = t.fusion.load(&t.input, &frames)?;
     let study = Study::new(&frames, &gt, t.eval_opts.config());

@@ -5,6 +5,7 @@ pub mod compare;
 pub mod eval;
 pub mod fuse;
 pub mod replay;
+pub mod score_map;
 pub mod session;
 pub mod sweep;
 pub mod synth;
@@ -36,6 +37,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// The paper's ablation study: a grid over tracker hyperparameters, tracked and evaluated per point.
     Sweep(sweep::SweepArgs),
+    /// Fit a quantile score map on a split's raw detection scores (for `--score-map`).
+    ScoreMap(score_map::ScoreMapArgs),
     /// Generate a synthetic nuScenes-format dataroot with detections and camera tracklets.
     Synth(synth::SynthArgs),
 }
@@ -60,6 +63,7 @@ pub fn main() -> ExitCode {
         Command::Eval(a) => eval::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Fuse(a) => fuse::run(a),
+        Command::ScoreMap(a) => score_map::run(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -74,7 +74,7 @@ pub struct Session {
 impl Session {
     pub fn load(input: &InputArgs, crop: &CropArgs) -> Result<Session> {
         let spec = input.spec()?;
-        let mut frames = spec.load()?.frames;
+        let mut frames = input.load()?.frames;
         // Scene selection: keep whole scenes (tracking needs them from the start).
         let ranges = scene_ranges(&frames);
         let names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();

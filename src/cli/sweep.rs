@@ -28,9 +28,14 @@ pub struct SweepArgs {
     pub preset: Preset,
     #[command(flatten)]
     pub axes: AxisArgs,
-    /// The metric the best point maximises.
-    #[arg(long, value_parser = choice::<Objective>(), default_value = "amota")]
-    pub objective: Objective,
+    /// The metric the best point maximises: amota or mota (nuScenes, default amota); on KITTI
+    /// samota, amota or mota at IoU 0.25, of one class (`samota:car`) or the mean of the
+    /// evaluated classes (default `samota`).
+    #[arg(long, value_name = "METRIC[:CLASS]")]
+    pub objective: Option<String>,
+    /// With --kitti: the classes evaluated (and averaged by the objective).
+    #[arg(long, value_delimiter = ',', value_parser = choice::<crate::eval::kitti::EvalClass>(), default_value = "car,pedestrian,cyclist")]
+    pub kitti_classes: Vec<crate::eval::kitti::EvalClass>,
     /// After the grid, refine this hyperparameter around the best point (the paper's line search):
     /// score-decay, det-th, active-th or dlt-th.
     #[arg(long, value_name = "PARAM", value_parser = line_param)]
@@ -179,7 +184,10 @@ pub fn input_flags(i: &InputArgs) -> String {
         let _ = write!(s, " --detections {}", q(d));
     }
     if i.score_transform != Default::default() {
-        let _ = write!(s, " --score-transform {}", i.score_transform.name());
+        let _ = write!(s, " --score-transform {}", i.score_transform.flag());
+    }
+    if let Some(m) = &i.score_map {
+        let _ = write!(s, " --score-map {}", q(m));
     }
     if i.skip_unknown_classes {
         s.push_str(" --skip-unknown-classes");
@@ -232,6 +240,14 @@ pub fn run(a: SweepArgs) -> Result<()> {
     if configs.is_empty() {
         bail!("the grid is empty");
     }
+    if a.input.kitti.is_some() {
+        return kitti(&a, &base, &configs, t0);
+    }
+    let objective = match &a.objective {
+        None => Objective::Amota,
+        Some(s) => Objective::from_name(s)
+            .with_context(|| format!("--objective {s:?}: amota or mota (samota and CLASS are KITTI's)"))?,
+    };
     let (frames, gt) = load_inputs(&a)?;
     let eval = EvalConfig {
         interpolation: if a.fixed_interpolation { Interpolation::Linear } else { Interpolation::Devkit },
@@ -251,8 +267,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
         frames.len(),
         gt.samples.len()
     );
-    let (points, grid_best, times) = run_points(&a, &study, &grid, &configs)?;
-    let best_i = best(&points, a.objective).expect("non-empty");
+    let (points, grid_best, times) = run_points(&a, objective, &study, &grid, &configs)?;
+    let best_i = best(&points, objective).expect("non-empty");
     let command = format!(
         "cbmot track{} {}{}{} --eval",
         input_flags(&a.input),
@@ -260,12 +276,12 @@ pub fn run(a: SweepArgs) -> Result<()> {
         fcfg.as_ref().map(fusion_flags).unwrap_or_default(),
         a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default()
     );
-    let (summary, plots) = write_reports(&a, &points, &grid, (best_i, grid_best), &command)?;
+    let (summary, plots) = write_reports(&a, objective, &points, &grid, (best_i, grid_best), &command)?;
     let doc = serde_json::json!({
         "grid": grid,
         "base": base,
         "fusion": fcfg,
-        "objective": a.objective,
+        "objective": objective,
         "eval": {"interpolation": eval.interpolation, "distance": eval.distance},
         "frames": frames.len(),
         "gt_samples": gt.samples.len(),
@@ -286,16 +302,9 @@ pub fn run(a: SweepArgs) -> Result<()> {
 
 /// The frames and the ground truth, read once for every point.
 fn load_inputs(a: &SweepArgs) -> Result<(Vec<crate::detections::Frame>, crate::data::nuscenes::GroundTruth)> {
-    if a.input.kitti.is_some() {
-        bail!(
-            "sweep evaluates with the nuScenes metrics and does not take --kitti yet; run KITTI points with \
-             `cbmot track --kitti ... --eval` (scripts/kitti_table.py runs a set of them)"
-        );
-    }
     let Some(root) = a.input.dataroot() else { bail!("sweep needs ground truth: give --dataroot") };
-    let spec = a.input.spec()?;
     let (version, split) = a.input.version_split(&root)?;
-    let (input, gt) = rayon::join(|| spec.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
+    let (input, gt) = rayon::join(|| a.input.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
     let (input, gt) = (input?, gt?);
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
@@ -307,6 +316,7 @@ fn load_inputs(a: &SweepArgs) -> Result<(Vec<crate::detections::Frame>, crate::d
 /// the seconds of each stage.
 fn run_points(
     a: &SweepArgs,
+    objective: Objective,
     study: &Study,
     grid: &Grid,
     configs: &[TrackerConfig],
@@ -322,7 +332,7 @@ fn run_points(
         points.len(),
         grid_s / points.len() as f64
     );
-    let grid_best = best(&points, a.objective).expect("non-empty");
+    let grid_best = best(&points, objective).expect("non-empty");
     let mut line_s = 0.0;
     if let Some(param) = a.line_search {
         let line = line_search(grid, &points[grid_best].config, param, a.line_steps as usize);
@@ -339,6 +349,7 @@ fn run_points(
 /// sweep.csv, the contour plots and summary.md; returns the summary and the plots' names.
 fn write_reports(
     a: &SweepArgs,
+    objective: Objective,
     points: &[Point],
     grid: &Grid,
     (best_i, grid_best): (usize, usize),
@@ -355,9 +366,71 @@ fn write_reports(
             plots.push(name);
         }
     }
-    let summary = report::summary_md(a.objective, points, best_i, grid_best, command, &plots);
+    let summary = report::summary_md(objective, points, best_i, grid_best, command, &plots);
     write_atomic(&a.out.join("summary.md"), |w| w.write_all(summary.as_bytes()))?;
     Ok((summary, plots))
+}
+
+/// `sweep --kitti`: every point tracked and evaluated with the KITTI 3D MOT rules.
+fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Instant) -> Result<()> {
+    use crate::sweep::kitti::{csv_cells, csv_header, KittiObjective, KittiStudy};
+    if a.fusion.fusion.is_some() {
+        bail!("--fusion needs camera tracklets, which the KITTI input does not have");
+    }
+    let classes = a.kitti_classes.clone();
+    let objective =
+        KittiObjective::parse(a.objective.as_deref().unwrap_or("samota"), &classes).map_err(anyhow::Error::msg)?;
+    let frames = a.input.load()?.frames;
+    let root = crate::data::kitti::KittiRoot {
+        root: a.input.kitti.clone().expect("KITTI input"),
+        detector: a.input.kitti_detector.clone(),
+    };
+    let seqs = root.sequences(&a.input.kitti_split)?;
+    let study = KittiStudy::new(&frames, &root, &seqs, classes.clone())?;
+    eprintln!("sweep: {} points on {} frames of {} KITTI sequences", configs.len(), frames.len(), seqs.len());
+    let pb = bar(configs.len() as u64, a.quiet, "grid");
+    let t_grid = Instant::now();
+    let points = study.run(configs, &|| pb.inc(1))?;
+    pb.finish_and_clear();
+    let grid_s = t_grid.elapsed().as_secs_f64();
+    let values: Vec<f64> = points.iter().map(|p| objective.value(p, &classes)).collect();
+    let best_i = (0..points.len()).max_by(|&i, &j| values[i].total_cmp(&values[j]).then(j.cmp(&i))).expect("non-empty");
+    // The preset, then the values the best point changes (a flag sets a value for every class).
+    let changed: Vec<String> = PARAMS
+        .iter()
+        .filter(|p| (p.get)(&points[best_i].config) != (p.get)(base))
+        .map(|p| format!(" --{} {}", p.name, p.show((p.get)(&points[best_i].config))))
+        .collect();
+    let command = format!(
+        "cbmot track --kitti {}{} --kitti-split {} --preset {}{} --eval",
+        q(&root.root),
+        input_flags(&a.input),
+        a.input.kitti_split,
+        a.preset.name(),
+        changed.concat()
+    );
+    let mut csv = PARAMS.iter().map(|p| crate::sweep::column(p)).collect::<Vec<_>>();
+    csv.push("objective".into());
+    csv.extend(csv_header(&classes));
+    let mut text = csv.join(",") + "\n";
+    for (p, v) in points.iter().zip(&values) {
+        let mut row: Vec<String> = PARAMS.iter().map(|q| q.show((q.get)(&p.config))).collect();
+        row.push(format!("{v:.6}"));
+        row.extend(csv_cells(p, &classes));
+        text += &(row.join(",") + "\n");
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(text.as_bytes()))?;
+    let obj = a.objective.clone().unwrap_or_else(|| "samota".into());
+    println!("best of {} points: {obj} {:.4} (IoU 0.25)\n{command}", points.len(), values[best_i]);
+    eprintln!(
+        "grid: {} points in {grid_s:.1} s ({:.2} s per point); wrote {}/sweep.csv in {:.1} s",
+        points.len(),
+        grid_s / points.len() as f64,
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 #[cfg(test)]

@@ -66,7 +66,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     if a.input.kitti.is_some() {
         return kitti(&a, &cfg, fcfg.is_some(), t0);
     }
-    let input = a.input.spec()?.load()?;
+    let input = a.input.load()?;
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
     }
@@ -180,7 +180,7 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
     if fusion {
         anyhow::bail!("--fusion needs camera tracklets, which the KITTI input does not have");
     }
-    let frames = a.input.spec()?.load()?.frames;
+    let frames = a.input.load()?.frames;
     if a.parse_only {
         let n: usize = frames.iter().map(|f| f.detections.len()).sum();
         eprintln!("{} frames, {n} detections: valid, {:.2} s", frames.len(), t0.elapsed().as_secs_f64());

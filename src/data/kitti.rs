@@ -401,10 +401,7 @@ impl KittiRoot {
                 })
                 .collect();
             for d in dets {
-                let score = match transform {
-                    ScoreTransform::None => d.score,
-                    ScoreTransform::Sigmoid => 1.0 / (1.0 + (-d.score).exp()),
-                };
+                let score = transform.apply(d.score);
                 frames[d.frame as usize].detections.push(Detection {
                     geom: d.cam.geom(),
                     class: d.class,

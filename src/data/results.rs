@@ -223,18 +223,56 @@ pub fn parse_results(path: &Path, bytes: &[u8]) -> Result<RawResults> {
     serde_json::from_slice(bytes).map_err(|e| Error::json(path, e))
 }
 
-/// How detection scores are read.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// How detection scores are read (`--score-transform`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum ScoreTransform {
-    /// Scores are probabilities in [0, 1].
+    /// Scores are used as the file has them (probabilities in [0, 1] for nuScenes results).
     #[default]
     None,
-    /// Scores are logits: s = 1 / (1 + e^−x).
-    Sigmoid,
+    /// Scores are logits: s = 1 / (1 + e^(−x/T)), temperature T > 0 (`sigmoid` is T = 1;
+    /// a larger T keeps confident logits apart).
+    Sigmoid { temperature: f64 },
 }
 
-crate::choices!(ScoreTransform { None = "none", Sigmoid = "sigmoid" });
+impl ScoreTransform {
+    /// The score of a raw value.
+    pub fn apply(self, raw: f64) -> f64 {
+        match self {
+            ScoreTransform::None => raw,
+            ScoreTransform::Sigmoid { temperature } if temperature == 1.0 => 1.0 / (1.0 + (-raw).exp()),
+            ScoreTransform::Sigmoid { temperature } => 1.0 / (1.0 + (-raw / temperature).exp()),
+        }
+    }
+
+    /// The flag value that gives this transform.
+    pub fn flag(self) -> String {
+        match self {
+            ScoreTransform::None => "none".into(),
+            ScoreTransform::Sigmoid { temperature } if temperature == 1.0 => "sigmoid".into(),
+            ScoreTransform::Sigmoid { temperature } => format!("sigmoid:{temperature}"),
+        }
+    }
+}
+
+impl std::str::FromStr for ScoreTransform {
+    type Err = String;
+    /// `none`, `sigmoid` or `sigmoid:T` with a finite temperature T > 0.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "none" => Ok(ScoreTransform::None),
+            "sigmoid" => Ok(ScoreTransform::Sigmoid { temperature: 1.0 }),
+            _ => {
+                let t = s
+                    .strip_prefix("sigmoid:")
+                    .ok_or_else(|| format!("expected none, sigmoid or sigmoid:T (a temperature T > 0), got {s:?}"))?;
+                match t.parse::<f64>() {
+                    Ok(v) if v.is_finite() && v > 0.0 => Ok(ScoreTransform::Sigmoid { temperature: v }),
+                    _ => Err(format!("sigmoid:T needs a finite temperature T > 0, got {t:?}")),
+                }
+            }
+        }
+    }
+}
 
 /// Options for reading detections.
 #[derive(Clone, Copy, Debug, Default)]
@@ -287,10 +325,7 @@ pub fn score_of(path: &Path, loc: &dyn Fn() -> String, name: &str, v: Option<f64
     if !raw.is_finite() {
         return Err(Error::field(path, loc(), name, format!("not a finite number: {raw}")));
     }
-    let s = match tr {
-        ScoreTransform::None => raw,
-        ScoreTransform::Sigmoid => 1.0 / (1.0 + (-raw).exp()),
-    };
+    let s = tr.apply(raw);
     if !(0.0..=1.0).contains(&s) {
         return Err(Error::field(
             path,

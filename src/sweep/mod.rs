@@ -5,6 +5,7 @@
 
 use std::collections::HashMap;
 
+pub mod kitti;
 pub mod report;
 
 use rayon::prelude::*;
@@ -25,9 +26,10 @@ pub const PAPER_MAX_AGE: [u32; 6] = [1, 2, 3, 4, 5, 15];
 
 /// How the grid's axes nest, outermost first: score decay varies fastest, then max age, then
 /// the update function (the paper's contour panels).
-const NESTING: [&str; 11] = [
+const NESTING: [&str; 12] = [
     "matcher",
     "lifecycle",
+    "output-rule",
     "metric",
     "motion",
     "min-hits",

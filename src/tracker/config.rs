@@ -38,6 +38,13 @@ pub enum Matcher {
     Greedy,
     /// Optimal one-to-one assignment: most valid pairs, then least total cost.
     Hungarian,
+    /// AB3DMOT's greedy (after mahalanobis_3d_multi_object_tracking): all valid pairs of a class
+    /// in order of affinity, best first, each taken if both ends are free. Affinities in f32,
+    /// as AB3DMOT stores them.
+    GlobalGreedy,
+    /// AB3DMOT's Hungarian: the optimal assignment on every pair of the class (invalid ones
+    /// included), pairs beyond the threshold dropped afterwards. Affinities in f32.
+    HungarianFull,
 }
 
 /// Association cost.
@@ -55,6 +62,9 @@ pub enum Metric {
     Giou,
     /// Mahalanobis distance of the position under the Kalman innovation covariance.
     Mahalanobis,
+    /// 3D distance of the box centres in metres (AB3DMOT's `dist_3d`); gates as `center`.
+    #[serde(rename = "center-3d")]
+    Center3d,
 }
 
 /// Motion model / filter.
@@ -96,6 +106,21 @@ pub enum Lifecycle {
     Both,
 }
 
+/// Which tracklets are written, and what a frame without detections does.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutputRule {
+    #[default]
+    /// The CBMOT reference's: written while the active counter is at least min-hits (births
+    /// and coasting frames above the thresholds count); a frame without any detection ends
+    /// every tracklet.
+    Active,
+    /// AB3DMOT's: written once the tracklet has min-hits matches (its birth included), and
+    /// every live tracklet during the first min-hits frames of a sequence; coasting tracklets
+    /// are written until they die; frames without detections only coast.
+    Hits,
+}
+
 /// Named starting points, from the paper.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -104,13 +129,28 @@ pub enum Preset {
     CountBased,
     /// The paper's confidence-based tracker: score decay 0.2, multiplication, max-age 40.
     Cbmot,
-    /// AB3DMOT's KITTI setting: the 3D box Kalman filter, Hungarian matching on 3D GIoU
-    /// (car −0.2, pedestrian −0.4, cyclist −0.5), min-hits 3, max-age 2, coasting boxes written.
+    /// AB3DMOT's KITTI setting for PointRCNN, per class: car Hungarian on 3D GIoU (−0.2),
+    /// min-hits 3, max-age 2; pedestrian greedy on 3D GIoU (−0.4), min-hits 1, max-age 4;
+    /// cyclist Hungarian on the 3D centre distance (2 m), min-hits 3, max-age 4. Its box
+    /// Kalman filter, its output rule, any score kept, max-age the only death.
     Ab3dmot,
 }
 
-crate::choices!(Matcher { Greedy = "greedy", Hungarian = "hungarian" });
-crate::choices!(Metric { Center = "center", BevIou = "bev-iou", Iou3d = "iou-3d", Giou = "giou", Mahalanobis = "mahalanobis" });
+crate::choices!(Matcher {
+    Greedy = "greedy",
+    Hungarian = "hungarian",
+    GlobalGreedy = "global-greedy",
+    HungarianFull = "hungarian-full",
+});
+crate::choices!(Metric {
+    Center = "center",
+    BevIou = "bev-iou",
+    Iou3d = "iou-3d",
+    Giou = "giou",
+    Mahalanobis = "mahalanobis",
+    Center3d = "center-3d",
+});
+crate::choices!(OutputRule { Active = "active", Hits = "hits" });
 crate::choices!(Motion { Point = "point", KfCa = "kf-ca", KfCv = "kf-cv", Kf3d = "kf-3d" });
 crate::choices!(UpdateFn {
     Overwrite = "overwrite",
@@ -146,6 +186,34 @@ pub struct TrackerConfig {
     /// Per-class association thresholds for the chosen metric (None = the documented defaults).
     #[serde(default)]
     pub thresholds: Option<ClassTable>,
+    #[serde(default)]
+    pub output_rule: OutputRule,
+    /// Values that differ per class (AB3DMOT's table); a flag for one of them sets it for
+    /// every class (the `set_*` methods drop the per-class values).
+    #[serde(default)]
+    pub per_class: Vec<ClassValues>,
+}
+
+/// One class's own association and lifecycle values; `None` takes the global one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClassValues {
+    pub class: Class,
+    pub matcher: Option<Matcher>,
+    pub metric: Option<Metric>,
+    pub threshold: Option<f64>,
+    pub min_hits: Option<u32>,
+    pub max_age: Option<Option<u32>>,
+}
+
+/// The values in force for one class.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClassParams {
+    pub matcher: Matcher,
+    pub metric: Metric,
+    pub threshold: f64,
+    pub min_hits: u32,
+    pub max_age: Option<u32>,
 }
 
 /// One value per internal class, in `Class::ALL` order.
@@ -183,6 +251,16 @@ pub const GIOU_THRESHOLDS: ClassTable = ClassTable([-0.5; 10]);
 /// so sqrt(13.8) ≈ 3.72 standard deviations.
 pub const MAHALANOBIS_THRESHOLDS: ClassTable = ClassTable([3.72; 10]);
 
+/// The documented association thresholds of a metric.
+pub fn default_thresholds(metric: Metric) -> ClassTable {
+    match metric {
+        Metric::Center | Metric::Center3d => CENTER_GATES,
+        Metric::BevIou | Metric::Iou3d => IOU_THRESHOLDS,
+        Metric::Giou => GIOU_THRESHOLDS,
+        Metric::Mahalanobis => MAHALANOBIS_THRESHOLDS,
+    }
+}
+
 impl TrackerConfig {
     pub fn preset(p: Preset) -> Self {
         let base = TrackerConfig {
@@ -198,6 +276,8 @@ impl TrackerConfig {
             dlt_th: 0.0,
             lifecycle: Lifecycle::Both,
             thresholds: None,
+            output_rule: OutputRule::Active,
+            per_class: Vec::new(),
         };
         match p {
             Preset::CountBased => TrackerConfig { max_age: Some(3), ..base },
@@ -206,30 +286,97 @@ impl TrackerConfig {
                 let mut g = GIOU_THRESHOLDS;
                 g.0[Class::Car.index()] = -0.2;
                 g.0[Class::Pedestrian.index()] = -0.4;
+                // AB3DMOT_libs/model.py, get_param, KITTI / pointrcnn.
+                let class = |class, matcher, metric, threshold, min_hits, max_age| ClassValues {
+                    class,
+                    matcher: Some(matcher),
+                    metric: Some(metric),
+                    threshold: Some(threshold),
+                    min_hits: Some(min_hits),
+                    max_age: Some(Some(max_age)),
+                };
                 TrackerConfig {
-                    matcher: Matcher::Hungarian,
+                    matcher: Matcher::HungarianFull,
                     metric: Metric::Giou,
                     motion: Motion::Kf3d,
                     max_age: Some(2),
                     min_hits: 3,
-                    // Coasting tracklets stay active (and written) until max-age, as AB3DMOT's
-                    // output rule writes them while time_since_update < max_age.
-                    active_th: 0.0,
+                    // AB3DMOT keeps every score (its score threshold is −10000): only max-age kills.
+                    lifecycle: Lifecycle::Count,
+                    output_rule: OutputRule::Hits,
                     thresholds: Some(g),
+                    per_class: vec![
+                        class(Class::Car, Matcher::HungarianFull, Metric::Giou, -0.2, 3, 2),
+                        class(Class::Pedestrian, Matcher::GlobalGreedy, Metric::Giou, -0.4, 1, 4),
+                        class(Class::Bicycle, Matcher::HungarianFull, Metric::Center3d, 2.0, 3, 4),
+                    ],
                     ..base
                 }
             }
         }
     }
 
+    /// The values in force for a class: its own, else the global ones.
+    pub fn class_params(&self, c: Class) -> ClassParams {
+        let own = self.per_class.iter().find(|v| v.class == c);
+        let metric = own.and_then(|v| v.metric).unwrap_or(self.metric);
+        ClassParams {
+            matcher: own.and_then(|v| v.matcher).unwrap_or(self.matcher),
+            metric,
+            threshold: own.and_then(|v| v.threshold).unwrap_or_else(|| self.thresholds_for(metric).get(c)),
+            min_hits: own.and_then(|v| v.min_hits).unwrap_or(self.min_hits),
+            max_age: own.and_then(|v| v.max_age).unwrap_or(self.max_age),
+        }
+    }
+
+    /// Sets the matcher of every class.
+    pub fn set_matcher(&mut self, v: Matcher) {
+        self.matcher = v;
+        self.per_class.iter_mut().for_each(|c| c.matcher = None);
+    }
+
+    /// Sets the metric of every class; thresholds go back to the metric's defaults.
+    pub fn set_metric(&mut self, v: Metric) {
+        self.metric = v;
+        self.thresholds = None;
+        self.per_class.iter_mut().for_each(|c| (c.metric, c.threshold) = (None, None));
+    }
+
+    /// Sets min-hits for every class.
+    pub fn set_min_hits(&mut self, v: u32) {
+        self.min_hits = v;
+        self.per_class.iter_mut().for_each(|c| c.min_hits = None);
+    }
+
+    /// Sets max-age for every class.
+    pub fn set_max_age(&mut self, v: Option<u32>) {
+        self.max_age = v;
+        self.per_class.iter_mut().for_each(|c| c.max_age = None);
+    }
+
+    /// Whether any class has a value of its own.
+    pub fn has_class_values(&self) -> bool {
+        self.per_class.iter().any(|c| {
+            c.matcher.is_some()
+                || c.metric.is_some()
+                || c.threshold.is_some()
+                || c.min_hits.is_some()
+                || c.max_age.is_some()
+        })
+    }
+
     /// The association thresholds in force for the chosen metric.
     pub fn thresholds(&self) -> ClassTable {
-        self.thresholds.unwrap_or(match self.metric {
-            Metric::Center => CENTER_GATES,
-            Metric::BevIou | Metric::Iou3d => IOU_THRESHOLDS,
-            Metric::Giou => GIOU_THRESHOLDS,
-            Metric::Mahalanobis => MAHALANOBIS_THRESHOLDS,
-        })
+        self.thresholds_for(self.metric)
+    }
+
+    /// The global thresholds when they belong to `metric` (the set ones are the global
+    /// metric's), else that metric's defaults.
+    fn thresholds_for(&self, metric: Metric) -> ClassTable {
+        if metric != self.metric {
+            return default_thresholds(metric);
+        }
+        self.thresholds.unwrap_or(default_thresholds(metric))
     }
 
     /// Checks values a user can get wrong; the core assumes a valid configuration. Each
@@ -242,6 +389,18 @@ impl TrackerConfig {
         if let Some(t) = &self.thresholds {
             if t.0.iter().any(|v| !v.is_finite()) {
                 return Err("association thresholds must be finite".into());
+            }
+        }
+        for c in &self.per_class {
+            let p = self.class_params(c.class);
+            if !p.threshold.is_finite() {
+                return Err(format!("the {} association threshold must be finite", c.class.name()));
+            }
+            if p.max_age == Some(0) {
+                return Err(format!("the {} max-age must be at least 1", c.class.name()));
+            }
+            if p.metric == Metric::Mahalanobis && self.motion == Motion::Point {
+                return Err("--metric mahalanobis needs a Kalman filter: use --motion kf-ca or kf-cv".into());
             }
         }
         Ok(())
@@ -270,11 +429,37 @@ mod tests {
         assert_eq!((b.max_age, b.score_decay, b.update), (Some(40), 0.2, UpdateFn::Multiplication));
         assert_eq!((b.min_hits, b.det_th, b.active_th, b.dlt_th), (1, 0.0, 1.0, 0.0));
         let a = TrackerConfig::preset(Preset::Ab3dmot);
-        assert_eq!((a.matcher, a.metric, a.motion), (Matcher::Hungarian, Metric::Giou, Motion::Kf3d));
-        assert_eq!((a.max_age, a.min_hits, a.score_decay, a.update), (Some(2), 3, 0.0, UpdateFn::Overwrite));
-        let t = a.thresholds();
-        assert_eq!((t.get(Class::Car), t.get(Class::Pedestrian), t.get(Class::Bicycle)), (-0.2, -0.4, -0.5));
+        assert_eq!((a.motion, a.score_decay, a.update), (Motion::Kf3d, 0.0, UpdateFn::Overwrite));
+        assert_eq!((a.lifecycle, a.output_rule), (Lifecycle::Count, OutputRule::Hits));
+        // AB3DMOT_libs/model.py, get_param for KITTI / pointrcnn.
+        let p = |c| a.class_params(c);
+        let want = |matcher, metric, threshold, min_hits, max_age| ClassParams {
+            matcher,
+            metric,
+            threshold,
+            min_hits,
+            max_age: Some(max_age),
+        };
+        assert_eq!(p(Class::Car), want(Matcher::HungarianFull, Metric::Giou, -0.2, 3, 2));
+        assert_eq!(p(Class::Pedestrian), want(Matcher::GlobalGreedy, Metric::Giou, -0.4, 1, 4));
+        assert_eq!(p(Class::Bicycle), want(Matcher::HungarianFull, Metric::Center3d, 2.0, 3, 4));
         a.validate().unwrap();
+        let s = serde_json::to_string(&a).unwrap();
+        assert_eq!(serde_json::from_str::<TrackerConfig>(&s).unwrap(), a);
+    }
+
+    #[test]
+    fn a_flag_sets_a_per_class_value_for_every_class() {
+        let mut a = TrackerConfig::preset(Preset::Ab3dmot);
+        a.set_max_age(Some(40));
+        assert!([Class::Car, Class::Pedestrian, Class::Bicycle].iter().all(|&c| a.class_params(c).max_age == Some(40)));
+        assert_eq!(a.class_params(Class::Pedestrian).min_hits, 1);
+        a.set_metric(Metric::Center);
+        assert_eq!(a.class_params(Class::Car).threshold, CENTER_GATES.get(Class::Car));
+        assert_eq!(a.class_params(Class::Pedestrian).matcher, Matcher::GlobalGreedy);
+        a.set_matcher(Matcher::Greedy);
+        a.set_min_hits(2);
+        assert!(!a.has_class_values());
     }
 
     fn names_are_serde_names<T: Choice + Serialize + std::fmt::Debug>() {
@@ -295,7 +480,6 @@ mod tests {
         names_are_serde_names::<Lifecycle>();
         names_are_serde_names::<Preset>();
         names_are_serde_names::<crate::fusion::FusionRule>();
-        names_are_serde_names::<crate::data::results::ScoreTransform>();
         names_are_serde_names::<crate::eval::nuscenes::DistanceMode>();
         names_are_serde_names::<crate::eval::nuscenes::Interpolation>();
         names_are_serde_names::<crate::eval::kitti::EvalClass>();

@@ -12,7 +12,7 @@ pub mod trace;
 
 use crate::detections::{BoxGeom, Class, DetRef, Detection, Frame};
 use crate::geometry::quat_yaw;
-use config::{Motion, TrackerConfig};
+use config::{Motion, OutputRule, TrackerConfig};
 use matching::{Association, DetView, TrackView};
 use motion::{back_projection, Kalman};
 use trace::{BirthReason, DeathReason, FrameTrace, StepKind, TrackletStep};
@@ -85,11 +85,13 @@ pub struct Tracker {
     ts_prev: f64,
     scene: i64,
     births: u64,
+    /// Frames of the current scene stepped so far, this one included (AB3DMOT's output rule).
+    scene_frames: u32,
 }
 
 impl Tracker {
     pub fn new(cfg: TrackerConfig) -> Self {
-        Tracker { cfg, tracks: Vec::new(), counter: 0, ts_prev: 0.0, scene: -1, births: 0 }
+        Tracker { cfg, tracks: Vec::new(), counter: 0, ts_prev: 0.0, scene: -1, births: 0, scene_frames: 0 }
     }
 
     pub fn config(&self) -> &TrackerConfig {
@@ -116,7 +118,11 @@ impl Tracker {
         self.start_scene(&input, &mut rec);
         let tau = self.advance_clock(input.timestamp);
         rec.frame(&input, self.scene as u32, tau);
-        if input.detections.is_empty() && input.dropped_unknown == 0 {
+        self.scene_frames += 1;
+        let frames = self.scene_frames;
+        // The reference's loop ends every tracklet on a frame without detections; AB3DMOT's
+        // tracklets coast through it.
+        if input.detections.is_empty() && input.dropped_unknown == 0 && cfg.output_rule == OutputRule::Active {
             self.wipe(&mut rec);
             return Vec::new();
         }
@@ -129,9 +135,9 @@ impl Tracker {
         let old = std::mem::take(&mut self.tracks);
         let mut next = Vec::with_capacity(old.len() + dets.len());
         let det_match = assoc.as_ref().map(|a| a.det_match.as_slice());
-        let matched = update_matched(&cfg, &input, &offs, &old, det_match, &mut next, &mut rec);
-        self.birth(&cfg, &input, &offs, assoc.as_ref(), &mut next, &mut rec);
-        coast_or_die(&cfg, old, &matched, assoc.as_ref(), &mut next, &mut rec);
+        let matched = update_matched(&cfg, frames, &input, &offs, &old, det_match, &mut next, &mut rec);
+        self.birth(&cfg, frames, &input, &offs, assoc.as_ref(), &mut next, &mut rec);
+        coast_or_die(&cfg, frames, old, &matched, assoc.as_ref(), &mut next, &mut rec);
         self.tracks = next;
         rec.finish(assoc.as_ref());
         self.emit()
@@ -145,6 +151,7 @@ impl Tracker {
             self.tracks.clear();
             self.counter = 0;
             self.ts_prev = input.timestamp;
+            self.scene_frames = 0;
         }
     }
 
@@ -179,9 +186,11 @@ impl Tracker {
     }
 
     /// §5.7b / §5.3: unmatched detections are born, ascending index.
+    #[allow(clippy::too_many_arguments)]
     fn birth(
         &mut self,
         cfg: &TrackerConfig,
+        frames: u32,
         input: &FrameInput,
         offs: &[[f64; 2]],
         assoc: Option<&Association>,
@@ -200,7 +209,7 @@ impl Tracker {
                 Some(a) if a.det_candidates[i] == 0 => BirthReason::NoCandidate,
                 Some(_) => BirthReason::CandidatesTaken,
             };
-            rec.born(&k, i as u32, reason, d.score, is_written(cfg, &k));
+            rec.born(&k, i as u32, reason, d.score, is_written(cfg, &k, frames));
             next.push(k);
         }
     }
@@ -209,7 +218,7 @@ impl Tracker {
     fn emit(&self) -> Vec<OutputBox> {
         self.tracks
             .iter()
-            .filter(|k| is_written(&self.cfg, k))
+            .filter(|k| is_written(&self.cfg, k, self.scene_frames))
             .map(|k| OutputBox { id: k.id, class: k.class, score: k.c, geom: k.geom, src: k.src })
             .collect()
     }
@@ -247,8 +256,10 @@ fn track_view(k: &Tracklet) -> TrackView<'_> {
 
 /// §5.7a: update the matched tracklets (score update, filter update), ascending detection index.
 /// Returns which of the old tracklets were matched.
+#[allow(clippy::too_many_arguments)]
 fn update_matched(
     cfg: &TrackerConfig,
+    frames: u32,
     input: &FrameInput,
     offs: &[[f64; 2]],
     old: &[Tracklet],
@@ -282,7 +293,7 @@ fn update_matched(
             active: prev.active + 1,
             hits: prev.hits + 1,
         };
-        rec.matched(&k, prev, c_hat, d.score, StepKind::Matched { det: i as u32, cost }, is_written(cfg, &k));
+        rec.matched(&k, prev, c_hat, d.score, StepKind::Matched { det: i as u32, cost }, is_written(cfg, &k, frames));
         next.push(k);
     }
     matched
@@ -315,7 +326,7 @@ fn newborn(
         kf,
         c: d.score,
         age: 1,
-        active: lifecycle::birth_active(cfg, d.score, no_tracklets),
+        active: lifecycle::birth_active(cfg, d.class, d.score, no_tracklets),
         hits: 1,
     }
 }
@@ -324,6 +335,7 @@ fn newborn(
 /// index.
 fn coast_or_die(
     cfg: &TrackerConfig,
+    frames: u32,
     old: Vec<Tracklet>,
     matched: &[bool],
     assoc: Option<&Association>,
@@ -337,12 +349,12 @@ fn coast_or_die(
         let candidates = assoc.map_or(0, |a| a.track_candidates[j]);
         let before = Before::of(&k);
         k.c = score::decay_unmatched(k.c, cfg.score_decay);
-        match lifecycle::coast(cfg, k.age, k.active, k.c) {
+        match lifecycle::coast(cfg, k.class, k.age, k.active, k.c) {
             Ok((age, active)) => {
                 k.age = age;
                 k.active = active;
                 coast(&mut k);
-                rec.coasting(&k, before, candidates, is_written(cfg, &k));
+                rec.coasting(&k, before, candidates, is_written(cfg, &k, frames));
                 next.push(k);
             }
             Err(reason) => rec.died(&k, before, reason, candidates),
@@ -362,8 +374,9 @@ fn coast(k: &mut Tracklet) {
     }
 }
 
-fn is_written(cfg: &TrackerConfig, k: &Tracklet) -> bool {
-    k.class.is_tracking() && lifecycle::is_output(cfg, k.active)
+/// Whether a tracklet is written in the `frames`-th frame of its scene.
+fn is_written(cfg: &TrackerConfig, k: &Tracklet, frames: u32) -> bool {
+    k.class.is_tracking() && lifecycle::is_output(cfg, k.class, k.active, k.hits, frames)
 }
 
 /// Where association expects a tracklet this frame: the Kalman prediction, or the internal

@@ -3,6 +3,8 @@
 //! The point tracker keeps no filter: the detection is back-projected by its own velocity
 //! (spec §5). The Kalman variants predict the tracklet forward instead (spec §10).
 
+use std::f64::consts::PI;
+
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
 use crate::detections::BoxGeom;
@@ -20,8 +22,10 @@ pub enum Kalman {
     Ca { x: SVector<f64, 6>, p: SMatrix<f64, 6, 6> },
     /// Constant velocity: x = [p, v].
     Cv { x: SVector<f64, 4>, p: SMatrix<f64, 4, 4> },
-    /// AB3DMOT's 3D box filter: x = [x, y, z, θ, l, w, h, vx, vy, vz], constant velocity per
-    /// frame step, the whole box measured; `tau` is the last step's length, for velocities in m/s.
+    /// AB3DMOT's 3D box filter: x = [x, y, z, θ, l, w, h, vx, vy, vz] in AB3DMOT's own box
+    /// parameterisation (KITTI's camera frame: x right, y down, z forward, (x, y, z) the centre
+    /// of the bottom face, θ = KITTI's ry), constant velocity per frame step, the whole box
+    /// measured; `tau` is the last step's length, for velocities in m/s.
     /// Boxed: the point tracker's tracklets should not carry 900 bytes of unused filter.
     Box3d(Box<Box3dState>),
 }
@@ -65,6 +69,46 @@ pub fn orientation_correction(pre: f64, obs: f64) -> (f64, f64) {
     (pre, obs)
 }
 
+/// A box in AB3DMOT's parameterisation [x, y, z, ry, l, w, h] (camera frame, bottom-face
+/// centre). The inverse of the KITTI reader's change into the tracker frame (X = z, Y = −x,
+/// Z = −y + h/2, yaw = −ry − π/2, size [w, l, h]), with the same operations, so that a KITTI box
+/// comes back as it was read, to rounding. The noise matrices (I) act on these coordinates, as
+/// in AB3DMOT; in the tracker frame they would not (the box centre mixes y and h).
+pub fn ab3dmot_box(g: &BoxGeom) -> [f64; 7] {
+    let [w, l, h] = g.size;
+    [
+        -g.translation[1],
+        -(g.translation[2] - h / 2.0),
+        g.translation[0],
+        wrap_angle(-quat_yaw(g.rotation) - PI / 2.0),
+        l,
+        w,
+        h,
+    ]
+}
+
+/// The tracker-frame box of an AB3DMOT state (its first seven values).
+fn geom_of_ab3dmot(x: &[f64]) -> BoxGeom {
+    BoxGeom {
+        translation: [x[2], -x[0], -x[1] + x[6] / 2.0],
+        size: [x[5], x[4], x[6]],
+        rotation: yaw_quat(wrap_angle(-x[3] - PI / 2.0)),
+        velocity: [0.0, 0.0],
+    }
+}
+
+/// An angle in [−π, π) (as the KITTI reader wraps it).
+fn wrap_angle(a: f64) -> f64 {
+    let mut a = a % (2.0 * PI);
+    if a >= PI {
+        a -= 2.0 * PI;
+    }
+    if a < -PI {
+        a += 2.0 * PI;
+    }
+    a
+}
+
 /// Process noise spectral density of the CV model (m²/s³): accelerations of about 1.4 m/s².
 const CV_ACCEL_VAR: f64 = 2.0;
 /// Measurement noise of the CV model (m²): detector centres are good to about 0.5 m.
@@ -84,18 +128,8 @@ impl Kalman {
 
     /// AB3DMOT's initial filter: P = 10·I, velocities 10⁴ (one box says nothing of its speed).
     pub fn new_box(g: &BoxGeom) -> Self {
-        let x = SVector::<f64, 10>::from([
-            g.translation[0],
-            g.translation[1],
-            g.translation[2],
-            quat_yaw(g.rotation),
-            g.size[1],
-            g.size[0],
-            g.size[2],
-            0.0,
-            0.0,
-            0.0,
-        ]);
+        let b = ab3dmot_box(g);
+        let x = SVector::<f64, 10>::from([b[0], b[1], b[2], b[3], b[4], b[5], b[6], 0.0, 0.0, 0.0]);
         let mut d = SVector::<f64, 10>::repeat(10.0);
         for k in 7..10 {
             d[k] = 10_000.0;
@@ -103,11 +137,13 @@ impl Kalman {
         Kalman::Box3d(Box::new(Box3dState { x, p: SMatrix::<f64, 10, 10>::from_diagonal(&d), tau: 0.0 }))
     }
 
+    /// The bird's-eye-view position in the tracker frame.
     pub fn position(&self) -> [f64; 2] {
         match self {
             Kalman::Ca { x, .. } => [x[0], x[1]],
             Kalman::Cv { x, .. } => [x[0], x[1]],
-            Kalman::Box3d(b) => [b.x[0], b.x[1]],
+            // Camera z forward is X, camera x right is −Y.
+            Kalman::Box3d(b) => [b.x[2], -b.x[0]],
         }
     }
 
@@ -119,7 +155,7 @@ impl Kalman {
             Kalman::Box3d(b) => {
                 let (x, tau) = (&b.x, b.tau);
                 if tau > 0.0 {
-                    [x[7] / tau, x[8] / tau]
+                    [x[9] / tau, -x[7] / tau]
                 } else {
                     [0.0, 0.0]
                 }
@@ -130,12 +166,7 @@ impl Kalman {
     /// The filtered box (Box3d only; the others filter the centre alone).
     pub fn box_geom(&self, template: &BoxGeom) -> BoxGeom {
         match self {
-            Kalman::Box3d(b) => BoxGeom {
-                translation: [b.x[0], b.x[1], b.x[2]],
-                size: [b.x[5], b.x[4], b.x[6]],
-                rotation: yaw_quat(b.x[3]),
-                velocity: self.velocity(),
-            },
+            Kalman::Box3d(b) => BoxGeom { velocity: self.velocity(), ..geom_of_ab3dmot(b.x.as_slice()) },
             _ => {
                 let mut g = *template;
                 let p = self.position();
@@ -204,17 +235,10 @@ impl Kalman {
             return;
         };
         let Box3dState { x, p, .. } = &mut **b;
-        let (pre, obs) = orientation_correction(x[3], quat_yaw(g.rotation));
+        let m = ab3dmot_box(g);
+        let (pre, obs) = orientation_correction(x[3], m[3]);
         x[3] = pre;
-        let z = SVector::<f64, 7>::from([
-            g.translation[0],
-            g.translation[1],
-            g.translation[2],
-            obs,
-            g.size[1],
-            g.size[0],
-            g.size[2],
-        ]);
+        let z = SVector::<f64, 7>::from([m[0], m[1], m[2], obs, m[4], m[5], m[6]]);
         let mut h = SMatrix::<f64, 7, 10>::zeros();
         for k in 0..7 {
             h[(k, k)] = 1.0;
@@ -242,7 +266,8 @@ impl Kalman {
         let pp = match self {
             Kalman::Ca { p, .. } => p.fixed_view::<2, 2>(0, 0).into_owned(),
             Kalman::Cv { p, .. } => p.fixed_view::<2, 2>(0, 0).into_owned(),
-            Kalman::Box3d(b) => b.p.fixed_view::<2, 2>(0, 0).into_owned(),
+            // Tracker (X, Y) = camera (z, −x).
+            Kalman::Box3d(b) => Matrix2::new(b.p[(2, 2)], -b.p[(2, 0)], -b.p[(0, 2)], b.p[(0, 0)]),
         };
         pp + Matrix2::identity() * self.meas_var()
     }
@@ -261,17 +286,25 @@ impl Kalman {
     pub fn update(&mut self, z: [f64; 2]) {
         let r = self.meas_var();
         match self {
-            Kalman::Ca { x, p } => joseph_update::<6>(x, p, z, r),
-            Kalman::Cv { x, p } => joseph_update::<4>(x, p, z, r),
-            Kalman::Box3d(b) => joseph_update::<10>(&mut b.x, &mut b.p, z, r),
+            Kalman::Ca { x, p } => joseph_update::<6>(x, p, [0, 1], z, r),
+            Kalman::Cv { x, p } => joseph_update::<4>(x, p, [0, 1], z, r),
+            // Tracker (X, Y) measures camera (z, −x).
+            Kalman::Box3d(b) => joseph_update::<10>(&mut b.x, &mut b.p, [2, 0], [z[0], -z[1]], r),
         }
     }
 }
 
-fn joseph_update<const N: usize>(x: &mut SVector<f64, N>, p: &mut SMatrix<f64, N, N>, z: [f64; 2], r: f64) {
+/// Joseph-form update with a measurement of the state values at `idx`.
+fn joseph_update<const N: usize>(
+    x: &mut SVector<f64, N>,
+    p: &mut SMatrix<f64, N, N>,
+    idx: [usize; 2],
+    z: [f64; 2],
+    r: f64,
+) {
     let mut h = SMatrix::<f64, 2, N>::zeros();
-    h[(0, 0)] = 1.0;
-    h[(1, 1)] = 1.0;
+    h[(0, idx[0])] = 1.0;
+    h[(1, idx[1])] = 1.0;
     let rm = Matrix2::identity() * r;
     let y = Vector2::new(z[0], z[1]) - h * *x;
     let s = h * *p * h.transpose() + rm;
@@ -349,6 +382,24 @@ mod tests {
         assert!((v[0] - 10.0).abs() < 1.5, "{v:?}");
         let b = k.box_geom(&g);
         assert!((b.size[1] - 4.5).abs() < 1e-6 && (quat_yaw(b.rotation) - 0.3).abs() < 1e-6, "{b:?}");
+    }
+
+    #[test]
+    fn the_box_filter_runs_in_kittis_camera_frame() {
+        use crate::data::kitti::CamBox;
+        let cam = CamBox { h: 1.5, w: 1.6, l: 4.2, x: 2.9, y: 1.6, z: 6.4, ry: 3.1 };
+        let g = cam.geom();
+        // The state holds the camera box, as AB3DMOT's filter does.
+        let Kalman::Box3d(b) = Kalman::new_box(&g) else { unreachable!() };
+        let want = [cam.x, cam.y, cam.z, cam.ry, cam.l, cam.w, cam.h];
+        for k in 0..7 {
+            assert!((b.x[k] - want[k]).abs() < 1e-12, "{k}: {} vs {}", b.x[k], want[k]);
+        }
+        // And comes back as the reader's box.
+        let back = CamBox::from_geom(&Kalman::Box3d(b).box_geom(&g));
+        for (p, q) in [(back.x, cam.x), (back.y, cam.y), (back.z, cam.z), (back.ry, cam.ry), (back.h, cam.h)] {
+            assert!((p - q).abs() < 1e-12, "{back:?}");
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! command, the CSV columns and the range checks all derive from [`PARAMS`]; a preset's default
 //! is the value its [`TrackerConfig::preset`] holds.
 
-use super::config::{Choice, Lifecycle, Matcher, Metric, Motion, TrackerConfig, UpdateFn};
+use super::config::{Choice, Lifecycle, Matcher, Metric, Motion, OutputRule, TrackerConfig, UpdateFn};
 
 /// A value of one hyperparameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -90,7 +90,7 @@ fn index<T: Choice>(t: T) -> Value {
 const ANY: Kind = Kind::Real { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
 
 /// Every hyperparameter, in the order of the sweep's CSV columns.
-pub static PARAMS: [Param; 11] = [
+pub static PARAMS: [Param; 12] = [
     Param {
         name: "update",
         help: "Score update function f(ĉ, s)",
@@ -113,7 +113,7 @@ pub static PARAMS: [Param; 11] = [
         value_name: "N|unlimited",
         kind: Kind::MaxAge,
         get: |c| Value::Age(c.max_age),
-        set: |c, v| c.max_age = age(v),
+        set: |c, v| c.set_max_age(age(v)),
     },
     Param {
         name: "min-hits",
@@ -121,7 +121,7 @@ pub static PARAMS: [Param; 11] = [
         value_name: "N",
         kind: Kind::Count,
         get: |c| Value::Count(c.min_hits),
-        set: |c, v| c.min_hits = count(v),
+        set: |c, v| c.set_min_hits(count(v)),
     },
     Param {
         name: "det-th",
@@ -161,7 +161,7 @@ pub static PARAMS: [Param; 11] = [
         value_name: "METRIC",
         kind: Kind::Choice(Metric::NAMES),
         get: |c| index(c.metric),
-        set: |c, v| c.metric = choice(v),
+        set: |c, v| c.set_metric(choice(v)),
     },
     Param {
         name: "matcher",
@@ -169,7 +169,7 @@ pub static PARAMS: [Param; 11] = [
         value_name: "MATCHER",
         kind: Kind::Choice(Matcher::NAMES),
         get: |c| index(c.matcher),
-        set: |c, v| c.matcher = choice(v),
+        set: |c, v| c.set_matcher(choice(v)),
     },
     Param {
         name: "lifecycle",
@@ -178,6 +178,14 @@ pub static PARAMS: [Param; 11] = [
         kind: Kind::Choice(Lifecycle::NAMES),
         get: |c| index(c.lifecycle),
         set: |c, v| c.lifecycle = choice(v),
+    },
+    Param {
+        name: "output-rule",
+        help: "Which tracklets are written: the reference's active counter, or AB3DMOT's hits rule",
+        value_name: "RULE",
+        kind: Kind::Choice(OutputRule::NAMES),
+        get: |c| index(c.output_rule),
+        set: |c, v| c.output_rule = choice(v),
     },
 ];
 

@@ -1,0 +1,185 @@
+//! Sweeps on KITTI: every point tracked and evaluated in memory with the KITTI 3D MOT rules
+//! (AB3DMOT's evaluator), per class at 3D IoU 0.25 and 0.5. The labels are read once.
+
+use rayon::prelude::*;
+
+use crate::data::kitti::{eval_inputs, render_results, KittiRoot, Results};
+use crate::detections::Frame;
+use crate::eval::kitti::{evaluate, parse_rows, ClassEval, EvalClass, SequenceInput};
+use crate::tracker::config::{Choice, TrackerConfig};
+
+/// The IoU thresholds a KITTI sweep evaluates: the objective's (0.25) and the stricter 0.5.
+pub const IOUS: [f64; 2] = [0.25, 0.5];
+
+/// What a KITTI sweep maximises: a metric at IoU 0.25, of one class or the mean of the
+/// evaluated classes (`samota`, `samota:car`, `mota:pedestrian`, …).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KittiObjective {
+    pub metric: KittiMetric,
+    pub class: Option<EvalClass>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KittiMetric {
+    Samota,
+    Amota,
+    Mota,
+}
+
+impl KittiObjective {
+    /// Parses `METRIC[:CLASS]`; the class must be one of `evaluated`.
+    pub fn parse(s: &str, evaluated: &[EvalClass]) -> Result<KittiObjective, String> {
+        let (m, c) = match s.split_once(':') {
+            Some((m, c)) => (m, Some(c)),
+            None => (s, None),
+        };
+        let metric = match m {
+            "samota" => KittiMetric::Samota,
+            "amota" => KittiMetric::Amota,
+            "mota" => KittiMetric::Mota,
+            _ => return Err(format!("--objective {s:?}: on KITTI one of samota, amota, mota, optionally :CLASS")),
+        };
+        let class = match c {
+            None => None,
+            Some(c) => {
+                let class = EvalClass::from_name(c).ok_or_else(|| {
+                    format!("--objective {s:?}: {c:?} is not a KITTI class (car, pedestrian, cyclist)")
+                })?;
+                if !evaluated.contains(&class) {
+                    let names: Vec<&str> = evaluated.iter().map(|c| c.name()).collect();
+                    return Err(format!(
+                        "--objective {s:?}: class {c} is not evaluated (--kitti-classes {})",
+                        names.join(",")
+                    ));
+                }
+                Some(class)
+            }
+        };
+        Ok(KittiObjective { metric, class })
+    }
+
+    /// The objective's value of a point (classes without tracker boxes count 0).
+    pub fn value(&self, p: &KittiPoint, evaluated: &[EvalClass]) -> f64 {
+        let one = |c: EvalClass| {
+            p.result(c, IOUS[0]).map_or(0.0, |r| match self.metric {
+                KittiMetric::Samota => r.samota,
+                KittiMetric::Amota => r.amota,
+                KittiMetric::Mota => r.best.mota,
+            })
+        };
+        match self.class {
+            Some(c) => one(c),
+            None => evaluated.iter().map(|&c| one(c)).sum::<f64>() / evaluated.len() as f64,
+        }
+    }
+}
+
+/// One evaluated point.
+#[derive(Clone, Debug)]
+pub struct KittiPoint {
+    pub config: TrackerConfig,
+    /// Per class and IoU threshold, without the recall curves.
+    pub results: Vec<ClassEval>,
+}
+
+impl KittiPoint {
+    pub fn result(&self, c: EvalClass, iou: f64) -> Option<&ClassEval> {
+        self.results.iter().find(|r| r.class == c && r.iou_threshold == iou)
+    }
+}
+
+/// The inputs shared by every point: frames, the sequences' labels and frame counts.
+pub struct KittiStudy<'a> {
+    pub frames: &'a [Frame],
+    pub classes: Vec<EvalClass>,
+    gt: Vec<SequenceInput>,
+}
+
+impl<'a> KittiStudy<'a> {
+    pub fn new(
+        frames: &'a [Frame],
+        root: &KittiRoot,
+        seqs: &[String],
+        classes: Vec<EvalClass>,
+    ) -> crate::data::Result<Self> {
+        let gt = eval_inputs(root, seqs, Results::Texts(&[]))?;
+        Ok(KittiStudy { frames, classes, gt })
+    }
+
+    /// Tracks and evaluates one configuration, as `track --kitti --eval` does (the written text).
+    pub fn evaluate(&self, cfg: &TrackerConfig) -> crate::data::Result<KittiPoint> {
+        let outputs = crate::tracker::run(cfg, self.frames, None);
+        let texts = render_results(self.frames, &outputs);
+        let mut seqs = self.gt.clone();
+        for s in &mut seqs {
+            if let Some((_, text)) = texts.iter().find(|(n, _)| *n == s.name) {
+                s.tracker = parse_rows(std::path::Path::new(&format!("<{}.txt in memory>", s.name)), text, true)?;
+            }
+        }
+        let mut e = evaluate(&seqs, &self.classes, &IOUS);
+        for r in &mut e.results {
+            r.curve.clear();
+        }
+        Ok(KittiPoint { config: cfg.clone(), results: e.results })
+    }
+
+    /// Every configuration, in parallel; `tick` after each.
+    pub fn run(&self, configs: &[TrackerConfig], tick: &(dyn Fn() + Sync)) -> crate::data::Result<Vec<KittiPoint>> {
+        configs
+            .par_iter()
+            .map(|c| {
+                let p = self.evaluate(c);
+                tick();
+                p
+            })
+            .collect()
+    }
+}
+
+/// The CSV columns of a point's evaluation: per class and IoU, sAMOTA, MOTA, IDS, FP, FN.
+pub fn csv_header(classes: &[EvalClass]) -> Vec<String> {
+    let mut h = Vec::new();
+    for &c in classes {
+        for t in IOUS {
+            for m in ["samota", "mota", "ids", "fp", "fn"] {
+                h.push(format!("{}_{m}_{t}", c.name()));
+            }
+        }
+    }
+    h
+}
+
+pub fn csv_cells(p: &KittiPoint, classes: &[EvalClass]) -> Vec<String> {
+    let mut v = Vec::new();
+    for &c in classes {
+        for t in IOUS {
+            match p.result(c, t) {
+                Some(r) => v.extend([
+                    format!("{:.6}", r.samota),
+                    format!("{:.6}", r.best.mota),
+                    r.best.id_switches.to_string(),
+                    r.best.fp.to_string(),
+                    r.best.fn_.to_string(),
+                ]),
+                None => v.extend(std::iter::repeat_n(String::new(), 5)),
+            }
+        }
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn objectives_name_evaluated_classes() {
+        let all = EvalClass::ALL;
+        assert_eq!(KittiObjective::parse("samota", &all).unwrap().class, None);
+        assert_eq!(KittiObjective::parse("mota:car", &all).unwrap().class, Some(EvalClass::Car));
+        let e = KittiObjective::parse("samota:cyclist", &[EvalClass::Car]).unwrap_err();
+        assert!(e.contains("--objective") && e.contains("not evaluated"), "{e}");
+        assert!(KittiObjective::parse("amota:truck", &all).unwrap_err().contains("not a KITTI class"));
+        assert!(KittiObjective::parse("hota", &all).is_err());
+    }
+}
