@@ -239,9 +239,9 @@ mod tests {
         let s = csv(&[point(UpdateFn::Max, 0.15, 3, f64::NAN)]);
         let mut lines = s.lines();
         let head = lines.next().unwrap();
-        assert!(head.starts_with("stage,update,score_decay,max_age,min_hits,det_th,active_th,dlt_th,motion,metric,matcher,lifecycle,amota,"), "{head}");
+        assert!(head.starts_with("stage,update,score_decay,max_age,min_hits,det_th,active_th,dlt_th,motion,metric,matcher,lifecycle,output_rule,amota,"), "{head}");
         let row = lines.next().unwrap();
-        assert!(row.starts_with("grid,max,0.15,3,1,0,1,0,point,center,greedy,both,,"), "{row}");
+        assert!(row.starts_with("grid,max,0.15,3,1,0,1,0,point,center,greedy,both,active,,"), "{row}");
         assert!(row.ends_with(",0.500,false"), "{row}");
     }
 
@@ -280,7 +280,7 @@ mod tests {
         assert_eq!(best_per_update(&pts, Objective::Amota), vec![(UpdateFn::Max, 2), (UpdateFn::Multiplication, 3)]);
         let md = summary_md(Objective::Amota, &pts, 2, 2, "cbmot track", &[]);
         assert!(md.starts_with("# Sweep: best amota 0.6000"), "{md}");
-        assert!(md.contains("Best: update max, score-decay 0.2, max-age 2, min-hits 1, det-th 0, active-th 1, dlt-th 0, motion point, metric center, matcher greedy, lifecycle both."), "{md}");
+        assert!(md.contains("Best: update max, score-decay 0.2, max-age 2, min-hits 1, det-th 0, active-th 1, dlt-th 0, motion point, metric center, matcher greedy, lifecycle both, output-rule active."), "{md}");
         assert!(md.contains("| multiplication | 0.1000 |"), "{md}");
     }
 }
