@@ -190,3 +190,182 @@ fn regex_like_position(e: &str) -> bool {
         && !col.is_empty()
         && col.chars().all(|c| c.is_ascii_digit())
 }
+
+// ---- Classes of issue 17: bounds, the promised checks, the messages. ----
+
+fn kitti_root(dir: &Path, det_rows: &str, label_rows: &str) -> cbmot::data::kitti::KittiRoot {
+    for class in ["Car", "Pedestrian", "Cyclist"] {
+        let d = dir.join("detections").join(format!("pointrcnn_{class}"));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("0000.txt"), if class == "Car" { det_rows } else { "" }).unwrap();
+    }
+    std::fs::create_dir_all(dir.join("label_02")).unwrap();
+    std::fs::write(dir.join("label_02/0000.txt"), label_rows).unwrap();
+    std::fs::write(dir.join("evaluate_tracking.seqmap.val"), "0000 empty 000000 000002\n").unwrap();
+    cbmot::data::kitti::KittiRoot::new(dir, "pointrcnn")
+}
+
+const DET: &str = "0,2,700,170,850,280,11.7,1.56,1.61,3.83,3.02,1.68,13.19,-1.57,-1.80\n";
+const LABEL: &str = "0 1 Car 0 0 -1.8 700 170 850 280 1.56 1.61 3.83 3.02 1.68 13.19 -1.57\n";
+
+fn kitti_err(det: &str, label: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let root = kitti_root(dir.path(), det, label);
+    let t0 = std::time::Instant::now();
+    let e = root.frames(&["0000".into()], ScoreTransform::Sigmoid).unwrap_err().to_string();
+    assert!(t0.elapsed().as_secs_f64() < 2.0, "slow: {e}");
+    e
+}
+
+#[test]
+fn kitti_frame_numbers_are_bounded_before_allocation() {
+    let far = DET.replacen("0,", "1000000000,", 1);
+    let e = kitti_err(&far, LABEL);
+    assert!(
+        e.contains("0000.txt: line 1, field `frame`: 1000000000 is past the last KITTI frame number 999999"),
+        "{e}"
+    );
+    let far = LABEL.replacen("0 ", "1000000000 ", 1);
+    let e = kitti_err(DET, &far);
+    assert!(e.contains("label_02/0000.txt: line 1, field `frame`"), "{e}");
+    // The evaluator's script integers: 1e300 is a number, and far past the last frame.
+    let rows = "1e300 1 Car 0 0 -1.8 700 170 850 280 1.56 1.61 3.83 3.02 1.68 13.19 -1.57 0.9\n";
+    let e = cbmot::eval::kitti::parse_rows(Path::new("r.txt"), rows, true).unwrap_err().to_string();
+    assert!(e.contains("r.txt: line 1, field `frame`: 1e300 is past the last KITTI frame number"), "{e}");
+    // The last frame itself is fine and read sparsely enough: one million empty frames.
+    let dir = tempfile::tempdir().unwrap();
+    let root = kitti_root(dir.path(), &DET.replacen("0,", "999999,", 1), LABEL);
+    let f = root.frames(&["0000".into()], ScoreTransform::Sigmoid).unwrap();
+    assert_eq!(f.len(), 1_000_000);
+}
+
+#[test]
+fn kitti_labels_refuse_duplicate_ids_negative_sizes_and_absurd_values() {
+    let e = kitti_err(DET, &format!("{LABEL}{LABEL}"));
+    assert!(e.contains("line 2, field `track_id`: track 1 appears twice in frame 0 (first on line 1)"), "{e}");
+    let e = kitti_err(DET, &LABEL.replace(" 1.56 1.61 3.83 ", " 1.56 -1.61 3.83 "));
+    assert!(e.contains("line 1, field `h w l`: negative size"), "{e}");
+    let e = kitti_err(&DET.replace(",1.56,1.61,", ",1.56,-1.61,"), LABEL);
+    assert!(e.contains("pointrcnn_Car/0000.txt: line 1, field `h w l`: negative size"), "{e}");
+    let e = kitti_err(&DET.replace(",13.19,", ",1e308,"), LABEL);
+    assert!(e.contains("field `z`: 1e308 is outside ±1e6"), "{e}");
+    // DontCare regions write −1 sizes and −1000 positions: accepted.
+    let dc = "0 -1 DontCare -1 -1 -10 100 150 220 230 -1000 -1000 -1000 -10 -10 -10 -10\n";
+    let dir = tempfile::tempdir().unwrap();
+    kitti_root(dir.path(), DET, &format!("{LABEL}{dc}")).frames(&["0000".into()], ScoreTransform::Sigmoid).unwrap();
+    // One reader for both sides: the evaluator reads the labels with the same checks.
+    let e = cbmot::eval::kitti::parse_rows(Path::new("l.txt"), &format!("{LABEL}{LABEL}"), false).unwrap_err();
+    assert!(e.to_string().contains("appears twice"), "{e}");
+}
+
+#[test]
+fn kitti_input_source_loads_its_frame_order_without_panicking() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = kitti_root(dir.path(), &DET.replacen("0,", "2,", 1), LABEL);
+    let order = FrameSource::Kitti { root, split: "0000".into() }.load().unwrap();
+    assert_eq!(order.len(), 3);
+    assert_eq!(order[2].token, "0000:000002");
+}
+
+#[test]
+fn absurd_finite_values_are_refused() {
+    let d = dets(&[boxj("t0", "car", "0.9").replace("[1.0, 2.0, 0.5]", "[1e308, 2.0, 0.5]")], &[]);
+    let e = Run::new().err(FRAMES, &d);
+    assert!(e.contains("sample t0, record 0, field `translation`: 1e308 is outside ±1e6"), "{e}");
+    let d = dets(&[boxj("t0", "car", "0.9").replace("[1.9, 4.5, 1.6]", "[1.9, -4.5, 1.6]")], &[]);
+    let e = Run::new().err(FRAMES, &d);
+    assert!(e.contains("field `size`: negative size"), "{e}");
+}
+
+#[test]
+fn a_byte_order_mark_is_skipped_and_non_json_refused_at_the_start() {
+    let r = Run::new();
+    let inp = r.load(&format!("\u{feff}{FRAMES}"), &format!("\u{feff}{}", good())).unwrap();
+    assert_eq!(inp.frames.len(), 2);
+    let e = Run::new().err(FRAMES, "PK\u{3}\u{4} a zip file");
+    assert!(e.contains("dets.json: not a JSON file: expected `{` or `[` at its start"), "{e}");
+}
+
+#[test]
+fn infinity_in_tracking_results_is_named_as_infinity() {
+    use cbmot::eval::input::{read_tracking_results, Coverage};
+    let demo = common::root().join("data/demo");
+    let gt = cbmot::data::nuscenes::load_gt(&demo, "v1.0-synth", "synth_val").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let tok = gt.samples[0].token.clone();
+    let rest: Vec<String> = gt.samples[1..].iter().map(|s| format!("\"{}\": []", s.token)).collect();
+    let results =
+        |b: &str| format!(r#"{{"meta": {{"use_lidar": true}}, "results": {{"{tok}": [{b}], {}}}}}"#, rest.join(", "));
+    let b = format!(
+        r#"{{"sample_token": "{tok}", "translation": [Infinity, 0, 0], "size": [1, 1, 1], "rotation": [1, 0, 0, 0], "velocity": [0, 0], "tracking_id": "1", "tracking_name": "car", "tracking_score": 0.5}}"#
+    );
+    let p = common::write(dir.path(), "r.json", &results(&b));
+    let e = read_tracking_results(&p, &gt, "synth_val", Coverage::default()).err().unwrap().to_string();
+    assert!(e.contains("field `translation`: Infinity is not allowed"), "{e}");
+    let b = b.replace("[Infinity, 0, 0]", "[0, 0, 0]").replace("0.5}", "-Infinity}");
+    let p = common::write(dir.path(), "r.json", &results(&b));
+    let e = read_tracking_results(&p, &gt, "synth_val", Coverage::default()).err().unwrap().to_string();
+    assert!(e.contains("field `tracking_score`: -Infinity is not allowed"), "{e}");
+    let b = b.replace("-Infinity}", "NaN}");
+    let p = common::write(dir.path(), "r.json", &results(&b));
+    let e = read_tracking_results(&p, &gt, "synth_val", Coverage::default()).err().unwrap().to_string();
+    assert!(e.contains("field `tracking_score`: NaN is not allowed"), "{e}");
+}
+
+/// A copy of the demo dataroot's tables, edited by `edit(table name, records)`.
+fn dataroot_with(edit: impl Fn(&str, &mut Vec<serde_json::Value>)) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let src = common::root().join("data/demo/v1.0-synth");
+    let dst = dir.path().join("v1.0-synth");
+    std::fs::create_dir_all(&dst).unwrap();
+    for e in std::fs::read_dir(&src).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        let text = std::fs::read_to_string(e.path()).unwrap();
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        if let Some(list) = v.as_array_mut() {
+            edit(name.trim_end_matches(".json"), list);
+        } else if name == "splits.json" {
+            let mut names = vec![v["synth_val"].clone()];
+            edit("splits", &mut names);
+            v["synth_val"] = names.remove(0);
+        }
+        std::fs::write(dst.join(&name), serde_json::to_string(&v).unwrap()).unwrap();
+    }
+    dir
+}
+
+fn split_err(edit: impl Fn(&str, &mut Vec<serde_json::Value>)) -> String {
+    let dir = dataroot_with(edit);
+    cbmot::data::nuscenes::split_samples(dir.path(), "v1.0-synth", "synth_val").unwrap_err().to_string()
+}
+
+#[test]
+fn dataroot_structure_errors_name_the_real_fault() {
+    // A sample pointing to a scene that is not in scene.json: that sample is named.
+    let e = split_err(|t, l| {
+        if t == "sample" {
+            l[5]["scene_token"] = "nowhere".into();
+        }
+    });
+    assert!(
+        e.contains("sample.json: sample ") && e.contains("field `scene_token`: scene nowhere is not in scene.json"),
+        "{e}"
+    );
+    // A split listing a scene that does not exist, next to real ones.
+    let e = split_err(|t, l| {
+        if t == "splits" {
+            l[0].as_array_mut().unwrap().push("scene-nowhere".into());
+        }
+    });
+    assert!(e.contains("1 of the 4 scenes of split \"synth_val\" are not in this database: scene-nowhere"), "{e}");
+    // A cycle through the last sample's `next`.
+    let e = split_err(|t, l| {
+        if t == "sample" {
+            let first = l[0]["token"].clone();
+            let last = l.iter().rposition(|s| s["scene_token"] == l[0]["scene_token"]).unwrap();
+            l[last]["next"] = first;
+        }
+    });
+    assert!(e.contains("field `next`") && e.contains("is the last sample of scene"), "{e}");
+}

@@ -10,8 +10,8 @@ use cbmot::detections::Class;
 #[test]
 fn kitti_sequences_read_with_the_documented_counts() {
     let Some(data) = common::shared_data() else { return };
-    let root = KittiRoot { root: data.join("kitti"), detector: "pointrcnn".into() };
-    assert!(root.root.is_dir(), "missing {}", root.root.display());
+    let root = KittiRoot::new(data.join("kitti"), "pointrcnn");
+    assert!(root.path().is_dir(), "missing {}", root.path().display());
     let val = root.sequences("val").unwrap();
     assert_eq!(val, ["0001", "0006", "0008", "0010", "0012", "0013", "0014", "0015", "0016", "0018", "0019"]);
     assert_eq!(root.sequences("train").unwrap().len(), 10);
@@ -83,7 +83,7 @@ fn kitti_tracking_writes_one_result_file_per_sequence() {
 #[test]
 fn calibration_projects_label_boxes_onto_their_2d_boxes() {
     let Some(data) = common::shared_data() else { return };
-    let root = KittiRoot { root: data.join("kitti"), detector: "pointrcnn".into() };
+    let root = KittiRoot::new(data.join("kitti"), "pointrcnn");
     for seq in ["0001", "0008"] {
         let calib = cbmot::data::kitti::read_calib(&root.calib_file(seq)).unwrap();
         // KITTI's 2D label boxes are the projections of the 3D boxes into image 2, clipped.

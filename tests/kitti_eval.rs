@@ -6,7 +6,8 @@
 
 mod common;
 
-use cbmot::data::kitti::{eval_inputs, KittiRoot, Results};
+use cbmot::data::kitti::KittiRoot;
+use cbmot::eval::kitti::{eval_inputs, Results};
 use cbmot::eval::kitti::{evaluate, EvalClass, KittiEval};
 use serde_json::Value;
 
@@ -113,7 +114,7 @@ fn assert_none(failures: Vec<String>) {
 #[test]
 fn synthetic_case_matches_the_reference_evaluator() {
     let dir = common::golden("kitti-eval/synth");
-    let root = KittiRoot { root: dir.clone(), detector: String::new() };
+    let root = KittiRoot::new(dir.clone(), "");
     let seqs = root.sequences("val").unwrap();
     assert_eq!(seqs, ["0000", "0003"]);
     let results = dir.join("results");
@@ -160,7 +161,7 @@ fn cbmot(args: &[&str]) -> std::process::Output {
 fn val_split_runs_match_the_reference_evaluator() {
     let Some(data) = common::shared_data() else { return };
     let kitti = data.join("kitti");
-    let root = KittiRoot { root: kitti.clone(), detector: "pointrcnn".into() };
+    let root = KittiRoot::new(kitti.clone(), "pointrcnn");
     let seqs = root.sequences("val").unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();

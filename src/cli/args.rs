@@ -92,11 +92,8 @@ impl InputArgs {
             DetectionOptions { score_transform: self.score_transform, skip_unknown_classes: self.skip_unknown_classes };
         let missing = if self.missing_frames_empty { MissingFrames::Empty } else { MissingFrames::Error };
         if let Some(k) = &self.kitti {
-            let frames = FrameSource::Kitti {
-                root: k.clone(),
-                split: self.kitti_split.clone(),
-                detector: self.kitti_detector.clone(),
-            };
+            let root = crate::data::kitti::KittiRoot::new(k, &self.kitti_detector);
+            let frames = FrameSource::Kitti { root, split: self.kitti_split.clone() };
             return Ok(InputSpec { detections: k.join("detections"), frames, options, missing });
         }
         if let Some(f) = &self.frames {
@@ -142,9 +139,14 @@ impl InputArgs {
             (Some(v), Some(s)) => Ok((v.clone(), s.clone())),
             _ => {
                 let p = root.join("synth_info.json");
-                let info: SynthInfo = serde_json::from_slice(&std::fs::read(&p).with_context(|| {
-                    format!("{}: no --version/--split given and no synth_info.json to default them from", p.display())
-                })?)
+                let info: SynthInfo = serde_json::from_slice(
+                    &crate::data::read::read_input(&p, crate::data::read::Kind::Json).with_context(|| {
+                        format!(
+                            "{}: no --version/--split given and no synth_info.json to default them from",
+                            p.display()
+                        )
+                    })?,
+                )
                 .with_context(|| format!("{}: malformed", p.display()))?;
                 let split = self.split.clone().or(info.split).or(info.eval_set);
                 let split = split.with_context(|| format!("{}: no split given and none recorded", p.display()))?;

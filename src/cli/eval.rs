@@ -58,7 +58,7 @@ impl KittiEvalArgs {
         &self,
         root: &crate::data::kitti::KittiRoot,
         seqs: &[String],
-        results: crate::data::kitti::Results,
+        results: crate::eval::kitti::Results,
         opts: &EvalOptions,
     ) -> Result<crate::eval::kitti::KittiEval> {
         for &t in &self.iou_thresholds {
@@ -66,7 +66,7 @@ impl KittiEvalArgs {
                 anyhow::bail!("--iou-thresholds: {t} is not in (0, 1]");
             }
         }
-        let inputs = crate::data::kitti::eval_inputs(root, seqs, results)?;
+        let inputs = crate::eval::kitti::eval_inputs(root, seqs, results)?;
         let e = crate::eval::kitti::evaluate(&inputs, &self.kitti_classes, &self.iou_thresholds);
         if e.tracker_rows_past_gt > 0 {
             eprintln!(
@@ -122,7 +122,7 @@ pub struct EvalOptions {
     #[arg(long, value_name = "FILE")]
     pub events: Option<PathBuf>,
     /// Score threshold of the failure events (default: each class's best-MOTA threshold).
-    #[arg(long, value_name = "SCORE")]
+    #[arg(long, value_name = "SCORE", value_parser = parse_finite)]
     pub events_threshold: Option<f64>,
     /// Use the corrected interpolation weights (the devkit's are mirrored in time); not devkit numbers.
     #[arg(long)]
@@ -169,13 +169,21 @@ impl EvalOptions {
     }
 }
 
+/// A finite number (NaN would make every comparison false: every event an FN).
+fn parse_finite(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("expected a finite number, got {s:?}")),
+    }
+}
+
 pub fn run(a: EvalArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     if let Some(k) = &a.kitti {
-        let root = crate::data::kitti::KittiRoot { root: k.clone(), detector: String::new() };
+        let root = crate::data::kitti::KittiRoot::new(k, "");
         let seqs = root.sequences(&a.kitti_split)?;
         let dir = a.results.clone().unwrap_or_else(|| PathBuf::from("kitti-out"));
-        a.kitti_eval.report(&root, &seqs, crate::data::kitti::Results::Dir(&dir), &a.opts)?;
+        a.kitti_eval.report(&root, &seqs, crate::eval::kitti::Results::Dir(&dir), &a.opts)?;
         eprintln!("evaluated {} KITTI sequences in {:.2} s", seqs.len(), t0.elapsed().as_secs_f64());
         return Ok(());
     }

@@ -45,6 +45,8 @@ pub enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // SIGINT and SIGTERM remove every partial output before the process ends.
+    crate::data::atomic::install_interrupt_cleanup();
     // RERUN=off would make the Rerun SDK drop everything silently (and its blueprint sender panic):
     // a user who asks for a recording gets one. Done first, while the process has one thread.
     if matches!(cli.command, Command::Replay(_) | Command::Compare(_)) {

@@ -111,11 +111,10 @@ impl Session {
         let mut calib = Vec::new();
         match &spec.frames {
             FrameSource::File(p) => inputs.push(p.clone()),
-            FrameSource::Kitti { root, detector, .. } => {
+            FrameSource::Kitti { root: k, .. } => {
                 // The labels, shown as GT boxes; the failure events then use the nuScenes
                 // matching rules (centre distance), a debugging aid, not KITTI's metrics.
-                inputs.push(root.join("label_02"));
-                let k = crate::data::kitti::KittiRoot { root: root.clone(), detector: detector.clone() };
+                inputs.push(k.path().join("label_02"));
                 for s in &scene_names {
                     let p = k.calib_file(s);
                     calib.push(if p.is_file() { Some(crate::data::kitti::read_calib(&p)?) } else { None });
@@ -231,7 +230,10 @@ pub fn finish_recording(
     let written = recording.finish()?.expect("file recording");
     let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
     eprintln!("{summary}; {} in {:.2} s → {}", human_bytes(size), t0.elapsed().as_secs_f64(), written.display());
-    println!("open it with: rerun {}", written.display());
+    // Not after a recording streamed to stdout or a pipe: the line would land in the stream.
+    if std::fs::metadata(&written).is_ok_and(|m| m.is_file()) {
+        println!("open it with: rerun {}", written.display());
+    }
     if spawn {
         spawn_viewer(&written);
     }

@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Arg, ArgMatches, Args};
 
 use super::args::{choice, FusionArgs, InputArgs};
-use crate::data::atomic::write_atomic;
+use crate::data::atomic::OutputSet;
 use crate::eval::nuscenes::{DistanceMode, EvalConfig, Interpolation};
 use crate::plot::contour::{render_contours, Contour};
 use crate::sweep::{best, line_search, report, Grid, Objective, Point, Stage, Study};
@@ -276,7 +276,9 @@ pub fn run(a: SweepArgs) -> Result<()> {
         fcfg.as_ref().map(fusion_flags).unwrap_or_default(),
         a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default()
     );
-    let (summary, plots) = write_reports(&a, objective, &points, &grid, (best_i, grid_best), &command)?;
+    // The five files land together or not at all.
+    let mut outputs = OutputSet::new();
+    let (summary, plots) = write_reports(&mut outputs, &a, objective, &points, &grid, (best_i, grid_best), &command)?;
     let doc = serde_json::json!({
         "grid": grid,
         "base": base,
@@ -289,7 +291,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
         "best": {"index": best_i, "grid_index": grid_best, "command": command},
         "seconds": {"inputs": t_load, "grid": times.0, "line_search": times.1, "total": t0.elapsed().as_secs_f64()},
     });
-    write_atomic(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
+    outputs.write(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
+    outputs.commit()?;
     print!("{summary}");
     eprintln!(
         "wrote {}/{{sweep.csv, sweep.json, summary.md{}}} in {:.1} s",
@@ -346,8 +349,10 @@ fn run_points(
     Ok((points, grid_best, (grid_s, line_s)))
 }
 
-/// sweep.csv, the contour plots and summary.md; returns the summary and the plots' names.
+/// sweep.csv, the contour plots and summary.md, into the set `outputs`; returns the summary and
+/// the plots' names.
 fn write_reports(
+    outputs: &mut OutputSet,
     a: &SweepArgs,
     objective: Objective,
     points: &[Point],
@@ -356,18 +361,18 @@ fn write_reports(
     command: &str,
 ) -> Result<(String, Vec<String>)> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(report::csv(points).as_bytes()))?;
+    outputs.write(&a.out.join("sweep.csv"), |w| w.write_all(report::csv(points).as_bytes()))?;
     let mut plots = Vec::new();
     let n_grid = points.iter().filter(|p| p.stage == Stage::Grid).count();
     for (m, title) in [("amota", "AMOTA"), ("mota", "MOTA")] {
         let name = format!("{m}.png");
         let t = format!("{title} over score decay × max age ({n_grid} grid points, shared scale)");
-        if contour(&a.out.join(&name), points, grid, grid_best, m, &t)? {
+        if outputs.write_path(&a.out.join(&name), |tmp| contour(tmp, points, grid, grid_best, m, &t))? {
             plots.push(name);
         }
     }
     let summary = report::summary_md(objective, points, best_i, grid_best, command, &plots);
-    write_atomic(&a.out.join("summary.md"), |w| w.write_all(summary.as_bytes()))?;
+    outputs.write(&a.out.join("summary.md"), |w| w.write_all(summary.as_bytes()))?;
     Ok((summary, plots))
 }
 
@@ -381,10 +386,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
     let objective =
         KittiObjective::parse(a.objective.as_deref().unwrap_or("samota"), &classes).map_err(anyhow::Error::msg)?;
     let frames = a.input.load()?.frames;
-    let root = crate::data::kitti::KittiRoot {
-        root: a.input.kitti.clone().expect("KITTI input"),
-        detector: a.input.kitti_detector.clone(),
-    };
+    let root = crate::data::kitti::KittiRoot::new(a.input.kitti.clone().expect("KITTI input"), &a.input.kitti_detector);
     let seqs = root.sequences(&a.input.kitti_split)?;
     let study = KittiStudy::new(&frames, &root, &seqs, classes.clone())?;
     eprintln!("sweep: {} points on {} frames of {} KITTI sequences", configs.len(), frames.len(), seqs.len());
@@ -403,7 +405,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
         .collect();
     let command = format!(
         "cbmot track --kitti {}{} --kitti-split {} --preset {}{} --eval",
-        q(&root.root),
+        q(root.path()),
         input_flags(&a.input),
         a.input.kitti_split,
         a.preset.name(),
@@ -420,7 +422,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
         text += &(row.join(",") + "\n");
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(text.as_bytes()))?;
+    crate::data::atomic::write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(text.as_bytes()))?;
     let obj = a.objective.clone().unwrap_or_else(|| "samota".into());
     println!("best of {} points: {obj} {:.4} (IoU 0.25)\n{command}", points.len(), values[best_i]);
     eprintln!(

@@ -180,6 +180,7 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
     if fusion {
         anyhow::bail!("--fusion needs camera tracklets, which the KITTI input does not have");
     }
+    let spec = a.input.spec()?;
     let frames = a.input.load()?.frames;
     if a.parse_only {
         let n: usize = frames.iter().map(|f| f.detections.len()).sum();
@@ -200,12 +201,9 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         a.kitti_out.display()
     );
     if a.eval {
-        let root = crate::data::kitti::KittiRoot {
-            root: a.input.kitti.clone().expect("KITTI input"),
-            detector: a.input.kitti_detector.clone(),
-        };
-        let seqs = root.sequences(&a.input.kitti_split)?;
-        a.kitti_eval.report(&root, &seqs, crate::data::kitti::Results::Texts(&texts), &a.eval_opts)?;
+        let Some((root, split)) = spec.frames.kitti() else { anyhow::bail!("--eval with KITTI needs a --kitti root") };
+        let seqs = root.sequences(split)?;
+        a.kitti_eval.report(root, &seqs, crate::eval::kitti::Results::Texts(&texts), &a.eval_opts)?;
     }
     Ok(())
 }

@@ -1,58 +1,322 @@
-//! Atomic output: write to a temporary file beside the target, then rename over it, so a
-//! reader never sees a half-written file and a failed run leaves the old file in place.
+//! Every output file of cbmot goes through here, so that an output never destroys anything and
+//! never leaves anything behind:
+//!
+//! - a regular file is written to a uniquely named temporary file beside its target (created
+//!   exclusively, so two writers of one path never share one) and renamed over the target once
+//!   it is complete and synced: a reader never sees a half-written file, a failed run leaves the
+//!   old file in place, and of two concurrent writers the last rename wins with a whole file;
+//! - a symbolic link is followed: the file it points to is replaced, the link stays;
+//! - a character device or a FIFO (`--out /dev/stdout`, a named pipe) is written directly;
+//!   a directory, a block device or a socket is refused before anything is written;
+//! - a path that is one of the command's inputs (the same file by device and inode, through any
+//!   link) is refused: every input is read through [`super::read`], which notes it;
+//! - every temporary file is removed on every error path (a failed write, flush, sync or rename),
+//!   and on SIGINT or SIGTERM by [`install_interrupt_cleanup`];
+//! - a set of files ([`OutputSet`]) lands whole or not at all.
+//!
+//! Errors name the path the user gave, never the hidden temporary one.
 
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
+use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
 
 use super::error::{Error, Result};
+
+/// Temporary files that exist right now; removed by the interrupt handler. Creating, renaming
+/// and removing them happens under this lock, so the handler never misses one.
+static TEMPS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+/// (device, inode, path) of every file read as input by this process.
+static INPUTS: Mutex<Vec<(u64, u64, PathBuf)>> = Mutex::new(Vec::new());
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Notes a file read as input, so that no output of this process replaces it.
+pub fn note_input(path: &Path, meta: &std::fs::Metadata) {
+    if meta.file_type().is_file() {
+        lock(&INPUTS).push((meta.dev(), meta.ino(), path.to_owned()));
+    }
+}
+
+/// The input a path is, if any: same device and inode, and the input's path still leads there
+/// (an inode number of a deleted input may be reused by another file).
+fn input_at(meta: &std::fs::Metadata) -> Option<PathBuf> {
+    let same = |m: &std::fs::Metadata| m.dev() == meta.dev() && m.ino() == meta.ino();
+    lock(&INPUTS)
+        .iter()
+        .find(|(d, i, p)| *d == meta.dev() && *i == meta.ino() && std::fs::metadata(p).is_ok_and(|m| same(&m)))
+        .map(|e| e.2.clone())
+}
+
+/// On SIGINT and SIGTERM: remove every temporary file, say so, and exit with status 130.
+/// Installed once, at the start of the command line program.
+pub fn install_interrupt_cleanup() {
+    let _ = ctrlc::set_handler(|| {
+        // Holding the lock until exit: no temporary file can be created or renamed after this.
+        let temps = lock(&TEMPS);
+        for p in temps.iter() {
+            let _ = std::fs::remove_file(p);
+        }
+        eprintln!("interrupted: stopped without writing any output (partial files removed)");
+        std::process::exit(130);
+    });
+}
+
+/// Budget for the fault-injection hook (tests only): `CBMOT_FAULT_FULL_AFTER=N` makes every
+/// output fail like a full disk after N bytes.
+fn fault_budget() -> Option<u64> {
+    std::env::var("CBMOT_FAULT_FULL_AFTER").ok().and_then(|v| v.parse().ok())
+}
+
+/// The second fault-injection hook (tests only): `CBMOT_FAULT_STALL_MS=N` waits N ms after each
+/// temporary file is created, so that a test can signal or race a writer mid-write.
+fn fault_stall() {
+    if let Some(ms) = std::env::var("CBMOT_FAULT_STALL_MS").ok().and_then(|v| v.parse().ok()) {
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+    }
+}
+
+/// The file an output stream goes to, with the fault-injection hook.
+pub struct OutFile {
+    file: File,
+    budget: Option<u64>,
+}
+
+impl Write for OutFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if let Some(b) = &mut self.budget {
+            if *b < buf.len() as u64 {
+                return Err(std::io::Error::from_raw_os_error(28)); // ENOSPC
+            }
+            *b -= buf.len() as u64;
+        }
+        self.file.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+/// Where an output goes once its symlinks are followed.
+enum Target {
+    /// A regular file (or nothing yet) at this path: written through a temporary file.
+    File(PathBuf),
+    /// A character device or FIFO: written in place.
+    Direct(PathBuf),
+}
+
+/// Follows `path` through its symlinks and checks what is there.
+fn resolve(shown: &Path) -> Result<Target> {
+    // What the kernel finds at the end of the links (it also follows /proc's links to pipes,
+    // as /dev/stdout is when stdout is a pipe).
+    match std::fs::metadata(shown) {
+        Ok(m) if m.file_type().is_char_device() || m.file_type().is_fifo() => {
+            return Ok(Target::Direct(shown.to_owned()))
+        }
+        Ok(m) if m.is_file() => {
+            if let Some(input) = input_at(&m) {
+                return Err(Error::file(
+                    shown,
+                    format!(
+                        "is an input of this command ({}); writing it would destroy it, choose another output path",
+                        input.display()
+                    ),
+                ));
+            }
+            if let Ok(real) = std::fs::canonicalize(shown) {
+                return Ok(Target::File(real));
+            }
+        }
+        _ => {}
+    }
+    let mut p = shown.to_owned();
+    for _ in 0..40 {
+        let meta = match std::fs::symlink_metadata(&p) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Target::File(p)),
+            Err(e) => return Err(Error::io(shown, e)),
+        };
+        let ft = meta.file_type();
+        if ft.is_symlink() {
+            let link = std::fs::read_link(&p).map_err(|e| Error::io(shown, e))?;
+            p = match p.parent() {
+                Some(dir) => dir.join(link),
+                None => link,
+            };
+            continue;
+        }
+        if ft.is_dir() {
+            return Err(Error::file(shown, "is a directory; give a file path for the output"));
+        }
+        if ft.is_char_device() || ft.is_fifo() {
+            return Ok(Target::Direct(p));
+        }
+        if ft.is_block_device() || ft.is_socket() {
+            return Err(Error::file(
+                shown,
+                "is a block device or socket; outputs go to regular files, character devices or FIFOs",
+            ));
+        }
+        if let Some(input) = input_at(&meta) {
+            return Err(Error::file(
+                shown,
+                format!(
+                    "is an input of this command ({}); writing it would destroy it, choose another output path",
+                    input.display()
+                ),
+            ));
+        }
+        return Ok(Target::File(p));
+    }
+    Err(Error::file(shown, "too many levels of symbolic links"))
+}
+
+/// Creates a temporary file beside `target`, exclusively, and registers it.
+fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File)> {
+    let dir = match target.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    }
+    // The unique part goes before the extension: writers that pick a format by extension
+    // (the PNG encoder) see the target's.
+    let stem = target.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let ext = target.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    loop {
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let tmp = dir.join(format!(".{stem}.tmp-{}-{n}{ext}", std::process::id()));
+        let mut temps = lock(&TEMPS);
+        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(f) => {
+                temps.push(tmp.clone());
+                return Ok((tmp, f));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(Error::io(shown, e)),
+        }
+    }
+}
+
+fn unregister(tmp: &Path, temps: &mut Vec<PathBuf>) {
+    temps.retain(|p| p != tmp);
+}
+
+/// Removes a temporary file (on every error path).
+fn discard(tmp: &Path) {
+    let mut temps = lock(&TEMPS);
+    let _ = std::fs::remove_file(tmp);
+    unregister(tmp, &mut temps);
+}
+
+/// Why writing beside `target` fails, if it does: a probe of 64 KiB written and synced in its
+/// folder (a full disk shows as "No space left on device"), then removed.
+pub fn probe_space(target: &Path) -> Option<std::io::Error> {
+    let (tmp, mut f) = match create_temp(target, target) {
+        Ok(x) => x,
+        Err(Error::Io { err, .. }) => return Some(err),
+        Err(_) => return None,
+    };
+    let r = f.write_all(&[0u8; 1 << 16]).and_then(|_| f.sync_all());
+    drop(f);
+    discard(&tmp);
+    r.err()
+}
 
 /// A file being written; it appears at its path only when [`AtomicFile::commit`] succeeds.
 /// Dropping it without committing removes the temporary file.
 pub struct AtomicFile {
+    /// The path as given, for messages.
+    shown: PathBuf,
+    /// The resolved target; for a direct output the device or FIFO itself.
     target: PathBuf,
-    tmp: PathBuf,
-    writer: Option<BufWriter<File>>,
+    /// The temporary file, None for a direct output.
+    tmp: Option<PathBuf>,
+    writer: Option<BufWriter<OutFile>>,
 }
 
 impl AtomicFile {
-    pub fn create(target: &Path) -> Result<Self> {
-        let dir = match target.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
-            _ => PathBuf::from("."),
+    pub fn create(path: &Path) -> Result<Self> {
+        let (target, tmp, file) = match resolve(path)? {
+            Target::Direct(p) => {
+                let f = OpenOptions::new().write(true).open(&p).map_err(|e| Error::io(path, e))?;
+                (p, None, f)
+            }
+            Target::File(p) => {
+                let (tmp, f) = create_temp(path, &p)?;
+                fault_stall();
+                (p, Some(tmp), f)
+            }
         };
-        if !dir.is_dir() {
-            std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-        }
-        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-        let f = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        Ok(AtomicFile { target: target.to_owned(), tmp, writer: Some(BufWriter::with_capacity(1 << 20, f)) })
+        let out = OutFile { file, budget: fault_budget() };
+        Ok(AtomicFile { shown: path.to_owned(), target, tmp, writer: Some(BufWriter::with_capacity(1 << 20, out)) })
     }
 
-    pub fn writer(&mut self) -> &mut BufWriter<File> {
+    /// The path as the user gave it (for messages).
+    pub fn path(&self) -> &Path {
+        &self.shown
+    }
+
+    pub fn writer(&mut self) -> &mut BufWriter<OutFile> {
         self.writer.as_mut().expect("writer present until commit")
     }
 
-    /// Path of the temporary file (for writers that need a path, not a stream).
+    /// Path to write to, for writers that need a path, not a stream (the temporary file, or the
+    /// device or FIFO itself).
     pub fn temp_path(&self) -> &Path {
-        &self.tmp
+        self.tmp.as_deref().unwrap_or(&self.target)
     }
 
-    pub fn commit(mut self) -> Result<()> {
+    /// Whether the output is a device or FIFO written in place.
+    pub fn is_direct(&self) -> bool {
+        self.tmp.is_none()
+    }
+
+    /// An error of writing this output, naming the path as given.
+    pub fn error(&self, e: std::io::Error) -> Error {
+        Error::io(&self.shown, e)
+    }
+
+    /// Flushes and syncs the temporary file (the step that fails on a full disk), without
+    /// moving it into place.
+    fn finish_writing(&mut self) -> Result<()> {
         let w = self.writer.take().expect("writer present until commit");
-        let f = w.into_inner().map_err(|e| Error::io(&self.tmp, e.into_error()))?;
-        f.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
-        drop(f);
-        std::fs::rename(&self.tmp, &self.target).map_err(|e| Error::io(&self.target, e))
+        let out = w.into_inner().map_err(|e| Error::io(&self.shown, e.into_error()))?;
+        if self.tmp.is_some() {
+            out.file.sync_all().map_err(|e| Error::io(&self.shown, e))?;
+        }
+        Ok(())
+    }
+
+    /// Completes the file and moves it into place.
+    pub fn commit(mut self) -> Result<()> {
+        self.finish_writing()?;
+        self.rename_into_place()
+    }
+
+    fn rename_into_place(&mut self) -> Result<()> {
+        let Some(tmp) = self.tmp.take() else { return Ok(()) };
+        let mut temps = lock(&TEMPS);
+        let r = std::fs::rename(&tmp, &self.target);
+        if r.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        unregister(&tmp, &mut temps);
+        r.map_err(|e| Error::io(&self.shown, e))
     }
 }
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.writer.is_some() {
-            self.writer.take();
-            let _ = std::fs::remove_file(&self.tmp);
+        self.writer.take();
+        if let Some(tmp) = self.tmp.take() {
+            discard(&tmp);
         }
     }
 }
@@ -60,14 +324,121 @@ impl Drop for AtomicFile {
 /// Writes a whole file atomically.
 pub fn write_atomic(target: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
     let mut a = AtomicFile::create(target)?;
-    let tmp = a.tmp.clone();
-    f(a.writer()).map_err(|e| Error::io(&tmp, e))?;
+    f(a.writer()).map_err(|e| a.error(e))?;
     a.commit()
+}
+
+/// Several files that land together: each is written completely first (a full disk fails here,
+/// before any target is touched); then each target is moved into place, the previous content
+/// kept aside until all have moved; if a move fails, the moved ones are put back.
+#[derive(Default)]
+pub struct OutputSet {
+    files: Vec<AtomicFile>,
+}
+
+impl OutputSet {
+    pub fn new() -> Self {
+        OutputSet::default()
+    }
+
+    /// Adds a file written by `f`; an error discards the whole set.
+    pub fn write(&mut self, target: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+        let mut a = AtomicFile::create(target)?;
+        f(a.writer()).map_err(|e| a.error(e))?;
+        a.finish_writing()?;
+        self.files.push(a);
+        Ok(())
+    }
+
+    /// Adds a file written by `f` to a path (the temporary file's), for writers that take
+    /// paths; when `f` returns false it wrote nothing and the file is left out of the set.
+    pub fn write_path<E: std::fmt::Display>(
+        &mut self,
+        target: &Path,
+        f: impl FnOnce(&Path) -> std::result::Result<bool, E>,
+    ) -> Result<bool> {
+        let mut a = AtomicFile::create(target)?;
+        let p = a.temp_path().to_owned();
+        if !f(&p).map_err(|e| Error::file(target, e.to_string()))? {
+            return Ok(false);
+        }
+        a.finish_writing()?;
+        self.files.push(a);
+        Ok(true)
+    }
+
+    /// Moves every file into place, or none.
+    pub fn commit(mut self) -> Result<()> {
+        // The previous content of each target, kept under a temporary name (a hard link).
+        let mut backups: Vec<Option<PathBuf>> = Vec::new();
+        let direct: Vec<bool> = self.files.iter().map(AtomicFile::is_direct).collect();
+        let mut result = Ok(());
+        for a in &self.files {
+            if a.tmp.is_none() || !a.target.is_file() {
+                backups.push(None);
+                continue;
+            }
+            match create_temp(&a.shown, &a.target) {
+                Ok((b, f)) => {
+                    drop(f);
+                    let linked = std::fs::remove_file(&b).and_then(|_| std::fs::hard_link(&a.target, &b));
+                    match linked {
+                        Ok(()) => backups.push(Some(b)),
+                        Err(e) => {
+                            discard(&b);
+                            result = Err(Error::io(&a.shown, e));
+                            break;
+                        }
+                    }
+                }
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            }
+        }
+        let mut moved = 0;
+        if result.is_ok() {
+            for a in self.files.iter_mut() {
+                if let Err(e) = a.rename_into_place() {
+                    result = Err(e);
+                    break;
+                }
+                moved += 1;
+            }
+        }
+        if result.is_err() {
+            // Put back what moved: the old content where there was one, nothing where there was none.
+            for ((a, b), &direct) in self.files.iter().zip(&backups).zip(&direct).take(moved) {
+                match b {
+                    Some(b) => {
+                        let _ = std::fs::rename(b, &a.target);
+                    }
+                    None if direct => {}
+                    None => {
+                        let _ = std::fs::remove_file(&a.target);
+                    }
+                }
+            }
+        }
+        for b in backups.iter().flatten() {
+            discard(b);
+        }
+        self.files.clear();
+        result
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> =
+            std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    }
 
     #[test]
     fn file_appears_only_on_commit() {
@@ -78,6 +449,7 @@ mod tests {
         assert!(!p.exists());
         a.commit().unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"{}");
+        assert_eq!(names(dir.path()), ["out.json"]);
     }
 
     #[test]
@@ -90,6 +462,73 @@ mod tests {
             a.writer().write_all(b"partial").unwrap();
         }
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "old");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        assert_eq!(names(dir.path()), ["out.json"]);
+    }
+
+    #[test]
+    fn two_writers_of_one_path_get_their_own_temporary_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.txt");
+        let mut a = AtomicFile::create(&p).unwrap();
+        let mut b = AtomicFile::create(&p).unwrap();
+        assert_ne!(a.temp_path(), b.temp_path());
+        a.writer().write_all(b"first writer, a longer text").unwrap();
+        b.writer().write_all(b"second").unwrap();
+        a.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "first writer, a longer text");
+        b.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "second");
+        assert_eq!(names(dir.path()), ["out.txt"]);
+    }
+
+    #[test]
+    fn symlinks_are_followed_and_directories_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let real = dir.path().join("real.txt");
+        std::fs::write(&real, "old").unwrap();
+        let link = dir.path().join("link.txt");
+        std::os::unix::fs::symlink("real.txt", &link).unwrap();
+        write_atomic(&link, |w| w.write_all(b"new")).unwrap();
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(std::fs::read_to_string(&real).unwrap(), "new");
+        let e = write_atomic(dir.path(), |w| w.write_all(b"x")).unwrap_err().to_string();
+        assert!(e.contains("is a directory"), "{e}");
+        assert_eq!(names(dir.path()), ["link.txt", "real.txt"]);
+    }
+
+    #[test]
+    fn character_devices_are_written_in_place() {
+        write_atomic(Path::new("/dev/null"), |w| w.write_all(b"discarded")).unwrap();
+        assert!(std::fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+        // /dev/full fails like a full disk: the error names the device.
+        let e = write_atomic(Path::new("/dev/full"), |w| w.write_all(b"x")).unwrap_err().to_string();
+        assert!(e.starts_with("/dev/full: ") && e.contains("No space left"), "{e}");
+    }
+
+    #[test]
+    fn a_set_lands_whole_or_not_at_all() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.json"), dir.path().join("b.json"));
+        std::fs::write(&a, "old a").unwrap();
+        let mut set = OutputSet::new();
+        set.write(&a, |w| w.write_all(b"new a")).unwrap();
+        let e = set.write(&b, |_| Err(std::io::Error::from_raw_os_error(28))).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{}: ", b.display())), "{e}");
+        drop(set);
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a");
+        assert_eq!(names(dir.path()), ["a.json"]);
+        // A rename that fails (the second target became a directory) puts the first back.
+        std::fs::create_dir(&b).unwrap();
+        std::fs::write(b.join("keep"), "").unwrap();
+        let mut set = OutputSet::new();
+        set.write(&a, |w| w.write_all(b"new a")).unwrap();
+        let c = dir.path().join("c.json");
+        set.write(&c, |w| w.write_all(b"new c")).unwrap();
+        // Replace c's target by a non-empty directory after its temporary file was made.
+        std::fs::create_dir(&c).unwrap();
+        std::fs::write(c.join("keep"), "").unwrap();
+        assert!(set.commit().is_err());
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a");
+        assert_eq!(names(dir.path()), ["a.json", "b.json", "c.json"]);
     }
 }

@@ -31,7 +31,7 @@ struct FramesFile {
 
 /// Reads a frames file `{"frames": [{"token", "timestamp", "first"}]}` and checks it.
 pub fn read_frames_file(path: &Path) -> Result<Vec<FrameMeta>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = super::read::read_input(path, super::read::Kind::Json)?;
     let f: FramesFile = serde_json::from_slice(&bytes).map_err(|e| Error::json(path, e))?;
     let mut frames = f.frames;
     let mut k = 0;

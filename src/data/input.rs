@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use super::error::Result;
 use super::frames::{assemble, read_frames_file, FrameMeta, MissingFrames};
-use super::results::{read_detections, DetectionOptions};
+use super::kitti::KittiRoot;
+use super::results::{read_detections, DetectionOptions, ScoreTransform};
 use crate::detections::Frame;
 
 /// Where the frame order comes from.
@@ -15,9 +16,9 @@ pub enum FrameSource {
     File(PathBuf),
     /// A nuScenes dataroot, version and split.
     NuScenes { dataroot: PathBuf, version: String, split: String },
-    /// A KITTI tracking root (detections of `detector`, labels, seqmap) and a split: `val`,
-    /// `train`, `all` or a comma-separated list of sequences. Detections come from the root.
-    Kitti { root: PathBuf, split: String, detector: String },
+    /// A KITTI tracking root (its detections, labels, seqmap) and a split: `val`, `train`,
+    /// `all` or a comma-separated list of sequences. Detections come from the root.
+    Kitti { root: KittiRoot, split: String },
 }
 
 impl FrameSource {
@@ -27,7 +28,20 @@ impl FrameSource {
             FrameSource::NuScenes { dataroot, version, split } => {
                 Ok(super::nuscenes::split_samples(dataroot, version, split)?.frames)
             }
-            FrameSource::Kitti { .. } => unreachable!("KITTI frames are read with their detections"),
+            // The order of a KITTI root is that of its frames, which are read with their detections.
+            FrameSource::Kitti { root, split } => Ok(root
+                .frames(&root.sequences(split)?, ScoreTransform::None)?
+                .into_iter()
+                .map(|f| FrameMeta { token: f.token, timestamp: f.timestamp, first: f.first, scene: Some(f.scene) })
+                .collect()),
+        }
+    }
+
+    /// The KITTI root and split, for a KITTI input.
+    pub fn kitti(&self) -> Option<(&KittiRoot, &str)> {
+        match self {
+            FrameSource::Kitti { root, split } => Some((root, split)),
+            _ => None,
         }
     }
 }
@@ -50,9 +64,8 @@ pub struct Input {
 
 impl InputSpec {
     pub fn load(&self) -> Result<Input> {
-        if let FrameSource::Kitti { root, split, detector } = &self.frames {
-            let k = super::kitti::KittiRoot { root: root.clone(), detector: detector.clone() };
-            let frames = k.frames(&k.sequences(split)?, self.options.score_transform)?;
+        if let FrameSource::Kitti { root, split } = &self.frames {
+            let frames = root.frames(&root.sequences(split)?, self.options.score_transform)?;
             return Ok(Input { frames, skipped_classes: Vec::new() });
         }
         let order = self.frames.load()?;

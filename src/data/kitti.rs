@@ -98,20 +98,30 @@ pub struct KittiDet {
     pub alpha: f64,
 }
 
-/// One row of a label_02 file.
+/// One row of a label_02 file, or of a tracking result file (which adds a score column).
 #[derive(Clone, Debug, PartialEq)]
 pub struct KittiLabel {
     pub frame: u32,
     /// −1 for DontCare.
     pub track_id: i64,
-    /// Car, Van, Truck, Pedestrian, Person, Cyclist, Tram, Misc, DontCare.
+    /// Car, Van, Truck, Pedestrian, Person, Cyclist, Tram, Misc, DontCare (as in the file).
     pub kind: String,
     pub truncated: i64,
     pub occluded: i64,
     pub alpha: f64,
     pub bbox2d: [f64; 4],
     pub cam: CamBox,
+    /// The 18th column of a result row.
+    pub score: Option<f64>,
 }
+
+/// The largest frame number accepted: KITTI names frames with six digits (000000–999999). A
+/// larger one is an error, before anything is allocated per frame.
+pub const MAX_FRAME: u32 = 999_999;
+
+/// The largest magnitude accepted for a coordinate, size, angle or pixel position: a finite but
+/// absurd value (1e308) would overflow the geometry downstream.
+pub const MAX_ABS: f64 = 1e6;
 
 /// A finite number from column text, or an error naming file, line and field.
 pub(crate) fn number(path: &Path, line: usize, s: &str, field: &str) -> Result<f64> {
@@ -121,8 +131,17 @@ pub(crate) fn number(path: &Path, line: usize, s: &str, field: &str) -> Result<f
         .ok_or_else(|| Error::field(path, format!("line {line}"), field, format!("not a finite number: {s:?}")))
 }
 
+/// A number within ±[`MAX_ABS`].
+fn bounded(path: &Path, line: usize, s: &str, field: &str) -> Result<f64> {
+    let v = number(path, line, s, field)?;
+    if v.abs() > MAX_ABS {
+        return Err(Error::field(path, format!("line {line}"), field, format!("{s} is outside ±{MAX_ABS:e}")));
+    }
+    Ok(v)
+}
+
 fn nums(path: &Path, line: usize, cols: &[&str], names: &[&str]) -> Result<Vec<f64>> {
-    cols.iter().zip(names).map(|(c, n)| number(path, line, c, n)).collect()
+    cols.iter().zip(names).map(|(c, n)| bounded(path, line, c, n)).collect()
 }
 
 /// The non-empty lines of a KITTI text file split into columns (at commas, trimmed, or at
@@ -146,8 +165,58 @@ pub(crate) fn columns<'t>(
     })
 }
 
-fn int(path: &Path, line: usize, s: &str, name: &str) -> Result<i64> {
-    s.parse::<i64>().map_err(|_| Error::field(path, format!("line {line}"), name, format!("not an integer: {s:?}")))
+/// How integer columns are read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integers {
+    /// Integer text only.
+    Strict,
+    /// As the evaluation script reads them, `int(float(s))`: any finite number, truncated
+    /// towards zero.
+    Script,
+}
+
+fn int(path: &Path, line: usize, s: &str, name: &str, rule: Integers) -> Result<i64> {
+    let bad = || Error::field(path, format!("line {line}"), name, format!("not an integer: {s:?}"));
+    match rule {
+        Integers::Strict => s.parse::<i64>().map_err(|_| bad()),
+        Integers::Script => {
+            let v = number(path, line, s, name)?;
+            // Beyond ±2^63 the truncation would saturate: no such integer is meant.
+            if v.abs() >= 9.2e18 {
+                return Err(bad());
+            }
+            Ok(v.trunc() as i64)
+        }
+    }
+}
+
+/// A frame number in 0..=[`MAX_FRAME`].
+fn frame_number(path: &Path, line: usize, s: &str, rule: Integers) -> Result<u32> {
+    let at = || format!("line {line}");
+    let f = match rule {
+        Integers::Strict => s
+            .parse::<i64>()
+            .map(|v| v as f64)
+            .map_err(|_| Error::field(path, at(), "frame", format!("not an integer: {s:?}")))?,
+        Integers::Script => number(path, line, s, "frame")?,
+    };
+    if f < 0.0 {
+        return Err(Error::field(path, at(), "frame", "negative"));
+    }
+    if f.trunc() > MAX_FRAME as f64 {
+        let msg = format!("{s} is past the last KITTI frame number {MAX_FRAME} (frames have six digits)");
+        return Err(Error::field(path, at(), "frame", msg));
+    }
+    Ok(f.trunc() as u32)
+}
+
+/// Sizes h, w, l must not be negative (DontCare regions write −1).
+fn check_size(path: &Path, line: usize, cam: &CamBox) -> Result<()> {
+    if cam.h < 0.0 || cam.w < 0.0 || cam.l < 0.0 {
+        let msg = format!("negative size (h w l = {} {} {})", cam.h, cam.w, cam.l);
+        return Err(Error::field(path, format!("line {line}"), "h w l", msg));
+    }
+    Ok(())
 }
 
 const DET_FIELDS: [&str; 15] =
@@ -155,29 +224,25 @@ const DET_FIELDS: [&str; 15] =
 
 /// Reads `detections/pointrcnn_<Class>/<seq>.txt`.
 pub fn read_detections(path: &Path) -> Result<Vec<KittiDet>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_detections(path, &super::read::read_text(path)?)
+}
+
+/// Parses the text of a detection file; `path` names it in errors.
+pub fn parse_detections(path: &Path, text: &str) -> Result<Vec<KittiDet>> {
     let mut out = Vec::new();
-    for row in columns(path, &text, true, |n| n == 15, "15") {
+    for row in columns(path, text, true, |n| n == 15, "15") {
         let (ln, c) = row?;
-        let frame = int(path, ln, c[0], "frame")?;
-        let class = match int(path, ln, c[1], "type")? {
+        let frame = frame_number(path, ln, c[0], Integers::Strict)?;
+        let class = match int(path, ln, c[1], "type", Integers::Strict)? {
             1 => Class::Pedestrian,
             2 => Class::Car,
             3 => Class::Bicycle,
             t => return Err(Error::field(path, format!("line {ln}"), "type", format!("{t} is not 1, 2 or 3"))),
         };
         let v = nums(path, ln, &c[2..], &DET_FIELDS[2..])?;
-        if frame < 0 {
-            return Err(Error::field(path, format!("line {ln}"), "frame", "negative"));
-        }
-        out.push(KittiDet {
-            frame: frame as u32,
-            class,
-            bbox2d: [v[0], v[1], v[2], v[3]],
-            score: v[4],
-            cam: CamBox { h: v[5], w: v[6], l: v[7], x: v[8], y: v[9], z: v[10], ry: v[11] },
-            alpha: v[12],
-        });
+        let cam = CamBox { h: v[5], w: v[6], l: v[7], x: v[8], y: v[9], z: v[10], ry: v[11] };
+        check_size(path, ln, &cam)?;
+        out.push(KittiDet { frame, class, bbox2d: [v[0], v[1], v[2], v[3]], score: v[4], cam, alpha: v[12] });
     }
     Ok(out)
 }
@@ -203,26 +268,59 @@ pub(crate) const LABEL_FIELDS: [&str; 17] = [
     "rotation_y",
 ];
 
-/// Reads `label_02/<seq>.txt`.
+/// Reads `label_02/<seq>.txt` (integer columns as integers).
 pub fn read_labels(path: &Path) -> Result<Vec<KittiLabel>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    read_label_rows(path, Integers::Strict, false)
+}
+
+/// Reads a label_02 file, or with `results` a tracking result file (17 or 18 columns).
+pub fn read_label_rows(path: &Path, integers: Integers, results: bool) -> Result<Vec<KittiLabel>> {
+    parse_label_rows(path, &super::read::read_text(path)?, integers, results)
+}
+
+/// The one label_02 parser: 17 space-separated columns, or 18 with a score (`results`). A track
+/// ID twice in one frame, a negative size (but for DontCare) and a frame number past
+/// [`MAX_FRAME`] are errors. `path` names the file in errors.
+pub fn parse_label_rows(path: &Path, text: &str, integers: Integers, results: bool) -> Result<Vec<KittiLabel>> {
     let mut out = Vec::new();
-    for row in columns(path, &text, false, |n| n == 17, "17") {
+    let mut seen: std::collections::HashMap<(u32, i64), usize> = std::collections::HashMap::new();
+    let want = if results { "17 or 18" } else { "17" };
+    for row in columns(path, text, false, |n| n == 17 || (results && n == 18), want) {
         let (ln, c) = row?;
-        let frame = int(path, ln, c[0], "frame")?;
-        if frame < 0 {
-            return Err(Error::field(path, format!("line {ln}"), "frame", "negative"));
+        let at = || format!("line {ln}");
+        let frame = frame_number(path, ln, c[0], integers)?;
+        let track_id = int(path, ln, c[1], "track_id", integers)?;
+        if track_id < -1 {
+            return Err(Error::field(path, at(), "track_id", format!("{track_id} is negative")));
         }
-        let v = nums(path, ln, &c[5..], &LABEL_FIELDS[5..])?;
+        let truncated = int(path, ln, c[3], "truncated", integers)?;
+        let occluded = int(path, ln, c[4], "occluded", integers)?;
+        let v = nums(path, ln, &c[5..17], &LABEL_FIELDS[5..])?;
+        let cam = CamBox { h: v[5], w: v[6], l: v[7], x: v[8], y: v[9], z: v[10], ry: v[11] };
+        if !c[2].eq_ignore_ascii_case("dontcare") {
+            check_size(path, ln, &cam)?;
+        }
+        let score = if c.len() == 18 { Some(number(path, ln, c[17], "score")?) } else { None };
+        if track_id != -1 {
+            if let Some(first) = seen.insert((frame, track_id), ln) {
+                return Err(Error::field(
+                    path,
+                    at(),
+                    "track_id",
+                    format!("track {track_id} appears twice in frame {frame} (first on line {first})"),
+                ));
+            }
+        }
         out.push(KittiLabel {
-            frame: frame as u32,
-            track_id: int(path, ln, c[1], "track_id")?,
+            frame,
+            track_id,
             kind: c[2].to_string(),
-            truncated: int(path, ln, c[3], "truncated")?,
-            occluded: int(path, ln, c[4], "occluded")?,
+            truncated,
+            occluded,
             alpha: v[0],
             bbox2d: [v[1], v[2], v[3], v[4]],
-            cam: CamBox { h: v[5], w: v[6], l: v[7], x: v[8], y: v[9], z: v[10], ry: v[11] },
+            cam,
+            score,
         });
     }
     Ok(out)
@@ -231,7 +329,11 @@ pub fn read_labels(path: &Path) -> Result<Vec<KittiLabel>> {
 /// Reads a sequence map (`<seq> empty <first> <last>` per line): the sequences and their frame
 /// counts, `last − first + 1` as the KITTI devkit counts them.
 pub fn read_seqmap(path: &Path) -> Result<Vec<(String, u32)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_seqmap(path, &super::read::read_text(path)?)
+}
+
+/// Parses the text of a sequence map; `path` names it in errors.
+pub fn parse_seqmap(path: &Path, text: &str) -> Result<Vec<(String, u32)>> {
     let mut out = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let c: Vec<&str> = line.split_whitespace().collect();
@@ -246,9 +348,9 @@ pub fn read_seqmap(path: &Path) -> Result<Vec<(String, u32)>> {
                 "expected `<seq> empty <first> <last>`",
             ));
         }
-        let first = int(path, k + 1, c[2], "first")?;
-        let last = int(path, k + 1, c[3], "last")?;
-        out.push((c[0].to_string(), (last - first + 1).max(0) as u32));
+        let first = frame_number(path, k + 1, c[2], Integers::Strict)?;
+        let last = frame_number(path, k + 1, c[3], Integers::Strict)?;
+        out.push((c[0].to_string(), (last as i64 - first as i64 + 1).max(0) as u32));
     }
     Ok(out)
 }
@@ -267,7 +369,11 @@ pub struct Calib {
 /// Reads a calibration file. Keys are `P0:` … (the tracking devkit's `R_rect` / `Tr_velo_cam` /
 /// `Tr_imu_velo` spellings are accepted too); every matrix must be present and complete.
 pub fn read_calib(path: &Path) -> Result<Calib> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_calib(path, &super::read::read_text(path)?)
+}
+
+/// Parses the text of a calibration file; `path` names it in errors.
+pub fn parse_calib(path: &Path, text: &str) -> Result<Calib> {
     let mut vals: Vec<(String, Vec<f64>)> = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let mut it = line.split_whitespace();
@@ -329,11 +435,11 @@ impl Calib {
 }
 
 /// A KITTI tracking root (`detections/`, `label_02/`, `calib/`, the seqmap).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct KittiRoot {
-    pub root: PathBuf,
+    root: PathBuf,
     /// Detector folder prefix: `pointrcnn` reads `detections/pointrcnn_<Class>/`.
-    pub detector: String,
+    detector: String,
 }
 
 /// The token of a KITTI frame: `<seq>:<frame, 6 digits>`.
@@ -347,10 +453,38 @@ pub fn frame_of_token(token: &str) -> u32 {
 }
 
 impl KittiRoot {
+    /// The root at `root`, reading detections of `detector` (`pointrcnn`; empty when only the
+    /// labels are read).
+    pub fn new(root: impl Into<PathBuf>, detector: &str) -> Self {
+        KittiRoot { root: root.into(), detector: detector.to_string() }
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.root
+    }
+
+    pub fn detector(&self) -> &str {
+        &self.detector
+    }
+
+    pub fn seqmap_file(&self) -> PathBuf {
+        self.root.join("evaluate_tracking.seqmap.val")
+    }
+
+    /// The frame counts of the seqmap's sequences, empty without a seqmap.
+    pub fn seqmap_counts(&self) -> Result<Vec<(String, u32)>> {
+        let p = self.seqmap_file();
+        if p.is_file() {
+            read_seqmap(&p)
+        } else {
+            Ok(Vec::new())
+        }
+    }
+
     /// The sequences of a split: `val` (the seqmap), `train` (the other training sequences),
     /// `all`, or a comma-separated list of sequence names.
     pub fn sequences(&self, split: &str) -> Result<Vec<String>> {
-        let seqmap = self.root.join("evaluate_tracking.seqmap.val");
+        let seqmap = self.seqmap_file();
         let all: Vec<String> = (0..21).map(|i| format!("{i:04}")).collect();
         Ok(match split {
             "val" => read_seqmap(&seqmap)?.into_iter().map(|s| s.0).collect(),
@@ -462,66 +596,19 @@ pub fn render_results(frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox
     files
 }
 
-/// Writes the texts of [`render_results`] into `dir` as `<seq>.txt`, each file atomically.
-/// Returns the files written.
+/// Writes the texts of [`render_results`] into `dir` as `<seq>.txt`, atomically as a set (all
+/// or none). Returns the files written.
 pub fn write_results(dir: &Path, texts: &[(String, String)]) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut set = super::atomic::OutputSet::new();
     let mut written = Vec::new();
     for (seq, text) in texts {
         let p = dir.join(format!("{seq}.txt"));
-        super::atomic::write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+        set.write(&p, |w| w.write_all(text.as_bytes()))?;
         written.push(p);
     }
+    set.commit()?;
     Ok(written)
-}
-
-/// Where the evaluated tracking results come from.
-pub enum Results<'a> {
-    /// A folder of `<seq>.txt` files.
-    Dir(&'a Path),
-    /// Rendered in memory by [`render_results`] (`track --kitti --eval`); a sequence without an
-    /// entry had no boxes.
-    Texts(&'a [(String, String)]),
-}
-
-/// The evaluation input of the sequences: labels, tracker rows, and frame counts (the seqmap's
-/// for its sequences, otherwise the labels' last frame + 1).
-pub fn eval_inputs(
-    root: &KittiRoot,
-    seqs: &[String],
-    results: Results,
-) -> Result<Vec<crate::eval::kitti::SequenceInput>> {
-    use crate::eval::kitti::{parse_rows, read_rows, SequenceInput};
-    let seqmap = root.root.join("evaluate_tracking.seqmap.val");
-    let counts: Vec<(String, u32)> = if seqmap.is_file() { read_seqmap(&seqmap)? } else { Vec::new() };
-    let mut out = Vec::with_capacity(seqs.len());
-    for seq in seqs {
-        let gt = read_rows(&root.label_file(seq), false)?;
-        let tracker = match results {
-            Results::Dir(d) => {
-                let p = d.join(format!("{seq}.txt"));
-                if !p.is_file() {
-                    return Err(Error::field(
-                        &p,
-                        "file",
-                        "sequence",
-                        format!("no results for sequence {seq} (one <seq>.txt per evaluated sequence)"),
-                    ));
-                }
-                read_rows(&p, true)?
-            }
-            Results::Texts(t) => match t.iter().find(|(s, _)| s == seq) {
-                Some((_, text)) => parse_rows(Path::new(&format!("<{seq}.txt in memory>")), text, true)?,
-                None => Vec::new(),
-            },
-        };
-        let n_frames = match counts.iter().find(|(s, _)| s == seq) {
-            Some(&(_, n)) => n as usize,
-            None => gt.iter().map(|r| r.frame + 1).max().unwrap_or(0),
-        };
-        out.push(SequenceInput { name: seq.clone(), n_frames, gt, tracker });
-    }
-    Ok(out)
 }
 
 /// The labels of the frames' sequences as per-frame ground truth for the recorder: boxes of the

@@ -9,6 +9,7 @@ pub mod input;
 pub mod kitti;
 pub mod nuscenes;
 pub mod output;
+pub mod read;
 pub mod results;
 
 pub use error::{Error, Result};

@@ -42,12 +42,13 @@ pub fn split_scenes(dataroot: &Path, version: &str, split: &str) -> Result<Vec<S
         return Ok(predefined_split(split).expect("predefined split is vendored"));
     }
     let path = dataroot.join(version).join("splits.json");
-    let bytes = std::fs::read(&path).map_err(|e| {
-        Error::file(
+    if !path.exists() {
+        return Err(Error::file(
             &path,
-            format!("{split:?} is not a predefined split, and its custom split file cannot be read: {e}"),
-        )
-    })?;
+            format!("{split:?} is not a predefined split, and there is no custom split file"),
+        ));
+    }
+    let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
     let mut custom: HashMap<String, Vec<String>> = serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))?;
     custom.remove(split).ok_or_else(|| {
         let mut names: Vec<_> = custom.keys().cloned().collect();
@@ -130,7 +131,7 @@ fn table_path(dataroot: &Path, version: &str, name: &str) -> PathBuf {
 
 fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
     let path = table_path(dataroot, version, name);
-    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
     serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))
 }
 
@@ -156,11 +157,38 @@ pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<Spli
             format!("none of the {} scenes of split {split:?} is in this database", names.len()),
         ));
     }
+    let known: HashSet<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
+    let mut missing: Vec<&str> = names.iter().map(|n| n.as_str()).filter(|n| !known.contains(n)).collect();
+    if !missing.is_empty() {
+        missing.sort_unstable();
+        return Err(Error::file(
+            &table_path(dataroot, version, "scene"),
+            format!(
+                "{} of the {} scenes of split {split:?} are not in this database: {}",
+                missing.len(),
+                names.len(),
+                first_names(&missing)
+            ),
+        ));
+    }
+    let scene_tokens: HashSet<&str> = scenes.iter().map(|s| s.token.as_str()).collect();
     let mut frames: Vec<FrameMeta> = Vec::new();
     let mut ts = Vec::new();
     let mut done: HashSet<&str> = HashSet::new();
     let mut prev: Option<&SampleRec> = None;
     for s in &samples {
+        if !scene_tokens.contains(s.scene_token.as_str()) {
+            return Err(Error::field(
+                &sample_path,
+                format!("sample {}", s.token),
+                "scene_token",
+                format!("scene {} is not in scene.json", s.scene_token),
+            ));
+        }
+        // Leaving a scene of the split: its last sample must end the chain.
+        if prev.is_some_and(|p| p.scene_token != s.scene_token) {
+            chain_ends(&sample_path, prev, &in_split)?;
+        }
         let Some(scene) = in_split.get(s.scene_token.as_str()) else {
             prev = None;
             continue;
@@ -216,7 +244,32 @@ pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<Spli
         ts.push(s.timestamp);
         prev = Some(s);
     }
+    chain_ends(&sample_path, prev, &in_split)?;
     Ok(SplitSamples { frames, timestamps_us: ts })
+}
+
+/// The last sample of a scene has an empty `next` (one pointing back into the scene would be a
+/// cycle, one pointing elsewhere a chain the table does not hold).
+fn chain_ends(path: &Path, last: Option<&SampleRec>, scenes: &HashMap<&str, &SceneRec>) -> Result<()> {
+    let Some(p) = last.filter(|p| !p.next.is_empty()) else { return Ok(()) };
+    let name = scenes.get(p.scene_token.as_str()).map_or(p.scene_token.as_str(), |s| s.name.as_str());
+    Err(Error::field(
+        path,
+        format!("sample {}", p.token),
+        "next",
+        format!(
+            "is {:?}, but it is the last sample of scene {name} in the sample table (a scene's chain ends with an empty next; a cycle or a missing sample?)",
+            p.next
+        ),
+    ))
+}
+
+fn first_names(v: &[&str]) -> String {
+    let mut s = v.iter().take(5).copied().collect::<Vec<_>>().join(", ");
+    if v.len() > 5 {
+        s.push_str(", …");
+    }
+    s
 }
 
 /// The nuScenes category of a tracking class, or a bike rack.
@@ -321,7 +374,7 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         .collect::<Result<_>>()?;
 
     let ann_path = table_path(dataroot, version, "sample_annotation");
-    let ann_bytes = std::fs::read(&ann_path).map_err(|e| Error::io(&ann_path, e))?;
+    let ann_bytes = super::read::read_input(&ann_path, super::read::Kind::Json)?;
     let anns: Vec<AnnRec> = serde_json::from_slice(&ann_bytes).map_err(|e| Error::json(&ann_path, e))?;
     for a in anns {
         let Some(&k) = want.get(a.sample_token.as_ref()) else {

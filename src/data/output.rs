@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use super::atomic::{write_atomic, AtomicFile};
-use super::error::{Error, Result};
+use super::error::Result;
 use super::results::{write_results, Meta, TrackingOut};
 use crate::detections::Frame;
 use crate::tracker::OutputBox;
@@ -91,13 +91,13 @@ impl TrackingWriter {
     }
 
     pub fn frame(&mut self, token: &str, out: &[OutputBox]) -> Result<()> {
-        let tmp = self.file.temp_path().to_owned();
-        self.stream.frame(self.file.writer(), token, out).map_err(|e| Error::io(&tmp, e))
+        let r = self.stream.frame(self.file.writer(), token, out);
+        r.map_err(|e| self.file.error(e))
     }
 
     pub fn finish(mut self) -> Result<()> {
-        let tmp = self.file.temp_path().to_owned();
-        self.stream.finish(self.file.writer()).map_err(|e| Error::io(&tmp, e))?;
+        let r = self.stream.finish(self.file.writer());
+        r.map_err(|e| self.file.error(e))?;
         self.file.commit()
     }
 }

@@ -13,6 +13,47 @@ use serde_json::Value;
 use super::error::{record, Error, Result};
 use crate::detections::{BoxGeom, Class, Detection};
 
+/// A number as Python's json writes them, after the evaluation reader's rewrite
+/// of Python's bare tokens: a JSON number, `null` for NaN, or the string
+/// `"Infinity"` / `"-Infinity"`, so that an infinity is reported as one (not as NaN).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PyNum(pub f64);
+
+impl<'de> serde::Deserialize<'de> for PyNum {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = PyNum;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> std::result::Result<PyNum, E> {
+                Ok(PyNum(v))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> std::result::Result<PyNum, E> {
+                Ok(PyNum(v as f64))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> std::result::Result<PyNum, E> {
+                Ok(PyNum(v as f64))
+            }
+            fn visit_unit<E: de::Error>(self) -> std::result::Result<PyNum, E> {
+                Ok(PyNum(f64::NAN))
+            }
+            fn visit_none<E: de::Error>(self) -> std::result::Result<PyNum, E> {
+                Ok(PyNum(f64::NAN))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> std::result::Result<PyNum, E> {
+                match v {
+                    "Infinity" => Ok(PyNum(f64::INFINITY)),
+                    "-Infinity" => Ok(PyNum(f64::NEG_INFINITY)),
+                    _ => Err(de::Error::invalid_type(de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// Up to 4 numbers stored inline; `len` counts every element so wrong lengths can be reported.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct NumList {
@@ -31,8 +72,7 @@ impl<'de> serde::Deserialize<'de> for NumList {
             fn visit_seq<A: SeqAccess<'de>>(self, mut s: A) -> std::result::Result<NumList, A::Error> {
                 let mut out = NumList::default();
                 // null stands for NaN (Python's json writes NaN, which the eval reader maps to null).
-                while let Some(v) = s.next_element::<Option<f64>>()? {
-                    let v = v.unwrap_or(f64::NAN);
+                while let Some(PyNum(v)) = s.next_element::<PyNum>()? {
                     if out.len < 4 {
                         out.vals[out.len] = v;
                     }
@@ -93,14 +133,10 @@ impl<'de> serde::Deserialize<'de> for RawRecord {
                         "rotation" => r.rotation = Some(field(&mut m, &k)?),
                         "velocity" => r.velocity = Some(field(&mut m, &k)?),
                         "detection_name" => r.detection_name = Some(field(&mut m, &k)?),
-                        "detection_score" => {
-                            r.detection_score = Some(field::<_, Option<f64>>(&mut m, &k)?.unwrap_or(f64::NAN))
-                        }
+                        "detection_score" => r.detection_score = Some(field::<_, PyNum>(&mut m, &k)?.0),
                         "attribute_name" => r.attribute_name = Some(field(&mut m, &k)?),
                         "tracking_name" => r.tracking_name = Some(field(&mut m, &k)?),
-                        "tracking_score" => {
-                            r.tracking_score = Some(field::<_, Option<f64>>(&mut m, &k)?.unwrap_or(f64::NAN))
-                        }
+                        "tracking_score" => r.tracking_score = Some(field::<_, PyNum>(&mut m, &k)?.0),
                         "tracking_id" => r.tracking_id = Some(field(&mut m, &k)?),
                         _ => {
                             let v: Value = field(&mut m, &k)?;
@@ -215,7 +251,7 @@ impl<'de> serde::Deserialize<'de> for RawResults {
 
 /// Reads a file into memory with a clear error.
 pub fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
+    super::read::read_input(path, super::read::Kind::Json)
 }
 
 /// Parses a results file (no validation yet).
@@ -293,6 +329,11 @@ pub struct DetectionSet {
     pub skipped_classes: Vec<(String, usize)>,
 }
 
+/// The largest magnitude accepted for a coordinate, size, velocity or quaternion component: a
+/// finite but absurd value (1e308) would overflow the geometry downstream (areas, distances,
+/// the Kalman filter) into infinities and NaNs.
+pub const MAX_ABS: f64 = 1e6;
+
 fn take_vec(path: &Path, loc: &dyn Fn() -> String, name: &str, v: &Option<NumList>, n: usize) -> Result<[f64; 4]> {
     let v = v.as_ref().ok_or_else(|| Error::field(path, loc(), name, "missing"))?;
     if v.len != n {
@@ -300,6 +341,9 @@ fn take_vec(path: &Path, loc: &dyn Fn() -> String, name: &str, v: &Option<NumLis
     }
     if let Some(x) = v.vals[..n].iter().find(|x| !x.is_finite()) {
         return Err(Error::field(path, loc(), name, format!("not a finite number: {x}")));
+    }
+    if let Some(x) = v.vals[..n].iter().find(|x| x.abs() > MAX_ABS) {
+        return Err(Error::field(path, loc(), name, format!("{x:e} is outside ±{MAX_ABS:e}")));
     }
     Ok(v.vals)
 }

@@ -14,7 +14,9 @@ use crate::detections::{Class, Frame};
 use crate::tracker::OutputBox;
 
 /// Rewrites the bare tokens `NaN`, `Infinity` and `-Infinity` (Python's json) outside strings to
-/// `null`, so that serde_json can read devkit-made files. Returns None when there are none.
+/// `null`, `"Infinity"` and `"-Infinity"`, so that serde_json can read devkit-made files and
+/// infinities stay distinct from NaN ([`crate::data::results::PyNum`]). Returns None when there
+/// are none.
 pub fn python_json_to_strict(bytes: &[u8]) -> Option<Vec<u8>> {
     let mut out: Option<Vec<u8>> = None;
     let (mut i, mut in_str, mut last) = (0usize, false, 0usize);
@@ -36,19 +38,19 @@ pub fn python_json_to_strict(bytes: &[u8]) -> Option<Vec<u8>> {
             i += 1;
             continue;
         }
-        let tok: Option<usize> = if bytes[i..].starts_with(b"NaN") {
-            Some(3)
+        let tok: Option<(usize, &[u8])> = if bytes[i..].starts_with(b"NaN") {
+            Some((3, b"null"))
         } else if bytes[i..].starts_with(b"Infinity") {
-            Some(8)
+            Some((8, b"\"Infinity\""))
         } else if bytes[i..].starts_with(b"-Infinity") {
-            Some(9)
+            Some((9, b"\"-Infinity\""))
         } else {
             None
         };
-        if let Some(n) = tok {
+        if let Some((n, with)) = tok {
             let o = out.get_or_insert_with(|| Vec::with_capacity(bytes.len() + 64));
             o.extend_from_slice(&bytes[last..i]);
-            o.extend_from_slice(b"null");
+            o.extend_from_slice(with);
             i += n;
             last = i;
             continue;
@@ -59,6 +61,14 @@ pub fn python_json_to_strict(bytes: &[u8]) -> Option<Vec<u8>> {
         o.extend_from_slice(&bytes[last..]);
         o
     })
+}
+
+fn infinity(x: f64) -> &'static str {
+    if x > 0.0 {
+        "Infinity"
+    } else {
+        "-Infinity"
+    }
 }
 
 /// How strictly sample coverage is checked.
@@ -99,6 +109,17 @@ fn eval_box(path: &Path, token: &str, i: usize, r: &RawRecord, ids: &mut Interne
         if !nan_ok && v.vals[..n].iter().any(|x| x.is_nan()) {
             return Err(Error::field(path, loc(), name, "NaN is not allowed here"));
         }
+        if let Some(x) = v.vals[..n].iter().find(|x| x.is_infinite()) {
+            return Err(Error::field(path, loc(), name, format!("{} is not allowed", infinity(*x))));
+        }
+        if let Some(x) = v.vals[..n].iter().find(|x| x.abs() > crate::data::results::MAX_ABS) {
+            return Err(Error::field(
+                path,
+                loc(),
+                name,
+                format!("{x:e} is outside ±{:e}", crate::data::results::MAX_ABS),
+            ));
+        }
         Ok(v.vals)
     };
     let t = list("translation", &r.translation, 3, false)?;
@@ -117,6 +138,9 @@ fn eval_box(path: &Path, token: &str, i: usize, r: &RawRecord, ids: &mut Interne
     let score = r.tracking_score.unwrap_or(-1.0);
     if score.is_nan() {
         return Err(Error::field(path, loc(), "tracking_score", "NaN is not allowed"));
+    }
+    if score.is_infinite() {
+        return Err(Error::field(path, loc(), "tracking_score", format!("{} is not allowed", infinity(score))));
     }
     let idv = r.tracking_id.as_ref().ok_or_else(|| Error::field(path, loc(), "tracking_id", "missing"))?;
     let (key, disp) = id_key(idv).ok_or_else(|| {
@@ -150,7 +174,7 @@ pub fn read_tracking_results(path: &Path, gt: &GroundTruth, split: &str, cov: Co
 
 /// Parses a tracking-results file, Python's NaN tokens included (no validation yet).
 pub fn parse_tracking_file(path: &Path) -> Result<RawResults> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::data::read::read_input(path, crate::data::read::Kind::Json)?;
     let strict = python_json_to_strict(&bytes);
     parse_results(path, strict.as_deref().unwrap_or(&bytes))
 }
@@ -269,7 +293,7 @@ mod tests {
     fn python_tokens_become_null_outside_strings() {
         let s = br#"{"a": NaN, "b": [Infinity, -Infinity], "c": "NaN inside", "d": "esc \" NaN"}"#;
         let o = String::from_utf8(python_json_to_strict(s).unwrap()).unwrap();
-        assert_eq!(o, r#"{"a": null, "b": [null, null], "c": "NaN inside", "d": "esc \" NaN"}"#);
+        assert_eq!(o, r#"{"a": null, "b": ["Infinity", "-Infinity"], "c": "NaN inside", "d": "esc \" NaN"}"#);
         assert!(python_json_to_strict(br#"{"a": 1}"#).is_none());
     }
 }

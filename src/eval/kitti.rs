@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use crate::assignment::linear_sum_assignment;
 use crate::data::error::{Error, Result};
-use crate::data::kitti::{columns, number, CamBox, LABEL_FIELDS};
+use crate::data::kitti::{parse_label_rows, read_label_rows, CamBox, Integers, KittiLabel, KittiRoot};
 
 /// An evaluated class.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -83,55 +83,73 @@ pub struct Row {
     pub score: f64,
 }
 
-/// Parses the text of a label or result file: 17 space-separated columns, or 18 with a score
-/// (results). `name` names the file in errors.
-pub fn parse_rows(name: &Path, text: &str, results: bool) -> Result<Vec<Row>> {
-    let mut out = Vec::new();
-    let mut seen: HashMap<(usize, i64), usize> = HashMap::new();
-    let want = if results { "17 or 18" } else { "17" };
-    for row in columns(name, text, false, |n| n == 17 || (results && n == 18), want) {
-        let (ln, c) = row?;
-        let at = || format!("line {ln}");
-        let num = |i: usize| number(name, ln, c[i], if i < 17 { LABEL_FIELDS[i] } else { "score" });
-        // The script reads integers as int(float(s)), which truncates towards zero.
-        let frame = num(0)?;
-        if frame < 0.0 {
-            return Err(Error::field(name, at(), "frame", "negative"));
+impl From<KittiLabel> for Row {
+    fn from(l: KittiLabel) -> Row {
+        Row {
+            frame: l.frame as usize,
+            track_id: l.track_id,
+            kind: l.kind.to_lowercase(),
+            truncation: l.truncated,
+            occlusion: l.occluded,
+            bbox: l.bbox2d,
+            cam: l.cam,
+            score: l.score.unwrap_or(-1.0),
         }
-        let track_id = num(1)?.trunc() as i64;
-        let kind = c[2].to_lowercase();
-        if track_id < -1 {
-            return Err(Error::field(name, at(), "track_id", format!("{track_id} is negative")));
-        }
-        let row = Row {
-            frame: frame as usize,
-            track_id,
-            truncation: num(3)?.trunc() as i64,
-            occlusion: num(4)?.trunc() as i64,
-            bbox: [num(6)?, num(7)?, num(8)?, num(9)?],
-            cam: CamBox { h: num(10)?, w: num(11)?, l: num(12)?, x: num(13)?, y: num(14)?, z: num(15)?, ry: num(16)? },
-            score: if c.len() == 18 { num(17)? } else { -1.0 },
-            kind,
-        };
-        if results && row.track_id != -1 {
-            if let Some(first) = seen.insert((row.frame, row.track_id), ln) {
-                return Err(Error::field(
-                    name,
-                    at(),
-                    "track_id",
-                    format!("track {} appears twice in frame {} (first on line {first})", row.track_id, row.frame),
-                ));
-            }
-        }
-        out.push(row);
     }
-    Ok(out)
+}
+
+/// Parses the text of a label or result file (18 columns with a score for `results`) as the
+/// script reads it: integers as `int(float(s))`. `name` names the file in errors.
+pub fn parse_rows(name: &Path, text: &str, results: bool) -> Result<Vec<Row>> {
+    Ok(parse_label_rows(name, text, Integers::Script, results)?.into_iter().map(Row::from).collect())
 }
 
 /// Reads a label or result file.
 pub fn read_rows(path: &Path, results: bool) -> Result<Vec<Row>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    parse_rows(path, &text, results)
+    Ok(read_label_rows(path, Integers::Script, results)?.into_iter().map(Row::from).collect())
+}
+
+/// Where the evaluated tracking results come from.
+pub enum Results<'a> {
+    /// A folder of `<seq>.txt` files.
+    Dir(&'a Path),
+    /// Rendered in memory by [`crate::data::kitti::render_results`] (`track --kitti --eval`); a
+    /// sequence without an entry had no boxes.
+    Texts(&'a [(String, String)]),
+}
+
+/// The evaluation input of the sequences: labels, tracker rows, and frame counts (the seqmap's
+/// for its sequences, otherwise the labels' last frame + 1).
+pub fn eval_inputs(root: &KittiRoot, seqs: &[String], results: Results) -> Result<Vec<SequenceInput>> {
+    let counts = root.seqmap_counts()?;
+    let mut out = Vec::with_capacity(seqs.len());
+    for seq in seqs {
+        let gt = read_rows(&root.label_file(seq), false)?;
+        let tracker = match results {
+            Results::Dir(d) => {
+                let p = d.join(format!("{seq}.txt"));
+                if !p.is_file() {
+                    return Err(Error::field(
+                        &p,
+                        "file",
+                        "sequence",
+                        format!("no results for sequence {seq} (one <seq>.txt per evaluated sequence)"),
+                    ));
+                }
+                read_rows(&p, true)?
+            }
+            Results::Texts(t) => match t.iter().find(|(s, _)| s == seq) {
+                Some((_, text)) => parse_rows(Path::new(&format!("<{seq}.txt in memory>")), text, true)?,
+                None => Vec::new(),
+            },
+        };
+        let n_frames = match counts.iter().find(|(s, _)| s == seq) {
+            Some(&(_, n)) => n as usize,
+            None => gt.iter().map(|r| r.frame + 1).max().unwrap_or(0),
+        };
+        out.push(SequenceInput { name: seq.clone(), n_frames, gt, tracker });
+    }
+    Ok(out)
 }
 
 /// One evaluated sequence: its GT rows, its tracker rows, and its frame count (the seqmap's

@@ -19,7 +19,7 @@ pub struct MotBox {
 
 /// Reads a MOTChallenge CSV (`frame, id, left, top, width, height, conf, x, y, z`).
 pub fn read_mot(path: &Path) -> Result<Vec<MotBox>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::data::read::read_text(path)?;
     let mut out = Vec::new();
     for (k, line) in text.lines().enumerate() {
         let line = line.trim();

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::nuscenes::{DistanceMode, EvalResult, Interpolation, SUMMARY_METRICS, THRESHOLD_METRICS};
-use crate::data::atomic::write_atomic;
+use crate::data::atomic::OutputSet;
 use crate::data::Result;
 
 /// The devkit's `cfg` block for `tracking_nips_2019`.
@@ -89,13 +89,16 @@ pub fn details_json(r: &EvalResult) -> String {
     s
 }
 
-/// Writes `metrics_summary.json` and `metrics_details.json` into `dir`, atomically.
+/// Writes `metrics_summary.json` and `metrics_details.json` into `dir`, atomically and as a
+/// pair: both or neither.
 pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| crate::data::Error::io(dir, e))?;
+    let mut set = OutputSet::new();
     let summary = summary_json(r, None);
-    write_atomic(&dir.join("metrics_summary.json"), |w| w.write_all(summary.as_bytes()))?;
+    set.write(&dir.join("metrics_summary.json"), |w| w.write_all(summary.as_bytes()))?;
     let details = details_json(r);
-    write_atomic(&dir.join("metrics_details.json"), |w| w.write_all(details.as_bytes()))
+    set.write(&dir.join("metrics_details.json"), |w| w.write_all(details.as_bytes()))?;
+    set.commit()
 }
 
 /// The readable table: per class and overall.

@@ -27,14 +27,14 @@ fn render(
     draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
 ) -> Result<(), String> {
     register_font();
-    let tmp = path.with_extension("partial.png");
+    let file = crate::data::atomic::AtomicFile::create(path).map_err(|e| e.to_string())?;
     {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = BitMapBackend::new(file.temp_path(), size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         draw(&root)?;
-        root.present().map_err(|e| format!("{}: {e}", tmp.display()))?;
+        root.present().map_err(|e| format!("{}: {e}", path.display()))?;
     }
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+    file.commit().map_err(|e| e.to_string())
 }
 
 /// One PNG per class with GT: MOTA, MOTAR and recall over the score threshold, the best-MOTA

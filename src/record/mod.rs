@@ -1,6 +1,7 @@
 //! Rerun recordings: the tracker's step trace and the evaluation's failure events as entities
 //! in 3D and as time series. The layout is in [`layout`] (and docs/recording.md); files are
-//! written atomically: `OUT.rrd.partial`, renamed once the stream is closed and its footer written.
+//! written atomically through [`crate::data::atomic`] (a unique hidden temporary file beside the
+//! target, renamed once the stream is closed and its footer written).
 
 pub mod blueprint;
 pub mod layout;
@@ -28,23 +29,22 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// An open recording. Dropped without [`Recording::finish`], it leaves no file behind.
 pub struct Recording {
     rec: Option<RecordingStream>,
-    target: Option<PathBuf>,
-    partial: Option<PathBuf>,
+    /// The output file (None in memory); the stream writes to its temporary path.
+    file: Option<crate::data::atomic::AtomicFile>,
 }
 
-fn partial_path(target: &Path) -> PathBuf {
-    let mut s = target.as_os_str().to_owned();
-    s.push(".partial");
-    PathBuf::from(s)
+fn file_error(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::File { path: path.to_owned(), msg: e.to_string() }
 }
 
 impl Recording {
     /// A recording written to `target` (atomically), with an embedded blueprint.
     pub fn create(target: &Path, name: &str, blueprint: rerun::blueprint::Blueprint) -> Result<Self> {
-        if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| Error::File { path: dir.to_owned(), msg: e.to_string() })?;
-        }
-        let partial = partial_path(target);
+        let file = crate::data::atomic::AtomicFile::create(target).map_err(|e| Error::File {
+            path: target.to_owned(),
+            msg: e.to_string().trim_start_matches(&format!("{}: ", target.display())).to_string(),
+        })?;
+        let partial = file.temp_path().to_owned();
         let rec = RecordingStreamBuilder::new(APP_ID)
             .recording_name(name)
             // Ignore RERUN=off: the user asked for a file, an empty one would be a silent loss.
@@ -52,7 +52,7 @@ impl Recording {
             .with_blueprint(blueprint)
             .save(&partial)?;
         rec.set_log_time_enabled(false);
-        Ok(Recording { rec: Some(rec), target: Some(target.to_owned()), partial: Some(partial) })
+        Ok(Recording { rec: Some(rec), file: Some(file) })
     }
 
     /// An in-memory recording (tests).
@@ -66,7 +66,7 @@ impl Recording {
             .with_blueprint(blueprint)
             .memory()?;
         rec.set_log_time_enabled(false);
-        Ok((Recording { rec: Some(rec), target: None, partial: None }, storage))
+        Ok((Recording { rec: Some(rec), file: None }, storage))
     }
 
     pub fn stream(&self) -> &RecordingStream {
@@ -89,20 +89,27 @@ impl Recording {
     /// Flushes, closes the stream (writing the footer) and moves the file into place.
     pub fn finish(mut self) -> Result<Option<PathBuf>> {
         let rec = self.rec.take().expect("stream open until finish");
-        rec.flush_blocking()
-            .map_err(|e| Error::File { path: self.partial.clone().unwrap_or_default(), msg: e.to_string() })?;
+        let flushed = rec.flush_blocking();
         drop(rec);
-        match (self.partial.take(), self.target.take()) {
-            (Some(p), Some(t)) => {
-                let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
-                if len == 0 {
-                    return Err(Error::File { path: p, msg: "the recording stream wrote nothing".into() });
-                }
-                std::fs::rename(&p, &t).map_err(|e| Error::File { path: t.clone(), msg: e.to_string() })?;
-                Ok(Some(t))
-            }
-            _ => Ok(None),
+        let Some(file) = self.file.take() else {
+            return flushed.map(|_| None).map_err(|e| Error::File { path: PathBuf::new(), msg: e.to_string() });
+        };
+        let target = file.path().to_owned();
+        if let Err(e) = flushed {
+            // The file sink reports a failed write as its thread ending; say why if we can.
+            let why = crate::data::atomic::probe_space(&target)
+                .map_or(e.to_string(), |io| format!("{io} (the recording stream stopped: {e})"));
+            return Err(file_error(&target, format!("writing the recording failed: {why}")));
         }
+        if !file.is_direct() {
+            let len = std::fs::metadata(file.temp_path()).map(|m| m.len()).unwrap_or(0);
+            if len == 0 {
+                return Err(file_error(&target, "the recording stream wrote nothing"));
+            }
+        }
+        file.commit()
+            .map_err(|e| file_error(&target, e.to_string().trim_start_matches(&format!("{}: ", target.display()))))?;
+        Ok(Some(target))
     }
 }
 
@@ -110,9 +117,8 @@ impl Drop for Recording {
     fn drop(&mut self) {
         if let Some(rec) = self.rec.take() {
             drop(rec);
-            if let Some(p) = self.partial.take() {
-                let _ = std::fs::remove_file(p);
-            }
+            // Dropping the uncommitted file removes its temporary file.
+            self.file.take();
         }
     }
 }

@@ -3,7 +3,8 @@
 
 use rayon::prelude::*;
 
-use crate::data::kitti::{eval_inputs, render_results, KittiRoot, Results};
+use crate::data::kitti::{render_results, KittiRoot};
+use crate::eval::kitti::{eval_inputs, Results};
 use crate::detections::Frame;
 use crate::eval::kitti::{evaluate, parse_rows, ClassEval, EvalClass, SequenceInput};
 use crate::tracker::config::{Choice, TrackerConfig};

@@ -1,0 +1,293 @@
+//! Outputs under faults, one test per class (docs/inputs.md#faults): an output path that is an
+//! input, a symlink, a device, a FIFO or a directory; a full disk (the fault-injection hook
+//! `CBMOT_FAULT_FULL_AFTER`); SIGINT and SIGTERM mid-write and two writers of one path (the hook
+//! `CBMOT_FAULT_STALL_MS` holds each writer after it created its temporary file). After every
+//! error the output folder is listed: nothing but what was there before.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn cbmot() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cbmot"));
+    c.current_dir(common::root());
+    c
+}
+
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    v.sort();
+    v
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn fails(o: &Output) -> String {
+    assert!(!o.status.success(), "expected a failure: {}", stderr(o));
+    stderr(o)
+}
+
+/// The demo's frames and detections copied into `dir` (inputs that a test may try to overwrite).
+fn demo_inputs(dir: &Path) -> (PathBuf, PathBuf) {
+    let demo = common::root().join("data/demo");
+    let (f, d) = (dir.join("frames.json"), dir.join("detections.json"));
+    std::fs::copy(demo.join("frames.json"), &f).unwrap();
+    std::fs::copy(demo.join("detections.json"), &d).unwrap();
+    (f, d)
+}
+
+fn track(frames: &Path, dets: &Path, out: &Path) -> Command {
+    let mut c = cbmot();
+    c.args(["track", "-q", "--frames"]).arg(frames).arg("--detections").arg(dets).arg("--out").arg(out);
+    c
+}
+
+#[test]
+fn an_output_that_is_an_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (f, d) = demo_inputs(dir.path());
+    let before = std::fs::read(&d).unwrap();
+    let e = fails(&track(&f, &d, &d).output().unwrap());
+    assert!(e.contains("is an input of this command"), "{e}");
+    // Through a symlink and through a hard link: the same file by device and inode.
+    let link = dir.path().join("link.json");
+    std::os::unix::fs::symlink(&d, &link).unwrap();
+    let e = fails(&track(&f, &d, &link).output().unwrap());
+    assert!(e.contains("is an input of this command"), "{e}");
+    let hard = dir.path().join("hard.json");
+    std::fs::hard_link(&f, &hard).unwrap();
+    let e = fails(&track(&f, &d, &hard).output().unwrap());
+    assert!(e.contains("is an input of this command"), "{e}");
+    assert_eq!(std::fs::read(&d).unwrap(), before);
+    assert_eq!(listing(dir.path()), ["detections.json", "frames.json", "hard.json", "link.json"]);
+    // eval --events naming the results it reads.
+    let tracks = dir.path().join("tracks.json");
+    assert!(track(&f, &d, &tracks).status().unwrap().success());
+    let before = std::fs::read(&tracks).unwrap();
+    let o = cbmot().args(["eval", "--results"]).arg(&tracks).arg("--events").arg(&tracks).output().unwrap();
+    let e = fails(&o);
+    assert!(e.contains("is an input of this command"), "{e}");
+    assert_eq!(std::fs::read(&tracks).unwrap(), before);
+}
+
+#[test]
+fn symlinks_are_followed_devices_and_fifos_written_directories_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (f, d) = demo_inputs(dir.path());
+    let outs = dir.path().join("outs");
+    std::fs::create_dir(&outs).unwrap();
+    let real = outs.join("real.json");
+    std::fs::write(&real, "old").unwrap();
+    let link = outs.join("link.json");
+    std::os::unix::fs::symlink("real.json", &link).unwrap();
+    assert!(track(&f, &d, &link).status().unwrap().success());
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&real).unwrap()).unwrap();
+    assert_eq!(v["results"].as_object().unwrap().len(), 120);
+    // A dangling link: its target is created.
+    let dangling = outs.join("dangling.json");
+    std::os::unix::fs::symlink("new.json", &dangling).unwrap();
+    assert!(track(&f, &d, &dangling).status().unwrap().success());
+    assert!(outs.join("new.json").is_file());
+    assert_eq!(listing(&outs), ["dangling.json", "link.json", "new.json", "real.json"]);
+
+    // --out /dev/stdout: the results on stdout.
+    let o = track(&f, &d, Path::new("/dev/stdout")).stdout(Stdio::piped()).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["results"].as_object().unwrap().len(), 120);
+    // /dev/null stays a device.
+    assert!(track(&f, &d, Path::new("/dev/null")).status().unwrap().success());
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+
+    // A FIFO is written, not replaced.
+    let fifo = outs.join("pipe");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(fifo).unwrap())
+    };
+    assert!(track(&f, &d, &fifo).status().unwrap().success());
+    let got = reader.join().unwrap();
+    assert!(serde_json::from_slice::<serde_json::Value>(&got).is_ok());
+    assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+
+    // A directory: refused before tracking, nothing left inside.
+    let e = fails(&track(&f, &d, &outs).output().unwrap());
+    assert!(e.contains("is a directory"), "{e}");
+    assert_eq!(listing(&outs), ["dangling.json", "link.json", "new.json", "pipe", "real.json"]);
+}
+
+#[test]
+fn a_full_disk_leaves_the_old_output_and_no_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (f, d) = demo_inputs(dir.path());
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let tracks = out.join("tracks.json");
+    std::fs::write(&tracks, "old").unwrap();
+    let o = track(&f, &d, &tracks).env("CBMOT_FAULT_FULL_AFTER", "5000").output().unwrap();
+    let e = fails(&o);
+    // The message names the path given and the cause, not the hidden temporary file.
+    assert!(e.contains(&format!("{}: No space left on device", tracks.display())), "{e}");
+    assert_eq!(std::fs::read_to_string(&tracks).unwrap(), "old");
+    assert_eq!(listing(&out), ["tracks.json"]);
+
+    // eval --eval-out: both files or neither.
+    let good = dir.path().join("good.json");
+    assert!(track(&f, &d, &good).status().unwrap().success());
+    let metrics = dir.path().join("metrics");
+    let eval = |budget: Option<&str>| {
+        let mut c = cbmot();
+        c.args(["eval", "--results"]).arg(&good).arg("--eval-out").arg(&metrics);
+        if let Some(b) = budget {
+            c.env("CBMOT_FAULT_FULL_AFTER", b);
+        }
+        c.output().unwrap()
+    };
+    // The summary (a few kB) fits, the details do not: nothing is written.
+    let e = fails(&eval(Some("20000")));
+    assert!(e.contains("metrics_details.json: No space left on device"), "{e}");
+    assert_eq!(listing(&metrics), Vec::<String>::new());
+    assert!(eval(None).status.success());
+    let before = std::fs::read(metrics.join("metrics_summary.json")).unwrap();
+    std::fs::write(metrics.join("metrics_summary.json"), "old summary").unwrap();
+    fails(&eval(Some("20000")));
+    assert_eq!(std::fs::read_to_string(metrics.join("metrics_summary.json")).unwrap(), "old summary");
+    assert_eq!(listing(&metrics), ["metrics_details.json", "metrics_summary.json"]);
+    assert!(!before.is_empty());
+
+    // sweep --out: five files or none.
+    let sw = dir.path().join("sweep");
+    let o = cbmot()
+        .args(["sweep", "-q", "--preset", "count-based", "--score-decay", "0.05,0.3", "--max-age", "2,40"])
+        .arg("--out")
+        .arg(&sw)
+        .env("CBMOT_FAULT_FULL_AFTER", "3000")
+        .output()
+        .unwrap();
+    let e = fails(&o);
+    assert!(e.contains("No space left on device"), "{e}");
+    assert_eq!(listing(&sw), Vec::<String>::new());
+}
+
+/// Starts `c` with each temporary file held for a while, waits until one exists in `dir`,
+/// sends `signal`, and returns the finished process's output.
+fn signalled(mut c: Command, dir: &Path, signal: &str) -> Output {
+    let child = c.env("CBMOT_FAULT_STALL_MS", "20000").stderr(Stdio::piped()).spawn().unwrap();
+    let t0 = Instant::now();
+    while !listing(dir).iter().any(|n| n.contains(".tmp-")) {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no temporary file appeared in {}", dir.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = Command::new("kill").args(["-s", signal, &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    assert!(t0.elapsed() < Duration::from_secs(15), "the signal did not stop the writer");
+    o
+}
+
+#[test]
+fn sigint_and_sigterm_remove_the_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (f, d) = demo_inputs(dir.path());
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let tracks = out.join("tracks.json");
+    std::fs::write(&tracks, "old").unwrap();
+    for signal in ["INT", "TERM"] {
+        let o = signalled(track(&f, &d, &tracks), &out, signal);
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", stderr(&o));
+        assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+        assert_eq!(std::fs::read_to_string(&tracks).unwrap(), "old");
+        assert_eq!(listing(&out), ["tracks.json"], "after SIG{signal}");
+    }
+    // A replay: its recording's temporary file goes too.
+    let rrd = out.join("r.rrd");
+    let mut c = cbmot();
+    c.args(["replay", "--out"]).arg(&rrd);
+    let o = signalled(c, &out, "TERM");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert_eq!(listing(&out), ["tracks.json"]);
+}
+
+#[test]
+fn two_writers_of_one_path_do_not_corrupt_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let (f, d) = demo_inputs(dir.path());
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let tracks = out.join("tracks.json");
+    let spawn = || track(&f, &d, &tracks).env("CBMOT_FAULT_STALL_MS", "1500").stderr(Stdio::piped()).spawn().unwrap();
+    let (a, b) = (spawn(), spawn());
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    assert!(a.status.success() && b.status.success(), "{} / {}", stderr(&a), stderr(&b));
+    let single = dir.path().join("single.json");
+    assert!(track(&f, &d, &single).status().unwrap().success());
+    assert_eq!(std::fs::read(&tracks).unwrap(), std::fs::read(&single).unwrap());
+    assert_eq!(listing(&out), ["tracks.json"]);
+    // Two replays of one recording: each writes its own temporary file, the survivor is whole.
+    let rrd = out.join("r.rrd");
+    let spawn = || {
+        let mut c = cbmot();
+        c.args(["replay", "--out"]).arg(&rrd).env("CBMOT_FAULT_STALL_MS", "1500").stderr(Stdio::piped());
+        c.spawn().unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    assert!(a.status.success() && b.status.success(), "{} / {}", stderr(&a), stderr(&b));
+    assert_eq!(listing(&out), ["r.rrd", "tracks.json"]);
+    let single = dir.path().join("single.rrd");
+    let o = cbmot().args(["replay", "--out"]).arg(&single).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    // About the length of a recording written alone (not two streams in one file; the bytes
+    // differ by the random recording id and its compression).
+    let (n, one) = (std::fs::metadata(&rrd).unwrap().len() as f64, std::fs::metadata(&single).unwrap().len() as f64);
+    assert!((n / one - 1.0).abs() < 0.05, "{n} bytes against {one} for a single recording");
+}
+
+#[test]
+fn flags_out_of_range_are_refused_with_their_name() {
+    let e = fails(&cbmot().args(["track", "--score-decay", "-1", "--out", "/dev/null"]).output().unwrap());
+    assert!(!e.contains("unexpected argument") && e.contains("score"), "{e}");
+    let e = fails(&cbmot().args(["eval", "--events-threshold", "NaN"]).output().unwrap());
+    assert!(e.contains("--events-threshold") && e.contains("finite"), "{e}");
+    for (flag, v) in [("--jobs", "0"), ("--line-steps", "0"), ("--line-steps", "100000000")] {
+        let e = fails(&cbmot().args(["sweep", flag, v]).output().unwrap());
+        assert!(e.contains(flag), "{flag} {v}: {e}");
+    }
+}
+
+#[test]
+fn endless_or_binary_inputs_are_refused_fast() {
+    let dir = tempfile::tempdir().unwrap();
+    let (f, _) = demo_inputs(dir.path());
+    let t0 = Instant::now();
+    let e = fails(&track(&f, Path::new("/dev/zero"), &dir.path().join("t.json")).output().unwrap());
+    assert!(e.contains("/dev/zero: not a JSON file"), "{e}");
+    // A pipe past the bound.
+    let mut child = track(&f, Path::new("/dev/stdin"), &dir.path().join("t.json"))
+        .env("CBMOT_MAX_INPUT_BYTES", "100000")
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let feeder = std::thread::spawn(move || {
+        use std::io::Write;
+        let _ = stdin.write_all(b"{\"results\": {");
+        let _ = stdin.write_all(&vec![b' '; 1 << 20]);
+    });
+    let o = child.wait_with_output().unwrap();
+    feeder.join().unwrap();
+    let e = fails(&o);
+    assert!(e.contains("holds more than the input limit of 100000 bytes"), "{e}");
+    assert!(t0.elapsed() < Duration::from_secs(20));
+    assert_eq!(listing(dir.path()), ["detections.json", "frames.json"]);
+}

@@ -1,0 +1,174 @@
+//! A fuzz target per reader: arbitrary bytes, and valid files with random bytes replaced,
+//! inserted or cut, through every reader of user data. Each must return (a value or an error),
+//! never panic, hang or allocate without bound. Bounded: 256 cases per reader (about a second
+//! each in the release profile), so that they run inside `cargo test --release` in CI.
+
+mod common;
+
+use std::path::Path;
+
+use proptest::prelude::*;
+
+/// Arbitrary bytes, or `valid` with a few bytes replaced, inserted or removed, or cut short.
+fn input(valid: &'static [u8]) -> impl Strategy<Value = Vec<u8>> {
+    let edit = (any::<u16>(), 0u8..3, any::<u8>());
+    prop_oneof![
+        proptest::collection::vec(any::<u8>(), 0..512),
+        (proptest::collection::vec(edit, 1..8), any::<u16>()).prop_map(move |(edits, cut)| {
+            let mut v = valid.to_vec();
+            for (at, kind, b) in edits {
+                if v.is_empty() {
+                    v.push(b);
+                    continue;
+                }
+                let k = at as usize % v.len();
+                match kind {
+                    0 => v[k] = b,
+                    1 => v.insert(k, b),
+                    _ => {
+                        v.remove(k);
+                    }
+                }
+            }
+            if cut % 4 == 0 && !v.is_empty() {
+                v.truncate(cut as usize % v.len());
+            }
+            v
+        }),
+    ]
+}
+
+fn config() -> ProptestConfig {
+    ProptestConfig { cases: 256, ..ProptestConfig::default() }
+}
+
+/// Writes `bytes` to a file and returns its path (inside `dir`).
+fn file(dir: &Path, name: &str, bytes: &[u8]) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+const FRAMES: &[u8] = br#"{"frames": [{"token": "t0", "timestamp": 100.0, "first": true}, {"token": "t1", "timestamp": 100.5, "first": false}]}"#;
+const DETS: &[u8] = br#"{"meta": {"use_lidar": true}, "results": {"t0": [{"sample_token": "t0", "translation": [1.0, 2.0, 0.5], "size": [1.9, 4.5, 1.6], "rotation": [1, 0, 0, 0], "velocity": [1.0, 0.0], "detection_name": "car", "detection_score": 0.9, "attribute_name": ""}], "t1": []}}"#;
+const TRACKS: &[u8] = br#"{"meta": {}, "results": {"t0": [{"sample_token": "t0", "translation": [1.0, 2.0, 0.5], "size": [1.9, 4.5, 1.6], "rotation": [1, 0, 0, 0], "velocity": [NaN, 0.0], "tracking_id": "3", "tracking_name": "car", "tracking_score": Infinity}]}}"#;
+const KITTI_DET: &[u8] = b"0,2,700,170,850,280,11.7,1.56,1.61,3.83,3.02,1.68,13.19,-1.57,-1.80\n1,2,701,171,851,281,1.7,1.56,1.61,3.83,3.02,1.68,13.29,-1.57,-1.80\n";
+const KITTI_LABEL: &[u8] = b"0 1 Car 0 0 -1.8 700 170 850 280 1.56 1.61 3.83 3.02 1.68 13.19 -1.57 0.5\n0 -1 DontCare -1 -1 -10 100 150 220 230 -1000 -1000 -1000 -10 -10 -10 -10\n";
+const SEQMAP: &[u8] = b"0000 empty 000000 000059\n0003 empty 000000 000044\n";
+const CALIB: &[u8] = b"P0: 700 0 600 0 0 700 180 0 0 0 1 0\nP1: 700 0 600 0 0 700 180 0 0 0 1 0\nP2: 700 0 600 0 0 700 180 0 0 0 1 0\nP3: 700 0 600 0 0 700 180 0 0 0 1 0\nR_rect 1 0 0 0 1 0 0 0 1\nTr_velo_cam 1 0 0 0 0 1 0 0 0 0 1 0\nTr_imu_velo 1 0 0 0 0 1 0 0 0 0 1 0\n";
+const MOT: &[u8] = b"1,1,10,20,30,40,1,-1,-1,-1\n2,1,11,21,30,40,1,-1,-1,-1\n";
+
+proptest! {
+    #![proptest_config(config())]
+
+    #[test]
+    fn frames_file(bytes in input(FRAMES)) {
+        let dir = tempfile::tempdir().unwrap();
+        let _ = cbmot::data::frames::read_frames_file(&file(dir.path(), "f.json", &bytes));
+    }
+
+    #[test]
+    fn detection_results_with_their_frames(bytes in input(DETS)) {
+        use cbmot::data::input::{FrameSource, InputSpec};
+        let dir = tempfile::tempdir().unwrap();
+        let spec = InputSpec {
+            detections: file(dir.path(), "d.json", &bytes),
+            frames: FrameSource::File(file(dir.path(), "f.json", FRAMES)),
+            options: Default::default(),
+            missing: cbmot::data::frames::MissingFrames::Empty,
+        };
+        let _ = spec.load();
+    }
+
+    #[test]
+    fn tracking_results_as_the_evaluation_reads_them(bytes in input(TRACKS)) {
+        let dir = tempfile::tempdir().unwrap();
+        let _ = cbmot::eval::input::parse_tracking_file(&file(dir.path(), "t.json", &bytes));
+    }
+
+    #[test]
+    fn kitti_detections(bytes in input(KITTI_DET)) {
+        let _ = cbmot::data::kitti::parse_detections(Path::new("d.txt"), &String::from_utf8_lossy(&bytes));
+    }
+
+    #[test]
+    fn kitti_labels_and_results_both_integer_rules(bytes in input(KITTI_LABEL)) {
+        use cbmot::data::kitti::{parse_label_rows, Integers};
+        let text = String::from_utf8_lossy(&bytes);
+        for rule in [Integers::Strict, Integers::Script] {
+            for results in [false, true] {
+                let _ = parse_label_rows(Path::new("l.txt"), &text, rule, results);
+            }
+        }
+        // And the evaluation on what parsed: no frame count can make it allocate without bound.
+        if let Ok(rows) = cbmot::eval::kitti::parse_rows(Path::new("l.txt"), &text, true) {
+            let seq = cbmot::eval::kitti::SequenceInput {
+                name: "0000".into(),
+                n_frames: rows.iter().map(|r| r.frame + 1).max().unwrap_or(0),
+                gt: rows.clone(),
+                tracker: rows,
+            };
+            let _ = cbmot::eval::kitti::evaluate(&[seq], &cbmot::eval::kitti::EvalClass::ALL, &[0.5]);
+        }
+    }
+
+    #[test]
+    fn kitti_seqmap_and_calibration(map in input(SEQMAP), calib in input(CALIB)) {
+        let _ = cbmot::data::kitti::parse_seqmap(Path::new("s"), &String::from_utf8_lossy(&map));
+        let _ = cbmot::data::kitti::parse_calib(Path::new("c.txt"), &String::from_utf8_lossy(&calib));
+    }
+
+    #[test]
+    fn motchallenge_files(bytes in input(MOT)) {
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "gt.txt", &bytes);
+        let _ = cbmot::eval::mot::evaluate_mot_files(&p, &p);
+    }
+
+    #[test]
+    fn the_bounded_reader(bytes in proptest::collection::vec(any::<u8>(), 0..9000)) {
+        use cbmot::data::read::{read_bounded, Kind};
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "x", &bytes);
+        for kind in [Kind::Json, Kind::Text] {
+            match read_bounded(&p, kind, 4096) {
+                Ok(v) => prop_assert!(v.len() <= 4096 && v.len() + 3 >= bytes.len()),
+                Err(e) => prop_assert!(e.to_string().starts_with(&p.display().to_string())),
+            }
+        }
+    }
+}
+
+/// The nuScenes tables of a dataroot: each table in turn replaced by fuzzed bytes of itself.
+#[test]
+fn nuscenes_tables() {
+    use proptest::test_runner::TestRunner;
+    let src = common::root().join("data/demo/v1.0-synth");
+    let dir = tempfile::tempdir().unwrap();
+    let dst = dir.path().join("v1.0-synth");
+    std::fs::create_dir_all(&dst).unwrap();
+    for e in std::fs::read_dir(&src).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), dst.join(e.file_name())).unwrap();
+    }
+    // Small valid tables to mutate: the first records of each.
+    for table in ["scene", "sample", "splits"] {
+        let path = dst.join(format!("{table}.json"));
+        let original = std::fs::read(&path).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&original).unwrap();
+        let small = match v.as_array() {
+            Some(a) => serde_json::to_vec(&a[..a.len().min(3)]).unwrap(),
+            None => original.clone(),
+        };
+        let small: &'static [u8] = Box::leak(small.into_boxed_slice());
+        let mut runner = TestRunner::new(ProptestConfig { cases: 128, ..ProptestConfig::default() });
+        runner
+            .run(&input(small), |bytes| {
+                std::fs::write(&path, &bytes).unwrap();
+                let _ = cbmot::data::nuscenes::split_samples(dir.path(), "v1.0-synth", "synth_val");
+                Ok(())
+            })
+            .unwrap();
+        std::fs::write(&path, &original).unwrap();
+    }
+}
