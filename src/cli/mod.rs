@@ -45,8 +45,6 @@ pub enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    // SIGINT and SIGTERM remove every partial output before the process ends.
-    crate::data::atomic::install_interrupt_cleanup();
     // RERUN=off would make the Rerun SDK drop everything silently (and its blueprint sender panic):
     // a user who asks for a recording gets one. Done first, while the process has one thread.
     if matches!(cli.command, Command::Replay(_) | Command::Compare(_)) {
@@ -57,6 +55,9 @@ pub fn main() -> ExitCode {
             }
         }
     }
+    // SIGINT and SIGTERM remove every partial output before the process ends (after the
+    // environment edit above: the handler runs on a thread of its own).
+    crate::data::atomic::install_interrupt_cleanup();
     let r = match cli.command {
         Command::Track(a) => track::run(a),
         Command::Replay(a) => replay::run(a),
