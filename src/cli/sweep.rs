@@ -291,7 +291,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
         "best": {"index": best_i, "grid_index": grid_best, "command": command},
         "seconds": {"inputs": t_load, "grid": times.0, "line_search": times.1, "total": t0.elapsed().as_secs_f64()},
     });
-    outputs.write(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
+    outputs
+        .write(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
     outputs.commit()?;
     print!("{summary}");
     eprintln!(
