@@ -120,7 +120,7 @@ impl Session {
                     calib.push(if p.is_file() { Some(crate::data::kitti::read_calib(&p)?) } else { None });
                 }
                 if !crop.no_gt {
-                    let g = crate::data::kitti::ground_truth(&k, &frames)?;
+                    let g = crate::data::kitti::ground_truth(k, &frames)?;
                     gt_of = (0..frames.len()).map(Some).collect();
                     gt = Some(g);
                 }
