@@ -69,7 +69,7 @@ fn run_fusion_case(name: &str, input: &str, star: bool) {
     assert!(cams.warnings.is_empty(), "{:?}", cams.warnings);
     let cfg = TrackerConfig::preset(Preset::Cbmot);
     let fcfg = FusionConfig { star, reference_compat: true, ..FusionConfig::default() };
-    let outputs = cbmot::fusion::run(&cfg, &fcfg, &frames, &cams.frames);
+    let outputs = cbmot::fusion::run(&cfg, Some((&fcfg, &cams.frames)), &frames);
     let mut buf = Vec::new();
     write_tracking_to(&mut buf, &frames, &outputs, Meta::lidar(true), true).unwrap();
     let ours: Value = serde_json::from_slice(&buf).unwrap();
@@ -212,7 +212,7 @@ fn fusion_paper_profile_has_unique_ids_and_the_reference_boxes() {
         let cfg = TrackerConfig::preset(Preset::Cbmot);
         let run = |reference_compat| {
             let f = FusionConfig { star, reference_compat, ..FusionConfig::default() };
-            cbmot::fusion::run(&cfg, &f, &frames, &cams.frames)
+            cbmot::fusion::run(&cfg, Some((&f, &cams.frames)), &frames)
         };
         let (paper, reference) = (run(false), run(true));
         let mut dup_ref = 0;

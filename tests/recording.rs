@@ -193,21 +193,23 @@ fn texts(all: &[Chunk], path: &str) -> Vec<(i64, String)> {
 
 #[test]
 fn the_fusion_step_is_recorded() {
-    use cbmot::fusion::{FusedTracker, FusionConfig, FusionTrace};
+    use cbmot::fusion::{FusionConfig, FusionTrace, Pipeline};
     use cbmot::record::FusionView;
     let dir = tempfile::tempdir().unwrap();
     let frames =
         synth_frames(dir.path(), SynthConfig { seed: 9, scenes: 1, frames: 16, objects: 15, ..Default::default() });
     let cams = cbmot::data::camera::read_camera(&dir.path().join("camera_tracks.json"), &frames).unwrap().frames;
     let cfg = TrackerConfig::preset(Preset::Cbmot);
-    let mut ft = FusedTracker::new(cfg, FusionConfig { star: true, ..Default::default() }, &frames);
+    let fcfg = FusionConfig { star: true, ..Default::default() };
+    let mut ft = Pipeline::new(&cfg, Some((&fcfg, &cams)), &frames);
     let mut run = RunRecorder::new("cbmot", 10_000);
     let (recording, storage) = Recording::memory("test", blueprint::replay(&run.paths, &[])).unwrap();
     run.begin(recording.stream()).unwrap();
     let (mut n_pairs, mut births) = (Vec::new(), Vec::new());
     for (i, f) in frames.iter().enumerate() {
         let (mut tr, mut ftr) = (FrameTrace::default(), FusionTrace::default());
-        let (out, fused) = ft.step(i, &cams[i], Some(&mut tr), Some(&mut ftr));
+        let step = ft.step(i, Some(&mut tr), Some(&mut ftr));
+        let (out, fused) = (step.lidar, step.fused.expect("fusing"));
         recording.set_time(i as i64, f.timestamp);
         run.frame(
             recording.stream(),

@@ -269,14 +269,22 @@ impl FusionArgs {
         default_rule: Option<crate::fusion::FusionRule>,
     ) -> Result<Option<crate::fusion::FusionConfig>> {
         let Some(rule) = self.fusion.or(default_rule) else {
-            let set = self.camera.is_some()
-                || self.decay_lidar.is_some()
-                || self.decay_camera.is_some()
-                || self.star
-                || self.fusion_dlt_th.is_some()
-                || self.reference_compat;
-            if set {
-                bail!("fusion options given without --fusion RULE (or use `cbmot fuse`)");
+            let given: Vec<&str> = [
+                ("--camera", self.camera.is_some()),
+                ("--decay-lidar", self.decay_lidar.is_some()),
+                ("--decay-camera", self.decay_camera.is_some()),
+                ("--star", self.star),
+                ("--fusion-dlt-th", self.fusion_dlt_th.is_some()),
+                ("--fusion-v-min", self.fusion_v_min.is_some()),
+                ("--fusion-v-max", self.fusion_v_max.is_some()),
+                ("--fusion-v-weight", self.fusion_v_weight.is_some()),
+                ("--reference-compat", self.reference_compat),
+            ]
+            .into_iter()
+            .filter_map(|(name, set)| set.then_some(name))
+            .collect();
+            if !given.is_empty() {
+                bail!("fusion options ({}) given without --fusion RULE (or use `cbmot fuse`)", given.join(", "));
             }
             return Ok(None);
         };
@@ -344,5 +352,34 @@ impl FusionArgs {
             eprintln!("warning: {w}");
         }
         Ok(c.frames)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_fusion_flag_without_fusion_is_refused() {
+        let flags: [(&str, fn(&mut FusionArgs)); 9] = [
+            ("--camera", |a| a.camera = Some("c.json".into())),
+            ("--decay-lidar", |a| a.decay_lidar = Some(0.1)),
+            ("--decay-camera", |a| a.decay_camera = Some(0.1)),
+            ("--star", |a| a.star = true),
+            ("--fusion-dlt-th", |a| a.fusion_dlt_th = Some(0.1)),
+            ("--fusion-v-min", |a| a.fusion_v_min = Some(0.5)),
+            ("--fusion-v-max", |a| a.fusion_v_max = Some(1.5)),
+            ("--fusion-v-weight", |a| a.fusion_v_weight = Some(0.5)),
+            ("--reference-compat", |a| a.reference_compat = true),
+        ];
+        assert_eq!(FusionArgs::default().config(None).unwrap(), None);
+        for (name, set) in flags {
+            let mut a = FusionArgs::default();
+            set(&mut a);
+            let e = a.config(None).expect_err(name).to_string();
+            assert!(e.contains(name) && e.contains("without --fusion"), "{name}: {e}");
+            // With a rule (or `cbmot fuse`'s default) the same flag is taken.
+            assert!(a.config(Some(crate::fusion::FusionRule::Confidence)).unwrap().is_some(), "{name}");
+        }
     }
 }

@@ -96,7 +96,7 @@ fn ablation(a: &FuseArgs) -> Result<()> {
             let outputs = match row {
                 Row::Lidar => crate::tracker::run(&cfg, &frames, None),
                 Row::Camera => camera_only(&cams),
-                Row::Fusion(fc) => crate::fusion::run(&cfg, fc, &frames, &cams),
+                Row::Fusion(fc) => crate::fusion::run(&cfg, Some((fc, &cams)), &frames),
             };
             let r = study.score(&outputs)?;
             Ok((t.elapsed().as_secs_f64(), r))

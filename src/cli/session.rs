@@ -160,7 +160,7 @@ impl Session {
         fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
     ) -> Result<Option<(EvalResult, Vec<SampleEvents>)>> {
         let Some(gt) = &self.gt else { return Ok(None) };
-        let outputs = crate::fusion::run_with(cfg, fusion, &self.frames);
+        let outputs = crate::fusion::run(cfg, fusion, &self.frames);
         let preds = crate::eval::input::from_tracker(gt, &self.frames, &outputs)?;
         let meta = serde_json::json!({"use_camera": fusion.is_some(), "use_lidar": true});
         let r = evaluate(gt, &preds, meta, &EvalConfig::default());

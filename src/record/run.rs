@@ -594,23 +594,18 @@ impl RunRecorder {
             .with_class_ids(fv.fused.iter().map(|b| class_id(b.class)))
             .with_fill_mode(FillMode::Solid),
         )?;
-        let src = |o: Origin| match o {
-            Origin::Fused { track, camera } => format!("L{track} + C{camera}"),
-            Origin::Lidar { track } => format!("L{track} alone"),
-            Origin::Camera { camera } => format!("C{camera} alone"),
-        };
         for &id in &fv.trace.births {
             if let Some(it) = fv.trace.items.iter().find(|i| i.id == Some(id)) {
-                ev.push((format!("F{id} born from {} (fs={:.3})", src(it.origin), it.score), TextLogLevel::DEBUG));
+                ev.push((format!("F{id} born from {} (fs={:.3})", it.origin, it.score), TextLogLevel::DEBUG));
             } else {
                 ev.push((format!("F{id} born"), TextLogLevel::DEBUG));
             }
         }
-        for &(young, old) in &fv.trace.merges {
-            ev.push((format!("F{young} merged into the older F{old} (the younger ID gives way)"), TextLogLevel::INFO));
+        for m in &fv.trace.merges {
+            ev.push((m.to_string(), TextLogLevel::INFO));
         }
-        for &(dup, fresh) in &fv.trace.renumbered {
-            ev.push((format!("F{dup} twice in this frame: the second becomes F{fresh}"), TextLogLevel::WARN));
+        for r in &fv.trace.renumbered {
+            ev.push((r.to_string(), TextLogLevel::WARN));
         }
         for &id in &fv.trace.ended {
             ev.push((format!("F{id} no longer written"), TextLogLevel::INFO));
@@ -618,7 +613,7 @@ impl RunRecorder {
         for it in &fv.trace.items {
             if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
                 ev.push((
-                    format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", src(it.origin)),
+                    format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", it.origin),
                     TextLogLevel::DEBUG,
                 ));
             }

@@ -224,7 +224,7 @@ impl<'a> Study<'a> {
     }
 
     fn track(&self, cfg: &TrackerConfig) -> Vec<Vec<OutputBox>> {
-        crate::fusion::run_with(cfg, self.fusion.as_ref().map(|(f, c)| (f, *c)), self.frames)
+        crate::fusion::run(cfg, self.fusion.as_ref().map(|(f, c)| (f, *c)), self.frames)
     }
 
     /// Evaluates every configuration in parallel; `done` is called after each point.

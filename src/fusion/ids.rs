@@ -1,0 +1,351 @@
+//! The common IDs of the fused output (spec §11.2 step 3, defects D2–D3): the maps from LIDAR
+//! and camera tracklets to common IDs, the per-scene counter, and which tracklet wrote which ID
+//! in the previous frame, in one type.
+//!
+//! Paper profile, output continuity first (the decisions are what [`Merge`] and [`Renumber`]
+//! record):
+//! - a common ID written in the previous frame keeps being written for the same LIDAR tracklet;
+//!   when that tracklet pairs with a camera tracklet bound to another common ID, the camera side
+//!   is re-bound to the written one;
+//! - otherwise an ID the camera tracklet was written with in the previous frame is kept and the
+//!   LIDAR side is re-bound to it;
+//! - when neither side was written in the previous frame, a LIDAR tracklet keeps the ID it was
+//!   last written with earlier in its life (it coasted in between), else the older ID wins
+//!   (earlier birth frame, the LIDAR side on ties): the rule the reference means (D2);
+//! - IDs are unique within a frame (D3), and the renumbering that makes them so never takes an
+//!   ID from the tracklet that was written with it in the previous frame (the claims in the same
+//!   order as above).
+//!
+//! The reference profile reproduces D2 (a merge changes nothing) and D3 (duplicates written).
+
+use std::collections::{HashMap, HashSet};
+use std::fmt;
+
+use serde::Serialize;
+
+use super::{FusedBox, Origin};
+
+/// A map entry: the common ID and the frame it was first given out in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Entry {
+    id: u32,
+    birth: u32,
+}
+
+/// Why a decision kept the common ID it kept.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kept {
+    /// The LIDAR tracklet was written with it in the previous frame.
+    LidarWritten,
+    /// The camera tracklet was written with it in the previous frame (the LIDAR one was not).
+    CameraWritten,
+    /// Neither was written in the previous frame; the LIDAR tracklet was last written with it
+    /// earlier in its life.
+    LidarWrittenBefore,
+    /// Neither side was written with its ID in the previous frame: the older ID (D2's intent).
+    Older,
+    /// Renumbering: no item of the frame was written with the ID in the previous frame, so the
+    /// first item in output order keeps it.
+    First,
+}
+
+impl Kept {
+    fn reason(self) -> &'static str {
+        match self {
+            Kept::LidarWritten => "the LIDAR tracklet was written with it last frame",
+            Kept::CameraWritten => "the camera tracklet was written with it last frame",
+            Kept::LidarWrittenBefore => "the LIDAR tracklet was last written with it",
+            Kept::Older => "neither was written last frame: the older ID",
+            Kept::First => "first in output order",
+        }
+    }
+}
+
+/// A LIDAR and a camera tracklet of two different known common IDs were paired: one side was
+/// re-bound to the other's ID (paper profile).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Merge {
+    pub track: u32,
+    pub camera: u64,
+    /// The common ID the pair carries from now on.
+    pub kept: u32,
+    /// The common ID the re-bound side gave up.
+    pub gave_way: u32,
+    /// True when the camera side was re-bound (the LIDAR side's ID was kept).
+    pub camera_rebound: bool,
+    pub because: Kept,
+}
+
+impl fmt::Display for Merge {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (moved, stays) = if self.camera_rebound {
+            (format!("C{}", self.camera), format!("L{}", self.track))
+        } else {
+            (format!("L{}", self.track), format!("C{}", self.camera))
+        };
+        write!(
+            f,
+            "F{} gives way to F{}: {moved} re-bound to {stays}'s ID ({})",
+            self.gave_way,
+            self.kept,
+            self.because.reason()
+        )
+    }
+}
+
+/// A common ID was on two written items of one frame: `moved` got a fresh ID (paper profile).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Renumber {
+    pub id: u32,
+    pub fresh: u32,
+    /// The item that keeps `id`.
+    pub keeper: Origin,
+    /// The item that now carries `fresh` (its tracklets are re-bound to it).
+    pub moved: Origin,
+    pub because: Kept,
+}
+
+impl fmt::Display for Renumber {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "F{} twice in this frame: {} keeps it ({}), {} becomes F{}",
+            self.id,
+            self.keeper,
+            self.because.reason(),
+            self.moved,
+            self.fresh
+        )
+    }
+}
+
+/// What the ID bookkeeping decided in one frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IdLog {
+    /// Common IDs first given out in this frame.
+    pub births: Vec<u32>,
+    pub merges: Vec<Merge>,
+    pub renumbered: Vec<Renumber>,
+}
+
+/// The common-ID state of one scene.
+#[derive(Clone, Debug)]
+pub struct CommonIds {
+    reference_compat: bool,
+    /// LIDAR track ID → common ID (map₁).
+    lidar: HashMap<u32, Entry>,
+    /// Camera tracklet ID → common ID (map₂).
+    camera: HashMap<u64, Entry>,
+    counter: u32,
+    frame: u32,
+    /// The common ID each LIDAR tracklet's item was last written with (kept while it lives).
+    lidar_written: HashMap<u32, u32>,
+    /// The LIDAR tracklets written in the previous frame.
+    lidar_last: HashSet<u32>,
+    /// The same for camera tracklets (camera-only items and the camera side of pairs).
+    camera_written: HashMap<u64, u32>,
+    /// The common IDs written in the previous frame (for the ended IDs).
+    prev_written: Vec<u32>,
+}
+
+impl CommonIds {
+    pub fn new(reference_compat: bool) -> Self {
+        CommonIds {
+            reference_compat,
+            lidar: HashMap::new(),
+            camera: HashMap::new(),
+            counter: 1,
+            frame: 0,
+            lidar_written: HashMap::new(),
+            lidar_last: HashSet::new(),
+            camera_written: HashMap::new(),
+            prev_written: Vec::new(),
+        }
+    }
+
+    /// Scene start (spec §11.1): empty maps, the counter back to 1.
+    pub fn start_scene(&mut self) {
+        *self = CommonIds::new(self.reference_compat);
+    }
+
+    /// The frame counter advances (spec §11.2).
+    pub fn next_frame(&mut self) {
+        self.frame += 1;
+    }
+
+    fn fresh(&mut self, log: &mut IdLog) -> Entry {
+        let e = Entry { id: self.counter, birth: self.frame };
+        self.counter += 1;
+        log.births.push(e.id);
+        e
+    }
+
+    /// The common ID of a (not dropped) item; binds its tracklets first.
+    pub fn bind(&mut self, origin: Origin, log: &mut IdLog) -> u32 {
+        match origin {
+            Origin::Fused { track, camera } => self.bind_pair(track, camera, log),
+            Origin::Lidar { track } => match self.lidar.get(&track) {
+                Some(e) => e.id,
+                None => {
+                    let e = self.fresh(log);
+                    self.lidar.insert(track, e);
+                    e.id
+                }
+            },
+            Origin::Camera { camera } => match self.camera.get(&camera) {
+                Some(e) => e.id,
+                None => {
+                    let e = self.fresh(log);
+                    self.camera.insert(camera, e);
+                    e.id
+                }
+            },
+        }
+    }
+
+    fn bind_pair(&mut self, track: u32, camera: u64, log: &mut IdLog) -> u32 {
+        let e = match (self.lidar.get(&track).copied(), self.camera.get(&camera).copied()) {
+            (None, None) => self.fresh(log),
+            (Some(e), None) | (None, Some(e)) => e,
+            (Some(a), Some(b)) if a.id == b.id => a,
+            // D2: the reference means to merge but writes to a copy, so both entries stay.
+            (Some(a), Some(_)) if self.reference_compat => return a.id,
+            (Some(a), Some(b)) => {
+                let lidar_written = self.lidar_written.get(&track) == Some(&a.id);
+                let because = if lidar_written && self.lidar_last.contains(&track) {
+                    Kept::LidarWritten
+                } else if self.camera_written.get(&camera) == Some(&b.id) {
+                    Kept::CameraWritten
+                } else if lidar_written {
+                    Kept::LidarWrittenBefore
+                } else {
+                    Kept::Older
+                };
+                let lidar_kept = match because {
+                    Kept::LidarWritten | Kept::LidarWrittenBefore => true,
+                    Kept::CameraWritten => false,
+                    _ => a.birth <= b.birth,
+                };
+                let (kept, gave_way) = if lidar_kept { (a, b) } else { (b, a) };
+                log.merges.push(Merge {
+                    track,
+                    camera,
+                    kept: kept.id,
+                    gave_way: gave_way.id,
+                    camera_rebound: lidar_kept,
+                    because,
+                });
+                kept
+            }
+        };
+        self.lidar.insert(track, e);
+        self.camera.insert(camera, e);
+        e.id
+    }
+
+    /// The claim of `b`'s item on its ID: written with it in the previous frame by its LIDAR
+    /// tracklet (3) or its camera tracklet (2), last written with it earlier by its LIDAR
+    /// tracklet (1), none (0).
+    fn claim(&self, b: &FusedBox) -> usize {
+        let (track, camera) = sources(b.origin);
+        let lidar = track.is_some_and(|t| self.lidar_written.get(&t) == Some(&b.id));
+        if lidar && track.is_some_and(|t| self.lidar_last.contains(&t)) {
+            3
+        } else if camera.is_some_and(|c| self.camera_written.get(&c) == Some(&b.id)) {
+            2
+        } else if lidar {
+            1
+        } else {
+            0
+        }
+    }
+
+    /// D3, paper profile: a common ID on two written items of the frame stays with the item whose
+    /// LIDAR tracklet was written with it in the previous frame, else whose camera tracklet was,
+    /// else whose LIDAR tracklet was last written with it, else with the first; every other item
+    /// gets a fresh ID its tracklets are re-bound to.
+    pub fn renumber(&mut self, out: &mut [FusedBox], log: &mut IdLog) {
+        if self.reference_compat {
+            return;
+        }
+        let mut seen = HashSet::with_capacity(out.len());
+        let dups: HashSet<u32> = out.iter().map(|b| b.id).filter(|&id| !seen.insert(id)).collect();
+        if dups.is_empty() {
+            return;
+        }
+        // The keeper of each duplicated ID: the highest claim, the first item among equals.
+        let mut keeper: HashMap<u32, (usize, usize)> = HashMap::new();
+        for (k, b) in out.iter().enumerate().filter(|(_, b)| dups.contains(&b.id)) {
+            let claim = self.claim(b);
+            keeper
+                .entry(b.id)
+                .and_modify(|e| {
+                    if claim > e.1 {
+                        *e = (k, claim)
+                    }
+                })
+                .or_insert((k, claim));
+        }
+        for k in 0..out.len() {
+            let id = out[k].id;
+            let Some(&(kk, claim)) = keeper.get(&id) else { continue };
+            if kk == k {
+                continue;
+            }
+            let e = self.fresh(log);
+            let (track, camera) = sources(out[k].origin);
+            if let Some(t) = track {
+                self.lidar.insert(t, e);
+            }
+            if let Some(c) = camera {
+                self.camera.insert(c, e);
+            }
+            let because = [Kept::First, Kept::LidarWrittenBefore, Kept::CameraWritten, Kept::LidarWritten][claim];
+            log.renumbered.push(Renumber { id, fresh: e.id, keeper: out[kk].origin, moved: out[k].origin, because });
+            out[k].id = e.id;
+        }
+    }
+
+    /// Frame end: remembers what was written; returns the IDs written in the previous frame and
+    /// not in this one (sorted).
+    pub fn end_frame(&mut self, out: &[FusedBox]) -> Vec<u32> {
+        self.lidar_last.clear();
+        self.camera_written.clear();
+        for b in out {
+            let (track, camera) = sources(b.origin);
+            if let Some(t) = track {
+                self.lidar_written.insert(t, b.id);
+                self.lidar_last.insert(t);
+            }
+            if let Some(c) = camera {
+                self.camera_written.insert(c, b.id);
+            }
+        }
+        let written: HashSet<u32> = out.iter().map(|b| b.id).collect();
+        let mut ended: Vec<u32> = self.prev_written.iter().copied().filter(|id| !written.contains(id)).collect();
+        ended.sort_unstable();
+        ended.dedup();
+        self.prev_written = out.iter().map(|b| b.id).collect();
+        ended
+    }
+}
+
+/// The LIDAR and camera tracklets behind an item.
+fn sources(o: Origin) -> (Option<u32>, Option<u64>) {
+    match o {
+        Origin::Fused { track, camera } => (Some(track), Some(camera)),
+        Origin::Lidar { track } => (Some(track), None),
+        Origin::Camera { camera } => (None, Some(camera)),
+    }
+}
+
+impl fmt::Display for Origin {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Origin::Fused { track, camera } => write!(f, "L{track} + C{camera}"),
+            Origin::Lidar { track } => write!(f, "L{track} alone"),
+            Origin::Camera { camera } => write!(f, "C{camera} alone"),
+        }
+    }
+}

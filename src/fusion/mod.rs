@@ -1,0 +1,786 @@
+//! Late fusion of LIDAR tracklets and camera tracklets (paper §III-D; spec §11–12): the
+//! confidence-based ensemble (a tracklet seen by both modalities gains confidence, one seen by a
+//! single modality decays) and the voting baselines it is compared with. Pure: the tracker's
+//! state is only read.
+
+mod ids;
+mod pipeline;
+
+use std::collections::HashMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::detections::{BoxGeom, Class, DetRef, Frame};
+use crate::tracker::config::CENTER_GATES;
+use crate::tracker::{OutputBox, Tracklet};
+use ids::{CommonIds, IdLog};
+pub use ids::{Kept, Merge, Renumber};
+pub use pipeline::{run, Pipeline, Step};
+
+/// How the two modalities' tracklets are combined.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FusionRule {
+    /// The paper's score refinement across modalities (multiplication of decayed scores).
+    Confidence,
+    /// Voting: every object either modality proposes.
+    Affirmative,
+    /// Voting: objects a majority of the modalities see. With two modalities a majority is both,
+    /// so this equals `unanimous`.
+    Consensus,
+    /// Voting: objects every modality sees.
+    Unanimous,
+}
+
+crate::choices!(FusionRule {
+    Confidence = "confidence",
+    Affirmative = "affirmative",
+    Consensus = "consensus",
+    Unanimous = "unanimous",
+});
+
+impl FusionRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            FusionRule::Confidence => "confidence",
+            FusionRule::Affirmative => "affirmative",
+            FusionRule::Consensus => "consensus",
+            FusionRule::Unanimous => "unanimous",
+        }
+    }
+}
+
+/// Fusion hyperparameters (spec §1, late fusion table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FusionConfig {
+    pub rule: FusionRule,
+    /// σ₁: decay of LIDAR tracklet scores.
+    pub decay_lidar: f64,
+    /// σ₂: decay of camera tracklet scores.
+    pub decay_camera: f64,
+    /// ★: decay only the tracklets the other modality did not confirm.
+    pub star: bool,
+    /// θ_f: a fused item scoring below it is dropped.
+    pub dlt_th: f64,
+    pub v_min: f64,
+    pub v_max: f64,
+    pub v_weight: f64,
+    /// Reproduce the reference implementation, ID defects D2–D4 included.
+    pub reference_compat: bool,
+}
+
+impl Default for FusionConfig {
+    fn default() -> Self {
+        FusionConfig {
+            rule: FusionRule::Confidence,
+            decay_lidar: 0.2,
+            decay_camera: 0.4,
+            star: false,
+            dlt_th: 0.0,
+            v_min: 0.4,
+            v_max: 1.9,
+            v_weight: 0.8,
+            reference_compat: false,
+        }
+    }
+}
+
+impl FusionConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        for (n, v) in [
+            ("decay-lidar", self.decay_lidar),
+            ("decay-camera", self.decay_camera),
+            ("fusion-dlt-th", self.dlt_th),
+            ("fusion-v-min", self.v_min),
+            ("fusion-v-max", self.v_max),
+            ("fusion-v-weight", self.v_weight),
+        ] {
+            if !v.is_finite() {
+                return Err(format!("--{n} must be a finite number, got {v}"));
+            }
+        }
+        if self.v_min > self.v_max {
+            return Err(format!("--fusion-v-min {} is above --fusion-v-max {}", self.v_min, self.v_max));
+        }
+        Ok(())
+    }
+}
+
+/// A camera tracklet box of one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraBox {
+    /// The camera tracker's ID (an integer ≥ 1, unique within a scene).
+    pub id: u64,
+    /// `tracking_name`: the class used for gating.
+    pub class: Class,
+    /// `detection_name` (or the tracking name): the class written.
+    pub out_class: Class,
+    pub score: f64,
+    pub geom: BoxGeom,
+}
+
+/// Where a fused item comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Origin {
+    /// A LIDAR tracklet (by tracker ID) matched to a camera tracklet (by camera ID).
+    Fused {
+        track: u32,
+        camera: u64,
+    },
+    Lidar {
+        track: u32,
+    },
+    Camera {
+        camera: u64,
+    },
+}
+
+/// One written box of the fused output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FusedBox {
+    /// Common ID.
+    pub id: u32,
+    pub class: Class,
+    pub score: f64,
+    pub geom: BoxGeom,
+    pub origin: Origin,
+    /// The LIDAR detection behind the box (LIDAR and fused items).
+    pub src: Option<DetRef>,
+}
+
+impl FusedBox {
+    /// As a tracker output box. Camera items have no LIDAR detection: their `src` is
+    /// `{frame: u32::MAX, index: camera id}`, distinct per camera tracklet.
+    pub fn output(&self) -> OutputBox {
+        let src = match (self.src, self.origin) {
+            (Some(s), _) => s,
+            (None, Origin::Camera { camera }) => DetRef { frame: u32::MAX, index: camera as u32 },
+            (None, _) => DetRef { frame: u32::MAX, index: u32::MAX },
+        };
+        OutputBox { id: self.id, class: self.class, score: self.score, geom: self.geom, src }
+    }
+}
+
+/// Why an item was not written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Dropped {
+    /// fs < θ_f.
+    Score,
+    /// A voting rule needs both modalities.
+    Vote,
+    /// The LIDAR tracklet is not active (active < min-hits), spec Q8.
+    Inactive,
+    /// Internal-only class.
+    Class,
+}
+
+/// A cross-modal pair the assignment accepted.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FusionPair {
+    pub track: u32,
+    pub camera: u64,
+    pub track_xy: [f64; 2],
+    pub camera_xy: [f64; 2],
+    pub distance: f64,
+    /// gate[class] · g (the velocity-adaptive gate).
+    pub gate: f64,
+}
+
+/// One item of the fusion step, written or not.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FusionItem {
+    pub origin: Origin,
+    pub class: Class,
+    pub xy: [f64; 2],
+    /// The item's box (the LIDAR tracklet's box for LIDAR and fused items).
+    #[serde(skip)]
+    pub geom: BoxGeom,
+    /// Fused score.
+    pub score: f64,
+    /// Common ID (None when dropped before the ID bookkeeping).
+    pub id: Option<u32>,
+    pub dropped: Option<Dropped>,
+}
+
+/// What the fusion step decided in one frame, for the recorder.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct FusionTrace {
+    pub pairs: Vec<FusionPair>,
+    pub items: Vec<FusionItem>,
+    /// Common IDs first given out in this frame.
+    pub births: Vec<u32>,
+    /// Common IDs written in the previous frame of the scene and not in this one.
+    pub ended: Vec<u32>,
+    /// Pairs of two different known common IDs and the ID each kept (paper profile).
+    pub merges: Vec<Merge>,
+    /// Duplicates within the frame given a fresh ID (paper profile).
+    pub renumbered: Vec<Renumber>,
+}
+
+/// glibc's pow(x, 2.0), as the reference squares (spec §14.7); black_box keeps LLVM from folding
+/// it into x·x.
+fn sq(x: f64) -> f64 {
+    x.powf(std::hint::black_box(2.0))
+}
+
+/// Per-scene median speeds m[(class, attribute)] over all raw LIDAR detections of the scene.
+pub fn median_speeds(frames: &[Frame]) -> HashMap<(Class, String), f64> {
+    let mut by: HashMap<(Class, String), Vec<f64>> = HashMap::new();
+    for f in frames {
+        for d in &f.detections {
+            let v = d.geom.velocity;
+            by.entry((d.class, d.attribute.clone())).or_default().push((sq(v[0]) + sq(v[1])).sqrt());
+        }
+    }
+    by.into_iter()
+        .map(|(k, mut v)| {
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            let m = if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 };
+            (k, m)
+        })
+        .collect()
+}
+
+/// An item between the stages: the trace item, and what the filter and the output need.
+struct Candidate {
+    item: FusionItem,
+    /// The LIDAR detection behind a LIDAR or fused item.
+    src: Option<DetRef>,
+    /// A LIDAR item whose tracklet is not active (active < min-hits).
+    inactive: bool,
+}
+
+/// The fusion state of one scene.
+#[derive(Clone, Debug)]
+pub struct Fuser {
+    cfg: FusionConfig,
+    ids: CommonIds,
+    medians: HashMap<(Class, String), f64>,
+}
+
+impl Fuser {
+    pub fn new(cfg: FusionConfig) -> Self {
+        let ids = CommonIds::new(cfg.reference_compat);
+        Fuser { cfg, ids, medians: HashMap::new() }
+    }
+
+    pub fn config(&self) -> &FusionConfig {
+        &self.cfg
+    }
+
+    /// Resets the state at a scene start; `scene` holds all frames of the scene (§11.1: the
+    /// median speeds look at the whole scene).
+    pub fn start_scene(&mut self, scene: &[Frame]) {
+        self.ids.start_scene();
+        self.medians = median_speeds(scene);
+    }
+
+    /// One frame: `t1` the tracker's complete tracklet list with each tracklet's attribute, `t2`
+    /// the camera tracklets in file order, `min_hits` the tracker's H.
+    pub fn step(
+        &mut self,
+        t1: &[Tracklet],
+        attrs: &[&str],
+        t2: &[CameraBox],
+        min_hits: u32,
+        trace: Option<&mut FusionTrace>,
+    ) -> Vec<FusedBox> {
+        self.ids.next_frame();
+        let pairs = self.assign(t1, attrs, t2);
+        let mut items = self.score(t1, t2, &pairs, min_hits);
+        let mut log = IdLog::default();
+        self.bind_ids(&mut items, &mut log);
+        let mut out = filter(&mut items);
+        self.ids.renumber(&mut out, &mut log);
+        let ended = self.ids.end_frame(&out);
+        if let Some(t) = trace {
+            *t = FusionTrace {
+                pairs: pairs.into_iter().flatten().map(|(_, p)| p).collect(),
+                items: items.into_iter().map(|c| c.item).collect(),
+                births: log.births,
+                ended,
+                merges: log.merges,
+                renumbered: log.renumbered,
+            };
+        }
+        out
+    }
+
+    /// Step 1, gate: the pairing radius gate[class] · g of a LIDAR tracklet, g the
+    /// velocity-adaptive factor from its speed and its (class, attribute)'s median speed.
+    fn gate(&self, tr: &Tracklet, attr: &str) -> f64 {
+        let sp = (sq(tr.geom.velocity[0]) + sq(tr.geom.velocity[1])).sqrt();
+        let m = self.medians.get(&(tr.class, attr.to_string())).copied().unwrap_or(0.0);
+        let g = if m == 0.0 {
+            if sp == 0.0 {
+                1.0
+            } else {
+                self.cfg.v_max
+            }
+        } else {
+            (sp / m).powf(self.cfg.v_weight).max(self.cfg.v_min).min(self.cfg.v_max)
+        };
+        CENTER_GATES.get(tr.class) * g
+    }
+
+    /// Step 2, assign greedily: LIDAR tracklets in order each take the nearest free camera
+    /// tracklet of their class within their gate (ties to the lowest index). Per LIDAR tracklet:
+    /// its camera tracklet's index and the pair.
+    fn assign(&self, t1: &[Tracklet], attrs: &[&str], t2: &[CameraBox]) -> Vec<Option<(usize, FusionPair)>> {
+        let mut taken = vec![false; t2.len()];
+        t1.iter()
+            .zip(attrs)
+            .map(|(tr, attr)| {
+                let gate = self.gate(tr, attr);
+                let mut best: Option<(usize, f64)> = None;
+                for (j, c) in t2.iter().enumerate() {
+                    if taken[j] || c.class != tr.class {
+                        continue;
+                    }
+                    let d = (sq(tr.ct[0] - c.geom.translation[0]) + sq(tr.ct[1] - c.geom.translation[1])).sqrt();
+                    if d <= gate && best.is_none_or(|(_, bd)| d < bd) {
+                        best = Some((j, d));
+                    }
+                }
+                best.map(|(j, distance)| {
+                    taken[j] = true;
+                    let c = &t2[j];
+                    let camera_xy = [c.geom.translation[0], c.geom.translation[1]];
+                    (j, FusionPair { track: tr.id, camera: c.id, track_xy: tr.ct, camera_xy, distance, gate })
+                })
+            })
+            .collect()
+    }
+
+    /// Step 3, score: the items (LIDAR tracklets in order, then the unmatched camera tracklets)
+    /// with their fused scores; items below θ_f (or failing a vote) are marked dropped.
+    fn score(
+        &self,
+        t1: &[Tracklet],
+        t2: &[CameraBox],
+        pairs: &[Option<(usize, FusionPair)>],
+        min_hits: u32,
+    ) -> Vec<Candidate> {
+        let cfg = &self.cfg;
+        let confidence = cfg.rule == FusionRule::Confidence;
+        let mut matched = vec![false; t2.len()];
+        let mut items = Vec::with_capacity(t1.len() + t2.len());
+        for (tr, pair) in t1.iter().zip(pairs) {
+            let (origin, score) = match pair {
+                Some((j, _)) => {
+                    matched[*j] = true;
+                    let c = &t2[*j];
+                    let fs = if !confidence {
+                        (tr.c + c.score) / 2.0
+                    } else if cfg.star {
+                        1.0 - (1.0 - tr.c) * (1.0 - c.score)
+                    } else {
+                        1.0 - (1.0 - (tr.c - cfg.decay_lidar)) * (1.0 - (c.score - cfg.decay_camera))
+                    };
+                    (Origin::Fused { track: tr.id, camera: c.id }, fs)
+                }
+                None => (Origin::Lidar { track: tr.id }, if confidence { tr.c - cfg.decay_lidar } else { tr.c }),
+            };
+            let item = FusionItem {
+                origin,
+                class: tr.class,
+                xy: tr.ct,
+                geom: tr.geom,
+                score,
+                id: None,
+                dropped: self.drop_reason(origin, score),
+            };
+            items.push(Candidate { item, src: Some(tr.src), inactive: tr.active < min_hits });
+        }
+        for (c, _) in t2.iter().zip(&matched).filter(|(_, m)| !**m) {
+            let origin = Origin::Camera { camera: c.id };
+            let score = if confidence { c.score - cfg.decay_camera } else { c.score };
+            let item = FusionItem {
+                origin,
+                class: c.out_class,
+                xy: [c.geom.translation[0], c.geom.translation[1]],
+                geom: c.geom,
+                score,
+                id: None,
+                dropped: self.drop_reason(origin, score),
+            };
+            items.push(Candidate { item, src: None, inactive: false });
+        }
+        items
+    }
+
+    /// Step 4, bind IDs: every item that passed the score gives its tracklets a common ID, in
+    /// item order (before the filter, as the reference does: spec §11.2 step 4).
+    fn bind_ids(&mut self, items: &mut [Candidate], log: &mut IdLog) {
+        for c in items.iter_mut().filter(|c| c.item.dropped.is_none()) {
+            c.item.id = Some(self.ids.bind(c.item.origin, log));
+        }
+    }
+
+    fn drop_reason(&self, origin: Origin, fs: f64) -> Option<Dropped> {
+        match self.cfg.rule {
+            FusionRule::Confidence => (fs < self.cfg.dlt_th).then_some(Dropped::Score),
+            FusionRule::Affirmative => None,
+            FusionRule::Consensus | FusionRule::Unanimous => {
+                (!matches!(origin, Origin::Fused { .. })).then_some(Dropped::Vote)
+            }
+        }
+    }
+}
+
+/// Step 5, filter: inactive LIDAR tracklets (with their camera partner, spec Q8) and the
+/// internal-only classes are not written. The written boxes, in item order.
+fn filter(items: &mut [Candidate]) -> Vec<FusedBox> {
+    let mut out = Vec::with_capacity(items.len());
+    for c in items.iter_mut() {
+        let Some(id) = c.item.id else { continue };
+        if c.inactive {
+            c.item.dropped = Some(Dropped::Inactive);
+        } else if !c.item.class.is_tracking() {
+            c.item.dropped = Some(Dropped::Class);
+        } else {
+            let it = &c.item;
+            out.push(FusedBox { id, class: it.class, score: it.score, geom: it.geom, origin: it.origin, src: c.src });
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn geom(x: f64, y: f64) -> BoxGeom {
+        BoxGeom {
+            translation: [x, y, 1.0],
+            size: [1.9, 4.6, 1.7],
+            rotation: [1.0, 0.0, 0.0, 0.0],
+            velocity: [0.0, 0.0],
+        }
+    }
+
+    fn track(id: u32, x: f64, c: f64, active: u32) -> Tracklet {
+        Tracklet {
+            id,
+            class: Class::Car,
+            geom: geom(x, 0.0),
+            src: DetRef { frame: 0, index: 0 },
+            ct: [x, 0.0],
+            off: [0.0, 0.0],
+            kf: None,
+            c,
+            age: 1,
+            active,
+            hits: 1,
+        }
+    }
+
+    fn cam(id: u64, x: f64, s: f64) -> CameraBox {
+        CameraBox { id, class: Class::Car, out_class: Class::Car, score: s, geom: geom(x, 0.0) }
+    }
+
+    fn step(f: &mut Fuser, t1: &[Tracklet], t2: &[CameraBox]) -> Vec<(u32, Origin, f64)> {
+        let attrs = vec![""; t1.len()];
+        f.step(t1, &attrs, t2, 1, None).iter().map(|b| (b.id, b.origin, b.score)).collect()
+    }
+
+    fn ids(v: &[(u32, Origin, f64)]) -> Vec<u32> {
+        v.iter().map(|x| x.0).collect()
+    }
+
+    fn fuser(rule: FusionRule, reference_compat: bool) -> Fuser {
+        let mut f = Fuser::new(FusionConfig { rule, reference_compat, ..FusionConfig::default() });
+        f.start_scene(&[]);
+        f
+    }
+
+    #[test]
+    fn a_fused_object_keeps_one_id_across_frames_and_modalities() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        let a = step(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 0.5, 0.8)]);
+        assert_eq!(a.len(), 1);
+        assert!(matches!(a[0].1, Origin::Fused { track: 1, camera: 7 }));
+        // fs = 1 − (1 − (0.9 − 0.2))(1 − (0.8 − 0.4)), spec §11.2 without ★.
+        assert_eq!(a[0].2, 1.0 - (1.0 - (0.9 - 0.2)) * (1.0 - (0.8 - 0.4)));
+        // The LIDAR tracklet alone next frame, then the camera tracklet alone: the same ID.
+        let b = step(&mut f, &[track(1, 0.0, 0.9, 1)], &[]);
+        let c = step(&mut f, &[], &[cam(7, 0.5, 0.8)]);
+        assert_eq!((ids(&a), ids(&b), ids(&c)), (vec![1], vec![1], vec![1]));
+    }
+
+    /// Steps and returns the trace too.
+    fn traced(f: &mut Fuser, t1: &[Tracklet], t2: &[CameraBox]) -> (Vec<u32>, FusionTrace) {
+        let attrs = vec![""; t1.len()];
+        let mut tr = FusionTrace::default();
+        let out = f.step(t1, &attrs, t2, 1, Some(&mut tr));
+        (out.iter().map(|b| b.id).collect(), tr)
+    }
+
+    #[test]
+    fn a_written_lidar_id_is_kept_when_it_meets_an_older_camera_id() {
+        for reference in [false, true] {
+            let mut f = fuser(FusionRule::Confidence, reference);
+            assert_eq!(ids(&step(&mut f, &[], &[cam(8, 0.5, 0.8)])), vec![1]); // C8: common 1
+                                                                               // L1 far from C8: common 2, both written.
+            assert_eq!(ids(&step(&mut f, &[track(1, 50.0, 0.9, 1)], &[cam(8, 0.5, 0.8)])), vec![2, 1]);
+            // L1 meets C8, whose ID is older: L1 keeps the 2 it was written with, C8 is re-bound.
+            let (m, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(8, 0.5, 0.8)]);
+            assert_eq!(m, vec![2], "reference {reference}");
+            if reference {
+                assert!(tr.merges.is_empty(), "D2: no merge");
+            } else {
+                let want = Merge {
+                    track: 1,
+                    camera: 8,
+                    kept: 2,
+                    gave_way: 1,
+                    camera_rebound: true,
+                    because: Kept::LidarWritten,
+                };
+                assert_eq!(tr.merges, vec![want]);
+                assert_eq!(tr.ended, vec![1], "nothing holds 1 any more");
+            }
+            // C8 seen alone later: the paper profile wrote its merge, the reference lost it (D2).
+            let later = step(&mut f, &[], &[cam(8, 0.5, 0.8)]);
+            assert_eq!(ids(&later), if reference { vec![1] } else { vec![2] }, "reference {reference}");
+        }
+    }
+
+    #[test]
+    fn a_lidar_tracklet_not_written_takes_the_written_camera_id() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        // L1 inactive (bound to 1, not written) far from C8 (2, written).
+        assert_eq!(ids(&step(&mut f, &[track(1, 50.0, 0.9, 0)], &[cam(8, 0.5, 0.8)])), vec![2]);
+        // Same birth frame, so the older-ID rule would keep L1's 1 (LIDAR wins ties); the written
+        // camera ID wins instead.
+        let (m, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(8, 0.5, 0.8)]);
+        assert_eq!(m, vec![2]);
+        let want =
+            Merge { track: 1, camera: 8, kept: 2, gave_way: 1, camera_rebound: false, because: Kept::CameraWritten };
+        assert_eq!(tr.merges, vec![want]);
+        assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 1)], &[])), vec![2], "L1 stays re-bound");
+    }
+
+    #[test]
+    fn the_older_id_wins_when_neither_side_was_written() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        // L1 (inactive) + C7: common 1, not written (spec Q8).
+        assert!(step(&mut f, &[track(1, 0.0, 0.9, 0)], &[cam(7, 0.5, 0.8)]).is_empty());
+        // L2 born inactive far away: common 2, not written; C7 still with L1, not written.
+        assert!(step(&mut f, &[track(1, 0.0, 0.9, 0), track(2, 50.0, 0.9, 0)], &[cam(7, 0.5, 0.8)]).is_empty());
+        // L2, now active, meets C7: neither was written, C7's 1 is older than L2's 2.
+        let (m, tr) = traced(&mut f, &[track(2, 0.0, 0.9, 1)], &[cam(7, 0.5, 0.8)]);
+        assert_eq!(m, vec![1]);
+        let want = Merge { track: 2, camera: 7, kept: 1, gave_way: 2, camera_rebound: false, because: Kept::Older };
+        assert_eq!(tr.merges, vec![want]);
+        assert_eq!(
+            tr.merges[0].to_string(),
+            "F2 gives way to F1: L2 re-bound to C7's ID (neither was written last frame: the older ID)"
+        );
+    }
+
+    #[test]
+    fn a_lidar_tracklet_keeps_its_last_written_id_across_a_gap() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        let inactive_pair = [track(1, 0.0, 0.9, 0)];
+        assert!(step(&mut f, &inactive_pair, &[cam(8, 0.5, 0.8)]).is_empty()); // L1 + C8: 1
+        let l2 = |active| track(2, 50.0, 0.9, active);
+        assert_eq!(ids(&step(&mut f, &[inactive_pair[0].clone(), l2(1)], &[cam(8, 0.5, 0.8)])), vec![2]);
+        assert!(step(&mut f, &[inactive_pair[0].clone(), l2(0)], &[cam(8, 0.5, 0.8)]).is_empty()); // L2 coasts
+                                                                                                   // L2 meets C8: neither written last frame, C8's 1 is older, but L2 was written with 2.
+        let (m, tr) = traced(&mut f, &[track(2, 0.0, 0.9, 1)], &[cam(8, 0.5, 0.8)]);
+        assert_eq!(m, vec![2]);
+        assert_eq!(tr.merges[0].because, Kept::LidarWrittenBefore);
+        assert!(tr.merges[0].camera_rebound);
+    }
+
+    #[test]
+    fn renumbering_never_takes_a_written_id() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 0.5, 0.8)])), vec![1]);
+        // L1 coasts (not written), C7 seen apart is written alone with the pair's 1.
+        assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 0)], &[cam(7, 50.0, 0.8)])), vec![1]);
+        // L1 written again, still apart from C7: both carry 1, and C7 (written with it last frame)
+        // keeps it although L1 comes first.
+        let (v, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 50.0, 0.8)]);
+        assert_eq!(v, vec![2, 1]);
+        let want = Renumber {
+            id: 1,
+            fresh: 2,
+            keeper: Origin::Camera { camera: 7 },
+            moved: Origin::Lidar { track: 1 },
+            because: Kept::CameraWritten,
+        };
+        assert_eq!(tr.renumbered, vec![want]);
+        assert_eq!(tr.births, vec![2]);
+        assert_eq!(
+            tr.renumbered[0].to_string(),
+            "F1 twice in this frame: C7 alone keeps it (the camera tracklet was written with it last frame), L1 alone becomes F2"
+        );
+    }
+
+    #[test]
+    fn ids_are_unique_within_a_frame() {
+        for reference in [false, true] {
+            let mut f = fuser(FusionRule::Confidence, reference);
+            step(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 0.5, 0.8)]);
+            // Both sources of common 1 are now seen apart (too far to be paired).
+            let (v, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 50.0, 0.8)]);
+            if reference {
+                assert_eq!(v, vec![1, 1], "D3 reproduced");
+                assert!(tr.renumbered.is_empty());
+            } else {
+                // The pair's written box was L1's: L1 keeps 1.
+                assert_eq!(v, vec![1, 2]);
+                assert_eq!(tr.renumbered[0].because, Kept::LidarWritten);
+                // The camera tracklet keeps its fresh ID afterwards.
+                assert_eq!(ids(&step(&mut f, &[], &[cam(7, 50.0, 0.8)])), vec![2]);
+            }
+        }
+    }
+
+    #[test]
+    fn voting_rules() {
+        let t1 = [track(1, 0.0, 0.9, 1), track(2, 30.0, 0.6, 1)];
+        let t2 = [cam(7, 0.5, 0.5), cam(8, 60.0, 0.7)];
+        let mut f = fuser(FusionRule::Affirmative, false);
+        let a = step(&mut f, &t1, &t2);
+        let scores: Vec<f64> = a.iter().map(|x| x.2).collect();
+        assert_eq!(scores, vec![(0.9 + 0.5) / 2.0, 0.6, 0.7]);
+        assert!(matches!(a[2].1, Origin::Camera { camera: 8 }));
+        for rule in [FusionRule::Consensus, FusionRule::Unanimous] {
+            let mut f = fuser(rule, false);
+            let v = step(&mut f, &t1, &t2);
+            assert_eq!(v.len(), 1, "{rule:?}");
+            assert!(matches!(v[0].1, Origin::Fused { track: 1, camera: 7 }));
+            assert_eq!(v[0].2, 0.7);
+        }
+    }
+
+    #[test]
+    fn inactive_lidar_tracklets_take_their_camera_partner_with_them() {
+        // Spec Q8: with θ_act = 1 a coasting track (active 0) is not written, even when matched.
+        let mut f = fuser(FusionRule::Confidence, false);
+        let v = step(&mut f, &[track(1, 0.0, 0.9, 0)], &[cam(7, 0.5, 0.8)]);
+        assert!(v.is_empty());
+    }
+
+    #[test]
+    fn velocity_gate_widens_for_fast_tracklets() {
+        let mut f = Fuser::new(FusionConfig::default());
+        // Median speed 1 m/s for moving cars; a 4 m/s tracklet gets g = min(4^0.8, 1.9) = 1.9.
+        let mut g = geom(0.0, 0.0);
+        g.velocity = [1.0, 0.0];
+        let d = crate::detections::Detection {
+            geom: g,
+            class: Class::Car,
+            score: 0.5,
+            attribute: "vehicle.moving".into(),
+            extra: Vec::new(),
+        };
+        let fr = Frame {
+            token: "t".into(),
+            timestamp: 0.0,
+            first: true,
+            scene: "s".into(),
+            detections: vec![d],
+            skipped_unknown: 0,
+        };
+        f.start_scene(&[fr]);
+        let mut t = track(1, 0.0, 0.9, 1);
+        t.geom.velocity = [4.0, 0.0];
+        let mut tr = FusionTrace::default();
+        f.step(&[t], &["vehicle.moving"], &[cam(7, 5.0, 0.8)], 1, Some(&mut tr));
+        assert_eq!(tr.pairs.len(), 1);
+        assert!((tr.pairs[0].gate - 3.0 * 1.9).abs() < 1e-12, "{:?}", tr.pairs[0]);
+        assert_eq!(tr.births, vec![1]);
+    }
+
+    /// One random frame: per pool slot, whether that LIDAR (camera) tracklet is present, its x
+    /// (a few metres apart, so pairs form and break), activity and score.
+    #[derive(Clone, Debug)]
+    struct RandomFrame {
+        lidar: Vec<(bool, f64, bool, f64)>,
+        camera: Vec<(bool, f64, f64)>,
+    }
+
+    fn random_frames() -> impl proptest::strategy::Strategy<Value = Vec<RandomFrame>> {
+        use proptest::prelude::*;
+        let lidar = proptest::collection::vec((any::<bool>(), 0.0..20.0, prop::bool::weighted(0.8), 0.0..1.0), 6);
+        let camera = proptest::collection::vec((any::<bool>(), 0.0..20.0, 0.0..1.0), 6);
+        proptest::collection::vec((lidar, camera).prop_map(|(lidar, camera)| RandomFrame { lidar, camera }), 2..40)
+    }
+
+    proptest::proptest! {
+        /// Output continuity (paper profile): a LIDAR tracklet written in consecutive frames keeps
+        /// its written ID; so does a camera tracklet written alone in consecutive frames; a pair
+        /// whose LIDAR side was not written takes the ID its camera side was written with unless
+        /// a LIDAR tracklet written with that ID is written again; IDs are unique in every frame.
+        #[test]
+        fn written_ids_are_kept(frames in random_frames(), star: bool) {
+            let mut f = Fuser::new(FusionConfig { star, ..FusionConfig::default() });
+            f.start_scene(&[]);
+            let (mut prev_l, mut prev_c): (HashMap<u32, u32>, HashMap<u64, u32>) = Default::default();
+            let mut prev_alone: HashMap<u64, u32> = HashMap::new();
+            let mut n_kept = 0;
+            for fr in &frames {
+                let t1: Vec<Tracklet> = fr.lidar.iter().enumerate().filter(|(_, l)| l.0)
+                    .map(|(k, &(_, x, active, c))| track(k as u32 + 1, x, c, active as u32)).collect();
+                let t2: Vec<CameraBox> = fr.camera.iter().enumerate().filter(|(_, c)| c.0)
+                    .map(|(k, &(_, x, s))| cam(k as u64 + 1, x, s)).collect();
+                let out = f.step(&t1, &vec![""; t1.len()], &t2, 1, None);
+                let mut seen = std::collections::HashSet::new();
+                for b in &out {
+                    proptest::prop_assert!(seen.insert(b.id), "ID {} twice", b.id);
+                }
+                let lidar_again: std::collections::HashSet<u32> = out.iter()
+                    .filter_map(|b| match b.origin {
+                        Origin::Lidar { track } | Origin::Fused { track, .. } => prev_l.get(&track).copied(),
+                        Origin::Camera { .. } => None,
+                    })
+                    .collect();
+                for b in &out {
+                    match b.origin {
+                        Origin::Lidar { track } | Origin::Fused { track, .. } if prev_l.contains_key(&track) => {
+                            proptest::prop_assert_eq!(b.id, prev_l[&track], "L{} changed ID", track);
+                            n_kept += 1;
+                        }
+                        Origin::Camera { camera } if prev_alone.contains_key(&camera) => {
+                            proptest::prop_assert_eq!(b.id, prev_alone[&camera], "C{} alone changed ID", camera);
+                        }
+                        Origin::Fused { camera, .. } | Origin::Camera { camera } => {
+                            if let Some(&id) = prev_c.get(&camera).filter(|id| !lidar_again.contains(id)) {
+                                proptest::prop_assert_eq!(b.id, id, "C{} lost its written ID", camera);
+                            }
+                        }
+                        Origin::Lidar { .. } => {}
+                    }
+                }
+                prev_l.clear();
+                prev_c.clear();
+                prev_alone.clear();
+                for b in &out {
+                    match b.origin {
+                        Origin::Fused { track, camera } => {
+                            prev_l.insert(track, b.id);
+                            prev_c.insert(camera, b.id);
+                        }
+                        Origin::Lidar { track } => {
+                            prev_l.insert(track, b.id);
+                        }
+                        Origin::Camera { camera } => {
+                            prev_c.insert(camera, b.id);
+                            prev_alone.insert(camera, b.id);
+                        }
+                    }
+                }
+            }
+            // The property is about something: LIDAR tracklets written in consecutive frames occur.
+            proptest::prop_assume!(n_kept > 0);
+        }
+    }
+}
