@@ -361,7 +361,8 @@ mod tests {
 
     #[test]
     fn every_fusion_flag_without_fusion_is_refused() {
-        let flags: [(&str, fn(&mut FusionArgs)); 9] = [
+        type Set = fn(&mut FusionArgs);
+        let flags: [(&str, Set); 9] = [
             ("--camera", |a| a.camera = Some("c.json".into())),
             ("--decay-lidar", |a| a.decay_lidar = Some(0.1)),
             ("--decay-camera", |a| a.decay_camera = Some(0.1)),
