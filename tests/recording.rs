@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use cbmot::data::frames::MissingFrames;
 use cbmot::data::input::{FrameSource, InputSpec};
 use cbmot::data::results::DetectionOptions;
+use cbmot::record::blueprint::{Eye, Focus};
 use cbmot::record::{blueprint, FrameView, Recording, RunRecorder};
 use cbmot::synth::{write_dataroot, SynthConfig};
 use cbmot::tracker::config::{Preset, TrackerConfig};
@@ -53,7 +54,7 @@ fn recording_agrees_with_trace_and_output() {
 
     let cfg = TrackerConfig::preset(Preset::Cbmot);
     let mut run = RunRecorder::new("cbmot", 10_000);
-    let (recording, storage) = Recording::memory("test", blueprint::replay(&run.paths, &[])).unwrap();
+    let (recording, storage) = Recording::memory("test", &blueprint::replay(&run.paths, Eye::EGO_50M, &Focus::default())).unwrap();
     run.begin(recording.stream()).unwrap();
     let mut tracker = Tracker::new(cfg);
     let mut traces: Vec<FrameTrace> = Vec::new();
@@ -203,7 +204,7 @@ fn the_fusion_step_is_recorded() {
     let fcfg = FusionConfig { star: true, ..Default::default() };
     let mut ft = Pipeline::new(&cfg, Some((&fcfg, &cams)), &frames);
     let mut run = RunRecorder::new("cbmot", 10_000);
-    let (recording, storage) = Recording::memory("test", blueprint::replay(&run.paths, &[])).unwrap();
+    let (recording, storage) = Recording::memory("test", &blueprint::replay(&run.paths, Eye::EGO_50M, &Focus::default())).unwrap();
     run.begin(recording.stream()).unwrap();
     let (mut n_pairs, mut births) = (Vec::new(), Vec::new());
     for (i, f) in frames.iter().enumerate() {
@@ -266,14 +267,315 @@ fn a_recording_dropped_before_finish_leaves_no_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x.rrd");
     let p = cbmot::record::layout::Paths::new("r");
-    let rec = Recording::create(&out, "t", blueprint::replay(&p, &[])).unwrap();
+    let rec = Recording::create(&out, "t", &blueprint::replay(&p, Eye::EGO_50M, &Focus::default())).unwrap();
     rec.set_time(0, 1.0);
     rec.stream().log("r/events", &rerun::TextLog::new("hello")).unwrap();
     drop(rec);
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no .rrd and no .partial");
-    let rec = Recording::create(&out, "t", blueprint::replay(&p, &[])).unwrap();
+    let rec = Recording::create(&out, "t", &blueprint::replay(&p, Eye::EGO_50M, &Focus::default())).unwrap();
     rec.stream().log("r/events", &rerun::TextLog::new("hello")).unwrap();
     assert_eq!(rec.finish().unwrap().as_deref(), Some(out.as_path()));
     assert!(out.metadata().unwrap().len() > 100);
     assert!(!dir.path().join("x.rrd.partial").exists());
+}
+
+/// A `cbmot replay` / `cbmot compare` command recorded in memory: the recording's chunks and the
+/// blueprint's chunks.
+fn record_cli(args: &[&str]) -> (Vec<Chunk>, Vec<Chunk>) {
+    use clap::Parser;
+    let cli = cbmot::cli::Cli::try_parse_from(["cbmot"].iter().chain(args)).unwrap();
+    let mut storage = None;
+    let open = |name: &str, bp: &blueprint::Blueprint| {
+        let (r, s) = Recording::memory(name, bp)?;
+        storage = Some(s);
+        Ok(r)
+    };
+    let (rec, _) = match cli.command {
+        cbmot::cli::Command::Replay(a) => cbmot::cli::replay::record(&a, open).unwrap(),
+        cbmot::cli::Command::Compare(a) => cbmot::cli::compare::record(&a, open).unwrap(),
+        _ => panic!("replay or compare"),
+    };
+    rec.stream().flush_blocking().unwrap();
+    let msgs = storage.unwrap().take();
+    drop(rec);
+    let (mut data, mut bp) = (Vec::new(), Vec::new());
+    for msg in msgs {
+        let LogMsg::ArrowMsg(store_id, arrow_msg) = msg else { continue };
+        let c = Chunk::from_arrow_msg(&arrow_msg).unwrap();
+        match store_id.kind() {
+            StoreKind::Recording => data.push(c),
+            StoreKind::Blueprint => bp.push(c),
+        }
+    }
+    (data, bp)
+}
+
+fn path_of(c: &Chunk) -> String {
+    c.entity_path().to_string().trim_start_matches('/').to_string()
+}
+
+/// Component values of `field` (texts or scalars) per frame, for one entity.
+fn field_texts(all: &[Chunk], path: &str, field: &str) -> HashMap<i64, Vec<String>> {
+    let mut out = HashMap::new();
+    for c in all.iter().filter(|c| path_of(c) == path) {
+        for (f, v) in frames_of(c).iter().zip(c.iter_component::<Text>(field.into())) {
+            out.insert(*f, v.iter().map(|t| t.to_string()).collect());
+        }
+    }
+    out
+}
+
+fn field_scalars(all: &[Chunk], path: &str, field: &str) -> HashMap<i64, Vec<f64>> {
+    let mut out: HashMap<i64, Vec<f64>> = HashMap::new();
+    for c in all.iter().filter(|c| path_of(c) == path) {
+        for (f, v) in frames_of(c).iter().zip(c.iter_component::<Scalar>(field.into())) {
+            out.entry(*f).or_default().extend(v.iter().map(|x| x.0 .0));
+        }
+    }
+    out
+}
+
+/// The blueprint's views: path `view/<id>` → (class, name), and the property entities below.
+fn views(bp: &[Chunk]) -> (HashMap<String, (String, String)>, Vec<String>) {
+    let mut views = HashMap::new();
+    let mut props = Vec::new();
+    for c in bp {
+        let p = path_of(c);
+        if !p.starts_with("view/") {
+            continue;
+        }
+        if p.matches('/').count() == 1 {
+            let class = c
+                .iter_component::<rerun::external::re_sdk_types::blueprint::components::ViewClass>(
+                    rerun::external::re_sdk_types::blueprint::archetypes::ViewBlueprint::descriptor_class_identifier()
+                        .component,
+                )
+                .next()
+                .and_then(|v| v.first().map(|x| x.0.to_string()))
+                .unwrap_or_default();
+            let name = c
+                .iter_component::<rerun::components::Name>(
+                    rerun::external::re_sdk_types::blueprint::archetypes::ViewBlueprint::descriptor_display_name()
+                        .component,
+                )
+                .next()
+                .and_then(|v| v.first().map(|x| x.to_string()))
+                .unwrap_or_default();
+            views.insert(p, (class, name));
+        } else {
+            props.push(p);
+        }
+    }
+    (views, props)
+}
+
+#[test]
+fn the_demo_replay_opens_framed_with_readable_scores_and_state_on_click() {
+    let (all, bp) = record_cli(&["replay", "--scene", "synth-0001"]);
+    let (views, props) = views(&bp);
+    // Every 3D view has an eye; the windowed score views a time window and a score axis.
+    let n3d = views.values().filter(|(c, _)| c == "3D").count();
+    assert_eq!(n3d, 1);
+    for (path, (class, name)) in &views {
+        let has = |a: &str| props.contains(&format!("{path}/{a}"));
+        if class == "3D" {
+            assert!(has("EyeControls3D"), "{name}: no eye");
+        }
+        if class == "TimeSeries" && name.contains("window") {
+            assert!(has("VisibleTimeRanges") && has("ScalarAxis") && has("PlotLegend"), "{name}");
+        }
+        if name.contains("whole timeline") {
+            assert!(!has("VisibleTimeRanges"), "{name} must show the whole timeline");
+        }
+    }
+    assert!(views.values().any(|(_, n)| n.contains("whole timeline")));
+    assert!(views.values().any(|(c, n)| c == "TimeSeries" && n.contains("window")));
+
+    // Tracklet boxes carry their fields, one per instance: id, c equal to the written label.
+    let ids = field_texts(&all, "cbmot/world/tracklets", "id");
+    let cs = field_scalars(&all, "cbmot/world/tracklets", "c");
+    let labels = field_texts(&all, "cbmot/world/tracklets", rerun::Boxes3D::descriptor_labels().component.as_str());
+    let mut n = 0;
+    for (f, l) in &labels {
+        assert_eq!(ids[f].len(), l.len(), "frame {f}: one id per box");
+        assert_eq!(cs[f].len(), l.len(), "frame {f}: one c per box");
+        for ((id, c), label) in ids[f].iter().zip(&cs[f]).zip(l) {
+            assert_eq!(label, &format!("{id} c={c:.2}"), "frame {f}");
+            n += 1;
+        }
+    }
+    assert!(n > 100, "{n} boxes");
+    for field in ["class", "state", "matched_detection", "active"] {
+        assert!(!field_texts(&all, "cbmot/world/tracklets", field).is_empty(), "{field}");
+    }
+    for field in ["c_hat", "s", "age", "hits", "misses", "active_counter", "cost"] {
+        assert!(!field_scalars(&all, "cbmot/world/tracklets", field).is_empty(), "{field}");
+    }
+    for (path, field) in [
+        ("cbmot/world/detections", "taken_by"),
+        ("cbmot/world/inactive", "id"),
+        ("cbmot/world/births", "birth"),
+        ("cbmot/world/deaths", "death"),
+        ("cbmot/world/matches", "tracklet"),
+        ("cbmot/world/eval/ids", "gt_id"),
+        ("cbmot/world/eval/fp", "tracker_ids"),
+    ] {
+        assert!(all.iter().any(|c| path_of(c) == path && c.components().contains_component(field.into())), "{path}: {field}");
+    }
+}
+
+#[test]
+fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
+    use cbmot::cli::session::{CropArgs, Session};
+    let (all, _) = record_cli(&["replay", "--scene", "synth-0000", "--max-series", "5"]);
+    // The same session, tracked and evaluated independently of the recorder.
+    let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--scene", "synth-0000"]).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let crop: CropArgs = a.crop.clone();
+    let session = Session::load(&a.input, &crop).unwrap();
+    let cfg = TrackerConfig::preset(Preset::Cbmot);
+    let outputs = cbmot::tracker::run(&cfg, &session.frames, None);
+    let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+
+    // Every written box's score: in its tracklet's series at that frame, or in its class's
+    // batched series (--max-series 5 forces most tracklets there).
+    let mut own: HashMap<(u32, i64), f64> = HashMap::new();
+    let mut batched: HashMap<(String, i64), Vec<f64>> = HashMap::new();
+    for c in &all {
+        let p = path_of(c);
+        let comp = rerun::Scalars::descriptor_scalars().component;
+        if let Some(rest) = p.strip_prefix("cbmot/scores/synth-0000/") {
+            if let Some(class) = rest.strip_prefix("short/") {
+                for (f, v) in frames_of(c).iter().zip(c.iter_component::<Scalar>(comp)) {
+                    batched.entry((class.to_string(), *f)).or_default().extend(v.iter().map(|x| x.0 .0));
+                }
+            } else if let Some(id) = rest.strip_prefix('T').and_then(|r| r.parse::<u32>().ok()) {
+                for (f, v) in frames_of(c).iter().zip(c.iter_component::<Scalar>(comp)) {
+                    if let Some(x) = v.first() {
+                        own.insert((id, *f), x.0 .0);
+                    }
+                }
+            }
+        }
+    }
+    let (mut n_own, mut n_batched) = (0, 0);
+    for (i, out) in outputs.iter().enumerate() {
+        for b in out {
+            if own.get(&(b.id, i as i64)) == Some(&b.score) {
+                n_own += 1;
+            } else if batched.get(&(b.class.name().to_string(), i as i64)).is_some_and(|v| v.contains(&b.score)) {
+                n_batched += 1;
+            } else {
+                panic!("frame {i}: T{} c={} is in no series", b.id, b.score);
+            }
+        }
+    }
+    assert!(n_own > 0 && n_batched > 0, "{n_own} in own series, {n_batched} batched");
+
+    // The failure log: one row per ID switch, false positive and miss of the evaluation, at
+    // the frame it happens.
+    let log = texts(&all, "cbmot/failures");
+    let mut want: Vec<(i64, String)> = Vec::new();
+    for (i, k) in session.gt_of.iter().enumerate() {
+        for e in &ev.events[k.unwrap()].events {
+            if cbmot::record::run::LISTED_FAILURES.contains(&e.kind) {
+                let th = ev.thresholds.iter().find(|t| t.0 == e.class).map(|t| t.1);
+                want.push((i as i64, cbmot::record::run::failure_text(e, th)));
+            }
+        }
+    }
+    let mut got = log.clone();
+    got.sort();
+    want.sort();
+    assert!(want.len() > 10, "{} failure events", want.len());
+    assert_eq!(got, want);
+}
+
+#[test]
+fn a_focus_puts_the_tracklets_first() {
+    let (all, bp) = record_cli(&["replay", "--scene", "synth-0002", "--focus", "T3,T5"]);
+    let (views, _) = views(&bp);
+    let focus_view = views.iter().find(|(_, (c, n))| c == "TimeSeries" && n.contains("focus")).expect("focus view").0;
+    // Its contents: the two tracklets' series alone.
+    let contents: Vec<String> = bp
+        .iter()
+        .filter(|c| path_of(c) == format!("{focus_view}/ViewContents"))
+        .flat_map(|c| {
+            c.iter_component::<rerun::external::re_sdk_types::blueprint::components::QueryExpression>(
+                rerun::external::re_sdk_types::blueprint::archetypes::ViewContents::descriptor_query().component,
+            )
+            .flat_map(|v| v.iter().map(|q| q.0.to_string()).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+        })
+        .collect();
+    assert_eq!(contents, vec!["+ /cbmot/scores/synth-0002/T3/**", "+ /cbmot/scores/synth-0002/T5/**"]);
+    assert!(views.values().any(|(c, n)| c == "TextLog" && n.contains("focus events")));
+    // Both have a series, trails are drawn, and the focus events name only them.
+    for id in [3, 5] {
+        let p = format!("cbmot/scores/synth-0002/T{id}");
+        assert!(all.iter().any(|c| path_of(c) == p && !c.is_static()), "{p}");
+    }
+    assert!(all.iter().any(|c| path_of(c) == "cbmot/world/focus/trails"));
+    let ev = texts(&all, "cbmot/focus/events");
+    assert!(!ev.is_empty());
+    for (_, t) in &ev {
+        assert!(t.contains("T3") || t.contains("T5"), "{t}");
+    }
+}
+
+#[test]
+fn compare_logs_the_differing_writes_and_both_views_share_an_eye() {
+    let (all, bp) = record_cli(&["compare", "--scene", "synth-0000", "--frame-range", "0..20"]);
+    let (views, props) = views(&bp);
+    let eyes: Vec<Vec<f32>> = bp
+        .iter()
+        .filter(|c| props.contains(&path_of(c)) && path_of(c).ends_with("/EyeControls3D"))
+        .flat_map(|c| {
+            c.iter_component::<rerun::components::Position3D>(
+                rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D::descriptor_position().component,
+            )
+            .flat_map(|v| v.iter().map(|p| vec![p.x(), p.y(), p.z()]).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+        })
+        .collect();
+    assert_eq!(views.values().filter(|(c, _)| c == "3D").count(), 2);
+    assert_eq!(eyes.len(), 2);
+    assert_eq!(eyes[0], eyes[1]);
+    // The log names the differing writes; its rows per frame equal the count series.
+    let log = texts(&all, "diff/log");
+    assert!(!log.is_empty());
+    let mut per_frame: HashMap<i64, usize> = HashMap::new();
+    for (f, _) in &log {
+        *per_frame.entry(*f).or_default() += 1;
+    }
+    let mut counts: HashMap<i64, f64> = HashMap::new();
+    for p in ["diff/only_count-based", "diff/only_cbmot", "diff/linked_differently"] {
+        for (f, v) in field_scalars(&all, p, rerun::Scalars::descriptor_scalars().component.as_str()) {
+            *counts.entry(f).or_default() += v.iter().sum::<f64>();
+        }
+    }
+    for (f, n) in counts {
+        assert_eq!(per_frame.get(&f).copied().unwrap_or(0) as f64, n, "frame {f}");
+    }
+}
+
+#[test]
+fn bad_focus_failure_and_threshold_are_errors_before_any_file() {
+    use clap::Parser;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.rrd");
+    for (args, msg) in [
+        (vec!["--scene", "synth-0000", "--focus", "T9999"], "no tracklet T9999"),
+        (vec!["--failure", "100000"], "the list has"),
+        (vec!["--threshold", "1.5"], "in [0, 1]"),
+        (vec!["--focus", "x17"], "expected tracklet ids"),
+    ] {
+        let mut full = vec!["cbmot", "replay", "--out", out.to_str().unwrap()];
+        full.extend(args);
+        let cli = cbmot::cli::Cli::try_parse_from(&full).unwrap();
+        let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+        let err = cbmot::cli::replay::run(a).unwrap_err().to_string();
+        assert!(err.contains(msg), "{full:?}: {err}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{full:?} wrote a file");
+    }
 }

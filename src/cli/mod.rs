@@ -3,6 +3,7 @@
 pub mod args;
 pub mod compare;
 pub mod eval;
+pub mod failures;
 pub mod fuse;
 pub mod replay;
 pub mod score_map;
@@ -33,6 +34,9 @@ pub enum Command {
     /// Track and fuse LIDAR tracklets with camera tracklets (late-fusion ensemble); `track` with
     /// `--fusion confidence` by default, and `--ablation` for the paper's Table III.
     Fuse(fuse::FuseArgs),
+    /// The evaluation's failure cases (ID switches, false positives, misses), ranked, each with
+    /// a `cbmot replay` command that crops it.
+    Failures(failures::FailuresArgs),
     /// Evaluate tracking results with the nuScenes tracking metrics (identical to the devkit).
     Eval(eval::EvalArgs),
     /// The paper's ablation study: a grid over tracker hyperparameters, tracked and evaluated per point.
@@ -64,6 +68,7 @@ pub fn main() -> ExitCode {
         Command::Compare(a) => compare::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Failures(a) => failures::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Fuse(a) => fuse::run(a),
         Command::ScoreMap(a) => score_map::run(a),

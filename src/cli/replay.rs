@@ -1,20 +1,20 @@
 //! `cbmot replay`: replay detections through the tracker and record every step to Rerun.
 
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 
 use super::args::{FusionArgs, InputArgs, TrackerArgs};
-use super::session::{command_line, finish_recording, interrupt_flag, CropArgs, Session};
-use crate::eval::report::table;
-use crate::fusion::{FusionTrace, Pipeline};
-use crate::record::{blueprint, FrameView, FusionView, Recording, RunRecorder};
-use crate::tracker::trace::FrameTrace;
-use crate::tracker::Choice;
-use crate::tracker::Preset;
+use super::session::{command_line, finish_recording, interrupt_flag, prepare, CropArgs};
+use crate::fusion::Pipeline;
+use crate::record::blueprint::{self, Focus};
+use crate::record::frames::{self, Run};
+use crate::record::run::FocusSet;
+use crate::record::{Recording, RunRecorder};
+use crate::tracker::{Choice, Preset};
+
 #[derive(Args, Debug)]
 pub struct ReplayArgs {
     #[command(flatten)]
@@ -25,7 +25,8 @@ pub struct ReplayArgs {
     pub fusion: FusionArgs,
     #[command(flatten)]
     pub crop: CropArgs,
-    /// Output recording. Default: cbmot-demo.rrd for the bundled demo, cbmot-replay.rrd otherwise.
+    /// Save the recording to this file. Default: cbmot-demo.rrd for the bundled demo,
+    /// cbmot-replay.rrd otherwise (none when streamed with --spawn / --connect only).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Name of the run's subtree in the recording. Default: the preset name.
@@ -35,67 +36,40 @@ pub struct ReplayArgs {
 
 pub fn run(a: ReplayArgs) -> Result<()> {
     let t0 = Instant::now();
+    let is_demo = a.input.dataroot.is_none() && a.input.frames.is_none() && a.input.kitti.is_none();
+    let sinks = a.crop.sinks(a.out.as_deref(), if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" });
+    let (recording, summary) = record(&a, |name, bp| Ok(Recording::open(&sinks, name, bp)?))?;
+    finish_recording(recording, &summary, t0)
+}
+
+/// Records the replay into the recording `open` makes (from its name and blueprint); returns
+/// it, not yet finished, and a one-line summary. Every input error comes before `open`.
+pub fn record(a: &ReplayArgs, open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>) -> Result<(Recording, String)> {
+    let t0 = Instant::now();
     let cfg = a.tracker.config(Preset::Cbmot)?;
     let fcfg = a.fusion.config(None)?;
-    let is_demo = a.input.dataroot.is_none() && a.input.frames.is_none();
-    let out =
-        a.out.clone().unwrap_or_else(|| PathBuf::from(if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" }));
     let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
-    let session = Session::load(&a.input, &a.crop)?;
+    let prep = prepare(&a.input, &a.crop, &cfg, &a.fusion)?;
+    let session = &prep.session;
     let cams = a.fusion.cameras(&fcfg, &a.input, &session.frames)?;
     let t_load = t0.elapsed().as_secs_f64();
-    let eval = session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())))?;
+    let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
+    let eval = session.evaluate(&cfg, fusion, a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold)?;
     let t_eval = t0.elapsed().as_secs_f64();
     let stop = interrupt_flag();
 
-    let mut run = RunRecorder::new(&label, a.crop.max_series);
+    let mut recorder = RunRecorder::new(&label, a.crop.max_series);
+    recorder.focus = FocusSet { ids: prep.focus.iter().copied().collect() };
+    recorder.failure_ids = session.failure_ids(eval.as_ref());
+    recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
+    let focus = focus_views(&recorder, session, &prep.focus);
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
-    let recording = Recording::create(&out, &name, blueprint::replay(&run.paths, &session.scene_names))?;
-    run.begin(recording.stream())?;
-    let mut pipeline = Pipeline::new(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), &session.frames);
-    let mut trace = FrameTrace::default();
-    let mut ftrace = FusionTrace::default();
-    let mut n_rec = 0usize;
-    let mut cam_scene = None;
-    for (i, f) in session.frames.iter().enumerate() {
-        if stop.load(Ordering::SeqCst) {
-            drop(recording);
-            bail!("interrupted: no recording written");
-        }
-        let step = pipeline.step(i, Some(&mut trace), Some(&mut ftrace));
-        if !session.recorded[i] {
-            continue;
-        }
-        let (scene_index, _) = session.scene_of[i];
-        let gt = session.gt_of[i].and_then(|k| session.gt.as_ref().map(|g| &g.samples[k]));
-        let events = eval.as_ref().and_then(|(_, ev)| session.gt_of[i].map(|k| ev[k].events.as_slice()));
-        recording.set_time(n_rec as i64, f.timestamp);
-        if cam_scene != Some(scene_index) {
-            cam_scene = Some(scene_index);
-            if let Some(Some(c)) = session.calib.get(scene_index as usize) {
-                // KITTI's image 2 is 1242 × 375 px (±2 px between sequences).
-                run.camera(recording.stream(), &c.p[2], 1242.0, 375.0)?;
-            }
-        }
-        run.frame(
-            recording.stream(),
-            &FrameView {
-                frame_index: n_rec as i64,
-                timestamp: f.timestamp,
-                scene_index,
-                scene: &session.scene_names[scene_index as usize],
-                frame: f,
-                trace: &trace,
-                out: &step.lidar,
-                ego: gt.map(|g| g.ego),
-                gt,
-                events,
-                fusion: step.fused.as_ref().map(|fu| FusionView { cams: pipeline.cams(i), trace: &ftrace, fused: fu }),
-            },
-        )?;
-        n_rec += 1;
-    }
-    run.finish(recording.stream())?;
+    let bp = blueprint::replay(&recorder.paths, session.eye(), &focus);
+    let recording = open(&name, &bp)?;
+    let mut runs = [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];
+    let n_rec = frames::record(&recording, &session.record_input(), &mut runs, &stop, |_, _| Ok(()))?;
+    let [run] = runs;
+    let run = run.recorder;
     if std::env::var_os("CBMOT_TIMING").is_some() {
         eprintln!(
             "timing: load {t_load:.2} s, evaluate {:.2} s, record {:.2} s",
@@ -113,8 +87,15 @@ pub fn run(a: ReplayArgs) -> Result<()> {
         serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg, "fusion": fcfg}))?,
         session.input_table()
     );
+    if let Some(c) = &prep.case {
+        md.push_str(&format!("\n## failure case\n\n{c}\n"));
+    }
+    if !prep.focus.is_empty() {
+        let ids: Vec<String> = prep.focus.iter().map(|i| format!("T{i}")).collect();
+        md.push_str(&format!("\nfocus: {}\n", ids.join(", ")));
+    }
     md.push_str(&format!(
-        "\n## recording\n\nscore series: {} tracklets (matched at least once), {} skipped\n\nscene origins (subtracted from global coordinates): {}\n",
+        "\n## recording\n\nscore series: {} tracklets with their own (matched after birth, in focus or in a failure), {} in the per-class series\n\nscene origins (subtracted from global coordinates): {}\n",
         run.series_written,
         run.series_skipped,
         if run.origins.is_empty() {
@@ -123,18 +104,36 @@ pub fn run(a: ReplayArgs) -> Result<()> {
             run.origins.iter().map(|(s, o)| format!("{s} ({:.3}, {:.3})", o[0], o[1])).collect::<Vec<_>>().join("; ")
         }
     ));
-    if let Some((r, _)) = &eval {
+    if let Some(e) = &eval {
         md.push_str(&format!(
-            "\n## evaluation (nuScenes, failure events at each class's best-MOTA threshold)\n\n```\n{}```\n",
-            table(r)
+            "\n## evaluation (nuScenes metrics; failure events at {})\n\n```\n{}```\n",
+            threshold_text(a.crop.threshold, &prep),
+            e.table
         ));
     }
     recording.properties(&md)?;
-    let summary = format!(
-        "recorded {n_rec} frames of {} scene(s), {} score series",
-        session.scene_names.len(),
-        run.series_written
-    );
-    finish_recording(recording, &summary, t0, a.crop.spawn)?;
-    Ok(())
+    let summary =
+        format!("recorded {n_rec} frames of {} scene(s), {} score series", session.scene_names.len(), run.series_written);
+    Ok((recording, summary))
+}
+
+fn threshold_text(threshold: Option<f64>, prep: &super::session::Prepared) -> String {
+    match (threshold, &prep.thresholds) {
+        (Some(t), _) => format!("threshold {t}"),
+        (None, Some(_)) => "the thresholds of the --failure list".into(),
+        (None, None) => "each class's best-MOTA threshold".into(),
+    }
+}
+
+/// The focus views: the focused tracklets' series in every recorded scene, their event log.
+pub fn focus_views(r: &RunRecorder, session: &super::session::Session, ids: &[u32]) -> Focus {
+    if ids.is_empty() {
+        return Focus::default();
+    }
+    let series = session
+        .scene_names
+        .iter()
+        .flat_map(|s| ids.iter().map(move |&id| r.paths.score(s, id)))
+        .collect();
+    Focus { series, events: Some(r.paths.focus_events()) }
 }

@@ -14,7 +14,7 @@ use super::args::InputArgs;
 use crate::data::input::FrameSource;
 use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::detections::{scene_ranges, Frame};
-use crate::eval::nuscenes::{evaluate, failure_events, EvalConfig, EvalResult, SampleEvents};
+use crate::eval::nuscenes::{evaluate, event_thresholds, failure_events_at, EvalConfig, SampleEvents};
 use crate::fusion::{CameraBox, FusionConfig};
 use crate::tracker::config::TrackerConfig;
 
@@ -33,9 +33,68 @@ pub struct CropArgs {
     /// Do not load ground truth even when the dataroot has it (no GT boxes, no failure events).
     #[arg(long)]
     pub no_gt: bool,
-    /// Open the recording in the Rerun viewer when it is written (needs `rerun` on the PATH).
+    /// Focus on these tracklets (e.g. T17,T23; ids restart in every scene): their score series
+    /// alone in the main score view, their boxes highlighted and the others dimmed, their trails
+    /// drawn, their events in a view of their own.
+    #[arg(long, value_name = "IDS", value_delimiter = ',')]
+    pub focus: Vec<String>,
+    /// Crop the N-th case of `cbmot failures` (same input, tracker flags and --threshold): its
+    /// scene, a window of frames around it (unless --frame-range is given), its tracklets in focus.
+    #[arg(long, value_name = "N")]
+    pub failure: Option<usize>,
+    /// Score threshold of the failure events, in [0, 1]. Default: each class's best-MOTA threshold.
+    #[arg(long)]
+    pub threshold: Option<f64>,
+    /// KITTI input: the 3D IoU a box needs to match a label in the failure events' evaluation.
+    #[arg(long, default_value_t = 0.25)]
+    pub iou_threshold: f64,
+    /// Stream the recording live to a Rerun viewer started for it (needs `rerun` on the PATH;
+    /// with --out, the file is written as well).
     #[arg(long)]
     pub spawn: bool,
+    /// Stream the recording live to a running viewer (default rerun+http://127.0.0.1:9876/proxy);
+    /// with --out, the file is written as well.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
+    pub connect: Option<String>,
+}
+
+impl CropArgs {
+    /// The sinks of a recording: --out, else the default file unless it is streamed live.
+    pub fn sinks(&self, out: Option<&Path>, default_out: &str) -> crate::record::Sinks {
+        let live = self.spawn || self.connect.is_some();
+        let out = out.map(Path::to_owned).or_else(|| (!live).then(|| PathBuf::from(default_out)));
+        crate::record::Sinks { out, spawn: self.spawn, connect: self.connect.clone() }
+    }
+
+    /// Checks the flags that need no input: a clear error before anything is read or written.
+    pub fn check(&self) -> Result<()> {
+        if let Some(t) = self.threshold {
+            if !(0.0..=1.0).contains(&t) {
+                bail!("--threshold {t}: a score threshold is in [0, 1]");
+            }
+        }
+        if !(self.iou_threshold > 0.0 && self.iou_threshold <= 1.0) {
+            bail!("--iou-threshold {}: a 3D IoU threshold is in (0, 1]", self.iou_threshold);
+        }
+        if self.failure == Some(0) {
+            bail!("--failure counts from 1 (the first case of `cbmot failures`)");
+        }
+        self.focus_ids()?;
+        Ok(())
+    }
+
+    /// The --focus ids as numbers ("T17" or "17").
+    pub fn focus_ids(&self) -> Result<Vec<u32>> {
+        self.focus
+            .iter()
+            .map(|s| {
+                let t = s.trim();
+                t.trim_start_matches(['T', 't'])
+                    .parse::<u32>()
+                    .map_err(|_| anyhow::anyhow!("--focus {t:?}: expected tracklet ids like T17,T23"))
+            })
+            .collect()
+    }
 }
 
 fn parse_range(s: &str) -> std::result::Result<(usize, usize), String> {
@@ -69,6 +128,10 @@ pub struct Session {
     pub inputs: Vec<PathBuf>,
     /// Per scene: its KITTI calibration, when the input is KITTI and the file exists.
     pub calib: Vec<Option<crate::data::kitti::Calib>>,
+    /// Scene index of each frame (the first half of `scene_of`).
+    pub scene_of_index: Vec<u32>,
+    /// The KITTI root, when the input is KITTI (tracker frame = the sensor's).
+    pub kitti: Option<crate::data::kitti::KittiRoot>,
 }
 
 impl Session {
@@ -109,12 +172,13 @@ impl Session {
         let mut inputs = vec![spec.detections.clone()];
         let (mut gt, mut gt_of) = (None, vec![None; frames.len()]);
         let mut calib = Vec::new();
+        let mut kitti = None;
         match &spec.frames {
             FrameSource::File(p) => inputs.push(p.clone()),
             FrameSource::Kitti { root: k, .. } => {
-                // The labels, shown as GT boxes; the failure events then use the nuScenes
-                // matching rules (centre distance), a debugging aid, not KITTI's metrics.
+                // The labels, shown as GT boxes; the failure events are the KITTI evaluation's.
                 inputs.push(k.path().join("label_02"));
+                kitti = Some(k.clone());
                 for s in &scene_names {
                     let p = k.calib_file(s);
                     calib.push(if p.is_file() { Some(crate::data::kitti::read_calib(&p)?) } else { None });
@@ -142,6 +206,8 @@ impl Session {
         }
         Ok(Session {
             frames,
+            scene_of_index: scene_of.iter().map(|x| x.0).collect(),
+            kitti,
             scene_of: scene_of.into_iter().collect(),
             scene_names,
             recorded,
@@ -153,19 +219,177 @@ impl Session {
     }
 
     /// Tracks (and fuses, with `fusion`) without a trace and evaluates: the metrics and failure
-    /// events of a configuration.
+    /// events of a configuration, at `thresholds` per class when given, else at `threshold` for
+    /// every class, else at each class's best-MOTA threshold.
     pub fn evaluate(
         &self,
         cfg: &TrackerConfig,
         fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
-    ) -> Result<Option<(EvalResult, Vec<SampleEvents>)>> {
+        threshold: Option<f64>,
+        thresholds: Option<&[(crate::detections::Class, f64)]>,
+        iou: f64,
+    ) -> Result<Option<Evaluation>> {
         let Some(gt) = &self.gt else { return Ok(None) };
         let outputs = crate::fusion::run(cfg, fusion, &self.frames);
+        if let Some(root) = &self.kitti {
+            return self.evaluate_kitti(root, &outputs, threshold, thresholds, iou).map(Some);
+        }
         let preds = crate::eval::input::from_tracker(gt, &self.frames, &outputs)?;
         let meta = serde_json::json!({"use_camera": fusion.is_some(), "use_lidar": true});
-        let r = evaluate(gt, &preds, meta, &EvalConfig::default());
-        let ev = failure_events(gt, &preds, &r, None);
-        Ok(Some((r, ev)))
+        let result = evaluate(gt, &preds, meta, &EvalConfig::default());
+        let thresholds = match thresholds {
+            Some(t) => t.to_vec(),
+            None => event_thresholds(&result, threshold),
+        };
+        let events = failure_events_at(gt, &preds, &result, &thresholds);
+        let counts = crate::eval::failures::evaluation_counts(&result, &thresholds);
+        let table = crate::eval::report::table(&result);
+        Ok(Some(Evaluation { table, events, thresholds, counts, name: "nuScenes" }))
+    }
+
+    /// The KITTI evaluation of the tracker's output (AB3DMOT's script, 3D IoU ≥ `iou`) and its
+    /// failure events per frame, for Car, Pedestrian and Cyclist (recorded as bicycle).
+    fn evaluate_kitti(
+        &self,
+        root: &crate::data::kitti::KittiRoot,
+        outputs: &[Vec<crate::tracker::OutputBox>],
+        threshold: Option<f64>,
+        thresholds: Option<&[(crate::detections::Class, f64)]>,
+        iou: f64,
+    ) -> Result<Evaluation> {
+        use crate::eval::kitti::{ClassData, EvalClass, KittiEventKind};
+        use crate::eval::nuscenes::{FailureKind, FrameEvent};
+        let texts = crate::data::kitti::render_results(&self.frames, outputs);
+        let inputs = crate::eval::kitti::eval_inputs(root, &self.scene_names, crate::eval::kitti::Results::Texts(&texts))?;
+        let index: std::collections::HashMap<(&str, u32), usize> = self
+            .frames
+            .iter()
+            .enumerate()
+            .map(|(i, f)| ((f.scene.as_str(), crate::data::kitti::frame_of_token(&f.token)), i))
+            .collect();
+        let mut events: Vec<SampleEvents> =
+            self.frames.iter().map(|f| SampleEvents { token: f.token.clone(), events: Vec::new() }).collect();
+        let (mut used, mut counts, mut table) = (Vec::new(), (0usize, 0usize, 0usize), String::new());
+        for class in EvalClass::ALL {
+            let Some(c) = crate::data::kitti::class_of(match class {
+                EvalClass::Car => "Car",
+                EvalClass::Pedestrian => "Pedestrian",
+                EvalClass::Cyclist => "Cyclist",
+            }) else {
+                continue;
+            };
+            let data = ClassData::prepare(class, &inputs);
+            if !data.has_tracks() {
+                continue;
+            }
+            let given = thresholds.and_then(|t| t.iter().find(|x| x.0 == c)).map(|x| x.1).or(threshold);
+            let (e, t, evs, m) = data.failure_events(iou, given);
+            table.push_str(&format!(
+                "{:<11} sAMOTA {:.4}  AMOTA {:.4}  best-MOTA threshold {:.4}: MOTA {:.4}\n",
+                class.name(),
+                e.samota,
+                e.amota,
+                e.best_threshold,
+                e.best.mota
+            ));
+            // At the best-MOTA threshold the evaluation's own pass (`best`) is the reference; at a
+            // given threshold the evaluation has no pass of its own, and the events' pass is it.
+            let m = if given.is_none() { &e.best } else { &m };
+            counts.0 += m.id_switches as usize;
+            counts.1 += m.fp as usize;
+            counts.2 += m.fn_ as usize;
+            used.push((c, t));
+            for k in evs {
+                let Some(&i) = index.get(&(k.sequence.as_str(), k.frame as u32)) else { continue };
+                let xy = k.xy.unwrap_or([0.0, 0.0]);
+                let gt = k.gt_id.map(|g| (format!("{}:{g}", k.sequence), xy));
+                let pred = k.tracker_id.map(|t| (t.to_string(), xy));
+                let kind = match k.kind {
+                    KittiEventKind::Fp => FailureKind::Fp,
+                    KittiEventKind::Fn => FailureKind::Fn,
+                    KittiEventKind::IdSwitch => FailureKind::IdSwitch,
+                };
+                events[i].events.push(FrameEvent {
+                    kind,
+                    class: c,
+                    gt,
+                    pred,
+                    distance: None,
+                    previous_pred: k.previous_id.map(|p| p.to_string()),
+                    score: k.score,
+                });
+            }
+        }
+        Ok(Evaluation { table, events, thresholds: used, counts: Some(counts), name: "KITTI" })
+    }
+
+    /// The ranked failure cases of an evaluation (`cbmot failures`).
+    pub fn cases(&self, ev: &Evaluation) -> Vec<crate::eval::failures::Case> {
+        let mut places = Vec::new();
+        let mut evs: Vec<&[crate::eval::nuscenes::FrameEvent]> = Vec::new();
+        for (i, k) in self.gt_of.iter().enumerate() {
+            if let Some(k) = k {
+                let (si, fi) = self.scene_of[i];
+                places.push(crate::eval::failures::SamplePlace { scene: &self.scene_names[si as usize], frame: fi });
+                evs.push(&ev.events[*k].events);
+            }
+        }
+        crate::eval::failures::cases(&places, &evs, &ev.thresholds)
+    }
+
+    /// Per frame: its failure events.
+    pub fn frame_events<'e>(&self, ev: Option<&'e Evaluation>) -> Vec<Option<&'e [crate::eval::nuscenes::FrameEvent]>> {
+        self.gt_of.iter().map(|k| ev.and_then(|e| k.map(|k| e.events[k].events.as_slice()))).collect()
+    }
+
+    /// (scene index, tracker id) of the tracklets a listed failure involves.
+    pub fn failure_ids(&self, ev: Option<&Evaluation>) -> HashSet<(u32, u32)> {
+        use crate::eval::nuscenes::FailureKind;
+        let mut out = HashSet::new();
+        for (i, evs) in self.frame_events(ev).into_iter().enumerate() {
+            for e in evs.unwrap_or_default() {
+                if matches!(e.kind, FailureKind::IdSwitch | FailureKind::Fp) {
+                    let ids = e.pred.as_ref().map(|p| p.0.as_str()).into_iter().chain(e.previous_pred.as_deref());
+                    out.extend(ids.filter_map(|s| s.parse().ok()).map(|id| (self.scene_of[i].0, id)));
+                }
+            }
+        }
+        out
+    }
+
+    /// The frame loop's view of the session.
+    pub fn record_input(&self) -> crate::record::frames::Input<'_> {
+        crate::record::frames::Input {
+            frames: &self.frames,
+            recorded: &self.recorded,
+            scene_of: &self.scene_of_index,
+            scene_names: &self.scene_names,
+            gt: self.gt_of.iter().map(|k| k.and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]))).collect(),
+            cameras: self.calib.iter().map(|c| c.as_ref().map(|c| c.p[2])).collect(),
+        }
+    }
+
+    /// How the 3D views open: on the ego (nuScenes) or along the camera (KITTI).
+    pub fn eye(&self) -> crate::record::Eye {
+        if self.kitti.is_some() {
+            crate::record::Eye::KITTI_CAMERA
+        } else {
+            crate::record::Eye::EGO_50M
+        }
+    }
+
+    /// Tracklet ids alive in each recorded scene (running the tracker once with a trace).
+    pub fn ids_per_scene(&self, cfg: &TrackerConfig) -> Vec<HashSet<u32>> {
+        let mut out = vec![HashSet::new(); self.scene_names.len()];
+        let mut t = crate::tracker::Tracker::new(cfg.clone());
+        let mut tr = crate::tracker::trace::FrameTrace::default();
+        for (i, f) in self.frames.iter().enumerate() {
+            t.step(crate::tracker::FrameInput::from_frame(i, f), Some(&mut tr));
+            if self.recorded[i] {
+                out[self.scene_of[i].0 as usize].extend(tr.tracklets.iter().map(|s| s.id));
+            }
+        }
+        out
     }
 
     /// Input files with sizes and content hashes (BLAKE3), for the recording properties.
@@ -179,6 +403,84 @@ impl Session {
         }
         s
     }
+}
+
+/// The evaluation of one configuration: its table, failure events per sample (per frame on
+/// KITTI), their thresholds and the evaluation's own counts at them.
+pub struct Evaluation {
+    /// "nuScenes" or "KITTI".
+    pub name: &'static str,
+    pub table: String,
+    pub events: Vec<SampleEvents>,
+    pub thresholds: Vec<(crate::detections::Class, f64)>,
+    /// ID switches, false positives and misses of the evaluation at `thresholds`, summed over
+    /// the classes, where the evaluation computed them.
+    pub counts: Option<(usize, usize, usize)>,
+}
+
+/// What a recording session records: the input cropped to a scene, frames and focus, and the
+/// failure-event thresholds (of `--failure`'s list, which the crop must keep).
+pub struct Prepared {
+    pub session: Session,
+    pub focus: Vec<u32>,
+    pub thresholds: Option<Vec<(crate::detections::Class, f64)>>,
+    /// The case `--failure` crops, as a line.
+    pub case: Option<String>,
+}
+
+/// Loads the session of a recording: with `--failure N`, the N-th case of the ranked list of
+/// `cfg` on the whole input decides scene, frames and focus. Checks --focus against the ids the
+/// recorded scenes hold. Every error comes before a file is written.
+pub fn prepare(input: &InputArgs, crop: &CropArgs, cfg: &TrackerConfig, fusion: &super::args::FusionArgs) -> Result<Prepared> {
+    crop.check()?;
+    let mut focus = crop.focus_ids()?;
+    let mut crop = crop.clone();
+    let mut thresholds = None;
+    let mut case = None;
+    if let Some(n) = crop.failure {
+        let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
+        let full = Session::load(input, &whole)?;
+        let fcfg = fusion.config(None)?;
+        let cams = fusion.cameras(&fcfg, input, &full.frames)?;
+        let ev = full
+            .evaluate(cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), crop.threshold, None, crop.iou_threshold)?
+            .ok_or_else(|| anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)"))?;
+        let list = full.cases(&ev);
+        let Some(c) = list.get(n - 1) else {
+            bail!("--failure {n}: the list has {} case(s) (see `cbmot failures`)", list.len());
+        };
+        crop.scenes = vec![c.scene.clone()];
+        if crop.range.is_none() {
+            crop.range = Some(crate::eval::failures::window(c, 10, 10));
+        }
+        focus.extend(c.tracker_ids.iter().copied());
+        case = Some(format!(
+            "{} {:?} in {} frame {} (class {}, GT {}, tracker ids {:?})",
+            n,
+            c.kind,
+            c.scene,
+            c.frame,
+            c.class,
+            c.gt_id.as_deref().unwrap_or("none"),
+            c.tracker_ids
+        ));
+        thresholds = Some(ev.thresholds);
+    }
+    let session = Session::load(input, &crop)?;
+    if !focus.is_empty() {
+        let ids = session.ids_per_scene(cfg);
+        for id in &focus {
+            if !ids.iter().any(|s| s.contains(id)) {
+                bail!(
+                    "--focus T{id}: no tracklet T{id} in the recorded frames of {} (tracklet ids restart in every scene)",
+                    session.scene_names.join(", ")
+                );
+            }
+        }
+    }
+    focus.sort_unstable();
+    focus.dedup();
+    Ok(Prepared { session, focus, thresholds, case })
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {
@@ -212,30 +514,18 @@ pub fn command_line() -> String {
     std::env::args().map(|a| if a.contains(' ') { format!("'{a}'") } else { a }).collect::<Vec<_>>().join(" ")
 }
 
-/// Opens a written recording in the viewer, if one is installed.
-pub fn spawn_viewer(path: &Path) {
-    match std::process::Command::new("rerun").arg(path).spawn() {
-        Ok(_) => eprintln!("opened the Rerun viewer"),
-        Err(_) => eprintln!("--spawn: no `rerun` viewer on the PATH (pip install rerun-sdk==0.36.3)"),
-    }
-}
-
-/// Closes a recording, moves it into place, reports it and opens the viewer if asked.
-pub fn finish_recording(
-    recording: crate::record::Recording,
-    summary: &str,
-    t0: std::time::Instant,
-    spawn: bool,
-) -> Result<()> {
-    let written = recording.finish()?.expect("file recording");
-    let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
-    eprintln!("{summary}; {} in {:.2} s → {}", human_bytes(size), t0.elapsed().as_secs_f64(), written.display());
-    // Not after a recording streamed to stdout or a pipe: the line would land in the stream.
-    if std::fs::metadata(&written).is_ok_and(|m| m.is_file()) {
-        println!("open it with: rerun {}", written.display());
-    }
-    if spawn {
-        spawn_viewer(&written);
+/// Closes a recording, moves its file into place (if it has one) and reports it.
+pub fn finish_recording(recording: crate::record::Recording, summary: &str, t0: std::time::Instant) -> Result<()> {
+    match recording.finish()? {
+        Some(written) => {
+            let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
+            eprintln!("{summary}; {} in {:.2} s → {}", human_bytes(size), t0.elapsed().as_secs_f64(), written.display());
+            // Not after a recording streamed to stdout or a pipe: the line would land in the stream.
+            if std::fs::metadata(&written).is_ok_and(|m| m.is_file()) {
+                println!("open it with: rerun {}", written.display());
+            }
+        }
+        None => eprintln!("{summary}; streamed in {:.2} s", t0.elapsed().as_secs_f64()),
     }
     Ok(())
 }

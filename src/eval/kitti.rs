@@ -252,6 +252,8 @@ struct GtObj {
 
 struct TrkObj {
     track_id: i64,
+    /// Ground-plane position in the tracker frame (x forward, y left), for failure markers.
+    xy: [f64; 2],
     /// Index of the track within the sequence.
     track: usize,
     /// Neighbour class, at most 25 px high, or mostly inside a DontCare region: ignored unless valid.
@@ -260,6 +262,8 @@ struct TrkObj {
 
 struct FrameData {
     gt: Vec<GtObj>,
+    /// GT positions in the tracker frame, as `gt`.
+    gt_xy: Vec<[f64; 2]>,
     /// Indices into the class's tracker objects.
     trk: Vec<usize>,
     /// IoU3D, `gt.len() × trk.len()`, row-major.
@@ -267,8 +271,11 @@ struct FrameData {
 }
 
 struct SeqData {
+    name: String,
     frames: Vec<FrameData>,
     n_traj: usize,
+    /// The label track id of each GT trajectory.
+    gt_ids: Vec<i64>,
     /// Per track, its objects in frame order.
     tracks: Vec<Vec<usize>>,
 }
@@ -332,7 +339,9 @@ impl ClassData {
                         tracks.push(Vec::new());
                     }
                     let idx = out.trk.len();
-                    out.trk.push(TrkObj { track_id: r.track_id, track, ignorable: false });
+                    let g = r.cam.geom();
+                    let xy = [g.translation[0], g.translation[1]];
+                    out.trk.push(TrkObj { track_id: r.track_id, xy, track, ignorable: false });
                     out.init_scores.push(r.score);
                     tracks[track].push(idx);
                     v.push((idx, *r));
@@ -342,7 +351,7 @@ impl ClassData {
             let mut frames = Vec::with_capacity(gt.len());
             for (fi, g_rows) in gt.iter().enumerate() {
                 let dc: Vec<&Row> = g_rows.iter().copied().filter(|r| r.kind == "dontcare").collect();
-                let mut fd = FrameData { gt: Vec::new(), trk: Vec::new(), iou: Vec::new() };
+                let mut fd = FrameData { gt: Vec::new(), gt_xy: Vec::new(), trk: Vec::new(), iou: Vec::new() };
                 let mut g_cam = Vec::new();
                 for r in g_rows.iter().filter(|r| r.kind != "dontcare") {
                     let n = gt_traj.len();
@@ -350,6 +359,8 @@ impl ClassData {
                     let ignorable =
                         r.occlusion > MAX_OCCLUSION || r.truncation > MAX_TRUNCATION || class.neighbour(&r.kind);
                     fd.gt.push(GtObj { traj, ignorable });
+                    let g = r.cam.geom();
+                    fd.gt_xy.push([g.translation[0], g.translation[1]]);
                     g_cam.push(r.cam);
                 }
                 let t_rows: &[(usize, &Row)] = trk_frames.get(fi).map_or(&[], |v| v.as_slice());
@@ -375,10 +386,42 @@ impl ClassData {
             ids.dedup();
             out.n_gt_trajectories += gt_traj.len();
             out.n_tr_trajectories += ids.len();
-            out.seqs.push(SeqData { frames, n_traj: gt_traj.len(), tracks });
+            let mut gt_ids = vec![0i64; gt_traj.len()];
+            for (&id, &k) in &gt_traj {
+                gt_ids[k] = id;
+            }
+            out.seqs.push(SeqData { name: s.name.clone(), frames, n_traj: gt_traj.len(), gt_ids, tracks });
         }
         out
     }
+}
+
+/// The kind of a KITTI failure event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KittiEventKind {
+    Fp,
+    Fn,
+    IdSwitch,
+}
+
+/// One counted failure of a KITTI evaluation pass.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct KittiEvent {
+    pub kind: KittiEventKind,
+    pub sequence: String,
+    /// The KITTI frame number.
+    pub frame: usize,
+    /// The label track id (misses, ID switches).
+    pub gt_id: Option<i64>,
+    /// The tracker id (false positives; the new one of an ID switch).
+    pub tracker_id: Option<i64>,
+    /// An ID switch's previous tracker id.
+    pub previous_id: Option<i64>,
+    /// The box's score as the pass sees it (its track's average).
+    pub score: Option<f64>,
+    /// The tracker frame position (x forward, y left) of the box, or of the GT object.
+    pub xy: Option<[f64; 2]>,
 }
 
 /// The script's statistics after one pass.
@@ -449,6 +492,19 @@ struct Carry {
 impl ClassData {
     /// `compute3rdPartyMetrics(threshold, recall_thres)`; returns the metrics and the TP scores.
     fn pass(&self, carry: &mut Carry, min_overlap: f64, threshold: f64, recall_thres: f64) -> (KittiMetrics, Vec<f64>) {
+        self.pass_with(carry, min_overlap, threshold, recall_thres, None)
+    }
+
+    /// [`Self::pass`], also collecting each counted failure (false positives, misses, ID
+    /// switches) into `events` when given: one event per unit of the counts.
+    fn pass_with(
+        &self,
+        carry: &mut Carry,
+        min_overlap: f64,
+        threshold: f64,
+        recall_thres: f64,
+        mut events: Option<&mut Vec<KittiEvent>>,
+    ) -> (KittiMetrics, Vec<f64>) {
         let mut m = KittiMetrics::default();
         let mut tp_scores = Vec::new();
         let mut modp_t_sum = 0.0;
@@ -470,10 +526,12 @@ impl ClassData {
                 deleted[k] = avg < threshold;
             }
             let mut traj: Vec<Vec<i64>> = vec![Vec::new(); seq.n_traj];
+            // The frame of each trajectory entry (for the ID switch events).
+            let mut traj_frames: Vec<Vec<usize>> = vec![Vec::new(); seq.n_traj];
             let mut ign: Vec<Vec<bool>> = vec![Vec::new(); seq.n_traj];
             let mut cost = Vec::new();
             let mut cols = Vec::new();
-            for fd in &seq.frames {
+            for (fi, fd) in seq.frames.iter().enumerate() {
                 cols.clear();
                 cols.extend((0..fd.trk.len()).filter(|&j| !deleted[self.trk[fd.trk[j]].track]));
                 let (ng, nt) = (fd.gt.len(), cols.len());
@@ -486,6 +544,7 @@ impl ClassData {
                         cost.push(if c <= gate { c } else { MAX_COST });
                     }
                     traj[g.traj].push(-1);
+                    traj_frames[g.traj].push(fi);
                     ign[g.traj].push(false);
                 }
                 let assoc = linear_sum_assignment(&cost, ng, nt);
@@ -547,10 +606,13 @@ impl ClassData {
                 m.fn_ += ng as i64 - assoc.len() as i64 - ignored_fn;
                 m.ifn += ignored_fn;
                 m.fp += nt as i64 - tmptp - n_ignored_trk - ignored_tp + ignored_pairs;
+                if let Some(out) = events.as_deref_mut() {
+                    self.frame_events(seq, fi, fd, &cols, &cost, &assoc, &g_tracker, carry, out);
+                }
                 modp_t_sum += if tmptp != 0 { tmpc / tmptp as f64 } else { 1.0 };
             }
             // MT/PT/ML, ID switches and fragmentations over the GT trajectories.
-            for (g, ig) in traj.iter().zip(&ign) {
+            for (k, (g, ig)) in traj.iter().zip(&ign).enumerate() {
                 if ig.iter().all(|&b| b) {
                     n_ignored_traj += 1;
                     continue;
@@ -569,6 +631,18 @@ impl ClassData {
                     }
                     if last_id != g[f] && last_id != -1 && g[f] != -1 && g[f - 1] != -1 {
                         m.id_switches += 1;
+                        if let Some(out) = events.as_deref_mut() {
+                            out.push(KittiEvent {
+                                kind: KittiEventKind::IdSwitch,
+                                sequence: seq.name.clone(),
+                                frame: traj_frames[k][f],
+                                gt_id: Some(seq.gt_ids[k]),
+                                tracker_id: Some(g[f]),
+                                previous_id: Some(last_id),
+                                score: None,
+                                xy: None,
+                            });
+                        }
                     }
                     if f < n - 1 && g[f - 1] != g[f] && last_id != -1 && g[f] != -1 && g[f + 1] != -1 {
                         m.fragments += 1;
@@ -630,14 +704,19 @@ impl ClassData {
     /// The whole evaluation of the class at one IoU threshold, as the script's `evaluate()`.
     pub fn evaluate(&self, iou_threshold: f64) -> ClassEval {
         let mut carry = Carry { scores: self.init_scores.clone(), valid: vec![false; self.trk.len()] };
-        let (first, scores) = self.pass(&mut carry, iou_threshold, -10000.0, 1.0);
+        self.evaluate_with(&mut carry, iou_threshold)
+    }
+
+    fn evaluate_with(&self, carry: &mut Carry, iou_threshold: f64) -> ClassEval {
+        let carry = &mut *carry;
+        let (first, scores) = self.pass(carry, iou_threshold, -10000.0, 1.0);
         let num_gt = first.tp + first.fn_;
         let (thresholds, recalls) = recall_thresholds(scores, num_gt);
         let (mut s_smota, mut s_mota, mut s_motp) = (0.0, 0.0, 0.0);
         let (mut best_mota, mut best_threshold) = (0.0, -10000.0);
         let mut curve = Vec::with_capacity(thresholds.len());
         for (&t, &r) in thresholds.iter().zip(&recalls) {
-            let (m, _) = self.pass(&mut carry, iou_threshold, t, r);
+            let (m, _) = self.pass(carry, iou_threshold, t, r);
             s_smota += m.smota;
             s_mota += m.mota;
             s_motp += m.motp;
@@ -647,7 +726,7 @@ impl ClassData {
             }
             curve.push(CurvePoint { threshold: t, recall: r, metrics: m });
         }
-        let (best, _) = self.pass(&mut carry, iou_threshold, best_threshold, 1.0);
+        let (best, _) = self.pass(carry, iou_threshold, best_threshold, 1.0);
         ClassEval {
             class: self.class,
             iou_threshold,
@@ -660,6 +739,78 @@ impl ClassData {
             curve,
             n_gt_trajectories: self.n_gt_trajectories,
             n_tr_trajectories: self.n_tr_trajectories,
+        }
+    }
+
+    /// The evaluation at `iou_threshold` and the failure events of one more pass at `threshold`
+    /// (default: the best-MOTA threshold), after the evaluation's passes as the script runs them:
+    /// at the best-MOTA threshold their counts are those of [`ClassEval::best`].
+    /// Returns the evaluation, the threshold used, the events and the pass's metrics.
+    pub fn failure_events(
+        &self,
+        iou_threshold: f64,
+        threshold: Option<f64>,
+    ) -> (ClassEval, f64, Vec<KittiEvent>, KittiMetrics) {
+        let mut carry = Carry { scores: self.init_scores.clone(), valid: vec![false; self.trk.len()] };
+        let e = self.evaluate_with(&mut carry, iou_threshold);
+        let t = threshold.unwrap_or(e.best_threshold);
+        let mut events = Vec::new();
+        let (m, _) = self.pass_with(&mut carry, iou_threshold, t, 1.0, Some(&mut events));
+        (e, t, events, m)
+    }
+
+    /// One frame's false positives and misses, attributed as the counts are: a miss is a GT
+    /// object not matched and not ignored; a false positive a tracker box not matched and not
+    /// ignored, or one matched to an ignored GT object while itself ignored (the script's pairs).
+    #[allow(clippy::too_many_arguments)]
+    fn frame_events(
+        &self,
+        seq: &SeqData,
+        fi: usize,
+        fd: &FrameData,
+        cols: &[usize],
+        cost: &[f64],
+        assoc: &[(usize, usize)],
+        g_tracker: &[i64],
+        carry: &Carry,
+        out: &mut Vec<KittiEvent>,
+    ) {
+        let nt = cols.len();
+        let mut matched = vec![false; nt];
+        for &(r, c) in assoc {
+            if cost[r * nt + c] < MAX_COST {
+                matched[c] = true;
+            }
+        }
+        let mut ignored_ids: HashMap<i64, bool> = HashMap::new();
+        for &j in cols {
+            let o = fd.trk[j];
+            ignored_ids.insert(self.trk[o].track_id, self.trk[o].ignorable && !carry.valid[o]);
+        }
+        let ev = |kind, gt: Option<usize>, o: Option<usize>| KittiEvent {
+            kind,
+            sequence: seq.name.clone(),
+            frame: fi,
+            gt_id: gt.map(|g| seq.gt_ids[fd.gt[g].traj]),
+            tracker_id: o.map(|o| self.trk[o].track_id),
+            previous_id: None,
+            score: o.map(|o| carry.scores[o]),
+            xy: o.map(|o| self.trk[o].xy).or(gt.map(|g| fd.gt_xy[g])),
+        };
+        for (c, &j) in cols.iter().enumerate() {
+            let o = fd.trk[j];
+            if !matched[c] && !(self.trk[o].ignorable && !carry.valid[o]) {
+                out.push(ev(KittiEventKind::Fp, None, Some(o)));
+            }
+        }
+        for (gi, g) in fd.gt.iter().enumerate() {
+            if !g.ignorable && g_tracker[gi] < 0 {
+                out.push(ev(KittiEventKind::Fn, Some(gi), None));
+            }
+            if g.ignorable && g_tracker[gi] >= 0 && ignored_ids.get(&g_tracker[gi]) == Some(&true) {
+                let o = assoc.iter().find(|&&(r, _)| r == gi).map(|&(_, c)| fd.trk[cols[c]]);
+                out.push(ev(KittiEventKind::Fp, None, o));
+            }
         }
     }
 

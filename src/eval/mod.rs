@@ -2,6 +2,7 @@
 //! metrics identical to the official devkit, with per-frame failure events.
 
 pub mod clear;
+pub mod failures;
 pub mod input;
 pub mod kitti;
 pub mod mot;

@@ -427,6 +427,8 @@ pub struct FrameEvent {
     pub distance: Option<f64>,
     /// For a switch: the prediction id the object was paired with before.
     pub previous_pred: Option<String>,
+    /// The prediction's tracking score (matches, switches, false positives).
+    pub score: Option<f64>,
 }
 
 /// Buffers reused from frame to frame by a matching pass.
@@ -988,20 +990,36 @@ pub fn failure_events(
     result: &EvalResult,
     threshold: Option<f64>,
 ) -> Vec<SampleEvents> {
+    failure_events_at(gt, preds, result, &event_thresholds(result, threshold))
+}
+
+/// The score threshold of each class's failure events: `threshold` for every class when given,
+/// else the class's best-MOTA threshold (classes without one have no events).
+pub fn event_thresholds(result: &EvalResult, threshold: Option<f64>) -> Vec<(Class, f64)> {
+    result
+        .classes
+        .iter()
+        .filter_map(|cr| match threshold {
+            Some(t) => Some((cr.class, t)),
+            None => cr.best.map(|b| (cr.class, cr.confidence[b])),
+        })
+        .collect()
+}
+
+/// Per-frame failure events of the classes in `thresholds`, each at its threshold.
+pub fn failure_events_at(
+    gt: &GroundTruth,
+    preds: &Predictions,
+    result: &EvalResult,
+    thresholds: &[(Class, f64)],
+) -> Vec<SampleEvents> {
     let pg = prepare_gt(gt, &result.config);
     let pred = prepare_pred(gt, &pg, preds, &result.config);
     let gt_names = &pg.names;
     let mut out: Vec<SampleEvents> =
         gt.samples.iter().map(|s| SampleEvents { token: s.token.clone(), events: Vec::new() }).collect();
-    for cr in &result.classes {
-        let tau = match threshold {
-            Some(t) => t,
-            None => match cr.best {
-                Some(b) => cr.confidence[b],
-                None => continue,
-            },
-        };
-        let cf = class_frames(&pg, &pred, cr.class, result.config.distance);
+    for &(class, tau) in thresholds {
+        let cf = class_frames(&pg, &pred, class, result.config.distance);
         // Per GT object: tracked at least once, and missed since it was last tracked.
         let mut state: HashMap<u32, (bool, bool)> = HashMap::new();
         let mut cb = |si: usize, fi: usize, ev: &[Event], g: &[(u32, [f64; 2])], p: &[(u32, [f64; 2], f64)]| {
@@ -1024,11 +1042,12 @@ pub fn failure_events(
                             // Tracked again after a miss: the track was fragmented.
                             list.push(FrameEvent {
                                 kind: FailureKind::Fragmentation,
-                                class: cr.class,
+                                class,
                                 gt: gtv.clone(),
                                 pred: pv.clone(),
                                 distance: None,
                                 previous_pred: None,
+                                score: e.h.map(|h| p[h].2),
                             });
                         }
                         *st = (true, false);
@@ -1036,11 +1055,12 @@ pub fn failure_events(
                 }
                 list.push(FrameEvent {
                     kind,
-                    class: cr.class,
+                    class,
                     gt: gtv,
                     pred: pv,
                     distance: e.d.is_finite().then_some(e.d),
                     previous_pred: e.prev_hid.map(|h| preds.ids[h as usize].clone()),
+                    score: e.h.map(|h| p[h].2),
                 });
             }
         };

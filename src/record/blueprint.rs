@@ -1,78 +1,395 @@
-//! Embedded blueprints: recordings open ready to use.
+//! Embedded blueprints: recordings open ready to use, framed on the ego, scores readable.
+//!
+//! Rerun 0.36's Rust blueprint builder has no setter for a 3D view's eye or a time series view's
+//! axes and time window. A blueprint is data, though: the viewport, containers and views are
+//! archetypes at `viewport`, `container/<id>` and `view/<id>` of the blueprint store, and a view's
+//! properties are archetypes at `view/<id>/<Archetype>` (what the Python SDK writes). So this
+//! module writes that tree itself, with its own (deterministic) ids.
 
-use rerun::blueprint::components::PanelState;
-use rerun::blueprint::{
-    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView,
-    Vertical,
-};
+use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg};
+use rerun::external::re_sdk_types::blueprint::{archetypes as bp, components as bpc};
+use rerun::external::re_sdk_types::datatypes::{TimeInt, TimeRange, TimeRangeBoundary, Uuid};
+use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, SerializedComponentBatch};
 
 use super::layout::Paths;
 
-/// Score plots: one tab per scene (IDs restart per scene, and each tab fits its own frames).
-fn scores(p: &Paths, scenes: &[String]) -> rerun::blueprint::ContainerLike {
-    if scenes.len() <= 1 || scenes.len() > 16 {
-        return TimeSeriesView::new(format!("{}: scores c, ĉ, s", p.run))
-            .with_origin(format!("/{}", p.scores_root()))
-            .into();
+/// The timeline every view and the time panel use.
+pub const TIMELINE: &str = "frame";
+/// Key frames before and after the time cursor shown by the score views.
+pub const WINDOW_BEFORE: i64 = 20;
+pub const WINDOW_AFTER: i64 = 5;
+/// The score axis: a little below 0 (deaths at 0 stay visible) to a little above 1; with a
+/// legend, headroom above 1 keeps the legend (top left) clear of the data.
+pub const SCORE_RANGE: [f64; 2] = [-0.05, 1.05];
+pub const SCORE_RANGE_LEGEND: [f64; 2] = [-0.05, 1.45];
+
+/// How the 3D views open: the eye's position and where it looks, in the run's world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Eye {
+    pub position: [f32; 3],
+    pub look_target: [f32; 3],
+}
+
+impl Eye {
+    /// nuScenes: the world is centred on the ego every frame, in global orientation. From above,
+    /// south of the ego, with the evaluation range (50 m around it) in the picture.
+    pub const EGO_50M: Eye = Eye { position: [0.0, -55.0, 70.0], look_target: [0.0, 0.0, 0.0] };
+    /// KITTI: the tracker frame is the sensor's (x forward, z up); from above and behind the
+    /// sensor, looking along the camera's field of view.
+    pub const KITTI_CAMERA: Eye = Eye { position: [-18.0, 0.0, 26.0], look_target: [22.0, 0.0, 0.0] };
+
+    fn archetype(&self) -> bp::EyeControls3D {
+        bp::EyeControls3D::new()
+            .with_kind(bpc::Eye3DKind::Orbital)
+            .with_position(self.position)
+            .with_look_target(self.look_target)
+            .with_eye_up([0.0, 0.0, 1.0])
     }
-    Tabs::new(scenes.iter().map(|s| {
-        TimeSeriesView::new(format!("{}: {s}", p.run))
-            .with_origin(format!("/{}/{}", p.scores_root(), super::layout::sanitize(s)))
-            .into()
-    }))
-    .into()
 }
 
-/// One run: the 3D view beside the score and count plots, the event log below.
-pub fn replay(p: &Paths, scenes: &[String]) -> Blueprint {
-    Blueprint::new(
-        Vertical::new([
-            Horizontal::new([
-                Spatial3DView::new(format!("{}: 3D", p.run)).with_origin(format!("/{}", p.world())).into(),
-                Vertical::new([
-                    scores(p, scenes),
-                    TimeSeriesView::new("counts per frame").with_origin(format!("/{}", p.stats_root())).into(),
-                ])
-                .with_row_shares([3.0, 2.0])
+/// A view of the blueprint.
+#[derive(Debug)]
+pub struct View {
+    pub name: String,
+    /// The view class: "3D", "TimeSeries", "TextLog".
+    pub class: &'static str,
+    pub origin: String,
+    pub contents: Vec<String>,
+    /// Property archetypes, logged at `view/<id>/<name>`.
+    pub properties: Vec<(&'static str, Vec<SerializedComponentBatch>)>,
+}
+
+impl View {
+    fn new(class: &'static str, name: impl Into<String>, origin: impl Into<String>) -> Self {
+        View { name: name.into(), class, origin: origin.into(), contents: vec!["$origin/**".into()], properties: Vec::new() }
+    }
+    pub fn spatial_3d(name: impl Into<String>, origin: impl Into<String>, eye: Eye) -> Self {
+        View::new("3D", name, origin).with_property("EyeControls3D", &eye.archetype())
+    }
+    /// A time series of scores: y from a little below 0 to 1; `window`: the key frames around
+    /// the time cursor only (else the whole timeline); `legend`: shown in the top-left corner.
+    pub fn scores(name: impl Into<String>, origin: impl Into<String>, window: bool, legend: bool) -> Self {
+        let range = if legend { SCORE_RANGE_LEGEND } else { SCORE_RANGE };
+        let mut v = View::new("TimeSeries", name, origin)
+            .with_property(
+                "ScalarAxis",
+                &bp::ScalarAxis::new().with_range(rerun::components::Range1D::new(range[0], range[1])),
+            )
+            .with_property(
+                "PlotLegend",
+                &bp::PlotLegend::new().with_corner(bpc::Corner2D::LeftTop).with_visible(legend),
+            );
+        if window {
+            let range = TimeRange {
+                start: TimeRangeBoundary::CursorRelative(TimeInt(-WINDOW_BEFORE)),
+                end: TimeRangeBoundary::CursorRelative(TimeInt(WINDOW_AFTER)),
+            };
+            v = v
+                .with_property(
+                    "VisibleTimeRanges",
+                    &bp::VisibleTimeRanges::new([bpc::VisibleTimeRange(
+                        rerun::external::re_sdk_types::datatypes::VisibleTimeRange {
+                            timeline: TIMELINE.into(),
+                            range,
+                        },
+                    )]),
+                )
+                .with_property("TimeAxis", &bp::TimeAxis::new().with_view_range(range));
+        }
+        v
+    }
+    pub fn time_series(name: impl Into<String>, origin: impl Into<String>) -> Self {
+        View::new("TimeSeries", name, origin)
+    }
+    pub fn text_log(name: impl Into<String>, origin: impl Into<String>) -> Self {
+        View::new("TextLog", name, origin)
+    }
+    pub fn with_contents(mut self, contents: impl IntoIterator<Item = String>) -> Self {
+        self.contents = contents.into_iter().collect();
+        self
+    }
+    pub fn with_property(mut self, name: &'static str, archetype: &dyn AsComponents) -> Self {
+        self.properties.push((name, archetype.as_serialized_batches()));
+        self
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Horizontal,
+    Vertical,
+    Tabs,
+}
+
+/// A container or a view.
+#[derive(Debug)]
+pub enum Node {
+    Container { kind: Kind, name: Option<String>, children: Vec<Node>, shares: Vec<f32> },
+    View(View),
+}
+
+impl From<View> for Node {
+    fn from(v: View) -> Node {
+        Node::View(v)
+    }
+}
+
+pub fn horizontal(children: impl IntoIterator<Item = Node>, shares: &[f32]) -> Node {
+    Node::Container { kind: Kind::Horizontal, name: None, children: children.into_iter().collect(), shares: shares.to_vec() }
+}
+pub fn vertical(children: impl IntoIterator<Item = Node>, shares: &[f32]) -> Node {
+    Node::Container { kind: Kind::Vertical, name: None, children: children.into_iter().collect(), shares: shares.to_vec() }
+}
+/// Tabs; the first is active.
+pub fn tabs(children: impl IntoIterator<Item = Node>) -> Node {
+    Node::Container { kind: Kind::Tabs, name: None, children: children.into_iter().collect(), shares: Vec::new() }
+}
+
+/// A whole blueprint: the viewport's root, panels collapsed but the time panel, on `frame`.
+#[derive(Debug)]
+pub struct Blueprint {
+    pub root: Node,
+    /// Open the selection panel (the focus blueprint shows the state of what is clicked).
+    pub selection_panel: bool,
+}
+
+/// A deterministic id: `tag` and the node's position in the tree, as a UUID.
+fn node_id(tag: &str, n: usize) -> [u8; 16] {
+    let h = blake3::hash(format!("cbmot-blueprint/{tag}/{n}").as_bytes());
+    let mut b = [0u8; 16];
+    b.copy_from_slice(&h.as_bytes()[..16]);
+    b[6] = (b[6] & 0x0f) | 0x40; // version 4 layout, as the viewer's ids
+    b[8] = (b[8] & 0x3f) | 0x80;
+    b
+}
+
+fn uuid_text(b: &[u8; 16]) -> String {
+    let h: String = b.iter().map(|x| format!("{x:02x}")).collect();
+    format!("{}-{}-{}-{}-{}", &h[0..8], &h[8..12], &h[12..16], &h[16..20], &h[20..32])
+}
+
+impl Blueprint {
+    pub fn new(root: Node) -> Self {
+        Blueprint { root, selection_panel: false }
+    }
+
+    /// Every view with its blueprint path (`view/<id>`), in tree order.
+    pub fn views(&self) -> Vec<(String, &View)> {
+        let mut out = Vec::new();
+        let mut n = 0;
+        fn walk<'a>(node: &'a Node, n: &mut usize, out: &mut Vec<(String, &'a View)>) {
+            let id = uuid_text(&node_id("node", *n));
+            *n += 1;
+            match node {
+                Node::View(v) => out.push((format!("view/{id}"), v)),
+                Node::Container { children, .. } => children.iter().for_each(|c| walk(c, n, out)),
+            }
+        }
+        walk(&self.root, &mut n, &mut out);
+        out
+    }
+
+    fn log_node(rec: &RecordingStream, node: &Node, n: &mut usize) -> rerun::RecordingStreamResult<(String, [u8; 16])> {
+        let id = node_id("node", *n);
+        *n += 1;
+        match node {
+            Node::View(v) => {
+                let path = format!("view/{}", uuid_text(&id));
+                rec.log(
+                    format!("{path}/ViewContents"),
+                    &bp::ViewContents::new(v.contents.iter().map(|q| bpc::QueryExpression(q.as_str().into()))),
+                )?;
+                rec.log(
+                    path.clone(),
+                    &bp::ViewBlueprint::new(bpc::ViewClass(v.class.into()))
+                        .with_display_name(rerun::components::Name(v.name.as_str().into()))
+                        .with_space_origin(v.origin.as_str()),
+                )?;
+                for (name, batches) in &v.properties {
+                    rec.log_serialized_batches(format!("{path}/{name}"), false, batches.iter().cloned())?;
+                }
+                Ok((path, id))
+            }
+            Node::Container { kind, name, children, shares } => {
+                let mut paths = Vec::with_capacity(children.len());
+                for c in children {
+                    paths.push(Self::log_node(rec, c, n)?.0);
+                }
+                let k = match kind {
+                    Kind::Horizontal => bpc::ContainerKind::Horizontal,
+                    Kind::Vertical => bpc::ContainerKind::Vertical,
+                    Kind::Tabs => bpc::ContainerKind::Tabs,
+                };
+                let mut arch = bp::ContainerBlueprint::new(k)
+                    .with_contents(paths.iter().map(|p| bpc::IncludedContent(p.as_str().into())));
+                if let Some(name) = name {
+                    arch = arch.with_display_name(rerun::components::Name(name.as_str().into()));
+                }
+                if !shares.is_empty() {
+                    let s = shares.iter().map(|&x| bpc::ColumnShare(x.into()));
+                    arch = match kind {
+                        Kind::Horizontal => arch.with_col_shares(s),
+                        _ => arch.with_row_shares(shares.iter().map(|&x| bpc::RowShare(x.into()))),
+                    };
+                }
+                if *kind == Kind::Tabs {
+                    if let Some(first) = paths.first() {
+                        arch = arch.with_active_tab(bpc::ActiveTab(first.as_str().into()));
+                    }
+                }
+                let path = format!("container/{}", uuid_text(&id));
+                rec.log(path.clone(), &arch)?;
+                Ok((path, id))
+            }
+        }
+    }
+
+    /// The blueprint as messages of a fresh blueprint store of `app_id`, activation last.
+    fn messages(&self, app_id: &'static str) -> rerun::RecordingStreamResult<Vec<LogMsg>> {
+        let (rec, storage) = RecordingStreamBuilder::new(app_id).blueprint().memory()?;
+        rec.set_time_sequence("blueprint", 0);
+        // The viewport's root must be a container (every builder here makes one).
+        debug_assert!(matches!(self.root, Node::Container { .. }));
+        let (_, root_id) = Self::log_node(&rec, &self.root, &mut 0)?;
+        rec.log(
+            "viewport",
+            &bp::ViewportBlueprint::new()
+                .with_root_container(bpc::RootContainer(Uuid { bytes: root_id }))
+                .with_auto_layout(false)
+                .with_auto_views(false),
+        )?;
+        let collapsed = bp::PanelBlueprint::new().with_state(bpc::PanelState::Collapsed);
+        rec.log("blueprint_panel", &collapsed)?;
+        let sel = if self.selection_panel { bpc::PanelState::Expanded } else { bpc::PanelState::Collapsed };
+        rec.log("selection_panel", &bp::PanelBlueprint::new().with_state(sel))?;
+        rec.log("time_panel", &bp::TimePanelBlueprint::new().with_timeline(TIMELINE))?;
+        rec.flush_blocking().ok();
+        Ok(storage.take())
+    }
+
+    /// Sends the blueprint to `rec`, active and the application's default.
+    pub fn send(&self, rec: &RecordingStream, app_id: &'static str) -> rerun::RecordingStreamResult<()> {
+        let msgs = self.messages(app_id)?;
+        let Some(id) = msgs.first().map(|m| m.store_id().clone()) else { return Ok(()) };
+        rec.send_blueprint(msgs, BlueprintActivationCommand { blueprint_id: id, make_active: true, make_default: true });
+        Ok(())
+    }
+}
+
+/// What a run's score views show: every tracklet, or the focused ones first.
+#[derive(Clone, Debug, Default)]
+pub struct Focus {
+    /// Score-series entity paths of the focused tracklets (`/<run>/scores/<scene>/T17`).
+    pub series: Vec<String>,
+    /// Their event log (`/<run>/focus/events`).
+    pub events: Option<String>,
+}
+
+/// The score views of one run: a window around the cursor (the focused tracklets alone when
+/// there is a focus), then the whole timeline one tab away.
+fn scores(p: &Paths, focus: &Focus) -> Node {
+    let root = format!("/{}", p.scores_root());
+    let mut tabs_v: Vec<Node> = Vec::new();
+    if !focus.series.is_empty() {
+        tabs_v.push(
+            View::scores(format!("{}: focus scores", p.run), root.clone(), true, true)
+                .with_contents(focus.series.iter().map(|s| format!("+ /{}/**", s.trim_start_matches('/'))))
                 .into(),
-            ])
-            .with_column_shares([3.0, 2.0])
-            .into(),
-            TextLogView::new("events").with_origin(format!("/{}", p.events())).into(),
-        ])
-        .with_row_shares([4.0, 1.2]),
-    )
-    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-    .with_time_panel(TimePanel::new().with_timeline("frame"))
+        );
+    }
+    // With 100+ tracklets a legend would cover the plot: the series name shows on hover.
+    tabs_v.push(View::scores(format!("{}: scores c, ĉ, s (window)", p.run), root.clone(), true, false).into());
+    tabs_v.push(View::scores(format!("{}: scores, whole timeline", p.run), root, false, false).into());
+    tabs(tabs_v)
 }
 
-/// Two runs side by side: 3D over scores for each, then events and the difference series.
-pub fn compare(a: &Paths, b: &Paths, scenes: &[String]) -> Blueprint {
-    let column = |p: &Paths| {
-        Vertical::new([
-            Spatial3DView::new(format!("{}: 3D", p.run)).with_origin(format!("/{}", p.world())).into(),
-            scores(p, scenes),
-        ])
-        .with_row_shares([3.0, 2.0])
-        .into()
+fn events(p: &Paths, focus: &Focus) -> Node {
+    let mut v: Vec<Node> = vec![View::text_log(format!("{}: failures", p.run), format!("/{}", p.failures())).into()];
+    if let Some(e) = &focus.events {
+        v.insert(0, View::text_log(format!("{}: focus events", p.run), format!("/{}", e.trim_start_matches('/'))).into());
+    }
+    v.push(View::text_log(format!("{}: events", p.run), format!("/{}", p.events())).into());
+    tabs(v)
+}
+
+/// One run: the 3D view beside the score and count plots, the failure and event logs below.
+pub fn replay(p: &Paths, eye: Eye, focus: &Focus) -> Blueprint {
+    let mut b = Blueprint::new(vertical(
+        [
+            horizontal(
+                [
+                    View::spatial_3d(format!("{}: 3D", p.run), format!("/{}", p.world()), eye).into(),
+                    vertical(
+                        [scores(p, focus), View::time_series("counts per frame", format!("/{}", p.stats_root())).into()],
+                        &[3.0, 2.0],
+                    ),
+                ],
+                &[3.0, 2.0],
+            ),
+            events(p, focus),
+        ],
+        &[4.0, 1.4],
+    ));
+    b.selection_panel = !focus.series.is_empty();
+    b
+}
+
+/// Two runs side by side, both 3D views from the same eye: 3D over scores for each, then the
+/// differing writes, the difference series, failures and events.
+pub fn compare(a: &Paths, b: &Paths, eye: Eye, focus: (&Focus, &Focus)) -> Blueprint {
+    let column = |p: &Paths, f: &Focus| {
+        vertical(
+            [View::spatial_3d(format!("{}: 3D", p.run), format!("/{}", p.world()), eye).into(), scores(p, f)],
+            &[3.0, 2.0],
+        )
     };
-    Blueprint::new(
-        Vertical::new([
-            Horizontal::new([column(a), column(b)]).into(),
-            Tabs::new([
-                TimeSeriesView::new("where the outputs differ").with_origin("/diff").into(),
-                TextLogView::new("events")
-                    .with_contents([format!("/{}", a.events()), format!("/{}", b.events())])
-                    .into(),
-                TimeSeriesView::new(format!("{}: counts", a.run)).with_origin(format!("/{}", a.stats_root())).into(),
-                TimeSeriesView::new(format!("{}: counts", b.run)).with_origin(format!("/{}", b.stats_root())).into(),
-            ])
-            .into(),
-        ])
-        .with_row_shares([4.0, 1.4]),
-    )
-    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-    .with_time_panel(TimePanel::new().with_timeline("frame"))
+    Blueprint::new(vertical(
+        [
+            horizontal([column(a, focus.0), column(b, focus.1)], &[]),
+            tabs([
+                View::text_log("differing writes", "/diff/log").into(),
+                View::time_series("where the outputs differ", "/diff").with_contents(["$origin/**".into(), "- /diff/log".into()]).into(),
+                View::text_log(format!("{}: failures", a.run), format!("/{}", a.failures())).into(),
+                View::text_log(format!("{}: failures", b.run), format!("/{}", b.failures())).into(),
+                View::text_log("events", "/").with_contents([format!("/{}", a.events()), format!("/{}", b.events())]).into(),
+                View::time_series(format!("{}: counts", a.run), format!("/{}", a.stats_root())).into(),
+                View::time_series(format!("{}: counts", b.run), format!("/{}", b.stats_root())).into(),
+            ]),
+        ],
+        &[4.0, 1.6],
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_uuids_and_stable() {
+        let a = uuid_text(&node_id("node", 3));
+        assert_eq!(a, uuid_text(&node_id("node", 3)));
+        assert_ne!(a, uuid_text(&node_id("node", 4)));
+        assert_eq!(a.len(), 36);
+        assert_eq!(a.matches('-').count(), 4);
+        assert_eq!(&a[14..15], "4");
+    }
+
+    #[test]
+    fn every_3d_view_has_an_eye_and_score_windows_have_ranges() {
+        let p = Paths::new("cbmot");
+        let b = replay(&p, Eye::EGO_50M, &Focus::default());
+        let views = b.views();
+        let props = |v: &View| v.properties.iter().map(|(n, _)| *n).collect::<Vec<_>>();
+        assert!(views.iter().any(|(_, v)| v.class == "3D"));
+        for (_, v) in &views {
+            match v.class {
+                "3D" => assert!(props(v).contains(&"EyeControls3D"), "{}", v.name),
+                "TimeSeries" if v.name.contains("window") => {
+                    assert!(props(v).contains(&"VisibleTimeRanges") && props(v).contains(&"ScalarAxis"))
+                }
+                _ => {}
+            }
+        }
+        assert!(views.iter().any(|(_, v)| v.name.contains("whole timeline") && !props(v).contains(&"VisibleTimeRanges")));
+    }
 }

@@ -40,6 +40,52 @@ impl Paths {
     pub fn events(&self) -> String {
         format!("{}/events", self.run)
     }
+    /// One row per evaluation failure event (ID switch, false positive, miss).
+    pub fn failures(&self) -> String {
+        format!("{}/failures", self.run)
+    }
+    /// The event rows about the focused tracklets.
+    pub fn focus_events(&self) -> String {
+        format!("{}/focus/events", self.run)
+    }
+    /// The scores of written tracklets without a series of their own, batched per class:
+    /// `/<run>/scores/<scene>/short/<class>`.
+    pub fn short_scores(&self, scene: &str, class: Class) -> String {
+        format!("{}/scores/{}/short/{}", self.run, sanitize(scene), class.name())
+    }
+}
+
+/// Every colour of a recording but the per-id and per-class ones, in one place.
+pub mod palette {
+    use rerun::Rgba32;
+
+    pub const TRACKLETS: Rgba32 = Rgba32::from_rgb(80, 200, 120);
+    pub const ACTIVE: Rgba32 = Rgba32::from_rgb(40, 140, 255);
+    pub const DETECTIONS: Rgba32 = Rgba32::from_rgb(160, 160, 160);
+    pub const MATCH: Rgba32 = Rgba32::from_rgb(255, 200, 0);
+    pub const BIRTH: Rgba32 = Rgba32::from_rgb(0, 200, 255);
+    pub const DEATH: Rgba32 = Rgba32::from_rgb(255, 60, 60);
+    pub const FP: Rgba32 = Rgba32::from_rgb(255, 0, 160);
+    pub const FN: Rgba32 = Rgba32::from_rgb(255, 140, 0);
+    pub const IDS: Rgba32 = Rgba32::from_rgb(200, 0, 255);
+    pub const GT: Rgba32 = Rgba32::from_rgb(235, 235, 235);
+    pub const EGO: Rgba32 = Rgba32::from_rgb(255, 255, 255);
+    pub const LIDAR: Rgba32 = Rgba32::from_rgb(0, 190, 255);
+    pub const CAMERA: Rgba32 = Rgba32::from_rgb(255, 120, 0);
+    pub const PAIR: Rgba32 = Rgba32::from_rgb(255, 230, 0);
+    pub const FUSED: Rgba32 = Rgba32::from_rgb(255, 255, 255);
+    /// `compare`: boxes only side A / only side B writes, and boxes linked differently.
+    pub const ONLY_A: Rgba32 = Rgba32::from_rgb(255, 120, 60);
+    pub const ONLY_B: Rgba32 = Rgba32::from_rgb(60, 160, 255);
+    pub const LINKED: Rgba32 = Rgba32::from_rgb(230, 60, 200);
+    /// Written boxes of tracklets out of focus.
+    pub const DIMMED: Rgba32 = Rgba32::from_unmultiplied_rgba(150, 150, 150, 60);
+}
+
+/// A tracklet's colour when it is not written: its id colour, paler and translucent.
+pub fn inactive_color(scene: u32, id: u32) -> Rgba32 {
+    let [r, g, b, _] = id_color(scene, id).to_array();
+    Rgba32::from_unmultiplied_rgba(r / 2 + 60, g / 2 + 60, b / 2 + 60, 140)
 }
 
 /// Entity path parts may not contain `/` or spaces; keep names readable.

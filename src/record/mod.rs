@@ -4,6 +4,8 @@
 //! target, renamed once the stream is closed and its footer written).
 
 pub mod blueprint;
+pub mod diff;
+pub mod frames;
 pub mod layout;
 pub mod run;
 
@@ -12,6 +14,7 @@ use std::path::{Path, PathBuf};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
 pub use run::{FrameView, FusionView, RunRecorder};
+pub use blueprint::{Blueprint, Eye};
 
 /// The application id; blueprints bind to it.
 pub const APP_ID: &str = "cbmot";
@@ -22,6 +25,42 @@ pub enum Error {
     File { path: PathBuf, msg: String },
     #[error("recording: {0}")]
     Stream(#[from] rerun::RecordingStreamError),
+    #[error("{0}")]
+    Viewer(String),
+}
+
+/// Where a recording goes (Rerun's own sink conventions): a file, a viewer spawned for it, a
+/// running viewer, or several at once.
+#[derive(Clone, Debug, Default)]
+pub struct Sinks {
+    /// Saved atomically to this file.
+    pub out: Option<PathBuf>,
+    /// Streamed live to a viewer started for it.
+    pub spawn: bool,
+    /// Streamed live to a running viewer at this URL (`rerun+http://127.0.0.1:9876/proxy`).
+    pub connect: Option<String>,
+}
+
+impl Sinks {
+    pub fn file(path: &Path) -> Self {
+        Sinks { out: Some(path.to_owned()), ..Default::default() }
+    }
+    fn live(&self) -> Result<Vec<Box<dyn rerun::sink::LogSink>>> {
+        let mut v: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
+        let grpc = |url: &str, what: &str| -> Result<Box<dyn rerun::sink::LogSink>> {
+            let uri = url.parse().map_err(|e| Error::Viewer(format!("{what} {url}: {e}")))?;
+            Ok(Box::new(rerun::sink::GrpcSink::new(uri)))
+        };
+        if self.spawn {
+            let opts = rerun::SpawnOptions::default();
+            rerun::spawn(&opts).map_err(|e| Error::Viewer(format!("--spawn: {e} (pip install rerun-sdk==0.36.3)")))?;
+            v.push(grpc(&format!("rerun+http://127.0.0.1:{}/proxy", opts.port), "--spawn")?);
+        }
+        if let Some(url) = &self.connect {
+            v.push(grpc(url, "--connect")?);
+        }
+        Ok(v)
+    }
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -39,32 +78,52 @@ fn file_error(path: &Path, e: impl std::fmt::Display) -> Error {
 
 impl Recording {
     /// A recording written to `target` (atomically), with an embedded blueprint.
-    pub fn create(target: &Path, name: &str, blueprint: rerun::blueprint::Blueprint) -> Result<Self> {
-        let file = crate::data::atomic::AtomicFile::create(target).map_err(|e| Error::File {
-            path: target.to_owned(),
-            msg: e.to_string().trim_start_matches(&format!("{}: ", target.display())).to_string(),
-        })?;
-        let partial = file.temp_path().to_owned();
-        let rec = RecordingStreamBuilder::new(APP_ID)
-            .recording_name(name)
-            // Ignore RERUN=off: the user asked for a file, an empty one would be a silent loss.
-            .enabled(true)
-            .with_blueprint(blueprint)
-            .save(&partial)?;
+    pub fn create(target: &Path, name: &str, blueprint: &blueprint::Blueprint) -> Result<Self> {
+        Self::open(&Sinks::file(target), name, blueprint)
+    }
+
+    /// A recording sent to `sinks`: the file atomically (through [`crate::data::atomic`]), the
+    /// viewers live.
+    pub fn open(sinks: &Sinks, name: &str, blueprint: &blueprint::Blueprint) -> Result<Self> {
+        let file = match &sinks.out {
+            Some(target) => {
+                if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)
+                        .map_err(|e| Error::File { path: dir.to_owned(), msg: e.to_string() })?;
+                }
+                Some(crate::data::atomic::AtomicFile::create(target).map_err(|e| Error::File {
+                    path: target.to_owned(),
+                    msg: e.to_string().trim_start_matches(&format!("{}: ", target.display())).to_string(),
+                })?)
+            }
+            None => None,
+        };
+        let partial = file.as_ref().map(|f| f.temp_path().to_owned());
+        // Ignore RERUN=off: the user asked for a recording, an empty one would be a silent loss.
+        let builder = RecordingStreamBuilder::new(APP_ID).recording_name(name).enabled(true);
+        let mut live = sinks.live()?;
+        let rec = match (&partial, live.is_empty()) {
+            (Some(p), true) => builder.save(p)?,
+            (p, _) => {
+                if let Some(p) = p {
+                    let file = rerun::sink::FileSink::new(p).map_err(|e| Error::File { path: p.clone(), msg: e.to_string() })?;
+                    live.push(Box::new(file));
+                }
+                if live.is_empty() {
+                    return Err(Error::Viewer("no sink: give --out, --spawn or --connect".into()));
+                }
+                builder.set_sinks(live)?
+            }
+        };
+        blueprint.send(&rec, APP_ID)?;
         rec.set_log_time_enabled(false);
-        Ok(Recording { rec: Some(rec), file: Some(file) })
+        Ok(Recording { rec: Some(rec), file })
     }
 
     /// An in-memory recording (tests).
-    pub fn memory(
-        name: &str,
-        blueprint: rerun::blueprint::Blueprint,
-    ) -> Result<(Self, rerun::sink::MemorySinkStorage)> {
-        let (rec, storage) = RecordingStreamBuilder::new(APP_ID)
-            .recording_name(name)
-            .enabled(true)
-            .with_blueprint(blueprint)
-            .memory()?;
+    pub fn memory(name: &str, blueprint: &blueprint::Blueprint) -> Result<(Self, rerun::sink::MemorySinkStorage)> {
+        let (rec, storage) = RecordingStreamBuilder::new(APP_ID).recording_name(name).enabled(true).memory()?;
+        blueprint.send(&rec, APP_ID)?;
         rec.set_log_time_enabled(false);
         Ok((Recording { rec: Some(rec), file: None }, storage))
     }

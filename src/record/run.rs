@@ -1,20 +1,23 @@
-//! One tracker run → entities under `/<run>/`: the 3D scene, per-tracklet score series, counts
-//! and an event log. Consumes the tracker's step trace; knows nothing of how it was made.
+//! One tracker run → entities under `/<run>/`: the 3D scene, per-tracklet score series, counts,
+//! an event log and a failure log. Consumes the tracker's step trace; knows nothing of how it was
+//! made. One `log_*` function per entity kind; every 3D instance carries its fields (a
+//! `cbmot.*` archetype beside the geometry), so that clicking it shows the state.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
 
+use rerun::components::{Scalar, Text};
 use rerun::{
-    Arrows3D, Boxes3D, Color, FillMode, LineStrips3D, Points3D, RecordingStream, Rgba32, Scalars, SeriesLines,
-    SeriesPoints, TextLog, TextLogLevel, TimeColumn,
+    Arrows3D, AsComponents, Boxes3D, Color, DynamicArchetype, FillMode, LineStrips3D, Points3D, RecordingStream,
+    Rgba32, Scalars, SeriesLines, SeriesPoints, TextLog, TextLogLevel, TimeColumn,
 };
 
-use super::layout::{class_color, class_id, id_color, score_color, Paths};
+use super::layout::{class_color, class_id, id_color, inactive_color, palette, score_color, Paths};
 use crate::data::nuscenes::GtSample;
 use crate::detections::{Class, Frame};
 use crate::eval::nuscenes::{FailureKind, FrameEvent};
 use crate::fusion::{CameraBox, Dropped, FusedBox, FusionTrace, Origin};
 use crate::geometry::yaw_quat;
-use crate::tracker::trace::{BirthReason, FrameTrace, StepKind};
+use crate::tracker::trace::{BirthReason, FrameTrace, StepKind, TrackletStep};
 use crate::tracker::OutputBox;
 
 pub type Result<T> = std::result::Result<T, rerun::RecordingStreamError>;
@@ -44,17 +47,20 @@ pub struct FusionView<'a> {
     pub fused: &'a [FusedBox],
 }
 
-/// Colours of the two modalities in the fusion view.
-const LIDAR_COLOR: (u8, u8, u8) = (0, 190, 255);
-const CAMERA_COLOR: (u8, u8, u8) = (255, 120, 0);
+/// The failure kinds a user goes through (true positives and fragmentations are not listed).
+pub const LISTED_FAILURES: [FailureKind; 3] = [FailureKind::IdSwitch, FailureKind::Fp, FailureKind::Fn];
 
+/// One tracklet's buffered score series.
 #[derive(Default)]
 struct Series {
+    class: Option<Class>,
     frames: Vec<i64>,
     times: Vec<f64>,
     c: Vec<f64>,
     c_hat: (Vec<i64>, Vec<f64>, Vec<f64>),
     s: (Vec<i64>, Vec<f64>, Vec<f64>),
+    /// The written box's score, at the frames it is written.
+    written: Vec<(i64, f64, f64)>,
     hits: u32,
 }
 
@@ -84,6 +90,46 @@ impl Stats {
     }
 }
 
+/// Text rows of a log entity, sent as columns at the end (one log call per row would cost
+/// more than the tracking itself on a large run).
+#[derive(Default)]
+struct Rows {
+    frames: Vec<i64>,
+    times: Vec<f64>,
+    texts: Vec<String>,
+    levels: Vec<&'static str>,
+}
+
+impl Rows {
+    fn push(&mut self, f: i64, t: f64, text: String, level: &'static str) {
+        self.frames.push(f);
+        self.times.push(t);
+        self.texts.push(text);
+        self.levels.push(level);
+    }
+
+    fn send(self, rec: &RecordingStream, path: String) -> Result<()> {
+        if self.frames.is_empty() {
+            return Ok(());
+        }
+        rec.send_columns(
+            path,
+            [
+                TimeColumn::new_sequence("frame", self.frames),
+                TimeColumn::new_timestamp_secs_since_epoch("time", self.times),
+            ],
+            TextLog::update_fields().with_many_text(self.texts).with_many_level(self.levels).columns_of_unit_batches()?,
+        )
+    }
+}
+
+/// The tracklets to lead the eye to: their series always written, their boxes highlighted.
+#[derive(Clone, Debug, Default)]
+pub struct FocusSet {
+    /// Tracklet ids in focus (in every recorded scene).
+    pub ids: HashSet<u32>,
+}
+
 /// Records one run. Call [`RunRecorder::frame`] per frame, then [`RunRecorder::finish`].
 pub struct RunRecorder {
     pub paths: Paths,
@@ -93,11 +139,24 @@ pub struct RunRecorder {
     series: HashMap<u32, Series>,
     /// Fused-score series by common ID.
     fused_series: HashMap<u32, Series>,
+    /// Scores of written tracklets without their own series, per class and frame.
+    short: BTreeMap<(Class, i64), (f64, Vec<f64>)>,
     written: HashMap<u32, bool>,
+    /// Consecutive misses per tracklet (the trace has age and hits only).
+    misses: HashMap<u32, u32>,
+    /// Past written positions of the focused tracklets (this scene).
+    trails: BTreeMap<u32, Vec<[f64; 3]>>,
     stats: Stats,
-    /// Event log rows: frame, time, text, level.
-    events: (Vec<i64>, Vec<f64>, Vec<String>, Vec<&'static str>),
-    /// Tracklets with a score series, and those skipped (single-frame tracklets, or over the cap).
+    events: Rows,
+    failures: Rows,
+    focus_events: Rows,
+    pub focus: FocusSet,
+    /// (scene index, tracklet id) of tracklets involved in a listed failure.
+    pub failure_ids: HashSet<(u32, u32)>,
+    /// Per class: the score threshold of the failure events, for the failure log.
+    pub thresholds: Vec<(Class, f64)>,
+    /// Tracklets with a score series of their own, and those whose scores went to the per-class
+    /// series (never matched after birth, or over the cap).
     pub series_written: usize,
     pub series_skipped: usize,
     pub max_series: usize,
@@ -126,6 +185,82 @@ fn birth_text(r: BirthReason) -> &'static str {
     }
 }
 
+fn state_text(k: &StepKind) -> &'static str {
+    match k {
+        StepKind::Matched { .. } => "matched",
+        StepKind::Born { .. } => "born",
+        StepKind::Coasting { .. } => "coasting",
+        StepKind::Died { .. } => "died",
+    }
+}
+
+/// The tracker id a failure event names, as a number (the tracker's own output).
+fn pred_id(e: &FrameEvent) -> Option<u32> {
+    e.pred.as_ref().and_then(|p| p.0.parse().ok())
+}
+
+/// A failure event as one line: what happened, to whom, at which threshold.
+pub fn failure_text(e: &FrameEvent, threshold: Option<f64>) -> String {
+    let gt = |e: &FrameEvent| e.gt.as_ref().map_or("?".to_string(), |g| g.0.clone());
+    let pred = |e: &FrameEvent| e.pred.as_ref().map_or("?".to_string(), |p| format!("T{}", p.0));
+    let dist = e.distance.map_or(String::new(), |d| format!(", {d:.2} m"));
+    let th = threshold.map_or(String::new(), |t| format!(" [threshold {t:.3}]"));
+    match e.kind {
+        FailureKind::IdSwitch => format!(
+            "ID switch {}: GT {} was T{}, now {}{dist}{th}",
+            e.class,
+            gt(e),
+            e.previous_pred.as_deref().unwrap_or("?"),
+            pred(e)
+        ),
+        FailureKind::Fp => format!(
+            "false positive {}: {} (score {}) matches no GT{th}",
+            e.class,
+            pred(e),
+            e.score.map_or("?".into(), |s| format!("{s:.3}"))
+        ),
+        FailureKind::Fn => format!("miss {}: GT {} not tracked{th}", e.class, gt(e)),
+        FailureKind::Tp => format!("match {}: GT {} ↔ {}{dist}", e.class, gt(e), pred(e)),
+        FailureKind::Fragmentation => format!("fragment {}: GT {} tracked again by {}", e.class, gt(e), pred(e)),
+    }
+}
+
+/// The fields of tracklet steps, one value per instance, for the selection panel.
+fn tracklet_fields(steps: &[&TrackletStep], misses: &HashMap<u32, u32>) -> DynamicArchetype {
+    let num = |f: &dyn Fn(&TrackletStep) -> f64| steps.iter().map(|s| Scalar::from(f(s))).collect::<Vec<_>>();
+    let text = |f: &dyn Fn(&TrackletStep) -> String| steps.iter().map(|s| Text::from(f(s))).collect::<Vec<_>>();
+    DynamicArchetype::new("cbmot.Tracklet")
+        .with_component::<Text>("id", text(&|s| format!("T{}", s.id)))
+        .with_component::<Text>("class", text(&|s| s.class.to_string()))
+        .with_component::<Scalar>("c", num(&|s| s.c_new))
+        .with_component::<Scalar>("c_hat", num(&|s| s.c_hat.unwrap_or(f64::NAN)))
+        .with_component::<Scalar>("s", num(&|s| s.s.unwrap_or(f64::NAN)))
+        .with_component::<Scalar>("age", num(&|s| s.age as f64))
+        .with_component::<Scalar>("hits", num(&|s| s.hits as f64))
+        .with_component::<Scalar>("misses", num(&|s| misses.get(&s.id).copied().unwrap_or(0) as f64))
+        .with_component::<Scalar>("active_counter", num(&|s| s.active_after as f64))
+        .with_component::<Text>("active", text(&|s| if s.output { "yes (written)" } else { "no" }.into()))
+        .with_component::<Text>("state", text(&|s| state_text(&s.kind).into()))
+        .with_component::<Text>(
+            "matched_detection",
+            text(&|s| match s.kind {
+                StepKind::Matched { det, .. } | StepKind::Born { det, .. } => format!("#{det}"),
+                _ => "none".into(),
+            }),
+        )
+        .with_component::<Scalar>(
+            "cost",
+            num(&|s| match s.kind {
+                StepKind::Matched { cost, .. } => cost,
+                _ => f64::NAN,
+            }),
+        )
+}
+
+fn log_with(rec: &RecordingStream, path: String, geometry: &dyn AsComponents, fields: &dyn AsComponents) -> Result<()> {
+    rec.log(path, &[geometry, fields])
+}
+
 impl RunRecorder {
     pub fn new(run: &str, max_series: usize) -> Self {
         RunRecorder {
@@ -135,9 +270,17 @@ impl RunRecorder {
             origin: [0.0; 3],
             series: HashMap::new(),
             fused_series: HashMap::new(),
+            short: BTreeMap::new(),
             written: HashMap::new(),
+            misses: HashMap::new(),
+            trails: BTreeMap::new(),
             stats: Stats::default(),
-            events: Default::default(),
+            events: Rows::default(),
+            failures: Rows::default(),
+            focus_events: Rows::default(),
+            focus: FocusSet::default(),
+            failure_ids: HashSet::new(),
+            thresholds: Vec::new(),
             series_written: 0,
             series_skipped: 0,
             max_series,
@@ -163,23 +306,23 @@ impl RunRecorder {
         )
     }
 
-    /// Static parts of the run: coordinate system and class annotation context.
+    /// Static parts of the run: coordinate system, class annotation context, series styles.
     pub fn begin(&self, rec: &RecordingStream) -> Result<()> {
         rec.log_static(self.paths.world(), &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         let ctx = rerun::AnnotationContext::new(Class::ALL.map(|c| (class_id(c), c.name(), class_color(c))));
         rec.log_static(self.paths.world(), &ctx)?;
         for (name, color) in [
-            ("tracklets", Rgba32::from_rgb(80, 200, 120)),
-            ("active", Rgba32::from_rgb(40, 140, 255)),
-            ("detections", Rgba32::from_rgb(160, 160, 160)),
-            ("matches", Rgba32::from_rgb(255, 200, 0)),
-            ("births", Rgba32::from_rgb(0, 200, 255)),
-            ("deaths", Rgba32::from_rgb(255, 80, 80)),
-            ("fp", Rgba32::from_rgb(255, 0, 160)),
-            ("fn", Rgba32::from_rgb(255, 140, 0)),
-            ("ids", Rgba32::from_rgb(200, 0, 255)),
-            ("fused", Rgba32::from_rgb(255, 255, 255)),
-            ("cross-modal pairs", Rgba32::from_rgb(255, 230, 0)),
+            ("tracklets", palette::TRACKLETS),
+            ("active", palette::ACTIVE),
+            ("detections", palette::DETECTIONS),
+            ("matches", palette::MATCH),
+            ("births", palette::BIRTH),
+            ("deaths", palette::DEATH),
+            ("fp", palette::FP),
+            ("fn", palette::FN),
+            ("ids", palette::IDS),
+            ("fused", palette::FUSED),
+            ("cross-modal pairs", palette::PAIR),
         ] {
             rec.log_static(self.paths.stat(name), &SeriesLines::new().with_names([name]).with_colors([color]))?;
         }
@@ -191,9 +334,12 @@ impl RunRecorder {
         self.origin
     }
 
+    fn is_focus(&self, id: u32) -> bool {
+        self.focus.ids.contains(&id)
+    }
+
     fn start_scene(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         self.finish_scene(rec)?;
-        let mut ev: Vec<(String, &'static str)> = Vec::new();
         self.scene_index = Some(v.scene_index);
         self.scene = v.scene.to_string();
         self.origin = v.ego.or_else(|| v.frame.detections.first().map(|d| d.geom.translation)).unwrap_or([0.0; 3]);
@@ -201,11 +347,8 @@ impl RunRecorder {
         if v.ego.is_none() {
             self.origins.push((self.scene.clone(), self.origin));
         }
-        ev.push((
-            format!("scene {} starts (origin {:.1}, {:.1})", v.scene, self.origin[0], self.origin[1]),
-            TextLogLevel::INFO,
-        ));
-        self.push_events(v, ev);
+        let text = format!("scene {} starts (origin {:.1}, {:.1})", v.scene, self.origin[0], self.origin[1]);
+        self.events.push(v.frame_index, v.timestamp, text, TextLogLevel::INFO);
         Ok(())
     }
 
@@ -214,86 +357,178 @@ impl RunRecorder {
         if self.scene_index != Some(v.scene_index) {
             self.start_scene(rec, v)?;
         }
-        // Event texts of this frame; sent as columns at the end (one log call per event would
-        // cost more than the tracking itself on a large run).
-        let mut ev: Vec<(String, &'static str)> = Vec::new();
         // With ego poses the view is centred on the ego vehicle every frame (what moves around it
         // is what a perception engineer looks at); otherwise on the scene's origin.
         if let Some(e) = v.ego {
             self.origin = [e[0], e[1], 0.0];
         }
-        let o = self.origin;
-        let p = &self.paths;
-        let dets = &v.frame.detections;
+        self.count_misses(v.trace);
+        self.log_detections(rec, v)?;
+        self.log_tracklets(rec, v)?;
+        self.log_inactive(rec, v)?;
+        self.log_predicted(rec, v)?;
+        self.log_velocities(rec, v)?;
+        self.log_matches(rec, v)?;
+        self.log_births(rec, v)?;
+        self.log_deaths(rec, v)?;
+        self.log_ego(rec, v)?;
+        self.log_gt(rec, v)?;
+        self.log_trails(rec, v)?;
+        let failures = self.log_failures(rec, v)?;
+        self.step_events(v);
+        self.buffer_series(v);
+        for id in v.trace.deaths().map(|s| s.id).collect::<Vec<_>>() {
+            self.emit_series(rec, id)?;
+        }
+        let mut counts = self.counts(v);
+        if v.events.is_some() {
+            counts.extend(failures);
+        }
+        if let Some(fv) = &v.fusion {
+            self.fusion_frame(rec, v, fv)?;
+            counts.extend([("fused", fv.fused.len() as f64), ("cross-modal pairs", fv.trace.pairs.len() as f64)]);
+        }
+        self.stats.push(v.frame_index, v.timestamp, &counts);
+        Ok(())
+    }
 
-        // Detections: wireframes coloured by score.
-        rec.log(
-            p.world_item("detections"),
-            &Boxes3D::from_centers_and_half_sizes(
-                dets.iter().map(|d| rel(d.geom.translation, o)),
-                dets.iter().map(|d| half(d.geom.size)),
-            )
-            .with_quaternions(dets.iter().map(|d| quat(d.geom.rotation)))
-            .with_colors(dets.iter().map(|d| Color::from(score_color(d.score))))
-            .with_class_ids(dets.iter().map(|d| class_id(d.class)))
-            .with_labels(dets.iter().map(|d| format!("{} s={:.2}", d.class, d.score)))
-            .with_show_labels(false)
-            .with_radii([0.03])
-            .with_fill_mode(FillMode::MajorWireframe),
-        )?;
+    fn count_misses(&mut self, trace: &FrameTrace) {
+        for s in &trace.tracklets {
+            match s.kind {
+                StepKind::Coasting { .. } => *self.misses.entry(s.id).or_insert(0) += 1,
+                StepKind::Died { .. } => {
+                    self.misses.remove(&s.id);
+                }
+                _ => {
+                    self.misses.insert(s.id, 0);
+                }
+            }
+        }
+    }
 
-        // Written tracklets: the boxes the tracker outputs (stale while coasting), colour per id.
-        let si = v.scene_index;
-        rec.log(
-            p.world_item("tracklets"),
-            &Boxes3D::from_centers_and_half_sizes(
-                v.out.iter().map(|b| rel(b.geom.translation, o)),
-                v.out.iter().map(|b| half(b.geom.size)),
-            )
-            .with_quaternions(v.out.iter().map(|b| quat(b.geom.rotation)))
-            .with_colors(v.out.iter().map(|b| Color::from(id_color(si, b.id))))
-            .with_labels(v.out.iter().map(|b| format!("{} c={:.2}", b.id, b.score)))
-            .with_show_labels(true)
-            .with_class_ids(v.out.iter().map(|b| class_id(b.class)))
-            .with_fill_mode(FillMode::Solid),
-        )?;
-        // Alive but not written (inactive, or internal classes): dimmed, at their internal position.
-        let inactive: Vec<_> = v.trace.alive().filter(|s| !s.output).collect();
-        rec.log(
-            p.world_item("inactive"),
-            &Boxes3D::from_centers_and_half_sizes(
-                inactive.iter().map(|s| rel(s.center, o)),
-                inactive.iter().map(|s| half(s.size)),
-            )
-            .with_quaternions(inactive.iter().map(|s| quat(yaw_quat(s.yaw))))
-            .with_colors(inactive.iter().map(|s| {
-                let [r, g, b, _] = id_color(si, s.id).to_array();
-                Color::from(Rgba32::from_unmultiplied_rgba(r / 2 + 60, g / 2 + 60, b / 2 + 60, 140))
-            }))
-            .with_labels(inactive.iter().map(|s| format!("{} c={:.2} inactive", s.id, s.c_new)))
-            .with_show_labels(false)
-            .with_radii([0.02])
-            .with_fill_mode(FillMode::MajorWireframe),
-        )?;
-        // Where each existing tracklet was predicted before association.
+    fn counts(&self, v: &FrameView) -> Vec<(&'static str, f64)> {
+        vec![
+            ("tracklets", v.trace.alive().count() as f64),
+            ("active", v.out.len() as f64),
+            ("detections", v.frame.detections.len() as f64),
+            ("matches", v.trace.matches as f64),
+            ("births", v.trace.births().count() as f64),
+            ("deaths", v.trace.deaths().count() as f64 + v.trace.scene_reset_ids.len() as f64),
+        ]
+    }
+
+    /// Detections: wireframes coloured by score; fields: index, class, s, what took it.
+    fn log_detections(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let (o, dets) = (self.origin, &v.frame.detections);
+        let mut taken: Vec<String> = vec!["unmatched".into(); dets.len()];
+        for s in &v.trace.tracklets {
+            match s.kind {
+                StepKind::Matched { det, cost } => taken[det as usize] = format!("matched T{} (cost {cost:.3})", s.id),
+                StepKind::Born { det, reason } => taken[det as usize] = format!("born T{} ({})", s.id, birth_text(reason)),
+                _ => {}
+            }
+        }
+        let geometry = Boxes3D::from_centers_and_half_sizes(
+            dets.iter().map(|d| rel(d.geom.translation, o)),
+            dets.iter().map(|d| half(d.geom.size)),
+        )
+        .with_quaternions(dets.iter().map(|d| quat(d.geom.rotation)))
+        .with_colors(dets.iter().map(|d| Color::from(score_color(d.score))))
+        .with_class_ids(dets.iter().map(|d| class_id(d.class)))
+        .with_labels(dets.iter().map(|d| format!("{} s={:.2}", d.class, d.score)))
+        .with_show_labels(false)
+        .with_radii([0.03])
+        .with_fill_mode(FillMode::MajorWireframe);
+        let fields = DynamicArchetype::new("cbmot.Detection")
+            .with_component::<Text>("index", (0..dets.len()).map(|i| Text::from(format!("#{i}"))))
+            .with_component::<Text>("class", dets.iter().map(|d| Text::from(d.class.to_string())))
+            .with_component::<Scalar>("s", dets.iter().map(|d| Scalar::from(d.score)))
+            .with_component::<Text>("taken_by", taken.into_iter().map(Text::from));
+        log_with(rec, self.paths.world_item("detections"), &geometry, &fields)
+    }
+
+    /// The steps of `ids` in this frame's trace, in that order.
+    fn steps_of<'a>(v: &'a FrameView, ids: impl Iterator<Item = u32>) -> Vec<&'a TrackletStep> {
+        let by_id: HashMap<u32, &TrackletStep> = v.trace.alive().map(|s| (s.id, s)).collect();
+        ids.filter_map(|id| by_id.get(&id).copied()).collect()
+    }
+
+    /// Written tracklets: the boxes the tracker outputs (stale while coasting), colour per id;
+    /// with a focus, the focused ones bright and labelled, the others dimmed.
+    fn log_tracklets(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let (o, si) = (self.origin, v.scene_index);
+        let out: Vec<&OutputBox> = {
+            let steps: HashSet<u32> = v.trace.alive().map(|s| s.id).collect();
+            // Only boxes with a step carry fields; the tracker writes alive tracklets only.
+            v.out.iter().filter(|b| steps.contains(&b.id)).collect()
+        };
+        let steps = Self::steps_of(v, out.iter().map(|b| b.id));
+        let focused = !self.focus.ids.is_empty();
+        let color = |b: &OutputBox| {
+            if focused && !self.is_focus(b.id) {
+                palette::DIMMED
+            } else {
+                id_color(si, b.id)
+            }
+        };
+        let geometry = Boxes3D::from_centers_and_half_sizes(
+            out.iter().map(|b| rel(b.geom.translation, o)),
+            out.iter().map(|b| half(b.geom.size)),
+        )
+        .with_quaternions(out.iter().map(|b| quat(b.geom.rotation)))
+        .with_colors(out.iter().map(|b| Color::from(color(b))))
+        .with_labels(out.iter().map(|b| format!("T{} c={:.2}", b.id, b.score)))
+        .with_show_labels(true)
+        .with_class_ids(out.iter().map(|b| class_id(b.class)))
+        .with_fill_mode(FillMode::Solid);
+        log_with(rec, self.paths.world_item("tracklets"), &geometry, &tracklet_fields(&steps, &self.misses))
+    }
+
+    /// Alive but not written (inactive, or internal classes): dimmed, at their internal position.
+    fn log_inactive(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let (o, si) = (self.origin, v.scene_index);
+        let inactive: Vec<&TrackletStep> = v.trace.alive().filter(|s| !s.output).collect();
+        let geometry = Boxes3D::from_centers_and_half_sizes(
+            inactive.iter().map(|s| rel(s.center, o)),
+            inactive.iter().map(|s| half(s.size)),
+        )
+        .with_quaternions(inactive.iter().map(|s| quat(yaw_quat(s.yaw))))
+        .with_colors(inactive.iter().map(|s| Color::from(inactive_color(si, s.id))))
+        .with_labels(inactive.iter().map(|s| format!("T{} c={:.2} inactive", s.id, s.c_new)))
+        .with_show_labels(false)
+        .with_radii([0.02])
+        .with_fill_mode(FillMode::MajorWireframe);
+        log_with(rec, self.paths.world_item("inactive"), &geometry, &tracklet_fields(&inactive, &self.misses))
+    }
+
+    /// Where each existing tracklet was predicted before association.
+    fn log_predicted(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let (o, si) = (self.origin, v.scene_index);
         let predicted: Vec<_> = v.trace.tracklets.iter().filter_map(|s| s.predicted.map(|q| (s, q))).collect();
+        let geometry = Points3D::new(predicted.iter().map(|(s, q)| rel([q[0], q[1], s.center[2]], o)))
+            .with_colors(predicted.iter().map(|(s, _)| Color::from(id_color(si, s.id))))
+            .with_labels(predicted.iter().map(|(s, _)| format!("T{} predicted", s.id)))
+            .with_show_labels(false)
+            .with_radii([0.15]);
+        let steps: Vec<&TrackletStep> = predicted.iter().map(|(s, _)| *s).collect();
+        log_with(rec, self.paths.world_item("predicted"), &geometry, &tracklet_fields(&steps, &self.misses))
+    }
+
+    fn log_velocities(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let (o, si) = (self.origin, v.scene_index);
         rec.log(
-            p.world_item("predicted"),
-            &Points3D::new(predicted.iter().map(|(s, q)| rel([q[0], q[1], s.center[2]], o)))
-                .with_colors(predicted.iter().map(|(s, _)| Color::from(id_color(si, s.id))))
-                .with_labels(predicted.iter().map(|(s, _)| format!("T{} predicted", s.id)))
-                .with_show_labels(false)
-                .with_radii([0.15]),
-        )?;
-        rec.log(
-            p.world_item("velocities"),
+            self.paths.world_item("velocities"),
             &Arrows3D::from_vectors(
                 v.out.iter().map(|b| [(b.geom.velocity[0] * 0.5) as f32, (b.geom.velocity[1] * 0.5) as f32, 0.0]),
             )
             .with_origins(v.out.iter().map(|b| rel(b.geom.translation, o)))
             .with_colors(v.out.iter().map(|b| Color::from(id_color(si, b.id)))),
-        )?;
-        // Match lines: detection → the tracklet's predicted position, labelled with the cost.
+        )
+    }
+
+    /// Match lines: detection → the tracklet's predicted position, labelled with the cost.
+    fn log_matches(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let (o, dets) = (self.origin, &v.frame.detections);
         let matches: Vec<_> = v
             .trace
             .tracklets
@@ -303,164 +538,230 @@ impl RunRecorder {
                 _ => None,
             })
             .collect();
-        rec.log(
-            p.world_item("matches"),
-            &LineStrips3D::new(matches.iter().map(|(s, det, _)| {
-                let q = s.predicted.unwrap_or([s.center[0], s.center[1]]);
-                vec![rel(dets[*det].geom.translation, o), rel([q[0], q[1], dets[*det].geom.translation[2]], o)]
-            }))
-            .with_labels(matches.iter().map(|(s, _, cost)| format!("T{} {:.2}", s.id, cost)))
-            .with_show_labels(false)
-            .with_colors([Color::from_rgb(255, 200, 0)])
-            .with_radii([0.05]),
-        )?;
-        let births: Vec<_> = v.trace.births().collect();
-        rec.log(
-            p.world_item("births"),
-            &Points3D::new(births.iter().map(|s| rel(s.center, o)))
-                .with_labels(births.iter().map(|s| format!("T{} born", s.id)))
-                .with_show_labels(false)
-                .with_colors([Color::from_rgb(0, 200, 255)])
-                .with_radii([0.35]),
-        )?;
-        let deaths: Vec<_> = v.trace.deaths().collect();
-        rec.log(
-            p.world_item("deaths"),
-            &Points3D::new(deaths.iter().map(|s| rel(s.center, o)))
-                .with_labels(deaths.iter().map(|s| match s.kind {
-                    StepKind::Died { reason, .. } => format!("T{} died: {}", s.id, reason.describe()),
-                    _ => String::new(),
-                }))
-                .with_show_labels(false)
-                .with_colors([Color::from_rgb(255, 60, 60)])
-                .with_radii([0.35]),
-        )?;
-        if let Some(e) = v.ego {
-            rec.log(
-                p.world_item("ego"),
-                &Points3D::new([rel([e[0], e[1], 1.0], o)])
-                    .with_labels(["ego"])
-                    .with_radii([0.8])
-                    .with_colors([Color::from_rgb(255, 255, 255)]),
-            )?;
-        }
-        if let Some(gt) = v.gt {
-            rec.log(
-                p.world_item("gt"),
-                &Boxes3D::from_centers_and_half_sizes(
-                    gt.boxes.iter().map(|b| rel(b.translation, o)),
-                    gt.boxes.iter().map(|b| half(b.size)),
-                )
-                .with_quaternions(gt.boxes.iter().map(|b| quat(b.rotation)))
-                .with_labels(
-                    gt.boxes.iter().map(|b| format!("GT {} {}", b.class, &b.instance[..b.instance.len().min(6)])),
-                )
-                .with_show_labels(false)
-                .with_colors([Color::from_rgb(235, 235, 235)])
-                .with_radii([0.015])
-                .with_fill_mode(FillMode::MajorWireframe),
-            )?;
-        }
-        let mut n_fp = 0.0;
-        let mut n_fn = 0.0;
-        let mut n_ids = 0.0;
-        if let Some(fev) = v.events {
-            for (kind, name) in [(FailureKind::Fp, "fp"), (FailureKind::Fn, "fn"), (FailureKind::IdSwitch, "ids")] {
-                let sel: Vec<&FrameEvent> = fev.iter().filter(|e| e.kind == kind).collect();
-                let pos = |e: &FrameEvent| {
-                    e.pred
-                        .as_ref()
-                        .filter(|_| kind == FailureKind::Fp)
-                        .or(e.gt.as_ref())
-                        .map(|x| x.1)
-                        .unwrap_or([0.0, 0.0])
-                };
-                let label = |e: &FrameEvent| match kind {
-                    FailureKind::Fp => format!("FP T{}", e.pred.as_ref().map_or("?", |x| x.0.as_str())),
-                    FailureKind::Fn => {
-                        format!("FN {} {}", e.class, e.gt.as_ref().map_or("", |x| &x.0[..x.0.len().min(6)]))
-                    }
-                    _ => format!(
-                        "IDS T{} → T{}",
-                        e.previous_pred.as_deref().unwrap_or("?"),
-                        e.pred.as_ref().map_or("?", |x| x.0.as_str())
-                    ),
-                };
-                let color = match kind {
-                    FailureKind::Fp => Color::from_rgb(255, 0, 160),
-                    FailureKind::Fn => Color::from_rgb(255, 140, 0),
-                    _ => Color::from_rgb(200, 0, 255),
-                };
-                rec.log(
-                    p.world_item(&format!("eval/{name}")),
-                    &Points3D::new(sel.iter().map(|e| rel([pos(e)[0], pos(e)[1], 2.0], o)))
-                        .with_labels(sel.iter().map(|e| label(e)))
-                        .with_show_labels(kind == FailureKind::IdSwitch)
-                        .with_colors([color])
-                        .with_radii([0.45]),
-                )?;
-                match kind {
-                    FailureKind::Fp => n_fp = sel.len() as f64,
-                    FailureKind::Fn => n_fn = sel.len() as f64,
-                    _ => {
-                        n_ids = sel.len() as f64;
-                        for e in sel {
-                            ev.push(((format!("ID switch: {}", label(e))).to_string(), TextLogLevel::WARN));
-                        }
-                    }
-                }
-            }
-        }
+        let geometry = LineStrips3D::new(matches.iter().map(|(s, det, _)| {
+            let q = s.predicted.unwrap_or([s.center[0], s.center[1]]);
+            vec![rel(dets[*det].geom.translation, o), rel([q[0], q[1], dets[*det].geom.translation[2]], o)]
+        }))
+        .with_labels(matches.iter().map(|(s, _, cost)| format!("T{} {:.2}", s.id, cost)))
+        .with_show_labels(false)
+        .with_colors([Color::from(palette::MATCH)])
+        .with_radii([0.05]);
+        let fields = DynamicArchetype::new("cbmot.Match")
+            .with_component::<Text>("tracklet", matches.iter().map(|(s, _, _)| Text::from(format!("T{}", s.id))))
+            .with_component::<Text>("detection", matches.iter().map(|(_, d, _)| Text::from(format!("#{d}"))))
+            .with_component::<Scalar>("cost", matches.iter().map(|(_, _, c)| Scalar::from(*c)))
+            .with_component::<Scalar>("s", matches.iter().map(|(s, _, _)| Scalar::from(s.s.unwrap_or(f64::NAN))));
+        log_with(rec, self.paths.world_item("matches"), &geometry, &fields)
+    }
 
-        // Events: births, output changes, deaths.
+    fn log_births(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let births: Vec<&TrackletStep> = v.trace.births().collect();
+        let geometry = Points3D::new(births.iter().map(|s| rel(s.center, self.origin)))
+            .with_labels(births.iter().map(|s| format!("T{} born", s.id)))
+            .with_show_labels(false)
+            .with_colors([Color::from(palette::BIRTH)])
+            .with_radii([0.35]);
+        let reason = births.iter().map(|s| match s.kind {
+            StepKind::Born { reason, .. } => Text::from(birth_text(reason)),
+            _ => Text::from(""),
+        });
+        let fields = tracklet_fields(&births, &self.misses).with_component::<Text>("birth", reason);
+        log_with(rec, self.paths.world_item("births"), &geometry, &fields)
+    }
+
+    fn log_deaths(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let deaths: Vec<&TrackletStep> = v.trace.deaths().collect();
+        let reason = |s: &TrackletStep| match s.kind {
+            StepKind::Died { reason, .. } => reason.describe(),
+            _ => "",
+        };
+        let geometry = Points3D::new(deaths.iter().map(|s| rel(s.center, self.origin)))
+            .with_labels(deaths.iter().map(|s| format!("T{} died: {}", s.id, reason(s))))
+            .with_show_labels(false)
+            .with_colors([Color::from(palette::DEATH)])
+            .with_radii([0.35]);
+        let fields = tracklet_fields(&deaths, &self.misses)
+            .with_component::<Text>("death", deaths.iter().map(|s| Text::from(reason(s))));
+        log_with(rec, self.paths.world_item("deaths"), &geometry, &fields)
+    }
+
+    fn log_ego(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let Some(e) = v.ego else { return Ok(()) };
+        rec.log(
+            self.paths.world_item("ego"),
+            &Points3D::new([rel([e[0], e[1], 1.0], self.origin)])
+                .with_labels(["ego"])
+                .with_radii([0.8])
+                .with_colors([Color::from(palette::EGO)]),
+        )
+    }
+
+    fn log_gt(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        let Some(gt) = v.gt else { return Ok(()) };
+        let short = |s: &str| s[..s.len().min(6)].to_string();
+        let geometry = Boxes3D::from_centers_and_half_sizes(
+            gt.boxes.iter().map(|b| rel(b.translation, self.origin)),
+            gt.boxes.iter().map(|b| half(b.size)),
+        )
+        .with_quaternions(gt.boxes.iter().map(|b| quat(b.rotation)))
+        .with_labels(gt.boxes.iter().map(|b| format!("GT {} {}", b.class, short(&b.instance))))
+        .with_show_labels(false)
+        .with_colors([Color::from(palette::GT)])
+        .with_radii([0.015])
+        .with_fill_mode(FillMode::MajorWireframe);
+        let fields = DynamicArchetype::new("cbmot.GroundTruth")
+            .with_component::<Text>("instance", gt.boxes.iter().map(|b| Text::from(b.instance.as_str())))
+            .with_component::<Text>("class", gt.boxes.iter().map(|b| Text::from(b.class.to_string())));
+        log_with(rec, self.paths.world_item("gt"), &geometry, &fields)
+    }
+
+    /// The past written positions of the focused tracklets, as lines.
+    fn log_trails(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        if self.focus.ids.is_empty() {
+            return Ok(());
+        }
+        for b in v.out.iter().filter(|b| self.focus.ids.contains(&b.id)) {
+            let [x, y, _] = b.geom.translation;
+            self.trails.entry(b.id).or_default().push([x, y, 0.2]);
+        }
+        // Kept in global coordinates: the ego-centred frame moves, so they are re-based each frame.
+        let (o, si) = (self.origin, v.scene_index);
+        let ids: Vec<u32> = self.trails.keys().copied().collect();
+        rec.log(
+            self.paths.world_item("focus/trails"),
+            &LineStrips3D::new(self.trails.values().map(|t| t.iter().map(|&p| rel(p, o)).collect::<Vec<_>>()))
+                .with_colors(ids.iter().map(|&id| Color::from(id_color(si, id))))
+                .with_labels(ids.iter().map(|id| format!("T{id} trail")))
+                .with_radii([0.08]),
+        )
+    }
+
+    /// The evaluation's failures: markers in 3D, rows in the failure log; returns the counts.
+    fn log_failures(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<Vec<(&'static str, f64)>> {
+        let Some(fev) = v.events else { return Ok(Vec::new()) };
+        let o = self.origin;
+        let mut counts = Vec::new();
+        for (kind, name, color) in [
+            (FailureKind::Fp, "fp", palette::FP),
+            (FailureKind::Fn, "fn", palette::FN),
+            (FailureKind::IdSwitch, "ids", palette::IDS),
+        ] {
+            let sel: Vec<&FrameEvent> = fev.iter().filter(|e| e.kind == kind).collect();
+            let pos = |e: &FrameEvent| {
+                let p = if kind == FailureKind::Fp { e.pred.as_ref() } else { e.gt.as_ref().or(e.pred.as_ref()) };
+                p.map_or([0.0, 0.0], |x| x.1)
+            };
+            let short = |s: &str| s[..s.len().min(6)].to_string();
+            let label = |e: &FrameEvent| match kind {
+                FailureKind::Fp => format!("FP T{}", e.pred.as_ref().map_or("?", |x| x.0.as_str())),
+                FailureKind::Fn => format!("FN {} {}", e.class, e.gt.as_ref().map_or(String::new(), |x| short(&x.0))),
+                _ => format!(
+                    "IDS T{} → T{}",
+                    e.previous_pred.as_deref().unwrap_or("?"),
+                    e.pred.as_ref().map_or("?", |x| x.0.as_str())
+                ),
+            };
+            let geometry = Points3D::new(sel.iter().map(|e| rel([pos(e)[0], pos(e)[1], 2.0], o)))
+                .with_labels(sel.iter().map(|e| label(e)))
+                .with_show_labels(kind == FailureKind::IdSwitch)
+                .with_colors([Color::from(color)])
+                .with_radii([0.45]);
+            let th = |e: &FrameEvent| self.threshold(e.class).unwrap_or(f64::NAN);
+            let fields = DynamicArchetype::new("cbmot.Failure")
+                .with_component::<Text>("kind", sel.iter().map(|_| Text::from(name)))
+                .with_component::<Text>("class", sel.iter().map(|e| Text::from(e.class.to_string())))
+                .with_component::<Text>("gt_id", sel.iter().map(|e| Text::from(e.gt.as_ref().map_or("none", |g| &g.0))))
+                .with_component::<Text>(
+                    "tracker_ids",
+                    sel.iter().map(|e| {
+                        let now = e.pred.as_ref().map(|p| format!("T{}", p.0));
+                        let was = e.previous_pred.as_ref().map(|p| format!("T{p} → "));
+                        Text::from(format!("{}{}", was.unwrap_or_default(), now.unwrap_or_else(|| "none".into())))
+                    }),
+                )
+                .with_component::<Scalar>("distance", sel.iter().map(|e| Scalar::from(e.distance.unwrap_or(f64::NAN))))
+                .with_component::<Scalar>("score", sel.iter().map(|e| Scalar::from(e.score.unwrap_or(f64::NAN))))
+                .with_component::<Scalar>("threshold", sel.iter().map(|e| Scalar::from(th(e))));
+            log_with(rec, self.paths.world_item(&format!("eval/{name}")), &geometry, &fields)?;
+            counts.push((name, sel.len() as f64));
+        }
+        for e in fev.iter().filter(|e| LISTED_FAILURES.contains(&e.kind)) {
+            let level = if e.kind == FailureKind::IdSwitch { TextLogLevel::WARN } else { TextLogLevel::INFO };
+            let text = failure_text(e, self.threshold(e.class));
+            if e.kind == FailureKind::IdSwitch {
+                self.events.push(v.frame_index, v.timestamp, text.clone(), level);
+            }
+            if self.involves_focus(e) {
+                self.focus_events.push(v.frame_index, v.timestamp, text.clone(), level);
+            }
+            self.failures.push(v.frame_index, v.timestamp, text, level);
+        }
+        Ok(counts)
+    }
+
+    fn threshold(&self, class: Class) -> Option<f64> {
+        self.thresholds.iter().find(|(c, _)| *c == class).map(|x| x.1)
+    }
+
+    fn involves_focus(&self, e: &FrameEvent) -> bool {
+        let prev = e.previous_pred.as_ref().and_then(|p| p.parse().ok());
+        pred_id(e).into_iter().chain(prev).any(|id| self.is_focus(id))
+    }
+
+    /// Event rows: births, output changes, deaths, empty frames.
+    fn step_events(&mut self, v: &FrameView) {
+        let (f, t) = (v.frame_index, v.timestamp);
         if v.trace.wiped {
-            ev.push((("empty frame: every tracklet dropped (IDs keep counting)").to_string(), TextLogLevel::WARN));
+            let text = "empty frame: every tracklet dropped (IDs keep counting)".to_string();
+            self.events.push(f, t, text, TextLogLevel::WARN);
         }
         for s in &v.trace.tracklets {
-            match s.kind {
+            let row = match s.kind {
                 StepKind::Born { reason, .. } => {
-                    ev.push((
-                        (format!(
-                            "T{} born ({}): {} s={:.2}{}",
-                            s.id,
-                            birth_text(reason),
-                            s.class,
-                            s.s.unwrap_or(f64::NAN),
-                            if s.output {
-                                ", written"
-                            } else if !s.class.is_tracking() {
-                                " (internal class, never written)"
-                            } else {
-                                ", not written yet"
-                            }
-                        ))
-                        .to_string(),
-                        TextLogLevel::DEBUG,
-                    ));
+                    let written = if s.output {
+                        ", written"
+                    } else if !s.class.is_tracking() {
+                        " (internal class, never written)"
+                    } else {
+                        ", not written yet"
+                    };
+                    let text =
+                        format!("T{} born ({}): {} s={:.2}{written}", s.id, birth_text(reason), s.class, s.s.unwrap_or(f64::NAN));
+                    Some((text, TextLogLevel::DEBUG))
                 }
-                StepKind::Died { reason, .. } => {
-                    ev.push((
-                        (format!(
-                            "T{} died: {} (c after decay {:.3}, age {})",
-                            s.id,
-                            reason.describe(),
-                            s.c_new,
-                            s.age
-                        ))
-                        .to_string(),
-                        TextLogLevel::WARN,
-                    ));
-                }
+                StepKind::Died { reason, .. } => Some((
+                    format!("T{} died: {} (c after decay {:.3}, age {})", s.id, reason.describe(), s.c_new, s.age),
+                    TextLogLevel::WARN,
+                )),
                 _ => {
                     let was = self.written.get(&s.id).copied().unwrap_or(false);
-                    if was != s.output {
+                    (was != s.output).then(|| {
                         let text = if s.output {
                             format!("T{} written again (active {} ≥ min-hits)", s.id, s.active_after)
                         } else {
                             format!("T{} no longer written (active {}, c={:.3})", s.id, s.active_after, s.c_new)
                         };
-                        ev.push(((text).to_string(), TextLogLevel::INFO));
-                    }
+                        (text, TextLogLevel::INFO)
+                    })
+                }
+            };
+            if let Some((text, level)) = row {
+                if self.is_focus(s.id) {
+                    self.focus_events.push(f, t, text.clone(), level);
+                }
+                self.events.push(f, t, text, level);
+            }
+        }
+        if !self.focus.ids.is_empty() {
+            let focused: Vec<&TrackletStep> = v.trace.tracklets.iter().filter(|s| self.is_focus(s.id)).collect();
+            for s in focused {
+                if let StepKind::Matched { det, cost } = s.kind {
+                    let text = format!("T{} matched detection #{det} at cost {cost:.3}: c {:.3}", s.id, s.c_new);
+                    self.focus_events.push(f, t, text, TextLogLevel::TRACE);
+                } else if let StepKind::Coasting { candidates } = s.kind {
+                    let why = if candidates == 0 { "no detection in its gate" } else { "its candidates went to others" };
+                    let text = format!("T{} unmatched ({why}): ĉ {:.3}", s.id, s.c_new);
+                    self.focus_events.push(f, t, text, TextLogLevel::DEBUG);
                 }
             }
         }
@@ -468,11 +769,14 @@ impl RunRecorder {
         for s in v.trace.alive() {
             self.written.insert(s.id, s.output);
         }
+    }
 
-        // Score series, buffered per tracklet and sent as columns when it ends.
+    /// Score series, buffered per tracklet and sent as columns when it ends.
+    fn buffer_series(&mut self, v: &FrameView) {
         let (f, t) = (v.frame_index, v.timestamp);
         for s in &v.trace.tracklets {
             let e = self.series.entry(s.id).or_default();
+            e.class = Some(s.class);
             e.hits = e.hits.max(s.hits);
             if let Some(ch) = s.c_hat {
                 e.c_hat.0.push(f);
@@ -490,134 +794,21 @@ impl RunRecorder {
                 e.c.push(s.c_new);
             }
         }
-        for s in &deaths {
-            self.emit_series(rec, s.id)?;
+        for b in v.out {
+            if let Some(e) = self.series.get_mut(&b.id) {
+                e.written.push((f, t, b.score));
+            }
         }
-
-        let mut fusion_counts = Vec::new();
-        if let Some(fv) = &v.fusion {
-            self.fusion_frame(rec, v, fv, &mut ev)?;
-            fusion_counts = vec![("fused", fv.fused.len() as f64), ("cross-modal pairs", fv.trace.pairs.len() as f64)];
-        }
-        let mut counts = vec![
-            ("tracklets", v.trace.alive().count() as f64),
-            ("active", v.out.len() as f64),
-            ("detections", dets.len() as f64),
-            ("matches", v.trace.matches as f64),
-            ("births", births.len() as f64),
-            ("deaths", deaths.len() as f64 + v.trace.scene_reset_ids.len() as f64),
-        ];
-        if v.events.is_some() {
-            counts.extend([("fp", n_fp), ("fn", n_fn), ("ids", n_ids)]);
-        }
-        counts.extend(fusion_counts);
-        self.stats.push(f, t, &counts);
-        self.push_events(v, ev);
-        Ok(())
     }
 
-    /// The fusion step: both modalities' tracklets in their colours, cross-modal pair lines, the
-    /// fused output, fused-score series and fusion births, ends, merges and renumberings.
-    fn fusion_frame(
-        &mut self,
-        rec: &RecordingStream,
-        v: &FrameView,
-        fv: &FusionView,
-        ev: &mut Vec<(String, &'static str)>,
-    ) -> Result<()> {
-        let o = self.origin;
-        let p = &self.paths;
-        let si = v.scene_index;
-        let (lr, lg, lb) = LIDAR_COLOR;
-        let (cr, cg, cb) = CAMERA_COLOR;
-        let lidar: Vec<_> = fv.trace.items.iter().filter(|i| !matches!(i.origin, Origin::Camera { .. })).collect();
-        rec.log(
-            p.world_item("fusion/lidar"),
-            &Boxes3D::from_centers_and_half_sizes(
-                lidar.iter().map(|i| rel([i.xy[0], i.xy[1], i.geom.translation[2]], o)),
-                lidar.iter().map(|i| half(i.geom.size)),
-            )
-            .with_quaternions(lidar.iter().map(|i| quat(i.geom.rotation)))
-            .with_labels(lidar.iter().map(|i| match i.origin {
-                Origin::Fused { track, camera } => format!("L{track}+C{camera} fs={:.2}", i.score),
-                Origin::Lidar { track } => format!("L{track} fs={:.2}", i.score),
-                Origin::Camera { .. } => String::new(),
-            }))
-            .with_show_labels(false)
-            .with_colors([Color::from_rgb(lr, lg, lb)])
-            .with_radii([0.03])
-            .with_fill_mode(FillMode::MajorWireframe),
-        )?;
-        rec.log(
-            p.world_item("fusion/camera"),
-            &Boxes3D::from_centers_and_half_sizes(
-                fv.cams.iter().map(|c| rel(c.geom.translation, o)),
-                fv.cams.iter().map(|c| half(c.geom.size)),
-            )
-            .with_quaternions(fv.cams.iter().map(|c| quat(c.geom.rotation)))
-            .with_labels(fv.cams.iter().map(|c| format!("C{} s={:.2}", c.id, c.score)))
-            .with_show_labels(false)
-            .with_colors([Color::from_rgb(cr, cg, cb)])
-            .with_radii([0.03])
-            .with_fill_mode(FillMode::MajorWireframe),
-        )?;
-        let pairs = &fv.trace.pairs;
-        rec.log(
-            p.world_item("fusion/pairs"),
-            &LineStrips3D::new(pairs.iter().map(|q| {
-                vec![rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]
-            }))
-            .with_labels(
-                pairs.iter().map(|q| format!("L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate)),
-            )
-            .with_show_labels(false)
-            .with_colors([Color::from_rgb(255, 230, 0)])
-            .with_radii([0.06]),
-        )?;
-        rec.log(
-            p.world_item("fusion/fused"),
-            &Boxes3D::from_centers_and_half_sizes(
-                fv.fused.iter().map(|b| rel(b.geom.translation, o)),
-                fv.fused.iter().map(|b| half(b.geom.size)),
-            )
-            .with_quaternions(fv.fused.iter().map(|b| quat(b.geom.rotation)))
-            .with_colors(fv.fused.iter().map(|b| Color::from(id_color(si, b.id))))
-            .with_labels(fv.fused.iter().map(|b| {
-                let from = match b.origin {
-                    Origin::Fused { .. } => "L+C",
-                    Origin::Lidar { .. } => "L",
-                    Origin::Camera { .. } => "C",
-                };
-                format!("F{} {from} fs={:.2}", b.id, b.score)
-            }))
-            .with_show_labels(true)
-            .with_class_ids(fv.fused.iter().map(|b| class_id(b.class)))
-            .with_fill_mode(FillMode::Solid),
-        )?;
-        for &id in &fv.trace.births {
-            if let Some(it) = fv.trace.items.iter().find(|i| i.id == Some(id)) {
-                ev.push((format!("F{id} born from {} (fs={:.3})", it.origin, it.score), TextLogLevel::DEBUG));
-            } else {
-                ev.push((format!("F{id} born"), TextLogLevel::DEBUG));
-            }
-        }
-        for m in &fv.trace.merges {
-            ev.push((m.to_string(), TextLogLevel::INFO));
-        }
-        for r in &fv.trace.renumbered {
-            ev.push((r.to_string(), TextLogLevel::WARN));
-        }
-        for &id in &fv.trace.ended {
-            ev.push((format!("F{id} no longer written"), TextLogLevel::INFO));
-        }
-        for it in &fv.trace.items {
-            if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
-                ev.push((
-                    format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", it.origin),
-                    TextLogLevel::DEBUG,
-                ));
-            }
-        }
+    /// The late-fusion step: both modalities' tracklets, pairs, the fused output, its series and
+    /// its events.
+    fn fusion_frame(&mut self, rec: &RecordingStream, v: &FrameView, fv: &FusionView) -> Result<()> {
+        self.log_fusion_lidar(rec, fv)?;
+        self.log_fusion_camera(rec, fv)?;
+        self.log_fusion_pairs(rec, fv)?;
+        self.log_fusion_fused(rec, v, fv)?;
+        self.fusion_events(v, fv);
         let (f, t) = (v.frame_index, v.timestamp);
         for b in fv.fused {
             let e = self.fused_series.entry(b.id).or_default();
@@ -630,6 +821,125 @@ impl RunRecorder {
             self.emit_fused_series(rec, id)?;
         }
         Ok(())
+    }
+
+    fn log_fusion_lidar(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
+        let o = self.origin;
+        let lidar: Vec<_> = fv.trace.items.iter().filter(|i| !matches!(i.origin, Origin::Camera { .. })).collect();
+        let name = |i: &crate::fusion::FusionItem| match i.origin {
+            Origin::Fused { track, camera } => format!("L{track}+C{camera}"),
+            Origin::Lidar { track } => format!("L{track}"),
+            Origin::Camera { .. } => String::new(),
+        };
+        let geometry = Boxes3D::from_centers_and_half_sizes(
+            lidar.iter().map(|i| rel([i.xy[0], i.xy[1], i.geom.translation[2]], o)),
+            lidar.iter().map(|i| half(i.geom.size)),
+        )
+        .with_quaternions(lidar.iter().map(|i| quat(i.geom.rotation)))
+        .with_labels(lidar.iter().map(|i| format!("{} fs={:.2}", name(i), i.score)))
+        .with_show_labels(false)
+        .with_colors([Color::from(palette::LIDAR)])
+        .with_radii([0.03])
+        .with_fill_mode(FillMode::MajorWireframe);
+        let fields = DynamicArchetype::new("cbmot.FusionItem")
+            .with_component::<Text>("source", lidar.iter().map(|i| Text::from(name(i))))
+            .with_component::<Text>("class", lidar.iter().map(|i| Text::from(i.class.to_string())))
+            .with_component::<Scalar>("fused_score", lidar.iter().map(|i| Scalar::from(i.score)))
+            .with_component::<Text>("common_id", lidar.iter().map(|i| Text::from(i.id.map_or("none".into(), |x| format!("F{x}")))))
+            .with_component::<Text>(
+                "dropped",
+                lidar.iter().map(|i| Text::from(i.dropped.map_or("no".to_string(), |d| format!("{d:?}")))),
+            );
+        log_with(rec, self.paths.world_item("fusion/lidar"), &geometry, &fields)
+    }
+
+    fn log_fusion_camera(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
+        let o = self.origin;
+        let geometry = Boxes3D::from_centers_and_half_sizes(
+            fv.cams.iter().map(|c| rel(c.geom.translation, o)),
+            fv.cams.iter().map(|c| half(c.geom.size)),
+        )
+        .with_quaternions(fv.cams.iter().map(|c| quat(c.geom.rotation)))
+        .with_labels(fv.cams.iter().map(|c| format!("C{} s={:.2}", c.id, c.score)))
+        .with_show_labels(false)
+        .with_colors([Color::from(palette::CAMERA)])
+        .with_radii([0.03])
+        .with_fill_mode(FillMode::MajorWireframe);
+        let fields = DynamicArchetype::new("cbmot.CameraTracklet")
+            .with_component::<Text>("id", fv.cams.iter().map(|c| Text::from(format!("C{}", c.id))))
+            .with_component::<Text>("class", fv.cams.iter().map(|c| Text::from(c.class.to_string())))
+            .with_component::<Scalar>("s", fv.cams.iter().map(|c| Scalar::from(c.score)));
+        log_with(rec, self.paths.world_item("fusion/camera"), &geometry, &fields)
+    }
+
+    fn log_fusion_pairs(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
+        let (o, pairs) = (self.origin, &fv.trace.pairs);
+        let geometry = LineStrips3D::new(pairs.iter().map(|q| {
+            vec![rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]
+        }))
+        .with_labels(pairs.iter().map(|q| format!("L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate)))
+        .with_show_labels(false)
+        .with_colors([Color::from(palette::PAIR)])
+        .with_radii([0.06]);
+        let fields = DynamicArchetype::new("cbmot.CrossModalPair")
+            .with_component::<Text>("lidar", pairs.iter().map(|q| Text::from(format!("L{}", q.track))))
+            .with_component::<Text>("camera", pairs.iter().map(|q| Text::from(format!("C{}", q.camera))))
+            .with_component::<Scalar>("distance", pairs.iter().map(|q| Scalar::from(q.distance)))
+            .with_component::<Scalar>("gate", pairs.iter().map(|q| Scalar::from(q.gate)));
+        log_with(rec, self.paths.world_item("fusion/pairs"), &geometry, &fields)
+    }
+
+    fn log_fusion_fused(&self, rec: &RecordingStream, v: &FrameView, fv: &FusionView) -> Result<()> {
+        let (o, si) = (self.origin, v.scene_index);
+        let from = |b: &FusedBox| match b.origin {
+            Origin::Fused { .. } => "L+C",
+            Origin::Lidar { .. } => "L",
+            Origin::Camera { .. } => "C",
+        };
+        let geometry = Boxes3D::from_centers_and_half_sizes(
+            fv.fused.iter().map(|b| rel(b.geom.translation, o)),
+            fv.fused.iter().map(|b| half(b.geom.size)),
+        )
+        .with_quaternions(fv.fused.iter().map(|b| quat(b.geom.rotation)))
+        .with_colors(fv.fused.iter().map(|b| Color::from(id_color(si, b.id))))
+        .with_labels(fv.fused.iter().map(|b| format!("F{} {} fs={:.2}", b.id, from(b), b.score)))
+        .with_show_labels(true)
+        .with_class_ids(fv.fused.iter().map(|b| class_id(b.class)))
+        .with_fill_mode(FillMode::Solid);
+        let fields = DynamicArchetype::new("cbmot.FusedBox")
+            .with_component::<Text>("id", fv.fused.iter().map(|b| Text::from(format!("F{}", b.id))))
+            .with_component::<Text>("class", fv.fused.iter().map(|b| Text::from(b.class.to_string())))
+            .with_component::<Text>("from", fv.fused.iter().map(|b| Text::from(source_text(b.origin))))
+            .with_component::<Scalar>("fused_score", fv.fused.iter().map(|b| Scalar::from(b.score)));
+        log_with(rec, self.paths.world_item("fusion/fused"), &geometry, &fields)
+    }
+
+    fn fusion_events(&mut self, v: &FrameView, fv: &FusionView) {
+        let (f, t) = (v.frame_index, v.timestamp);
+        for &id in &fv.trace.births {
+            let text = match fv.trace.items.iter().find(|i| i.id == Some(id)) {
+                Some(it) => format!("F{id} born from {} (fs={:.3})", source_text(it.origin), it.score),
+                None => format!("F{id} born"),
+            };
+            self.events.push(f, t, text, TextLogLevel::DEBUG);
+        }
+        // Each ID decision of the fusion step says who kept the ID and why.
+        for m in &fv.trace.merges {
+            self.events.push(f, t, m.to_string(), TextLogLevel::INFO);
+        }
+        for r in &fv.trace.renumbered {
+            self.events.push(f, t, r.to_string(), TextLogLevel::WARN);
+        }
+        for &id in &fv.trace.ended {
+            self.events.push(f, t, format!("F{id} no longer written"), TextLogLevel::INFO);
+        }
+        for it in &fv.trace.items {
+            if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
+                let text =
+                    format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", source_text(it.origin));
+                self.events.push(f, t, text, TextLogLevel::DEBUG);
+            }
+        }
     }
 
     fn emit_fused_series(&mut self, rec: &RecordingStream, id: u32) -> Result<()> {
@@ -645,58 +955,46 @@ impl RunRecorder {
             path.clone(),
             &SeriesLines::new().with_names([format!("F{id} fused")]).with_colors([color]).with_widths([2.5]),
         )?;
-        rec.send_columns(
-            path,
-            [
-                TimeColumn::new_sequence("frame", s.frames.iter().copied()),
-                TimeColumn::new_timestamp_secs_since_epoch("time", s.times.iter().copied()),
-            ],
-            Scalars::new(s.c).columns_of_unit_batches()?,
-        )?;
-        Ok(())
+        send_scalars(rec, path, &s.frames, &s.times, s.c)
     }
 
-    fn push_events(&mut self, v: &FrameView, ev: Vec<(String, &'static str)>) {
-        for (text, level) in ev {
-            self.events.0.push(v.frame_index);
-            self.events.1.push(v.timestamp);
-            self.events.2.push(text);
-            self.events.3.push(level);
-        }
+    /// Whether a tracklet gets a series of its own: matched after birth, in focus or involved
+    /// in a failure (the last two always), within the cap.
+    fn wants_series(&self, id: u32, s: &Series) -> bool {
+        let must = self.is_focus(id) || self.failure_ids.contains(&(self.scene_index.unwrap_or(0), id));
+        must || (s.hits >= 2 && !s.frames.is_empty() && self.series_written < self.max_series)
     }
 
     fn emit_series(&mut self, rec: &RecordingStream, id: u32) -> Result<()> {
         let Some(s) = self.series.remove(&id) else { return Ok(()) };
-        // Tracklets never matched after their birth have one point: the 3D label says it all.
-        if s.hits < 2 || s.frames.is_empty() {
-            self.series_skipped += 1;
+        if s.frames.is_empty() {
             return Ok(());
         }
-        if self.series_written >= self.max_series {
+        if !self.wants_series(id, &s) {
+            // A one-frame tracklet's written score still goes into its class's series.
             self.series_skipped += 1;
+            let class = s.class.unwrap_or(Class::Car);
+            for (f, t, c) in s.written {
+                self.short.entry((class, f)).or_insert((t, Vec::new())).1.push(c);
+            }
             return Ok(());
         }
         self.series_written += 1;
         let path = self.paths.score(&self.scene, id);
         let color = id_color(self.scene_index.unwrap_or(0), id);
+        let width = if self.is_focus(id) { 3.5 } else { 2.0 };
         rec.log_static(
             path.clone(),
-            &SeriesLines::new().with_names([format!("T{id} c")]).with_colors([color]).with_widths([2.0]),
+            &SeriesLines::new().with_names([format!("T{id} c")]).with_colors([color]).with_widths([width]),
         )?;
-        let cols = |fr: &[i64], tm: &[f64]| {
-            [
-                TimeColumn::new_sequence("frame", fr.iter().copied()),
-                TimeColumn::new_timestamp_secs_since_epoch("time", tm.iter().copied()),
-            ]
-        };
-        rec.send_columns(path.clone(), cols(&s.frames, &s.times), Scalars::new(s.c).columns_of_unit_batches()?)?;
+        send_scalars(rec, path.clone(), &s.frames, &s.times, s.c)?;
         if !s.c_hat.0.is_empty() {
             let ph = format!("{path}/c_hat");
             rec.log_static(
                 ph.clone(),
                 &SeriesLines::new().with_names([format!("T{id} ĉ")]).with_colors([color]).with_widths([0.7]),
             )?;
-            rec.send_columns(ph, cols(&s.c_hat.0, &s.c_hat.1), Scalars::new(s.c_hat.2).columns_of_unit_batches()?)?;
+            send_scalars(rec, ph, &s.c_hat.0, &s.c_hat.1, s.c_hat.2)?;
         }
         if !s.s.0.is_empty() {
             let ps = format!("{path}/s");
@@ -704,7 +1002,39 @@ impl RunRecorder {
                 ps.clone(),
                 &SeriesPoints::new().with_names([format!("T{id} s")]).with_colors([color]).with_marker_sizes([3.0]),
             )?;
-            rec.send_columns(ps, cols(&s.s.0, &s.s.1), Scalars::new(s.s.2).columns_of_unit_batches()?)?;
+            send_scalars(rec, ps, &s.s.0, &s.s.1, s.s.2)?;
+        }
+        Ok(())
+    }
+
+    /// The per-class series of written scores of tracklets without their own series.
+    fn emit_short(&mut self, rec: &RecordingStream) -> Result<()> {
+        let short = std::mem::take(&mut self.short);
+        let mut by_class: BTreeMap<Class, (Vec<i64>, Vec<f64>, Vec<usize>, Vec<f64>)> = BTreeMap::new();
+        for ((class, f), (t, vals)) in short {
+            let e = by_class.entry(class).or_default();
+            e.0.push(f);
+            e.1.push(t);
+            e.2.push(vals.len());
+            e.3.extend(vals);
+        }
+        for (class, (frames, times, lens, vals)) in by_class {
+            let path = self.paths.short_scores(&self.scene, class);
+            rec.log_static(
+                path.clone(),
+                &SeriesPoints::new()
+                    .with_names([format!("{class}: tracklets without a series")])
+                    .with_colors([class_color(class)])
+                    .with_marker_sizes([2.5]),
+            )?;
+            rec.send_columns(
+                path,
+                [
+                    TimeColumn::new_sequence("frame", frames),
+                    TimeColumn::new_timestamp_secs_since_epoch("time", times),
+                ],
+                Scalars::new(vals).columns(lens)?,
+            )?;
         }
         Ok(())
     }
@@ -716,39 +1046,53 @@ impl RunRecorder {
         for id in ids {
             self.emit_series(rec, id)?;
         }
+        self.emit_short(rec)?;
         let mut ids: Vec<u32> = self.fused_series.keys().copied().collect();
         ids.sort_unstable();
         for id in ids {
             self.emit_fused_series(rec, id)?;
         }
         self.written.clear();
+        self.misses.clear();
+        self.trails.clear();
         Ok(())
     }
 
-    /// Ends the run: remaining series, the event log and the per-frame counts.
+    /// Ends the run: remaining series, the event and failure logs and the per-frame counts.
     pub fn finish(&mut self, rec: &RecordingStream) -> Result<()> {
         self.finish_scene(rec)?;
-        let (frames, times, texts, levels) = std::mem::take(&mut self.events);
-        if !frames.is_empty() {
-            rec.send_columns(
-                self.paths.events(),
-                [TimeColumn::new_sequence("frame", frames), TimeColumn::new_timestamp_secs_since_epoch("time", times)],
-                TextLog::update_fields().with_many_text(texts).with_many_level(levels).columns_of_unit_batches()?,
-            )?;
-        }
+        std::mem::take(&mut self.events).send(rec, self.paths.events())?;
+        std::mem::take(&mut self.failures).send(rec, self.paths.failures())?;
+        std::mem::take(&mut self.focus_events).send(rec, self.paths.focus_events())?;
         let st = std::mem::take(&mut self.stats);
-        for (name, vals) in st.values {
-            let mut vals = vals;
+        for (name, mut vals) in st.values {
             vals.resize(st.frames.len(), f64::NAN);
-            rec.send_columns(
-                self.paths.stat(name),
-                [
-                    TimeColumn::new_sequence("frame", st.frames.iter().copied()),
-                    TimeColumn::new_timestamp_secs_since_epoch("time", st.times.iter().copied()),
-                ],
-                Scalars::new(vals).columns_of_unit_batches()?,
-            )?;
+            send_scalars(rec, self.paths.stat(name), &st.frames, &st.times, vals)?;
         }
         Ok(())
     }
+}
+
+fn source_text(o: Origin) -> String {
+    match o {
+        Origin::Fused { track, camera } => format!("L{track} + C{camera}"),
+        Origin::Lidar { track } => format!("L{track} alone"),
+        Origin::Camera { camera } => format!("C{camera} alone"),
+    }
+}
+
+fn send_scalars(rec: &RecordingStream, path: String, frames: &[i64], times: &[f64], vals: Vec<f64>) -> Result<()> {
+    rec.send_columns(
+        path,
+        [
+            TimeColumn::new_sequence("frame", frames.iter().copied()),
+            TimeColumn::new_timestamp_secs_since_epoch("time", times.iter().copied()),
+        ],
+        Scalars::new(vals).columns_of_unit_batches()?,
+    )
+}
+
+/// Colour helper for callers outside the module (compare's markers).
+pub fn color(c: Rgba32) -> Color {
+    Color::from(c)
 }

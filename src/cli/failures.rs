@@ -1,0 +1,185 @@
+//! `cbmot failures`: the evaluation's failure cases, ranked, each with a `cbmot replay` command
+//! that crops it.
+
+use anyhow::{bail, Result};
+use clap::{Args, ValueEnum};
+
+use super::args::{FusionArgs, InputArgs, TrackerArgs};
+use super::session::{CropArgs, Session};
+use crate::eval::failures::{event_counts, window, Case, CaseKind};
+use crate::tracker::Preset;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Kind {
+    /// ID switches
+    Ids,
+    /// false positives
+    Fp,
+    /// runs of misses
+    Fn,
+}
+
+impl Kind {
+    fn case_kind(self) -> CaseKind {
+        match self {
+            Kind::Ids => CaseKind::Ids,
+            Kind::Fp => CaseKind::Fp,
+            Kind::Fn => CaseKind::Fn,
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct FailuresArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub tracker: TrackerArgs,
+    #[command(flatten)]
+    pub fusion: FusionArgs,
+    /// List at most this many cases.
+    #[arg(long, default_value_t = 20)]
+    pub top: usize,
+    /// Only cases of this kind (repeatable). Ranks stay those of the whole list.
+    #[arg(long, value_enum)]
+    pub kind: Vec<Kind>,
+    /// Score threshold of the evaluation pass, in [0, 1]. Default: each class's best-MOTA threshold.
+    #[arg(long)]
+    pub threshold: Option<f64>,
+    /// Only this scene's cases (repeatable).
+    #[arg(long = "scene", value_name = "NAME")]
+    pub scenes: Vec<String>,
+    /// KITTI input: the 3D IoU a box needs to match a label.
+    #[arg(long, default_value_t = 0.25)]
+    pub iou_threshold: f64,
+    /// Print the list as JSON (objects with a `kind` field: ids, fp, fn).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The `cbmot replay` command line that crops case `rank` (1-based): this command's input,
+/// tracker, fusion, --scene and --threshold flags, then `--failure`.
+fn replay_command(rank: usize) -> String {
+    let own_valued = ["--top", "--kind"];
+    let own_flags = ["--json"];
+    let mut out = vec!["cbmot".to_string(), "replay".to_string()];
+    let mut args = std::env::args().skip_while(|a| a != "failures").skip(1).peekable();
+    while let Some(a) = args.next() {
+        let name = a.split('=').next().unwrap_or("").to_string();
+        if own_flags.contains(&name.as_str()) {
+            continue;
+        }
+        if own_valued.contains(&name.as_str()) {
+            if !a.contains('=') {
+                args.next();
+            }
+            continue;
+        }
+        out.push(if a.contains(' ') { format!("'{a}'") } else { a });
+    }
+    out.push(format!("--failure {rank}"));
+    out.join(" ")
+}
+
+fn kind_name(k: CaseKind) -> &'static str {
+    match k {
+        CaseKind::Ids => "ids",
+        CaseKind::Fp => "fp",
+        CaseKind::Fn => "fn",
+    }
+}
+
+fn case_json(rank: usize, c: &Case, command: &str) -> serde_json::Value {
+    let (a, b) = window(c, 10, 10);
+    serde_json::json!({
+        "rank": rank,
+        "kind": kind_name(c.kind),
+        "scene": c.scene,
+        "frame": c.frame,
+        "frames": c.frames,
+        "class": c.class,
+        "gt_id": c.gt_id,
+        "tracker_ids": c.tracker_ids,
+        "score": c.score,
+        "distance": c.distance,
+        "threshold": c.threshold,
+        "frame_range": format!("{a}..{b}"),
+        "replay": command,
+    })
+}
+
+fn case_line(rank: usize, c: &Case) -> String {
+    let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("T{i}")).collect();
+    let what = match c.kind {
+        CaseKind::Ids => format!("ID switch {}", ids.join(" → ")),
+        CaseKind::Fp => format!("false positive {}", ids.join(",")),
+        CaseKind::Fn => format!("missed for {} frame(s)", c.frames),
+    };
+    format!(
+        "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<28} GT {:<12} score {:<6} dist {:<6} th {:.3}",
+        c.scene,
+        c.frame,
+        c.class.to_string(),
+        what,
+        c.gt_id.as_deref().map_or("-".to_string(), |g| g[..g.len().min(12)].to_string()),
+        c.score.map_or("-".into(), |s| format!("{s:.3}")),
+        c.distance.map_or("-".into(), |d| format!("{d:.2}")),
+        c.threshold
+    )
+}
+
+pub fn run(a: FailuresArgs) -> Result<()> {
+    let crop = CropArgs {
+        scenes: a.scenes.clone(),
+        range: None,
+        max_series: 0,
+        no_gt: false,
+        focus: Vec::new(),
+        failure: None,
+        threshold: a.threshold,
+        iou_threshold: a.iou_threshold,
+        spawn: false,
+        connect: None,
+    };
+    crop.check()?;
+    let cfg = a.tracker.config(Preset::Cbmot)?;
+    let fcfg = a.fusion.config(None)?;
+    let session = Session::load(&a.input, &crop)?;
+    let cams = a.fusion.cameras(&fcfg, &a.input, &session.frames)?;
+    let Some(ev) = session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), a.threshold, None, a.iou_threshold)? else {
+        bail!("no ground truth: `cbmot failures` needs a dataroot with annotations or --kitti labels");
+    };
+    let cases = session.cases(&ev);
+    let (ids, fp, fn_) = event_counts(&cases);
+    let kinds: Vec<CaseKind> = a.kind.iter().map(|k| k.case_kind()).collect();
+    let shown: Vec<(usize, &Case)> = cases
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (i + 1, c))
+        .filter(|(_, c)| kinds.is_empty() || kinds.contains(&c.kind))
+        .take(a.top)
+        .collect();
+    if a.json {
+        let list: Vec<serde_json::Value> =
+            shown.iter().map(|&(r, c)| case_json(r, c, &replay_command(r))).collect();
+        println!("{}", serde_json::to_string_pretty(&list)?);
+    } else {
+        for &(r, c) in &shown {
+            println!("{}", case_line(r, c));
+            println!("      {}", replay_command(r));
+        }
+    }
+    let at = match a.threshold {
+        Some(t) => format!("threshold {t}"),
+        None => "each class's best-MOTA threshold".into(),
+    };
+    eprintln!(
+        "{} of {} cases listed; failure events at {at}: {ids} ID switches, {fp} false positives, {fn_} misses",
+        shown.len(),
+        cases.len()
+    );
+    if let Some((e_ids, e_fp, e_fn)) = ev.counts {
+        eprintln!("the {} evaluation's counts at these thresholds: {e_ids} ID switches, {e_fp} false positives, {e_fn} misses", ev.name);
+    }
+    Ok(())
+}

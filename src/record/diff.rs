@@ -1,0 +1,263 @@
+//! Where two runs' outputs differ (`compare`): the difference itself, a pure function of the two
+//! runs' written boxes, and its recording — count series, 3D markers and a text log naming the
+//! differing writes.
+
+use std::collections::HashMap;
+
+use rerun::{Points3D, RecordingStream, Scalars, SeriesLines, TextLogLevel};
+
+use super::layout::palette;
+use super::run::{color, Result};
+use crate::detections::{Class, DetRef};
+use crate::tracker::OutputBox;
+
+/// A written box's identity across runs: the detection it came from and its class.
+fn identity(b: &OutputBox) -> (DetRef, Class) {
+    (b.src, b.class)
+}
+
+/// How one frame's written boxes differ; indices into the two runs' box lists.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct FrameDiff {
+    /// Boxes only run A writes (no box of B comes from the same detection and class).
+    pub only_a: Vec<usize>,
+    pub only_b: Vec<usize>,
+    /// Boxes both write, but as continuations of different tracks: the two tracks' previous
+    /// written boxes came from different detections (an ID switch, a fragment, a new track).
+    pub linked_differently: Vec<(usize, usize)>,
+}
+
+/// The difference of two runs frame by frame; keeps, per run, each track's previous written
+/// detection in the current scene.
+#[derive(Default)]
+pub struct Differ {
+    prev_a: HashMap<u32, DetRef>,
+    prev_b: HashMap<u32, DetRef>,
+}
+
+impl Differ {
+    /// The difference of one frame; `first`: the frame starts a scene.
+    pub fn frame(&mut self, first: bool, a: &[OutputBox], b: &[OutputBox]) -> FrameDiff {
+        if first {
+            self.prev_a.clear();
+            self.prev_b.clear();
+        }
+        let ia: HashMap<_, usize> = a.iter().enumerate().map(|(i, x)| (identity(x), i)).collect();
+        let ib: HashMap<_, usize> = b.iter().enumerate().map(|(i, x)| (identity(x), i)).collect();
+        let d = FrameDiff {
+            only_a: (0..a.len()).filter(|&i| !ib.contains_key(&identity(&a[i]))).collect(),
+            only_b: (0..b.len()).filter(|&j| !ia.contains_key(&identity(&b[j]))).collect(),
+            linked_differently: (0..a.len())
+                .filter_map(|i| ib.get(&identity(&a[i])).map(|&j| (i, j)))
+                .filter(|&(i, j)| self.prev_a.get(&a[i].id) != self.prev_b.get(&b[j].id))
+                .collect(),
+        };
+        for x in a {
+            self.prev_a.insert(x.id, x.src);
+        }
+        for x in b {
+            self.prev_b.insert(x.id, x.src);
+        }
+        d
+    }
+}
+
+/// The text rows of one frame's difference: frame, class and the ids on each side.
+pub fn diff_rows(d: &FrameDiff, a: &[OutputBox], b: &[OutputBox], labels: (&str, &str)) -> Vec<String> {
+    let (la, lb) = labels;
+    let mut rows = Vec::new();
+    for &i in &d.only_a {
+        let x = &a[i];
+        rows.push(format!("{}: only {la} writes T{} (c={:.3}); {lb}: none from this detection", x.class, x.id, x.score));
+    }
+    for &j in &d.only_b {
+        let y = &b[j];
+        rows.push(format!("{}: only {lb} writes T{} (c={:.3}); {la}: none from this detection", y.class, y.id, y.score));
+    }
+    for &(i, j) in &d.linked_differently {
+        let (x, y) = (&a[i], &b[j]);
+        rows.push(format!("{}: linked differently: {la} T{} vs {lb} T{} (same detection, different tracks)", x.class, x.id, y.id));
+    }
+    rows
+}
+
+/// Records the difference: `/diff/only_<run>`, `/diff/linked_differently`, `/diff/log` and the
+/// markers `/<run>/world/differs`.
+pub struct DiffRecorder {
+    pub labels: (String, String),
+    pub differ: Differ,
+    /// Totals: boxes only A writes, only B writes, linked differently.
+    pub totals: (usize, usize, usize),
+    rows: Vec<(i64, f64, String)>,
+}
+
+impl DiffRecorder {
+    pub fn new(a: &str, b: &str) -> Self {
+        DiffRecorder { labels: (a.into(), b.into()), differ: Differ::default(), totals: (0, 0, 0), rows: Vec::new() }
+    }
+
+    pub fn begin(&self, rec: &RecordingStream) -> Result<()> {
+        let (a, b) = (&self.labels.0, &self.labels.1);
+        for (l, c) in [(a, palette::ONLY_A), (b, palette::ONLY_B)] {
+            rec.log_static(
+                format!("diff/only_{l}"),
+                &SeriesLines::new().with_names([format!("boxes only {l} writes")]).with_colors([c]),
+            )?;
+        }
+        rec.log_static(
+            "diff/linked_differently",
+            &SeriesLines::new()
+                .with_names(["boxes both write, continuing different tracks"])
+                .with_colors([palette::LINKED]),
+        )
+    }
+
+    /// One frame, after both runs' frames were logged (the time is set); `origins`: each run's
+    /// current origin.
+    pub fn frame(
+        &mut self,
+        rec: &RecordingStream,
+        at: (i64, f64),
+        first: bool,
+        sides: (&[OutputBox], &[OutputBox]),
+        worlds: (String, String),
+        origins: ([f64; 3], [f64; 3]),
+    ) -> Result<()> {
+        let (a, b) = sides;
+        let d = self.differ.frame(first, a, b);
+        self.totals.0 += d.only_a.len();
+        self.totals.1 += d.only_b.len();
+        self.totals.2 += d.linked_differently.len();
+        for r in diff_rows(&d, a, b, (&self.labels.0, &self.labels.1)) {
+            self.rows.push((at.0, at.1, r));
+        }
+        rec.log("diff/linked_differently", &Scalars::single(d.linked_differently.len() as f64))?;
+        let re_a: Vec<usize> = d.linked_differently.iter().map(|p| p.0).collect();
+        let re_b: Vec<usize> = d.linked_differently.iter().map(|p| p.1).collect();
+        let (la, lb) = (self.labels.0.clone(), self.labels.1.clone());
+        markers(rec, worlds.0, &la, a, &d.only_a, &re_a, origins.0, palette::ONLY_A)?;
+        markers(rec, worlds.1, &lb, b, &d.only_b, &re_b, origins.1, palette::ONLY_B)?;
+        rec.log(format!("diff/only_{la}"), &Scalars::single(d.only_a.len() as f64))?;
+        rec.log(format!("diff/only_{lb}"), &Scalars::single(d.only_b.len() as f64))
+    }
+
+    /// Sends the text log of the differing writes.
+    pub fn finish(&mut self, rec: &RecordingStream) -> Result<()> {
+        let rows = std::mem::take(&mut self.rows);
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let n = rows.len();
+        rec.send_columns(
+            "diff/log",
+            [
+                rerun::TimeColumn::new_sequence("frame", rows.iter().map(|r| r.0)),
+                rerun::TimeColumn::new_timestamp_secs_since_epoch("time", rows.iter().map(|r| r.1)),
+            ],
+            rerun::TextLog::update_fields()
+                .with_many_text(rows.into_iter().map(|r| r.2))
+                .with_many_level(std::iter::repeat_n(TextLogLevel::INFO, n))
+                .columns_of_unit_batches()?,
+        )
+    }
+}
+
+/// 1.5 m above each differing box: those only this run writes, and those linked differently.
+#[allow(clippy::too_many_arguments)]
+fn markers(
+    rec: &RecordingStream,
+    path: String,
+    label: &str,
+    boxes: &[OutputBox],
+    only: &[usize],
+    relinked: &[usize],
+    o: [f64; 3],
+    only_color: rerun::Rgba32,
+) -> Result<()> {
+    let at = |&i: &usize| {
+        let t = boxes[i].geom.translation;
+        [(t[0] - o[0]) as f32, (t[1] - o[1]) as f32, (t[2] + 1.5) as f32]
+    };
+    rec.log(
+        path,
+        &Points3D::new(only.iter().map(at).chain(relinked.iter().map(at)))
+            .with_labels(
+                only.iter()
+                    .map(|&i| format!("only {label}: T{} c={:.2}", boxes[i].id, boxes[i].score))
+                    .chain(relinked.iter().map(|&i| format!("T{} linked differently", boxes[i].id))),
+            )
+            .with_colors(
+                only.iter().map(|_| color(only_color)).chain(relinked.iter().map(|_| color(palette::LINKED))),
+            )
+            .with_radii([0.3]),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detections::BoxGeom;
+
+    fn bx(id: u32, frame: u32, det: u32) -> OutputBox {
+        OutputBox {
+            id,
+            class: Class::Car,
+            score: 0.5,
+            geom: BoxGeom {
+                translation: [0.0; 3],
+                size: [1.0; 3],
+                rotation: [1.0, 0.0, 0.0, 0.0],
+                velocity: [0.0; 2],
+            },
+            src: DetRef { frame, index: det },
+        }
+    }
+
+    #[test]
+    fn the_same_writes_do_not_differ() {
+        let mut d = Differ::default();
+        let a = [bx(1, 0, 0), bx(2, 0, 1)];
+        let b = [bx(7, 0, 0), bx(9, 0, 1)];
+        assert_eq!(d.frame(true, &a, &b), FrameDiff::default());
+        // Different ids on each side are fine as long as the tracks continue the same way.
+        let a = [bx(1, 1, 1), bx(2, 1, 0)];
+        let b = [bx(7, 1, 1), bx(9, 1, 0)];
+        assert_eq!(d.frame(false, &a, &b), FrameDiff::default());
+    }
+
+    #[test]
+    fn writes_of_one_side_only_and_tracks_linked_differently() {
+        let mut d = Differ::default();
+        let a = [bx(1, 0, 0), bx(2, 0, 1)];
+        let b = [bx(7, 0, 0)];
+        let f0 = d.frame(true, &a, &b);
+        assert_eq!(f0.only_a, vec![1]);
+        assert!(f0.only_b.is_empty());
+        // Frame 1: A's T1 continues from detection 0, B's T7 is now on what A's T2 had.
+        let a = [bx(1, 1, 0)];
+        let b = [bx(7, 1, 0), bx(8, 1, 3)];
+        let f1 = d.frame(false, &a, &b);
+        assert!(f1.only_a.is_empty());
+        assert_eq!(f1.only_b, vec![1]);
+        assert!(f1.linked_differently.is_empty());
+        // Frame 2: both write detection 5 of frame 2, but A's T1 came from (1, 0), B's T8 from (1, 3).
+        let a = [bx(1, 2, 5)];
+        let b = [bx(8, 2, 5)];
+        let f2 = d.frame(false, &a, &b);
+        assert_eq!(f2.linked_differently, vec![(0, 0)]);
+        let rows = diff_rows(&f2, &a, &b, ("A", "B"));
+        assert_eq!(rows, vec!["car: linked differently: A T1 vs B T8 (same detection, different tracks)".to_string()]);
+        // A new scene forgets the previous links.
+        let f3 = d.frame(true, &[bx(1, 3, 0)], &[bx(8, 3, 0)]);
+        assert_eq!(f3, FrameDiff::default());
+    }
+
+    #[test]
+    fn rows_name_class_and_ids_of_both_sides() {
+        let d = FrameDiff { only_a: vec![0], only_b: vec![0], linked_differently: vec![] };
+        let rows = diff_rows(&d, &[bx(3, 0, 0)], &[bx(4, 0, 1)], ("count-based", "cbmot"));
+        assert_eq!(rows.len(), 2);
+        assert!(rows[0].starts_with("car: only count-based writes T3"));
+        assert!(rows[1].starts_with("car: only cbmot writes T4"));
+    }
+}

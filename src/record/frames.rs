@@ -1,0 +1,137 @@
+//! The frame loop `replay` and `compare` share: each run steps its pipeline on every frame (the
+//! tracker needs the whole scene), and the recorded frames are logged with the time set here.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rerun::RecordingStream;
+
+use super::run::{FrameView, FusionView, RunRecorder};
+use super::Recording;
+use crate::data::nuscenes::GtSample;
+use crate::detections::Frame;
+use crate::eval::nuscenes::FrameEvent;
+use crate::fusion::{FusionTrace, Pipeline, Step};
+use crate::tracker::trace::FrameTrace;
+
+/// The frames a recording walks through.
+pub struct Input<'a> {
+    pub frames: &'a [Frame],
+    /// Frames to record (the others are tracked but not logged).
+    pub recorded: &'a [bool],
+    /// Scene index of each frame.
+    pub scene_of: &'a [u32],
+    pub scene_names: &'a [String],
+    /// Per frame: its ground truth, if any.
+    pub gt: Vec<Option<&'a GtSample>>,
+    /// Per scene: the camera's 3×4 projection matrix (KITTI image 2), drawn as a frustum.
+    pub cameras: Vec<Option<[f64; 12]>>,
+}
+
+/// One run of a recording: its pipeline, its recorder and its failure events per frame.
+pub struct Run<'a> {
+    pub pipeline: Pipeline<'a>,
+    pub recorder: RunRecorder,
+    pub events: Vec<Option<&'a [FrameEvent]>>,
+    trace: FrameTrace,
+    ftrace: FusionTrace,
+}
+
+impl<'a> Run<'a> {
+    pub fn new(pipeline: Pipeline<'a>, recorder: RunRecorder, events: Vec<Option<&'a [FrameEvent]>>) -> Self {
+        Run { pipeline, recorder, events, trace: FrameTrace::default(), ftrace: FusionTrace::default() }
+    }
+}
+
+/// What a frame hook sees of a recorded frame.
+pub struct Recorded<'s> {
+    pub frame_index: i64,
+    pub timestamp: f64,
+    /// The frame starts a scene.
+    pub first: bool,
+    /// Each run's step and recorder.
+    pub steps: Vec<&'s Step>,
+    pub recorders: Vec<&'s RunRecorder>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LoopError {
+    #[error("interrupted: no recording written")]
+    Interrupted,
+    #[error("recording: {0}")]
+    Stream(#[from] rerun::RecordingStreamError),
+}
+
+/// KITTI's image 2 is 1242 × 375 px (±2 px between sequences).
+const KITTI_IMAGE: (f64, f64) = (1242.0, 375.0);
+
+/// Steps every run through every frame and logs the recorded ones (setting the `frame` and
+/// `time` timelines), then calls `hook` for each recorded frame; ends the runs. Returns the
+/// number of frames recorded. `stop` (Ctrl-C) ends the loop with [`LoopError::Interrupted`].
+pub fn record(
+    recording: &Recording,
+    input: &Input,
+    runs: &mut [Run],
+    stop: &AtomicBool,
+    mut hook: impl FnMut(&RecordingStream, &Recorded) -> Result<(), rerun::RecordingStreamError>,
+) -> Result<usize, LoopError> {
+    let rec = recording.stream();
+    for r in runs.iter() {
+        r.recorder.begin(rec)?;
+    }
+    let mut n_rec = 0usize;
+    let mut cam_scene = None;
+    let mut steps: Vec<Step> = Vec::with_capacity(runs.len());
+    for (i, f) in input.frames.iter().enumerate() {
+        if stop.load(Ordering::SeqCst) {
+            return Err(LoopError::Interrupted);
+        }
+        steps.clear();
+        for r in runs.iter_mut() {
+            steps.push(r.pipeline.step(i, Some(&mut r.trace), Some(&mut r.ftrace)));
+        }
+        if !input.recorded[i] {
+            continue;
+        }
+        let scene_index = input.scene_of[i];
+        recording.set_time(n_rec as i64, f.timestamp);
+        let new_scene = cam_scene != Some(scene_index);
+        cam_scene = Some(scene_index);
+        for (r, step) in runs.iter_mut().zip(&steps) {
+            if new_scene {
+                if let Some(Some(p)) = input.cameras.get(scene_index as usize) {
+                    r.recorder.camera(rec, p, KITTI_IMAGE.0, KITTI_IMAGE.1)?;
+                }
+            }
+            let gt = input.gt[i];
+            let fusion =
+                step.fused.as_ref().map(|fu| FusionView { cams: r.pipeline.cams(i), trace: &r.ftrace, fused: fu });
+            let view = FrameView {
+                frame_index: n_rec as i64,
+                timestamp: f.timestamp,
+                scene_index,
+                scene: &input.scene_names[scene_index as usize],
+                frame: f,
+                trace: &r.trace,
+                out: &step.lidar,
+                ego: gt.map(|g| g.ego),
+                gt,
+                events: r.events.get(i).copied().flatten(),
+                fusion,
+            };
+            r.recorder.frame(rec, &view)?;
+        }
+        let seen = Recorded {
+            frame_index: n_rec as i64,
+            timestamp: f.timestamp,
+            first: f.first || new_scene,
+            steps: steps.iter().collect(),
+            recorders: runs.iter().map(|r| &r.recorder).collect(),
+        };
+        hook(rec, &seen)?;
+        n_rec += 1;
+    }
+    for r in runs.iter_mut() {
+        r.recorder.finish(rec)?;
+    }
+    Ok(n_rec)
+}
