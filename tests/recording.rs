@@ -405,10 +405,10 @@ fn the_demo_replay_opens_framed_with_readable_scores_and_state_on_click() {
         }
     }
     assert!(n > 100, "{n} boxes");
-    for field in ["class", "state", "matched_detection", "active"] {
+    for field in ["state"] {
         assert!(!field_texts(&all, "cbmot/world/tracklets", field).is_empty(), "{field}");
     }
-    for field in ["c_hat", "s", "age", "hits", "misses", "active_counter", "cost"] {
+    for field in ["c_hat", "s", "age", "hits", "misses", "active_counter", "active", "matched_detection", "cost"] {
         assert!(!field_scalars(&all, "cbmot/world/tracklets", field).is_empty(), "{field}");
     }
     for (path, field) in [
@@ -578,4 +578,39 @@ fn bad_focus_failure_and_threshold_are_errors_before_any_file() {
         assert!(err.contains(msg), "{full:?}: {err}");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{full:?} wrote a file");
     }
+}
+
+/// `cbmot failures`' list holds every counted event once: its counts are the evaluation's.
+fn failure_counts_equal_the_evaluations(args: &[&str]) {
+    use clap::Parser;
+    let mut full = vec!["cbmot", "replay"];
+    full.extend(args);
+    let cli = cbmot::cli::Cli::try_parse_from(&full).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let session = cbmot::cli::session::Session::load(&a.input, &a.crop).unwrap();
+    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+    let cases = session.cases(&ev);
+    let counts = cbmot::eval::failures::event_counts(&cases);
+    assert!(counts.0 > 0 && counts.1 > 0 && counts.2 > 0, "{counts:?}");
+    assert_eq!(Some(counts), ev.counts, "{}", ev.name);
+    // Ranked: ID switches, then false positives by falling score, then runs of misses by length.
+    let kinds: Vec<_> = cases.iter().map(|c| c.kind).collect();
+    let mut sorted = kinds.clone();
+    sorted.sort();
+    assert_eq!(kinds, sorted);
+    let fp: Vec<f64> = cases.iter().filter_map(|c| (c.kind == cbmot::eval::failures::CaseKind::Fp).then(|| c.score.unwrap())).collect();
+    assert!(fp.windows(2).all(|w| w[0] >= w[1]));
+}
+
+#[test]
+fn failure_counts_equal_the_nuscenes_evaluations_on_the_demo() {
+    failure_counts_equal_the_evaluations(&[]);
+}
+
+#[test]
+fn failure_counts_equal_the_kitti_evaluations_on_the_val_split() {
+    let Some(root) = std::env::var_os("CBMOT_SHARED_DATA") else { return };
+    let kitti = std::path::Path::new(&root).join("kitti");
+    failure_counts_equal_the_evaluations(&["--kitti", kitti.to_str().unwrap(), "--score-transform", "sigmoid"]);
 }

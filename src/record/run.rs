@@ -225,13 +225,13 @@ pub fn failure_text(e: &FrameEvent, threshold: Option<f64>) -> String {
     }
 }
 
-/// The fields of tracklet steps, one value per instance, for the selection panel.
+/// The fields of tracklet steps, one value per instance, for the selection panel. Numbers as
+/// scalars (cheap to write: a recording holds millions of instances), the id and the state as
+/// text; the class is the instance's class id (the annotation context names it).
 fn tracklet_fields(steps: &[&TrackletStep], misses: &HashMap<u32, u32>) -> DynamicArchetype {
     let num = |f: &dyn Fn(&TrackletStep) -> f64| steps.iter().map(|s| Scalar::from(f(s))).collect::<Vec<_>>();
-    let text = |f: &dyn Fn(&TrackletStep) -> String| steps.iter().map(|s| Text::from(f(s))).collect::<Vec<_>>();
     DynamicArchetype::new("cbmot.Tracklet")
-        .with_component::<Text>("id", text(&|s| format!("T{}", s.id)))
-        .with_component::<Text>("class", text(&|s| s.class.to_string()))
+        .with_component::<Text>("id", steps.iter().map(|s| Text::from(format!("T{}", s.id))))
         .with_component::<Scalar>("c", num(&|s| s.c_new))
         .with_component::<Scalar>("c_hat", num(&|s| s.c_hat.unwrap_or(f64::NAN)))
         .with_component::<Scalar>("s", num(&|s| s.s.unwrap_or(f64::NAN)))
@@ -239,13 +239,13 @@ fn tracklet_fields(steps: &[&TrackletStep], misses: &HashMap<u32, u32>) -> Dynam
         .with_component::<Scalar>("hits", num(&|s| s.hits as f64))
         .with_component::<Scalar>("misses", num(&|s| misses.get(&s.id).copied().unwrap_or(0) as f64))
         .with_component::<Scalar>("active_counter", num(&|s| s.active_after as f64))
-        .with_component::<Text>("active", text(&|s| if s.output { "yes (written)" } else { "no" }.into()))
-        .with_component::<Text>("state", text(&|s| state_text(&s.kind).into()))
-        .with_component::<Text>(
+        .with_component::<Scalar>("active", num(&|s| if s.output { 1.0 } else { 0.0 }))
+        .with_component::<Text>("state", steps.iter().map(|s| Text::from(state_text(&s.kind))))
+        .with_component::<Scalar>(
             "matched_detection",
-            text(&|s| match s.kind {
-                StepKind::Matched { det, .. } | StepKind::Born { det, .. } => format!("#{det}"),
-                _ => "none".into(),
+            num(&|s| match s.kind {
+                StepKind::Matched { det, .. } | StepKind::Born { det, .. } => det as f64,
+                _ => f64::NAN,
             }),
         )
         .with_component::<Scalar>(
@@ -420,11 +420,12 @@ impl RunRecorder {
     /// Detections: wireframes coloured by score; fields: index, class, s, what took it.
     fn log_detections(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let (o, dets) = (self.origin, &v.frame.detections);
-        let mut taken: Vec<String> = vec!["unmatched".into(); dets.len()];
+        // The tracklet that took each detection (matched or born from it), and the cost.
+        let mut taken = vec![(f64::NAN, f64::NAN); dets.len()];
         for s in &v.trace.tracklets {
             match s.kind {
-                StepKind::Matched { det, cost } => taken[det as usize] = format!("matched T{} (cost {cost:.3})", s.id),
-                StepKind::Born { det, reason } => taken[det as usize] = format!("born T{} ({})", s.id, birth_text(reason)),
+                StepKind::Matched { det, cost } => taken[det as usize] = (s.id as f64, cost),
+                StepKind::Born { det, .. } => taken[det as usize] = (s.id as f64, f64::NAN),
                 _ => {}
             }
         }
@@ -440,10 +441,10 @@ impl RunRecorder {
         .with_radii([0.03])
         .with_fill_mode(FillMode::MajorWireframe);
         let fields = DynamicArchetype::new("cbmot.Detection")
-            .with_component::<Text>("index", (0..dets.len()).map(|i| Text::from(format!("#{i}"))))
-            .with_component::<Text>("class", dets.iter().map(|d| Text::from(d.class.to_string())))
+            .with_component::<Scalar>("index", (0..dets.len()).map(|i| Scalar::from(i as f64)))
             .with_component::<Scalar>("s", dets.iter().map(|d| Scalar::from(d.score)))
-            .with_component::<Text>("taken_by", taken.into_iter().map(Text::from));
+            .with_component::<Scalar>("taken_by", taken.iter().map(|t| Scalar::from(t.0)))
+            .with_component::<Scalar>("cost", taken.iter().map(|t| Scalar::from(t.1)));
         log_with(rec, self.paths.world_item("detections"), &geometry, &fields)
     }
 
@@ -510,8 +511,11 @@ impl RunRecorder {
             .with_labels(predicted.iter().map(|(s, _)| format!("T{} predicted", s.id)))
             .with_show_labels(false)
             .with_radii([0.15]);
-        let steps: Vec<&TrackletStep> = predicted.iter().map(|(s, _)| *s).collect();
-        log_with(rec, self.paths.world_item("predicted"), &geometry, &tracklet_fields(&steps, &self.misses))
+        // The tracklet's box carries its whole state; the prediction names it.
+        let fields = DynamicArchetype::new("cbmot.Prediction")
+            .with_component::<Scalar>("tracklet", predicted.iter().map(|(s, _)| Scalar::from(s.id as f64)))
+            .with_component::<Scalar>("c_prev", predicted.iter().map(|(s, _)| Scalar::from(s.c_prev.unwrap_or(f64::NAN))));
+        log_with(rec, self.paths.world_item("predicted"), &geometry, &fields)
     }
 
     fn log_velocities(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
@@ -547,8 +551,8 @@ impl RunRecorder {
         .with_colors([Color::from(palette::MATCH)])
         .with_radii([0.05]);
         let fields = DynamicArchetype::new("cbmot.Match")
-            .with_component::<Text>("tracklet", matches.iter().map(|(s, _, _)| Text::from(format!("T{}", s.id))))
-            .with_component::<Text>("detection", matches.iter().map(|(_, d, _)| Text::from(format!("#{d}"))))
+            .with_component::<Scalar>("tracklet", matches.iter().map(|(s, _, _)| Scalar::from(s.id as f64)))
+            .with_component::<Scalar>("detection", matches.iter().map(|(_, d, _)| Scalar::from(*d as f64)))
             .with_component::<Scalar>("cost", matches.iter().map(|(_, _, c)| Scalar::from(*c)))
             .with_component::<Scalar>("s", matches.iter().map(|(s, _, _)| Scalar::from(s.s.unwrap_or(f64::NAN))));
         log_with(rec, self.paths.world_item("matches"), &geometry, &fields)
@@ -610,8 +614,7 @@ impl RunRecorder {
         .with_radii([0.015])
         .with_fill_mode(FillMode::MajorWireframe);
         let fields = DynamicArchetype::new("cbmot.GroundTruth")
-            .with_component::<Text>("instance", gt.boxes.iter().map(|b| Text::from(b.instance.as_str())))
-            .with_component::<Text>("class", gt.boxes.iter().map(|b| Text::from(b.class.to_string())));
+            .with_component::<Text>("instance", gt.boxes.iter().map(|b| Text::from(b.instance.as_str())));
         log_with(rec, self.paths.world_item("gt"), &geometry, &fields)
     }
 
