@@ -420,7 +420,8 @@ fn the_demo_replay_opens_framed_with_readable_scores_and_state_on_click() {
         ("cbmot/world/eval/ids", "gt_id"),
         ("cbmot/world/eval/fp", "tracker_ids"),
     ] {
-        assert!(all.iter().any(|c| path_of(c) == path && c.components().contains_component(field.into())), "{path}: {field}");
+        let has = |c: &Chunk| c.component_descriptors().any(|d| d.component.as_str() == field);
+        assert!(all.iter().any(|c| path_of(c) == path && has(c)), "{path}: {field}");
     }
 }
 
