@@ -54,7 +54,8 @@ fn recording_agrees_with_trace_and_output() {
 
     let cfg = TrackerConfig::preset(Preset::Cbmot);
     let mut run = RunRecorder::new("cbmot", 10_000);
-    let (recording, storage) = Recording::memory("test", &blueprint::replay(&run.paths, Eye::EGO_50M, &Focus::default())).unwrap();
+    let (recording, storage) =
+        Recording::memory("test", &blueprint::replay(&run.paths, Eye::EGO_50M, &Focus::default())).unwrap();
     run.begin(recording.stream()).unwrap();
     let mut tracker = Tracker::new(cfg);
     let mut traces: Vec<FrameTrace> = Vec::new();
@@ -204,7 +205,8 @@ fn the_fusion_step_is_recorded() {
     let fcfg = FusionConfig { star: true, ..Default::default() };
     let mut ft = Pipeline::new(&cfg, Some((&fcfg, &cams)), &frames);
     let mut run = RunRecorder::new("cbmot", 10_000);
-    let (recording, storage) = Recording::memory("test", &blueprint::replay(&run.paths, Eye::EGO_50M, &Focus::default())).unwrap();
+    let (recording, storage) =
+        Recording::memory("test", &blueprint::replay(&run.paths, Eye::EGO_50M, &Focus::default())).unwrap();
     run.begin(recording.stream()).unwrap();
     let (mut n_pairs, mut births) = (Vec::new(), Vec::new());
     for (i, f) in frames.iter().enumerate() {
@@ -600,7 +602,10 @@ fn failure_counts_equal_the_evaluations(args: &[&str]) {
     let mut sorted = kinds.clone();
     sorted.sort();
     assert_eq!(kinds, sorted);
-    let fp: Vec<f64> = cases.iter().filter_map(|c| (c.kind == cbmot::eval::failures::CaseKind::Fp).then(|| c.score.unwrap())).collect();
+    let fp: Vec<f64> = cases
+        .iter()
+        .filter_map(|c| (c.kind == cbmot::eval::failures::CaseKind::Fp).then(|| c.score.unwrap()))
+        .collect();
     assert!(fp.windows(2).all(|w| w[0] >= w[1]));
 }
 

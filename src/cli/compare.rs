@@ -91,7 +91,10 @@ pub fn run(a: CompareArgs) -> Result<()> {
 
 /// Records the comparison into the recording `open` makes (from its name and blueprint);
 /// returns it, not yet finished, and a one-line summary. Every input error comes before `open`.
-pub fn record(a: &CompareArgs, open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>) -> Result<(Recording, String)> {
+pub fn record(
+    a: &CompareArgs,
+    open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>,
+) -> Result<(Recording, String)> {
     let side_a = parse_side(&a.a)?;
     let side_b = parse_side(&a.b)?;
     let (cfg_a, mut la, fa) = (side_a.cfg.clone(), side_a.label.clone(), side_a.fusion.clone());

@@ -146,7 +146,9 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     let fcfg = a.fusion.config(None)?;
     let session = Session::load(&a.input, &crop)?;
     let cams = a.fusion.cameras(&fcfg, &a.input, &session.frames)?;
-    let Some(ev) = session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), a.threshold, None, a.iou_threshold)? else {
+    let Some(ev) =
+        session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), a.threshold, None, a.iou_threshold)?
+    else {
         bail!("no ground truth: `cbmot failures` needs a dataroot with annotations or --kitti labels");
     };
     let cases = session.cases(&ev);
@@ -160,8 +162,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         .take(a.top)
         .collect();
     if a.json {
-        let list: Vec<serde_json::Value> =
-            shown.iter().map(|&(r, c)| case_json(r, c, &replay_command(r))).collect();
+        let list: Vec<serde_json::Value> = shown.iter().map(|&(r, c)| case_json(r, c, &replay_command(r))).collect();
         println!("{}", serde_json::to_string_pretty(&list)?);
     } else {
         for &(r, c) in &shown {

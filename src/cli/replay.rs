@@ -44,7 +44,10 @@ pub fn run(a: ReplayArgs) -> Result<()> {
 
 /// Records the replay into the recording `open` makes (from its name and blueprint); returns
 /// it, not yet finished, and a one-line summary. Every input error comes before `open`.
-pub fn record(a: &ReplayArgs, open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>) -> Result<(Recording, String)> {
+pub fn record(
+    a: &ReplayArgs,
+    open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>,
+) -> Result<(Recording, String)> {
     let t0 = Instant::now();
     let cfg = a.tracker.config(Preset::Cbmot)?;
     let fcfg = a.fusion.config(None)?;
@@ -66,7 +69,8 @@ pub fn record(a: &ReplayArgs, open: impl FnOnce(&str, &blueprint::Blueprint) -> 
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let bp = blueprint::replay(&recorder.paths, session.eye(), &focus);
     let recording = open(&name, &bp)?;
-    let mut runs = [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];
+    let mut runs =
+        [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];
     let n_rec = frames::record(&recording, &session.record_input(), &mut runs, &stop, |_, _| Ok(()))?;
     let [run] = runs;
     let run = run.recorder;
@@ -112,8 +116,11 @@ pub fn record(a: &ReplayArgs, open: impl FnOnce(&str, &blueprint::Blueprint) -> 
         ));
     }
     recording.properties(&md)?;
-    let summary =
-        format!("recorded {n_rec} frames of {} scene(s), {} score series", session.scene_names.len(), run.series_written);
+    let summary = format!(
+        "recorded {n_rec} frames of {} scene(s), {} score series",
+        session.scene_names.len(),
+        run.series_written
+    );
     Ok((recording, summary))
 }
 
@@ -130,10 +137,6 @@ pub fn focus_views(r: &RunRecorder, session: &super::session::Session, ids: &[u3
     if ids.is_empty() {
         return Focus::default();
     }
-    let series = session
-        .scene_names
-        .iter()
-        .flat_map(|s| ids.iter().map(move |&id| r.paths.score(s, id)))
-        .collect();
+    let series = session.scene_names.iter().flat_map(|s| ids.iter().map(move |&id| r.paths.score(s, id))).collect();
     Focus { series, events: Some(r.paths.focus_events()) }
 }

@@ -148,7 +148,13 @@ pub fn window(c: &Case, before: usize, after: usize) -> (usize, usize) {
 mod tests {
     use super::*;
 
-    fn ev(kind: FailureKind, gt: Option<&str>, pred: Option<&str>, prev: Option<&str>, score: Option<f64>) -> FrameEvent {
+    fn ev(
+        kind: FailureKind,
+        gt: Option<&str>,
+        pred: Option<&str>,
+        prev: Option<&str>,
+        score: Option<f64>,
+    ) -> FrameEvent {
         FrameEvent {
             kind,
             class: Class::Car,

@@ -61,7 +61,13 @@ pub struct View {
 
 impl View {
     fn new(class: &'static str, name: impl Into<String>, origin: impl Into<String>) -> Self {
-        View { name: name.into(), class, origin: origin.into(), contents: vec!["$origin/**".into()], properties: Vec::new() }
+        View {
+            name: name.into(),
+            class,
+            origin: origin.into(),
+            contents: vec!["$origin/**".into()],
+            properties: Vec::new(),
+        }
     }
     pub fn spatial_3d(name: impl Into<String>, origin: impl Into<String>, eye: Eye) -> Self {
         View::new("3D", name, origin).with_property("EyeControls3D", &eye.archetype())
@@ -88,10 +94,7 @@ impl View {
                 .with_property(
                     "VisibleTimeRanges",
                     &bp::VisibleTimeRanges::new([bpc::VisibleTimeRange(
-                        rerun::external::re_sdk_types::datatypes::VisibleTimeRange {
-                            timeline: TIMELINE.into(),
-                            range,
-                        },
+                        rerun::external::re_sdk_types::datatypes::VisibleTimeRange { timeline: TIMELINE.into(), range },
                     )]),
                 )
                 .with_property("TimeAxis", &bp::TimeAxis::new().with_view_range(range));
@@ -135,10 +138,20 @@ impl From<View> for Node {
 }
 
 pub fn horizontal(children: impl IntoIterator<Item = Node>, shares: &[f32]) -> Node {
-    Node::Container { kind: Kind::Horizontal, name: None, children: children.into_iter().collect(), shares: shares.to_vec() }
+    Node::Container {
+        kind: Kind::Horizontal,
+        name: None,
+        children: children.into_iter().collect(),
+        shares: shares.to_vec(),
+    }
 }
 pub fn vertical(children: impl IntoIterator<Item = Node>, shares: &[f32]) -> Node {
-    Node::Container { kind: Kind::Vertical, name: None, children: children.into_iter().collect(), shares: shares.to_vec() }
+    Node::Container {
+        kind: Kind::Vertical,
+        name: None,
+        children: children.into_iter().collect(),
+        shares: shares.to_vec(),
+    }
 }
 /// Tabs; the first is active.
 pub fn tabs(children: impl IntoIterator<Item = Node>) -> Node {
@@ -271,7 +284,10 @@ impl Blueprint {
     pub fn send(&self, rec: &RecordingStream, app_id: &'static str) -> rerun::RecordingStreamResult<()> {
         let msgs = self.messages(app_id)?;
         let Some(id) = msgs.first().map(|m| m.store_id().clone()) else { return Ok(()) };
-        rec.send_blueprint(msgs, BlueprintActivationCommand { blueprint_id: id, make_active: true, make_default: true });
+        rec.send_blueprint(
+            msgs,
+            BlueprintActivationCommand { blueprint_id: id, make_active: true, make_default: true },
+        );
         Ok(())
     }
 }
@@ -306,7 +322,10 @@ fn scores(p: &Paths, focus: &Focus) -> Node {
 fn events(p: &Paths, focus: &Focus) -> Node {
     let mut v: Vec<Node> = vec![View::text_log(format!("{}: failures", p.run), format!("/{}", p.failures())).into()];
     if let Some(e) = &focus.events {
-        v.insert(0, View::text_log(format!("{}: focus events", p.run), format!("/{}", e.trim_start_matches('/'))).into());
+        v.insert(
+            0,
+            View::text_log(format!("{}: focus events", p.run), format!("/{}", e.trim_start_matches('/'))).into(),
+        );
     }
     v.push(View::text_log(format!("{}: events", p.run), format!("/{}", p.events())).into());
     tabs(v)
@@ -320,7 +339,10 @@ pub fn replay(p: &Paths, eye: Eye, focus: &Focus) -> Blueprint {
                 [
                     View::spatial_3d(format!("{}: 3D", p.run), format!("/{}", p.world()), eye).into(),
                     vertical(
-                        [scores(p, focus), View::time_series("counts per frame", format!("/{}", p.stats_root())).into()],
+                        [
+                            scores(p, focus),
+                            View::time_series("counts per frame", format!("/{}", p.stats_root())).into(),
+                        ],
                         &[3.0, 2.0],
                     ),
                 ],
@@ -348,10 +370,14 @@ pub fn compare(a: &Paths, b: &Paths, eye: Eye, focus: (&Focus, &Focus)) -> Bluep
             horizontal([column(a, focus.0), column(b, focus.1)], &[]),
             tabs([
                 View::text_log("differing writes", "/diff/log").into(),
-                View::time_series("where the outputs differ", "/diff").with_contents(["$origin/**".into(), "- /diff/log".into()]).into(),
+                View::time_series("where the outputs differ", "/diff")
+                    .with_contents(["$origin/**".into(), "- /diff/log".into()])
+                    .into(),
                 View::text_log(format!("{}: failures", a.run), format!("/{}", a.failures())).into(),
                 View::text_log(format!("{}: failures", b.run), format!("/{}", b.failures())).into(),
-                View::text_log("events", "/").with_contents([format!("/{}", a.events()), format!("/{}", b.events())]).into(),
+                View::text_log("events", "/")
+                    .with_contents([format!("/{}", a.events()), format!("/{}", b.events())])
+                    .into(),
                 View::time_series(format!("{}: counts", a.run), format!("/{}", a.stats_root())).into(),
                 View::time_series(format!("{}: counts", b.run), format!("/{}", b.stats_root())).into(),
             ]),
@@ -390,6 +416,8 @@ mod tests {
                 _ => {}
             }
         }
-        assert!(views.iter().any(|(_, v)| v.name.contains("whole timeline") && !props(v).contains(&"VisibleTimeRanges")));
+        assert!(views
+            .iter()
+            .any(|(_, v)| v.name.contains("whole timeline") && !props(v).contains(&"VisibleTimeRanges")));
     }
 }

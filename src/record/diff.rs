@@ -68,15 +68,24 @@ pub fn diff_rows(d: &FrameDiff, a: &[OutputBox], b: &[OutputBox], labels: (&str,
     let mut rows = Vec::new();
     for &i in &d.only_a {
         let x = &a[i];
-        rows.push(format!("{}: only {la} writes T{} (c={:.3}); {lb}: none from this detection", x.class, x.id, x.score));
+        rows.push(format!(
+            "{}: only {la} writes T{} (c={:.3}); {lb}: none from this detection",
+            x.class, x.id, x.score
+        ));
     }
     for &j in &d.only_b {
         let y = &b[j];
-        rows.push(format!("{}: only {lb} writes T{} (c={:.3}); {la}: none from this detection", y.class, y.id, y.score));
+        rows.push(format!(
+            "{}: only {lb} writes T{} (c={:.3}); {la}: none from this detection",
+            y.class, y.id, y.score
+        ));
     }
     for &(i, j) in &d.linked_differently {
         let (x, y) = (&a[i], &b[j]);
-        rows.push(format!("{}: linked differently: {la} T{} vs {lb} T{} (same detection, different tracks)", x.class, x.id, y.id));
+        rows.push(format!(
+            "{}: linked differently: {la} T{} vs {lb} T{} (same detection, different tracks)",
+            x.class, x.id, y.id
+        ));
     }
     rows
 }
@@ -186,9 +195,7 @@ fn markers(
                     .map(|&i| format!("only {label}: T{} c={:.2}", boxes[i].id, boxes[i].score))
                     .chain(relinked.iter().map(|&i| format!("T{} linked differently", boxes[i].id))),
             )
-            .with_colors(
-                only.iter().map(|_| color(only_color)).chain(relinked.iter().map(|_| color(palette::LINKED))),
-            )
+            .with_colors(only.iter().map(|_| color(only_color)).chain(relinked.iter().map(|_| color(palette::LINKED))))
             .with_radii([0.3]),
     )
 }
@@ -203,12 +210,7 @@ mod tests {
             id,
             class: Class::Car,
             score: 0.5,
-            geom: BoxGeom {
-                translation: [0.0; 3],
-                size: [1.0; 3],
-                rotation: [1.0, 0.0, 0.0, 0.0],
-                velocity: [0.0; 2],
-            },
+            geom: BoxGeom { translation: [0.0; 3], size: [1.0; 3], rotation: [1.0, 0.0, 0.0, 0.0], velocity: [0.0; 2] },
             src: DetRef { frame, index: det },
         }
     }

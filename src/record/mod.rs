@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
-pub use run::{FrameView, FusionView, RunRecorder};
 pub use blueprint::{Blueprint, Eye};
+pub use run::{FrameView, FusionView, RunRecorder};
 
 /// The application id; blueprints bind to it.
 pub const APP_ID: &str = "cbmot";
@@ -106,7 +106,8 @@ impl Recording {
             (Some(p), true) => builder.save(p)?,
             (p, _) => {
                 if let Some(p) = p {
-                    let file = rerun::sink::FileSink::new(p).map_err(|e| Error::File { path: p.clone(), msg: e.to_string() })?;
+                    let file = rerun::sink::FileSink::new(p)
+                        .map_err(|e| Error::File { path: p.clone(), msg: e.to_string() })?;
                     live.push(Box::new(file));
                 }
                 if live.is_empty() {

@@ -118,7 +118,10 @@ impl Rows {
                 TimeColumn::new_sequence("frame", self.frames),
                 TimeColumn::new_timestamp_secs_since_epoch("time", self.times),
             ],
-            TextLog::update_fields().with_many_text(self.texts).with_many_level(self.levels).columns_of_unit_batches()?,
+            TextLog::update_fields()
+                .with_many_text(self.texts)
+                .with_many_level(self.levels)
+                .columns_of_unit_batches()?,
         )
     }
 }
@@ -514,7 +517,10 @@ impl RunRecorder {
         // The tracklet's box carries its whole state; the prediction names it.
         let fields = DynamicArchetype::new("cbmot.Prediction")
             .with_component::<Scalar>("tracklet", predicted.iter().map(|(s, _)| Scalar::from(s.id as f64)))
-            .with_component::<Scalar>("c_prev", predicted.iter().map(|(s, _)| Scalar::from(s.c_prev.unwrap_or(f64::NAN))));
+            .with_component::<Scalar>(
+                "c_prev",
+                predicted.iter().map(|(s, _)| Scalar::from(s.c_prev.unwrap_or(f64::NAN))),
+            );
         log_with(rec, self.paths.world_item("predicted"), &geometry, &fields)
     }
 
@@ -728,8 +734,13 @@ impl RunRecorder {
                     } else {
                         ", not written yet"
                     };
-                    let text =
-                        format!("T{} born ({}): {} s={:.2}{written}", s.id, birth_text(reason), s.class, s.s.unwrap_or(f64::NAN));
+                    let text = format!(
+                        "T{} born ({}): {} s={:.2}{written}",
+                        s.id,
+                        birth_text(reason),
+                        s.class,
+                        s.s.unwrap_or(f64::NAN)
+                    );
                     Some((text, TextLogLevel::DEBUG))
                 }
                 StepKind::Died { reason, .. } => Some((
@@ -762,7 +773,8 @@ impl RunRecorder {
                     let text = format!("T{} matched detection #{det} at cost {cost:.3}: c {:.3}", s.id, s.c_new);
                     self.focus_events.push(f, t, text, TextLogLevel::TRACE);
                 } else if let StepKind::Coasting { candidates } = s.kind {
-                    let why = if candidates == 0 { "no detection in its gate" } else { "its candidates went to others" };
+                    let why =
+                        if candidates == 0 { "no detection in its gate" } else { "its candidates went to others" };
                     let text = format!("T{} unmatched ({why}): ĉ {:.3}", s.id, s.c_new);
                     self.focus_events.push(f, t, text, TextLogLevel::DEBUG);
                 }
@@ -848,7 +860,10 @@ impl RunRecorder {
             .with_component::<Text>("source", lidar.iter().map(|i| Text::from(name(i))))
             .with_component::<Text>("class", lidar.iter().map(|i| Text::from(i.class.to_string())))
             .with_component::<Scalar>("fused_score", lidar.iter().map(|i| Scalar::from(i.score)))
-            .with_component::<Text>("common_id", lidar.iter().map(|i| Text::from(i.id.map_or("none".into(), |x| format!("F{x}")))))
+            .with_component::<Text>(
+                "common_id",
+                lidar.iter().map(|i| Text::from(i.id.map_or("none".into(), |x| format!("F{x}")))),
+            )
             .with_component::<Text>(
                 "dropped",
                 lidar.iter().map(|i| Text::from(i.dropped.map_or("no".to_string(), |d| format!("{d:?}")))),
@@ -877,13 +892,16 @@ impl RunRecorder {
 
     fn log_fusion_pairs(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
         let (o, pairs) = (self.origin, &fv.trace.pairs);
-        let geometry = LineStrips3D::new(pairs.iter().map(|q| {
-            vec![rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]
-        }))
-        .with_labels(pairs.iter().map(|q| format!("L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate)))
-        .with_show_labels(false)
-        .with_colors([Color::from(palette::PAIR)])
-        .with_radii([0.06]);
+        let geometry =
+            LineStrips3D::new(pairs.iter().map(|q| {
+                vec![rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]
+            }))
+            .with_labels(
+                pairs.iter().map(|q| format!("L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate)),
+            )
+            .with_show_labels(false)
+            .with_colors([Color::from(palette::PAIR)])
+            .with_radii([0.06]);
         let fields = DynamicArchetype::new("cbmot.CrossModalPair")
             .with_component::<Text>("lidar", pairs.iter().map(|q| Text::from(format!("L{}", q.track))))
             .with_component::<Text>("camera", pairs.iter().map(|q| Text::from(format!("C{}", q.camera))))
@@ -938,8 +956,10 @@ impl RunRecorder {
         }
         for it in &fv.trace.items {
             if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
-                let text =
-                    format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", source_text(it.origin));
+                let text = format!(
+                    "{} matched but dropped: the LIDAR tracklet is inactive (min-hits)",
+                    source_text(it.origin)
+                );
                 self.events.push(f, t, text, TextLogLevel::DEBUG);
             }
         }
@@ -1032,10 +1052,7 @@ impl RunRecorder {
             )?;
             rec.send_columns(
                 path,
-                [
-                    TimeColumn::new_sequence("frame", frames),
-                    TimeColumn::new_timestamp_secs_since_epoch("time", times),
-                ],
+                [TimeColumn::new_sequence("frame", frames), TimeColumn::new_timestamp_secs_since_epoch("time", times)],
                 Scalars::new(vals).columns(lens)?,
             )?;
         }
