@@ -287,7 +287,7 @@ fn record_cli(args: &[&str]) -> (Vec<Chunk>, Vec<Chunk>) {
     use clap::Parser;
     let cli = cbmot::cli::Cli::try_parse_from(["cbmot"].iter().chain(args)).unwrap();
     let mut storage = None;
-    let open = |name: &str, bp: &blueprint::Blueprint| {
+    let open = |name: &str, bp: &blueprint::Blueprint| -> anyhow::Result<Recording> {
         let (r, s) = Recording::memory(name, bp)?;
         storage = Some(s);
         Ok(r)
