@@ -317,7 +317,7 @@ fn path_of(c: &Chunk) -> String {
 }
 
 /// Component values of `field` (texts or scalars) per frame, for one entity.
-fn field_texts(all: &[Chunk], path: &str, field: &str) -> HashMap<i64, Vec<String>> {
+fn field_texts(all: &[Chunk], path: &str, field: &'static str) -> HashMap<i64, Vec<String>> {
     let mut out = HashMap::new();
     for c in all.iter().filter(|c| path_of(c) == path) {
         for (f, v) in frames_of(c).iter().zip(c.iter_component::<Text>(field.into())) {
@@ -327,7 +327,7 @@ fn field_texts(all: &[Chunk], path: &str, field: &str) -> HashMap<i64, Vec<Strin
     out
 }
 
-fn field_scalars(all: &[Chunk], path: &str, field: &str) -> HashMap<i64, Vec<f64>> {
+fn field_scalars(all: &[Chunk], path: &str, field: &'static str) -> HashMap<i64, Vec<f64>> {
     let mut out: HashMap<i64, Vec<f64>> = HashMap::new();
     for c in all.iter().filter(|c| path_of(c) == path) {
         for (f, v) in frames_of(c).iter().zip(c.iter_component::<Scalar>(field.into())) {
