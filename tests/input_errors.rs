@@ -212,7 +212,7 @@ fn kitti_err(det: &str, label: &str) -> String {
     let dir = tempfile::tempdir().unwrap();
     let root = kitti_root(dir.path(), det, label);
     let t0 = std::time::Instant::now();
-    let e = root.frames(&["0000".into()], ScoreTransform::Sigmoid).unwrap_err().to_string();
+    let e = root.frames(&["0000".into()], ScoreTransform::Sigmoid { temperature: 1.0 }).unwrap_err().to_string();
     assert!(t0.elapsed().as_secs_f64() < 2.0, "slow: {e}");
     e
 }
@@ -235,7 +235,7 @@ fn kitti_frame_numbers_are_bounded_before_allocation() {
     // The last frame itself is fine and read sparsely enough: one million empty frames.
     let dir = tempfile::tempdir().unwrap();
     let root = kitti_root(dir.path(), &DET.replacen("0,", "999999,", 1), LABEL);
-    let f = root.frames(&["0000".into()], ScoreTransform::Sigmoid).unwrap();
+    let f = root.frames(&["0000".into()], ScoreTransform::Sigmoid { temperature: 1.0 }).unwrap();
     assert_eq!(f.len(), 1_000_000);
 }
 
@@ -252,7 +252,9 @@ fn kitti_labels_refuse_duplicate_ids_negative_sizes_and_absurd_values() {
     // DontCare regions write −1 sizes and −1000 positions: accepted.
     let dc = "0 -1 DontCare -1 -1 -10 100 150 220 230 -1000 -1000 -1000 -10 -10 -10 -10\n";
     let dir = tempfile::tempdir().unwrap();
-    kitti_root(dir.path(), DET, &format!("{LABEL}{dc}")).frames(&["0000".into()], ScoreTransform::Sigmoid).unwrap();
+    kitti_root(dir.path(), DET, &format!("{LABEL}{dc}"))
+        .frames(&["0000".into()], ScoreTransform::Sigmoid { temperature: 1.0 })
+        .unwrap();
     // One reader for both sides: the evaluator reads the labels with the same checks.
     let e = cbmot::eval::kitti::parse_rows(Path::new("l.txt"), &format!("{LABEL}{LABEL}"), false).unwrap_err();
     assert!(e.to_string().contains("appears twice"), "{e}");

@@ -394,8 +394,8 @@ fn the_demo_replay_opens_framed_with_readable_scores_and_state_on_click() {
     assert!(views.values().any(|(c, n)| c == "TimeSeries" && n.contains("window")));
 
     // Tracklet boxes carry their fields, one per instance: id, c equal to the written label.
-    let ids = field_texts(&all, "cbmot/world/tracklets", "id");
-    let cs = field_scalars(&all, "cbmot/world/tracklets", "c");
+    let ids = field_texts(&all, "cbmot/world/tracklets", "cbmot.Tracklet:id");
+    let cs = field_scalars(&all, "cbmot/world/tracklets", "cbmot.Tracklet:c");
     let labels = field_texts(&all, "cbmot/world/tracklets", rerun::Boxes3D::descriptor_labels().component.as_str());
     let mut n = 0;
     for (f, l) in &labels {
@@ -407,10 +407,20 @@ fn the_demo_replay_opens_framed_with_readable_scores_and_state_on_click() {
         }
     }
     assert!(n > 100, "{n} boxes");
-    for field in ["state"] {
+    for field in ["cbmot.Tracklet:state"] {
         assert!(!field_texts(&all, "cbmot/world/tracklets", field).is_empty(), "{field}");
     }
-    for field in ["c_hat", "s", "age", "hits", "misses", "active_counter", "active", "matched_detection", "cost"] {
+    for field in [
+        "cbmot.Tracklet:c_hat",
+        "cbmot.Tracklet:s",
+        "cbmot.Tracklet:age",
+        "cbmot.Tracklet:hits",
+        "cbmot.Tracklet:misses",
+        "cbmot.Tracklet:active_counter",
+        "cbmot.Tracklet:active",
+        "cbmot.Tracklet:matched_detection",
+        "cbmot.Tracklet:cost",
+    ] {
         assert!(!field_scalars(&all, "cbmot/world/tracklets", field).is_empty(), "{field}");
     }
     for (path, field) in [
@@ -422,7 +432,8 @@ fn the_demo_replay_opens_framed_with_readable_scores_and_state_on_click() {
         ("cbmot/world/eval/ids", "gt_id"),
         ("cbmot/world/eval/fp", "tracker_ids"),
     ] {
-        let has = |c: &Chunk| c.component_descriptors().any(|d| d.component.as_str() == field);
+        // Field components are named `<archetype>:<field>` (e.g. cbmot.Detection:taken_by).
+        let has = |c: &Chunk| c.component_descriptors().any(|d| d.component.as_str().ends_with(&format!(":{field}")));
         assert!(all.iter().any(|c| path_of(c) == path && has(c)), "{path}: {field}");
     }
 }
@@ -528,7 +539,8 @@ fn a_focus_puts_the_tracklets_first() {
 
 #[test]
 fn compare_logs_the_differing_writes_and_both_views_share_an_eye() {
-    let (all, bp) = record_cli(&["compare", "--scene", "synth-0000", "--frame-range", "0..20"]);
+    // synth-0001 frames 0..20: 8 boxes the two runs link differently.
+    let (all, bp) = record_cli(&["compare", "--scene", "synth-0001", "--frame-range", "0..20"]);
     let (views, props) = views(&bp);
     let eyes: Vec<Vec<f32>> = bp
         .iter()

@@ -260,7 +260,8 @@ impl Session {
         use crate::eval::kitti::{ClassData, EvalClass, KittiEventKind};
         use crate::eval::nuscenes::{FailureKind, FrameEvent};
         let texts = crate::data::kitti::render_results(&self.frames, outputs);
-        let inputs = crate::eval::kitti::eval_inputs(root, &self.scene_names, crate::eval::kitti::Results::Texts(&texts))?;
+        let inputs =
+            crate::eval::kitti::eval_inputs(root, &self.scene_names, crate::eval::kitti::Results::Texts(&texts))?;
         let index: std::collections::HashMap<(&str, u32), usize> = self
             .frames
             .iter()
@@ -431,7 +432,12 @@ pub struct Prepared {
 /// Loads the session of a recording: with `--failure N`, the N-th case of the ranked list of
 /// `cfg` on the whole input decides scene, frames and focus. Checks --focus against the ids the
 /// recorded scenes hold. Every error comes before a file is written.
-pub fn prepare(input: &InputArgs, crop: &CropArgs, cfg: &TrackerConfig, fusion: &super::args::FusionArgs) -> Result<Prepared> {
+pub fn prepare(
+    input: &InputArgs,
+    crop: &CropArgs,
+    cfg: &TrackerConfig,
+    fusion: &super::args::FusionArgs,
+) -> Result<Prepared> {
     crop.check()?;
     let mut focus = crop.focus_ids()?;
     let mut crop = crop.clone();
@@ -444,7 +450,9 @@ pub fn prepare(input: &InputArgs, crop: &CropArgs, cfg: &TrackerConfig, fusion: 
         let cams = fusion.cameras(&fcfg, input, &full.frames)?;
         let ev = full
             .evaluate(cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), crop.threshold, None, crop.iou_threshold)?
-            .ok_or_else(|| anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)"))?;
+            .ok_or_else(|| {
+                anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)")
+            })?;
         let list = full.cases(&ev);
         let Some(c) = list.get(n - 1) else {
             bail!("--failure {n}: the list has {} case(s) (see `cbmot failures`)", list.len());
@@ -519,7 +527,12 @@ pub fn finish_recording(recording: crate::record::Recording, summary: &str, t0: 
     match recording.finish()? {
         Some(written) => {
             let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
-            eprintln!("{summary}; {} in {:.2} s → {}", human_bytes(size), t0.elapsed().as_secs_f64(), written.display());
+            eprintln!(
+                "{summary}; {} in {:.2} s → {}",
+                human_bytes(size),
+                t0.elapsed().as_secs_f64(),
+                written.display()
+            );
             // Not after a recording streamed to stdout or a pipe: the line would land in the stream.
             if std::fs::metadata(&written).is_ok_and(|m| m.is_file()) {
                 println!("open it with: rerun {}", written.display());

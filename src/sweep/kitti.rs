@@ -4,8 +4,8 @@
 use rayon::prelude::*;
 
 use crate::data::kitti::{render_results, KittiRoot};
-use crate::eval::kitti::{eval_inputs, Results};
 use crate::detections::Frame;
+use crate::eval::kitti::{eval_inputs, Results};
 use crate::eval::kitti::{evaluate, parse_rows, ClassEval, EvalClass, SequenceInput};
 use crate::tracker::config::{Choice, TrackerConfig};
 
