@@ -7,6 +7,9 @@
 //! values, not the values: they are the licensed detections'. Runs on the licensed data
 //! (CBMOT_SHARED_DATA).
 
+// 3.1416 below is an angle as AB3DMOT writes it (6 decimals of a detection's ry), not π.
+#![allow(clippy::approx_constant)]
+
 mod common;
 
 use std::collections::HashMap;

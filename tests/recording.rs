@@ -407,9 +407,7 @@ fn the_demo_replay_opens_framed_with_readable_scores_and_state_on_click() {
         }
     }
     assert!(n > 100, "{n} boxes");
-    for field in ["cbmot.Tracklet:state"] {
-        assert!(!field_texts(&all, "cbmot/world/tracklets", field).is_empty(), "{field}");
-    }
+    assert!(!field_texts(&all, "cbmot/world/tracklets", "cbmot.Tracklet:state").is_empty(), "state");
     for field in [
         "cbmot.Tracklet:c_hat",
         "cbmot.Tracklet:s",
@@ -614,10 +612,8 @@ fn failure_counts_equal_the_evaluations(args: &[&str]) {
     let mut sorted = kinds.clone();
     sorted.sort();
     assert_eq!(kinds, sorted);
-    let fp: Vec<f64> = cases
-        .iter()
-        .filter_map(|c| (c.kind == cbmot::eval::failures::CaseKind::Fp).then(|| c.score.unwrap()))
-        .collect();
+    let fp: Vec<f64> =
+        cases.iter().filter(|c| c.kind == cbmot::eval::failures::CaseKind::Fp).map(|c| c.score.unwrap()).collect();
     assert!(fp.windows(2).all(|w| w[0] >= w[1]));
 }
 

@@ -412,7 +412,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
         a.preset.name(),
         changed.concat()
     );
-    let mut csv = PARAMS.iter().map(|p| crate::sweep::column(p)).collect::<Vec<_>>();
+    let mut csv = PARAMS.iter().map(crate::sweep::column).collect::<Vec<_>>();
     csv.push("objective".into());
     csv.extend(csv_header(&classes));
     let mut text = csv.join(",") + "\n";

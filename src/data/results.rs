@@ -275,8 +275,14 @@ impl ScoreTransform {
     pub fn apply(self, raw: f64) -> f64 {
         match self {
             ScoreTransform::None => raw,
-            ScoreTransform::Sigmoid { temperature } if temperature == 1.0 => 1.0 / (1.0 + (-raw).exp()),
-            ScoreTransform::Sigmoid { temperature } => 1.0 / (1.0 + (-raw / temperature).exp()),
+            // T = 1 without the division, so `sigmoid` gives the same bits as before temperatures.
+            ScoreTransform::Sigmoid { temperature } => {
+                if temperature == 1.0 {
+                    1.0 / (1.0 + (-raw).exp())
+                } else {
+                    1.0 / (1.0 + (-raw / temperature).exp())
+                }
+            }
         }
     }
 
@@ -284,8 +290,13 @@ impl ScoreTransform {
     pub fn flag(self) -> String {
         match self {
             ScoreTransform::None => "none".into(),
-            ScoreTransform::Sigmoid { temperature } if temperature == 1.0 => "sigmoid".into(),
-            ScoreTransform::Sigmoid { temperature } => format!("sigmoid:{temperature}"),
+            ScoreTransform::Sigmoid { temperature } => {
+                if temperature == 1.0 {
+                    "sigmoid".into()
+                } else {
+                    format!("sigmoid:{temperature}")
+                }
+            }
         }
     }
 }

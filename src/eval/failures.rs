@@ -113,7 +113,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
     }
     // Stable sorts: equal keys keep frame order.
     fps.sort_by(|a, b| b.score.unwrap_or(f64::NEG_INFINITY).total_cmp(&a.score.unwrap_or(f64::NEG_INFINITY)));
-    runs.sort_by(|a, b| b.frames.cmp(&a.frames));
+    runs.sort_by_key(|r| std::cmp::Reverse(r.frames));
     ids.into_iter().chain(fps).chain(runs).collect()
 }
 

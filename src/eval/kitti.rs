@@ -799,7 +799,7 @@ impl ClassData {
         };
         for (c, &j) in cols.iter().enumerate() {
             let o = fd.trk[j];
-            if !matched[c] && !(self.trk[o].ignorable && !carry.valid[o]) {
+            if !matched[c] && (!self.trk[o].ignorable || carry.valid[o]) {
                 out.push(ev(KittiEventKind::Fp, None, Some(o)));
             }
         }

@@ -1033,7 +1033,7 @@ impl RunRecorder {
     /// The per-class series of written scores of tracklets without their own series.
     fn emit_short(&mut self, rec: &RecordingStream) -> Result<()> {
         let short = std::mem::take(&mut self.short);
-        let mut by_class: BTreeMap<Class, (Vec<i64>, Vec<f64>, Vec<usize>, Vec<f64>)> = BTreeMap::new();
+        let mut by_class: BTreeMap<Class, ShortColumns> = BTreeMap::new();
         for ((class, f), (t, vals)) in short {
             let e = by_class.entry(class).or_default();
             e.0.push(f);
@@ -1092,6 +1092,9 @@ impl RunRecorder {
         Ok(())
     }
 }
+
+/// One class's batched series: frames, times, (as the code fills them) and values.
+type ShortColumns = (Vec<i64>, Vec<f64>, Vec<usize>, Vec<f64>);
 
 fn source_text(o: Origin) -> String {
     match o {

@@ -236,6 +236,7 @@ pub fn associate(cfg: &TrackerConfig, dets: &[DetView], tracks: &[TrackView]) ->
         let th = affinity_threshold(p.metric, p.threshold);
         let nc = cols.len();
         // Valid iff not `aff < th`, as AB3DMOT filters its matches.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN is valid, as in AB3DMOT's filter.
         let valid = |a: f32| !(a < th);
         for (r, &i) in rows.iter().enumerate() {
             cands[i] = (0..nc)

@@ -392,8 +392,8 @@ mod tests {
         // The state holds the camera box, as AB3DMOT's filter does.
         let Kalman::Box3d(b) = Kalman::new_box(&g) else { unreachable!() };
         let want = [cam.x, cam.y, cam.z, cam.ry, cam.l, cam.w, cam.h];
-        for k in 0..7 {
-            assert!((b.x[k] - want[k]).abs() < 1e-12, "{k}: {} vs {}", b.x[k], want[k]);
+        for (k, w) in want.iter().enumerate() {
+            assert!((b.x[k] - w).abs() < 1e-12, "{k}: {} vs {w}", b.x[k]);
         }
         // And comes back as the reader's box.
         let back = CamBox::from_geom(&Kalman::Box3d(b).box_geom(&g));
