@@ -512,19 +512,7 @@ impl ClassData {
         let mut n_ignored_traj = 0usize;
         let (mut mt, mut pt, mut ml) = (0i64, 0i64, 0i64);
         for seq in &self.seqs {
-            // Whole tracks below the threshold go; every box takes its track's average score.
-            let mut deleted = vec![false; seq.tracks.len()];
-            for (k, objs) in seq.tracks.iter().enumerate() {
-                let mut sum = 0.0;
-                for &o in objs {
-                    sum += carry.scores[o];
-                }
-                let avg = sum / objs.len() as f64;
-                for &o in objs {
-                    carry.scores[o] = avg;
-                }
-                deleted[k] = avg < threshold;
-            }
+            let deleted = average_track_scores(seq, carry, threshold);
             let mut traj: Vec<Vec<i64>> = vec![Vec::new(); seq.n_traj];
             // The frame of each trajectory entry (for the ID switch events).
             let mut traj_frames: Vec<Vec<usize>> = vec![Vec::new(); seq.n_traj];
@@ -570,18 +558,7 @@ impl ClassData {
                         m.fn_ += 1;
                     }
                 }
-                // Unmatched tracker boxes of the neighbour class, too small or in DontCare.
-                let mut n_ignored_trk = 0i64;
-                let mut ignored_ids: HashMap<i64, bool> = HashMap::new();
-                for &j in &cols {
-                    let o = fd.trk[j];
-                    let t = &self.trk[o];
-                    let ignored = t.ignorable && !carry.valid[o];
-                    ignored_ids.insert(t.track_id, ignored);
-                    if ignored {
-                        n_ignored_trk += 1;
-                    }
-                }
+                let (n_ignored_trk, ignored_ids) = self.ignored_trackers(fd, &cols, carry);
                 let (mut ignored_fn, mut ignored_tp, mut ignored_pairs) = (0i64, 0i64, 0i64);
                 for (gi, g) in fd.gt.iter().enumerate() {
                     if !g.ignorable {
@@ -611,62 +588,34 @@ impl ClassData {
                 }
                 modp_t_sum += if tmptp != 0 { tmpc / tmptp as f64 } else { 1.0 };
             }
-            // MT/PT/ML, ID switches and fragmentations over the GT trajectories.
-            for (k, (g, ig)) in traj.iter().zip(&ign).enumerate() {
-                if ig.iter().all(|&b| b) {
-                    n_ignored_traj += 1;
-                    continue;
-                }
-                if g.iter().all(|&t| t == -1) {
-                    ml += 1;
-                    continue;
-                }
-                let mut last_id = g[0];
-                let mut tracked = if g[0] >= 0 { 1 } else { 0 };
-                let n = g.len();
-                for f in 1..n {
-                    if ig[f] {
-                        last_id = -1;
-                        continue;
-                    }
-                    if last_id != g[f] && last_id != -1 && g[f] != -1 && g[f - 1] != -1 {
-                        m.id_switches += 1;
-                        if let Some(out) = events.as_deref_mut() {
-                            out.push(KittiEvent {
-                                kind: KittiEventKind::IdSwitch,
-                                sequence: seq.name.clone(),
-                                frame: traj_frames[k][f],
-                                gt_id: Some(seq.gt_ids[k]),
-                                tracker_id: Some(g[f]),
-                                previous_id: Some(last_id),
-                                score: None,
-                                xy: None,
-                            });
-                        }
-                    }
-                    if f < n - 1 && g[f - 1] != g[f] && last_id != -1 && g[f] != -1 && g[f + 1] != -1 {
-                        m.fragments += 1;
-                    }
-                    if g[f] != -1 {
-                        tracked += 1;
-                        last_id = g[f];
-                    }
-                }
-                let f = n - 1;
-                if n > 1 && g[f - 1] != g[f] && last_id != -1 && g[f] != -1 && !ig[f] {
-                    m.fragments += 1;
-                }
-                let ignored = ig.iter().filter(|&&b| b).count();
-                let ratio = tracked as f64 / (n - ignored) as f64;
-                if ratio > 0.8 {
-                    mt += 1;
-                } else if ratio < 0.2 {
-                    ml += 1;
-                } else {
-                    pt += 1;
-                }
+            let t = trajectory_counts(seq, &traj, &ign, &traj_frames, &mut m, events.as_deref_mut());
+            (mt, pt, ml, n_ignored_traj) = (mt + t.0, pt + t.1, ml + t.2, n_ignored_traj + t.3);
+        }
+        self.finish_metrics(&mut m, (mt, pt, ml, n_ignored_traj), modp_t_sum, recall_thres);
+        (m, tp_scores)
+    }
+
+    /// Unmatched tracker boxes of the neighbour class, too small or in DontCare: how many, and
+    /// per track ID of the frame whether its box is one.
+    fn ignored_trackers(&self, fd: &FrameData, cols: &[usize], carry: &Carry) -> (i64, HashMap<i64, bool>) {
+        let mut n_ignored_trk = 0i64;
+        let mut ignored_ids: HashMap<i64, bool> = HashMap::new();
+        for &j in cols {
+            let o = fd.trk[j];
+            let t = &self.trk[o];
+            let ignored = t.ignorable && !carry.valid[o];
+            ignored_ids.insert(t.track_id, ignored);
+            if ignored {
+                n_ignored_trk += 1;
             }
         }
+        (n_ignored_trk, ignored_ids)
+    }
+
+    /// The ratios of the counts: MT/PT/ML over the trajectories not ignored, recall, precision,
+    /// F1, FAR, MOTA, MODA, sMOTA, MOTAL, MOTP, MODP.
+    fn finish_metrics(&self, m: &mut KittiMetrics, traj: (i64, i64, i64, usize), modp_t_sum: f64, recall_thres: f64) {
+        let (mt, pt, ml, n_ignored_traj) = traj;
         let denom = self.n_gt_trajectories as f64 - n_ignored_traj as f64;
         if denom != 0.0 {
             m.mt = mt as f64 / denom;
@@ -698,7 +647,6 @@ impl ClassData {
         }
         m.motp = if m.tp == 0 { 0.0 } else { m.total_cost / tp };
         m.modp = if self.n_frames == 0 { f64::NAN } else { modp_t_sum / frames };
-        (m, tp_scores)
     }
 
     /// The whole evaluation of the class at one IoU threshold, as the script's `evaluate()`.
@@ -908,6 +856,94 @@ pub fn table(e: &KittiEval) -> String {
         let _ = writeln!(s, "{:<11}no tracker boxes of this class: not evaluated", c.name());
     }
     s
+}
+
+/// Every box of a track takes the track's average score (written back, as the script does), and
+/// whole tracks below `threshold` are deleted; returns which tracks are.
+fn average_track_scores(seq: &SeqData, carry: &mut Carry, threshold: f64) -> Vec<bool> {
+    let mut deleted = vec![false; seq.tracks.len()];
+    for (k, objs) in seq.tracks.iter().enumerate() {
+        let mut sum = 0.0;
+        for &o in objs {
+            sum += carry.scores[o];
+        }
+        let avg = sum / objs.len() as f64;
+        for &o in objs {
+            carry.scores[o] = avg;
+        }
+        deleted[k] = avg < threshold;
+    }
+    deleted
+}
+
+/// MT/PT/ML, ID switches and fragmentations over a sequence's GT trajectories (`traj`: the
+/// tracker ID matched per entry, −1 for none; `ign`: ignored entries). Adds the ID switches and
+/// fragmentations to `m` (and the switches to `events`); returns (MT, PT, ML, ignored
+/// trajectories).
+fn trajectory_counts(
+    seq: &SeqData,
+    traj: &[Vec<i64>],
+    ign: &[Vec<bool>],
+    traj_frames: &[Vec<usize>],
+    m: &mut KittiMetrics,
+    mut events: Option<&mut Vec<KittiEvent>>,
+) -> (i64, i64, i64, usize) {
+    let (mut mt, mut pt, mut ml, mut n_ignored_traj) = (0i64, 0i64, 0i64, 0usize);
+    for (k, (g, ig)) in traj.iter().zip(ign).enumerate() {
+        if ig.iter().all(|&b| b) {
+            n_ignored_traj += 1;
+            continue;
+        }
+        if g.iter().all(|&t| t == -1) {
+            ml += 1;
+            continue;
+        }
+        let mut last_id = g[0];
+        let mut tracked = if g[0] >= 0 { 1 } else { 0 };
+        let n = g.len();
+        for f in 1..n {
+            if ig[f] {
+                last_id = -1;
+                continue;
+            }
+            if last_id != g[f] && last_id != -1 && g[f] != -1 && g[f - 1] != -1 {
+                m.id_switches += 1;
+                if let Some(out) = events.as_deref_mut() {
+                    out.push(KittiEvent {
+                        kind: KittiEventKind::IdSwitch,
+                        sequence: seq.name.clone(),
+                        frame: traj_frames[k][f],
+                        gt_id: Some(seq.gt_ids[k]),
+                        tracker_id: Some(g[f]),
+                        previous_id: Some(last_id),
+                        score: None,
+                        xy: None,
+                    });
+                }
+            }
+            if f < n - 1 && g[f - 1] != g[f] && last_id != -1 && g[f] != -1 && g[f + 1] != -1 {
+                m.fragments += 1;
+            }
+            if g[f] != -1 {
+                tracked += 1;
+                last_id = g[f];
+            }
+        }
+        let f = n - 1;
+        if n > 1 && g[f - 1] != g[f] && last_id != -1 && g[f] != -1 && !ig[f] {
+            m.fragments += 1;
+        }
+        let ignored = ig.iter().filter(|&&b| b).count();
+        let ratio = tracked as f64 / (n - ignored) as f64;
+        if ratio > 0.8 {
+            mt += 1;
+        } else if ratio < 0.2 {
+            ml += 1;
+        } else {
+            pt += 1;
+        }
+    }
+    (mt, pt, ml, n_ignored_traj)
 }
 
 #[cfg(test)]

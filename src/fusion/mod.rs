@@ -3,6 +3,7 @@
 //! single modality decays) and the voting baselines it is compared with. Pure: the tracker's
 //! state is only read.
 
+pub mod ablation;
 mod ids;
 mod pipeline;
 
