@@ -981,11 +981,16 @@ impl RunRecorder {
         send_scalars(rec, path, &s.frames, &s.times, s.c)
     }
 
-    /// Whether a tracklet gets a series of its own: matched after birth, in focus or involved
-    /// in a failure (the last two always), within the cap.
+    /// Whether a tracklet gets a series of its own: in focus (always), or involved in a failure
+    /// or matched after birth, within the cap (--max-series). Over the cap its scores are in its
+    /// class's batched series: on a whole dataset every false-positive birth is "involved", and
+    /// a series each (37 054 on the 150-scene set) made replay 9x track; a crop has room.
     fn wants_series(&self, id: u32, s: &Series) -> bool {
-        let must = self.is_focus(id) || self.failure_ids.contains(&(self.scene_index.unwrap_or(0), id));
-        must || (s.hits >= 2 && !s.frames.is_empty() && self.series_written < self.max_series)
+        if self.is_focus(id) {
+            return true;
+        }
+        let failure = self.failure_ids.contains(&(self.scene_index.unwrap_or(0), id));
+        (failure || s.hits >= 2) && !s.frames.is_empty() && self.series_written < self.max_series
     }
 
     fn emit_series(&mut self, rec: &RecordingStream, id: u32) -> Result<()> {
