@@ -9,6 +9,7 @@ mod common;
 use cbmot::data::kitti::KittiRoot;
 use cbmot::eval::kitti::{eval_inputs, Results};
 use cbmot::eval::kitti::{evaluate, EvalClass, KittiEval};
+use cbmot::tracker::Choice;
 use serde_json::Value;
 
 const THRESHOLDS: [f64; 3] = [0.25, 0.5, 0.7];

@@ -16,7 +16,7 @@ use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::detections::{scene_ranges, Frame};
 use crate::eval::nuscenes::{evaluate, event_thresholds, failure_events_at, EvalConfig, SampleEvents};
 use crate::fusion::{CameraBox, FusionConfig};
-use crate::tracker::config::TrackerConfig;
+use crate::tracker::config::{Choice, TrackerConfig};
 
 #[derive(Args, Debug, Clone)]
 pub struct CropArgs {

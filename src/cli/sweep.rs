@@ -379,7 +379,7 @@ fn write_reports(
 
 /// `sweep --kitti`: every point tracked and evaluated with the KITTI 3D MOT rules.
 fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Instant) -> Result<()> {
-    use crate::sweep::kitti::{csv_cells, csv_header, KittiObjective, KittiStudy};
+    use crate::sweep::kitti::{KittiObjective, KittiStudy};
     if a.fusion.fusion.is_some() {
         bail!("--fusion needs camera tracklets, which the KITTI input does not have");
     }
@@ -412,16 +412,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
         a.preset.name(),
         changed.concat()
     );
-    let mut csv = PARAMS.iter().map(crate::sweep::column).collect::<Vec<_>>();
-    csv.push("objective".into());
-    csv.extend(csv_header(&classes));
-    let mut text = csv.join(",") + "\n";
-    for (p, v) in points.iter().zip(&values) {
-        let mut row: Vec<String> = PARAMS.iter().map(|q| q.show((q.get)(&p.config))).collect();
-        row.push(format!("{v:.6}"));
-        row.extend(csv_cells(p, &classes));
-        text += &(row.join(",") + "\n");
-    }
+    let text = crate::sweep::kitti::csv(&points, &values, &classes);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     crate::data::atomic::write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(text.as_bytes()))?;
     let obj = a.objective.clone().unwrap_or_else(|| "samota".into());

@@ -29,6 +29,7 @@ use serde::Serialize;
 use crate::assignment::linear_sum_assignment;
 use crate::data::error::{Error, Result};
 use crate::data::kitti::{parse_label_rows, read_label_rows, CamBox, Integers, KittiLabel, KittiRoot};
+use crate::tracker::config::Choice;
 
 /// An evaluated class.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -44,14 +45,6 @@ crate::choices!(EvalClass { Car = "car", Pedestrian = "pedestrian", Cyclist = "c
 impl EvalClass {
     /// The script's order.
     pub const ALL: [EvalClass; 3] = [EvalClass::Car, EvalClass::Pedestrian, EvalClass::Cyclist];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            EvalClass::Car => "car",
-            EvalClass::Pedestrian => "pedestrian",
-            EvalClass::Cyclist => "cyclist",
-        }
-    }
 
     /// Whether a row of this lower-cased type is loaded for the class (substring test, as the script).
     fn loads(self, kind: &str) -> bool {

@@ -930,7 +930,7 @@ impl RunRecorder {
         let fields = DynamicArchetype::new("cbmot.FusedBox")
             .with_component::<Text>("id", fv.fused.iter().map(|b| Text::from(format!("F{}", b.id))))
             .with_component::<Text>("class", fv.fused.iter().map(|b| Text::from(b.class.to_string())))
-            .with_component::<Text>("from", fv.fused.iter().map(|b| Text::from(source_text(b.origin))))
+            .with_component::<Text>("from", fv.fused.iter().map(|b| Text::from(b.origin.to_string())))
             .with_component::<Scalar>("fused_score", fv.fused.iter().map(|b| Scalar::from(b.score)));
         log_with(rec, self.paths.world_item("fusion/fused"), &geometry, &fields)
     }
@@ -939,7 +939,7 @@ impl RunRecorder {
         let (f, t) = (v.frame_index, v.timestamp);
         for &id in &fv.trace.births {
             let text = match fv.trace.items.iter().find(|i| i.id == Some(id)) {
-                Some(it) => format!("F{id} born from {} (fs={:.3})", source_text(it.origin), it.score),
+                Some(it) => format!("F{id} born from {} (fs={:.3})", it.origin, it.score),
                 None => format!("F{id} born"),
             };
             self.events.push(f, t, text, TextLogLevel::DEBUG);
@@ -956,10 +956,7 @@ impl RunRecorder {
         }
         for it in &fv.trace.items {
             if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
-                let text = format!(
-                    "{} matched but dropped: the LIDAR tracklet is inactive (min-hits)",
-                    source_text(it.origin)
-                );
+                let text = format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", it.origin);
                 self.events.push(f, t, text, TextLogLevel::DEBUG);
             }
         }
@@ -1100,14 +1097,6 @@ impl RunRecorder {
 
 /// One class's batched series: frames, times, (as the code fills them) and values.
 type ShortColumns = (Vec<i64>, Vec<f64>, Vec<usize>, Vec<f64>);
-
-fn source_text(o: Origin) -> String {
-    match o {
-        Origin::Fused { track, camera } => format!("L{track} + C{camera}"),
-        Origin::Lidar { track } => format!("L{track} alone"),
-        Origin::Camera { camera } => format!("C{camera} alone"),
-    }
-}
 
 fn send_scalars(rec: &RecordingStream, path: String, frames: &[i64], times: &[f64], vals: Vec<f64>) -> Result<()> {
     rec.send_columns(

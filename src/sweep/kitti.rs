@@ -8,6 +8,7 @@ use crate::detections::Frame;
 use crate::eval::kitti::{eval_inputs, Results};
 use crate::eval::kitti::{evaluate, parse_rows, ClassEval, EvalClass, SequenceInput};
 use crate::tracker::config::{Choice, TrackerConfig};
+use crate::tracker::params::PARAMS;
 
 /// The IoU thresholds a KITTI sweep evaluates: the objective's (0.25) and the stricter 0.5.
 pub const IOUS: [f64; 2] = [0.25, 0.5];
@@ -137,8 +138,24 @@ impl<'a> KittiStudy<'a> {
     }
 }
 
+/// `sweep.csv` of a KITTI sweep: every hyperparameter (as in the nuScenes sweep's CSV), the
+/// objective's value, then per class and IoU sAMOTA, MOTA, IDS, FP, FN.
+pub fn csv(points: &[KittiPoint], objective: &[f64], classes: &[EvalClass]) -> String {
+    let mut head: Vec<String> = PARAMS.iter().map(super::column).collect();
+    head.push("objective".into());
+    head.extend(csv_header(classes));
+    let mut text = head.join(",") + "\n";
+    for (p, v) in points.iter().zip(objective) {
+        let mut row: Vec<String> = PARAMS.iter().map(|q| q.show((q.get)(&p.config))).collect();
+        row.push(format!("{v:.6}"));
+        row.extend(csv_cells(p, classes));
+        text += &(row.join(",") + "\n");
+    }
+    text
+}
+
 /// The CSV columns of a point's evaluation: per class and IoU, sAMOTA, MOTA, IDS, FP, FN.
-pub fn csv_header(classes: &[EvalClass]) -> Vec<String> {
+fn csv_header(classes: &[EvalClass]) -> Vec<String> {
     let mut h = Vec::new();
     for &c in classes {
         for t in IOUS {
@@ -150,7 +167,7 @@ pub fn csv_header(classes: &[EvalClass]) -> Vec<String> {
     h
 }
 
-pub fn csv_cells(p: &KittiPoint, classes: &[EvalClass]) -> Vec<String> {
+fn csv_cells(p: &KittiPoint, classes: &[EvalClass]) -> Vec<String> {
     let mut v = Vec::new();
     for &c in classes {
         for t in IOUS {
