@@ -12,9 +12,17 @@
 //! - when neither side was written in the previous frame, a LIDAR tracklet keeps the ID it was
 //!   last written with earlier in its life (it coasted in between), else the older ID wins
 //!   (earlier birth frame, the LIDAR side on ties): the rule the reference means (D2);
-//! - IDs are unique within a frame (D3), and the renumbering that makes them so never takes an
-//!   ID from the tracklet that was written with it in the previous frame (the claims in the same
-//!   order as above).
+//! - IDs are unique within a frame (D3). The renumbering that makes them so never takes an ID
+//!   from the LIDAR tracklet that was written with it in the previous frame; after that the LIDAR
+//!   tracklet last written with it earlier (it coasted in between) keeps it, then the camera
+//!   tracklet written with it in the previous frame, then the first item in output order. The
+//!   LIDAR tracklet is the one that carries an object's identity: a camera-only item written with
+//!   the object's ID while its LIDAR tracklet coasted is a stand-in, and gives the ID back when
+//!   the LIDAR tracklet is written again (docs/fuse.md measures this order against the camera
+//!   first: ★ AMOTA 0.8482 against 0.8453 on the 150-scene set).
+//! - A camera-only item that loses such a contest is a second box of an object whose ID is
+//!   written this frame: it is written with a fresh ID for this frame only, and its camera
+//!   tracklet stays bound to the object's ID (re-binding it made every later pairing a merge).
 //!
 //! The reference profile reproduces D2 (a merge changes nothing) and D3 (duplicates written).
 
@@ -45,12 +53,22 @@ pub enum Kept {
     LidarWrittenBefore,
     /// Neither side was written with its ID in the previous frame: the older ID (D2's intent).
     Older,
-    /// Renumbering: no item of the frame was written with the ID in the previous frame, so the
-    /// first item in output order keeps it.
+    /// Renumbering: no item of the frame has a claim on the ID, so the first item in output
+    /// order keeps it.
     First,
 }
 
 impl Kept {
+    /// The strength of a claim in the renumbering (the LIDAR tracklet carries the identity).
+    fn rank(self) -> u8 {
+        match self {
+            Kept::LidarWritten => 3,
+            Kept::LidarWrittenBefore => 2,
+            Kept::CameraWritten => 1,
+            Kept::Older | Kept::First => 0,
+        }
+    }
+
     fn reason(self) -> &'static str {
         match self {
             Kept::LidarWritten => "the LIDAR tracklet was written with it last frame",
@@ -101,9 +119,12 @@ pub struct Renumber {
     pub fresh: u32,
     /// The item that keeps `id`.
     pub keeper: Origin,
-    /// The item that now carries `fresh` (its tracklets are re-bound to it).
+    /// The item that now carries `fresh`.
     pub moved: Origin,
     pub because: Kept,
+    /// True for a camera-only `moved` item: `fresh` is its ID for this frame only and its camera
+    /// tracklet stays bound to `id`. Otherwise its tracklets are re-bound to `fresh`.
+    pub stand_in: bool,
 }
 
 impl fmt::Display for Renumber {
@@ -116,7 +137,11 @@ impl fmt::Display for Renumber {
             self.because.reason(),
             self.moved,
             self.fresh
-        )
+        )?;
+        if self.stand_in {
+            write!(f, " for this frame (it stays bound to F{})", self.id)?;
+        }
+        Ok(())
     }
 }
 
@@ -244,27 +269,28 @@ impl CommonIds {
         e.id
     }
 
-    /// The claim of `b`'s item on its ID: written with it in the previous frame by its LIDAR
-    /// tracklet (3) or its camera tracklet (2), last written with it earlier by its LIDAR
-    /// tracklet (1), none (0).
-    fn claim(&self, b: &FusedBox) -> usize {
+    /// The claim of `b`'s item on its ID (strongest first, see [`Kept::rank`]): its LIDAR
+    /// tracklet was written with it in the previous frame, or earlier; its camera tracklet was
+    /// written with it in the previous frame; none.
+    fn claim(&self, b: &FusedBox) -> Kept {
         let (track, camera) = sources(b.origin);
         let lidar = track.is_some_and(|t| self.lidar_written.get(&t) == Some(&b.id));
         if lidar && track.is_some_and(|t| self.lidar_last.contains(&t)) {
-            3
-        } else if camera.is_some_and(|c| self.camera_written.get(&c) == Some(&b.id)) {
-            2
+            Kept::LidarWritten
         } else if lidar {
-            1
+            Kept::LidarWrittenBefore
+        } else if camera.is_some_and(|c| self.camera_written.get(&c) == Some(&b.id)) {
+            Kept::CameraWritten
         } else {
-            0
+            Kept::First
         }
     }
 
     /// D3, paper profile: a common ID on two written items of the frame stays with the item whose
-    /// LIDAR tracklet was written with it in the previous frame, else whose camera tracklet was,
-    /// else whose LIDAR tracklet was last written with it, else with the first; every other item
-    /// gets a fresh ID its tracklets are re-bound to.
+    /// LIDAR tracklet was written with it in the previous frame, else whose LIDAR tracklet was last
+    /// written with it, else whose camera tracklet was written with it in the previous frame, else
+    /// with the first. Every other item gets a fresh ID: its tracklets are re-bound to it, except
+    /// a camera-only item's (a stand-in for this frame).
     pub fn renumber(&mut self, out: &mut [FusedBox], log: &mut IdLog) {
         if self.reference_compat {
             return;
@@ -275,13 +301,13 @@ impl CommonIds {
             return;
         }
         // The keeper of each duplicated ID: the highest claim, the first item among equals.
-        let mut keeper: HashMap<u32, (usize, usize)> = HashMap::new();
+        let mut keeper: HashMap<u32, (usize, Kept)> = HashMap::new();
         for (k, b) in out.iter().enumerate().filter(|(_, b)| dups.contains(&b.id)) {
             let claim = self.claim(b);
             keeper
                 .entry(b.id)
                 .and_modify(|e| {
-                    if claim > e.1 {
+                    if claim.rank() > e.1.rank() {
                         *e = (k, claim)
                     }
                 })
@@ -295,14 +321,15 @@ impl CommonIds {
             }
             let e = self.fresh(log);
             let (track, camera) = sources(out[k].origin);
+            let stand_in = track.is_none();
             if let Some(t) = track {
                 self.lidar.insert(t, e);
+                if let Some(c) = camera {
+                    self.camera.insert(c, e);
+                }
             }
-            if let Some(c) = camera {
-                self.camera.insert(c, e);
-            }
-            let because = [Kept::First, Kept::LidarWrittenBefore, Kept::CameraWritten, Kept::LidarWritten][claim];
-            log.renumbered.push(Renumber { id, fresh: e.id, keeper: out[kk].origin, moved: out[k].origin, because });
+            let (keeper, moved) = (out[kk].origin, out[k].origin);
+            log.renumbered.push(Renumber { id, fresh: e.id, keeper, moved, because: claim, stand_in });
             out[k].id = e.id;
         }
     }
@@ -332,7 +359,7 @@ impl CommonIds {
 }
 
 /// The LIDAR and camera tracklets behind an item.
-fn sources(o: Origin) -> (Option<u32>, Option<u64>) {
+pub(super) fn sources(o: Origin) -> (Option<u32>, Option<u64>) {
     match o {
         Origin::Fused { track, camera } => (Some(track), Some(camera)),
         Origin::Lidar { track } => (Some(track), None),

@@ -454,6 +454,7 @@ fn filter(items: &mut [Candidate]) -> Vec<FusedBox> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ids::sources;
 
     fn geom(x: f64, y: f64) -> BoxGeom {
         BoxGeom {
@@ -600,28 +601,67 @@ mod tests {
     }
 
     #[test]
-    fn renumbering_never_takes_a_written_id() {
+    fn renumbering_never_takes_a_written_lidar_id() {
         let mut f = fuser(FusionRule::Confidence, false);
         assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 0.5, 0.8)])), vec![1]);
-        // L1 coasts (not written), C7 seen apart is written alone with the pair's 1.
+        // L1 coasts (not written), C7 seen apart is written alone with the pair's 1: a stand-in.
         assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 0)], &[cam(7, 50.0, 0.8)])), vec![1]);
-        // L1 written again, still apart from C7: both carry 1, and C7 (written with it last frame)
-        // keeps it although L1 comes first.
+        // L1 written again, still apart from C7: both carry 1. L1, last written with it before
+        // it coasted, takes it back from C7 (written with it last frame); C7 gets a fresh ID for
+        // this frame and stays bound to 1.
         let (v, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 50.0, 0.8)]);
-        assert_eq!(v, vec![2, 1]);
+        assert_eq!(v, vec![1, 2]);
         let want = Renumber {
             id: 1,
             fresh: 2,
-            keeper: Origin::Camera { camera: 7 },
-            moved: Origin::Lidar { track: 1 },
-            because: Kept::CameraWritten,
+            keeper: Origin::Lidar { track: 1 },
+            moved: Origin::Camera { camera: 7 },
+            because: Kept::LidarWrittenBefore,
+            stand_in: true,
         };
         assert_eq!(tr.renumbered, vec![want]);
         assert_eq!(tr.births, vec![2]);
         assert_eq!(
             tr.renumbered[0].to_string(),
-            "F1 twice in this frame: C7 alone keeps it (the camera tracklet was written with it last frame), L1 alone becomes F2"
+            "F1 twice in this frame: L1 alone keeps it (the LIDAR tracklet was last written with it), C7 alone becomes F2 for this frame (it stays bound to F1)"
         );
+        // Paired again: one ID, no merge (C7 was never re-bound).
+        let (v, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 0.5, 0.8)]);
+        assert_eq!((v, tr.merges.len()), (vec![1], 0));
+    }
+
+    #[test]
+    fn without_claims_the_first_item_keeps_the_id_and_a_stand_in_is_fresh_each_frame() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        assert_eq!(ids(&step(&mut f, &[], &[cam(7, 0.5, 0.8)])), vec![1]); // C7 alone: 1
+                                                                           // L3 (inactive) + C9: 2, not written.
+        assert!(step(&mut f, &[track(3, 20.0, 0.9, 0)], &[cam(9, 20.5, 0.8)]).is_empty());
+        // L3 active and apart from C9: both carry 2, neither was ever written with it, so the
+        // first in output order (L3) keeps it; C7 keeps its 1 (no rival).
+        let (v, tr) = traced(&mut f, &[track(3, 20.0, 0.9, 1)], &[cam(7, 0.5, 0.8), cam(9, 60.0, 0.8)]);
+        assert_eq!(v, vec![2, 1, 3]);
+        assert_eq!(tr.renumbered.len(), 1);
+        assert_eq!((tr.renumbered[0].because, tr.renumbered[0].stand_in), (Kept::First, true));
+        // Still apart: L3 keeps 2 (written last frame); C9, still bound to 2, is a new stand-in.
+        let (v, tr) = traced(&mut f, &[track(3, 20.0, 0.9, 1)], &[cam(9, 60.0, 0.8)]);
+        assert_eq!(v, vec![2, 4]);
+        assert_eq!(tr.renumbered[0].because, Kept::LidarWritten);
+    }
+
+    #[test]
+    fn a_camera_id_written_last_frame_beats_a_pair_without_a_claim() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        // L1 (inactive) + C7: 1, not written. Then L1 is gone and C7 alone is written with 1.
+        assert!(step(&mut f, &[track(1, 0.0, 0.9, 0)], &[cam(7, 0.5, 0.8)]).is_empty());
+        assert_eq!(ids(&step(&mut f, &[], &[cam(7, 0.5, 0.8)])), vec![1]);
+        // L1 is back in the list, active, next to C8 (unknown: it takes L1's 1); C7 is apart.
+        let (v, tr) = traced(&mut f, &[track(1, 30.0, 0.9, 1)], &[cam(8, 30.5, 0.8), cam(7, 0.5, 0.8)]);
+        // L1 was never written, C7 was written with 1 last frame: C7 keeps it, L1 + C8 move.
+        assert_eq!(v, vec![2, 1]);
+        let r = &tr.renumbered[0];
+        assert_eq!((r.because, r.stand_in, r.keeper), (Kept::CameraWritten, false, Origin::Camera { camera: 7 }));
+        // The pair was re-bound to its fresh ID (it has a LIDAR side).
+        assert_eq!(ids(&step(&mut f, &[track(1, 30.0, 0.9, 1)], &[cam(8, 30.5, 0.8)])), vec![2]);
     }
 
     #[test]
@@ -635,11 +675,11 @@ mod tests {
                 assert_eq!(v, vec![1, 1], "D3 reproduced");
                 assert!(tr.renumbered.is_empty());
             } else {
-                // The pair's written box was L1's: L1 keeps 1.
+                // The pair's written box was L1's: L1 keeps 1, C7 is a stand-in.
                 assert_eq!(v, vec![1, 2]);
-                assert_eq!(tr.renumbered[0].because, Kept::LidarWritten);
-                // The camera tracklet keeps its fresh ID afterwards.
-                assert_eq!(ids(&step(&mut f, &[], &[cam(7, 50.0, 0.8)])), vec![2]);
+                assert_eq!((tr.renumbered[0].because, tr.renumbered[0].stand_in), (Kept::LidarWritten, true));
+                // Without L1, C7 alone carries the object's ID again.
+                assert_eq!(ids(&step(&mut f, &[], &[cam(7, 50.0, 0.8)])), vec![1]);
             }
         }
     }
@@ -718,64 +758,90 @@ mod tests {
 
     proptest::proptest! {
         /// Output continuity (paper profile): a LIDAR tracklet written in consecutive frames keeps
-        /// its written ID; so does a camera tracklet written alone in consecutive frames; a pair
-        /// whose LIDAR side was not written takes the ID its camera side was written with unless
-        /// a LIDAR tracklet written with that ID is written again; IDs are unique in every frame.
+        /// its written ID; a camera tracklet written alone in consecutive frames keeps its written
+        /// ID, and a pair whose LIDAR side was not written takes the ID its camera side was written
+        /// with, unless a LIDAR tracklet last written with that ID is written with it again (the
+        /// camera-only item then becomes a stand-in, which the trace records); a renumbering takes
+        /// an ID from a LIDAR tracklet last written with it only for another such tracklet; IDs
+        /// are unique in every frame.
         #[test]
         fn written_ids_are_kept(frames in random_frames(), star: bool) {
             let mut f = Fuser::new(FusionConfig { star, ..FusionConfig::default() });
             f.start_scene(&[]);
             let (mut prev_l, mut prev_c): (HashMap<u32, u32>, HashMap<u64, u32>) = Default::default();
             let mut prev_alone: HashMap<u64, u32> = HashMap::new();
+            let mut last_l: HashMap<u32, u32> = HashMap::new();
             let mut n_kept = 0;
             for fr in &frames {
                 let t1: Vec<Tracklet> = fr.lidar.iter().enumerate().filter(|(_, l)| l.0)
                     .map(|(k, &(_, x, active, c))| track(k as u32 + 1, x, c, active as u32)).collect();
                 let t2: Vec<CameraBox> = fr.camera.iter().enumerate().filter(|(_, c)| c.0)
                     .map(|(k, &(_, x, s))| cam(k as u64 + 1, x, s)).collect();
-                let out = f.step(&t1, &vec![""; t1.len()], &t2, 1, None);
+                let mut trace = FusionTrace::default();
+                let out = f.step(&t1, &vec![""; t1.len()], &t2, 1, Some(&mut trace));
                 let mut seen = std::collections::HashSet::new();
                 for b in &out {
                     proptest::prop_assert!(seen.insert(b.id), "ID {} twice", b.id);
                 }
+                // IDs a LIDAR tracklet last written with them takes back in this frame.
                 let lidar_again: std::collections::HashSet<u32> = out.iter()
                     .filter_map(|b| match b.origin {
-                        Origin::Lidar { track } | Origin::Fused { track, .. } => prev_l.get(&track).copied(),
+                        Origin::Lidar { track } | Origin::Fused { track, .. } => {
+                            last_l.get(&track).copied().filter(|&id| id == b.id)
+                        }
                         Origin::Camera { .. } => None,
                     })
                     .collect();
+                let stand_ins: HashMap<u64, u32> = trace.renumbered.iter()
+                    .filter(|r| r.stand_in)
+                    .filter_map(|r| match r.moved { Origin::Camera { camera } => Some((camera, r.fresh)), _ => None })
+                    .collect();
+                // A renumbering takes an ID from a LIDAR tracklet last written with it only for a
+                // LIDAR tracklet written with it in the previous frame, or last written with it too
+                // (then the first in output order keeps it).
+                for r in &trace.renumbered {
+                    if let Some(t) = sources(r.moved).0.filter(|t| last_l.get(t) == Some(&r.id)) {
+                        let keeper = sources(r.keeper).0;
+                        proptest::prop_assert!(
+                            keeper.is_some_and(|k| last_l.get(&k) == Some(&r.id))
+                                && (r.because != Kept::LidarWrittenBefore || prev_l.get(&t) != Some(&r.id)),
+                            "L{} lost F{} to {}", t, r.id, r.keeper
+                        );
+                    }
+                }
                 for b in &out {
-                    match b.origin {
-                        Origin::Lidar { track } | Origin::Fused { track, .. } if prev_l.contains_key(&track) => {
-                            proptest::prop_assert_eq!(b.id, prev_l[&track], "L{} changed ID", track);
-                            n_kept += 1;
-                        }
-                        Origin::Camera { camera } if prev_alone.contains_key(&camera) => {
-                            proptest::prop_assert_eq!(b.id, prev_alone[&camera], "C{} alone changed ID", camera);
-                        }
-                        Origin::Fused { camera, .. } | Origin::Camera { camera } => {
-                            if let Some(&id) = prev_c.get(&camera).filter(|id| !lidar_again.contains(id)) {
-                                proptest::prop_assert_eq!(b.id, id, "C{} lost its written ID", camera);
+                    let (track, camera) = sources(b.origin);
+                    if let Some(&id) = track.and_then(|t| prev_l.get(&t)) {
+                        proptest::prop_assert_eq!(b.id, id, "L{:?} changed ID", track);
+                        n_kept += 1;
+                        continue;
+                    }
+                    let Some(c) = camera else { continue };
+                    let written = if track.is_none() { prev_alone.get(&c) } else { prev_c.get(&c) };
+                    if let Some(&id) = written {
+                        if lidar_again.contains(&id) {
+                            if track.is_none() {
+                                proptest::prop_assert_eq!(stand_ins.get(&c), Some(&b.id), "C{} not a stand-in", c);
                             }
+                        } else {
+                            proptest::prop_assert_eq!(b.id, id, "C{} lost its written ID", c);
                         }
-                        Origin::Lidar { .. } => {}
                     }
                 }
                 prev_l.clear();
                 prev_c.clear();
                 prev_alone.clear();
                 for b in &out {
-                    match b.origin {
-                        Origin::Fused { track, camera } => {
-                            prev_l.insert(track, b.id);
-                            prev_c.insert(camera, b.id);
-                        }
-                        Origin::Lidar { track } => {
-                            prev_l.insert(track, b.id);
-                        }
-                        Origin::Camera { camera } => {
-                            prev_c.insert(camera, b.id);
-                            prev_alone.insert(camera, b.id);
+                    let (track, camera) = sources(b.origin);
+                    if let Some(t) = track {
+                        prev_l.insert(t, b.id);
+                        last_l.insert(t, b.id);
+                    }
+                    // A stand-in ID is the camera tracklet's for one frame only.
+                    if let Some(c) = camera.filter(|c| stand_ins.get(c) != Some(&b.id)) {
+                        prev_c.insert(c, b.id);
+                        if track.is_none() {
+                            prev_alone.insert(c, b.id);
                         }
                     }
                 }
