@@ -332,6 +332,12 @@ pub fn read_seqmap(path: &Path) -> Result<Vec<(String, u32)>> {
     parse_seqmap(path, &super::read::read_text(path)?)
 }
 
+/// A sequence name becomes a file name (`<seq>.txt` in four folders, and in the results folder):
+/// no path separators, no `..`.
+fn is_sequence_name(s: &str) -> bool {
+    !s.is_empty() && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+}
+
 /// Parses the text of a sequence map; `path` names it in errors.
 pub fn parse_seqmap(path: &Path, text: &str) -> Result<Vec<(String, u32)>> {
     let mut out = Vec::new();
@@ -347,6 +353,10 @@ pub fn parse_seqmap(path: &Path, text: &str) -> Result<Vec<(String, u32)>> {
                 "columns",
                 "expected `<seq> empty <first> <last>`",
             ));
+        }
+        if !is_sequence_name(c[0]) {
+            let msg = format!("{:?} is not a sequence name (letters, digits, `_`, `-`)", c[0]);
+            return Err(Error::field(path, format!("line {}", k + 1), "seq", msg));
         }
         let first = frame_number(path, k + 1, c[2], Integers::Strict)?;
         let last = frame_number(path, k + 1, c[3], Integers::Strict)?;
@@ -493,7 +503,14 @@ impl KittiRoot {
                 all.into_iter().filter(|s| !val.contains(s)).collect()
             }
             "all" => all,
-            list => list.split(',').map(|s| s.trim().to_string()).collect(),
+            list => {
+                let seqs: Vec<String> = list.split(',').map(|s| s.trim().to_string()).collect();
+                if let Some(bad) = seqs.iter().find(|s| !is_sequence_name(s)) {
+                    let msg = format!("split {list:?}: {bad:?} is not a sequence name (letters, digits, `_`, `-`)");
+                    return Err(Error::file(&self.root, msg));
+                }
+                seqs
+            }
         })
     }
 
@@ -655,6 +672,21 @@ pub fn ground_truth(root: &KittiRoot, frames: &[Frame]) -> Result<super::nuscene
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sequence_names_cannot_leave_their_folders() {
+        let root = KittiRoot::new("/data/kitti", "pointrcnn");
+        assert_eq!(root.sequences("0001, 0006").unwrap(), vec!["0001", "0006"]);
+        for bad in ["0001,../x", "a/b", "0001,", ".."] {
+            let e = root.sequences(bad).unwrap_err().to_string();
+            assert!(e.starts_with("/data/kitti: split") && e.contains("is not a sequence name"), "{bad}: {e}");
+        }
+        let e = parse_seqmap(Path::new("s.seqmap"), "0001 empty 000000 000010\n../0002 empty 0 5\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "s.seqmap: line 2, field `seq`: \"../0002\" is not a sequence name (letters, digits, `_`, `-`)"
+        );
+    }
 
     #[test]
     fn camera_boxes_round_trip_through_the_tracker_frame() {
