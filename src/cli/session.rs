@@ -137,7 +137,14 @@ pub struct Session {
 impl Session {
     pub fn load(input: &InputArgs, crop: &CropArgs) -> Result<Session> {
         let spec = input.spec()?;
-        let mut frames = input.load()?.frames;
+        // The detections and the annotations are the two big files (0.5 and 0.75 GB on the
+        // 150-scene benchmark set): parsed side by side.
+        let gt_tables = match &spec.frames {
+            FrameSource::NuScenes { dataroot, version, split } if !crop.no_gt => Some((dataroot, version, split)),
+            _ => None,
+        };
+        let (loaded, mut nuscenes_gt) = rayon::join(|| input.load(), || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
+        let mut frames = loaded?.frames;
         // Scene selection: keep whole scenes (tracking needs them from the start).
         let ranges = scene_ranges(&frames);
         let names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
@@ -189,12 +196,11 @@ impl Session {
                     gt = Some(g);
                 }
             }
-            FrameSource::NuScenes { dataroot, version, split } => {
+            FrameSource::NuScenes { dataroot, version, .. } => {
                 let t = dataroot.join(version);
                 inputs.extend(["scene", "sample", "sample_annotation"].map(|n| t.join(format!("{n}.json"))));
-                if !crop.no_gt {
-                    let mut g = load_gt(dataroot, version, split)
-                        .context("loading ground truth (pass --no-gt to go without)")?;
+                if let Some(g) = nuscenes_gt.take() {
+                    let mut g = g.context("loading ground truth (pass --no-gt to go without)")?;
                     let keep: HashSet<&str> = scene_names.iter().map(|s| s.as_str()).collect();
                     g.samples.retain(|s| keep.contains(s.scene.as_str()));
                     let pos: std::collections::HashMap<&str, usize> =
