@@ -5,6 +5,7 @@
 
 pub mod blueprint;
 pub mod diff;
+pub mod fields;
 pub mod frames;
 pub mod layout;
 pub mod run;

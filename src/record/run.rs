@@ -5,12 +5,12 @@
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 
-use rerun::components::{Scalar, Text};
 use rerun::{
-    Arrows3D, AsComponents, Boxes3D, Color, DynamicArchetype, FillMode, LineStrips3D, Points3D, RecordingStream,
-    Rgba32, Scalars, SeriesLines, SeriesPoints, TextLog, TextLogLevel, TimeColumn,
+    Arrows3D, AsComponents, Boxes3D, Color, FillMode, LineStrips3D, Points3D, RecordingStream, Rgba32, Scalars,
+    SeriesLines, SeriesPoints, TextLog, TextLogLevel, TimeColumn,
 };
 
+use super::fields::{put, texts, Fields, Labelled, TextColumn};
 use super::layout::{class_color, class_id, id_color, inactive_color, palette, score_color, Paths};
 use crate::data::nuscenes::GtSample;
 use crate::detections::{Class, Frame};
@@ -197,6 +197,11 @@ fn state_text(k: &StepKind) -> &'static str {
     }
 }
 
+/// The first six characters of a token (GT instances are 32 hex digits), for labels.
+fn short(token: &str) -> &str {
+    token.char_indices().nth(6).map_or(token, |(i, _)| &token[..i])
+}
+
 /// The tracker id a failure event names, as a number (the tracker's own output).
 fn pred_id(e: &FrameEvent) -> Option<u32> {
     e.pred.as_ref().and_then(|p| p.0.parse().ok())
@@ -231,29 +236,29 @@ pub fn failure_text(e: &FrameEvent, threshold: Option<f64>) -> String {
 /// The fields of tracklet steps, one value per instance, for the selection panel. Numbers as
 /// scalars (cheap to write: a recording holds millions of instances), the id and the state as
 /// text; the class is the instance's class id (the annotation context names it).
-fn tracklet_fields(steps: &[&TrackletStep], misses: &HashMap<u32, u32>) -> DynamicArchetype {
-    let num = |f: &dyn Fn(&TrackletStep) -> f64| steps.iter().map(|s| Scalar::from(f(s))).collect::<Vec<_>>();
-    DynamicArchetype::new("cbmot.Tracklet")
-        .with_component::<Text>("id", steps.iter().map(|s| Text::from(format!("T{}", s.id))))
-        .with_component::<Scalar>("c", num(&|s| s.c_new))
-        .with_component::<Scalar>("c_hat", num(&|s| s.c_hat.unwrap_or(f64::NAN)))
-        .with_component::<Scalar>("s", num(&|s| s.s.unwrap_or(f64::NAN)))
-        .with_component::<Scalar>("age", num(&|s| s.age as f64))
-        .with_component::<Scalar>("hits", num(&|s| s.hits as f64))
-        .with_component::<Scalar>("misses", num(&|s| misses.get(&s.id).copied().unwrap_or(0) as f64))
-        .with_component::<Scalar>("active_counter", num(&|s| s.active_after as f64))
-        .with_component::<Scalar>("active", num(&|s| if s.output { 1.0 } else { 0.0 }))
-        .with_component::<Text>("state", steps.iter().map(|s| Text::from(state_text(&s.kind))))
-        .with_component::<Scalar>(
+fn tracklet_fields(steps: &[&TrackletStep], misses: &HashMap<u32, u32>) -> Fields {
+    let num = |f: fn(&TrackletStep) -> f64| steps.iter().map(move |s| f(s));
+    Fields::new("cbmot.Tracklet")
+        .texts("id", texts!(steps, |s| "T{}", s.id))
+        .scalars("c", num(|s| s.c_new))
+        .scalars("c_hat", num(|s| s.c_hat.unwrap_or(f64::NAN)))
+        .scalars("s", num(|s| s.s.unwrap_or(f64::NAN)))
+        .scalars("age", num(|s| s.age as f64))
+        .scalars("hits", num(|s| s.hits as f64))
+        .scalars("misses", steps.iter().map(|s| misses.get(&s.id).copied().unwrap_or(0) as f64))
+        .scalars("active_counter", num(|s| s.active_after as f64))
+        .scalars("active", num(|s| if s.output { 1.0 } else { 0.0 }))
+        .texts("state", TextColumn::of(steps, |t, s| t.push_str(state_text(&s.kind))))
+        .scalars(
             "matched_detection",
-            num(&|s| match s.kind {
+            num(|s| match s.kind {
                 StepKind::Matched { det, .. } | StepKind::Born { det, .. } => det as f64,
                 _ => f64::NAN,
             }),
         )
-        .with_component::<Scalar>(
+        .scalars(
             "cost",
-            num(&|s| match s.kind {
+            num(|s| match s.kind {
                 StepKind::Matched { cost, .. } => cost,
                 _ => f64::NAN,
             }),
@@ -439,15 +444,15 @@ impl RunRecorder {
         .with_quaternions(dets.iter().map(|d| quat(d.geom.rotation)))
         .with_colors(dets.iter().map(|d| Color::from(score_color(d.score))))
         .with_class_ids(dets.iter().map(|d| class_id(d.class)))
-        .with_labels(dets.iter().map(|d| format!("{} s={:.2}", d.class, d.score)))
+        .labelled(texts!(dets, |d| "{} s={:.2}", d.class, d.score))
         .with_show_labels(false)
         .with_radii([0.03])
         .with_fill_mode(FillMode::MajorWireframe);
-        let fields = DynamicArchetype::new("cbmot.Detection")
-            .with_component::<Scalar>("index", (0..dets.len()).map(|i| Scalar::from(i as f64)))
-            .with_component::<Scalar>("s", dets.iter().map(|d| Scalar::from(d.score)))
-            .with_component::<Scalar>("taken_by", taken.iter().map(|t| Scalar::from(t.0)))
-            .with_component::<Scalar>("cost", taken.iter().map(|t| Scalar::from(t.1)));
+        let fields = Fields::new("cbmot.Detection")
+            .scalars("index", (0..dets.len()).map(|i| i as f64))
+            .scalars("s", dets.iter().map(|d| d.score))
+            .scalars("taken_by", taken.iter().map(|t| t.0))
+            .scalars("cost", taken.iter().map(|t| t.1));
         log_with(rec, self.paths.world_item("detections"), &geometry, &fields)
     }
 
@@ -481,7 +486,7 @@ impl RunRecorder {
         )
         .with_quaternions(out.iter().map(|b| quat(b.geom.rotation)))
         .with_colors(out.iter().map(|b| Color::from(color(b))))
-        .with_labels(out.iter().map(|b| format!("T{} c={:.2}", b.id, b.score)))
+        .labelled(texts!(&out, |b| "T{} c={:.2}", b.id, b.score))
         .with_show_labels(true)
         .with_class_ids(out.iter().map(|b| class_id(b.class)))
         .with_fill_mode(FillMode::Solid);
@@ -498,7 +503,7 @@ impl RunRecorder {
         )
         .with_quaternions(inactive.iter().map(|s| quat(yaw_quat(s.yaw))))
         .with_colors(inactive.iter().map(|s| Color::from(inactive_color(si, s.id))))
-        .with_labels(inactive.iter().map(|s| format!("T{} c={:.2} inactive", s.id, s.c_new)))
+        .labelled(texts!(&inactive, |s| "T{} c={:.2} inactive", s.id, s.c_new))
         .with_show_labels(false)
         .with_radii([0.02])
         .with_fill_mode(FillMode::MajorWireframe);
@@ -511,16 +516,13 @@ impl RunRecorder {
         let predicted: Vec<_> = v.trace.tracklets.iter().filter_map(|s| s.predicted.map(|q| (s, q))).collect();
         let geometry = Points3D::new(predicted.iter().map(|(s, q)| rel([q[0], q[1], s.center[2]], o)))
             .with_colors(predicted.iter().map(|(s, _)| Color::from(id_color(si, s.id))))
-            .with_labels(predicted.iter().map(|(s, _)| format!("T{} predicted", s.id)))
+            .labelled(texts!(&predicted, |(s, _)| "T{} predicted", s.id))
             .with_show_labels(false)
             .with_radii([0.15]);
         // The tracklet's box carries its whole state; the prediction names it.
-        let fields = DynamicArchetype::new("cbmot.Prediction")
-            .with_component::<Scalar>("tracklet", predicted.iter().map(|(s, _)| Scalar::from(s.id as f64)))
-            .with_component::<Scalar>(
-                "c_prev",
-                predicted.iter().map(|(s, _)| Scalar::from(s.c_prev.unwrap_or(f64::NAN))),
-            );
+        let fields = Fields::new("cbmot.Prediction")
+            .scalars("tracklet", predicted.iter().map(|(s, _)| s.id as f64))
+            .scalars("c_prev", predicted.iter().map(|(s, _)| s.c_prev.unwrap_or(f64::NAN)));
         log_with(rec, self.paths.world_item("predicted"), &geometry, &fields)
     }
 
@@ -552,30 +554,31 @@ impl RunRecorder {
             let q = s.predicted.unwrap_or([s.center[0], s.center[1]]);
             vec![rel(dets[*det].geom.translation, o), rel([q[0], q[1], dets[*det].geom.translation[2]], o)]
         }))
-        .with_labels(matches.iter().map(|(s, _, cost)| format!("T{} {:.2}", s.id, cost)))
+        .labelled(texts!(&matches, |(s, _, cost)| "T{} {:.2}", s.id, cost))
         .with_show_labels(false)
         .with_colors([Color::from(palette::MATCH)])
         .with_radii([0.05]);
-        let fields = DynamicArchetype::new("cbmot.Match")
-            .with_component::<Scalar>("tracklet", matches.iter().map(|(s, _, _)| Scalar::from(s.id as f64)))
-            .with_component::<Scalar>("detection", matches.iter().map(|(_, d, _)| Scalar::from(*d as f64)))
-            .with_component::<Scalar>("cost", matches.iter().map(|(_, _, c)| Scalar::from(*c)))
-            .with_component::<Scalar>("s", matches.iter().map(|(s, _, _)| Scalar::from(s.s.unwrap_or(f64::NAN))));
+        let fields = Fields::new("cbmot.Match")
+            .scalars("tracklet", matches.iter().map(|(s, _, _)| s.id as f64))
+            .scalars("detection", matches.iter().map(|(_, d, _)| *d as f64))
+            .scalars("cost", matches.iter().map(|(_, _, c)| *c))
+            .scalars("s", matches.iter().map(|(s, _, _)| s.s.unwrap_or(f64::NAN)));
         log_with(rec, self.paths.world_item("matches"), &geometry, &fields)
     }
 
     fn log_births(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let births: Vec<&TrackletStep> = v.trace.births().collect();
         let geometry = Points3D::new(births.iter().map(|s| rel(s.center, self.origin)))
-            .with_labels(births.iter().map(|s| format!("T{} born", s.id)))
+            .labelled(texts!(&births, |s| "T{} born", s.id))
             .with_show_labels(false)
             .with_colors([Color::from(palette::BIRTH)])
             .with_radii([0.35]);
-        let reason = births.iter().map(|s| match s.kind {
-            StepKind::Born { reason, .. } => Text::from(birth_text(reason)),
-            _ => Text::from(""),
+        let reason = TextColumn::of(&births, |t, s| {
+            if let StepKind::Born { reason, .. } = s.kind {
+                t.push_str(birth_text(reason));
+            }
         });
-        let fields = tracklet_fields(&births, &self.misses).with_component::<Text>("birth", reason);
+        let fields = tracklet_fields(&births, &self.misses).texts("birth", reason);
         log_with(rec, self.paths.world_item("births"), &geometry, &fields)
     }
 
@@ -586,12 +589,12 @@ impl RunRecorder {
             _ => "",
         };
         let geometry = Points3D::new(deaths.iter().map(|s| rel(s.center, self.origin)))
-            .with_labels(deaths.iter().map(|s| format!("T{} died: {}", s.id, reason(s))))
+            .labelled(texts!(&deaths, |s| "T{} died: {}", s.id, reason(s)))
             .with_show_labels(false)
             .with_colors([Color::from(palette::DEATH)])
             .with_radii([0.35]);
         let fields = tracklet_fields(&deaths, &self.misses)
-            .with_component::<Text>("death", deaths.iter().map(|s| Text::from(reason(s))));
+            .texts("death", TextColumn::of(&deaths, |t, s| t.push_str(reason(s))));
         log_with(rec, self.paths.world_item("deaths"), &geometry, &fields)
     }
 
@@ -608,19 +611,18 @@ impl RunRecorder {
 
     fn log_gt(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let Some(gt) = v.gt else { return Ok(()) };
-        let short = |s: &str| s[..s.len().min(6)].to_string();
         let geometry = Boxes3D::from_centers_and_half_sizes(
             gt.boxes.iter().map(|b| rel(b.translation, self.origin)),
             gt.boxes.iter().map(|b| half(b.size)),
         )
         .with_quaternions(gt.boxes.iter().map(|b| quat(b.rotation)))
-        .with_labels(gt.boxes.iter().map(|b| format!("GT {} {}", b.class, short(&b.instance))))
+        .labelled(texts!(&gt.boxes, |b| "GT {} {}", b.class, short(&b.instance)))
         .with_show_labels(false)
         .with_colors([Color::from(palette::GT)])
         .with_radii([0.015])
         .with_fill_mode(FillMode::MajorWireframe);
-        let fields = DynamicArchetype::new("cbmot.GroundTruth")
-            .with_component::<Text>("instance", gt.boxes.iter().map(|b| Text::from(b.instance.as_str())));
+        let fields = Fields::new("cbmot.GroundTruth")
+            .texts("instance", TextColumn::of(&gt.boxes, |t, b| t.push_str(&b.instance)));
         log_with(rec, self.paths.world_item("gt"), &geometry, &fields)
     }
 
@@ -640,7 +642,7 @@ impl RunRecorder {
             self.paths.world_item("focus/trails"),
             &LineStrips3D::new(self.trails.values().map(|t| t.iter().map(|&p| rel(p, o)).collect::<Vec<_>>()))
                 .with_colors(ids.iter().map(|&id| Color::from(id_color(si, id))))
-                .with_labels(ids.iter().map(|id| format!("T{id} trail")))
+                .labelled(texts!(&ids, |id| "T{id} trail"))
                 .with_radii([0.08]),
         )
     }
@@ -660,37 +662,36 @@ impl RunRecorder {
                 let p = if kind == FailureKind::Fp { e.pred.as_ref() } else { e.gt.as_ref().or(e.pred.as_ref()) };
                 p.map_or([0.0, 0.0], |x| x.1)
             };
-            let short = |s: &str| s[..s.len().min(6)].to_string();
-            let label = |e: &FrameEvent| match kind {
-                FailureKind::Fp => format!("FP T{}", e.pred.as_ref().map_or("?", |x| x.0.as_str())),
-                FailureKind::Fn => format!("FN {} {}", e.class, e.gt.as_ref().map_or(String::new(), |x| short(&x.0))),
-                _ => format!(
-                    "IDS T{} → T{}",
-                    e.previous_pred.as_deref().unwrap_or("?"),
-                    e.pred.as_ref().map_or("?", |x| x.0.as_str())
-                ),
-            };
+            fn pred(e: &FrameEvent) -> &str {
+                e.pred.as_ref().map_or("?", |x| x.0.as_str())
+            }
+            let label = TextColumn::of(&sel, |t, e| match kind {
+                FailureKind::Fp => put(t, format_args!("FP T{}", pred(e))),
+                FailureKind::Fn => put(t, format_args!("FN {} {}", e.class, e.gt.as_ref().map_or("", |x| short(&x.0)))),
+                _ => put(t, format_args!("IDS T{} → T{}", e.previous_pred.as_deref().unwrap_or("?"), pred(e))),
+            });
             let geometry = Points3D::new(sel.iter().map(|e| rel([pos(e)[0], pos(e)[1], 2.0], o)))
-                .with_labels(sel.iter().map(|e| label(e)))
+                .labelled(label)
                 .with_show_labels(kind == FailureKind::IdSwitch)
                 .with_colors([Color::from(color)])
                 .with_radii([0.45]);
-            let th = |e: &FrameEvent| self.threshold(e.class).unwrap_or(f64::NAN);
-            let fields = DynamicArchetype::new("cbmot.Failure")
-                .with_component::<Text>("kind", sel.iter().map(|_| Text::from(name)))
-                .with_component::<Text>("class", sel.iter().map(|e| Text::from(e.class.to_string())))
-                .with_component::<Text>("gt_id", sel.iter().map(|e| Text::from(e.gt.as_ref().map_or("none", |g| &g.0))))
-                .with_component::<Text>(
-                    "tracker_ids",
-                    sel.iter().map(|e| {
-                        let now = e.pred.as_ref().map(|p| format!("T{}", p.0));
-                        let was = e.previous_pred.as_ref().map(|p| format!("T{p} → "));
-                        Text::from(format!("{}{}", was.unwrap_or_default(), now.unwrap_or_else(|| "none".into())))
-                    }),
-                )
-                .with_component::<Scalar>("distance", sel.iter().map(|e| Scalar::from(e.distance.unwrap_or(f64::NAN))))
-                .with_component::<Scalar>("score", sel.iter().map(|e| Scalar::from(e.score.unwrap_or(f64::NAN))))
-                .with_component::<Scalar>("threshold", sel.iter().map(|e| Scalar::from(th(e))));
+            let tracker_ids = TextColumn::of(&sel, |t, e| {
+                if let Some(p) = &e.previous_pred {
+                    put(t, format_args!("T{p} → "));
+                }
+                match &e.pred {
+                    Some(p) => put(t, format_args!("T{}", p.0)),
+                    None => t.push_str("none"),
+                }
+            });
+            let fields = Fields::new("cbmot.Failure")
+                .texts("kind", TextColumn::repeat(name, sel.len()))
+                .texts("class", texts!(&sel, |e| "{}", e.class))
+                .texts("gt_id", TextColumn::of(&sel, |t, e| t.push_str(e.gt.as_ref().map_or("none", |g| &g.0))))
+                .texts("tracker_ids", tracker_ids)
+                .scalars("distance", sel.iter().map(|e| e.distance.unwrap_or(f64::NAN)))
+                .scalars("score", sel.iter().map(|e| e.score.unwrap_or(f64::NAN)))
+                .scalars("threshold", sel.iter().map(|e| self.threshold(e.class).unwrap_or(f64::NAN)));
             log_with(rec, self.paths.world_item(&format!("eval/{name}")), &geometry, &fields)?;
             counts.push((name, sel.len() as f64));
         }
@@ -851,22 +852,28 @@ impl RunRecorder {
             lidar.iter().map(|i| half(i.geom.size)),
         )
         .with_quaternions(lidar.iter().map(|i| quat(i.geom.rotation)))
-        .with_labels(lidar.iter().map(|i| format!("{} fs={:.2}", name(i), i.score)))
+        .labelled(texts!(&lidar, |i| "{} fs={:.2}", name(i), i.score))
         .with_show_labels(false)
         .with_colors([Color::from(palette::LIDAR)])
         .with_radii([0.03])
         .with_fill_mode(FillMode::MajorWireframe);
-        let fields = DynamicArchetype::new("cbmot.FusionItem")
-            .with_component::<Text>("source", lidar.iter().map(|i| Text::from(name(i))))
-            .with_component::<Text>("class", lidar.iter().map(|i| Text::from(i.class.to_string())))
-            .with_component::<Scalar>("fused_score", lidar.iter().map(|i| Scalar::from(i.score)))
-            .with_component::<Text>(
+        let fields = Fields::new("cbmot.FusionItem")
+            .texts("source", texts!(&lidar, |i| "{}", name(i)))
+            .texts("class", texts!(&lidar, |i| "{}", i.class))
+            .scalars("fused_score", lidar.iter().map(|i| i.score))
+            .texts(
                 "common_id",
-                lidar.iter().map(|i| Text::from(i.id.map_or("none".into(), |x| format!("F{x}")))),
+                TextColumn::of(&lidar, |t, i| match i.id {
+                    Some(x) => put(t, format_args!("F{x}")),
+                    None => t.push_str("none"),
+                }),
             )
-            .with_component::<Text>(
+            .texts(
                 "dropped",
-                lidar.iter().map(|i| Text::from(i.dropped.map_or("no".to_string(), |d| format!("{d:?}")))),
+                TextColumn::of(&lidar, |t, i| match i.dropped {
+                    Some(d) => put(t, format_args!("{d:?}")),
+                    None => t.push_str("no"),
+                }),
             );
         log_with(rec, self.paths.world_item("fusion/lidar"), &geometry, &fields)
     }
@@ -878,15 +885,15 @@ impl RunRecorder {
             fv.cams.iter().map(|c| half(c.geom.size)),
         )
         .with_quaternions(fv.cams.iter().map(|c| quat(c.geom.rotation)))
-        .with_labels(fv.cams.iter().map(|c| format!("C{} s={:.2}", c.id, c.score)))
+        .labelled(texts!(fv.cams, |c| "C{} s={:.2}", c.id, c.score))
         .with_show_labels(false)
         .with_colors([Color::from(palette::CAMERA)])
         .with_radii([0.03])
         .with_fill_mode(FillMode::MajorWireframe);
-        let fields = DynamicArchetype::new("cbmot.CameraTracklet")
-            .with_component::<Text>("id", fv.cams.iter().map(|c| Text::from(format!("C{}", c.id))))
-            .with_component::<Text>("class", fv.cams.iter().map(|c| Text::from(c.class.to_string())))
-            .with_component::<Scalar>("s", fv.cams.iter().map(|c| Scalar::from(c.score)));
+        let fields = Fields::new("cbmot.CameraTracklet")
+            .texts("id", texts!(fv.cams, |c| "C{}", c.id))
+            .texts("class", texts!(fv.cams, |c| "{}", c.class))
+            .scalars("s", fv.cams.iter().map(|c| c.score));
         log_with(rec, self.paths.world_item("fusion/camera"), &geometry, &fields)
     }
 
@@ -896,17 +903,15 @@ impl RunRecorder {
             LineStrips3D::new(pairs.iter().map(|q| {
                 vec![rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]
             }))
-            .with_labels(
-                pairs.iter().map(|q| format!("L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate)),
-            )
+            .labelled(texts!(pairs, |q| "L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate))
             .with_show_labels(false)
             .with_colors([Color::from(palette::PAIR)])
             .with_radii([0.06]);
-        let fields = DynamicArchetype::new("cbmot.CrossModalPair")
-            .with_component::<Text>("lidar", pairs.iter().map(|q| Text::from(format!("L{}", q.track))))
-            .with_component::<Text>("camera", pairs.iter().map(|q| Text::from(format!("C{}", q.camera))))
-            .with_component::<Scalar>("distance", pairs.iter().map(|q| Scalar::from(q.distance)))
-            .with_component::<Scalar>("gate", pairs.iter().map(|q| Scalar::from(q.gate)));
+        let fields = Fields::new("cbmot.CrossModalPair")
+            .texts("lidar", texts!(pairs, |q| "L{}", q.track))
+            .texts("camera", texts!(pairs, |q| "C{}", q.camera))
+            .scalars("distance", pairs.iter().map(|q| q.distance))
+            .scalars("gate", pairs.iter().map(|q| q.gate));
         log_with(rec, self.paths.world_item("fusion/pairs"), &geometry, &fields)
     }
 
@@ -923,15 +928,15 @@ impl RunRecorder {
         )
         .with_quaternions(fv.fused.iter().map(|b| quat(b.geom.rotation)))
         .with_colors(fv.fused.iter().map(|b| Color::from(id_color(si, b.id))))
-        .with_labels(fv.fused.iter().map(|b| format!("F{} {} fs={:.2}", b.id, from(b), b.score)))
+        .labelled(texts!(fv.fused, |b| "F{} {} fs={:.2}", b.id, from(b), b.score))
         .with_show_labels(true)
         .with_class_ids(fv.fused.iter().map(|b| class_id(b.class)))
         .with_fill_mode(FillMode::Solid);
-        let fields = DynamicArchetype::new("cbmot.FusedBox")
-            .with_component::<Text>("id", fv.fused.iter().map(|b| Text::from(format!("F{}", b.id))))
-            .with_component::<Text>("class", fv.fused.iter().map(|b| Text::from(b.class.to_string())))
-            .with_component::<Text>("from", fv.fused.iter().map(|b| Text::from(b.origin.to_string())))
-            .with_component::<Scalar>("fused_score", fv.fused.iter().map(|b| Scalar::from(b.score)));
+        let fields = Fields::new("cbmot.FusedBox")
+            .texts("id", texts!(fv.fused, |b| "F{}", b.id))
+            .texts("class", texts!(fv.fused, |b| "{}", b.class))
+            .texts("from", texts!(fv.fused, |b| "{}", b.origin))
+            .scalars("fused_score", fv.fused.iter().map(|b| b.score));
         log_with(rec, self.paths.world_item("fusion/fused"), &geometry, &fields)
     }
 
