@@ -8,10 +8,14 @@
 use std::fmt::Write as _;
 use std::sync::Arc;
 
-use rerun::external::arrow::array::{ArrayRef, Float64Array, StringArray};
+use rerun::external::arrow::array::{
+    Array, ArrayRef, FixedSizeListArray, Float32Array, Float64Array, ListArray, StringArray, UInt16Array, UInt32Array,
+};
 use rerun::external::arrow::buffer::{Buffer, OffsetBuffer, ScalarBuffer};
+use rerun::external::arrow::datatypes::{DataType, Field};
 use rerun::{
-    ArchetypeName, AsComponents, Component, ComponentDescriptor, ComponentIdentifier, SerializedComponentBatch,
+    ArchetypeName, Arrows3D, AsComponents, Boxes3D, Component, ComponentDescriptor, ComponentIdentifier, LineStrips3D,
+    Points3D, Rgba32, SerializedComponentBatch,
 };
 
 /// Text values written one after another into one buffer.
@@ -31,6 +35,12 @@ impl TextColumn {
             col.ends.push(col.buf.len());
         }
         col
+    }
+
+    /// Appends one value.
+    pub fn push(&mut self, text: &str) {
+        self.buf.push_str(text);
+        self.ends.push(self.buf.len());
     }
 
     /// The same text `n` times.
@@ -71,6 +81,93 @@ pub fn batch(column: TextColumn, descriptor: ComponentDescriptor) -> Option<Seri
     column.array().map(|a| SerializedComponentBatch::new(a, descriptor))
 }
 
+/// Float32 tuples (positions, half sizes, vectors, quaternions as xyzw) as the SDK writes them:
+/// `FixedSizeList<Float32 "item", N>` without nulls.
+pub fn f32_tuples<const N: usize>(items: impl IntoIterator<Item = [f32; N]>) -> ArrayRef {
+    let flat: Vec<f32> = items.into_iter().flatten().collect();
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    Arc::new(FixedSizeListArray::new(item, N as i32, Arc::new(Float32Array::from(flat)), None))
+}
+
+/// Two-point line strips (`LineStrip3D`: `List<FixedSizeList<Float32, 3>>`).
+fn segments(items: impl IntoIterator<Item = [[f32; 3]; 2]>) -> ArrayRef {
+    let points = f32_tuples(items.into_iter().flatten());
+    let n = points.len() / 2;
+    let offsets = OffsetBuffer::new(ScalarBuffer::from((0..=n).map(|i| (2 * i) as i32).collect::<Vec<_>>()));
+    let item = Arc::new(Field::new("item", points.data_type().clone(), false));
+    Arc::new(ListArray::new(item, offsets, points, None))
+}
+
+fn column(array: ArrayRef, descriptor: ComponentDescriptor) -> Option<SerializedComponentBatch> {
+    Some(SerializedComponentBatch::new(array, descriptor))
+}
+
+/// `Boxes3D::from_centers_and_half_sizes(centers, half_sizes).with_quaternions(quaternions)`.
+pub fn boxes(
+    centers: impl IntoIterator<Item = [f32; 3]>,
+    half_sizes: impl IntoIterator<Item = [f32; 3]>,
+    quaternions: impl IntoIterator<Item = [f32; 4]>,
+) -> Boxes3D {
+    let mut b = Boxes3D::update_fields();
+    b.half_sizes = column(f32_tuples(half_sizes), Boxes3D::descriptor_half_sizes());
+    b.centers = column(f32_tuples(centers), Boxes3D::descriptor_centers());
+    b.quaternions = column(f32_tuples(quaternions), Boxes3D::descriptor_quaternions());
+    b
+}
+
+/// `Points3D::new(positions)`.
+pub fn points(positions: impl IntoIterator<Item = [f32; 3]>) -> Points3D {
+    let mut p = Points3D::update_fields();
+    p.positions = column(f32_tuples(positions), Points3D::descriptor_positions());
+    p
+}
+
+/// `Arrows3D::from_vectors(vectors).with_origins(origins)`.
+pub fn arrows(vectors: impl IntoIterator<Item = [f32; 3]>, origins: impl IntoIterator<Item = [f32; 3]>) -> Arrows3D {
+    let mut a = Arrows3D::update_fields();
+    a.vectors = column(f32_tuples(vectors), Arrows3D::descriptor_vectors());
+    a.origins = column(f32_tuples(origins), Arrows3D::descriptor_origins());
+    a
+}
+
+/// `LineStrips3D::new(…)` of two-point strips.
+pub fn lines(ends: impl IntoIterator<Item = [[f32; 3]; 2]>) -> LineStrips3D {
+    let mut l = LineStrips3D::update_fields();
+    l.strips = column(segments(ends), LineStrips3D::descriptor_strips());
+    l
+}
+
+/// Per-instance colours (`Color`: `UInt32`), for the archetypes that carry them.
+pub trait Colored: Sized {
+    fn colored(self, colors: impl IntoIterator<Item = Rgba32>) -> Self;
+}
+
+macro_rules! colored {
+    ($($t:ty),*) => {$(
+        impl Colored for $t {
+            fn colored(mut self, colors: impl IntoIterator<Item = Rgba32>) -> Self {
+                let a: ArrayRef = Arc::new(UInt32Array::from_iter_values(colors.into_iter().map(|c| c.0)));
+                self.colors = column(a, <$t>::descriptor_colors());
+                self
+            }
+        }
+    )*};
+}
+colored!(Boxes3D, Points3D, Arrows3D, LineStrips3D);
+
+/// `Boxes3D::with_class_ids` (`ClassId`: `UInt16`).
+pub trait Classed {
+    fn classed(self, ids: impl IntoIterator<Item = u16>) -> Self;
+}
+
+impl Classed for Boxes3D {
+    fn classed(mut self, ids: impl IntoIterator<Item = u16>) -> Self {
+        let a: ArrayRef = Arc::new(UInt16Array::from_iter_values(ids));
+        self.class_ids = column(a, Boxes3D::descriptor_class_ids());
+        self
+    }
+}
+
 /// Labels from a [`TextColumn`], for the archetypes that carry them.
 pub trait Labelled: Sized {
     fn labelled(self, labels: TextColumn) -> Self;
@@ -86,7 +183,7 @@ macro_rules! labelled {
         }
     )*};
 }
-labelled!(rerun::Boxes3D, rerun::Points3D, rerun::LineStrips3D);
+labelled!(Boxes3D, Points3D, LineStrips3D);
 
 /// The fields of one kind of instance (`cbmot.Tracklet`, `cbmot.Detection`, …), one value per
 /// instance: the components `rerun::DynamicArchetype` would make, in the order given.
@@ -170,6 +267,40 @@ mod tests {
             // NaN != NaN: compare the bits through the Arrow data.
             assert_eq!(xa.to_data(), xb.to_data(), "{da}");
         }
+    }
+
+    fn same(ours: &dyn AsComponents, sdk: &dyn AsComponents) {
+        let (a, b) = (sorted(ours.as_serialized_batches()), sorted(sdk.as_serialized_batches()));
+        assert_eq!(a.len(), b.len());
+        for ((da, xa), (db, xb)) in a.iter().zip(&b) {
+            assert_eq!(da, db);
+            assert_eq!(xa.to_data(), xb.to_data(), "{da}");
+        }
+    }
+
+    #[test]
+    fn geometry_is_what_the_archetypes_make() {
+        let c = [[1.0, -2.5, 3.0], [0.0, 0.0, 1e-7], [4.0, 5.0, 6.0]];
+        let h = [[0.5, 1.0, 2.0], [1.0, 1.0, 1.0], [3.0, 2.0, 1.0]];
+        let q = [[0.0, 0.0, 0.0, 1.0], [0.1, 0.2, 0.3, 0.9], [0.0, 0.0, 1.0, 0.0]];
+        let colors = [Rgba32::from_rgb(1, 2, 3), Rgba32::from_unmultiplied_rgba(200, 100, 50, 140), Rgba32::WHITE];
+        let sdk = Boxes3D::from_centers_and_half_sizes(c, h)
+            .with_quaternions(q.map(rerun::Quaternion::from_xyzw))
+            .with_colors(colors)
+            .with_class_ids([3u16, 0, 65535]);
+        same(&boxes(c, h, q).colored(colors).classed([3, 0, 65535]), &sdk);
+        same(&points(c).colored(colors), &Points3D::new(c).with_colors(colors));
+        same(&arrows(h, c).colored(colors), &Arrows3D::from_vectors(h).with_origins(c).with_colors(colors));
+        let ends = [[c[0], c[1]], [c[2], c[0]]];
+        same(&lines(ends), &LineStrips3D::new(ends.iter().map(|e| e.to_vec())));
+        // No instance: empty arrays, as the SDK's.
+        let none: [[f32; 3]; 0] = [];
+        same(&points(none), &Points3D::new(none));
+        same(&lines([]), &LineStrips3D::new(Vec::<Vec<[f32; 3]>>::new()));
+        same(
+            &boxes(none, none, []),
+            &Boxes3D::from_centers_and_half_sizes(none, none).with_quaternions(Vec::<rerun::Quaternion>::new()),
+        );
     }
 
     #[test]

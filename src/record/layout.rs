@@ -103,10 +103,13 @@ pub fn sanitize(s: &str) -> String {
 
 /// A stable, well-separated colour per (scene, id): golden-ratio hues.
 pub fn id_color(scene: u32, id: u32) -> Rgba32 {
-    let h = ((id as f64 * 0.618_033_988_75 + scene as f64 * 0.137) % 1.0) * 6.0;
+    // t - floor(t) is t % 1.0 exactly for t ≥ 0, without the libm fmod call (millions of
+    // instances are coloured per replay).
+    let t = id as f64 * 0.618_033_988_75 + scene as f64 * 0.137;
+    let h = (t - t.floor()) * 6.0;
     let (s, v) = (0.75, 0.95);
     let c = v * s;
-    let x = c * (1.0 - ((h % 2.0) - 1.0).abs());
+    let x = c * (1.0 - ((h - 2.0 * (h / 2.0).floor()) - 1.0).abs());
     let (r, g, b) = match h as u32 {
         0 => (c, x, 0.0),
         1 => (x, c, 0.0),
@@ -148,4 +151,36 @@ pub fn class_color(c: Class) -> Rgba32 {
 
 pub fn class_id(c: Class) -> u16 {
     c.index() as u16 + 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn id_colours_are_those_of_the_fmod_formula() {
+        // The formula as first written, with `%`.
+        let fmod_color = |scene: u32, id: u32| {
+            let h = ((id as f64 * 0.618_033_988_75 + scene as f64 * 0.137) % 1.0) * 6.0;
+            let (s, v) = (0.75, 0.95);
+            let c = v * s;
+            let x = c * (1.0 - ((h % 2.0) - 1.0).abs());
+            let (r, g, b) = match h as u32 {
+                0 => (c, x, 0.0),
+                1 => (x, c, 0.0),
+                2 => (0.0, c, x),
+                3 => (0.0, x, c),
+                4 => (x, 0.0, c),
+                _ => (c, 0.0, x),
+            };
+            let m = v - c;
+            let to = |u: f64| ((u + m) * 255.0).round() as u8;
+            Rgba32::from_rgb(to(r), to(g), to(b))
+        };
+        for scene in [0, 1, 7, 149, 5000] {
+            for id in (0..20_000).chain([u32::MAX / 3, u32::MAX]) {
+                assert_eq!(id_color(scene, id), fmod_color(scene, id), "scene {scene} id {id}");
+            }
+        }
+    }
 }

@@ -6,11 +6,11 @@
 use std::collections::{BTreeMap, HashMap, HashSet};
 
 use rerun::{
-    Arrows3D, AsComponents, Boxes3D, Color, FillMode, LineStrips3D, Points3D, RecordingStream, Rgba32, Scalars,
-    SeriesLines, SeriesPoints, TextLog, TextLogLevel, TimeColumn,
+    AsComponents, Color, FillMode, LineStrips3D, RecordingStream, Rgba32, Scalars, SeriesLines, SeriesPoints, TextLog,
+    TextLogLevel, TimeColumn,
 };
 
-use super::fields::{put, texts, Fields, Labelled, TextColumn};
+use super::fields::{arrows, batch, boxes, lines, points, put, texts, Classed, Colored, Fields, Labelled, TextColumn};
 use super::layout::{class_color, class_id, id_color, inactive_color, palette, score_color, Paths};
 use crate::data::nuscenes::GtSample;
 use crate::detections::{Class, Frame};
@@ -96,12 +96,12 @@ impl Stats {
 struct Rows {
     frames: Vec<i64>,
     times: Vec<f64>,
-    texts: Vec<String>,
-    levels: Vec<&'static str>,
+    texts: TextColumn,
+    levels: TextColumn,
 }
 
 impl Rows {
-    fn push(&mut self, f: i64, t: f64, text: String, level: &'static str) {
+    fn push(&mut self, f: i64, t: f64, text: &str, level: &'static str) {
         self.frames.push(f);
         self.times.push(t);
         self.texts.push(text);
@@ -112,16 +112,16 @@ impl Rows {
         if self.frames.is_empty() {
             return Ok(());
         }
+        let mut log = TextLog::update_fields();
+        log.text = batch(self.texts, TextLog::descriptor_text());
+        log.level = batch(self.levels, TextLog::descriptor_level());
         rec.send_columns(
             path,
             [
                 TimeColumn::new_sequence("frame", self.frames),
                 TimeColumn::new_timestamp_secs_since_epoch("time", self.times),
             ],
-            TextLog::update_fields()
-                .with_many_text(self.texts)
-                .with_many_level(self.levels)
-                .columns_of_unit_batches()?,
+            log.columns_of_unit_batches()?,
         )
     }
 }
@@ -171,8 +171,9 @@ fn rel(p: [f64; 3], o: [f64; 3]) -> [f32; 3] {
     [(p[0] - o[0]) as f32, (p[1] - o[1]) as f32, (p[2] - o[2]) as f32]
 }
 
-fn quat(q: [f64; 4]) -> rerun::Quaternion {
-    rerun::Quaternion::from_xyzw([q[1] as f32, q[2] as f32, q[3] as f32, q[0] as f32])
+/// nuScenes [w, x, y, z] → Rerun's [x, y, z, w].
+fn quat(q: [f64; 4]) -> [f32; 4] {
+    [q[1] as f32, q[2] as f32, q[3] as f32, q[0] as f32]
 }
 
 /// nuScenes [w, l, h] → Rerun half sizes along the box axes (length along x).
@@ -356,7 +357,7 @@ impl RunRecorder {
             self.origins.push((self.scene.clone(), self.origin));
         }
         let text = format!("scene {} starts (origin {:.1}, {:.1})", v.scene, self.origin[0], self.origin[1]);
-        self.events.push(v.frame_index, v.timestamp, text, TextLogLevel::INFO);
+        self.events.push(v.frame_index, v.timestamp, &text, TextLogLevel::INFO);
         Ok(())
     }
 
@@ -437,13 +438,13 @@ impl RunRecorder {
                 _ => {}
             }
         }
-        let geometry = Boxes3D::from_centers_and_half_sizes(
+        let geometry = boxes(
             dets.iter().map(|d| rel(d.geom.translation, o)),
             dets.iter().map(|d| half(d.geom.size)),
+            dets.iter().map(|d| quat(d.geom.rotation)),
         )
-        .with_quaternions(dets.iter().map(|d| quat(d.geom.rotation)))
-        .with_colors(dets.iter().map(|d| Color::from(score_color(d.score))))
-        .with_class_ids(dets.iter().map(|d| class_id(d.class)))
+        .colored(dets.iter().map(|d| score_color(d.score)))
+        .classed(dets.iter().map(|d| class_id(d.class)))
         .labelled(texts!(dets, |d| "{} s={:.2}", d.class, d.score))
         .with_show_labels(false)
         .with_radii([0.03])
@@ -480,15 +481,15 @@ impl RunRecorder {
                 id_color(si, b.id)
             }
         };
-        let geometry = Boxes3D::from_centers_and_half_sizes(
+        let geometry = boxes(
             out.iter().map(|b| rel(b.geom.translation, o)),
             out.iter().map(|b| half(b.geom.size)),
+            out.iter().map(|b| quat(b.geom.rotation)),
         )
-        .with_quaternions(out.iter().map(|b| quat(b.geom.rotation)))
-        .with_colors(out.iter().map(|b| Color::from(color(b))))
+        .colored(out.iter().map(|b| color(b)))
         .labelled(texts!(&out, |b| "T{} c={:.2}", b.id, b.score))
         .with_show_labels(true)
-        .with_class_ids(out.iter().map(|b| class_id(b.class)))
+        .classed(out.iter().map(|b| class_id(b.class)))
         .with_fill_mode(FillMode::Solid);
         log_with(rec, self.paths.world_item("tracklets"), &geometry, &tracklet_fields(&steps, &self.misses))
     }
@@ -497,12 +498,12 @@ impl RunRecorder {
     fn log_inactive(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let (o, si) = (self.origin, v.scene_index);
         let inactive: Vec<&TrackletStep> = v.trace.alive().filter(|s| !s.output).collect();
-        let geometry = Boxes3D::from_centers_and_half_sizes(
+        let geometry = boxes(
             inactive.iter().map(|s| rel(s.center, o)),
             inactive.iter().map(|s| half(s.size)),
+            inactive.iter().map(|s| quat(yaw_quat(s.yaw))),
         )
-        .with_quaternions(inactive.iter().map(|s| quat(yaw_quat(s.yaw))))
-        .with_colors(inactive.iter().map(|s| Color::from(inactive_color(si, s.id))))
+        .colored(inactive.iter().map(|s| inactive_color(si, s.id)))
         .labelled(texts!(&inactive, |s| "T{} c={:.2} inactive", s.id, s.c_new))
         .with_show_labels(false)
         .with_radii([0.02])
@@ -514,8 +515,8 @@ impl RunRecorder {
     fn log_predicted(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let (o, si) = (self.origin, v.scene_index);
         let predicted: Vec<_> = v.trace.tracklets.iter().filter_map(|s| s.predicted.map(|q| (s, q))).collect();
-        let geometry = Points3D::new(predicted.iter().map(|(s, q)| rel([q[0], q[1], s.center[2]], o)))
-            .with_colors(predicted.iter().map(|(s, _)| Color::from(id_color(si, s.id))))
+        let geometry = points(predicted.iter().map(|(s, q)| rel([q[0], q[1], s.center[2]], o)))
+            .colored(predicted.iter().map(|(s, _)| id_color(si, s.id)))
             .labelled(texts!(&predicted, |(s, _)| "T{} predicted", s.id))
             .with_show_labels(false)
             .with_radii([0.15]);
@@ -530,11 +531,11 @@ impl RunRecorder {
         let (o, si) = (self.origin, v.scene_index);
         rec.log(
             self.paths.world_item("velocities"),
-            &Arrows3D::from_vectors(
+            &arrows(
                 v.out.iter().map(|b| [(b.geom.velocity[0] * 0.5) as f32, (b.geom.velocity[1] * 0.5) as f32, 0.0]),
+                v.out.iter().map(|b| rel(b.geom.translation, o)),
             )
-            .with_origins(v.out.iter().map(|b| rel(b.geom.translation, o)))
-            .with_colors(v.out.iter().map(|b| Color::from(id_color(si, b.id)))),
+            .colored(v.out.iter().map(|b| id_color(si, b.id))),
         )
     }
 
@@ -550,9 +551,9 @@ impl RunRecorder {
                 _ => None,
             })
             .collect();
-        let geometry = LineStrips3D::new(matches.iter().map(|(s, det, _)| {
+        let geometry = lines(matches.iter().map(|(s, det, _)| {
             let q = s.predicted.unwrap_or([s.center[0], s.center[1]]);
-            vec![rel(dets[*det].geom.translation, o), rel([q[0], q[1], dets[*det].geom.translation[2]], o)]
+            [rel(dets[*det].geom.translation, o), rel([q[0], q[1], dets[*det].geom.translation[2]], o)]
         }))
         .labelled(texts!(&matches, |(s, _, cost)| "T{} {:.2}", s.id, cost))
         .with_show_labels(false)
@@ -568,7 +569,7 @@ impl RunRecorder {
 
     fn log_births(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let births: Vec<&TrackletStep> = v.trace.births().collect();
-        let geometry = Points3D::new(births.iter().map(|s| rel(s.center, self.origin)))
+        let geometry = points(births.iter().map(|s| rel(s.center, self.origin)))
             .labelled(texts!(&births, |s| "T{} born", s.id))
             .with_show_labels(false)
             .with_colors([Color::from(palette::BIRTH)])
@@ -588,7 +589,7 @@ impl RunRecorder {
             StepKind::Died { reason, .. } => reason.describe(),
             _ => "",
         };
-        let geometry = Points3D::new(deaths.iter().map(|s| rel(s.center, self.origin)))
+        let geometry = points(deaths.iter().map(|s| rel(s.center, self.origin)))
             .labelled(texts!(&deaths, |s| "T{} died: {}", s.id, reason(s)))
             .with_show_labels(false)
             .with_colors([Color::from(palette::DEATH)])
@@ -602,7 +603,7 @@ impl RunRecorder {
         let Some(e) = v.ego else { return Ok(()) };
         rec.log(
             self.paths.world_item("ego"),
-            &Points3D::new([rel([e[0], e[1], 1.0], self.origin)])
+            &points([rel([e[0], e[1], 1.0], self.origin)])
                 .with_labels(["ego"])
                 .with_radii([0.8])
                 .with_colors([Color::from(palette::EGO)]),
@@ -611,11 +612,11 @@ impl RunRecorder {
 
     fn log_gt(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let Some(gt) = v.gt else { return Ok(()) };
-        let geometry = Boxes3D::from_centers_and_half_sizes(
+        let geometry = boxes(
             gt.boxes.iter().map(|b| rel(b.translation, self.origin)),
             gt.boxes.iter().map(|b| half(b.size)),
+            gt.boxes.iter().map(|b| quat(b.rotation)),
         )
-        .with_quaternions(gt.boxes.iter().map(|b| quat(b.rotation)))
         .labelled(texts!(&gt.boxes, |b| "GT {} {}", b.class, short(&b.instance)))
         .with_show_labels(false)
         .with_colors([Color::from(palette::GT)])
@@ -641,7 +642,7 @@ impl RunRecorder {
         rec.log(
             self.paths.world_item("focus/trails"),
             &LineStrips3D::new(self.trails.values().map(|t| t.iter().map(|&p| rel(p, o)).collect::<Vec<_>>()))
-                .with_colors(ids.iter().map(|&id| Color::from(id_color(si, id))))
+                .colored(ids.iter().map(|&id| id_color(si, id)))
                 .labelled(texts!(&ids, |id| "T{id} trail"))
                 .with_radii([0.08]),
         )
@@ -670,7 +671,7 @@ impl RunRecorder {
                 FailureKind::Fn => put(t, format_args!("FN {} {}", e.class, e.gt.as_ref().map_or("", |x| short(&x.0)))),
                 _ => put(t, format_args!("IDS T{} → T{}", e.previous_pred.as_deref().unwrap_or("?"), pred(e))),
             });
-            let geometry = Points3D::new(sel.iter().map(|e| rel([pos(e)[0], pos(e)[1], 2.0], o)))
+            let geometry = points(sel.iter().map(|e| rel([pos(e)[0], pos(e)[1], 2.0], o)))
                 .labelled(label)
                 .with_show_labels(kind == FailureKind::IdSwitch)
                 .with_colors([Color::from(color)])
@@ -699,12 +700,12 @@ impl RunRecorder {
             let level = if e.kind == FailureKind::IdSwitch { TextLogLevel::WARN } else { TextLogLevel::INFO };
             let text = failure_text(e, self.threshold(e.class));
             if e.kind == FailureKind::IdSwitch {
-                self.events.push(v.frame_index, v.timestamp, text.clone(), level);
+                self.events.push(v.frame_index, v.timestamp, &text, level);
             }
             if self.involves_focus(e) {
-                self.focus_events.push(v.frame_index, v.timestamp, text.clone(), level);
+                self.focus_events.push(v.frame_index, v.timestamp, &text, level);
             }
-            self.failures.push(v.frame_index, v.timestamp, text, level);
+            self.failures.push(v.frame_index, v.timestamp, &text, level);
         }
         Ok(counts)
     }
@@ -723,7 +724,7 @@ impl RunRecorder {
         let (f, t) = (v.frame_index, v.timestamp);
         if v.trace.wiped {
             let text = "empty frame: every tracklet dropped (IDs keep counting)".to_string();
-            self.events.push(f, t, text, TextLogLevel::WARN);
+            self.events.push(f, t, &text, TextLogLevel::WARN);
         }
         for s in &v.trace.tracklets {
             let row = match s.kind {
@@ -762,9 +763,9 @@ impl RunRecorder {
             };
             if let Some((text, level)) = row {
                 if self.is_focus(s.id) {
-                    self.focus_events.push(f, t, text.clone(), level);
+                    self.focus_events.push(f, t, &text, level);
                 }
-                self.events.push(f, t, text, level);
+                self.events.push(f, t, &text, level);
             }
         }
         if !self.focus.ids.is_empty() {
@@ -772,12 +773,12 @@ impl RunRecorder {
             for s in focused {
                 if let StepKind::Matched { det, cost } = s.kind {
                     let text = format!("T{} matched detection #{det} at cost {cost:.3}: c {:.3}", s.id, s.c_new);
-                    self.focus_events.push(f, t, text, TextLogLevel::TRACE);
+                    self.focus_events.push(f, t, &text, TextLogLevel::TRACE);
                 } else if let StepKind::Coasting { candidates } = s.kind {
                     let why =
                         if candidates == 0 { "no detection in its gate" } else { "its candidates went to others" };
                     let text = format!("T{} unmatched ({why}): ĉ {:.3}", s.id, s.c_new);
-                    self.focus_events.push(f, t, text, TextLogLevel::DEBUG);
+                    self.focus_events.push(f, t, &text, TextLogLevel::DEBUG);
                 }
             }
         }
@@ -847,11 +848,11 @@ impl RunRecorder {
             Origin::Lidar { track } => format!("L{track}"),
             Origin::Camera { .. } => String::new(),
         };
-        let geometry = Boxes3D::from_centers_and_half_sizes(
+        let geometry = boxes(
             lidar.iter().map(|i| rel([i.xy[0], i.xy[1], i.geom.translation[2]], o)),
             lidar.iter().map(|i| half(i.geom.size)),
+            lidar.iter().map(|i| quat(i.geom.rotation)),
         )
-        .with_quaternions(lidar.iter().map(|i| quat(i.geom.rotation)))
         .labelled(texts!(&lidar, |i| "{} fs={:.2}", name(i), i.score))
         .with_show_labels(false)
         .with_colors([Color::from(palette::LIDAR)])
@@ -880,11 +881,11 @@ impl RunRecorder {
 
     fn log_fusion_camera(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
         let o = self.origin;
-        let geometry = Boxes3D::from_centers_and_half_sizes(
+        let geometry = boxes(
             fv.cams.iter().map(|c| rel(c.geom.translation, o)),
             fv.cams.iter().map(|c| half(c.geom.size)),
+            fv.cams.iter().map(|c| quat(c.geom.rotation)),
         )
-        .with_quaternions(fv.cams.iter().map(|c| quat(c.geom.rotation)))
         .labelled(texts!(fv.cams, |c| "C{} s={:.2}", c.id, c.score))
         .with_show_labels(false)
         .with_colors([Color::from(palette::CAMERA)])
@@ -899,14 +900,15 @@ impl RunRecorder {
 
     fn log_fusion_pairs(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
         let (o, pairs) = (self.origin, &fv.trace.pairs);
-        let geometry =
-            LineStrips3D::new(pairs.iter().map(|q| {
-                vec![rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]
-            }))
-            .labelled(texts!(pairs, |q| "L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate))
-            .with_show_labels(false)
-            .with_colors([Color::from(palette::PAIR)])
-            .with_radii([0.06]);
+        let geometry = lines(
+            pairs
+                .iter()
+                .map(|q| [rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]),
+        )
+        .labelled(texts!(pairs, |q| "L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate))
+        .with_show_labels(false)
+        .with_colors([Color::from(palette::PAIR)])
+        .with_radii([0.06]);
         let fields = Fields::new("cbmot.CrossModalPair")
             .texts("lidar", texts!(pairs, |q| "L{}", q.track))
             .texts("camera", texts!(pairs, |q| "C{}", q.camera))
@@ -922,15 +924,15 @@ impl RunRecorder {
             Origin::Lidar { .. } => "L",
             Origin::Camera { .. } => "C",
         };
-        let geometry = Boxes3D::from_centers_and_half_sizes(
+        let geometry = boxes(
             fv.fused.iter().map(|b| rel(b.geom.translation, o)),
             fv.fused.iter().map(|b| half(b.geom.size)),
+            fv.fused.iter().map(|b| quat(b.geom.rotation)),
         )
-        .with_quaternions(fv.fused.iter().map(|b| quat(b.geom.rotation)))
-        .with_colors(fv.fused.iter().map(|b| Color::from(id_color(si, b.id))))
+        .colored(fv.fused.iter().map(|b| id_color(si, b.id)))
         .labelled(texts!(fv.fused, |b| "F{} {} fs={:.2}", b.id, from(b), b.score))
         .with_show_labels(true)
-        .with_class_ids(fv.fused.iter().map(|b| class_id(b.class)))
+        .classed(fv.fused.iter().map(|b| class_id(b.class)))
         .with_fill_mode(FillMode::Solid);
         let fields = Fields::new("cbmot.FusedBox")
             .texts("id", texts!(fv.fused, |b| "F{}", b.id))
@@ -947,22 +949,22 @@ impl RunRecorder {
                 Some(it) => format!("F{id} born from {} (fs={:.3})", it.origin, it.score),
                 None => format!("F{id} born"),
             };
-            self.events.push(f, t, text, TextLogLevel::DEBUG);
+            self.events.push(f, t, &text, TextLogLevel::DEBUG);
         }
         // Each ID decision of the fusion step says who kept the ID and why.
         for m in &fv.trace.merges {
-            self.events.push(f, t, m.to_string(), TextLogLevel::INFO);
+            self.events.push(f, t, &m.to_string(), TextLogLevel::INFO);
         }
         for r in &fv.trace.renumbered {
-            self.events.push(f, t, r.to_string(), TextLogLevel::WARN);
+            self.events.push(f, t, &r.to_string(), TextLogLevel::WARN);
         }
         for &id in &fv.trace.ended {
-            self.events.push(f, t, format!("F{id} no longer written"), TextLogLevel::INFO);
+            self.events.push(f, t, &format!("F{id} no longer written"), TextLogLevel::INFO);
         }
         for it in &fv.trace.items {
             if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
                 let text = format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", it.origin);
-                self.events.push(f, t, text, TextLogLevel::DEBUG);
+                self.events.push(f, t, &text, TextLogLevel::DEBUG);
             }
         }
     }
