@@ -71,7 +71,15 @@ pub fn record(
     let recording = open(&name, &bp)?;
     let mut runs =
         [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];
-    let n_rec = frames::record(&recording, &session.record_input(), &mut runs, &stop, |_, _| Ok(()))?;
+    // The input files' hashes (1.2 GB on the 150-scene set) are read while the frames are
+    // recorded: the frame loop keeps one core busy, the stream's writer part of the other.
+    let (n_rec, inputs) = std::thread::scope(|s| {
+        let inputs = s.spawn(|| session.input_table());
+        let n_rec = frames::record(&recording, &session.record_input(), &mut runs, &stop, |_, _| Ok(()));
+        (n_rec, inputs.join())
+    });
+    let n_rec = n_rec?;
+    let inputs = inputs.map_err(|_| anyhow::anyhow!("hashing the input files failed"))?;
     let [run] = runs;
     let run = run.recorder;
     if std::env::var_os("CBMOT_TIMING").is_some() {
@@ -89,7 +97,7 @@ pub fn record(
         session.scene_names.join(", "),
         session.frames.len(),
         serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg, "fusion": fcfg}))?,
-        session.input_table()
+        inputs
     );
     if let Some(c) = &prep.case {
         md.push_str(&format!("\n## failure case\n\n{c}\n"));
