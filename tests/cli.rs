@@ -170,3 +170,31 @@ fn replay_ignores_rerun_off_and_writes_a_complete_file() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("count-based vs cbmot_score-decay_0.1"));
 }
+
+#[test]
+fn spawn_without_a_viewer_is_a_clear_error_before_anything_is_read_or_written() {
+    // With a viewer already listening on Rerun's port, --spawn streams to it: not this test's case.
+    if std::net::TcpStream::connect("127.0.0.1:9876").is_ok() {
+        eprintln!("skipped: something listens on port 9876");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bug.rrd");
+    // A dataroot that does not exist: had the input been read first, its error would show.
+    for cmd in ["replay", "compare"] {
+        let o = cbmot()
+            .env("PATH", dir.path())
+            .args([cmd, "--spawn", "--dataroot", "no/such/root", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{cmd}: {err}");
+        assert!(err.contains("--spawn needs the Rerun viewer: no `rerun` on the PATH"), "{cmd}: {err}");
+        assert!(!err.contains("panick") && !err.contains("no/such/root"), "{cmd}: {err}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{cmd}: a file was left");
+    }
+    let o = cbmot().args(["replay", "--connect", "not-a-url"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--connect not-a-url: "), "{err}");
+}

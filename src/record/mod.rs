@@ -46,15 +46,38 @@ impl Sinks {
     pub fn file(path: &Path) -> Self {
         Sinks { out: Some(path.to_owned()), ..Default::default() }
     }
+    /// Checks what can be checked before any input is read: the `--connect` URL, and for
+    /// `--spawn` a viewer to start (`rerun` on the PATH) or one already listening on the port
+    /// (which `rerun::spawn` then uses). Without it the error came after the input was loaded
+    /// and evaluated, seconds to minutes into a large replay.
+    pub fn check(&self) -> Result<()> {
+        if let Some(url) = &self.connect {
+            proxy_uri(url, "--connect")?;
+        }
+        if self.spawn {
+            let opts = rerun::SpawnOptions::default();
+            let listening =
+                std::net::TcpStream::connect_timeout(&opts.connect_addr(), std::time::Duration::from_millis(300))
+                    .is_ok();
+            if !listening && !on_path(&opts.executable_name) {
+                return Err(Error::Viewer(format!(
+                    "--spawn needs the Rerun viewer: no `{}` on the PATH and no viewer listening on port {} \
+                     (pip install rerun-sdk==0.36.3; or save with --out and open the file later)",
+                    opts.executable_name, opts.port
+                )));
+            }
+        }
+        Ok(())
+    }
+
     fn live(&self) -> Result<Vec<Box<dyn rerun::sink::LogSink>>> {
         let mut v: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
         let grpc = |url: &str, what: &str| -> Result<Box<dyn rerun::sink::LogSink>> {
-            let uri = url.parse().map_err(|e| Error::Viewer(format!("{what} {url}: {e}")))?;
-            Ok(Box::new(rerun::sink::GrpcSink::new(uri)))
+            Ok(Box::new(rerun::sink::GrpcSink::new(proxy_uri(url, what)?)))
         };
         if self.spawn {
             let opts = rerun::SpawnOptions::default();
-            rerun::spawn(&opts).map_err(|e| Error::Viewer(format!("--spawn: {e} (pip install rerun-sdk==0.36.3)")))?;
+            rerun::spawn(&opts).map_err(|e| Error::Viewer(format!("--spawn: {e}")))?;
             v.push(grpc(&format!("rerun+http://127.0.0.1:{}/proxy", opts.port), "--spawn")?);
         }
         if let Some(url) = &self.connect {
@@ -65,6 +88,22 @@ impl Sinks {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+fn proxy_uri(url: &str, flag: &str) -> Result<rerun::external::re_uri::ProxyUri> {
+    url.parse().map_err(|e| Error::Viewer(format!("{flag} {url}: {e}")))
+}
+
+/// An executable file of this name in a directory of the PATH.
+fn on_path(name: &str) -> bool {
+    #[cfg(unix)]
+    let runnable = |m: &std::fs::Metadata| std::os::unix::fs::PermissionsExt::mode(&m.permissions()) & 0o111 != 0;
+    #[cfg(not(unix))]
+    let runnable = |_: &std::fs::Metadata| true;
+    std::env::var_os("PATH").is_some_and(|paths| {
+        std::env::split_paths(&paths)
+            .any(|d| std::fs::metadata(d.join(name)).is_ok_and(|m| m.is_file() && runnable(&m)))
+    })
+}
 
 /// An open recording. Dropped without [`Recording::finish`], it leaves no file behind.
 pub struct Recording {
