@@ -492,7 +492,7 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
         for e in &ev.events[k.unwrap()].events {
             if cbmot::record::run::LISTED_FAILURES.contains(&e.kind) {
                 let th = ev.thresholds.iter().find(|t| t.0 == e.class).map(|t| t.1);
-                want.push((i as i64, cbmot::record::run::failure_text(e, th)));
+                want.push((i as i64, cbmot::record::run::failure_text(e, th, "T")));
             }
         }
     }

@@ -108,8 +108,9 @@ fn case_json(rank: usize, c: &Case, command: &str) -> serde_json::Value {
     })
 }
 
-fn case_line(rank: usize, c: &Case) -> String {
-    let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("T{i}")).collect();
+/// One case as a line; `prefix` names the evaluated output's ids (`T` tracklets, `F` fused).
+fn case_line(rank: usize, c: &Case, prefix: &str) -> String {
+    let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
     let what = match c.kind {
         CaseKind::Ids => format!("ID switch {}", ids.join(" → ")),
         CaseKind::Fp => format!("false positive {}", ids.join(",")),
@@ -121,7 +122,7 @@ fn case_line(rank: usize, c: &Case) -> String {
         c.frame,
         c.class.to_string(),
         what,
-        c.gt_id.as_deref().map_or("-".to_string(), |g| g[..g.len().min(12)].to_string()),
+        c.gt_id.as_deref().map_or("-".to_string(), |g| g.chars().take(12).collect()),
         c.score.map_or("-".into(), |s| format!("{s:.3}")),
         c.distance.map_or("-".into(), |d| format!("{d:.2}")),
         c.threshold
@@ -166,7 +167,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&list)?);
     } else {
         for &(r, c) in &shown {
-            println!("{}", case_line(r, c));
+            println!("{}", case_line(r, c, if fcfg.is_some() { "F" } else { "T" }));
             println!("      {}", replay_command(r));
         }
     }

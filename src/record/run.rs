@@ -208,15 +208,24 @@ fn pred_id(e: &FrameEvent) -> Option<u32> {
     e.pred.as_ref().and_then(|p| p.0.parse().ok())
 }
 
-/// A failure event as one line: what happened, to whom, at which threshold.
-pub fn failure_text(e: &FrameEvent, threshold: Option<f64>) -> String {
+/// The prefix of the evaluated output's ids: `T` for tracklets, `F` for fused common IDs.
+pub fn id_prefix(v: &FrameView) -> &'static str {
+    if v.fusion.is_some() {
+        "F"
+    } else {
+        "T"
+    }
+}
+
+/// A failure event as one line: what happened, to whom (ids with `prefix`), at which threshold.
+pub fn failure_text(e: &FrameEvent, threshold: Option<f64>, prefix: &str) -> String {
     let gt = |e: &FrameEvent| e.gt.as_ref().map_or("?".to_string(), |g| g.0.clone());
-    let pred = |e: &FrameEvent| e.pred.as_ref().map_or("?".to_string(), |p| format!("T{}", p.0));
+    let pred = |e: &FrameEvent| e.pred.as_ref().map_or("?".to_string(), |p| format!("{prefix}{}", p.0));
     let dist = e.distance.map_or(String::new(), |d| format!(", {d:.2} m"));
     let th = threshold.map_or(String::new(), |t| format!(" [threshold {t:.3}]"));
     match e.kind {
         FailureKind::IdSwitch => format!(
-            "ID switch {}: GT {} was T{}, now {}{dist}{th}",
+            "ID switch {}: GT {} was {prefix}{}, now {}{dist}{th}",
             e.class,
             gt(e),
             e.previous_pred.as_deref().unwrap_or("?"),
@@ -488,7 +497,8 @@ impl RunRecorder {
         )
         .colored(out.iter().map(|b| color(b)))
         .labelled(texts!(&out, |b| "T{} c={:.2}", b.id, b.score))
-        .with_show_labels(true)
+        // With fusion the written box is the fused one, labelled on top of this one.
+        .with_show_labels(v.fusion.is_none())
         .classed(out.iter().map(|b| class_id(b.class)))
         .with_fill_mode(FillMode::Solid);
         log_with(rec, self.paths.world_item("tracklets"), &geometry, &tracklet_fields(&steps, &self.misses))
@@ -652,6 +662,8 @@ impl RunRecorder {
     fn log_failures(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<Vec<(&'static str, f64)>> {
         let Some(fev) = v.events else { return Ok(Vec::new()) };
         let o = self.origin;
+        // The evaluated output's ids: tracklets, or common IDs of the fused output.
+        let pfx = id_prefix(v);
         let mut counts = Vec::new();
         for (kind, name, color) in [
             (FailureKind::Fp, "fp", palette::FP),
@@ -667,9 +679,9 @@ impl RunRecorder {
                 e.pred.as_ref().map_or("?", |x| x.0.as_str())
             }
             let label = TextColumn::of(&sel, |t, e| match kind {
-                FailureKind::Fp => put(t, format_args!("FP T{}", pred(e))),
+                FailureKind::Fp => put(t, format_args!("FP {pfx}{}", pred(e))),
                 FailureKind::Fn => put(t, format_args!("FN {} {}", e.class, e.gt.as_ref().map_or("", |x| short(&x.0)))),
-                _ => put(t, format_args!("IDS T{} → T{}", e.previous_pred.as_deref().unwrap_or("?"), pred(e))),
+                _ => put(t, format_args!("IDS {pfx}{} → {pfx}{}", e.previous_pred.as_deref().unwrap_or("?"), pred(e))),
             });
             let geometry = points(sel.iter().map(|e| rel([pos(e)[0], pos(e)[1], 2.0], o)))
                 .labelled(label)
@@ -678,10 +690,10 @@ impl RunRecorder {
                 .with_radii([0.45]);
             let tracker_ids = TextColumn::of(&sel, |t, e| {
                 if let Some(p) = &e.previous_pred {
-                    put(t, format_args!("T{p} → "));
+                    put(t, format_args!("{pfx}{p} → "));
                 }
                 match &e.pred {
-                    Some(p) => put(t, format_args!("T{}", p.0)),
+                    Some(p) => put(t, format_args!("{pfx}{}", p.0)),
                     None => t.push_str("none"),
                 }
             });
@@ -698,7 +710,7 @@ impl RunRecorder {
         }
         for e in fev.iter().filter(|e| LISTED_FAILURES.contains(&e.kind)) {
             let level = if e.kind == FailureKind::IdSwitch { TextLogLevel::WARN } else { TextLogLevel::INFO };
-            let text = failure_text(e, self.threshold(e.class));
+            let text = failure_text(e, self.threshold(e.class), pfx);
             if e.kind == FailureKind::IdSwitch {
                 self.events.push(v.frame_index, v.timestamp, &text, level);
             }
@@ -920,9 +932,9 @@ impl RunRecorder {
     fn log_fusion_fused(&self, rec: &RecordingStream, v: &FrameView, fv: &FusionView) -> Result<()> {
         let (o, si) = (self.origin, v.scene_index);
         let from = |b: &FusedBox| match b.origin {
-            Origin::Fused { .. } => "L+C",
-            Origin::Lidar { .. } => "L",
-            Origin::Camera { .. } => "C",
+            Origin::Fused { track, camera } => format!("L{track}+C{camera}"),
+            Origin::Lidar { track } => format!("L{track}"),
+            Origin::Camera { camera } => format!("C{camera}"),
         };
         let geometry = boxes(
             fv.fused.iter().map(|b| rel(b.geom.translation, o)),
