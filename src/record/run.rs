@@ -1132,3 +1132,26 @@ fn send_scalars(rec: &RecordingStream, path: String, frames: &[i64], times: &[f6
 pub fn color(c: Rgba32) -> Color {
     Color::from(c)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::nuscenes::{FailureKind, FrameEvent};
+
+    #[test]
+    fn failure_lines_name_the_evaluated_ids() {
+        let e = FrameEvent {
+            kind: FailureKind::IdSwitch,
+            class: Class::Car,
+            gt: Some(("GT-é".into(), [0.0, 0.0])),
+            pred: Some(("5".into(), [0.5, 0.0])),
+            distance: Some(0.5),
+            previous_pred: Some("3".into()),
+            score: Some(0.9),
+        };
+        assert_eq!(failure_text(&e, Some(0.6), "T"), "ID switch car: GT GT-é was T3, now T5, 0.50 m [threshold 0.600]");
+        assert_eq!(failure_text(&e, None, "F"), "ID switch car: GT GT-é was F3, now F5, 0.50 m");
+        let fp = FrameEvent { kind: FailureKind::Fp, gt: None, previous_pred: None, distance: None, ..e };
+        assert_eq!(failure_text(&fp, None, "F"), "false positive car: F5 (score 0.900) matches no GT");
+    }
+}
