@@ -106,7 +106,11 @@ pub fn id_color(scene: u32, id: u32) -> Rgba32 {
     // t - floor(t) is t % 1.0 exactly for t ≥ 0, without the libm fmod call (millions of
     // instances are coloured per replay).
     let t = id as f64 * 0.618_033_988_75 + scene as f64 * 0.137;
-    let h = (t - t.floor()) * 6.0;
+    hue_color((t - t.floor()) * 6.0)
+}
+
+/// The colour of hue sector position h ∈ [0, 6) at saturation 0.75, value 0.95.
+fn hue_color(h: f64) -> Rgba32 {
     let (s, v) = (0.75, 0.95);
     let c = v * s;
     let x = c * (1.0 - ((h - 2.0 * (h / 2.0).floor()) - 1.0).abs());
@@ -159,23 +163,11 @@ mod tests {
 
     #[test]
     fn id_colours_are_those_of_the_fmod_formula() {
-        // The formula as first written, with `%`.
+        // The hue as first written, with `%` (libm's fmod); h % 2.0 in the sector too.
         let fmod_color = |scene: u32, id: u32| {
             let h = ((id as f64 * 0.618_033_988_75 + scene as f64 * 0.137) % 1.0) * 6.0;
-            let (s, v) = (0.75, 0.95);
-            let c = v * s;
-            let x = c * (1.0 - ((h % 2.0) - 1.0).abs());
-            let (r, g, b) = match h as u32 {
-                0 => (c, x, 0.0),
-                1 => (x, c, 0.0),
-                2 => (0.0, c, x),
-                3 => (0.0, x, c),
-                4 => (x, 0.0, c),
-                _ => (c, 0.0, x),
-            };
-            let m = v - c;
-            let to = |u: f64| ((u + m) * 255.0).round() as u8;
-            Rgba32::from_rgb(to(r), to(g), to(b))
+            assert_eq!(h - 2.0 * (h / 2.0).floor(), h % 2.0);
+            hue_color(h)
         };
         for scene in [0, 1, 7, 149, 5000] {
             for id in (0..20_000).chain([u32::MAX / 3, u32::MAX]) {
