@@ -40,17 +40,6 @@ crate::choices!(FusionRule {
     Unanimous = "unanimous",
 });
 
-impl FusionRule {
-    pub fn name(self) -> &'static str {
-        match self {
-            FusionRule::Confidence => "confidence",
-            FusionRule::Affirmative => "affirmative",
-            FusionRule::Consensus => "consensus",
-            FusionRule::Unanimous => "unanimous",
-        }
-    }
-}
-
 /// Fusion hyperparameters (spec §1, late fusion table).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
