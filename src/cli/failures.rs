@@ -167,7 +167,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&list)?);
     } else {
         for &(r, c) in &shown {
-            println!("{}", case_line(r, c, if fcfg.is_some() { "F" } else { "T" }));
+            println!("{}", case_line(r, c, crate::record::run::id_prefix(fcfg.is_some())));
             println!("      {}", replay_command(r));
         }
     }

@@ -209,8 +209,8 @@ fn pred_id(e: &FrameEvent) -> Option<u32> {
 }
 
 /// The prefix of the evaluated output's ids: `T` for tracklets, `F` for fused common IDs.
-pub fn id_prefix(v: &FrameView) -> &'static str {
-    if v.fusion.is_some() {
+pub fn id_prefix(fused: bool) -> &'static str {
+    if fused {
         "F"
     } else {
         "T"
@@ -663,7 +663,7 @@ impl RunRecorder {
         let Some(fev) = v.events else { return Ok(Vec::new()) };
         let o = self.origin;
         // The evaluated output's ids: tracklets, or common IDs of the fused output.
-        let pfx = id_prefix(v);
+        let pfx = id_prefix(v.fusion.is_some());
         let mut counts = Vec::new();
         for (kind, name, color) in [
             (FailureKind::Fp, "fp", palette::FP),
