@@ -84,8 +84,7 @@ pub fn parse_side(spec: &str) -> Result<Side> {
 
 pub fn run(a: CompareArgs) -> Result<()> {
     let t0 = Instant::now();
-    let sinks = a.crop.sinks(a.out.as_deref(), "cbmot-compare.rrd");
-    sinks.check()?;
+    let sinks = a.crop.sinks(a.out.as_deref(), "cbmot-compare.rrd")?;
     let (recording, summary) = record(&a, |name, bp| Ok(Recording::open(&sinks, name, bp)?))?;
     finish_recording(recording, &summary, t0)
 }

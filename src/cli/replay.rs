@@ -37,8 +37,7 @@ pub struct ReplayArgs {
 pub fn run(a: ReplayArgs) -> Result<()> {
     let t0 = Instant::now();
     let is_demo = a.input.dataroot.is_none() && a.input.frames.is_none() && a.input.kitti.is_none();
-    let sinks = a.crop.sinks(a.out.as_deref(), if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" });
-    sinks.check()?;
+    let sinks = a.crop.sinks(a.out.as_deref(), if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" })?;
     let (recording, summary) = record(&a, |name, bp| Ok(Recording::open(&sinks, name, bp)?))?;
     finish_recording(recording, &summary, t0)
 }

@@ -59,11 +59,14 @@ pub struct CropArgs {
 }
 
 impl CropArgs {
-    /// The sinks of a recording: --out, else the default file unless it is streamed live.
-    pub fn sinks(&self, out: Option<&Path>, default_out: &str) -> crate::record::Sinks {
+    /// The sinks of a recording: --out, else the default file unless it is streamed live;
+    /// checked (viewer, URL) before any input is read.
+    pub fn sinks(&self, out: Option<&Path>, default_out: &str) -> Result<crate::record::Sinks> {
         let live = self.spawn || self.connect.is_some();
         let out = out.map(Path::to_owned).or_else(|| (!live).then(|| PathBuf::from(default_out)));
-        crate::record::Sinks { out, spawn: self.spawn, connect: self.connect.clone() }
+        let sinks = crate::record::Sinks { out, spawn: self.spawn, connect: self.connect.clone() };
+        sinks.check()?;
+        Ok(sinks)
     }
 
     /// Checks the flags that need no input: a clear error before anything is read or written.
