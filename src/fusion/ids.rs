@@ -20,6 +20,9 @@
 //!   the object's ID while its LIDAR tracklet coasted is a stand-in, and gives the ID back when
 //!   the LIDAR tracklet is written again (docs/fuse.md measures this order against the camera
 //!   first: ★ AMOTA 0.8482 against 0.8453 on the 150-scene set).
+//! - An item with a LIDAR side that loses such a contest takes back the ID its LIDAR tracklet
+//!   was last written with when no item of the frame carries it (a tracklet back from a coast
+//!   that paired with a camera tracklet written with another tracklet's ID), else a fresh one.
 //! - A camera-only item that loses such a contest is a second box of an object whose ID is
 //!   written this frame: it is written with a fresh ID for this frame only, and its camera
 //!   tracklet stays bound to the object's ID (re-binding it made every later pairing a merge).
@@ -112,32 +115,31 @@ impl fmt::Display for Merge {
     }
 }
 
-/// A common ID was on two written items of one frame: `moved` got a fresh ID (paper profile).
+/// A common ID was on two written items of one frame: `moved` got another ID (paper profile).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Renumber {
     pub id: u32,
-    pub fresh: u32,
+    /// The ID `moved` carries instead: a fresh one, or its LIDAR tracklet's last written one.
+    pub given: u32,
     /// The item that keeps `id`.
     pub keeper: Origin,
-    /// The item that now carries `fresh`.
+    /// The item that now carries `given`.
     pub moved: Origin,
     pub because: Kept,
-    /// True for a camera-only `moved` item: `fresh` is its ID for this frame only and its camera
-    /// tracklet stays bound to `id`. Otherwise its tracklets are re-bound to `fresh`.
+    /// True for a camera-only `moved` item: `given` is its ID for this frame only and its camera
+    /// tracklet stays bound to `id`. Otherwise its tracklets are re-bound to `given`.
     pub stand_in: bool,
+    /// True when `given` is the ID `moved`'s LIDAR tracklet was last written with (taken back).
+    pub restored: bool,
 }
 
 impl fmt::Display for Renumber {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "F{} twice in this frame: {} keeps it ({}), {} becomes F{}",
-            self.id,
-            self.keeper,
-            self.because.reason(),
-            self.moved,
-            self.fresh
-        )?;
+        write!(f, "F{} twice in this frame: {} keeps it ({}), ", self.id, self.keeper, self.because.reason())?;
+        if self.restored {
+            return write!(f, "{} takes back F{}, its LIDAR tracklet's last written ID", self.moved, self.given);
+        }
+        write!(f, "{} becomes F{}", self.moved, self.given)?;
         if self.stand_in {
             write!(f, " for this frame (it stays bound to F{})", self.id)?;
         }
@@ -164,8 +166,9 @@ pub struct CommonIds {
     camera: HashMap<u64, Entry>,
     counter: u32,
     frame: u32,
-    /// The common ID each LIDAR tracklet's item was last written with (kept while it lives).
-    lidar_written: HashMap<u32, u32>,
+    /// The common ID (with its first frame) each LIDAR tracklet's item was last written with
+    /// (kept while it lives).
+    lidar_written: HashMap<u32, Entry>,
     /// The LIDAR tracklets written in the previous frame.
     lidar_last: HashSet<u32>,
     /// The same for camera tracklets (camera-only items and the camera side of pairs).
@@ -237,7 +240,7 @@ impl CommonIds {
             // D2: the reference means to merge but writes to a copy, so both entries stay.
             (Some(a), Some(_)) if self.reference_compat => return a.id,
             (Some(a), Some(b)) => {
-                let lidar_written = self.lidar_written.get(&track) == Some(&a.id);
+                let lidar_written = self.last_written(track) == Some(a.id);
                 let because = if lidar_written && self.lidar_last.contains(&track) {
                     Kept::LidarWritten
                 } else if self.camera_written.get(&camera) == Some(&b.id) {
@@ -269,12 +272,17 @@ impl CommonIds {
         e.id
     }
 
+    /// The common ID LIDAR tracklet `track` was last written with.
+    fn last_written(&self, track: u32) -> Option<u32> {
+        self.lidar_written.get(&track).map(|e| e.id)
+    }
+
     /// The claim of `b`'s item on its ID (strongest first, see [`Kept::rank`]): its LIDAR
     /// tracklet was written with it in the previous frame, or earlier; its camera tracklet was
     /// written with it in the previous frame; none.
     fn claim(&self, b: &FusedBox) -> Kept {
         let (track, camera) = sources(b.origin);
-        let lidar = track.is_some_and(|t| self.lidar_written.get(&t) == Some(&b.id));
+        let lidar = track.is_some_and(|t| self.last_written(t) == Some(b.id));
         if lidar && track.is_some_and(|t| self.lidar_last.contains(&t)) {
             Kept::LidarWritten
         } else if lidar {
@@ -289,8 +297,10 @@ impl CommonIds {
     /// D3, paper profile: a common ID on two written items of the frame stays with the item whose
     /// LIDAR tracklet was written with it in the previous frame, else whose LIDAR tracklet was last
     /// written with it, else whose camera tracklet was written with it in the previous frame, else
-    /// with the first. Every other item gets a fresh ID: its tracklets are re-bound to it, except
-    /// a camera-only item's (a stand-in for this frame).
+    /// with the first. Every other item with a LIDAR side takes back the ID its LIDAR tracklet was
+    /// last written with when no item of the frame carries that ID, else gets a fresh one; its
+    /// tracklets are re-bound to it. A camera-only item gets a fresh ID for this frame only (a
+    /// stand-in): its camera tracklet stays bound.
     pub fn renumber(&mut self, out: &mut [FusedBox], log: &mut IdLog) {
         if self.reference_compat {
             return;
@@ -313,15 +323,22 @@ impl CommonIds {
                 })
                 .or_insert((k, claim));
         }
+        let mut taken: HashSet<u32> = out.iter().map(|b| b.id).collect();
         for k in 0..out.len() {
             let id = out[k].id;
             let Some(&(kk, claim)) = keeper.get(&id) else { continue };
             if kk == k {
                 continue;
             }
-            let e = self.fresh(log);
             let (track, camera) = sources(out[k].origin);
             let stand_in = track.is_none();
+            let back = track.and_then(|t| self.lidar_written.get(&t).copied()).filter(|e| !taken.contains(&e.id));
+            let restored = back.is_some();
+            let e = match back {
+                Some(e) => e,
+                None => self.fresh(log),
+            };
+            taken.insert(e.id);
             if let Some(t) = track {
                 self.lidar.insert(t, e);
                 if let Some(c) = camera {
@@ -329,7 +346,7 @@ impl CommonIds {
                 }
             }
             let (keeper, moved) = (out[kk].origin, out[k].origin);
-            log.renumbered.push(Renumber { id, fresh: e.id, keeper, moved, because: claim, stand_in });
+            log.renumbered.push(Renumber { id, given: e.id, keeper, moved, because: claim, stand_in, restored });
             out[k].id = e.id;
         }
     }
@@ -342,7 +359,10 @@ impl CommonIds {
         for b in out {
             let (track, camera) = sources(b.origin);
             if let Some(t) = track {
-                self.lidar_written.insert(t, b.id);
+                // The item's ID is its LIDAR tracklet's binding (bind and renumber keep them equal).
+                let e = self.lidar[&t];
+                debug_assert_eq!(e.id, b.id);
+                self.lidar_written.insert(t, e);
                 self.lidar_last.insert(t);
             }
             if let Some(c) = camera {

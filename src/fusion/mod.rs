@@ -206,7 +206,7 @@ pub struct FusionTrace {
     pub ended: Vec<u32>,
     /// Pairs of two different known common IDs and the ID each kept (paper profile).
     pub merges: Vec<Merge>,
-    /// Duplicates within the frame given a fresh ID (paper profile).
+    /// Duplicates within the frame given another ID (paper profile).
     pub renumbered: Vec<Renumber>,
 }
 
@@ -602,11 +602,12 @@ mod tests {
         assert_eq!(v, vec![1, 2]);
         let want = Renumber {
             id: 1,
-            fresh: 2,
+            given: 2,
             keeper: Origin::Lidar { track: 1 },
             moved: Origin::Camera { camera: 7 },
             because: Kept::LidarWrittenBefore,
             stand_in: true,
+            restored: false,
         };
         assert_eq!(tr.renumbered, vec![want]);
         assert_eq!(tr.births, vec![2]);
@@ -617,6 +618,30 @@ mod tests {
         // Paired again: one ID, no merge (C7 was never re-bound).
         let (v, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(7, 0.5, 0.8)]);
         assert_eq!((v, tr.merges.len()), (vec![1], 0));
+    }
+
+    #[test]
+    fn a_renumbered_lidar_tracklet_takes_back_its_last_written_id() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        let t1 = [track(1, 0.0, 0.9, 1), track(2, 30.0, 0.9, 1)];
+        assert_eq!(ids(&step(&mut f, &t1, &[cam(7, 0.5, 0.8), cam(8, 30.5, 0.8)])), vec![1, 2]);
+        // L1 coasts (not written); L2 + C8 go on with 2.
+        assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 0), t1[1].clone()], &[cam(8, 30.5, 0.8)])), vec![2]);
+        // L1 is back and takes C8 (written last frame with 2, so the pair takes 2), while L2,
+        // written with 2 last frame, is alone: L2 keeps 2, and L1 + C8 take back L1's 1 (no
+        // item of the frame carries it) rather than a fresh ID.
+        let (v, tr) = traced(&mut f, &[track(1, 30.2, 0.9, 1), track(2, 31.5, 0.9, 1)], &[cam(8, 30.5, 0.8)]);
+        assert_eq!(v, vec![1, 2]);
+        assert!(tr.births.is_empty());
+        let r = &tr.renumbered[0];
+        assert_eq!((r.id, r.given, r.because, r.restored), (2, 1, Kept::LidarWritten, true));
+        assert_eq!(
+            r.to_string(),
+            "F2 twice in this frame: L2 alone keeps it (the LIDAR tracklet was written with it last frame), L1 + C8 takes back F1, its LIDAR tracklet's last written ID"
+        );
+        // C8 went with L1: the pair keeps 1 next frame without a merge.
+        let (v, tr) = traced(&mut f, &[track(1, 30.2, 0.9, 1), track(2, 31.5, 0.9, 1)], &[cam(8, 30.3, 0.8)]);
+        assert_eq!((v, tr.merges.len()), (vec![1, 2], 0));
     }
 
     #[test]
@@ -783,12 +808,21 @@ mod tests {
                     .collect();
                 let stand_ins: HashMap<u64, u32> = trace.renumbered.iter()
                     .filter(|r| r.stand_in)
-                    .filter_map(|r| match r.moved { Origin::Camera { camera } => Some((camera, r.fresh)), _ => None })
+                    .filter_map(|r| match r.moved { Origin::Camera { camera } => Some((camera, r.given)), _ => None })
                     .collect();
                 // A renumbering takes an ID from a LIDAR tracklet last written with it only for a
                 // LIDAR tracklet written with it in the previous frame, or last written with it too
                 // (then the first in output order keeps it).
                 for r in &trace.renumbered {
+                    // An item with a LIDAR side takes back its tracklet's last written ID unless
+                    // another item of the frame carries it.
+                    if let Some(&w) = sources(r.moved).0.and_then(|t| last_l.get(&t)) {
+                        let elsewhere = out.iter().any(|b| b.id == w && b.origin != r.moved);
+                        proptest::prop_assert_eq!(r.restored, !elsewhere, "{}", r);
+                        proptest::prop_assert!(!r.restored || r.given == w, "{}", r);
+                    } else {
+                        proptest::prop_assert!(!r.restored, "{}", r);
+                    }
                     if let Some(t) = sources(r.moved).0.filter(|t| last_l.get(t) == Some(&r.id)) {
                         let keeper = sources(r.keeper).0;
                         proptest::prop_assert!(
