@@ -208,7 +208,7 @@ fn the_fusion_step_is_recorded() {
     let (recording, storage) =
         Recording::memory("test", &blueprint::replay(&run.paths, Eye::EGO_50M, &Focus::default())).unwrap();
     run.begin(recording.stream()).unwrap();
-    let (mut n_pairs, mut births) = (Vec::new(), Vec::new());
+    let (mut n_pairs, mut births, mut decisions) = (Vec::new(), Vec::new(), Vec::new());
     for (i, f) in frames.iter().enumerate() {
         let (mut tr, mut ftr) = (FrameTrace::default(), FusionTrace::default());
         let step = ft.step(i, Some(&mut tr), Some(&mut ftr));
@@ -233,6 +233,8 @@ fn the_fusion_step_is_recorded() {
         .unwrap();
         n_pairs.push(ftr.pairs.len());
         births.extend(ftr.births.iter().map(|&b| (i as i64, b)));
+        decisions.extend(ftr.merges.iter().map(|m| (i as i64, m.to_string())));
+        decisions.extend(ftr.renumbered.iter().map(|r| (i as i64, r.to_string())));
     }
     run.finish(recording.stream()).unwrap();
     recording.stream().flush_blocking().unwrap();
@@ -256,6 +258,12 @@ fn the_fusion_step_is_recorded() {
     for (f, b) in &births {
         let want = format!("F{b} born");
         assert!(log.iter().any(|(g, t)| g == f && t.starts_with(&want)), "{want} at {f} missing");
+    }
+    // Every ID decision (merge, renumbering, an ID taken back among them) is a row of the log at
+    // its frame.
+    assert!(decisions.iter().any(|(_, d)| d.contains("takes back")), "{decisions:?}");
+    for d in &decisions {
+        assert!(log.contains(d), "{d:?} missing");
     }
     assert!(all.iter().any(|c| c.entity_path().to_string().contains("cbmot/scores/s/F")));
     for e in ["fusion/camera", "fusion/lidar", "fusion/fused"] {
