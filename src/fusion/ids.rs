@@ -21,8 +21,9 @@
 //!   the LIDAR tracklet is written again (docs/fuse.md measures this order against the camera
 //!   first: ★ AMOTA 0.8482 against 0.8453 on the 150-scene set).
 //! - An item with a LIDAR side that loses such a contest takes back the ID its LIDAR tracklet
-//!   was last written with when no item of the frame carries it (a tracklet back from a coast
-//!   that paired with a camera tracklet written with another tracklet's ID), else a fresh one.
+//!   was last written with (a tracklet back from a coast that paired with a camera tracklet
+//!   written with another tracklet's ID) when no item of the frame carries it and no other LIDAR
+//!   tracklet still alive was written with it in the previous frame; else it gets a fresh one.
 //! - A camera-only item that loses such a contest is a second box of an object whose ID is
 //!   written this frame: it is written with a fresh ID for this frame only, and its camera
 //!   tracklet stays bound to the object's ID (re-binding it made every later pairing a merge).
@@ -175,6 +176,8 @@ pub struct CommonIds {
     camera_written: HashMap<u64, u32>,
     /// The common IDs written in the previous frame (for the ended IDs).
     prev_written: Vec<u32>,
+    /// The LIDAR tracklets of this frame (the tracker's complete list).
+    live: HashSet<u32>,
 }
 
 impl CommonIds {
@@ -189,6 +192,7 @@ impl CommonIds {
             lidar_last: HashSet::new(),
             camera_written: HashMap::new(),
             prev_written: Vec::new(),
+            live: HashSet::new(),
         }
     }
 
@@ -197,9 +201,11 @@ impl CommonIds {
         *self = CommonIds::new(self.reference_compat);
     }
 
-    /// The frame counter advances (spec §11.2).
-    pub fn next_frame(&mut self) {
+    /// The frame counter advances (spec §11.2); `live` are the LIDAR tracklets of the new frame.
+    pub fn next_frame(&mut self, live: impl IntoIterator<Item = u32>) {
         self.frame += 1;
+        self.live.clear();
+        self.live.extend(live);
     }
 
     fn fresh(&mut self, log: &mut IdLog) -> Entry {
@@ -277,6 +283,12 @@ impl CommonIds {
         self.lidar_written.get(&track).map(|e| e.id)
     }
 
+    /// Whether a LIDAR tracklet other than `track`, alive in this frame, was written with `id` in
+    /// the previous frame.
+    fn lidar_written_last(&self, id: u32, track: u32) -> bool {
+        self.lidar_last.iter().any(|&t| t != track && self.live.contains(&t) && self.last_written(t) == Some(id))
+    }
+
     /// The claim of `b`'s item on its ID (strongest first, see [`Kept::rank`]): its LIDAR
     /// tracklet was written with it in the previous frame, or earlier; its camera tracklet was
     /// written with it in the previous frame; none.
@@ -298,8 +310,9 @@ impl CommonIds {
     /// LIDAR tracklet was written with it in the previous frame, else whose LIDAR tracklet was last
     /// written with it, else whose camera tracklet was written with it in the previous frame, else
     /// with the first. Every other item with a LIDAR side takes back the ID its LIDAR tracklet was
-    /// last written with when no item of the frame carries that ID, else gets a fresh one; its
-    /// tracklets are re-bound to it. A camera-only item gets a fresh ID for this frame only (a
+    /// last written with when no item of the frame carries that ID and no other live LIDAR
+    /// tracklet was written with it in the previous frame, else gets a fresh one; its tracklets
+    /// are re-bound to it. A camera-only item gets a fresh ID for this frame only (a
     /// stand-in): its camera tracklet stays bound.
     pub fn renumber(&mut self, out: &mut [FusedBox], log: &mut IdLog) {
         if self.reference_compat {
@@ -332,7 +345,13 @@ impl CommonIds {
             }
             let (track, camera) = sources(out[k].origin);
             let stand_in = track.is_none();
-            let back = track.and_then(|t| self.lidar_written.get(&t).copied()).filter(|e| !taken.contains(&e.id));
+            // Not an ID of this frame, nor one another LIDAR tracklet still alive was written with
+            // last frame (it keeps its claim; a camera-only box written with it held it for this
+            // tracklet).
+            let back = track
+                .and_then(|t| self.lidar_written.get(&t).copied().map(|e| (t, e)))
+                .filter(|&(t, e)| !taken.contains(&e.id) && !self.lidar_written_last(e.id, t))
+                .map(|(_, e)| e);
             let restored = back.is_some();
             let e = match back {
                 Some(e) => e,

@@ -279,7 +279,7 @@ impl Fuser {
         min_hits: u32,
         trace: Option<&mut FusionTrace>,
     ) -> Vec<FusedBox> {
-        self.ids.next_frame();
+        self.ids.next_frame(t1.iter().map(|t| t.id));
         let pairs = self.assign(t1, attrs, t2);
         let mut items = self.score(t1, t2, &pairs, min_hits);
         let mut log = IdLog::default();
@@ -645,6 +645,28 @@ mod tests {
     }
 
     #[test]
+    fn a_take_back_never_takes_an_id_written_last_frame() {
+        let mut f = fuser(FusionRule::Confidence, false);
+        let l2 = track(2, 30.0, 0.9, 1);
+        assert_eq!(
+            ids(&step(&mut f, &[track(1, 0.0, 0.9, 1), l2.clone()], &[cam(7, 0.5, 0.8), cam(8, 30.5, 0.8)])),
+            vec![1, 2]
+        );
+        // L1 coasts far away; a new L3 pairs with C7 and is written with 1.
+        let t1 = [track(1, 100.0, 0.9, 0), l2.clone(), track(3, 0.0, 0.9, 1)];
+        assert_eq!(ids(&step(&mut f, &t1, &[cam(7, 0.5, 0.8), cam(8, 30.5, 0.8)])), vec![2, 1]);
+        // L3 coasts; L1 is back, takes C8 and loses its 2 to L2. L1's last written 1 was L3's last
+        // frame: L1 gets a fresh ID, not 1.
+        let t1 = [track(1, 30.2, 0.9, 1), track(2, 31.5, 0.9, 1), track(3, 200.0, 0.9, 0)];
+        let (v, tr) = traced(&mut f, &t1, &[cam(8, 30.5, 0.8)]);
+        assert_eq!(v, vec![3, 2]);
+        assert!(!tr.renumbered[0].restored);
+        // L3 back with C7 keeps 1.
+        let t1 = [track(1, 30.2, 0.9, 1), track(2, 31.5, 0.9, 1), track(3, 0.0, 0.9, 1)];
+        assert_eq!(ids(&step(&mut f, &t1, &[cam(7, 0.5, 0.8)])), vec![3, 2, 1]);
+    }
+
+    #[test]
     fn without_claims_the_first_item_keeps_the_id_and_a_stand_in_is_fresh_each_frame() {
         let mut f = fuser(FusionRule::Confidence, false);
         assert_eq!(ids(&step(&mut f, &[], &[cam(7, 0.5, 0.8)])), vec![1]); // C7 alone: 1
@@ -776,8 +798,10 @@ mod tests {
         /// ID, and a pair whose LIDAR side was not written takes the ID its camera side was written
         /// with, unless a LIDAR tracklet last written with that ID is written with it again (the
         /// camera-only item then becomes a stand-in, which the trace records); a renumbering takes
-        /// an ID from a LIDAR tracklet last written with it only for another such tracklet; IDs
-        /// are unique in every frame.
+        /// an ID from a LIDAR tracklet last written with it only for another such tracklet; a
+        /// renumbered item with a LIDAR side takes back its tracklet's last written ID exactly when
+        /// no other item carries it in this frame and no other LIDAR tracklet still alive was
+        /// written with it in the previous one; IDs are unique in every frame.
         #[test]
         fn written_ids_are_kept(frames in random_frames(), star: bool) {
             let mut f = Fuser::new(FusionConfig { star, ..FusionConfig::default() });
@@ -815,10 +839,14 @@ mod tests {
                 // (then the first in output order keeps it).
                 for r in &trace.renumbered {
                     // An item with a LIDAR side takes back its tracklet's last written ID unless
-                    // another item of the frame carries it.
+                    // another item of the frame carries it or another LIDAR tracklet, still alive,
+                    // was written with it last frame.
                     if let Some(&w) = sources(r.moved).0.and_then(|t| last_l.get(&t)) {
                         let elsewhere = out.iter().any(|b| b.id == w && b.origin != r.moved);
-                        proptest::prop_assert_eq!(r.restored, !elsewhere, "{}", r);
+                        let lidar_last = prev_l.iter().any(|(&t, &id)| {
+                            id == w && Some(t) != sources(r.moved).0 && t1.iter().any(|x| x.id == t)
+                        });
+                        proptest::prop_assert_eq!(r.restored, !elsewhere && !lidar_last, "{}", r);
                         proptest::prop_assert!(!r.restored || r.given == w, "{}", r);
                     } else {
                         proptest::prop_assert!(!r.restored, "{}", r);
