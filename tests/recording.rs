@@ -259,7 +259,8 @@ fn the_fusion_step_is_recorded() {
         let want = format!("F{b} born");
         assert!(log.iter().any(|(g, t)| g == f && t.starts_with(&want)), "{want} at {f} missing");
     }
-    // Every ID decision (merge, renumbering, an ID taken back among them) is a row of the log at
+    // Every ID decision (merge, renumbering, an ID taken back among them: this synthetic scene, seed
+    // 9, has one; another seed may need choosing if the generator changes) is a row of the log at
     // its frame.
     assert!(decisions.iter().any(|(_, d)| d.contains("takes back")), "{decisions:?}");
     for d in &decisions {
