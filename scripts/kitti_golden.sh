@@ -34,7 +34,10 @@ case_() {
   done
 }
 
-synth="$repo/tests/golden/kitti-eval/synth"
+# The synthetic case is written into the scratch folder (tests/kitti_eval.rs writes it the same
+# way at test time: no KITTI-format label file is committed).
+synth="$work/synth-case"
+"$py" "$repo/scripts/kitti_synth_case.py" "$synth"
 case_ synth "$synth/label_02" "$synth/evaluate_tracking.seqmap.val" "$synth/results"
 
 if [ -n "${CBMOT_SHARED_DATA:-}" ]; then

@@ -5,7 +5,8 @@ regions, truncation and occlusion, boxes under 25 px, ID switches, fragmentation
 positives, and tracks whose average score falls between recall thresholds.
 
 usage: scripts/kitti_synth_case.py OUT_DIR   (writes OUT_DIR/label_02/, OUT_DIR/results/,
-OUT_DIR/evaluate_tracking.seqmap.val). The committed copy is tests/golden/kitti-eval/synth/.
+OUT_DIR/evaluate_tracking.seqmap.val). tests/kitti_eval.rs and scripts/kitti_golden.sh run it
+into a temporary folder; tests/golden/kitti-eval/synth/ holds only the reference numbers.
 """
 import math, os, random, sys
 

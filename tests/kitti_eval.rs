@@ -114,7 +114,8 @@ fn assert_none(failures: Vec<String>) {
 
 #[test]
 fn synthetic_case_matches_the_reference_evaluator() {
-    let dir = common::golden("kitti-eval/synth");
+    let case = common::kitti_synth_case();
+    let dir = case.path().to_path_buf();
     let root = KittiRoot::new(dir.clone(), "");
     let seqs = root.sequences("val").unwrap();
     assert_eq!(seqs, ["0000", "0003"]);
@@ -193,7 +194,8 @@ fn val_split_runs_match_the_reference_evaluator() {
 
 #[test]
 fn eval_kitti_names_a_missing_results_file() {
-    let dir = common::golden("kitti-eval/synth");
+    let case = common::kitti_synth_case();
+    let dir = case.path();
     let tmp = tempfile::tempdir().unwrap();
     std::fs::copy(dir.join("results/0000.txt"), tmp.path().join("0000.txt")).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
