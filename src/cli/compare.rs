@@ -11,7 +11,7 @@ use super::replay::focus_views;
 use super::session::{command_line, finish_recording, interrupt_flag, prepare, CropArgs, Evaluation};
 use crate::fusion::{FusionConfig, Pipeline};
 use crate::record::diff::DiffRecorder;
-use crate::record::frames::{self, Run};
+use crate::record::frames::Run;
 use crate::record::run::FocusSet;
 use crate::record::{blueprint, layout::sanitize, Recording, RunRecorder};
 use crate::tracker::config::{Preset, TrackerConfig};
@@ -140,7 +140,7 @@ pub fn record(
         Run::new(Pipeline::new(&cfg_b, fus_b, &session.frames), rb, session.frame_events(eval_b.as_ref())),
     ];
     // A fusing side writes its fused boxes; the LIDAR tracker's boxes are recorded beside.
-    let n_rec = frames::record(&recording, &session.record_input(), &mut runs, &stop, |rec, f| {
+    let (n_rec, inputs) = session.record_frames(&recording, &mut runs, &stop, |rec, f| {
         let (wa, wb) = (f.steps[0].written(), f.steps[1].written());
         let (pa, pb) = (&f.recorders[0], &f.recorders[1]);
         diff.frame(
@@ -163,7 +163,7 @@ pub fn record(
         session.scene_names.join(", "),
         serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg_a, "fusion": fa}))?,
         serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg_b, "fusion": fb}))?,
-        session.input_table()
+        inputs
     );
     if let Some(c) = &prep.case {
         md.push_str(&format!("\n## failure case (of {lb})\n\n{c}\n"));

@@ -10,7 +10,7 @@ use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::session::{command_line, finish_recording, interrupt_flag, prepare, CropArgs};
 use crate::fusion::Pipeline;
 use crate::record::blueprint::{self, Focus};
-use crate::record::frames::{self, Run};
+use crate::record::frames::Run;
 use crate::record::run::FocusSet;
 use crate::record::{Recording, RunRecorder};
 use crate::tracker::{Choice, Preset};
@@ -71,15 +71,7 @@ pub fn record(
     let recording = open(&name, &bp)?;
     let mut runs =
         [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];
-    // The input files' hashes (1.2 GB on the 150-scene set) are read while the frames are
-    // recorded: the frame loop keeps one core busy, the stream's writer part of the other.
-    let (n_rec, inputs) = std::thread::scope(|s| {
-        let inputs = s.spawn(|| session.input_table());
-        let n_rec = frames::record(&recording, &session.record_input(), &mut runs, &stop, |_, _| Ok(()));
-        (n_rec, inputs.join())
-    });
-    let n_rec = n_rec?;
-    let inputs = inputs.map_err(|_| anyhow::anyhow!("hashing the input files failed"))?;
+    let (n_rec, inputs) = session.record_frames(&recording, &mut runs, &stop, |_, _| Ok(()))?;
     let [run] = runs;
     let run = run.recorder;
     if std::env::var_os("CBMOT_TIMING").is_some() {

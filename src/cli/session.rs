@@ -16,7 +16,10 @@ use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::detections::{scene_ranges, Frame};
 use crate::eval::nuscenes::{evaluate, event_thresholds, failure_events_at, EvalConfig, SampleEvents};
 use crate::fusion::{CameraBox, FusionConfig};
+use crate::record::frames::{self, Recorded, Run};
+use crate::record::Recording;
 use crate::tracker::config::{Choice, TrackerConfig};
+use rerun::{RecordingStream, RecordingStreamError};
 
 #[derive(Args, Debug, Clone)]
 pub struct CropArgs {
@@ -368,8 +371,8 @@ impl Session {
     }
 
     /// The frame loop's view of the session.
-    pub fn record_input(&self) -> crate::record::frames::Input<'_> {
-        crate::record::frames::Input {
+    pub fn record_input(&self) -> frames::Input<'_> {
+        frames::Input {
             frames: &self.frames,
             recorded: &self.recorded,
             scene_of: &self.scene_of_index,
@@ -400,6 +403,25 @@ impl Session {
             }
         }
         out
+    }
+
+    /// The shared frame loop ([`frames::record`]), with the input files hashed for the recording
+    /// properties beside it (1.2 GB on the 150-scene set): the loop keeps one core busy, the
+    /// stream's writer part of the other. The frames recorded and the input table.
+    pub fn record_frames(
+        &self,
+        recording: &Recording,
+        runs: &mut [Run],
+        stop: &AtomicBool,
+        hook: impl FnMut(&RecordingStream, &Recorded) -> std::result::Result<(), RecordingStreamError>,
+    ) -> Result<(usize, String)> {
+        let (n_rec, inputs) = std::thread::scope(|s| {
+            let inputs = s.spawn(|| self.input_table());
+            let n_rec = frames::record(recording, &self.record_input(), runs, stop, hook);
+            (n_rec, inputs.join())
+        });
+        let inputs = inputs.map_err(|_| anyhow::anyhow!("hashing the input files failed"))?;
+        Ok((n_rec?, inputs))
     }
 
     /// Input files with sizes and content hashes (BLAKE3), for the recording properties.
