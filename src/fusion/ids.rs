@@ -176,8 +176,6 @@ pub struct CommonIds {
     camera_written: HashMap<u64, u32>,
     /// The common IDs written in the previous frame (for the ended IDs).
     prev_written: Vec<u32>,
-    /// The LIDAR tracklets of this frame (the tracker's complete list).
-    live: HashSet<u32>,
 }
 
 impl CommonIds {
@@ -192,7 +190,6 @@ impl CommonIds {
             lidar_last: HashSet::new(),
             camera_written: HashMap::new(),
             prev_written: Vec::new(),
-            live: HashSet::new(),
         }
     }
 
@@ -201,11 +198,9 @@ impl CommonIds {
         *self = CommonIds::new(self.reference_compat);
     }
 
-    /// The frame counter advances (spec §11.2); `live` are the LIDAR tracklets of the new frame.
-    pub fn next_frame(&mut self, live: impl IntoIterator<Item = u32>) {
+    /// The frame counter advances (spec §11.2).
+    pub fn next_frame(&mut self) {
         self.frame += 1;
-        self.live.clear();
-        self.live.extend(live);
     }
 
     fn fresh(&mut self, log: &mut IdLog) -> Entry {
@@ -283,10 +278,10 @@ impl CommonIds {
         self.lidar_written.get(&track).map(|e| e.id)
     }
 
-    /// Whether a LIDAR tracklet other than `track`, alive in this frame, was written with `id` in
-    /// the previous frame.
-    fn lidar_written_last(&self, id: u32, track: u32) -> bool {
-        self.lidar_last.iter().any(|&t| t != track && self.live.contains(&t) && self.last_written(t) == Some(id))
+    /// Whether a LIDAR tracklet other than `track`, alive in this frame (`live`), was written with
+    /// `id` in the previous frame.
+    fn lidar_written_last(&self, id: u32, track: u32, live: &impl Fn(u32) -> bool) -> bool {
+        self.lidar_last.iter().any(|&t| t != track && self.last_written(t) == Some(id) && live(t))
     }
 
     /// The claim of `b`'s item on its ID (strongest first, see [`Kept::rank`]): its LIDAR
@@ -313,8 +308,8 @@ impl CommonIds {
     /// last written with when no item of the frame carries that ID and no other live LIDAR
     /// tracklet was written with it in the previous frame, else gets a fresh one; its tracklets
     /// are re-bound to it. A camera-only item gets a fresh ID for this frame only (a
-    /// stand-in): its camera tracklet stays bound.
-    pub fn renumber(&mut self, out: &mut [FusedBox], log: &mut IdLog) {
+    /// stand-in): its camera tracklet stays bound. `live` tells whether a LIDAR tracklet is in this frame's tracklet list.
+    pub fn renumber(&mut self, out: &mut [FusedBox], live: impl Fn(u32) -> bool, log: &mut IdLog) {
         if self.reference_compat {
             return;
         }
@@ -350,7 +345,7 @@ impl CommonIds {
             // tracklet).
             let back = track
                 .and_then(|t| self.lidar_written.get(&t).copied().map(|e| (t, e)))
-                .filter(|&(t, e)| !taken.contains(&e.id) && !self.lidar_written_last(e.id, t))
+                .filter(|&(t, e)| !taken.contains(&e.id) && !self.lidar_written_last(e.id, t, &live))
                 .map(|(_, e)| e);
             let restored = back.is_some();
             let e = match back {

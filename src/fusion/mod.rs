@@ -279,13 +279,13 @@ impl Fuser {
         min_hits: u32,
         trace: Option<&mut FusionTrace>,
     ) -> Vec<FusedBox> {
-        self.ids.next_frame(t1.iter().map(|t| t.id));
+        self.ids.next_frame();
         let pairs = self.assign(t1, attrs, t2);
         let mut items = self.score(t1, t2, &pairs, min_hits);
         let mut log = IdLog::default();
         self.bind_ids(&mut items, &mut log);
         let mut out = filter(&mut items);
-        self.ids.renumber(&mut out, &mut log);
+        self.ids.renumber(&mut out, |track| t1.iter().any(|t| t.id == track), &mut log);
         let ended = self.ids.end_frame(&out);
         if let Some(t) = trace {
             *t = FusionTrace {
