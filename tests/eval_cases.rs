@@ -2,7 +2,9 @@
 
 use cbmot::data::nuscenes::{GroundTruth, GtBox, GtSample};
 use cbmot::detections::Class;
-use cbmot::eval::nuscenes::{evaluate, EvalBox, EvalConfig, EvalResult, Predictions, THRESHOLD_METRICS};
+use cbmot::eval::nuscenes::{
+    evaluate, EvalBox, EvalConfig, EvalResult, Predictions, ThresholdScores, THRESHOLD_METRICS,
+};
 
 fn gt_box(inst: &str, class: Class, x: f64, y: f64) -> GtBox {
     GtBox {
@@ -31,6 +33,10 @@ fn pred(id: u32, class: Class, x: f64, y: f64, score: f64) -> EvalBox {
 
 /// One scene of `frames` frames at 0.5 s, ego at the origin.
 fn scene(gt: Vec<Vec<GtBox>>, preds: Vec<Vec<EvalBox>>, ids: &[&str]) -> EvalResult {
+    scene_with(gt, preds, ids, &EvalConfig::default())
+}
+
+fn scene_with(gt: Vec<Vec<GtBox>>, preds: Vec<Vec<EvalBox>>, ids: &[&str], cfg: &EvalConfig) -> EvalResult {
     let samples = gt
         .into_iter()
         .enumerate()
@@ -45,7 +51,7 @@ fn scene(gt: Vec<Vec<GtBox>>, preds: Vec<Vec<EvalBox>>, ids: &[&str]) -> EvalRes
         .collect();
     let gt = GroundTruth { samples };
     let p = Predictions { samples: preds, ids: ids.iter().map(|s| s.to_string()).collect() };
-    evaluate(&gt, &p, serde_json::json!({}), &EvalConfig::default())
+    evaluate(&gt, &p, serde_json::json!({}), cfg)
 }
 
 fn car(r: &EvalResult) -> &cbmot::eval::nuscenes::ClassResult {
@@ -185,4 +191,35 @@ fn w10_a_class_without_gt_is_nan_and_not_penalised() {
     assert_eq!(a.overall.values().map(|v| v.to_bits()), b.overall.values().map(|v| v.to_bits()));
     let trailer = b.classes.iter().find(|c| c.class == Class::Trailer).unwrap();
     assert!(trailer.summary.values().iter().all(|v| v.is_nan()));
+}
+
+/// §5.3: the devkit takes the score of every prediction whose ID is matched in the frame, so a
+/// second box with a matched box's ID counts as a match when the recall thresholds are set.
+#[test]
+fn an_id_on_two_boxes_counts_twice_in_the_devkit_thresholds() {
+    // GT A and B in 4 frames; one prediction on A, and a far-away second box with A's
+    // prediction's ID (id 0) or, in the control, its own ID (id 1).
+    let gt = || (0..4).map(|k| vec![gt_box("A", Class::Car, k as f64, 0.0), gt_box("B", Class::Car, k as f64, 10.0)]);
+    let preds = |second: u32| {
+        (0..4)
+            .map(|k| vec![pred(0, Class::Car, k as f64, 0.0, 0.9), pred(second, Class::Car, k as f64, 30.0, 0.9)])
+            .collect::<Vec<_>>()
+    };
+    let once = EvalConfig { threshold_scores: ThresholdScores::MatchedBoxes, ..EvalConfig::default() };
+    let finite = |r: &EvalResult| car(r).confidence.iter().filter(|t| !t.is_nan()).count();
+    let devkit = scene(gt().collect(), preds(0), &["p"]);
+    let counted_once = scene_with(gt().collect(), preds(0), &["p"], &once);
+    // Devkit: 8 scores for 8 GT boxes, so every recall level up to 1.0 has a threshold; each
+    // matched box once: 4 scores, recall 0.5 at most (levels 0.1 … 0.492, 18 of 40).
+    assert_eq!(car(&devkit).double_counted, 4);
+    assert_eq!(finite(&devkit), 40);
+    assert_eq!(finite(&counted_once), 18);
+    assert_eq!(car(&counted_once).double_counted, 4);
+    // Same boxes, unique IDs: nothing is counted twice and the two modes agree.
+    let unique = scene(gt().collect(), preds(1), &["p", "q"]);
+    let unique_once = scene_with(gt().collect(), preds(1), &["p", "q"], &once);
+    assert_eq!(car(&unique).double_counted, 0);
+    assert_eq!(finite(&unique), 18);
+    assert_eq!(car(&unique).confidence.map(f64::to_bits), car(&unique_once).confidence.map(f64::to_bits));
+    assert_eq!(s(&unique, "amota").to_bits(), s(&unique_once, "amota").to_bits());
 }

@@ -9,9 +9,9 @@ use super::args::{choice, demo_dir};
 use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::eval::input::{parse_tracking_file, validate_tracking_results, Coverage};
 use crate::eval::nuscenes::{
-    evaluate, failure_events, DistanceMode, EvalConfig, EvalResult, Interpolation, Predictions,
+    evaluate, failure_events, DistanceMode, EvalConfig, EvalResult, Interpolation, Predictions, ThresholdScores,
 };
-use crate::eval::report::{json_value, table, write_outputs};
+use crate::eval::report::{double_count_note, json_value, table, write_outputs};
 
 #[derive(Args, Debug, Clone)]
 pub struct EvalArgs {
@@ -130,6 +130,11 @@ pub struct EvalOptions {
     /// Distance arithmetic: `devkit` (bit-exact emulation, default) or `hypot`.
     #[arg(long, value_parser = choice::<DistanceMode>(), default_value = "devkit")]
     pub distance: DistanceMode,
+    /// Scores that set the recall thresholds: `devkit` (every prediction whose ID is matched in its
+    /// sample, so an ID on two boxes counts twice; default) or `matched-boxes` (each matched
+    /// prediction once; the same numbers when IDs are unique in a sample).
+    #[arg(long, value_parser = choice::<ThresholdScores>(), default_value = "devkit")]
+    pub threshold_scores: ThresholdScores,
     /// Missing samples count as empty and extra samples are ignored (with warnings), instead of errors.
     #[arg(long)]
     pub lenient: bool,
@@ -140,6 +145,7 @@ impl EvalOptions {
         EvalConfig {
             interpolation: if self.fixed_interpolation { Interpolation::Linear } else { Interpolation::Devkit },
             distance: self.distance,
+            threshold_scores: self.threshold_scores,
             parallel: true,
         }
     }
@@ -149,6 +155,9 @@ impl EvalOptions {
         let r = evaluate(gt, preds, meta, &self.config());
         if self.json {
             println!("{}", serde_json::to_string_pretty(&json_value(&r))?);
+            if let Some(n) = double_count_note(&r) {
+                eprintln!("{n}");
+            }
         } else {
             print!("{}", table(&r));
         }

@@ -253,6 +253,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         interpolation: if a.fixed_interpolation { Interpolation::Linear } else { Interpolation::Devkit },
         distance: a.distance,
         parallel: false,
+        ..EvalConfig::default()
     };
     let t_load = t0.elapsed().as_secs_f64();
     let fcfg = a.fusion.config(None)?;

@@ -40,13 +40,27 @@ pub enum DistanceMode {
     Hypot,
 }
 
+/// Which scores of the unthresholded pass set the recall thresholds (§5.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThresholdScores {
+    /// The devkit's: every prediction of the frame whose ID is among the frame's matched IDs, so
+    /// an ID written on two boxes counts twice when one of them is matched.
+    #[default]
+    Devkit,
+    /// Each matched prediction once (the same as the devkit's when IDs are unique in a frame).
+    MatchedBoxes,
+}
+
 crate::choices!(Interpolation { Devkit = "devkit", Linear = "linear" });
+crate::choices!(ThresholdScores { Devkit = "devkit", MatchedBoxes = "matched-boxes" });
 crate::choices!(DistanceMode { Devkit = "devkit", Hypot = "hypot" });
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct EvalConfig {
     pub interpolation: Interpolation,
     pub distance: DistanceMode,
+    pub threshold_scores: ThresholdScores,
     /// Use the thread pool inside one evaluation (off when many evaluations run in parallel).
     #[serde(skip)]
     pub parallel: bool,
@@ -54,7 +68,12 @@ pub struct EvalConfig {
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        EvalConfig { interpolation: Interpolation::Devkit, distance: DistanceMode::Devkit, parallel: true }
+        EvalConfig {
+            interpolation: Interpolation::Devkit,
+            distance: DistanceMode::Devkit,
+            threshold_scores: ThresholdScores::Devkit,
+            parallel: true,
+        }
     }
 }
 
@@ -402,6 +421,8 @@ struct PassResult {
     tracks: Vec<TrackStats>,
     /// Scores of predictions whose id was MATCHed in their frame (threshold pass only).
     match_scores: Vec<f64>,
+    /// Scores of the MATCHed predictions themselves (threshold pass only).
+    matched_box_scores: Vec<f64>,
 }
 
 /// Kinds of failure event (and true positives), as the evaluation counts them.
@@ -596,7 +617,11 @@ fn pass_frame(
             EventKind::Match => {
                 r.tp += 1;
                 r.dist_sum += e.d;
-                b.matched_h.push(b.hids[e.h.expect("match has a hypothesis")]);
+                let h = e.h.expect("match has a hypothesis");
+                b.matched_h.push(b.hids[h]);
+                if tau.is_none() {
+                    r.matched_box_scores.push(b.pred[h].2);
+                }
             }
             EventKind::Switch => {
                 r.ids += 1;
@@ -773,6 +798,9 @@ pub struct ClassResult {
     pub summary: Summary,
     /// Index of the best-MOTA threshold.
     pub best: Option<usize>,
+    /// Scores the devkit's threshold step counts beyond the matched boxes: boxes sharing a
+    /// matched box's ID in its frame (§5.3). Each raises the recall the thresholds reach.
+    pub double_counted: usize,
 }
 
 fn worst_value(metric: &str, gt_box_count: usize, gt_tracks: usize) -> f64 {
@@ -798,6 +826,7 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
         arrays: [nan40; 15],
         summary: Summary::NAN,
         best: None,
+        double_counted: 0,
     };
     if cf.gt_box_count == 0 {
         return res;
@@ -805,7 +834,11 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
     // §5.3 thresholds from the unthresholded pass.
     let mut cache = (!cfg.parallel).then(|| FrameCache::new(&cf));
     let base = run_pass_cached(&cf, None, None, cache.as_mut());
-    let mut scores = base.match_scores.clone();
+    res.double_counted = base.match_scores.len() - base.matched_box_scores.len();
+    let mut scores = match cfg.threshold_scores {
+        ThresholdScores::Devkit => base.match_scores.clone(),
+        ThresholdScores::MatchedBoxes => base.matched_box_scores.clone(),
+    };
     if !scores.is_empty() {
         scores.sort_by(|a, b| b.total_cmp(a));
         let rec: Vec<f64> = (0..scores.len()).map(|k| (k + 1) as f64 / cf.gt_box_count as f64).collect();

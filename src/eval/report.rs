@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::nuscenes::{DistanceMode, EvalResult, Interpolation, SUMMARY_METRICS, THRESHOLD_METRICS};
+use super::nuscenes::{DistanceMode, EvalResult, Interpolation, ThresholdScores, SUMMARY_METRICS, THRESHOLD_METRICS};
 use crate::data::atomic::OutputSet;
 use crate::data::Result;
 
@@ -36,6 +36,9 @@ fn switches(r: &EvalResult) -> Option<String> {
     }
     if r.config.distance == DistanceMode::Hypot {
         parts.push("\"distance\": \"hypot\"".to_string());
+    }
+    if r.config.threshold_scores == ThresholdScores::MatchedBoxes {
+        parts.push("\"threshold_scores\": \"matched-boxes\"".to_string());
     }
     (!parts.is_empty()).then(|| format!("{{{}}}", parts.join(", ")))
 }
@@ -129,7 +132,30 @@ pub fn table(r: &EvalResult) -> String {
     if let Some(sw) = switches(r) {
         let _ = writeln!(s, "note: non-default evaluation {sw}; these are not devkit numbers");
     }
+    if let Some(n) = double_count_note(r) {
+        let _ = writeln!(s, "{n}");
+    }
     s
+}
+
+/// A note when the devkit's threshold step counted boxes that were not matched (§5.3): an ID
+/// written on two boxes of a sample raises the recall the thresholds reach, and so AMOTA.
+pub fn double_count_note(r: &EvalResult) -> Option<String> {
+    let n: usize = r.classes.iter().map(|c| c.double_counted).sum();
+    if n == 0 {
+        return None;
+    }
+    let how = match r.config.threshold_scores {
+        ThresholdScores::Devkit => {
+            "the devkit counts them as matches when it sets the recall thresholds, which raises AMOTA; \
+             --threshold-scores matched-boxes counts each matched box once"
+        }
+        ThresholdScores::MatchedBoxes => "counted once here (--threshold-scores matched-boxes)",
+    };
+    Some(format!(
+        "note: {n} predictions share their tracking_id with a matched prediction of their sample and class: {how} \
+         (docs/spec/nuscenes-eval.md §5.3)"
+    ))
 }
 
 /// The metrics as one JSON object (`cbmot eval --json`): overall and per class, NaN as null.
