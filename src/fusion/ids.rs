@@ -8,7 +8,9 @@
 //!   when that tracklet pairs with a camera tracklet bound to another common ID, the camera side
 //!   is re-bound to the written one;
 //! - otherwise an ID the camera tracklet was written with in the previous frame is kept and the
-//!   LIDAR side is re-bound to it;
+//!   LIDAR side is re-bound to it, unless that ID was given out after the LIDAR tracklet was last
+//!   written (it stood in for the object while the tracklet coasted): then the LIDAR tracklet
+//!   keeps the ID it was last written with;
 //! - when neither side was written in the previous frame, a LIDAR tracklet keeps the ID it was
 //!   last written with earlier in its life (it coasted in between), else the older ID wins
 //!   (earlier birth frame, the LIDAR side on ties): the rule the reference means (D2);
@@ -44,6 +46,13 @@ struct Entry {
     birth: u32,
 }
 
+/// A LIDAR tracklet's last written item: its common ID and the frame.
+#[derive(Clone, Copy, Debug)]
+struct Written {
+    entry: Entry,
+    frame: u32,
+}
+
 /// Why a decision kept the common ID it kept.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -55,6 +64,9 @@ pub enum Kept {
     /// Neither was written in the previous frame; the LIDAR tracklet was last written with it
     /// earlier in its life.
     LidarWrittenBefore,
+    /// The LIDAR tracklet was last written with it earlier in its life; the camera tracklet's ID,
+    /// written in the previous frame, was given out after that.
+    CameraIdNewer,
     /// Neither side was written with its ID in the previous frame: the older ID (D2's intent).
     Older,
     /// Renumbering: no item of the frame has a claim on the ID, so the first item in output
@@ -67,7 +79,7 @@ impl Kept {
     fn rank(self) -> u8 {
         match self {
             Kept::LidarWritten => 3,
-            Kept::LidarWrittenBefore => 2,
+            Kept::LidarWrittenBefore | Kept::CameraIdNewer => 2,
             Kept::CameraWritten => 1,
             Kept::Older | Kept::First => 0,
         }
@@ -78,6 +90,9 @@ impl Kept {
             Kept::LidarWritten => "the LIDAR tracklet was written with it last frame",
             Kept::CameraWritten => "the camera tracklet was written with it last frame",
             Kept::LidarWrittenBefore => "the LIDAR tracklet was last written with it",
+            Kept::CameraIdNewer => {
+                "the LIDAR tracklet was last written with it; the camera's ID was given out after that"
+            }
             Kept::Older => "neither was written last frame: the older ID",
             Kept::First => "first in output order",
         }
@@ -167,11 +182,8 @@ pub struct CommonIds {
     camera: HashMap<u64, Entry>,
     counter: u32,
     frame: u32,
-    /// The common ID (with its first frame) each LIDAR tracklet's item was last written with
-    /// (kept while it lives).
-    lidar_written: HashMap<u32, Entry>,
-    /// The LIDAR tracklets written in the previous frame.
-    lidar_last: HashSet<u32>,
+    /// What each LIDAR tracklet's item was last written with, and when (kept while it lives).
+    lidar_written: HashMap<u32, Written>,
     /// The same for camera tracklets (camera-only items and the camera side of pairs).
     camera_written: HashMap<u64, u32>,
     /// The common IDs written in the previous frame (for the ended IDs).
@@ -187,7 +199,6 @@ impl CommonIds {
             counter: 1,
             frame: 0,
             lidar_written: HashMap::new(),
-            lidar_last: HashSet::new(),
             camera_written: HashMap::new(),
             prev_written: Vec::new(),
         }
@@ -241,18 +252,24 @@ impl CommonIds {
             // D2: the reference means to merge but writes to a copy, so both entries stay.
             (Some(a), Some(_)) if self.reference_compat => return a.id,
             (Some(a), Some(b)) => {
-                let lidar_written = self.last_written(track) == Some(a.id);
-                let because = if lidar_written && self.lidar_last.contains(&track) {
+                let last = self.lidar_written.get(&track).copied();
+                let lidar_written = last.is_some_and(|w| w.entry.id == a.id);
+                let camera_written = self.camera_written.get(&camera) == Some(&b.id);
+                // An ID given out while the LIDAR tracklet was not written stood in for it.
+                let camera_newer = last.is_some_and(|w| b.birth > w.frame);
+                let because = if lidar_written && self.written_last_frame(track) {
                     Kept::LidarWritten
-                } else if self.camera_written.get(&camera) == Some(&b.id) {
+                } else if camera_written && !camera_newer {
                     Kept::CameraWritten
+                } else if lidar_written && camera_written {
+                    Kept::CameraIdNewer
                 } else if lidar_written {
                     Kept::LidarWrittenBefore
                 } else {
                     Kept::Older
                 };
                 let lidar_kept = match because {
-                    Kept::LidarWritten | Kept::LidarWrittenBefore => true,
+                    Kept::LidarWritten | Kept::LidarWrittenBefore | Kept::CameraIdNewer => true,
                     Kept::CameraWritten => false,
                     _ => a.birth <= b.birth,
                 };
@@ -275,13 +292,18 @@ impl CommonIds {
 
     /// The common ID LIDAR tracklet `track` was last written with.
     fn last_written(&self, track: u32) -> Option<u32> {
-        self.lidar_written.get(&track).map(|e| e.id)
+        self.lidar_written.get(&track).map(|w| w.entry.id)
+    }
+
+    /// Whether LIDAR tracklet `track` was written in the previous frame.
+    fn written_last_frame(&self, track: u32) -> bool {
+        self.lidar_written.get(&track).is_some_and(|w| w.frame + 1 == self.frame)
     }
 
     /// Whether a LIDAR tracklet other than `track`, alive in this frame (`live`), was written with
     /// `id` in the previous frame.
     fn lidar_written_last(&self, id: u32, track: u32, live: &impl Fn(u32) -> bool) -> bool {
-        self.lidar_last.iter().any(|&t| t != track && self.last_written(t) == Some(id) && live(t))
+        self.lidar_written.iter().any(|(&t, w)| t != track && w.entry.id == id && w.frame + 1 == self.frame && live(t))
     }
 
     /// The claim of `b`'s item on its ID (strongest first, see [`Kept::rank`]): its LIDAR
@@ -290,7 +312,7 @@ impl CommonIds {
     fn claim(&self, b: &FusedBox) -> Kept {
         let (track, camera) = sources(b.origin);
         let lidar = track.is_some_and(|t| self.last_written(t) == Some(b.id));
-        if lidar && track.is_some_and(|t| self.lidar_last.contains(&t)) {
+        if lidar && track.is_some_and(|t| self.written_last_frame(t)) {
             Kept::LidarWritten
         } else if lidar {
             Kept::LidarWrittenBefore
@@ -344,7 +366,7 @@ impl CommonIds {
             // last frame (it keeps its claim; a camera-only box written with it held it for this
             // tracklet).
             let back = track
-                .and_then(|t| self.lidar_written.get(&t).copied().map(|e| (t, e)))
+                .and_then(|t| self.lidar_written.get(&t).map(|w| (t, w.entry)))
                 .filter(|&(t, e)| !taken.contains(&e.id) && !self.lidar_written_last(e.id, t, &live))
                 .map(|(_, e)| e);
             let restored = back.is_some();
@@ -368,16 +390,14 @@ impl CommonIds {
     /// Frame end: remembers what was written; returns the IDs written in the previous frame and
     /// not in this one (sorted).
     pub fn end_frame(&mut self, out: &[FusedBox]) -> Vec<u32> {
-        self.lidar_last.clear();
         self.camera_written.clear();
         for b in out {
             let (track, camera) = sources(b.origin);
             if let Some(t) = track {
                 // The item's ID is its LIDAR tracklet's binding (bind and renumber keep them equal).
-                let e = self.lidar[&t];
-                debug_assert_eq!(e.id, b.id);
-                self.lidar_written.insert(t, e);
-                self.lidar_last.insert(t);
+                let entry = self.lidar[&t];
+                debug_assert_eq!(entry.id, b.id);
+                self.lidar_written.insert(t, Written { entry, frame: self.frame });
             }
             if let Some(c) = camera {
                 self.camera_written.insert(c, b.id);

@@ -557,6 +557,32 @@ mod tests {
     }
 
     #[test]
+    fn a_camera_id_given_out_while_the_lidar_tracklet_coasted_gives_way() {
+        // Frame 1: L1 written with 1. Frame 2: L1 coasts (not written) far away; C8 appears
+        // alone: 2, given out after L1's last write. Frame 3: L1 back, paired with C8.
+        let mut f = fuser(FusionRule::Confidence, false);
+        assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 1)], &[])), vec![1]);
+        assert_eq!(ids(&step(&mut f, &[track(1, 50.0, 0.9, 0)], &[cam(8, 0.5, 0.8)])), vec![2]);
+        let (m, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(8, 0.5, 0.8)]);
+        assert_eq!(m, vec![1], "L1 keeps its ID");
+        let want =
+            Merge { track: 1, camera: 8, kept: 1, gave_way: 2, camera_rebound: true, because: Kept::CameraIdNewer };
+        assert_eq!(tr.merges, vec![want]);
+        assert_eq!(
+            tr.merges[0].to_string(),
+            "F2 gives way to F1: C8 re-bound to L1's ID (the LIDAR tracklet was last written with it; the camera's \
+             ID was given out after that)"
+        );
+        // Control: C8's ID already existed when L1 was last written, so the written camera ID wins.
+        let mut f = fuser(FusionRule::Confidence, false);
+        assert_eq!(ids(&step(&mut f, &[track(1, 50.0, 0.9, 1)], &[cam(8, 0.5, 0.8)])), vec![1, 2]);
+        assert_eq!(ids(&step(&mut f, &[track(1, 50.0, 0.9, 0)], &[cam(8, 0.5, 0.8)])), vec![2]);
+        let (m, tr) = traced(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(8, 0.5, 0.8)]);
+        assert_eq!(m, vec![2]);
+        assert_eq!(tr.merges[0].because, Kept::CameraWritten);
+    }
+
+    #[test]
     fn the_older_id_wins_when_neither_side_was_written() {
         let mut f = fuser(FusionRule::Confidence, false);
         // L1 (inactive) + C7: common 1, not written (spec Q8).
@@ -797,7 +823,9 @@ mod tests {
         /// its written ID; a camera tracklet written alone in consecutive frames keeps its written
         /// ID, and a pair whose LIDAR side was not written takes the ID its camera side was written
         /// with, unless a LIDAR tracklet last written with that ID is written with it again (the
-        /// camera-only item then becomes a stand-in, which the trace records); a renumbering takes
+        /// camera-only item then becomes a stand-in, which the trace records) or that ID was given
+        /// out after the LIDAR side was last written (then the LIDAR side's last written ID is
+        /// kept, and the merge says why); a renumbering takes
         /// an ID from a LIDAR tracklet last written with it only for another such tracklet; a
         /// renumbered item with a LIDAR side takes back its tracklet's last written ID exactly when
         /// no other item carries it in this frame and no other LIDAR tracklet still alive was
@@ -809,8 +837,10 @@ mod tests {
             let (mut prev_l, mut prev_c): (HashMap<u32, u32>, HashMap<u64, u32>) = Default::default();
             let mut prev_alone: HashMap<u64, u32> = HashMap::new();
             let mut last_l: HashMap<u32, u32> = HashMap::new();
+            // The frame each LIDAR tracklet was last written in, and each ID was given out in.
+            let (mut last_frame, mut born): (HashMap<u32, usize>, HashMap<u32, usize>) = Default::default();
             let mut n_kept = 0;
-            for fr in &frames {
+            for (fi, fr) in frames.iter().enumerate() {
                 let t1: Vec<Tracklet> = fr.lidar.iter().enumerate().filter(|(_, l)| l.0)
                     .map(|(k, &(_, x, active, c))| track(k as u32 + 1, x, c, active as u32)).collect();
                 let t2: Vec<CameraBox> = fr.camera.iter().enumerate().filter(|(_, c)| c.0)
@@ -820,6 +850,23 @@ mod tests {
                 let mut seen = std::collections::HashSet::new();
                 for b in &out {
                     proptest::prop_assert!(seen.insert(b.id), "ID {} twice", b.id);
+                }
+                born.extend(trace.births.iter().map(|&id| (id, fi)));
+                // An ID given out after LIDAR tracklet t was last written.
+                let newer = |id: u32, t: u32| last_frame.get(&t).is_some_and(|&l| born[&id] > l);
+                for m in &trace.merges {
+                    match m.because {
+                        Kept::CameraWritten => {
+                            proptest::prop_assert_eq!(prev_c.get(&m.camera), Some(&m.kept), "{}", m);
+                            proptest::prop_assert!(!newer(m.kept, m.track), "{}", m);
+                        }
+                        Kept::CameraIdNewer => {
+                            proptest::prop_assert_eq!(prev_c.get(&m.camera), Some(&m.gave_way), "{}", m);
+                            proptest::prop_assert_eq!(last_l.get(&m.track), Some(&m.kept), "{}", m);
+                            proptest::prop_assert!(newer(m.gave_way, m.track) && !prev_l.contains_key(&m.track), "{}", m);
+                        }
+                        _ => {}
+                    }
                 }
                 // IDs a LIDAR tracklet last written with them takes back in this frame.
                 let lidar_again: std::collections::HashSet<u32> = out.iter()
@@ -869,6 +916,8 @@ mod tests {
                     }
                     let Some(c) = camera else { continue };
                     let written = if track.is_none() { prev_alone.get(&c) } else { prev_c.get(&c) };
+                    // An ID given out after the pair's LIDAR side was last written is not taken.
+                    let written = written.filter(|&&id| !track.is_some_and(|t| newer(id, t)));
                     if let Some(&id) = written {
                         if lidar_again.contains(&id) {
                             if track.is_none() {
@@ -887,6 +936,7 @@ mod tests {
                     if let Some(t) = track {
                         prev_l.insert(t, b.id);
                         last_l.insert(t, b.id);
+                        last_frame.insert(t, fi);
                     }
                     // A stand-in ID is the camera tracklet's for one frame only.
                     if let Some(c) = camera.filter(|c| stand_ins.get(c) != Some(&b.id)) {
