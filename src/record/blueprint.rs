@@ -166,8 +166,15 @@ pub struct Blueprint {
     pub selection_panel: bool,
 }
 
-/// A deterministic id: `tag` and the node's position in the tree, as a UUID.
-fn node_id(tag: &str, n: usize) -> [u8; 16] {
+/// A node's id: its kind (a view's class) and its position in the tree, as a UUID. The viewer
+/// keeps a view's state by id across sessions of the application: an id that named a view of
+/// another class in another layout (replay's and compare's trees differ) makes that view fail
+/// ("Failed to downcast view's state"), so the class is part of the id.
+fn node_id(node: &Node, n: usize) -> [u8; 16] {
+    let tag = match node {
+        Node::View(v) => v.class,
+        Node::Container { .. } => "container",
+    };
     let h = blake3::hash(format!("cbmot-blueprint/{tag}/{n}").as_bytes());
     let mut b = [0u8; 16];
     b.copy_from_slice(&h.as_bytes()[..16]);
@@ -191,7 +198,7 @@ impl Blueprint {
         let mut out = Vec::new();
         let mut n = 0;
         fn walk<'a>(node: &'a Node, n: &mut usize, out: &mut Vec<(String, &'a View)>) {
-            let id = uuid_text(&node_id("node", *n));
+            let id = uuid_text(&node_id(node, *n));
             *n += 1;
             match node {
                 Node::View(v) => out.push((format!("view/{id}"), v)),
@@ -203,7 +210,7 @@ impl Blueprint {
     }
 
     fn log_node(rec: &RecordingStream, node: &Node, n: &mut usize) -> rerun::RecordingStreamResult<(String, [u8; 16])> {
-        let id = node_id("node", *n);
+        let id = node_id(node, *n);
         *n += 1;
         match node {
             Node::View(v) => {
@@ -392,12 +399,35 @@ mod tests {
 
     #[test]
     fn ids_are_uuids_and_stable() {
-        let a = uuid_text(&node_id("node", 3));
-        assert_eq!(a, uuid_text(&node_id("node", 3)));
-        assert_ne!(a, uuid_text(&node_id("node", 4)));
+        let node: Node = View::text_log("events", "/").into();
+        let a = uuid_text(&node_id(&node, 3));
+        assert_eq!(a, uuid_text(&node_id(&node, 3)));
+        assert_ne!(a, uuid_text(&node_id(&node, 4)));
         assert_eq!(a.len(), 36);
         assert_eq!(a.matches('-').count(), 4);
         assert_eq!(&a[14..15], "4");
+    }
+
+    /// The viewer keeps view state by id across sessions: one id must never name views of two
+    /// classes in the layouts cbmot writes (replay with and without a focus, compare).
+    #[test]
+    fn a_view_id_names_one_class_in_every_layout() {
+        let (a, b) = (Paths::new("count-based"), Paths::new("cbmot"));
+        let focus = Focus { series: vec!["/cbmot/scores/s/T1".into()], events: Some("/cbmot/focus/events".into()) };
+        let none = Focus::default();
+        let layouts = [
+            replay(&b, Eye::EGO_50M, &none),
+            replay(&b, Eye::EGO_50M, &focus),
+            compare(&a, &b, Eye::EGO_50M, (&none, &none)),
+            compare(&a, &b, Eye::EGO_50M, (&focus, &focus)),
+        ];
+        let mut class_of: std::collections::HashMap<String, &str> = Default::default();
+        for bp in &layouts {
+            for (path, v) in bp.views() {
+                let c = *class_of.entry(path.clone()).or_insert(v.class);
+                assert_eq!(c, v.class, "{path} is a {c} view in one layout and a {} view in another", v.class);
+            }
+        }
     }
 
     #[test]
