@@ -462,12 +462,16 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
     // batched series (--max-series 5 forces most tracklets there).
     let mut own: HashMap<(u32, i64), f64> = HashMap::new();
     let mut batched: HashMap<(String, i64), Vec<f64>> = HashMap::new();
+    // The viewer wants the same number of scalars in every row of a series (else it flags the
+    // view with a warning and leaves points out): the row widths of each batched series.
+    let mut widths: HashMap<String, std::collections::BTreeSet<usize>> = HashMap::new();
     for c in &all {
         let p = path_of(c);
         let comp = rerun::Scalars::descriptor_scalars().component;
         if let Some(rest) = p.strip_prefix("cbmot/scores/synth-0000/") {
             if let Some(class) = rest.strip_prefix("short/") {
                 for (f, v) in frames_of(c).iter().zip(c.iter_component::<Scalar>(comp)) {
+                    widths.entry(class.to_string()).or_default().insert(v.len());
                     batched.entry((class.to_string(), *f)).or_default().extend(v.iter().map(|x| x.0 .0));
                 }
             } else if let Some(id) = rest.strip_prefix('T').and_then(|r| r.parse::<u32>().ok()) {
@@ -492,6 +496,12 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
         }
     }
     assert!(n_own > 0 && n_batched > 0, "{n_own} in own series, {n_batched} batched");
+    for (class, w) in &widths {
+        assert_eq!(w.len(), 1, "short/{class}: rows of {w:?} scalars");
+    }
+    // NaN pads the rows; nothing else is batched that was not written.
+    let written: usize = batched.values().map(|v| v.iter().filter(|x| !x.is_nan()).count()).sum();
+    assert_eq!(written, n_batched, "batched scores besides the written boxes");
 
     // The failure log: one row per ID switch, false positive and miss of the evaluation, at
     // the frame it happens.

@@ -1063,18 +1063,28 @@ impl RunRecorder {
             e.3.extend(vals);
         }
         for (class, (frames, times, lens, vals)) in by_class {
+            // The viewer expects the same number of scalars in every row (else it flags the view
+            // with a warning): every frame gets the class's widest row, the gaps NaN (not drawn).
+            let width = lens.iter().copied().max().unwrap_or(0);
+            let mut padded = Vec::with_capacity(width * lens.len());
+            let mut at = 0;
+            for &n in &lens {
+                padded.extend_from_slice(&vals[at..at + n]);
+                padded.resize(padded.len() + width - n, f64::NAN);
+                at += n;
+            }
             let path = self.paths.short_scores(&self.scene, class);
             rec.log_static(
                 path.clone(),
                 &SeriesPoints::new()
-                    .with_names([format!("{class}: tracklets without a series")])
-                    .with_colors([class_color(class)])
-                    .with_marker_sizes([2.5]),
+                    .with_names(vec![format!("{class}: tracklets without a series"); width])
+                    .with_colors(vec![class_color(class); width])
+                    .with_marker_sizes(vec![2.5; width]),
             )?;
             rec.send_columns(
                 path,
                 [TimeColumn::new_sequence("frame", frames), TimeColumn::new_timestamp_secs_since_epoch("time", times)],
-                Scalars::new(vals).columns(lens)?,
+                Scalars::new(padded).columns(vec![width; lens.len()])?,
             )?;
         }
         Ok(())
