@@ -117,7 +117,7 @@ fn case_line(rank: usize, c: &Case, prefix: &str) -> String {
         CaseKind::Fn => format!("missed for {} frame(s)", c.frames),
     };
     format!(
-        "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<28} GT {:<12} score {:<6} dist {:<6} th {:.3}",
+        "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<28} GT {:<12} score {:<6} dist {:<6} th {}",
         c.scene,
         c.frame,
         c.class.to_string(),
@@ -125,7 +125,11 @@ fn case_line(rank: usize, c: &Case, prefix: &str) -> String {
         c.gt_id.as_deref().map_or("-".to_string(), |g| g.chars().take(12).collect()),
         c.score.map_or("-".into(), |s| format!("{s:.3}")),
         c.distance.map_or("-".into(), |d| format!("{d:.2}")),
-        c.threshold
+        if c.threshold <= crate::eval::kitti::NO_THRESHOLD {
+            "none".to_string()
+        } else {
+            format!("{:.3}", c.threshold)
+        }
     )
 }
 

@@ -298,11 +298,11 @@ impl Session {
             let given = thresholds.and_then(|t| t.iter().find(|x| x.0 == c)).map(|x| x.1).or(threshold);
             let (e, t, evs, m) = data.failure_events(iou, given);
             table.push_str(&format!(
-                "{:<11} sAMOTA {:.4}  AMOTA {:.4}  best-MOTA threshold {:.4}: MOTA {:.4}\n",
+                "{:<11} sAMOTA {:.4}  AMOTA {:.4}  best-MOTA threshold {}: MOTA {:.4}\n",
                 class.name(),
                 e.samota,
                 e.amota,
-                e.best_threshold,
+                crate::eval::kitti::threshold_text(e.best_threshold),
                 e.best.mota
             ));
             // At the best-MOTA threshold the evaluation's own pass (`best`) is the reference; at a

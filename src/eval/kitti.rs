@@ -458,6 +458,18 @@ pub struct CurvePoint {
     pub metrics: KittiMetrics,
 }
 
+/// AB3DMOT's best-MOTA threshold when no score threshold gives MOTA above 0: every box counts.
+pub const NO_THRESHOLD: f64 = -10000.0;
+
+/// A score threshold as people read it: the number, or what [`NO_THRESHOLD`] means.
+pub fn threshold_text(t: f64) -> String {
+    if t <= NO_THRESHOLD {
+        "none (every box: no threshold has MOTA above 0)".into()
+    } else {
+        format!("{t:.3}")
+    }
+}
+
 /// One class at one IoU threshold.
 #[derive(Clone, Debug, Serialize)]
 pub struct ClassEval {
@@ -466,7 +478,7 @@ pub struct ClassEval {
     pub samota: f64,
     pub amota: f64,
     pub amotp: f64,
-    /// The best-MOTA threshold (−10000 when no point has MOTA above 0) and the pass at it.
+    /// The best-MOTA threshold ([`NO_THRESHOLD`] when no point has MOTA above 0) and the pass at it.
     pub best_threshold: f64,
     pub best: KittiMetrics,
     /// The pass without a score threshold.
@@ -650,11 +662,11 @@ impl ClassData {
 
     fn evaluate_with(&self, carry: &mut Carry, iou_threshold: f64) -> ClassEval {
         let carry = &mut *carry;
-        let (first, scores) = self.pass(carry, iou_threshold, -10000.0, 1.0);
+        let (first, scores) = self.pass(carry, iou_threshold, NO_THRESHOLD, 1.0);
         let num_gt = first.tp + first.fn_;
         let (thresholds, recalls) = recall_thresholds(scores, num_gt);
         let (mut s_smota, mut s_mota, mut s_motp) = (0.0, 0.0, 0.0);
-        let (mut best_mota, mut best_threshold) = (0.0, -10000.0);
+        let (mut best_mota, mut best_threshold) = (0.0, NO_THRESHOLD);
         let mut curve = Vec::with_capacity(thresholds.len());
         for (&t, &r) in thresholds.iter().zip(&recalls) {
             let (m, _) = self.pass(carry, iou_threshold, t, r);
@@ -964,6 +976,12 @@ mod tests {
         let a = iou_3d(&cam(0.0, 10.0, 0.0), &cam(0.0, 10.0, std::f64::consts::FRAC_PI_2));
         let inter = 1.6 * 1.6;
         assert!((a - inter / (2.0 * 6.4 - inter)).abs() < 1e-9, "{a}");
+    }
+
+    #[test]
+    fn the_no_threshold_sentinel_reads_as_words() {
+        assert_eq!(threshold_text(NO_THRESHOLD), "none (every box: no threshold has MOTA above 0)");
+        assert_eq!(threshold_text(0.9375), "0.938");
     }
 
     #[test]

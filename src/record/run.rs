@@ -222,7 +222,7 @@ pub fn failure_text(e: &FrameEvent, threshold: Option<f64>, prefix: &str) -> Str
     let gt = |e: &FrameEvent| e.gt.as_ref().map_or("?".to_string(), |g| g.0.clone());
     let pred = |e: &FrameEvent| e.pred.as_ref().map_or("?".to_string(), |p| format!("{prefix}{}", p.0));
     let dist = e.distance.map_or(String::new(), |d| format!(", {d:.2} m"));
-    let th = threshold.map_or(String::new(), |t| format!(" [threshold {t:.3}]"));
+    let th = threshold.map_or(String::new(), |t| format!(" [threshold {}]", crate::eval::kitti::threshold_text(t)));
     match e.kind {
         FailureKind::IdSwitch => format!(
             "ID switch {}: GT {} was {prefix}{}, now {}{dist}{th}",
