@@ -8,9 +8,9 @@
 //!   when that tracklet pairs with a camera tracklet bound to another common ID, the camera side
 //!   is re-bound to the written one;
 //! - otherwise an ID the camera tracklet was written with in the previous frame is kept and the
-//!   LIDAR side is re-bound to it, unless that ID was given out after the LIDAR tracklet was last
-//!   written (it stood in for the object while the tracklet coasted): then the LIDAR tracklet
-//!   keeps the ID it was last written with;
+//!   LIDAR side is re-bound to it, unless the LIDAR tracklet still carries the ID it was last
+//!   written with and the camera's ID was given out after that write (it stood in for the object
+//!   while the tracklet coasted): then the LIDAR tracklet keeps its ID;
 //! - when neither side was written in the previous frame, a LIDAR tracklet keeps the ID it was
 //!   last written with earlier in its life (it coasted in between), else the older ID wins
 //!   (earlier birth frame, the LIDAR side on ties): the rule the reference means (D2);
@@ -182,8 +182,10 @@ pub struct CommonIds {
     camera: HashMap<u64, Entry>,
     counter: u32,
     frame: u32,
-    /// What each LIDAR tracklet's item was last written with, and when (kept while it lives).
+    /// What each LIDAR tracklet's item was last written with, and when (kept for the scene).
     lidar_written: HashMap<u32, Written>,
+    /// The LIDAR tracklet written with each common ID in the previous frame.
+    lidar_by_id: HashMap<u32, u32>,
     /// The same for camera tracklets (camera-only items and the camera side of pairs).
     camera_written: HashMap<u64, u32>,
     /// The common IDs written in the previous frame (for the ended IDs).
@@ -199,6 +201,7 @@ impl CommonIds {
             counter: 1,
             frame: 0,
             lidar_written: HashMap::new(),
+            lidar_by_id: HashMap::new(),
             camera_written: HashMap::new(),
             prev_written: Vec::new(),
         }
@@ -255,13 +258,14 @@ impl CommonIds {
                 let last = self.lidar_written.get(&track).copied();
                 let lidar_written = last.is_some_and(|w| w.entry.id == a.id);
                 let camera_written = self.camera_written.get(&camera) == Some(&b.id);
-                // An ID given out while the LIDAR tracklet was not written stood in for it.
-                let camera_newer = last.is_some_and(|w| b.birth > w.frame);
+                // An ID given out after the LIDAR tracklet was last written (with its ID) stood in
+                // for it while it was not written.
+                let camera_newer = lidar_written && last.is_some_and(|w| b.birth > w.frame);
                 let because = if lidar_written && self.written_last_frame(track) {
                     Kept::LidarWritten
                 } else if camera_written && !camera_newer {
                     Kept::CameraWritten
-                } else if lidar_written && camera_written {
+                } else if camera_written {
                     Kept::CameraIdNewer
                 } else if lidar_written {
                     Kept::LidarWrittenBefore
@@ -303,7 +307,7 @@ impl CommonIds {
     /// Whether a LIDAR tracklet other than `track`, alive in this frame (`live`), was written with
     /// `id` in the previous frame.
     fn lidar_written_last(&self, id: u32, track: u32, live: &impl Fn(u32) -> bool) -> bool {
-        self.lidar_written.iter().any(|(&t, w)| t != track && w.entry.id == id && w.frame + 1 == self.frame && live(t))
+        self.lidar_by_id.get(&id).is_some_and(|&t| t != track && live(t))
     }
 
     /// The claim of `b`'s item on its ID (strongest first, see [`Kept::rank`]): its LIDAR
@@ -391,6 +395,7 @@ impl CommonIds {
     /// not in this one (sorted).
     pub fn end_frame(&mut self, out: &[FusedBox]) -> Vec<u32> {
         self.camera_written.clear();
+        self.lidar_by_id.clear();
         for b in out {
             let (track, camera) = sources(b.origin);
             if let Some(t) = track {
@@ -398,6 +403,7 @@ impl CommonIds {
                 let entry = self.lidar[&t];
                 debug_assert_eq!(entry.id, b.id);
                 self.lidar_written.insert(t, Written { entry, frame: self.frame });
+                self.lidar_by_id.insert(entry.id, t);
             }
             if let Some(c) = camera {
                 self.camera_written.insert(c, b.id);

@@ -573,6 +573,19 @@ mod tests {
             "F2 gives way to F1: C8 re-bound to L1's ID (the LIDAR tracklet was last written with it; the camera's \
              ID was given out after that)"
         );
+        // Control: L1 re-bound while not written (frame 3: inactive, paired with C8, written with
+        // 2), then back with C9, whose 3 is newer than L1's last write: L1's binding is not the ID
+        // it was last written with, so nothing of its own is kept and C9's written ID wins.
+        let mut f = fuser(FusionRule::Confidence, false);
+        assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 1)], &[cam(8, 50.0, 0.8)])), vec![1, 2]);
+        let cams = [cam(8, 50.0, 0.8), cam(9, 80.0, 0.8)];
+        assert_eq!(ids(&step(&mut f, &[track(1, 0.0, 0.9, 0)], &cams)), vec![2, 3]);
+        assert_eq!(ids(&step(&mut f, &[track(1, 50.0, 0.9, 0)], &cams)), vec![3], "L1 + C8 not written");
+        let (m, tr) = traced(&mut f, &[track(1, 80.0, 0.9, 1)], &[cam(9, 80.0, 0.8)]);
+        assert_eq!(m, vec![3]);
+        let want =
+            Merge { track: 1, camera: 9, kept: 3, gave_way: 2, camera_rebound: false, because: Kept::CameraWritten };
+        assert_eq!(tr.merges, vec![want]);
         // Control: C8's ID already existed when L1 was last written, so the written camera ID wins.
         let mut f = fuser(FusionRule::Confidence, false);
         assert_eq!(ids(&step(&mut f, &[track(1, 50.0, 0.9, 1)], &[cam(8, 0.5, 0.8)])), vec![1, 2]);
@@ -824,7 +837,7 @@ mod tests {
         /// ID, and a pair whose LIDAR side was not written takes the ID its camera side was written
         /// with, unless a LIDAR tracklet last written with that ID is written with it again (the
         /// camera-only item then becomes a stand-in, which the trace records) or that ID was given
-        /// out after the LIDAR side was last written (then the LIDAR side's last written ID is
+        /// out after the LIDAR side was last written with the ID it still carries (then that ID is
         /// kept, and the merge says why); a renumbering takes
         /// an ID from a LIDAR tracklet last written with it only for another such tracklet; a
         /// renumbered item with a LIDAR side takes back its tracklet's last written ID exactly when
@@ -858,7 +871,12 @@ mod tests {
                     match m.because {
                         Kept::CameraWritten => {
                             proptest::prop_assert_eq!(prev_c.get(&m.camera), Some(&m.kept), "{}", m);
-                            proptest::prop_assert!(!newer(m.kept, m.track), "{}", m);
+                            // Unless the LIDAR side was re-bound since its last write.
+                            proptest::prop_assert!(
+                                !newer(m.kept, m.track) || last_l.get(&m.track) != Some(&m.gave_way),
+                                "{}",
+                                m
+                            );
                         }
                         Kept::CameraIdNewer => {
                             proptest::prop_assert_eq!(prev_c.get(&m.camera), Some(&m.gave_way), "{}", m);
