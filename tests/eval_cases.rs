@@ -212,9 +212,16 @@ fn an_id_on_two_boxes_counts_twice_in_the_devkit_thresholds() {
     // Devkit: 8 scores for 8 GT boxes, so every recall level up to 1.0 has a threshold; each
     // matched box once: 4 scores, recall 0.5 at most (levels 0.1 … 0.492, 18 of 40).
     assert_eq!(car(&devkit).double_counted, 4);
+    assert!(!car(&devkit).devkit_asserts, "8 scores for 8 GT boxes: the devkit's limit, not past it");
     assert_eq!(finite(&devkit), 40);
     assert_eq!(finite(&counted_once), 18);
     assert_eq!(car(&counted_once).double_counted, 4);
+    // Without B, 8 scores for 4 GT boxes: the devkit's assert would stop it; cbmot evaluates.
+    let gt_a = || (0..4).map(|k| vec![gt_box("A", Class::Car, k as f64, 0.0)]).collect();
+    let past = scene(gt_a(), preds(0), &["p"]);
+    assert!(car(&past).devkit_asserts);
+    assert_eq!(finite(&past), 40);
+    assert!(cbmot::eval::report::double_count_note(&past).is_some_and(|n| n.contains("for car they make more scores")));
     // Same boxes, unique IDs: nothing is counted twice and the two modes agree.
     let unique = scene(gt().collect(), preds(1), &["p", "q"]);
     let unique_once = scene_with(gt().collect(), preds(1), &["p", "q"], &once);

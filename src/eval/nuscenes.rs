@@ -801,6 +801,9 @@ pub struct ClassResult {
     /// Scores the devkit's threshold step counts beyond the matched boxes: boxes sharing a
     /// matched box's ID in its frame (§5.3). Each raises the recall the thresholds reach.
     pub double_counted: usize,
+    /// The devkit's rule collects more scores than the class has GT boxes: its
+    /// `assert len(scores) / gt_box_count <= 1` stops the devkit there (cbmot evaluates).
+    pub devkit_asserts: bool,
 }
 
 fn worst_value(metric: &str, gt_box_count: usize, gt_tracks: usize) -> f64 {
@@ -827,6 +830,7 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
         summary: Summary::NAN,
         best: None,
         double_counted: 0,
+        devkit_asserts: false,
     };
     if cf.gt_box_count == 0 {
         return res;
@@ -835,6 +839,7 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
     let mut cache = (!cfg.parallel).then(|| FrameCache::new(&cf));
     let base = run_pass_cached(&cf, None, None, cache.as_mut());
     res.double_counted = base.match_scores.len() - base.matched_box_scores.len();
+    res.devkit_asserts = base.match_scores.len() > cf.gt_box_count;
     let mut scores = match cfg.threshold_scores {
         ThresholdScores::Devkit => base.match_scores.clone(),
         ThresholdScores::MatchedBoxes => base.matched_box_scores.clone(),

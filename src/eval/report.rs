@@ -152,8 +152,17 @@ pub fn double_count_note(r: &EvalResult) -> Option<String> {
         }
         ThresholdScores::MatchedBoxes => "counted once here (--threshold-scores matched-boxes)",
     };
+    let over: Vec<&str> = r.classes.iter().filter(|c| c.devkit_asserts).map(|c| c.class.name()).collect();
+    let stops = if over.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; for {} they make more scores than GT boxes, where the devkit's assert stops it (cbmot evaluates)",
+            over.join(", ")
+        )
+    };
     Some(format!(
-        "note: {n} predictions share their tracking_id with a matched prediction of their sample and class: {how} \
+        "note: {n} predictions share their tracking_id with a matched prediction of their sample and class: {how}{stops} \
          (docs/spec/nuscenes-eval.md §5.3)"
     ))
 }
