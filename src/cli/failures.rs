@@ -125,11 +125,7 @@ fn case_line(rank: usize, c: &Case, prefix: &str) -> String {
         c.gt_id.as_deref().map_or("-".to_string(), |g| g.chars().take(12).collect()),
         c.score.map_or("-".into(), |s| format!("{s:.3}")),
         c.distance.map_or("-".into(), |d| format!("{d:.2}")),
-        if c.threshold <= crate::eval::kitti::NO_THRESHOLD {
-            "none".to_string()
-        } else {
-            format!("{:.3}", c.threshold)
-        }
+        crate::eval::kitti::threshold_text(c.threshold, 3)
     )
 }
 

@@ -302,7 +302,7 @@ impl Session {
                 class.name(),
                 e.samota,
                 e.amota,
-                crate::eval::kitti::threshold_text(e.best_threshold),
+                crate::eval::kitti::threshold_text(e.best_threshold, 4),
                 e.best.mota
             ));
             // At the best-MOTA threshold the evaluation's own pass (`best`) is the reference; at a

@@ -461,12 +461,13 @@ pub struct CurvePoint {
 /// AB3DMOT's best-MOTA threshold when no score threshold gives MOTA above 0: every box counts.
 pub const NO_THRESHOLD: f64 = -10000.0;
 
-/// A score threshold as people read it: the number, or what [`NO_THRESHOLD`] means.
-pub fn threshold_text(t: f64) -> String {
+/// A score threshold as people read it: the number with `digits` decimals, or what
+/// [`NO_THRESHOLD`] means.
+pub fn threshold_text(t: f64, digits: usize) -> String {
     if t <= NO_THRESHOLD {
         "none (every box: no threshold has MOTA above 0)".into()
     } else {
-        format!("{t:.3}")
+        format!("{t:.digits$}")
     }
 }
 
@@ -980,8 +981,9 @@ mod tests {
 
     #[test]
     fn the_no_threshold_sentinel_reads_as_words() {
-        assert_eq!(threshold_text(NO_THRESHOLD), "none (every box: no threshold has MOTA above 0)");
-        assert_eq!(threshold_text(0.9375), "0.938");
+        assert_eq!(threshold_text(NO_THRESHOLD, 3), "none (every box: no threshold has MOTA above 0)");
+        assert_eq!(threshold_text(0.9375, 3), "0.938");
+        assert_eq!(threshold_text(0.9375, 4), "0.9375");
     }
 
     #[test]

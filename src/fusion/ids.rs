@@ -333,8 +333,9 @@ impl CommonIds {
     /// with the first. Every other item with a LIDAR side takes back the ID its LIDAR tracklet was
     /// last written with when no item of the frame carries that ID and no other live LIDAR
     /// tracklet was written with it in the previous frame, else gets a fresh one; its tracklets
-    /// are re-bound to it. A camera-only item gets a fresh ID for this frame only (a
-    /// stand-in): its camera tracklet stays bound. `live` tells whether a LIDAR tracklet is in this frame's tracklet list.
+    /// are re-bound to it. A camera-only item gets a fresh ID for this frame only (a stand-in):
+    /// its camera tracklet stays bound. `live` tells whether a LIDAR tracklet is in this frame's
+    /// tracklet list.
     pub fn renumber(&mut self, out: &mut [FusedBox], live: impl Fn(u32) -> bool, log: &mut IdLog) {
         if self.reference_compat {
             return;

@@ -222,7 +222,7 @@ pub fn failure_text(e: &FrameEvent, threshold: Option<f64>, prefix: &str) -> Str
     let gt = |e: &FrameEvent| e.gt.as_ref().map_or("?".to_string(), |g| g.0.clone());
     let pred = |e: &FrameEvent| e.pred.as_ref().map_or("?".to_string(), |p| format!("{prefix}{}", p.0));
     let dist = e.distance.map_or(String::new(), |d| format!(", {d:.2} m"));
-    let th = threshold.map_or(String::new(), |t| format!(" [threshold {}]", crate::eval::kitti::threshold_text(t)));
+    let th = threshold.map_or(String::new(), |t| format!(" [threshold {}]", crate::eval::kitti::threshold_text(t, 3)));
     match e.kind {
         FailureKind::IdSwitch => format!(
             "ID switch {}: GT {} was {prefix}{}, now {}{dist}{th}",
@@ -1059,20 +1059,20 @@ impl RunRecorder {
             let e = by_class.entry(class).or_default();
             e.0.push(f);
             e.1.push(t);
-            e.2.push(vals.len());
-            e.3.extend(vals);
+            e.2.push(vals);
         }
-        for (class, (frames, times, lens, vals)) in by_class {
+        for (class, (frames, times, rows)) in by_class {
             // The viewer expects the same number of scalars in every row (else it flags the view
             // with a warning): every frame gets the class's widest row, the gaps NaN (not drawn).
-            let width = lens.iter().copied().max().unwrap_or(0);
-            let mut padded = Vec::with_capacity(width * lens.len());
-            let mut at = 0;
-            for &n in &lens {
-                padded.extend_from_slice(&vals[at..at + n]);
-                padded.resize(padded.len() + width - n, f64::NAN);
-                at += n;
-            }
+            let width = rows.iter().map(Vec::len).max().unwrap_or(0);
+            let n_rows = rows.len();
+            let padded: Vec<f64> = rows
+                .into_iter()
+                .flat_map(|r| {
+                    let gap = width - r.len();
+                    r.into_iter().chain(std::iter::repeat_n(f64::NAN, gap))
+                })
+                .collect();
             let path = self.paths.short_scores(&self.scene, class);
             rec.log_static(
                 path.clone(),
@@ -1084,7 +1084,7 @@ impl RunRecorder {
             rec.send_columns(
                 path,
                 [TimeColumn::new_sequence("frame", frames), TimeColumn::new_timestamp_secs_since_epoch("time", times)],
-                Scalars::new(padded).columns(vec![width; lens.len()])?,
+                Scalars::new(padded).columns(vec![width; n_rows])?,
             )?;
         }
         Ok(())
@@ -1124,8 +1124,8 @@ impl RunRecorder {
     }
 }
 
-/// One class's batched series: frames, times, (as the code fills them) and values.
-type ShortColumns = (Vec<i64>, Vec<f64>, Vec<usize>, Vec<f64>);
+/// One class's batched series: frames, times and each frame's values.
+type ShortColumns = (Vec<i64>, Vec<f64>, Vec<Vec<f64>>);
 
 fn send_scalars(rec: &RecordingStream, path: String, frames: &[i64], times: &[f64], vals: Vec<f64>) -> Result<()> {
     rec.send_columns(
