@@ -12,6 +12,7 @@ use crate::eval::nuscenes::{
     evaluate, failure_events, DistanceMode, EvalConfig, EvalResult, Interpolation, Predictions, ThresholdScores,
 };
 use crate::eval::report::{double_count_note, json_value, table, write_outputs};
+use crate::tracker::config::Choice;
 
 #[derive(Args, Debug, Clone)]
 pub struct EvalArgs {
@@ -41,18 +42,45 @@ pub struct EvalArgs {
     pub kitti_eval: KittiEvalArgs,
 }
 
+const IOU_THRESHOLDS: &str = "0.25,0.5,0.7";
+const KITTI_CLASSES: &str = "car,pedestrian,cyclist";
+
 /// The KITTI evaluation's own flags (`eval --kitti`, `track --kitti --eval`).
 #[derive(Args, Debug, Clone)]
 pub struct KittiEvalArgs {
     /// 3D IoU thresholds of the KITTI evaluation, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "0.25,0.5,0.7", value_name = "T,..")]
+    #[arg(long, value_delimiter = ',', default_value = IOU_THRESHOLDS, value_name = "T,..")]
     pub iou_thresholds: Vec<f64>,
+    #[command(flatten)]
+    pub classes: KittiClasses,
+}
+
+/// `--kitti-classes` (`eval --kitti`, `track --kitti --eval`, `sweep --kitti`).
+#[derive(Args, Debug, Clone)]
+pub struct KittiClasses {
     /// KITTI classes to evaluate, comma-separated.
-    #[arg(long, value_parser = choice::<crate::eval::kitti::EvalClass>(), value_delimiter = ',', default_value = "car,pedestrian,cyclist")]
+    #[arg(long, value_parser = choice::<crate::eval::kitti::EvalClass>(), value_delimiter = ',', default_value = KITTI_CLASSES)]
     pub kitti_classes: Vec<crate::eval::kitti::EvalClass>,
 }
 
+impl KittiClasses {
+    /// Whether the flag was given away from its default.
+    pub fn given(&self) -> bool {
+        let default: Vec<_> = KITTI_CLASSES.split(',').filter_map(crate::eval::kitti::EvalClass::from_name).collect();
+        self.kitti_classes != default
+    }
+}
+
 impl KittiEvalArgs {
+    /// The flags given (away from their defaults), by name.
+    fn given(&self) -> Vec<&'static str> {
+        let default: Vec<f64> = IOU_THRESHOLDS.split(',').filter_map(|t| t.parse().ok()).collect();
+        [("--iou-thresholds", self.iou_thresholds != default), ("--kitti-classes", self.classes.given())]
+            .into_iter()
+            .filter_map(|(n, set)| set.then_some(n))
+            .collect()
+    }
+
     /// Evaluates, prints (table or JSON) and writes `kitti_metrics.json` into `--eval-out`.
     pub fn report(
         &self,
@@ -67,7 +95,7 @@ impl KittiEvalArgs {
             }
         }
         let inputs = crate::eval::kitti::eval_inputs(root, seqs, results)?;
-        let e = crate::eval::kitti::evaluate(&inputs, &self.kitti_classes, &self.iou_thresholds);
+        let e = crate::eval::kitti::evaluate(&inputs, &self.classes.kitti_classes, &self.iou_thresholds);
         if e.tracker_rows_past_gt > 0 {
             eprintln!(
                 "warning: {} tracker rows lie past the last frame of their sequence and are not evaluated",
@@ -124,6 +152,17 @@ pub struct EvalOptions {
     /// Score threshold of the failure events (default: each class's best-MOTA threshold).
     #[arg(long, value_name = "SCORE", value_parser = parse_finite)]
     pub events_threshold: Option<f64>,
+    #[command(flatten)]
+    pub metric: MetricArgs,
+    /// Missing samples count as empty and extra samples are ignored (with warnings), instead of errors.
+    #[arg(long)]
+    pub lenient: bool,
+}
+
+/// How the nuScenes metrics are computed: the one definition of these flags for `eval`,
+/// `track --eval`, `fuse --ablation` and `sweep`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct MetricArgs {
     /// Use the corrected interpolation weights (the devkit's are mirrored in time); not devkit numbers.
     #[arg(long)]
     pub fixed_interpolation: bool,
@@ -135,12 +174,9 @@ pub struct EvalOptions {
     /// prediction once; the same numbers when IDs are unique in a sample).
     #[arg(long, value_parser = choice::<ThresholdScores>(), default_value = "devkit")]
     pub threshold_scores: ThresholdScores,
-    /// Missing samples count as empty and extra samples are ignored (with warnings), instead of errors.
-    #[arg(long)]
-    pub lenient: bool,
 }
 
-impl EvalOptions {
+impl MetricArgs {
     pub fn config(&self) -> EvalConfig {
         EvalConfig {
             interpolation: if self.fixed_interpolation { Interpolation::Linear } else { Interpolation::Devkit },
@@ -148,6 +184,94 @@ impl EvalOptions {
             threshold_scores: self.threshold_scores,
             parallel: true,
         }
+    }
+
+    /// The flags that differ from the devkit's defaults, as command-line text (a leading space
+    /// each), so that a printed command evaluates the same way.
+    pub fn flags(&self) -> String {
+        let mut s = String::new();
+        if self.fixed_interpolation {
+            s.push_str(" --fixed-interpolation");
+        }
+        if self.distance != DistanceMode::default() {
+            s.push_str(&format!(" --distance {}", self.distance.name()));
+        }
+        if self.threshold_scores != ThresholdScores::default() {
+            s.push_str(&format!(" --threshold-scores {}", self.threshold_scores.name()));
+        }
+        s
+    }
+
+    /// The flags given (away from their defaults), by name.
+    fn given(&self) -> Vec<&'static str> {
+        [
+            ("--fixed-interpolation", self.fixed_interpolation),
+            ("--distance", self.distance != DistanceMode::default()),
+            ("--threshold-scores", self.threshold_scores != ThresholdScores::default()),
+        ]
+        .into_iter()
+        .filter_map(|(n, set)| set.then_some(n))
+        .collect()
+    }
+
+    /// Refuses these flags where the KITTI evaluation would ignore them.
+    pub fn refuse_with_kitti(&self) -> Result<()> {
+        refuse(&self.given(), "{apply} to the nuScenes evaluation, not to KITTI's (--kitti)")
+    }
+}
+
+/// An error naming the flags that would be ignored, and why (`{apply}` takes the verb's number).
+fn refuse(flags: &[&str], why: &str) -> Result<()> {
+    if flags.is_empty() {
+        return Ok(());
+    }
+    let why = why.replace("{apply}", if flags.len() == 1 { "applies" } else { "apply" });
+    anyhow::bail!("{} {why}", flags.join(", "))
+}
+
+/// Refuses evaluation flags that would be ignored: any of them without an evaluation
+/// (`evaluating` false: `track` without `--eval`), the nuScenes evaluation's own with `kitti`,
+/// and the KITTI evaluation's without it.
+pub fn refuse_ignored(evaluating: bool, kitti: bool, opts: &EvalOptions, k: &KittiEvalArgs) -> Result<()> {
+    let (outputs, nuscenes) = opts.given();
+    let kitti_only = k.given();
+    if !evaluating {
+        let all: Vec<&str> = outputs.iter().chain(&nuscenes).chain(&kitti_only).copied().collect();
+        return refuse(&all, "given without --eval");
+    }
+    if kitti {
+        return refuse(&nuscenes, "{apply} to the nuScenes evaluation, not to KITTI's (--kitti)");
+    }
+    refuse(&kitti_only, "{apply} to the KITTI evaluation (with --kitti)")
+}
+
+/// `fuse --ablation` evaluates every row with the metric flags and prints the table: the
+/// evaluation's outputs and per-run options would be ignored.
+pub fn refuse_with_ablation(opts: &EvalOptions) -> Result<()> {
+    let (mut flags, nuscenes) = opts.given();
+    let metric = opts.metric.given();
+    flags.extend(nuscenes.into_iter().filter(|f| !metric.contains(f)));
+    refuse(&flags, "{apply} to one evaluation, not to --ablation (--ablation-out writes the table)")
+}
+
+impl EvalOptions {
+    pub fn config(&self) -> EvalConfig {
+        self.metric.config()
+    }
+
+    /// The flags given (away from their defaults): those every evaluation writes or prints
+    /// (`--eval-out`, `--json`), and the nuScenes evaluation's own.
+    pub fn given(&self) -> (Vec<&'static str>, Vec<&'static str>) {
+        let pick = |fl: &[(&'static str, bool)]| fl.iter().filter_map(|&(n, set)| set.then_some(n)).collect::<Vec<_>>();
+        let outputs = pick(&[("--eval-out", self.eval_out.is_some()), ("--json", self.json)]);
+        let mut nuscenes = pick(&[
+            ("--plots", self.plots.is_some()),
+            ("--events", self.events.is_some()),
+            ("--events-threshold", self.events_threshold.is_some()),
+            ("--lenient", self.lenient),
+        ]);
+        nuscenes.extend(self.metric.given());
+        (outputs, nuscenes)
     }
 
     /// Evaluates, prints and writes what was asked for.
@@ -188,6 +312,7 @@ fn parse_finite(s: &str) -> std::result::Result<f64, String> {
 
 pub fn run(a: EvalArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
+    refuse_ignored(true, a.kitti.is_some(), &a.opts, &a.kitti_eval)?;
     if let Some(k) = &a.kitti {
         let root = crate::data::kitti::KittiRoot::new(k, "");
         let seqs = root.sequences(&a.kitti_split)?;
@@ -220,4 +345,92 @@ pub fn run(a: EvalArgs) -> Result<()> {
     a.opts.report(&gt, &res.predictions, res.meta)?;
     eprintln!("evaluated {} samples in {:.2} s", gt.samples.len(), t0.elapsed().as_secs_f64());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+    use crate::cli::{Cli, Command};
+
+    fn track(line: &str) -> super::super::track::TrackArgs {
+        match Cli::try_parse_from(format!("cbmot track {line}").split_whitespace()).unwrap().command {
+            Command::Track(t) => t,
+            _ => unreachable!(),
+        }
+    }
+
+    /// Whether `track LINE` would run, and the error if not.
+    fn check(line: &str) -> std::result::Result<(), String> {
+        let t = track(line);
+        refuse_ignored(t.eval, t.input.kitti.is_some(), &t.eval_opts, &t.kitti_eval).map_err(|e| e.to_string())
+    }
+
+    const OUTPUTS: [&str; 2] = ["--eval-out d", "--json"];
+    const NUSCENES: [&str; 7] = [
+        "--plots d",
+        "--events e.json",
+        "--events-threshold 0.5",
+        "--lenient",
+        "--fixed-interpolation",
+        "--distance hypot",
+        "--threshold-scores matched-boxes",
+    ];
+    const KITTI: [&str; 2] = ["--iou-thresholds 0.5", "--kitti-classes car"];
+
+    #[test]
+    fn an_evaluation_flag_that_would_be_ignored_is_refused() {
+        assert_eq!(check(""), Ok(()));
+        assert_eq!(check("--eval"), Ok(()));
+        for flag in OUTPUTS.iter().chain(&NUSCENES).chain(&KITTI) {
+            let name = flag.split(' ').next().unwrap();
+            let e = check(flag).expect_err(flag);
+            assert!(e.starts_with(name) && e.ends_with("given without --eval"), "{flag}: {e}");
+            let nuscenes = check(&format!("--eval {flag}"));
+            let kitti = check(&format!("--kitti k --eval {flag}"));
+            if KITTI.contains(flag) {
+                let e = nuscenes.expect_err(flag);
+                assert_eq!(e, format!("{name} applies to the KITTI evaluation (with --kitti)"));
+                assert_eq!(kitti, Ok(()), "{flag}");
+            } else if NUSCENES.contains(flag) {
+                assert_eq!(nuscenes, Ok(()), "{flag}");
+                let e = kitti.expect_err(flag);
+                assert_eq!(e, format!("{name} applies to the nuScenes evaluation, not to KITTI's (--kitti)"));
+            } else {
+                assert_eq!((nuscenes, kitti), (Ok(()), Ok(())), "{flag}");
+            }
+        }
+        // Flags given at their defaults change nothing, so they are taken.
+        assert_eq!(
+            check("--distance devkit --iou-thresholds 0.25,0.5,0.7 --kitti-classes car,pedestrian,cyclist"),
+            Ok(())
+        );
+        let e = check("--kitti k --eval --plots d --lenient").unwrap_err();
+        assert_eq!(e, "--plots, --lenient apply to the nuScenes evaluation, not to KITTI's (--kitti)");
+    }
+
+    #[test]
+    fn the_ablation_takes_the_metric_flags_only() {
+        for flag in NUSCENES.iter().chain(&OUTPUTS) {
+            let t = track(flag);
+            let r = refuse_with_ablation(&t.eval_opts);
+            if ["--fixed-interpolation", "--distance", "--threshold-scores"].iter().any(|m| flag.starts_with(m)) {
+                assert!(r.is_ok(), "{flag}");
+            } else {
+                let e = r.expect_err(flag).to_string();
+                assert!(e.contains("not to --ablation"), "{flag}: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_metric_flags_round_trip_through_the_parser() {
+        for line in ["", "--fixed-interpolation", "--distance hypot --threshold-scores matched-boxes"] {
+            let m = track(&format!("--eval {line}")).eval_opts.metric;
+            let again = track(&format!("--eval{}", m.flags())).eval_opts.metric;
+            assert_eq!(again.config(), m.config(), "{line}");
+            assert_eq!(m.flags().trim(), line);
+        }
+    }
 }

@@ -10,8 +10,9 @@ use anyhow::{bail, Context, Result};
 use clap::{Arg, ArgMatches, Args};
 
 use super::args::{choice, FusionArgs, InputArgs};
+use super::eval::{KittiClasses, MetricArgs};
 use crate::data::atomic::OutputSet;
-use crate::eval::nuscenes::{DistanceMode, EvalConfig, Interpolation};
+use crate::eval::nuscenes::EvalConfig;
 use crate::plot::contour::{render_contours, Contour};
 use crate::sweep::{best, line_search, report, Grid, Objective, Point, Stage, Study};
 use crate::tracker::config::{Choice, Preset, TrackerConfig};
@@ -33,9 +34,8 @@ pub struct SweepArgs {
     /// evaluated classes (default `samota`).
     #[arg(long, value_name = "METRIC[:CLASS]")]
     pub objective: Option<String>,
-    /// With --kitti: the classes evaluated (and averaged by the objective).
-    #[arg(long, value_delimiter = ',', value_parser = choice::<crate::eval::kitti::EvalClass>(), default_value = "car,pedestrian,cyclist")]
-    pub kitti_classes: Vec<crate::eval::kitti::EvalClass>,
+    #[command(flatten)]
+    pub kitti_classes: KittiClasses,
     /// After the grid, refine this hyperparameter around the best point (the paper's line search):
     /// score-decay, det-th, active-th or dlt-th.
     #[arg(long, value_name = "PARAM", value_parser = line_param)]
@@ -49,11 +49,8 @@ pub struct SweepArgs {
     /// Worker threads (default: one per core).
     #[arg(long, short, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub jobs: Option<u32>,
-    /// Use the corrected interpolation weights (not devkit numbers).
-    #[arg(long)]
-    pub fixed_interpolation: bool,
-    #[arg(long, value_parser = choice::<DistanceMode>(), default_value = "devkit")]
-    pub distance: DistanceMode,
+    #[command(flatten)]
+    pub metric: MetricArgs,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -241,7 +238,11 @@ pub fn run(a: SweepArgs) -> Result<()> {
         bail!("the grid is empty");
     }
     if a.input.kitti.is_some() {
+        a.metric.refuse_with_kitti()?;
         return kitti(&a, &base, &configs, t0);
+    }
+    if a.kitti_classes.given() {
+        bail!("--kitti-classes applies to the KITTI evaluation (with --kitti)");
     }
     let objective = match &a.objective {
         None => Objective::Amota,
@@ -249,12 +250,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
             .with_context(|| format!("--objective {s:?}: amota or mota (samota and CLASS are KITTI's)"))?,
     };
     let (frames, gt) = load_inputs(&a)?;
-    let eval = EvalConfig {
-        interpolation: if a.fixed_interpolation { Interpolation::Linear } else { Interpolation::Devkit },
-        distance: a.distance,
-        parallel: false,
-        ..EvalConfig::default()
-    };
+    let eval = EvalConfig { parallel: false, ..a.metric.config() };
     let t_load = t0.elapsed().as_secs_f64();
     let fcfg = a.fusion.config(None)?;
     let cams = a.fusion.cameras(&fcfg, &a.input, &frames)?;
@@ -271,11 +267,12 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let (points, grid_best, times) = run_points(&a, objective, &study, &grid, &configs)?;
     let best_i = best(&points, objective).expect("non-empty");
     let command = format!(
-        "cbmot track{} {}{}{} --eval",
+        "cbmot track{} {}{}{} --eval{}",
         input_flags(&a.input),
         params::flags(&points[best_i].config),
         fcfg.as_ref().map(fusion_flags).unwrap_or_default(),
-        a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default()
+        a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default(),
+        a.metric.flags()
     );
     // The five files land together or not at all.
     let mut outputs = OutputSet::new();
@@ -285,7 +282,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         "base": base,
         "fusion": fcfg,
         "objective": objective,
-        "eval": {"interpolation": eval.interpolation, "distance": eval.distance},
+        "eval": {"interpolation": eval.interpolation, "distance": eval.distance, "threshold_scores": eval.threshold_scores},
         "frames": frames.len(),
         "gt_samples": gt.samples.len(),
         "points": points.iter().map(report::point_json).collect::<Vec<_>>(),
@@ -378,13 +375,22 @@ fn write_reports(
     Ok((summary, plots))
 }
 
+/// ` --kitti-classes a,b` when the flag was given, so that the printed command evaluates the same classes.
+fn kitti_classes_flag(c: &KittiClasses) -> String {
+    if !c.given() {
+        return String::new();
+    }
+    let names: Vec<&str> = c.kitti_classes.iter().map(|k| k.name()).collect();
+    format!(" --kitti-classes {}", names.join(","))
+}
+
 /// `sweep --kitti`: every point tracked and evaluated with the KITTI 3D MOT rules.
 fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Instant) -> Result<()> {
     use crate::sweep::kitti::{KittiObjective, KittiStudy};
     if a.fusion.fusion.is_some() {
         bail!("--fusion needs camera tracklets, which the KITTI input does not have");
     }
-    let classes = a.kitti_classes.clone();
+    let classes = a.kitti_classes.kitti_classes.clone();
     let objective =
         KittiObjective::parse(a.objective.as_deref().unwrap_or("samota"), &classes).map_err(anyhow::Error::msg)?;
     let frames = a.input.load()?.frames;
@@ -406,12 +412,13 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
         .map(|p| format!(" --{} {}", p.name, p.show((p.get)(&points[best_i].config))))
         .collect();
     let command = format!(
-        "cbmot track --kitti {}{} --kitti-split {} --preset {}{} --eval",
+        "cbmot track --kitti {}{} --kitti-split {} --preset {}{} --eval{}",
         q(root.path()),
         input_flags(&a.input),
         a.input.kitti_split,
         a.preset.name(),
-        changed.concat()
+        changed.concat(),
+        kitti_classes_flag(&a.kitti_classes)
     );
     let text = crate::sweep::kitti::csv(&points, &values, &classes);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
