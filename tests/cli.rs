@@ -146,6 +146,25 @@ fn track_eval_writes_devkit_files_events_and_plots() {
 }
 
 #[test]
+fn eval_plots_land_together_or_not_at_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let plots = dir.path().join("p");
+    // car.png cannot be written (a folder has its name); bicycle.png and bus.png come before it.
+    std::fs::create_dir_all(plots.join("car.png")).unwrap();
+    let o = cbmot()
+        .args(["track", "-q", "--eval", "--out"])
+        .arg(dir.path().join("t.json"))
+        .arg("--plots")
+        .arg(&plots)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("car.png"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&plots).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left, vec![std::ffi::OsString::from("car.png")], "no other plot, no temporary file");
+}
+
+#[test]
 fn replay_ignores_rerun_off_and_writes_a_complete_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo.rrd");

@@ -20,28 +20,36 @@ fn register_font() {
     });
 }
 
+/// The drawing area of one figure.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
 /// Renders to `path` atomically (temporary file, then rename).
-fn render(
-    path: &Path,
-    size: (u32, u32),
-    draw: impl FnOnce(&DrawingArea<BitMapBackend, plotters::coord::Shift>) -> Result<(), String>,
-) -> Result<(), String> {
-    register_font();
+fn render(path: &Path, size: (u32, u32), draw: impl FnOnce(&Area) -> Result<(), String>) -> Result<(), String> {
     let file = crate::data::atomic::AtomicFile::create(path).map_err(|e| e.to_string())?;
-    {
-        let root = BitMapBackend::new(file.temp_path(), size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        draw(&root)?;
-        root.present().map_err(|e| format!("{}: {e}", path.display()))?;
-    }
+    draw_png(file.temp_path(), path, size, draw)?;
     file.commit().map_err(|e| e.to_string())
 }
 
+/// Draws a PNG into `temp` (the temporary file of `shown`, the name errors give).
+fn draw_png(
+    temp: &Path,
+    shown: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&Area) -> Result<(), String>,
+) -> Result<(), String> {
+    register_font();
+    let root = BitMapBackend::new(temp, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    draw(&root)?;
+    root.present().map_err(|e| format!("{}: {e}", shown.display()))
+}
+
 /// One PNG per class with GT: MOTA, MOTAR and recall over the score threshold, the best-MOTA
-/// threshold marked. Returns the files written.
+/// threshold marked. The files land together or not at all. Returns the files written.
 pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let idx = |m: &str| THRESHOLD_METRICS.iter().position(|x| *x == m).expect("metric");
+    let mut set = crate::data::atomic::OutputSet::new();
     let mut written = Vec::new();
     for c in &r.classes {
         let pts = |m: &str| -> Vec<(f64, f64)> {
@@ -62,7 +70,7 @@ pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
         }
         let path = dir.join(format!("{}.png", c.class.name()));
         let amota = c.summary.amota;
-        render(&path, (900, 600), |root| {
+        let draw = |root: &Area| {
             let mut chart = ChartBuilder::on(root)
                 .caption(format!("{}: AMOTA {:.3}", c.class.name(), amota), ("sans-serif", 26))
                 .margin(16)
@@ -107,8 +115,11 @@ pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
                 .border_style(BLACK.mix(0.3))
                 .draw()
                 .map_err(|e| e.to_string())
-        })?;
+        };
+        set.write_path(&path, |temp| draw_png(temp, &path, (900, 600), draw).map(|()| true))
+            .map_err(|e| e.to_string())?;
         written.push(path);
     }
+    set.commit().map_err(|e| e.to_string())?;
     Ok(written)
 }
