@@ -647,3 +647,49 @@ fn failure_counts_equal_the_kitti_evaluations_on_the_val_split() {
     let kitti = std::path::Path::new(&root).join("kitti");
     failure_counts_equal_the_evaluations(&["--kitti", kitti.to_str().unwrap(), "--score-transform", "sigmoid"]);
 }
+
+/// `--failure N` reads the input once and crops the recorded session from the whole one: the
+/// same session as loading the input again for the crop it chose.
+fn failure_crop_equals_a_fresh_load(args: &[&str]) {
+    use clap::Parser;
+    let parse = |extra: &[&str]| {
+        let mut full = vec!["cbmot", "replay"];
+        full.extend(args);
+        full.extend(extra);
+        let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(&full).unwrap().command else { panic!() };
+        a
+    };
+    let a = parse(&["--failure", "3"]);
+    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
+    let s = &p.session;
+    assert_eq!(s.scene_names.len(), 1);
+    let rec: Vec<usize> = s.scene_of.iter().zip(&s.recorded).filter(|(_, &r)| r).map(|(x, _)| x.1).collect();
+    let range = format!("{}..{}", rec[0], rec[rec.len() - 1] + 1);
+    let b = parse(&["--scene", &s.scene_names[0], "--frame-range", &range]);
+    let fresh = cbmot::cli::session::Session::load(&b.input, &b.crop).unwrap();
+    let tokens = |s: &cbmot::cli::session::Session| s.frames.iter().map(|f| f.token.clone()).collect::<Vec<_>>();
+    assert_eq!(tokens(s), tokens(&fresh));
+    assert_eq!(
+        s.frames.iter().map(|f| f.detections.len()).sum::<usize>(),
+        fresh.frames.iter().map(|f| f.detections.len()).sum::<usize>()
+    );
+    assert_eq!(
+        (&s.scene_of, &s.recorded, &s.gt_of, &s.inputs),
+        (&fresh.scene_of, &fresh.recorded, &fresh.gt_of, &fresh.inputs)
+    );
+    assert!(s.gt.as_ref().is_some_and(|g| !g.samples.is_empty()));
+    assert!(s.gt == fresh.gt, "the same ground truth");
+}
+
+#[test]
+fn a_failure_crop_equals_a_fresh_load_on_the_demo() {
+    failure_crop_equals_a_fresh_load(&[]);
+}
+
+#[test]
+fn a_failure_crop_equals_a_fresh_load_on_kitti() {
+    let Some(root) = std::env::var_os("CBMOT_SHARED_DATA") else { return };
+    let kitti = std::path::Path::new(&root).join("kitti");
+    failure_crop_equals_a_fresh_load(&["--kitti", kitti.to_str().unwrap(), "--score-transform", "sigmoid"]);
+}

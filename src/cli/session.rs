@@ -11,7 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use super::args::InputArgs;
-use crate::data::input::FrameSource;
+use crate::data::input::{FrameSource, InputSpec};
 use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::detections::{scene_ranges, Frame};
 use crate::eval::nuscenes::{evaluate, event_thresholds, failure_events_at, EvalConfig, SampleEvents};
@@ -140,17 +140,33 @@ pub struct Session {
     pub kitti: Option<crate::data::kitti::KittiRoot>,
 }
 
+/// Reads the input's frames and, for nuScenes input unless `no_gt`, its ground truth. The
+/// detections and the annotations are the two big files (0.5 and 0.75 GB on the 150-scene
+/// benchmark set): parsed side by side.
+fn read(input: &InputArgs, no_gt: bool) -> Result<(InputSpec, Vec<Frame>, Option<GroundTruth>)> {
+    let spec = input.spec()?;
+    let gt_tables = match &spec.frames {
+        FrameSource::NuScenes { dataroot, version, split } if !no_gt => Some((dataroot, version, split)),
+        _ => None,
+    };
+    let (loaded, gt) = rayon::join(|| input.load(), || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
+    let gt = gt.transpose().context("loading ground truth (pass --no-gt to go without)")?;
+    Ok((spec, loaded?.frames, gt))
+}
+
 impl Session {
     pub fn load(input: &InputArgs, crop: &CropArgs) -> Result<Session> {
-        let spec = input.spec()?;
-        // The detections and the annotations are the two big files (0.5 and 0.75 GB on the
-        // 150-scene benchmark set): parsed side by side.
-        let gt_tables = match &spec.frames {
-            FrameSource::NuScenes { dataroot, version, split } if !crop.no_gt => Some((dataroot, version, split)),
-            _ => None,
-        };
-        let (loaded, mut nuscenes_gt) = rayon::join(|| input.load(), || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
-        let mut frames = loaded?.frames;
+        let (spec, frames, gt) = read(input, crop.no_gt)?;
+        Session::crop(spec, frames, gt, crop)
+    }
+
+    /// The session of `crop` from frames and nuScenes ground truth already read (`read`).
+    fn crop(
+        spec: InputSpec,
+        mut frames: Vec<Frame>,
+        mut nuscenes_gt: Option<GroundTruth>,
+        crop: &CropArgs,
+    ) -> Result<Session> {
         // Scene selection: keep whole scenes (tracking needs them from the start).
         let ranges = scene_ranges(&frames);
         let names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
@@ -205,8 +221,7 @@ impl Session {
             FrameSource::NuScenes { dataroot, version, .. } => {
                 let t = dataroot.join(version);
                 inputs.extend(["scene", "sample", "sample_annotation"].map(|n| t.join(format!("{n}.json"))));
-                if let Some(g) = nuscenes_gt.take() {
-                    let mut g = g.context("loading ground truth (pass --no-gt to go without)")?;
+                if let Some(mut g) = nuscenes_gt.take() {
                     let keep: HashSet<&str> = scene_names.iter().map(|s| s.as_str()).collect();
                     g.samples.retain(|s| keep.contains(s.scene.as_str()));
                     let pos: std::collections::HashMap<&str, usize> =
@@ -474,9 +489,12 @@ pub fn prepare(
     let mut crop = crop.clone();
     let mut thresholds = None;
     let mut case = None;
+    let mut read_once = None;
     if let Some(n) = crop.failure {
         let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
-        let full = Session::load(input, &whole)?;
+        // Read once: the crop below is taken from the whole session's frames and ground truth.
+        let (spec, frames, gt) = read(input, crop.no_gt)?;
+        let full = Session::crop(spec.clone(), frames, gt, &whole)?;
         let fcfg = fusion.config(None)?;
         let cams = fusion.cameras(&fcfg, input, &full.frames)?;
         let ev = full
@@ -504,8 +522,12 @@ pub fn prepare(
             c.tracker_ids
         ));
         thresholds = Some(ev.thresholds);
+        read_once = Some((spec, full.frames, full.gt));
     }
-    let session = Session::load(input, &crop)?;
+    let session = match read_once {
+        Some((spec, frames, gt)) => Session::crop(spec, frames, gt, &crop)?,
+        None => Session::load(input, &crop)?,
+    };
     if !focus.is_empty() {
         let ids = session.ids_per_scene(cfg);
         for id in &focus {
