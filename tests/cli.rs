@@ -165,6 +165,31 @@ fn eval_plots_land_together_or_not_at_all() {
 }
 
 #[test]
+fn a_scene_crop_reads_the_camera_file_without_warning_about_the_other_scenes() {
+    let dir = tempfile::tempdir().unwrap();
+    let replay = |camera: Option<&std::path::Path>| {
+        let mut c = cbmot();
+        c.args(["replay", "--fusion", "confidence", "--scene", "synth-0000", "--frame-range", "0..2", "--out"]);
+        c.arg(dir.path().join("r.rrd"));
+        if let Some(p) = camera {
+            c.arg("--camera").arg(p);
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let err = replay(None);
+    assert!(!err.contains("warning"), "{err}");
+    // A token of no frame of the input is still reported.
+    let demo = common::root().join("data/demo/camera_tracks.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(demo).unwrap()).unwrap();
+    v["results"]["not-a-token"] = serde_json::json!([]);
+    let cam = common::write(dir.path(), "cam.json", &v.to_string());
+    let err = replay(Some(&cam));
+    assert!(err.contains("1 sample token is not in the frame order"), "{err}");
+}
+
+#[test]
 fn replay_ignores_rerun_off_and_writes_a_complete_file() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo.rrd");

@@ -1,5 +1,6 @@
 //! Arguments shared by the subcommands: input selection and tracker flags.
 
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
@@ -334,8 +335,20 @@ impl FusionArgs {
         input: &InputArgs,
         frames: &[crate::detections::Frame],
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
+        self.cameras_of(fusion, input, frames, &HashSet::new())
+    }
+
+    /// [`Self::cameras`] for a crop of the input: `elsewhere` holds the tokens of the frames
+    /// left out (the camera file's entries for them are expected, not warned about).
+    pub fn cameras_of(
+        &self,
+        fusion: &Option<crate::fusion::FusionConfig>,
+        input: &InputArgs,
+        frames: &[crate::detections::Frame],
+        elsewhere: &HashSet<String>,
+    ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
         match fusion {
-            Some(_) => self.load(input, frames),
+            Some(_) => self.read(input, frames, elsewhere),
             None => Ok(Vec::new()),
         }
     }
@@ -346,8 +359,17 @@ impl FusionArgs {
         input: &InputArgs,
         frames: &[crate::detections::Frame],
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
+        self.read(input, frames, &HashSet::new())
+    }
+
+    fn read(
+        &self,
+        input: &InputArgs,
+        frames: &[crate::detections::Frame],
+        elsewhere: &HashSet<String>,
+    ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
         let p = self.camera_path(input)?;
-        let c = crate::data::camera::read_camera(&p, frames).context("reading the camera tracklets")?;
+        let c = crate::data::camera::read_camera_of(&p, frames, elsewhere).context("reading the camera tracklets")?;
         for w in &c.warnings {
             eprintln!("warning: {w}");
         }

@@ -113,7 +113,7 @@ pub fn record(
     let prep = prepare(&a.input, &a.crop, &cfg_b, &side_b.fusion_args)?;
     let session = &prep.session;
     // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
-    let cams = |s: &Side| s.fusion_args.cameras(&s.fusion, &a.input, &session.frames);
+    let cams = |s: &Side| s.fusion_args.cameras_of(&s.fusion, &a.input, &session.frames, &session.elsewhere);
     let (cams_a, cams_b) = (cams(&side_a)?, cams(&side_b)?);
     let fus_a = fa.as_ref().map(|f| (f, cams_a.as_slice()));
     let fus_b = fb.as_ref().map(|f| (f, cams_b.as_slice()));

@@ -146,7 +146,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     let cfg = a.tracker.config(Preset::Cbmot)?;
     let fcfg = a.fusion.config(None)?;
     let session = Session::load(&a.input, &crop)?;
-    let cams = a.fusion.cameras(&fcfg, &a.input, &session.frames)?;
+    let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
     let Some(ev) =
         session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), a.threshold, None, a.iou_threshold)?
     else {

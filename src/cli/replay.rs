@@ -54,7 +54,7 @@ pub fn record(
     let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
     let prep = prepare(&a.input, &a.crop, &cfg, &a.fusion)?;
     let session = &prep.session;
-    let cams = a.fusion.cameras(&fcfg, &a.input, &session.frames)?;
+    let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
     let t_load = t0.elapsed().as_secs_f64();
     let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
     let eval = session.evaluate(&cfg, fusion, a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold)?;

@@ -138,6 +138,8 @@ pub struct Session {
     pub scene_of_index: Vec<u32>,
     /// The KITTI root, when the input is KITTI (tracker frame = the sensor's).
     pub kitti: Option<crate::data::kitti::KittiRoot>,
+    /// Tokens of the input's frames in scenes left out (`--scene`, `--failure`).
+    pub elsewhere: HashSet<String>,
 }
 
 /// Reads the input's frames and, for nuScenes input unless `no_gt`, its ground truth. The
@@ -170,6 +172,7 @@ impl Session {
         // Scene selection: keep whole scenes (tracking needs them from the start).
         let ranges = scene_ranges(&frames);
         let names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
+        let mut elsewhere = HashSet::new();
         if !crop.scenes.is_empty() {
             let known: HashSet<&str> = names.iter().map(|s| s.as_str()).collect();
             for s in &crop.scenes {
@@ -186,7 +189,10 @@ impl Session {
                 .flat_map(|(r, n)| std::iter::repeat_n(want.contains(n.as_str()), r.len()))
                 .collect();
             let mut it = keep.iter();
-            frames.retain(|_| *it.next().expect("same length"));
+            let (kept, left): (Vec<Frame>, Vec<Frame>) =
+                frames.into_iter().partition(|_| *it.next().expect("same length"));
+            frames = kept;
+            elsewhere.extend(left.into_iter().map(|f| f.token));
         }
         let ranges = scene_ranges(&frames);
         let scene_names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
@@ -242,6 +248,7 @@ impl Session {
             gt_of,
             inputs,
             calib,
+            elsewhere,
         })
     }
 
@@ -496,7 +503,7 @@ pub fn prepare(
         let (spec, frames, gt) = read(input, crop.no_gt)?;
         let full = Session::crop(spec.clone(), frames, gt, &whole)?;
         let fcfg = fusion.config(None)?;
-        let cams = fusion.cameras(&fcfg, input, &full.frames)?;
+        let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
         let ev = full
             .evaluate(cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), crop.threshold, None, crop.iou_threshold)?
             .ok_or_else(|| {
@@ -522,10 +529,14 @@ pub fn prepare(
             c.tracker_ids
         ));
         thresholds = Some(ev.thresholds);
-        read_once = Some((spec, full.frames, full.gt));
+        read_once = Some((spec, full.frames, full.gt, full.elsewhere));
     }
     let session = match read_once {
-        Some((spec, frames, gt)) => Session::crop(spec, frames, gt, &crop)?,
+        Some((spec, frames, gt, elsewhere)) => {
+            let mut s = Session::crop(spec, frames, gt, &crop)?;
+            s.elsewhere.extend(elsewhere);
+            s
+        }
         None => Session::load(input, &crop)?,
     };
     if !focus.is_empty() {

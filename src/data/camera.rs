@@ -18,6 +18,12 @@ pub struct CameraInput {
 /// A frame missing from the file has no camera tracklets; tokens not in the frame order are
 /// ignored; both are reported as warnings.
 pub fn read_camera(path: &Path, frames: &[Frame]) -> Result<CameraInput> {
+    read_camera_of(path, frames, &HashSet::new())
+}
+
+/// [`read_camera`] for a crop of the input: `elsewhere` holds the tokens of the input's frames
+/// left out of `frames` (other scenes), whose entries are ignored without a warning.
+pub fn read_camera_of(path: &Path, frames: &[Frame], elsewhere: &HashSet<String>) -> Result<CameraInput> {
     let set = read_tracking(path)?;
     let mut out = Vec::with_capacity(frames.len());
     let mut missing = 0usize;
@@ -45,11 +51,13 @@ pub fn read_camera(path: &Path, frames: &[Frame]) -> Result<CameraInput> {
     }
     let mut warnings = Vec::new();
     if missing > 0 {
-        warnings.push(format!("{}: {missing} frames have no entry (no camera tracklets there)", path.display()));
+        let (frames, have) = if missing == 1 { ("frame", "has") } else { ("frames", "have") };
+        warnings.push(format!("{}: {missing} {frames} {have} no entry (no camera tracklets there)", path.display()));
     }
-    let extra = set.samples.len() - used.len();
+    let extra = (0..set.samples.len()).filter(|k| !used.contains(k) && !elsewhere.contains(&set.samples[*k].0)).count();
     if extra > 0 {
-        warnings.push(format!("{}: {extra} sample tokens are not in the frame order (ignored)", path.display()));
+        let (tokens, are) = if extra == 1 { ("token", "is") } else { ("tokens", "are") };
+        warnings.push(format!("{}: {extra} sample {tokens} {are} not in the frame order (ignored)", path.display()));
     }
     Ok(CameraInput { frames: out, warnings })
 }
