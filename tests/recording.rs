@@ -693,3 +693,54 @@ fn a_failure_crop_equals_a_fresh_load_on_kitti() {
     let kitti = std::path::Path::new(&root).join("kitti");
     failure_crop_equals_a_fresh_load(&["--kitti", kitti.to_str().unwrap(), "--score-transform", "sigmoid"]);
 }
+
+/// With fusion the failure list's IDs are common IDs: `--failure N` focuses on the LIDAR
+/// tracklets behind them (found here from the fusion trace), not on the tracklets that happen
+/// to have the same numbers.
+#[test]
+fn a_fused_failure_focuses_on_the_lidar_tracklets_behind_its_ids() {
+    use clap::Parser;
+    let args = ["cbmot", "replay", "--fusion", "confidence", "--star", "--failure", "2"];
+    let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(args).unwrap().command else { panic!() };
+    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
+    let case = p.case.unwrap();
+    // The case's two common IDs, e.g. "fused ids [94, 137], LIDAR tracklets [..]".
+    let ids: Vec<u32> = case
+        .split("fused ids [")
+        .nth(1)
+        .unwrap()
+        .split(']')
+        .next()
+        .unwrap()
+        .split(", ")
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let frame: usize = case.split(" frame ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    // The fused output of the recorded scene: which LIDAR tracklet wrote each common ID when.
+    let s = &p.session;
+    let fcfg = a.fusion.config(None).unwrap().unwrap();
+    let cams = a.fusion.cameras_of(&Some(fcfg.clone()), &a.input, &s.frames, &s.elsewhere).unwrap();
+    let mut pipe = cbmot::fusion::Pipeline::new(&cfg, Some((&fcfg, &cams)), &s.frames);
+    let mut writer: Vec<HashMap<u32, Option<u32>>> = Vec::new();
+    for i in 0..s.frames.len() {
+        let fused = pipe.step(i, None, None).fused.unwrap();
+        writer.push(
+            fused
+                .iter()
+                .map(|b| match b.origin {
+                    cbmot::fusion::Origin::Fused { track, .. } | cbmot::fusion::Origin::Lidar { track } => {
+                        (b.id, Some(track))
+                    }
+                    cbmot::fusion::Origin::Camera { .. } => (b.id, None),
+                })
+                .collect(),
+        );
+    }
+    let at = s.scene_of.iter().position(|x| x.1 == frame).unwrap();
+    let new = writer[at][&ids[1]];
+    let old = (0..at).rev().find_map(|k| writer[k].get(&ids[0]).copied()).unwrap();
+    let want: Vec<u32> = [old, new].into_iter().flatten().collect();
+    assert!(!want.is_empty() && want.iter().all(|t| p.focus.contains(t)), "{case}: focus {:?}, want {want:?}", p.focus);
+    assert!(ids.iter().any(|id| !want.contains(id)), "the test needs a case whose numbers differ");
+}

@@ -264,7 +264,7 @@ impl Session {
         iou: f64,
     ) -> Result<Option<Evaluation>> {
         let Some(gt) = &self.gt else { return Ok(None) };
-        let outputs = crate::fusion::run(cfg, fusion, &self.frames);
+        let (outputs, sources) = crate::fusion::run_with_sources(cfg, fusion, &self.frames);
         if let Some(root) = &self.kitti {
             return self.evaluate_kitti(root, &outputs, threshold, thresholds, iou).map(Some);
         }
@@ -278,7 +278,7 @@ impl Session {
         let events = failure_events_at(gt, &preds, &result, &thresholds);
         let counts = crate::eval::failures::evaluation_counts(&result, &thresholds);
         let table = crate::eval::report::table(&result);
-        Ok(Some(Evaluation { table, events, thresholds, counts, name: "nuScenes" }))
+        Ok(Some(Evaluation { table, events, thresholds, counts, name: "nuScenes", sources }))
     }
 
     /// The KITTI evaluation of the tracker's output (AB3DMOT's script, 3D IoU ≥ `iou`) and its
@@ -355,7 +355,7 @@ impl Session {
                 });
             }
         }
-        Ok(Evaluation { table, events, thresholds: used, counts: Some(counts), name: "KITTI" })
+        Ok(Evaluation { table, events, thresholds: used, counts: Some(counts), name: "KITTI", sources: None })
     }
 
     /// The ranked failure cases of an evaluation (`cbmot failures`).
@@ -381,15 +381,51 @@ impl Session {
     pub fn failure_ids(&self, ev: Option<&Evaluation>) -> HashSet<(u32, u32)> {
         use crate::eval::nuscenes::FailureKind;
         let mut out = HashSet::new();
-        for (i, evs) in self.frame_events(ev).into_iter().enumerate() {
+        let Some(ev) = ev else { return out };
+        for (i, evs) in self.frame_events(Some(ev)).into_iter().enumerate() {
             for e in evs.unwrap_or_default() {
                 if matches!(e.kind, FailureKind::IdSwitch | FailureKind::Fp) {
-                    let ids = e.pred.as_ref().map(|p| p.0.as_str()).into_iter().chain(e.previous_pred.as_deref());
-                    out.extend(ids.filter_map(|s| s.parse().ok()).map(|id| (self.scene_of[i].0, id)));
+                    let now = e.pred.as_ref().and_then(|p| self.tracklet_of(ev, i, &p.0, false));
+                    let before = e.previous_pred.as_deref().and_then(|id| self.tracklet_of(ev, i, id, true));
+                    out.extend([now, before].into_iter().flatten().map(|t| (self.scene_of[i].0, t)));
                 }
             }
         }
         out
+    }
+
+    /// The tracker tracklet behind written ID `id` in frame `i`, or with `earlier` in the last
+    /// frame of its scene before `i` that wrote it. Without fusion the ID is the tracklet's;
+    /// with fusion it is a common ID, and a camera-only box has no tracklet.
+    fn tracklet_of(&self, ev: &Evaluation, i: usize, id: &str, earlier: bool) -> Option<u32> {
+        let id: u32 = id.parse().ok()?;
+        let Some(sources) = &ev.sources else { return Some(id) };
+        let scene = self.scene_of[i].0;
+        let frames: Box<dyn Iterator<Item = usize>> = if earlier { Box::new((0..i).rev()) } else { Box::new(i..=i) };
+        for k in frames.take_while(|&k| self.scene_of[k].0 == scene) {
+            if let Some(&(_, t)) = sources[k].iter().find(|(c, _)| *c == id) {
+                return t;
+            }
+        }
+        None
+    }
+
+    /// The tracker tracklets a listed case involves: the switch's previous and new one, the
+    /// false positive's (the LIDAR tracklets behind the common IDs when fusing).
+    fn case_tracklets(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Vec<u32> {
+        use crate::eval::failures::CaseKind;
+        let Some(i) = (0..self.frames.len())
+            .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)
+        else {
+            return Vec::new();
+        };
+        let ids = c.tracker_ids.iter().map(|id| id.to_string());
+        match c.kind {
+            CaseKind::Ids => {
+                ids.zip([true, false]).filter_map(|(id, earlier)| self.tracklet_of(ev, i, &id, earlier)).collect()
+            }
+            _ => ids.filter_map(|id| self.tracklet_of(ev, i, &id, false)).collect(),
+        }
     }
 
     /// The frame loop's view of the session.
@@ -470,6 +506,8 @@ pub struct Evaluation {
     /// ID switches, false positives and misses of the evaluation at `thresholds`, summed over
     /// the classes, where the evaluation computed them.
     pub counts: Option<(usize, usize, usize)>,
+    /// With fusion, the events' IDs are common IDs: the LIDAR tracklets behind them per frame.
+    pub sources: Option<crate::fusion::Sources>,
 }
 
 /// What a recording session records: the input cropped to a scene, frames and focus, and the
@@ -497,6 +535,7 @@ pub fn prepare(
     let mut thresholds = None;
     let mut case = None;
     let mut read_once = None;
+    let mut case_focus = Vec::new();
     if let Some(n) = crop.failure {
         let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
         // Read once: the crop below is taken from the whole session's frames and ground truth.
@@ -517,17 +556,21 @@ pub fn prepare(
         if crop.range.is_none() {
             crop.range = Some(crate::eval::failures::window(c, 10, 10));
         }
-        focus.extend(c.tracker_ids.iter().copied());
+        let tracklets = full.case_tracklets(&ev, c);
+        let ids = match ev.sources {
+            None => format!("tracker ids {:?}", c.tracker_ids),
+            Some(_) => format!("fused ids {:?}, LIDAR tracklets {:?}", c.tracker_ids, tracklets),
+        };
         case = Some(format!(
-            "{} {:?} in {} frame {} (class {}, GT {}, tracker ids {:?})",
+            "{} {:?} in {} frame {} (class {}, GT {}, {ids})",
             n,
             c.kind,
             c.scene,
             c.frame,
             c.class,
             c.gt_id.as_deref().unwrap_or("none"),
-            c.tracker_ids
         ));
+        case_focus = tracklets;
         thresholds = Some(ev.thresholds);
         read_once = Some((spec, full.frames, full.gt, full.elsewhere));
     }
@@ -539,16 +582,17 @@ pub fn prepare(
         }
         None => Session::load(input, &crop)?,
     };
-    if !focus.is_empty() {
+    if !focus.is_empty() || !case_focus.is_empty() {
         let ids = session.ids_per_scene(cfg);
-        for id in &focus {
-            if !ids.iter().any(|s| s.contains(id)) {
-                bail!(
-                    "--focus T{id}: no tracklet T{id} in the recorded frames of {} (tracklet ids restart in every scene)",
-                    session.scene_names.join(", ")
-                );
-            }
+        let recorded = |id: &u32| ids.iter().any(|s| s.contains(id));
+        if let Some(id) = focus.iter().find(|id| !recorded(id)) {
+            bail!(
+                "--focus T{id}: no tracklet T{id} in the recorded frames of {} (tracklet ids restart in every scene)",
+                session.scene_names.join(", ")
+            );
         }
+        // The case's tracklets that the recorded window shows (a switch's previous one may lie before it).
+        focus.extend(case_focus.into_iter().filter(recorded));
     }
     focus.sort_unstable();
     focus.dedup();

@@ -16,7 +16,7 @@ use crate::tracker::config::CENTER_GATES;
 use crate::tracker::{OutputBox, Tracklet};
 use ids::{CommonIds, IdLog};
 pub use ids::{Kept, Merge, Renumber};
-pub use pipeline::{run, Pipeline, Step};
+pub use pipeline::{run, run_with_sources, Pipeline, Sources, Step};
 
 /// How the two modalities' tracklets are combined.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -97,3 +97,28 @@ pub fn run(
         }
     }
 }
+
+/// Per frame, each written common ID with the LIDAR tracklet behind it (none for a camera-only
+/// box): what a fused ID in an evaluation's failure event points at.
+pub type Sources = Vec<Vec<(u32, Option<u32>)>>;
+
+/// [`run`], and with fusion the [`Sources`] of the written boxes.
+pub fn run_with_sources(
+    cfg: &TrackerConfig,
+    fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
+    frames: &[Frame],
+) -> (Vec<Vec<OutputBox>>, Option<Sources>) {
+    if fusion.is_none() {
+        return (run(cfg, None, frames), None);
+    }
+    let mut p = Pipeline::new(cfg, fusion, frames);
+    let mut sources = Vec::with_capacity(frames.len());
+    let out = (0..frames.len())
+        .map(|i| {
+            let fused = p.step(i, None, None).fused.unwrap_or_default();
+            sources.push(fused.iter().map(|b| (b.id, super::ids::sources(b.origin).0)).collect());
+            fused.iter().map(FusedBox::output).collect()
+        })
+        .collect();
+    (out, Some(sources))
+}
