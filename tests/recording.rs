@@ -705,17 +705,10 @@ fn a_fused_failure_focuses_on_the_lidar_tracklets_behind_its_ids() {
     let cfg = a.tracker.config(Preset::Cbmot).unwrap();
     let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
     let case = p.case.unwrap();
-    // The case's two common IDs, e.g. "fused ids [94, 137], LIDAR tracklets [..]".
-    let ids: Vec<u32> = case
-        .split("fused ids [")
-        .nth(1)
-        .unwrap()
-        .split(']')
-        .next()
-        .unwrap()
-        .split(", ")
-        .map(|s| s.parse().unwrap())
-        .collect();
+    // The case's two common IDs: "fused ids F94 (LIDAR tracklet T135), F137 (…)".
+    let list = case.split("fused ids ").nth(1).unwrap();
+    let ids: Vec<u32> =
+        list.split(", F").map(|s| s.trim_start_matches('F').split(' ').next().unwrap().parse().unwrap()).collect();
     let frame: usize = case.split(" frame ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     // The fused output of the recorded scene: which LIDAR tracklet wrote each common ID when.
     let s = &p.session;

@@ -111,6 +111,9 @@ pub fn record(
     }
     // --failure: a case of side B's list (`cbmot failures` with B's configuration).
     let prep = prepare(&a.input, &a.crop, &cfg_b, &side_b.fusion_args)?;
+    if let Some(c) = &prep.case {
+        eprintln!("failure case (of side B) {c}");
+    }
     let session = &prep.session;
     // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
     let cams = |s: &Side| s.fusion_args.cameras_of(&s.fusion, &a.input, &session.frames, &session.elsewhere);

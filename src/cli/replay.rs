@@ -53,6 +53,9 @@ pub fn record(
     let fcfg = a.fusion.config(None)?;
     let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
     let prep = prepare(&a.input, &a.crop, &cfg, &a.fusion)?;
+    if let Some(c) = &prep.case {
+        eprintln!("failure case {c}");
+    }
     let session = &prep.session;
     let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
     let t_load = t0.elapsed().as_secs_f64();

@@ -410,22 +410,17 @@ impl Session {
         None
     }
 
-    /// The tracker tracklets a listed case involves: the switch's previous and new one, the
-    /// false positive's (the LIDAR tracklets behind the common IDs when fusing).
-    fn case_tracklets(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Vec<u32> {
-        use crate::eval::failures::CaseKind;
+    /// The IDs a listed case involves (the switch's previous and new one, the false positive's),
+    /// each with the tracker tracklet behind it (the LIDAR tracklet when fusing).
+    fn case_tracklets(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Vec<(u32, Option<u32>)> {
         let Some(i) = (0..self.frames.len())
             .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)
         else {
             return Vec::new();
         };
-        let ids = c.tracker_ids.iter().map(|id| id.to_string());
-        match c.kind {
-            CaseKind::Ids => {
-                ids.zip([true, false]).filter_map(|(id, earlier)| self.tracklet_of(ev, i, &id, earlier)).collect()
-            }
-            _ => ids.filter_map(|id| self.tracklet_of(ev, i, &id, false)).collect(),
-        }
+        let switch = c.kind == crate::eval::failures::CaseKind::Ids;
+        let earlier = [switch, false];
+        c.tracker_ids.iter().zip(earlier).map(|(&id, e)| (id, self.tracklet_of(ev, i, &id.to_string(), e))).collect()
     }
 
     /// The frame loop's view of the session.
@@ -559,7 +554,16 @@ pub fn prepare(
         let tracklets = full.case_tracklets(&ev, c);
         let ids = match ev.sources {
             None => format!("tracker ids {:?}", c.tracker_ids),
-            Some(_) => format!("fused ids {:?}, LIDAR tracklets {:?}", c.tracker_ids, tracklets),
+            Some(_) => {
+                let each: Vec<String> = tracklets
+                    .iter()
+                    .map(|(id, t)| match t {
+                        Some(t) => format!("F{id} (LIDAR tracklet T{t})"),
+                        None => format!("F{id} (a camera-only box)"),
+                    })
+                    .collect();
+                format!("fused ids {}", each.join(", "))
+            }
         };
         case = Some(format!(
             "{} {:?} in {} frame {} (class {}, GT {}, {ids})",
@@ -570,7 +574,7 @@ pub fn prepare(
             c.class,
             c.gt_id.as_deref().unwrap_or("none"),
         ));
-        case_focus = tracklets;
+        case_focus = tracklets.into_iter().filter_map(|(_, t)| t).collect();
         thresholds = Some(ev.thresholds);
         read_once = Some((spec, full.frames, full.gt, full.elsewhere));
     }
