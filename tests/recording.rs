@@ -737,3 +737,21 @@ fn a_fused_failure_focuses_on_the_lidar_tracklets_behind_its_ids() {
     assert!(!want.is_empty() && want.iter().all(|t| p.focus.contains(t)), "{case}: focus {:?}, want {want:?}", p.focus);
     assert!(ids.iter().any(|id| !want.contains(id)), "the test needs a case whose numbers differ");
 }
+
+/// The focus events of a fused failure crop: the ID switch itself, and the fusion's ID decisions
+/// about the focused LIDAR tracklet (by the tracklets behind the common IDs).
+#[test]
+fn a_fused_failure_crop_logs_the_switch_and_the_id_decisions_in_the_focus_events() {
+    let (all, _) = record_cli(&["replay", "--fusion", "confidence", "--star", "--failure", "1"]);
+    let ev = texts(&all, "cbmot/focus/events");
+    let switch = ev.iter().find(|(_, t)| t.starts_with("ID switch")).expect("the switch in the focus events");
+    assert!(switch.1.contains("was F62, now F48"), "{switch:?}");
+    // L82 wrote F62 and writes F48 later: the decision that moved it is in the focus events too.
+    let decisions: Vec<&String> =
+        ev.iter().map(|(_, t)| t).filter(|t| t.contains("L82") && t.contains("F48")).collect();
+    assert!(!decisions.is_empty(), "{ev:#?}");
+    // Every focus event names T82 or L82, or is a failure of the fused IDs it carried.
+    for (_, t) in &ev {
+        assert!(t.contains("T82") || t.contains("L82") || t.contains("F62") || t.contains("F48"), "{t}");
+    }
+}

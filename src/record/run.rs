@@ -149,6 +149,10 @@ pub struct RunRecorder {
     misses: HashMap<u32, u32>,
     /// Past written positions of the focused tracklets (this scene).
     trails: BTreeMap<u32, Vec<[f64; 3]>>,
+    /// With fusion the failure events name common IDs: the LIDAR tracklet behind each common ID
+    /// written this frame, and behind each one's latest earlier write in the scene.
+    fused_now: HashMap<u32, Option<u32>>,
+    fused_before: HashMap<u32, Option<u32>>,
     stats: Stats,
     events: Rows,
     failures: Rows,
@@ -204,6 +208,14 @@ fn short(token: &str) -> &str {
 }
 
 /// The tracker id a failure event names, as a number (the tracker's own output).
+/// The LIDAR tracklet behind a fusion item (none for a camera-only one).
+fn lidar_track(o: Origin) -> Option<u32> {
+    match o {
+        Origin::Fused { track, .. } | Origin::Lidar { track } => Some(track),
+        Origin::Camera { .. } => None,
+    }
+}
+
 fn pred_id(e: &FrameEvent) -> Option<u32> {
     e.pred.as_ref().and_then(|p| p.0.parse().ok())
 }
@@ -296,6 +308,8 @@ impl RunRecorder {
             events: Rows::default(),
             failures: Rows::default(),
             focus_events: Rows::default(),
+            fused_now: HashMap::new(),
+            fused_before: HashMap::new(),
             focus: FocusSet::default(),
             failure_ids: HashSet::new(),
             thresholds: Vec::new(),
@@ -358,6 +372,7 @@ impl RunRecorder {
 
     fn start_scene(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         self.finish_scene(rec)?;
+        self.fused_before.clear();
         self.scene_index = Some(v.scene_index);
         self.scene = v.scene.to_string();
         self.origin = v.ego.or_else(|| v.frame.detections.first().map(|d| d.geom.translation)).unwrap_or([0.0; 3]);
@@ -392,6 +407,9 @@ impl RunRecorder {
         self.log_ego(rec, v)?;
         self.log_gt(rec, v)?;
         self.log_trails(rec, v)?;
+        if let Some(fv) = &v.fusion {
+            self.fused_now = fv.fused.iter().map(|b| (b.id, lidar_track(b.origin))).collect();
+        }
         let failures = self.log_failures(rec, v)?;
         self.step_events(v);
         self.buffer_series(v);
@@ -405,6 +423,7 @@ impl RunRecorder {
         if let Some(fv) = &v.fusion {
             self.fusion_frame(rec, v, fv)?;
             counts.extend([("fused", fv.fused.len() as f64), ("cross-modal pairs", fv.trace.pairs.len() as f64)]);
+            self.fused_before.extend(self.fused_now.drain());
         }
         self.stats.push(v.frame_index, v.timestamp, &counts);
         Ok(())
@@ -714,7 +733,7 @@ impl RunRecorder {
             if e.kind == FailureKind::IdSwitch {
                 self.events.push(v.frame_index, v.timestamp, &text, level);
             }
-            if self.involves_focus(e) {
+            if self.involves_focus(e, v.fusion.is_some()) {
                 self.focus_events.push(v.frame_index, v.timestamp, &text, level);
             }
             self.failures.push(v.frame_index, v.timestamp, &text, level);
@@ -726,9 +745,29 @@ impl RunRecorder {
         self.thresholds.iter().find(|(c, _)| *c == class).map(|x| x.1)
     }
 
-    fn involves_focus(&self, e: &FrameEvent) -> bool {
+    /// Whether a failure event involves a focused tracklet: by its IDs, or with fusion by the
+    /// LIDAR tracklets that wrote them (the new ID this frame, the previous one before).
+    fn involves_focus(&self, e: &FrameEvent, fused: bool) -> bool {
         let prev = e.previous_pred.as_ref().and_then(|p| p.parse().ok());
-        pred_id(e).into_iter().chain(prev).any(|id| self.is_focus(id))
+        if !fused {
+            return pred_id(e).into_iter().chain(prev).any(|id| self.is_focus(id));
+        }
+        let now = pred_id(e).and_then(|id| self.fused_now.get(&id).copied().flatten());
+        let before = prev.and_then(|id| self.fused_before.get(&id).copied().flatten());
+        now.into_iter().chain(before).any(|t| self.is_focus(t))
+    }
+
+    /// Whether a fusion item or decision involves a focused LIDAR tracklet.
+    fn origin_in_focus(&self, o: Origin) -> bool {
+        lidar_track(o).is_some_and(|t| self.is_focus(t))
+    }
+
+    /// An event row, also in the focus events when `focus`.
+    fn push_event(&mut self, v: &FrameView, text: &str, level: &'static str, focus: bool) {
+        if focus {
+            self.focus_events.push(v.frame_index, v.timestamp, text, level);
+        }
+        self.events.push(v.frame_index, v.timestamp, text, level);
     }
 
     /// Event rows: births, output changes, deaths, empty frames.
@@ -954,29 +993,35 @@ impl RunRecorder {
         log_with(rec, self.paths.world_item("fusion/fused"), &geometry, &fields)
     }
 
+    /// The fusion step's events; those of focused LIDAR tracklets also in the focus events.
     fn fusion_events(&mut self, v: &FrameView, fv: &FusionView) {
-        let (f, t) = (v.frame_index, v.timestamp);
         for &id in &fv.trace.births {
-            let text = match fv.trace.items.iter().find(|i| i.id == Some(id)) {
-                Some(it) => format!("F{id} born from {} (fs={:.3})", it.origin, it.score),
-                None => format!("F{id} born"),
+            let (text, focus) = match fv.trace.items.iter().find(|i| i.id == Some(id)) {
+                Some(it) => {
+                    (format!("F{id} born from {} (fs={:.3})", it.origin, it.score), self.origin_in_focus(it.origin))
+                }
+                None => (format!("F{id} born"), false),
             };
-            self.events.push(f, t, &text, TextLogLevel::DEBUG);
+            self.push_event(v, &text, TextLogLevel::DEBUG, focus);
         }
         // Each ID decision of the fusion step says who kept the ID and why.
         for m in &fv.trace.merges {
-            self.events.push(f, t, &m.to_string(), TextLogLevel::INFO);
+            let focus = self.is_focus(m.track);
+            self.push_event(v, &m.to_string(), TextLogLevel::INFO, focus);
         }
         for r in &fv.trace.renumbered {
-            self.events.push(f, t, &r.to_string(), TextLogLevel::WARN);
+            let focus = self.origin_in_focus(r.keeper) || self.origin_in_focus(r.moved);
+            self.push_event(v, &r.to_string(), TextLogLevel::WARN, focus);
         }
         for &id in &fv.trace.ended {
-            self.events.push(f, t, &format!("F{id} no longer written"), TextLogLevel::INFO);
+            let focus = self.fused_before.get(&id).copied().flatten().is_some_and(|t| self.is_focus(t));
+            self.push_event(v, &format!("F{id} no longer written"), TextLogLevel::INFO, focus);
         }
         for it in &fv.trace.items {
             if it.dropped == Some(Dropped::Inactive) && matches!(it.origin, Origin::Fused { .. }) {
                 let text = format!("{} matched but dropped: the LIDAR tracklet is inactive (min-hits)", it.origin);
-                self.events.push(f, t, &text, TextLogLevel::DEBUG);
+                let focus = self.origin_in_focus(it.origin);
+                self.push_event(v, &text, TextLogLevel::DEBUG, focus);
             }
         }
     }
