@@ -746,6 +746,9 @@ fn a_fused_failure_crop_logs_the_switch_and_the_id_decisions_in_the_focus_events
     let ev = texts(&all, "cbmot/focus/events");
     let switch = ev.iter().find(|(_, t)| t.starts_with("ID switch")).expect("the switch in the focus events");
     assert!(switch.1.contains("was F62, now F48"), "{switch:?}");
+    // On the `frame` timeline at the frame `cbmot failures` names (the scene's key frame 16).
+    let (_, frame) = failure_case(&["--fusion", "confidence", "--star", "--failure", "1"]);
+    assert_eq!((switch.0, frame), (16, 16));
     // L82 wrote F62 and writes F48 later: the decision that moved it is in the focus events too.
     let decisions: Vec<&String> =
         ev.iter().map(|(_, t)| t).filter(|t| t.contains("L82") && t.contains("F48")).collect();
@@ -754,4 +757,34 @@ fn a_fused_failure_crop_logs_the_switch_and_the_id_decisions_in_the_focus_events
     for (_, t) in &ev {
         assert!(t.contains("T82") || t.contains("L82") || t.contains("F62") || t.contains("F48"), "{t}");
     }
+}
+
+/// `--failure N`'s case line and its frame within the scene.
+fn failure_case(args: &[&str]) -> (String, i64) {
+    use clap::Parser;
+    let mut full = vec!["cbmot", "replay"];
+    full.extend(args);
+    let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(&full).unwrap().command else { panic!() };
+    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let case = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap().case.unwrap();
+    let frame = case.split(" frame ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    (case, frame)
+}
+
+/// The `frame` timeline counts the key frames of the input's selected scenes from the first
+/// one's start: a one-scene crop shows each frame at its index in the scene, the number
+/// `cbmot failures`, `--frame-range` and the KITTI files use.
+#[test]
+fn a_crop_is_on_the_timeline_at_its_frames_in_the_scene() {
+    let (all, _) = record_cli(&["replay", "--scene", "synth-0001", "--frame-range", "5..9"]);
+    let mut frames: Vec<i64> =
+        all.iter().filter(|c| path_of(c) == "cbmot/stats/detections").flat_map(frames_of).collect();
+    frames.sort_unstable();
+    frames.dedup();
+    assert_eq!(frames, vec![5, 6, 7, 8]);
+    // A failure crop: the switch's failure row at the listed frame.
+    let (case, frame) = failure_case(&["--failure", "1"]);
+    let (all, _) = record_cli(&["replay", "--failure", "1"]);
+    let rows = texts(&all, "cbmot/failures");
+    assert!(rows.iter().any(|(f, t)| *f == frame && t.starts_with("ID switch")), "{case}: {rows:?}");
 }

@@ -93,7 +93,7 @@ pub fn record(
             continue;
         }
         let scene_index = input.scene_of[i];
-        recording.set_time(n_rec as i64, f.timestamp);
+        recording.set_time(i as i64, f.timestamp);
         let new_scene = cam_scene != Some(scene_index);
         cam_scene = Some(scene_index);
         for (r, step) in runs.iter_mut().zip(&steps) {
@@ -106,7 +106,7 @@ pub fn record(
             let fusion =
                 step.fused.as_ref().map(|fu| FusionView { cams: r.pipeline.cams(i), trace: &r.ftrace, fused: fu });
             let view = FrameView {
-                frame_index: n_rec as i64,
+                frame_index: i as i64,
                 timestamp: f.timestamp,
                 scene_index,
                 scene: &input.scene_names[scene_index as usize],
@@ -121,7 +121,7 @@ pub fn record(
             r.recorder.frame(rec, &view)?;
         }
         let seen = Recorded {
-            frame_index: n_rec as i64,
+            frame_index: i as i64,
             timestamp: f.timestamp,
             first: f.first || new_scene,
             steps: steps.iter().collect(),
