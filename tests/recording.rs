@@ -757,6 +757,11 @@ fn a_fused_failure_crop_logs_the_switch_and_the_id_decisions_in_the_focus_events
     for (_, t) in &ev {
         assert!(t.contains("T82") || t.contains("L82") || t.contains("F62") || t.contains("F48"), "{t}");
     }
+    // A crop that starts at the switch: F62's last write (by L82) lies before the recorded frames.
+    let (all, _) =
+        record_cli(&["replay", "--fusion", "confidence", "--star", "--failure", "1", "--frame-range", "16..20"]);
+    let ev = texts(&all, "cbmot/focus/events");
+    assert!(ev.iter().any(|(f, t)| *f == 16 && t.contains("was F62, now F48")), "{ev:#?}");
 }
 
 /// `--failure N`'s case line and its frame within the scene.

@@ -418,7 +418,8 @@ impl Session {
         else {
             return Vec::new();
         };
-        let switch = c.kind == crate::eval::failures::CaseKind::Ids;
+        // A switch lists its previous ID, then its new one (the previous one only when it was a number).
+        let switch = c.kind == crate::eval::failures::CaseKind::Ids && c.tracker_ids.len() == 2;
         let earlier = [switch, false];
         c.tracker_ids.iter().zip(earlier).map(|(&id, e)| (id, self.tracklet_of(ev, i, &id.to_string(), e))).collect()
     }

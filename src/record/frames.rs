@@ -90,6 +90,11 @@ pub fn record(
             steps.push(r.pipeline.step(i, Some(&mut r.trace), Some(&mut r.ftrace)));
         }
         if !input.recorded[i] {
+            for (r, step) in runs.iter_mut().zip(&steps) {
+                if let Some(fused) = &step.fused {
+                    r.recorder.unrecorded(input.scene_of[i], fused);
+                }
+            }
             continue;
         }
         let scene_index = input.scene_of[i];

@@ -153,6 +153,8 @@ pub struct RunRecorder {
     /// written this frame, and behind each one's latest earlier write in the scene.
     fused_now: HashMap<u32, Option<u32>>,
     fused_before: HashMap<u32, Option<u32>>,
+    /// The scene `fused_before` is of (it also learns from frames stepped but not recorded).
+    fused_scene: Option<u32>,
     stats: Stats,
     events: Rows,
     failures: Rows,
@@ -207,7 +209,6 @@ fn short(token: &str) -> &str {
     token.char_indices().nth(6).map_or(token, |(i, _)| &token[..i])
 }
 
-/// The tracker id a failure event names, as a number (the tracker's own output).
 /// The LIDAR tracklet behind a fusion item (none for a camera-only one).
 fn lidar_track(o: Origin) -> Option<u32> {
     match o {
@@ -216,6 +217,17 @@ fn lidar_track(o: Origin) -> Option<u32> {
     }
 }
 
+/// Each common ID written in a frame with the LIDAR tracklet behind its first box (an ID is
+/// on two boxes only with `--reference-compat`; `Session::tracklet_of` takes the first too).
+fn fused_writers(fused: &[FusedBox]) -> HashMap<u32, Option<u32>> {
+    let mut m = HashMap::with_capacity(fused.len());
+    for b in fused {
+        m.entry(b.id).or_insert(lidar_track(b.origin));
+    }
+    m
+}
+
+/// The tracker id a failure event names, as a number (the tracker's own output).
 fn pred_id(e: &FrameEvent) -> Option<u32> {
     e.pred.as_ref().and_then(|p| p.0.parse().ok())
 }
@@ -310,6 +322,7 @@ impl RunRecorder {
             focus_events: Rows::default(),
             fused_now: HashMap::new(),
             fused_before: HashMap::new(),
+            fused_scene: None,
             focus: FocusSet::default(),
             failure_ids: HashSet::new(),
             thresholds: Vec::new(),
@@ -372,7 +385,6 @@ impl RunRecorder {
 
     fn start_scene(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         self.finish_scene(rec)?;
-        self.fused_before.clear();
         self.scene_index = Some(v.scene_index);
         self.scene = v.scene.to_string();
         self.origin = v.ego.or_else(|| v.frame.detections.first().map(|d| d.geom.translation)).unwrap_or([0.0; 3]);
@@ -408,7 +420,8 @@ impl RunRecorder {
         self.log_gt(rec, v)?;
         self.log_trails(rec, v)?;
         if let Some(fv) = &v.fusion {
-            self.fused_now = fv.fused.iter().map(|b| (b.id, lidar_track(b.origin))).collect();
+            self.fused_scene(v.scene_index);
+            self.fused_now = fused_writers(fv.fused);
         }
         let failures = self.log_failures(rec, v)?;
         self.step_events(v);
@@ -755,6 +768,21 @@ impl RunRecorder {
         let now = pred_id(e).and_then(|id| self.fused_now.get(&id).copied().flatten());
         let before = prev.and_then(|id| self.fused_before.get(&id).copied().flatten());
         now.into_iter().chain(before).any(|t| self.is_focus(t))
+    }
+
+    /// With fusion, a frame stepped but not recorded (before a `--frame-range`): which LIDAR
+    /// tracklet wrote each common ID, for the failure events of the recorded frames after it.
+    pub fn unrecorded(&mut self, scene_index: u32, fused: &[FusedBox]) {
+        self.fused_scene(scene_index);
+        self.fused_before.extend(fused_writers(fused));
+    }
+
+    /// Forgets the writers of common IDs at a scene change (IDs restart in every scene).
+    fn fused_scene(&mut self, scene_index: u32) {
+        if self.fused_scene != Some(scene_index) {
+            self.fused_before.clear();
+            self.fused_scene = Some(scene_index);
+        }
     }
 
     /// Whether a fusion item or decision involves a focused LIDAR tracklet.
