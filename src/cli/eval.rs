@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use super::args::{choice, demo_dir};
@@ -229,28 +229,50 @@ fn refuse(flags: &[&str], why: &str) -> Result<()> {
     anyhow::bail!("{} {why}", flags.join(", "))
 }
 
-/// Refuses evaluation flags that would be ignored: any of them without an evaluation
-/// (`evaluating` false: `track` without `--eval`), the nuScenes evaluation's own with `kitti`,
-/// and the KITTI evaluation's without it.
-pub fn refuse_ignored(evaluating: bool, kitti: bool, opts: &EvalOptions, k: &KittiEvalArgs) -> Result<()> {
+/// Where evaluation flags are given.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvalRun {
+    /// `cbmot eval`: the results are read from a file.
+    File,
+    /// `track --eval`: the tracker's output, in memory.
+    AfterTracking,
+    /// `track` without `--eval`: nothing is evaluated.
+    None,
+}
+
+/// Refuses evaluation flags that would be ignored: any of them without an evaluation, the
+/// nuScenes evaluation's own with `kitti`, the KITTI evaluation's without it, `--lenient`
+/// where no results file is read, `--events-threshold` without `--events`.
+pub fn refuse_ignored(run: EvalRun, kitti: bool, opts: &EvalOptions, k: &KittiEvalArgs) -> Result<()> {
     let (outputs, nuscenes) = opts.given();
     let kitti_only = k.given();
-    if !evaluating {
+    if run == EvalRun::None {
         let all: Vec<&str> = outputs.iter().chain(&nuscenes).chain(&kitti_only).copied().collect();
         return refuse(&all, "given without --eval");
     }
     if kitti {
         return refuse(&nuscenes, "{apply} to the nuScenes evaluation, not to KITTI's (--kitti)");
     }
-    refuse(&kitti_only, "{apply} to the KITTI evaluation (with --kitti)")
+    refuse(&kitti_only, "{apply} to the KITTI evaluation (with --kitti)")?;
+    if run == EvalRun::AfterTracking && opts.lenient {
+        bail!("--lenient applies to `cbmot eval` (it reads a results file; --eval evaluates the tracker's own output)");
+    }
+    if opts.events_threshold.is_some() && opts.events.is_none() {
+        bail!("--events-threshold applies to --events (the threshold of the failure events written there)");
+    }
+    Ok(())
 }
 
 /// `fuse --ablation` evaluates every row with the metric flags and prints the table: the
-/// evaluation's outputs and per-run options would be ignored.
-pub fn refuse_with_ablation(opts: &EvalOptions) -> Result<()> {
+/// evaluation's outputs, per-run options and the KITTI evaluation's flags would be ignored.
+pub fn refuse_with_ablation(eval: bool, opts: &EvalOptions, k: &KittiEvalArgs) -> Result<()> {
     let (mut flags, nuscenes) = opts.given();
     let metric = opts.metric.given();
     flags.extend(nuscenes.into_iter().filter(|f| !metric.contains(f)));
+    flags.extend(k.given());
+    if eval {
+        flags.insert(0, "--eval");
+    }
     refuse(&flags, "{apply} to one evaluation, not to --ablation (--ablation-out writes the table)")
 }
 
@@ -312,7 +334,7 @@ fn parse_finite(s: &str) -> std::result::Result<f64, String> {
 
 pub fn run(a: EvalArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
-    refuse_ignored(true, a.kitti.is_some(), &a.opts, &a.kitti_eval)?;
+    refuse_ignored(EvalRun::File, a.kitti.is_some(), &a.opts, &a.kitti_eval)?;
     if let Some(k) = &a.kitti {
         let root = crate::data::kitti::KittiRoot::new(k, "");
         let seqs = root.sequences(&a.kitti_split)?;
@@ -364,7 +386,8 @@ mod tests {
     /// Whether `track LINE` would run, and the error if not.
     fn check(line: &str) -> std::result::Result<(), String> {
         let t = track(line);
-        refuse_ignored(t.eval, t.input.kitti.is_some(), &t.eval_opts, &t.kitti_eval).map_err(|e| e.to_string())
+        let run = if t.eval { EvalRun::AfterTracking } else { EvalRun::None };
+        refuse_ignored(run, t.input.kitti.is_some(), &t.eval_opts, &t.kitti_eval).map_err(|e| e.to_string())
     }
 
     const OUTPUTS: [&str; 2] = ["--eval-out d", "--json"];
@@ -393,6 +416,13 @@ mod tests {
                 let e = nuscenes.expect_err(flag);
                 assert_eq!(e, format!("{name} applies to the KITTI evaluation (with --kitti)"));
                 assert_eq!(kitti, Ok(()), "{flag}");
+            } else if name == "--lenient" {
+                let e = nuscenes.expect_err(flag);
+                assert!(e.starts_with("--lenient applies to `cbmot eval`"), "{e}");
+            } else if name == "--events-threshold" {
+                let e = nuscenes.expect_err(flag);
+                assert!(e.starts_with("--events-threshold applies to --events"), "{e}");
+                assert_eq!(check(&format!("--eval --events e.json {flag}")), Ok(()));
             } else if NUSCENES.contains(flag) {
                 assert_eq!(nuscenes, Ok(()), "{flag}");
                 let e = kitti.expect_err(flag);
@@ -408,13 +438,16 @@ mod tests {
         );
         let e = check("--kitti k --eval --plots d --lenient").unwrap_err();
         assert_eq!(e, "--plots, --lenient apply to the nuScenes evaluation, not to KITTI's (--kitti)");
+        // `cbmot eval` reads a results file: --lenient is its option.
+        let t = track("--lenient --events e.json --events-threshold 0.5");
+        assert!(refuse_ignored(EvalRun::File, false, &t.eval_opts, &t.kitti_eval).is_ok());
     }
 
     #[test]
     fn the_ablation_takes_the_metric_flags_only() {
-        for flag in NUSCENES.iter().chain(&OUTPUTS) {
+        for flag in NUSCENES.iter().chain(&OUTPUTS).chain(&KITTI).chain(&["--eval"]) {
             let t = track(flag);
-            let r = refuse_with_ablation(&t.eval_opts);
+            let r = refuse_with_ablation(t.eval, &t.eval_opts, &t.kitti_eval);
             if ["--fixed-interpolation", "--distance", "--threshold-scores"].iter().any(|m| flag.starts_with(m)) {
                 assert!(r.is_ok(), "{flag}");
             } else {

@@ -42,7 +42,7 @@ fn ablation(a: &FuseArgs) -> Result<()> {
     let t0 = Instant::now();
     let t = &a.track;
     let cfg = t.tracker.config(Preset::Cbmot)?;
-    super::eval::refuse_with_ablation(&t.eval_opts)?;
+    super::eval::refuse_with_ablation(t.eval, &t.eval_opts, &t.kitti_eval)?;
     // The rows' fusion settings start from the flags (velocity gate, θ_f, profile).
     let base = t.fusion.config(Some(FusionRule::Confidence))?.expect("a default rule");
     let Some(root) = t.input.dataroot() else { bail!("--ablation needs ground truth: give --dataroot") };

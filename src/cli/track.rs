@@ -53,7 +53,8 @@ pub fn run(a: TrackArgs) -> Result<()> {
 pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     let cfg = a.tracker.config(Preset::Cbmot)?;
     let fcfg = a.fusion.config(default_rule)?;
-    super::eval::refuse_ignored(a.eval, a.input.kitti.is_some(), &a.eval_opts, &a.kitti_eval)?;
+    let run = if a.eval { super::eval::EvalRun::AfterTracking } else { super::eval::EvalRun::None };
+    super::eval::refuse_ignored(run, a.input.kitti.is_some(), &a.eval_opts, &a.kitti_eval)?;
     if a.print_config {
         // The tracker configuration; with fusion on, both under "tracker" and "fusion".
         let v = match &fcfg {
