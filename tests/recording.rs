@@ -641,11 +641,16 @@ fn failure_counts_equal_the_nuscenes_evaluations_on_the_demo() {
     failure_counts_equal_the_evaluations(&[]);
 }
 
+/// The KITTI root of the shared data, when CBMOT_SHARED_DATA points there.
+fn shared_kitti() -> Option<String> {
+    let root = std::env::var_os("CBMOT_SHARED_DATA")?;
+    Some(std::path::Path::new(&root).join("kitti").to_str()?.to_string())
+}
+
 #[test]
 fn failure_counts_equal_the_kitti_evaluations_on_the_val_split() {
-    let Some(root) = std::env::var_os("CBMOT_SHARED_DATA") else { return };
-    let kitti = std::path::Path::new(&root).join("kitti");
-    failure_counts_equal_the_evaluations(&["--kitti", kitti.to_str().unwrap(), "--score-transform", "sigmoid"]);
+    let Some(kitti) = shared_kitti() else { return };
+    failure_counts_equal_the_evaluations(&["--kitti", &kitti, "--score-transform", "sigmoid"]);
 }
 
 /// `--failure N` reads the input once and crops the recorded session from the whole one: the
@@ -689,9 +694,8 @@ fn a_failure_crop_equals_a_fresh_load_on_the_demo() {
 
 #[test]
 fn a_failure_crop_equals_a_fresh_load_on_kitti() {
-    let Some(root) = std::env::var_os("CBMOT_SHARED_DATA") else { return };
-    let kitti = std::path::Path::new(&root).join("kitti");
-    failure_crop_equals_a_fresh_load(&["--kitti", kitti.to_str().unwrap(), "--score-transform", "sigmoid"]);
+    let Some(kitti) = shared_kitti() else { return };
+    failure_crop_equals_a_fresh_load(&["--kitti", &kitti, "--score-transform", "sigmoid"]);
 }
 
 /// With fusion the failure list's IDs are common IDs: `--failure N` focuses on the LIDAR
