@@ -522,14 +522,11 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
     assert_eq!(got, want);
 }
 
-#[test]
-fn a_focus_puts_the_tracklets_first() {
-    let (all, bp) = record_cli(&["replay", "--scene", "synth-0002", "--focus", "T3,T5"]);
-    let (views, _) = views(&bp);
+/// The query expressions of the focus scores view.
+fn focus_contents(bp: &[Chunk]) -> Vec<String> {
+    let (views, _) = views(bp);
     let focus_view = views.iter().find(|(_, (c, n))| c == "TimeSeries" && n.contains("focus")).expect("focus view").0;
-    // Its contents: the two tracklets' series alone.
-    let contents: Vec<String> = bp
-        .iter()
+    bp.iter()
         .filter(|c| path_of(c) == format!("{focus_view}/ViewContents"))
         .flat_map(|c| {
             c.iter_component::<rerun::external::re_sdk_types::blueprint::components::QueryExpression>(
@@ -538,8 +535,15 @@ fn a_focus_puts_the_tracklets_first() {
             .flat_map(|v| v.iter().map(|q| q.0.to_string()).collect::<Vec<_>>())
             .collect::<Vec<_>>()
         })
-        .collect();
-    assert_eq!(contents, vec!["+ /cbmot/scores/synth-0002/T3/**", "+ /cbmot/scores/synth-0002/T5/**"]);
+        .collect()
+}
+
+#[test]
+fn a_focus_puts_the_tracklets_first() {
+    let (all, bp) = record_cli(&["replay", "--scene", "synth-0002", "--focus", "T3,T5"]);
+    // The focus scores view: the two tracklets' series alone.
+    assert_eq!(focus_contents(&bp), vec!["+ /cbmot/scores/synth-0002/T3/**", "+ /cbmot/scores/synth-0002/T5/**"]);
+    let (views, _) = views(&bp);
     assert!(views.values().any(|(c, n)| c == "TextLog" && n.contains("focus events")));
     // Both have a series, trails are drawn, and the focus events name only them.
     for id in [3, 5] {
@@ -601,6 +605,8 @@ fn bad_focus_failure_and_threshold_are_errors_before_any_file() {
         (vec!["--failure", "100000"], "the list has"),
         (vec!["--threshold", "1.5"], "in [0, 1]"),
         (vec!["--focus", "x17"], "expected tracklet ids"),
+        (vec!["--scene", "synth-0000", "--focus", "F5"], "they need --fusion"),
+        (vec!["--fusion", "confidence", "--scene", "synth-0000", "--focus", "F9999"], "no common ID F9999"),
     ] {
         let mut full = vec!["cbmot", "replay", "--out", out.to_str().unwrap()];
         full.extend(args);
@@ -746,7 +752,14 @@ fn a_fused_failure_focuses_on_the_lidar_tracklets_behind_its_ids() {
 /// about the focused LIDAR tracklet (by the tracklets behind the common IDs).
 #[test]
 fn a_fused_failure_crop_logs_the_switch_and_the_id_decisions_in_the_focus_events() {
-    let (all, _) = record_cli(&["replay", "--fusion", "confidence", "--star", "--failure", "1"]);
+    let (all, bp) = record_cli(&["replay", "--fusion", "confidence", "--star", "--failure", "1"]);
+    // In focus: the LIDAR tracklet and both common IDs, each with its series.
+    let want = ["T82", "F48", "F62"].map(|s| format!("+ /cbmot/scores/synth-0000/{s}/**"));
+    assert_eq!(focus_contents(&bp), want);
+    for s in ["T82", "F48", "F62"] {
+        let p = format!("cbmot/scores/synth-0000/{s}");
+        assert!(all.iter().any(|c| path_of(c) == p && !c.is_static()), "{p}");
+    }
     let ev = texts(&all, "cbmot/focus/events");
     let switch = ev.iter().find(|(_, t)| t.starts_with("ID switch")).expect("the switch in the focus events");
     assert!(switch.1.contains("was F62, now F48"), "{switch:?}");
@@ -796,4 +809,42 @@ fn a_crop_is_on_the_timeline_at_its_frames_in_the_scene() {
     let (all, _) = record_cli(&["replay", "--failure", "1"]);
     let rows = texts(&all, "cbmot/failures");
     assert!(rows.iter().any(|(f, t)| *f == frame && t.starts_with("ID switch")), "{case}: {rows:?}");
+}
+
+/// `--focus F48` with fusion: the fused boxes of F48 keep their colour, every other written box
+/// is dimmed.
+#[test]
+fn a_focused_common_id_is_the_one_fused_box_in_colour() {
+    let (all, _) = record_cli(&[
+        "replay",
+        "--fusion",
+        "confidence",
+        "--star",
+        "--scene",
+        "synth-0000",
+        "--frame-range",
+        "10..20",
+        "--focus",
+        "F48",
+    ]);
+    let path = "cbmot/world/fusion/fused";
+    let ids = field_texts(&all, path, "cbmot.FusedBox:id");
+    let mut colors: HashMap<i64, Vec<u32>> = HashMap::new();
+    for c in all.iter().filter(|c| path_of(c) == path) {
+        let comp = rerun::Boxes3D::descriptor_colors().component;
+        for (f, v) in frames_of(c).iter().zip(c.iter_component::<rerun::components::Color>(comp)) {
+            colors.insert(*f, v.iter().map(|x| x.0 .0).collect());
+        }
+    }
+    let dimmed = cbmot::record::layout::palette::DIMMED.0;
+    let mut seen = 0;
+    for (f, ids) in &ids {
+        let cs = &colors[f];
+        assert_eq!(cs.len(), ids.len(), "frame {f}");
+        for (id, &c) in ids.iter().zip(cs) {
+            assert_eq!(c == dimmed, id != "F48", "frame {f}: {id}");
+            seen += usize::from(id == "F48");
+        }
+    }
+    assert!(seen > 0, "F48 is written in the crop");
 }

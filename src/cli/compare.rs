@@ -126,14 +126,16 @@ pub fn record(
     let stop = interrupt_flag();
     let recorder = |label: &str, ev: Option<&Evaluation>| {
         let mut r = RunRecorder::new(label, a.crop.max_series);
-        r.focus = FocusSet { ids: prep.focus.iter().copied().collect() };
+        r.focus =
+            FocusSet { ids: prep.focus.iter().copied().collect(), fused: prep.fused_focus.iter().copied().collect() };
         r.failure_ids = session.failure_ids(ev);
         r.thresholds = ev.map(|e| e.thresholds.clone()).unwrap_or_default();
         r
     };
     let (ra, rb) = (recorder(&la, eval_a.as_ref()), recorder(&lb, eval_b.as_ref()));
     let name = format!("cbmot compare: {la} vs {lb} ({})", session.scene_names.join(", "));
-    let (foc_a, foc_b) = (focus_views(&ra, session, &prep.focus), focus_views(&rb, session, &prep.focus));
+    let views = |r: &RunRecorder| focus_views(r, session, &prep.focus, &prep.fused_focus);
+    let (foc_a, foc_b) = (views(&ra), views(&rb));
     let bp = blueprint::compare(&ra.paths, &rb.paths, session.eye(), (&foc_a, &foc_b));
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);

@@ -65,10 +65,11 @@ pub fn record(
     let stop = interrupt_flag();
 
     let mut recorder = RunRecorder::new(&label, a.crop.max_series);
-    recorder.focus = FocusSet { ids: prep.focus.iter().copied().collect() };
+    recorder.focus =
+        FocusSet { ids: prep.focus.iter().copied().collect(), fused: prep.fused_focus.iter().copied().collect() };
     recorder.failure_ids = session.failure_ids(eval.as_ref());
     recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
-    let focus = focus_views(&recorder, session, &prep.focus);
+    let focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let bp = blueprint::replay(&recorder.paths, session.eye(), &focus);
     let recording = open(&name, &bp)?;
@@ -97,8 +98,9 @@ pub fn record(
     if let Some(c) = &prep.case {
         md.push_str(&format!("\n## failure case\n\n{c}\n"));
     }
-    if !prep.focus.is_empty() {
-        let ids: Vec<String> = prep.focus.iter().map(|i| format!("T{i}")).collect();
+    if !prep.focus.is_empty() || !prep.fused_focus.is_empty() {
+        let t = prep.focus.iter().map(|i| format!("T{i}"));
+        let ids: Vec<String> = t.chain(prep.fused_focus.iter().map(|i| format!("F{i}"))).collect();
         md.push_str(&format!("\nfocus: {}\n", ids.join(", ")));
     }
     md.push_str(&format!(
@@ -136,10 +138,17 @@ fn threshold_text(threshold: Option<f64>, prep: &super::session::Prepared) -> St
 }
 
 /// The focus views: the focused tracklets' series in every recorded scene, their event log.
-pub fn focus_views(r: &RunRecorder, session: &super::session::Session, ids: &[u32]) -> Focus {
-    if ids.is_empty() {
+pub fn focus_views(r: &RunRecorder, session: &super::session::Session, ids: &[u32], fused: &[u32]) -> Focus {
+    if ids.is_empty() && fused.is_empty() {
         return Focus::default();
     }
-    let series = session.scene_names.iter().flat_map(|s| ids.iter().map(move |&id| r.paths.score(s, id))).collect();
+    let series = session
+        .scene_names
+        .iter()
+        .flat_map(|s| {
+            let t = ids.iter().map(move |&id| r.paths.score(s, id));
+            t.chain(fused.iter().map(move |&id| r.paths.fused_score(s, id)))
+        })
+        .collect();
     Focus { series, events: Some(r.paths.focus_events()) }
 }

@@ -89,17 +89,23 @@ impl CropArgs {
         Ok(())
     }
 
-    /// The --focus ids as numbers ("T17" or "17").
-    pub fn focus_ids(&self) -> Result<Vec<u32>> {
-        self.focus
-            .iter()
-            .map(|s| {
-                let t = s.trim();
-                t.trim_start_matches(['T', 't'])
-                    .parse::<u32>()
-                    .map_err(|_| anyhow::anyhow!("--focus {t:?}: expected tracklet ids like T17,T23"))
-            })
-            .collect()
+    /// The --focus ids as numbers: tracklets ("T17" or "17") and fused common IDs ("F5").
+    pub fn focus_ids(&self) -> Result<(Vec<u32>, Vec<u32>)> {
+        let (mut tracklets, mut fused) = (Vec::new(), Vec::new());
+        for s in &self.focus {
+            let t = s.trim();
+            let (list, digits) = match t.strip_prefix(['F', 'f']) {
+                Some(d) => (&mut fused, d),
+                None => (&mut tracklets, t.trim_start_matches(['T', 't'])),
+            };
+            let id = digits.parse::<u32>().map_err(|_| {
+                anyhow::anyhow!(
+                    "--focus {t:?}: expected tracklet ids like T17,T23 (or with --fusion common IDs like F5)"
+                )
+            })?;
+            list.push(id);
+        }
+        Ok((tracklets, fused))
     }
 }
 
@@ -424,6 +430,21 @@ impl Session {
         c.tracker_ids.iter().zip(earlier).map(|(&id, e)| (id, self.tracklet_of(ev, i, &id.to_string(), e))).collect()
     }
 
+    /// The common IDs the fused output writes in the recorded frames (for `--focus F5`).
+    fn fused_ids_recorded(
+        &self,
+        cfg: &TrackerConfig,
+        fcfg: Option<&FusionConfig>,
+        fusion: &super::args::FusionArgs,
+        input: &InputArgs,
+    ) -> Result<HashSet<u32>> {
+        let Some(f) = fcfg else { return Ok(HashSet::new()) };
+        let cams = fusion.cameras_of(&Some(f.clone()), input, &self.frames, &self.elsewhere)?;
+        let (_, sources) = crate::fusion::run_with_sources(cfg, Some((f, &cams)), &self.frames);
+        let sources = sources.unwrap_or_default();
+        Ok(sources.iter().zip(&self.recorded).filter(|(_, &r)| r).flat_map(|(s, _)| s.iter().map(|x| x.0)).collect())
+    }
+
     /// The frame loop's view of the session.
     pub fn record_input(&self) -> frames::Input<'_> {
         frames::Input {
@@ -514,6 +535,8 @@ pub struct Prepared {
     pub thresholds: Option<Vec<(crate::detections::Class, f64)>>,
     /// The case `--failure` crops, as a line.
     pub case: Option<String>,
+    /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
+    pub fused_focus: Vec<u32>,
 }
 
 /// Loads the session of a recording: with `--failure N`, the N-th case of the ranked list of
@@ -526,7 +549,12 @@ pub fn prepare(
     fusion: &super::args::FusionArgs,
 ) -> Result<Prepared> {
     crop.check()?;
-    let mut focus = crop.focus_ids()?;
+    let (mut focus, mut fused_focus) = crop.focus_ids()?;
+    let fcfg = fusion.config(None)?;
+    if let (Some(id), None) = (fused_focus.first(), &fcfg) {
+        bail!("--focus F{id}: common IDs (F…) are the fused output's; they need --fusion");
+    }
+    let user_fused = fused_focus.clone();
     let mut crop = crop.clone();
     let mut thresholds = None;
     let mut case = None;
@@ -537,7 +565,6 @@ pub fn prepare(
         // Read once: the crop below is taken from the whole session's frames and ground truth.
         let (spec, frames, gt) = read(input, crop.no_gt)?;
         let full = Session::crop(spec.clone(), frames, gt, &whole)?;
-        let fcfg = fusion.config(None)?;
         let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
         let ev = full
             .evaluate(cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), crop.threshold, None, crop.iou_threshold)?
@@ -575,6 +602,9 @@ pub fn prepare(
             c.class,
             c.gt_id.as_deref().unwrap_or("none"),
         ));
+        if ev.sources.is_some() {
+            fused_focus.extend(tracklets.iter().map(|(id, _)| *id));
+        }
         case_focus = tracklets.into_iter().filter_map(|(_, t)| t).collect();
         thresholds = Some(ev.thresholds);
         read_once = Some((spec, full.frames, full.gt, full.elsewhere));
@@ -599,9 +629,20 @@ pub fn prepare(
         // The case's tracklets that the recorded window shows (a switch's previous one may lie before it).
         focus.extend(case_focus.into_iter().filter(recorded));
     }
+    if !user_fused.is_empty() {
+        let written = session.fused_ids_recorded(cfg, fcfg.as_ref(), fusion, input)?;
+        if let Some(id) = user_fused.iter().find(|id| !written.contains(id)) {
+            bail!(
+                "--focus F{id}: no common ID F{id} written in the recorded frames of {} (common IDs restart in every scene)",
+                session.scene_names.join(", ")
+            );
+        }
+    }
     focus.sort_unstable();
     focus.dedup();
-    Ok(Prepared { session, focus, thresholds, case })
+    fused_focus.sort_unstable();
+    fused_focus.dedup();
+    Ok(Prepared { session, focus, thresholds, case, fused_focus })
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {

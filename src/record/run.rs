@@ -131,6 +131,14 @@ impl Rows {
 pub struct FocusSet {
     /// Tracklet ids in focus (in every recorded scene).
     pub ids: HashSet<u32>,
+    /// With fusion: common IDs in focus (a fused box is in focus by its ID or its LIDAR tracklet).
+    pub fused: HashSet<u32>,
+}
+
+impl FocusSet {
+    fn is_empty(&self) -> bool {
+        self.ids.is_empty() && self.fused.is_empty()
+    }
 }
 
 /// Records one run. Call [`RunRecorder::frame`] per frame, then [`RunRecorder::finish`].
@@ -407,6 +415,10 @@ impl RunRecorder {
         if let Some(e) = v.ego {
             self.origin = [e[0], e[1], 0.0];
         }
+        if let Some(fv) = &v.fusion {
+            self.fused_scene(v.scene_index);
+            self.fused_now = fused_writers(fv.fused);
+        }
         self.count_misses(v.trace);
         self.log_detections(rec, v)?;
         self.log_tracklets(rec, v)?;
@@ -419,10 +431,6 @@ impl RunRecorder {
         self.log_ego(rec, v)?;
         self.log_gt(rec, v)?;
         self.log_trails(rec, v)?;
-        if let Some(fv) = &v.fusion {
-            self.fused_scene(v.scene_index);
-            self.fused_now = fused_writers(fv.fused);
-        }
         let failures = self.log_failures(rec, v)?;
         self.step_events(v);
         self.buffer_series(v);
@@ -514,9 +522,9 @@ impl RunRecorder {
             v.out.iter().filter(|b| steps.contains(&b.id)).collect()
         };
         let steps = Self::steps_of(v, out.iter().map(|b| b.id));
-        let focused = !self.focus.ids.is_empty();
+        let focused = !self.focus.is_empty();
         let color = |b: &OutputBox| {
-            if focused && !self.is_focus(b.id) {
+            if focused && !self.tracklet_in_focus(b.id) {
                 palette::DIMMED
             } else {
                 id_color(si, b.id)
@@ -765,6 +773,9 @@ impl RunRecorder {
         if !fused {
             return pred_id(e).into_iter().chain(prev).any(|id| self.is_focus(id));
         }
+        if pred_id(e).into_iter().chain(prev).any(|id| self.focus.fused.contains(&id)) {
+            return true;
+        }
         let now = pred_id(e).and_then(|id| self.fused_now.get(&id).copied().flatten());
         let before = prev.and_then(|id| self.fused_before.get(&id).copied().flatten());
         now.into_iter().chain(before).any(|t| self.is_focus(t))
@@ -788,6 +799,17 @@ impl RunRecorder {
     /// Whether a fusion item or decision involves a focused LIDAR tracklet.
     fn origin_in_focus(&self, o: Origin) -> bool {
         lidar_track(o).is_some_and(|t| self.is_focus(t))
+    }
+
+    /// Whether a tracklet is in focus: by its id, or with fusion by the focused common ID it
+    /// writes this frame.
+    fn tracklet_in_focus(&self, id: u32) -> bool {
+        self.is_focus(id) || self.fused_now.iter().any(|(c, t)| *t == Some(id) && self.focus.fused.contains(c))
+    }
+
+    /// Whether a written fused box is in focus: its common ID, or its LIDAR tracklet.
+    fn fused_in_focus(&self, b: &FusedBox) -> bool {
+        self.focus.fused.contains(&b.id) || self.origin_in_focus(b.origin)
     }
 
     /// An event row, also in the focus events when `focus`.
@@ -1008,7 +1030,13 @@ impl RunRecorder {
             fv.fused.iter().map(|b| half(b.geom.size)),
             fv.fused.iter().map(|b| quat(b.geom.rotation)),
         )
-        .colored(fv.fused.iter().map(|b| id_color(si, b.id)))
+        .colored(fv.fused.iter().map(|b| {
+            if self.focus.is_empty() || self.fused_in_focus(b) {
+                id_color(si, b.id)
+            } else {
+                palette::DIMMED
+            }
+        }))
         .labelled(texts!(fv.fused, |b| "F{} {} fs={:.2}", b.id, from(b), b.score))
         .with_show_labels(true)
         .classed(fv.fused.iter().map(|b| class_id(b.class)))
@@ -1024,25 +1052,29 @@ impl RunRecorder {
     /// The fusion step's events; those of focused LIDAR tracklets also in the focus events.
     fn fusion_events(&mut self, v: &FrameView, fv: &FusionView) {
         for &id in &fv.trace.births {
-            let (text, focus) = match fv.trace.items.iter().find(|i| i.id == Some(id)) {
+            let (text, lidar) = match fv.trace.items.iter().find(|i| i.id == Some(id)) {
                 Some(it) => {
                     (format!("F{id} born from {} (fs={:.3})", it.origin, it.score), self.origin_in_focus(it.origin))
                 }
                 None => (format!("F{id} born"), false),
             };
+            let focus = lidar || self.focus.fused.contains(&id);
             self.push_event(v, &text, TextLogLevel::DEBUG, focus);
         }
         // Each ID decision of the fusion step says who kept the ID and why.
         for m in &fv.trace.merges {
-            let focus = self.is_focus(m.track);
+            let focus = self.is_focus(m.track) || [m.kept, m.gave_way].iter().any(|id| self.focus.fused.contains(id));
             self.push_event(v, &m.to_string(), TextLogLevel::INFO, focus);
         }
         for r in &fv.trace.renumbered {
-            let focus = self.origin_in_focus(r.keeper) || self.origin_in_focus(r.moved);
+            let focus = self.origin_in_focus(r.keeper)
+                || self.origin_in_focus(r.moved)
+                || [r.id, r.given].iter().any(|id| self.focus.fused.contains(id));
             self.push_event(v, &r.to_string(), TextLogLevel::WARN, focus);
         }
         for &id in &fv.trace.ended {
-            let focus = self.fused_before.get(&id).copied().flatten().is_some_and(|t| self.is_focus(t));
+            let focus = self.focus.fused.contains(&id)
+                || self.fused_before.get(&id).copied().flatten().is_some_and(|t| self.is_focus(t));
             self.push_event(v, &format!("F{id} no longer written"), TextLogLevel::INFO, focus);
         }
         for it in &fv.trace.items {
@@ -1056,7 +1088,8 @@ impl RunRecorder {
 
     fn emit_fused_series(&mut self, rec: &RecordingStream, id: u32) -> Result<()> {
         let Some(s) = self.fused_series.remove(&id) else { return Ok(()) };
-        if s.hits < 2 || self.series_written >= self.max_series {
+        let focus = self.focus.fused.contains(&id);
+        if !focus && (s.hits < 2 || self.series_written >= self.max_series) {
             self.series_skipped += 1;
             return Ok(());
         }
@@ -1065,7 +1098,11 @@ impl RunRecorder {
         let color = id_color(self.scene_index.unwrap_or(0), id);
         rec.log_static(
             path.clone(),
-            &SeriesLines::new().with_names([format!("F{id} fused")]).with_colors([color]).with_widths([2.5]),
+            &SeriesLines::new().with_names([format!("F{id} fused")]).with_colors([color]).with_widths([if focus {
+                3.5
+            } else {
+                2.5
+            }]),
         )?;
         send_scalars(rec, path, &s.frames, &s.times, s.c)
     }
