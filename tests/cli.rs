@@ -242,3 +242,27 @@ fn spawn_without_a_viewer_is_a_clear_error_before_anything_is_read_or_written() 
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--connect not-a-url: "), "{err}");
 }
+
+#[test]
+fn failures_of_a_fused_run_say_what_wrote_each_common_id() {
+    let run = |args: &[&str]| {
+        let o = cbmot().arg("failures").args(args).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let text = run(&["--fusion", "confidence", "--star", "--kind", "ids", "--top", "5"]);
+    let rows: Vec<&str> = text.lines().filter(|l| l.contains("ID switch")).collect();
+    assert_eq!(rows.len(), 5, "{text}");
+    for r in &rows {
+        let w = r.split("written by ").nth(1).unwrap_or_else(|| panic!("{r}"));
+        assert_eq!(w.split(" → ").count(), 2, "{r}");
+        assert!(w.split(" → ").all(|x| x == "camera" || x.starts_with('T')), "{r}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&run(&["--fusion", "confidence", "--star", "--top", "20", "--json"])).unwrap();
+    for c in json.as_array().unwrap() {
+        assert_eq!(c["lidar_tracklets"].as_array().unwrap().len(), c["tracker_ids"].as_array().unwrap().len(), "{c}");
+    }
+    // Without fusion the IDs are the tracklets'.
+    assert!(!run(&["--top", "5"]).contains("written by"));
+}

@@ -108,8 +108,15 @@ fn case_json(rank: usize, c: &Case, command: &str) -> serde_json::Value {
     })
 }
 
+/// With fusion, what wrote each of a case's common IDs: `T82` (a LIDAR tracklet) or `camera`
+/// (a camera-only box), in the order of the case's IDs.
+fn writers(tracklets: &[(u32, Option<u32>)]) -> Vec<String> {
+    tracklets.iter().map(|(_, t)| t.map_or("camera".to_string(), |t| format!("T{t}"))).collect()
+}
+
 /// One case as a line; `prefix` names the evaluated output's ids (`T` tracklets, `F` fused).
-fn case_line(rank: usize, c: &Case, prefix: &str) -> String {
+/// With fusion, `fused` says what wrote the IDs (see [`writers`]).
+fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> String {
     let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
     let what = match c.kind {
         CaseKind::Ids => format!("ID switch {}", ids.join(" → ")),
@@ -126,7 +133,7 @@ fn case_line(rank: usize, c: &Case, prefix: &str) -> String {
         c.score.map_or("-".into(), |s| format!("{s:.3}")),
         c.distance.map_or("-".into(), |d| format!("{d:.2}")),
         crate::eval::kitti::threshold_text(c.threshold, 3)
-    )
+    ) + &fused.filter(|w| !w.is_empty()).map(|w| format!("  written by {}", w.join(" → "))).unwrap_or_default()
 }
 
 pub fn run(a: FailuresArgs) -> Result<()> {
@@ -163,11 +170,23 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         .take(a.top)
         .collect();
     if a.json {
-        let list: Vec<serde_json::Value> = shown.iter().map(|&(r, c)| case_json(r, c, &replay_command(r))).collect();
+        let list: Vec<serde_json::Value> = shown
+            .iter()
+            .map(|&(r, c)| {
+                let mut v = case_json(r, c, &replay_command(r));
+                if ev.sources.is_some() {
+                    // The LIDAR tracklet behind each common ID (null: a camera-only box).
+                    let t: Vec<Option<u32>> = session.case_tracklets(&ev, c).iter().map(|x| x.1).collect();
+                    v["lidar_tracklets"] = serde_json::json!(t);
+                }
+                v
+            })
+            .collect();
         println!("{}", serde_json::to_string_pretty(&list)?);
     } else {
         for &(r, c) in &shown {
-            println!("{}", case_line(r, c, crate::record::run::id_prefix(fcfg.is_some())));
+            let w = ev.sources.is_some().then(|| writers(&session.case_tracklets(&ev, c)));
+            println!("{}", case_line(r, c, crate::record::run::id_prefix(fcfg.is_some()), w.as_deref()));
             println!("      {}", replay_command(r));
         }
     }

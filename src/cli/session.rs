@@ -418,7 +418,7 @@ impl Session {
 
     /// The IDs a listed case involves (the switch's previous and new one, the false positive's),
     /// each with the tracker tracklet behind it (the LIDAR tracklet when fusing).
-    fn case_tracklets(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Vec<(u32, Option<u32>)> {
+    pub fn case_tracklets(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Vec<(u32, Option<u32>)> {
         let Some(i) = (0..self.frames.len())
             .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)
         else {
