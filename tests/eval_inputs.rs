@@ -37,7 +37,7 @@ fn predefined_split_needs_exact_coverage() {
     extra.push("not-a-sample".into());
     std::fs::write(&p, results_for(&extra, |_| vec![]).to_string()).unwrap();
     let e = read_tracking_results(&p, &gt, "mini_val", Coverage::default()).err().unwrap().to_string();
-    assert!(e.contains("1 sample tokens are not in split") && e.contains("not-a-sample"), "{e}");
+    assert!(e.contains("1 sample token is not in split") && e.contains("not-a-sample"), "{e}");
 
     std::fs::write(
         &p,

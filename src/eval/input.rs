@@ -193,14 +193,16 @@ pub fn validate_tracking_results(
     let mut warnings = Vec::new();
     let extra: Vec<&str> = raw.results.iter().map(|(t, _)| t.as_str()).filter(|t| !pos.contains_key(t)).collect();
     if !extra.is_empty() && predefined && !cov.lenient {
+        let (tokens, are) = if extra.len() == 1 { ("token", "is") } else { ("tokens", "are") };
         return Err(Error::file(path, format!(
-            "{} sample tokens are not in split {split:?} (first: {}); the devkit requires the results to cover exactly the split (--lenient ignores them)",
+            "{} sample {tokens} {are} not in split {split:?} (first: {}); the devkit requires the results to cover exactly the split (--lenient ignores them)",
             extra.len(),
             first_tokens(extra.iter().copied())
         )));
     }
     if !extra.is_empty() && predefined {
-        warnings.push(format!("ignored {} sample tokens that are not in split {split:?}", extra.len()));
+        let tokens = if extra.len() == 1 { "token that is" } else { "tokens that are" };
+        warnings.push(format!("ignored {} sample {tokens} not in split {split:?}", extra.len()));
     }
     let mut ids = Interner::default();
     let mut samples: Vec<Option<Vec<EvalBox>>> = vec![None; gt.samples.len()];
