@@ -661,7 +661,7 @@ fn failure_counts_equal_the_kitti_evaluations_on_the_val_split() {
 
 /// `--failure N` reads the input once and crops the recorded session from the whole one: the
 /// same session as loading the input again for the crop it chose.
-fn failure_crop_equals_a_fresh_load(args: &[&str]) {
+fn failure_crop_equals_a_fresh_load(args: &[&str], scenes: &[&str]) {
     use clap::Parser;
     let parse = |extra: &[&str]| {
         let mut full = vec!["cbmot", "replay"];
@@ -670,7 +670,8 @@ fn failure_crop_equals_a_fresh_load(args: &[&str]) {
         let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(&full).unwrap().command else { panic!() };
         a
     };
-    let a = parse(&["--failure", "3"]);
+    // The list ranked over the user's --scene selection (all scenes when none).
+    let a = parse(&[scenes, &["--failure", "3"]].concat());
     let cfg = a.tracker.config(Preset::Cbmot).unwrap();
     let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
     let s = &p.session;
@@ -691,17 +692,26 @@ fn failure_crop_equals_a_fresh_load(args: &[&str]) {
     );
     assert!(s.gt.as_ref().is_some_and(|g| !g.samples.is_empty()));
     assert!(s.gt == fresh.gt, "the same ground truth");
+    // With fusion, the camera tracklets cropped from the ranked list's are a fresh read's.
+    let fcfg = a.fusion.config(None).unwrap();
+    let cams = b.fusion.cameras_of(&fcfg, &b.input, &fresh.frames, &fresh.elsewhere).unwrap();
+    match fcfg {
+        Some(_) => assert!(p.cams.as_ref() == Some(&cams) && cams.iter().any(|c| !c.is_empty())),
+        None => assert!(p.cams.is_none()),
+    }
 }
 
 #[test]
 fn a_failure_crop_equals_a_fresh_load_on_the_demo() {
-    failure_crop_equals_a_fresh_load(&[]);
+    failure_crop_equals_a_fresh_load(&[], &[]);
+    failure_crop_equals_a_fresh_load(&["--fusion", "confidence", "--star"], &[]);
+    failure_crop_equals_a_fresh_load(&["--fusion", "confidence"], &["--scene", "synth-0001", "--scene", "synth-0002"]);
 }
 
 #[test]
 fn a_failure_crop_equals_a_fresh_load_on_kitti() {
     let Some(kitti) = shared_kitti() else { return };
-    failure_crop_equals_a_fresh_load(&["--kitti", &kitti, "--score-transform", "sigmoid"]);
+    failure_crop_equals_a_fresh_load(&["--kitti", &kitti, "--score-transform", "sigmoid"], &[]);
 }
 
 /// With fusion the failure list's IDs are common IDs: `--failure N` focuses on the LIDAR

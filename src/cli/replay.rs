@@ -52,12 +52,15 @@ pub fn record(
     let cfg = a.tracker.config(Preset::Cbmot)?;
     let fcfg = a.fusion.config(None)?;
     let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
-    let prep = prepare(&a.input, &a.crop, &cfg, &a.fusion)?;
+    let mut prep = prepare(&a.input, &a.crop, &cfg, &a.fusion)?;
     if let Some(c) = &prep.case {
         eprintln!("failure case {c}");
     }
+    let cams = match prep.cams.take() {
+        Some(c) => c,
+        None => a.fusion.cameras_of(&fcfg, &a.input, &prep.session.frames, &prep.session.elsewhere)?,
+    };
     let session = &prep.session;
-    let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
     let t_load = t0.elapsed().as_secs_f64();
     let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
     let eval = session.evaluate(&cfg, fusion, a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold)?;

@@ -537,6 +537,9 @@ pub struct Prepared {
     pub case: Option<String>,
     /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
     pub fused_focus: Vec<u32>,
+    /// With fusion and `--failure`: the camera tracklets of the session's frames, cropped from
+    /// those the list was ranked with (the camera file is read once).
+    pub cams: Option<Vec<Vec<CameraBox>>>,
 }
 
 /// Loads the session of a recording: with `--failure N`, the N-th case of the ranked list of
@@ -560,6 +563,7 @@ pub fn prepare(
     let mut case = None;
     let mut read_once = None;
     let mut case_focus = Vec::new();
+    let mut crop_cams: Option<Vec<Vec<CameraBox>>> = None;
     if let Some(n) = crop.failure {
         let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
         // Read once: the crop below is taken from the whole session's frames and ground truth.
@@ -607,6 +611,11 @@ pub fn prepare(
         }
         case_focus = tracklets.into_iter().filter_map(|(_, t)| t).collect();
         thresholds = Some(ev.thresholds);
+        if fcfg.is_some() {
+            // The crop keeps the case's scene: its frames' camera tracklets, in order.
+            let keep = full.frames.iter().map(|f| f.scene == c.scene);
+            crop_cams = Some(cams.into_iter().zip(keep).filter_map(|(v, k)| k.then_some(v)).collect());
+        }
         read_once = Some((spec, full.frames, full.gt, full.elsewhere));
     }
     let session = match read_once {
@@ -642,7 +651,10 @@ pub fn prepare(
     focus.dedup();
     fused_focus.sort_unstable();
     fused_focus.dedup();
-    Ok(Prepared { session, focus, thresholds, case, fused_focus })
+    if let Some(c) = &crop_cams {
+        debug_assert_eq!(c.len(), session.frames.len());
+    }
+    Ok(Prepared { session, focus, thresholds, case, fused_focus, cams: crop_cams })
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {
