@@ -227,6 +227,11 @@ impl TrackerArgs {
     }
 }
 
+/// The names of the flags whose condition holds (the flags a command line set), in order.
+pub fn flags_given(flags: &[(&'static str, bool)]) -> Vec<&'static str> {
+    flags.iter().filter_map(|&(name, set)| set.then_some(name)).collect()
+}
+
 /// Late fusion with camera tracklets (off unless `--fusion` is given; `cbmot fuse` turns it on).
 #[derive(Args, Debug, Clone, Default)]
 pub struct FusionArgs {
@@ -270,7 +275,7 @@ impl FusionArgs {
         default_rule: Option<crate::fusion::FusionRule>,
     ) -> Result<Option<crate::fusion::FusionConfig>> {
         let Some(rule) = self.fusion.or(default_rule) else {
-            let given: Vec<&str> = [
+            let given = flags_given(&[
                 ("--camera", self.camera.is_some()),
                 ("--decay-lidar", self.decay_lidar.is_some()),
                 ("--decay-camera", self.decay_camera.is_some()),
@@ -280,10 +285,7 @@ impl FusionArgs {
                 ("--fusion-v-max", self.fusion_v_max.is_some()),
                 ("--fusion-v-weight", self.fusion_v_weight.is_some()),
                 ("--reference-compat", self.reference_compat),
-            ]
-            .into_iter()
-            .filter_map(|(name, set)| set.then_some(name))
-            .collect();
+            ]);
             if !given.is_empty() {
                 bail!("fusion options ({}) given without --fusion RULE (or use `cbmot fuse`)", given.join(", "));
             }

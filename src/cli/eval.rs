@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 
-use super::args::{choice, demo_dir};
+use super::args::{choice, demo_dir, flags_given};
 use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::eval::input::{parse_tracking_file, validate_tracking_results, Coverage};
 use crate::eval::nuscenes::{
@@ -75,10 +75,7 @@ impl KittiEvalArgs {
     /// The flags given (away from their defaults), by name.
     fn given(&self) -> Vec<&'static str> {
         let default: Vec<f64> = IOU_THRESHOLDS.split(',').filter_map(|t| t.parse().ok()).collect();
-        [("--iou-thresholds", self.iou_thresholds != default), ("--kitti-classes", self.classes.given())]
-            .into_iter()
-            .filter_map(|(n, set)| set.then_some(n))
-            .collect()
+        flags_given(&[("--iou-thresholds", self.iou_thresholds != default), ("--kitti-classes", self.classes.given())])
     }
 
     /// Evaluates, prints (table or JSON) and writes `kitti_metrics.json` into `--eval-out`.
@@ -186,39 +183,40 @@ impl MetricArgs {
         }
     }
 
+    /// The flags away from the devkit's defaults: each name with its value (none for a switch).
+    fn set(&self) -> Vec<(&'static str, Option<&'static str>)> {
+        let mut v = Vec::new();
+        if self.fixed_interpolation {
+            v.push(("--fixed-interpolation", None));
+        }
+        if self.distance != DistanceMode::default() {
+            v.push(("--distance", Some(self.distance.name())));
+        }
+        if self.threshold_scores != ThresholdScores::default() {
+            v.push(("--threshold-scores", Some(self.threshold_scores.name())));
+        }
+        v
+    }
+
     /// The flags that differ from the devkit's defaults, as command-line text (a leading space
     /// each), so that a printed command evaluates the same way.
     pub fn flags(&self) -> String {
-        let mut s = String::new();
-        if self.fixed_interpolation {
-            s.push_str(" --fixed-interpolation");
-        }
-        if self.distance != DistanceMode::default() {
-            s.push_str(&format!(" --distance {}", self.distance.name()));
-        }
-        if self.threshold_scores != ThresholdScores::default() {
-            s.push_str(&format!(" --threshold-scores {}", self.threshold_scores.name()));
-        }
-        s
+        self.set().iter().map(|(n, v)| v.map_or(format!(" {n}"), |v| format!(" {n} {v}"))).collect()
     }
 
     /// The flags given (away from their defaults), by name.
     fn given(&self) -> Vec<&'static str> {
-        [
-            ("--fixed-interpolation", self.fixed_interpolation),
-            ("--distance", self.distance != DistanceMode::default()),
-            ("--threshold-scores", self.threshold_scores != ThresholdScores::default()),
-        ]
-        .into_iter()
-        .filter_map(|(n, set)| set.then_some(n))
-        .collect()
+        self.set().into_iter().map(|(n, _)| n).collect()
     }
 
     /// Refuses these flags where the KITTI evaluation would ignore them.
     pub fn refuse_with_kitti(&self) -> Result<()> {
-        refuse(&self.given(), "{apply} to the nuScenes evaluation, not to KITTI's (--kitti)")
+        refuse(&self.given(), NUSCENES_ONLY)
     }
 }
+
+/// Why the nuScenes evaluation's flags are refused with `--kitti` (see [`refuse`]).
+const NUSCENES_ONLY: &str = "{apply} to the nuScenes evaluation, not to KITTI's (--kitti)";
 
 /// An error naming the flags that would be ignored, and why (`{apply}` takes the verb's number).
 fn refuse(flags: &[&str], why: &str) -> Result<()> {
@@ -226,7 +224,7 @@ fn refuse(flags: &[&str], why: &str) -> Result<()> {
         return Ok(());
     }
     let why = why.replace("{apply}", if flags.len() == 1 { "applies" } else { "apply" });
-    anyhow::bail!("{} {why}", flags.join(", "))
+    bail!("{} {why}", flags.join(", "))
 }
 
 /// Where evaluation flags are given.
@@ -251,7 +249,7 @@ pub fn refuse_ignored(run: EvalRun, kitti: bool, opts: &EvalOptions, k: &KittiEv
         return refuse(&all, "given without --eval");
     }
     if kitti {
-        return refuse(&nuscenes, "{apply} to the nuScenes evaluation, not to KITTI's (--kitti)");
+        return refuse(&nuscenes, NUSCENES_ONLY);
     }
     refuse(&kitti_only, "{apply} to the KITTI evaluation (with --kitti)")?;
     if run == EvalRun::AfterTracking && opts.lenient {
@@ -284,9 +282,8 @@ impl EvalOptions {
     /// The flags given (away from their defaults): those every evaluation writes or prints
     /// (`--eval-out`, `--json`), and the nuScenes evaluation's own.
     pub fn given(&self) -> (Vec<&'static str>, Vec<&'static str>) {
-        let pick = |fl: &[(&'static str, bool)]| fl.iter().filter_map(|&(n, set)| set.then_some(n)).collect::<Vec<_>>();
-        let outputs = pick(&[("--eval-out", self.eval_out.is_some()), ("--json", self.json)]);
-        let mut nuscenes = pick(&[
+        let outputs = flags_given(&[("--eval-out", self.eval_out.is_some()), ("--json", self.json)]);
+        let mut nuscenes = flags_given(&[
             ("--plots", self.plots.is_some()),
             ("--events", self.events.is_some()),
             ("--events-threshold", self.events_threshold.is_some()),
