@@ -428,6 +428,13 @@ pub(super) fn sources(o: Origin) -> (Option<u32>, Option<u64>) {
     }
 }
 
+impl Origin {
+    /// The LIDAR tracklet behind the item (none for a camera-only one).
+    pub fn lidar_track(self) -> Option<u32> {
+        sources(self).0
+    }
+}
+
 impl fmt::Display for Origin {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {

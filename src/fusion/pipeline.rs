@@ -116,7 +116,7 @@ pub fn run_with_sources(
     let out = (0..frames.len())
         .map(|i| {
             let fused = p.step(i, None, None).fused.unwrap_or_default();
-            sources.push(fused.iter().map(|b| (b.id, super::ids::sources(b.origin).0)).collect());
+            sources.push(fused.iter().map(|b| (b.id, b.origin.lidar_track())).collect());
             fused.iter().map(FusedBox::output).collect()
         })
         .collect();

@@ -217,20 +217,12 @@ fn short(token: &str) -> &str {
     token.char_indices().nth(6).map_or(token, |(i, _)| &token[..i])
 }
 
-/// The LIDAR tracklet behind a fusion item (none for a camera-only one).
-fn lidar_track(o: Origin) -> Option<u32> {
-    match o {
-        Origin::Fused { track, .. } | Origin::Lidar { track } => Some(track),
-        Origin::Camera { .. } => None,
-    }
-}
-
 /// Each common ID written in a frame with the LIDAR tracklet behind its first box (an ID is
 /// on two boxes only with `--reference-compat`; `Session::tracklet_of` takes the first too).
 fn fused_writers(fused: &[FusedBox]) -> HashMap<u32, Option<u32>> {
     let mut m = HashMap::with_capacity(fused.len());
     for b in fused {
-        m.entry(b.id).or_insert(lidar_track(b.origin));
+        m.entry(b.id).or_insert(b.origin.lidar_track());
     }
     m
 }
@@ -798,7 +790,7 @@ impl RunRecorder {
 
     /// Whether a fusion item or decision involves a focused LIDAR tracklet.
     fn origin_in_focus(&self, o: Origin) -> bool {
-        lidar_track(o).is_some_and(|t| self.is_focus(t))
+        o.lidar_track().is_some_and(|t| self.is_focus(t))
     }
 
     /// Whether a tracklet is in focus: by its id, or with fusion by the focused common ID it
