@@ -858,3 +858,18 @@ fn a_focused_common_id_is_the_one_fused_box_in_colour() {
     }
     assert!(seen > 0, "F48 is written in the crop");
 }
+
+/// `--focus F48` reads the camera file to check the ID, and hands those camera tracklets to the
+/// recording: the same as a fresh read.
+#[test]
+fn a_fused_focus_check_hands_its_camera_tracklets_on() {
+    use clap::Parser;
+    let args = ["cbmot", "replay", "--fusion", "confidence", "--scene", "synth-0000", "--focus", "F48"];
+    let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(args).unwrap().command else { panic!() };
+    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
+    let fcfg = a.fusion.config(None).unwrap();
+    let fresh = a.fusion.cameras_of(&fcfg, &a.input, &p.session.frames, &p.session.elsewhere).unwrap();
+    assert!(p.cams.as_ref() == Some(&fresh) && fresh.iter().any(|c| !c.is_empty()));
+    assert_eq!(p.fused_focus, vec![48]);
+}

@@ -110,14 +110,20 @@ pub fn record(
         lb.push_str("_b");
     }
     // --failure: a case of side B's list (`cbmot failures` with B's configuration).
-    let prep = prepare(&a.input, &a.crop, &cfg_b, &side_b.fusion_args)?;
+    let mut prep = prepare(&a.input, &a.crop, &cfg_b, &side_b.fusion_args)?;
     if let Some(c) = &prep.case {
         eprintln!("failure case (of side B) {c}");
     }
+    // Side B's camera tracklets when preparing read them (with B's flags), read once.
+    let read_b = prep.cams.take();
     let session = &prep.session;
     // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
     let cams = |s: &Side| s.fusion_args.cameras_of(&s.fusion, &a.input, &session.frames, &session.elsewhere);
-    let (cams_a, cams_b) = (cams(&side_a)?, cams(&side_b)?);
+    let cams_a = cams(&side_a)?;
+    let cams_b = match read_b {
+        Some(c) => c,
+        None => cams(&side_b)?,
+    };
     let fus_a = fa.as_ref().map(|f| (f, cams_a.as_slice()));
     let fus_b = fb.as_ref().map(|f| (f, cams_b.as_slice()));
     let th = prep.thresholds.as_deref();

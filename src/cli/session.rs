@@ -431,18 +431,10 @@ impl Session {
     }
 
     /// The common IDs the fused output writes in the recorded frames (for `--focus F5`).
-    fn fused_ids_recorded(
-        &self,
-        cfg: &TrackerConfig,
-        fcfg: Option<&FusionConfig>,
-        fusion: &super::args::FusionArgs,
-        input: &InputArgs,
-    ) -> Result<HashSet<u32>> {
-        let Some(f) = fcfg else { return Ok(HashSet::new()) };
-        let cams = fusion.cameras_of(&Some(f.clone()), input, &self.frames, &self.elsewhere)?;
-        let (_, sources) = crate::fusion::run_with_sources(cfg, Some((f, &cams)), &self.frames);
+    fn fused_ids_recorded(&self, cfg: &TrackerConfig, f: &FusionConfig, cams: &[Vec<CameraBox>]) -> HashSet<u32> {
+        let (_, sources) = crate::fusion::run_with_sources(cfg, Some((f, cams)), &self.frames);
         let sources = sources.unwrap_or_default();
-        Ok(sources.iter().zip(&self.recorded).filter(|(_, &r)| r).flat_map(|(s, _)| s.iter().map(|x| x.0)).collect())
+        sources.iter().zip(&self.recorded).filter(|(_, &r)| r).flat_map(|(s, _)| s.iter().map(|x| x.0)).collect()
     }
 
     /// The frame loop's view of the session.
@@ -537,8 +529,8 @@ pub struct Prepared {
     pub case: Option<String>,
     /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
     pub fused_focus: Vec<u32>,
-    /// With fusion and `--failure`: the camera tracklets of the session's frames, cropped from
-    /// those the list was ranked with (the camera file is read once).
+    /// With fusion and `--failure` or `--focus F…`: the camera tracklets of the session's frames
+    /// (cropped from those the list was ranked with), so that the camera file is read once.
     pub cams: Option<Vec<Vec<CameraBox>>>,
 }
 
@@ -638,8 +630,14 @@ pub fn prepare(
         // The case's tracklets that the recorded window shows (a switch's previous one may lie before it).
         focus.extend(case_focus.into_iter().filter(recorded));
     }
-    if !user_fused.is_empty() {
-        let written = session.fused_ids_recorded(cfg, fcfg.as_ref(), fusion, input)?;
+    if let (false, Some(f)) = (user_fused.is_empty(), &fcfg) {
+        // Read once: the recording takes these camera tracklets too.
+        let cams = match crop_cams.take() {
+            Some(c) => c,
+            None => fusion.cameras_of(&fcfg, input, &session.frames, &session.elsewhere)?,
+        };
+        let written = session.fused_ids_recorded(cfg, f, &cams);
+        crop_cams = Some(cams);
         if let Some(id) = user_fused.iter().find(|id| !written.contains(id)) {
             bail!(
                 "--focus F{id}: no common ID F{id} written in the recorded frames of {} (common IDs restart in every scene)",
