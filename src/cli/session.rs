@@ -38,11 +38,13 @@ pub struct CropArgs {
     pub no_gt: bool,
     /// Focus on these tracklets (e.g. T17,T23; ids restart in every scene): their score series
     /// alone in the main score view, their boxes highlighted and the others dimmed, their trails
-    /// drawn, their events in a view of their own.
+    /// drawn, their events in a view of their own. With --fusion also common IDs (F48): their
+    /// fused boxes, fused-score series and fusion events.
     #[arg(long, value_name = "IDS", value_delimiter = ',')]
     pub focus: Vec<String>,
     /// Crop the N-th case of `cbmot failures` (same input, tracker flags and --threshold): its
-    /// scene, a window of frames around it (unless --frame-range is given), its tracklets in focus.
+    /// scene, a window of frames around it (unless --frame-range is given), its tracklets in focus
+    /// (with --fusion its common IDs and the LIDAR tracklets behind them).
     #[arg(long, value_name = "N")]
     pub failure: Option<usize>,
     /// Score threshold of the failure events, in [0, 1]. Default: each class's best-MOTA threshold.
