@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use cbmot::data::frames::MissingFrames;
 use cbmot::data::input::{FrameSource, InputSpec};
 use cbmot::data::results::DetectionOptions;
+use cbmot::eval::nuscenes::FailureKind;
 use cbmot::record::blueprint::{Eye, Focus};
 use cbmot::record::{blueprint, FrameView, Recording, RunRecorder};
 use cbmot::synth::{write_dataroot, SynthConfig};
@@ -453,8 +454,8 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
     let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--scene", "synth-0000"]).unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
     let crop: CropArgs = a.crop.clone();
-    let session = Session::load(&a.input, &crop).unwrap();
     let cfg = TrackerConfig::preset(Preset::Cbmot);
+    let session = Session::load(&a.input, &crop, &cfg).unwrap();
     let outputs = cbmot::tracker::run(&cfg, &session.frames, None);
     let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
 
@@ -603,7 +604,7 @@ fn bad_focus_failure_and_threshold_are_errors_before_any_file() {
     for (args, msg) in [
         (vec!["--scene", "synth-0000", "--focus", "T9999"], "no tracklet T9999"),
         (vec!["--failure", "100000"], "the list has"),
-        (vec!["--threshold", "1.5"], "in [0, 1]"),
+        (vec!["--threshold", "inf"], "a finite number"),
         (vec!["--focus", "x17"], "expected tracklet ids"),
         (vec!["--scene", "synth-0000", "--focus", "F5"], "they need --fusion"),
         (vec!["--fusion", "confidence", "--scene", "synth-0000", "--focus", "F9999"], "no common ID F9999"),
@@ -625,8 +626,8 @@ fn failure_counts_equal_the_evaluations(args: &[&str]) {
     full.extend(args);
     let cli = cbmot::cli::Cli::try_parse_from(&full).unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let session = cbmot::cli::session::Session::load(&a.input, &a.crop).unwrap();
-    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
+    let session = cbmot::cli::session::Session::load(&a.input, &a.crop, &cfg).unwrap();
     let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
     let cases = session.cases(&ev);
     let counts = cbmot::eval::failures::event_counts(&cases);
@@ -672,14 +673,14 @@ fn failure_crop_equals_a_fresh_load(args: &[&str], scenes: &[&str]) {
     };
     // The list ranked over the user's --scene selection (all scenes when none).
     let a = parse(&[scenes, &["--failure", "3"]].concat());
-    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
     let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
     let s = &p.session;
     assert_eq!(s.scene_names.len(), 1);
     let rec: Vec<usize> = s.scene_of.iter().zip(&s.recorded).filter(|(_, &r)| r).map(|(x, _)| x.1).collect();
     let range = format!("{}..{}", rec[0], rec[rec.len() - 1] + 1);
     let b = parse(&["--scene", &s.scene_names[0], "--frame-range", &range]);
-    let fresh = cbmot::cli::session::Session::load(&b.input, &b.crop).unwrap();
+    let fresh = cbmot::cli::session::Session::load(&b.input, &b.crop, &cfg).unwrap();
     let tokens = |s: &cbmot::cli::session::Session| s.frames.iter().map(|f| f.token.clone()).collect::<Vec<_>>();
     assert_eq!(tokens(s), tokens(&fresh));
     assert_eq!(
@@ -722,7 +723,7 @@ fn a_fused_failure_focuses_on_the_lidar_tracklets_behind_its_ids() {
     use clap::Parser;
     let args = ["cbmot", "replay", "--fusion", "confidence", "--star", "--failure", "2"];
     let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(args).unwrap().command else { panic!() };
-    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
     let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
     let case = p.case.unwrap();
     // The case's two common IDs: "fused ids F94 (LIDAR tracklet T135), F137 (…)".
@@ -797,7 +798,7 @@ fn failure_case(args: &[&str]) -> (String, i64) {
     let mut full = vec!["cbmot", "replay"];
     full.extend(args);
     let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(&full).unwrap().command else { panic!() };
-    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
     let case = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap().case.unwrap();
     let frame = case.split(" frame ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     (case, frame)
@@ -866,10 +867,174 @@ fn a_fused_focus_check_hands_its_camera_tracklets_on() {
     use clap::Parser;
     let args = ["cbmot", "replay", "--fusion", "confidence", "--scene", "synth-0000", "--focus", "F48"];
     let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(args).unwrap().command else { panic!() };
-    let cfg = a.tracker.config(Preset::Cbmot).unwrap();
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
     let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
     let fcfg = a.fusion.config(None).unwrap();
     let fresh = a.fusion.cameras_of(&fcfg, &a.input, &p.session.frames, &p.session.elsewhere).unwrap();
     assert!(p.cams.as_ref() == Some(&fresh) && fresh.iter().any(|c| !c.is_empty()));
     assert_eq!(p.fused_focus, vec![48]);
+}
+
+/// The boxes of a 3D entity per frame: (centre, half size, rotation as x, y, z, w).
+type Box3 = ([f32; 3], [f32; 3], [f32; 4]);
+fn boxes_at(all: &[Chunk], path: &str) -> HashMap<i64, Vec<Box3>> {
+    let mut out: HashMap<i64, Vec<Box3>> = HashMap::new();
+    for c in all.iter().filter(|c| path_of(c) == path) {
+        let centers =
+            c.iter_component::<rerun::components::Translation3D>(rerun::Boxes3D::descriptor_centers().component);
+        let halves =
+            c.iter_component::<rerun::components::HalfSize3D>(rerun::Boxes3D::descriptor_half_sizes().component);
+        let quats =
+            c.iter_component::<rerun::components::RotationQuat>(rerun::Boxes3D::descriptor_quaternions().component);
+        for (((f, cs), hs), qs) in frames_of(c).iter().zip(centers).zip(halves).zip(quats) {
+            let v = out.entry(*f).or_default();
+            for ((c, h), q) in cs.iter().zip(hs.iter()).zip(qs.iter()) {
+                let q = q.0 .0;
+                v.push(([c.x(), c.y(), c.z()], [h.x(), h.y(), h.z()], [q[0], q[1], q[2], q[3]]));
+            }
+        }
+    }
+    out
+}
+
+fn positions_at(all: &[Chunk], path: &str) -> HashMap<i64, Vec<[f32; 3]>> {
+    let mut out: HashMap<i64, Vec<[f32; 3]>> = HashMap::new();
+    for c in all.iter().filter(|c| path_of(c) == path) {
+        let comp = rerun::Points3D::descriptor_positions().component;
+        for (f, v) in frames_of(c).iter().zip(c.iter_component::<rerun::components::Position3D>(comp)) {
+            out.entry(*f).or_default().extend(v.iter().map(|p| [p.x(), p.y(), p.z()]));
+        }
+    }
+    out
+}
+
+/// Distance from a point to an oriented box (0 inside it).
+fn distance_to_box(p: [f32; 3], (c, h, q): Box3) -> f64 {
+    let d = [(p[0] - c[0]) as f64, (p[1] - c[1]) as f64, (p[2] - c[2]) as f64];
+    // Into the box's axes: rotate by the conjugate of q (x, y, z, w).
+    let (x, y, z, w) = (-q[0] as f64, -q[1] as f64, -q[2] as f64, q[3] as f64);
+    let u = [x, y, z];
+    let dot = u[0] * d[0] + u[1] * d[1] + u[2] * d[2];
+    let cross = [u[1] * d[2] - u[2] * d[1], u[2] * d[0] - u[0] * d[2], u[0] * d[1] - u[1] * d[0]];
+    let uu = x * x + y * y + z * z;
+    let r: Vec<f64> = (0..3).map(|i| 2.0 * dot * u[i] + (w * w - uu) * d[i] + 2.0 * w * cross[i]).collect();
+    let out: Vec<f64> = (0..3).map(|i| (r[i].abs() - h[i] as f64).max(0.0)).collect();
+    (out[0] * out[0] + out[1] * out[1] + out[2] * out[2]).sqrt()
+}
+
+/// Every failure marker of a whole replay lies within 0.5 m of the box it is about — the GT box
+/// of a miss or an ID switch, the written box of a false positive — found in the same frame of
+/// the recording by its ID; and every event of the evaluation has its marker.
+fn markers_lie_on_their_boxes(args: &[&str]) {
+    use clap::Parser;
+    let mut full = vec!["replay"];
+    full.extend(args);
+    let (all, _) = record_cli(&full);
+    let cli = cbmot::cli::Cli::try_parse_from(["cbmot"].iter().chain(&full)).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
+    let session = cbmot::cli::session::Session::load(&a.input, &a.crop, &cfg).unwrap();
+    let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+    let (n_ids, n_fp, n_fn) = ev.counts.unwrap();
+
+    let gt_ids = field_texts(&all, "cbmot/world/gt", "cbmot.GroundTruth:instance");
+    let gt_boxes = boxes_at(&all, "cbmot/world/gt");
+    let tr_ids = field_texts(&all, "cbmot/world/tracklets", "cbmot.Tracklet:id");
+    let tr_boxes = boxes_at(&all, "cbmot/world/tracklets");
+    for (kind, expected) in [("fp", n_fp), ("fn", n_fn), ("ids", n_ids)] {
+        let path = format!("cbmot/world/eval/{kind}");
+        let gts = field_texts(&all, &path, "cbmot.Failure:gt_id");
+        let trk = field_texts(&all, &path, "cbmot.Failure:tracker_ids");
+        let (mut n, mut worst, mut interpolated) = (0usize, 0.0f64, 0usize);
+        for (f, ps) in positions_at(&all, &path) {
+            for (k, &p) in ps.iter().enumerate() {
+                let (ids, boxes, id) = if kind == "fp" {
+                    (&tr_ids, &tr_boxes, trk[&f][k].clone())
+                } else {
+                    (&gt_ids, &gt_boxes, gts[&f][k].clone())
+                };
+                let j = ids.get(&f).and_then(|v| v.iter().position(|x| *x == id));
+                let d = match j {
+                    Some(j) => distance_to_box(p, boxes[&f][j]),
+                    // A box the nuScenes evaluation interpolated in a gap of the track (spec
+                    // §4.2; the tracker wrote none in this frame): at the evaluation's own box,
+                    // taken from its events (the recording centres each frame on the ego).
+                    None if kind == "fp" => {
+                        let evs = session.frame_events(Some(&ev))[f as usize].unwrap();
+                        let num = id.trim_start_matches('T');
+                        let e = evs.iter().find(|e| e.kind == FailureKind::Fp && e.pred.as_ref().unwrap().0 == num);
+                        let xy = e.unwrap_or_else(|| panic!("fp {id} at {f}: not an event")).pred.as_ref().unwrap().1;
+                        let ego = session.gt.as_ref().unwrap().samples[session.gt_of[f as usize].unwrap()].ego;
+                        interpolated += 1;
+                        (((xy[0] - ego[0]) as f32 - p[0]).hypot((xy[1] - ego[1]) as f32 - p[1])) as f64
+                    }
+                    None => panic!("{kind} marker at frame {f}: no box {id} in the frame"),
+                };
+                assert!(d <= 0.5, "{kind} marker of {id} at frame {f} lies {d:.2} m from its box ({p:?})");
+                worst = worst.max(d);
+                n += 1;
+            }
+        }
+        assert!(n > 0, "no {kind} markers");
+        assert_eq!(n, expected, "{kind}: one marker per event of the {} evaluation", ev.name);
+        eprintln!("{kind}: {n} markers ({interpolated} on interpolated boxes), the farthest {worst:.2} m from its box");
+    }
+}
+
+#[test]
+fn failure_markers_lie_on_their_boxes_on_the_demo() {
+    markers_lie_on_their_boxes(&[]);
+}
+
+#[test]
+fn failure_markers_lie_on_their_boxes_on_kitti() {
+    let Some(kitti) = shared_kitti() else { return };
+    markers_lie_on_their_boxes(&["--kitti", &kitti, "--score-transform", "sigmoid"]);
+}
+
+/// `--failure KEY` crops the case the list printed with that key, and the same key under a
+/// changed tracker flag is an error instead of another case at the same rank.
+#[test]
+fn a_failure_key_names_its_case_and_a_changed_flag_is_an_error() {
+    use clap::Parser;
+    let (case, _) = failure_case(&["--failure", "2"]);
+    let key = case.split(' ').nth(1).unwrap().trim_end_matches(':').to_string();
+    assert!(key.starts_with("ids/synth-"), "{case}");
+    let (by_key, _) = failure_case(&["--failure", &key]);
+    assert_eq!(by_key, case);
+    let full = ["cbmot", "replay", "--score-decay", "0.05", "--failure", &key];
+    let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(full).unwrap().command else { panic!() };
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
+    let err = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).err().unwrap().to_string();
+    assert!(err.contains("no such case in this run's list"), "{err}");
+}
+
+/// A failure crop opens paused with the time selection on the case's frames, and its 3D view
+/// looks at the case's box.
+#[test]
+fn a_failure_crop_opens_paused_on_its_case() {
+    let (case, frame) = failure_case(&["--failure", "1"]);
+    let (_, bp) = record_cli(&["replay", "--failure", "1"]);
+    use rerun::external::re_sdk_types::blueprint::{archetypes as bpa, components as bpc};
+    let play: Vec<bpc::PlayState> = bp
+        .iter()
+        .flat_map(|c| c.iter_component::<bpc::PlayState>(bpa::TimePanelBlueprint::descriptor_play_state().component))
+        .flat_map(|v| v.to_vec())
+        .collect();
+    assert_eq!(play, vec![bpc::PlayState::Paused], "{case}");
+    let sel: Vec<bpc::AbsoluteTimeRange> = bp
+        .iter()
+        .flat_map(|c| {
+            c.iter_component::<bpc::AbsoluteTimeRange>(bpa::TimePanelBlueprint::descriptor_time_selection().component)
+        })
+        .flat_map(|v| v.to_vec())
+        .collect();
+    assert_eq!(sel.len(), 1);
+    assert_eq!(sel[0].0.min.0, frame, "{case}");
+    // A replay without --failure plays as before.
+    let (_, bp) = record_cli(&["replay", "--scene", "synth-0000"]);
+    assert!(bp.iter().all(|c| c
+        .iter_component::<bpc::PlayState>(bpa::TimePanelBlueprint::descriptor_play_state().component)
+        .count()
+        == 0));
 }

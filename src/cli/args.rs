@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Arg, ArgMatches, Args};
 
+use crate::data::defaults::{check_scores, check_velocities, ScoreReading};
 use crate::data::frames::MissingFrames;
 use crate::data::input::{FrameSource, Input, InputSpec};
 use crate::data::results::{DetectionOptions, ScoreTransform};
@@ -42,9 +43,11 @@ pub struct InputArgs {
     #[arg(long, value_name = "FILE")]
     pub detections: Option<PathBuf>,
     /// How to read detection scores: `none`, `sigmoid` for detectors that write logits, or
-    /// `sigmoid:T` with a temperature T > 0 (s = 1 / (1 + e^(−x/T))).
-    #[arg(long, default_value = "none", value_name = "none|sigmoid|sigmoid:T")]
-    pub score_transform: ScoreTransform,
+    /// `sigmoid:T` with a temperature T > 0 (s = 1 / (1 + e^(−x/T))). Default: as the file has
+    /// them, unless they leave [0, 1] and the tracker's score update needs probabilities: then
+    /// `sigmoid`, said in one line.
+    #[arg(long, value_name = "none|sigmoid|sigmoid:T")]
+    pub score_transform: Option<ScoreTransform>,
     /// Map raw scores with a quantile map fitted by `cbmot score-map` (instead of
     /// --score-transform): each score becomes its level among the fitting split's scores.
     #[arg(long, value_name = "FILE")]
@@ -56,7 +59,8 @@ pub struct InputArgs {
     #[arg(long)]
     pub missing_frames_empty: bool,
     /// A KITTI tracking root (detections/<detector>_<Class>/, label_02/, the seqmap) instead of
-    /// nuScenes input. PointRCNN scores are logits: add `--score-transform sigmoid`.
+    /// nuScenes input. KITTI detections have no velocities: the default motion model is then
+    /// kf-3d. PointRCNN scores are logits: read through a sigmoid when the score update needs it.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["dataroot", "frames", "detections"])]
     pub kitti: Option<PathBuf>,
     /// KITTI sequences: val (the 11-sequence seqmap), train, all, or a list like 0001,0006.
@@ -89,8 +93,10 @@ impl InputArgs {
 
     /// Resolves defaults (demo dataset, synth_info.json) into an input specification.
     pub fn spec(&self) -> Result<InputSpec> {
-        let options =
-            DetectionOptions { score_transform: self.score_transform, skip_unknown_classes: self.skip_unknown_classes };
+        let options = DetectionOptions {
+            score_transform: self.score_transform.unwrap_or_default(),
+            skip_unknown_classes: self.skip_unknown_classes,
+        };
         let missing = if self.missing_frames_empty { MissingFrames::Empty } else { MissingFrames::Error };
         if let Some(k) = &self.kitti {
             let root = crate::data::kitti::KittiRoot::new(k, &self.kitti_detector);
@@ -116,11 +122,36 @@ impl InputArgs {
         Ok(spec.detections.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default())
     }
 
-    /// Reads the input, with `--score-map` applied.
-    pub fn load(&self) -> Result<Input> {
+    /// How the scores are to be read.
+    pub fn score_reading(&self) -> ScoreReading {
+        match (&self.score_map, self.score_transform) {
+            (Some(_), _) => ScoreReading::Mapped,
+            (None, Some(t)) => ScoreReading::Given(t),
+            (None, None) => ScoreReading::Auto,
+        }
+    }
+
+    /// Reads the input, with `--score-map` applied. With `cfg` (the tracker that will run on
+    /// it), scores and velocities are checked against what it does with them
+    /// ([`crate::data::defaults`]): logits read as such by default, warnings said once.
+    pub fn load(&self, cfg: Option<&TrackerConfig>) -> Result<Input> {
+        let mut input = self.load_raw()?;
+        let found = check_scores(&mut input.frames, self.score_reading(), cfg);
+        for n in &found.notes {
+            super::say_once(n);
+        }
+        if let Some(w) = cfg.and_then(|c| check_velocities(&input.frames, c)) {
+            // KITTI's default is kf-3d: a point tracker there was asked for.
+            super::say_once(&w);
+        }
+        Ok(input)
+    }
+
+    /// Reads the input as the flags say, with `--score-map` applied and nothing decided.
+    pub fn load_raw(&self) -> Result<Input> {
         let map = match &self.score_map {
             Some(p) => {
-                if self.score_transform != ScoreTransform::None {
+                if self.score_transform.is_some() {
                     bail!("--score-map maps the raw scores: it cannot be combined with --score-transform");
                 }
                 Some(ScoreMap::read(p, &self.detector()?).map_err(anyhow::Error::msg)?)
@@ -217,6 +248,33 @@ impl clap::FromArgMatches for TrackerArgs {
 }
 
 impl TrackerArgs {
+    /// The configuration for this input: [`TrackerArgs::config`], with the point tracker
+    /// replaced by kf-3d on KITTI unless `--motion` was given (KITTI detections have no
+    /// velocities, so the point tracker would predict no motion), said in one line.
+    pub fn config_for(&self, default_preset: Preset, input: &InputArgs) -> Result<TrackerConfig> {
+        let mut c = self.config(default_preset)?;
+        let motion_given = self.overrides.iter().any(|(p, _)| p.name == "motion");
+        if input.kitti.is_some() && !motion_given && c.motion == crate::tracker::config::Motion::Point {
+            c.motion = crate::tracker::config::Motion::Kf3d;
+            c.validate().map_err(anyhow::Error::msg)?;
+            super::say_once(
+                "note: KITTI detections carry no velocities, so the point tracker would predict no motion: \
+                 --motion kf-3d (a Kalman filter on the positions; --motion point keeps the point tracker)",
+            );
+        }
+        Ok(c)
+    }
+
+    /// A run's name from its flags: the preset, then each flag given and its value
+    /// (`ab3dmot_score-decay_0.2`), so that a run with changed settings is not named as the preset.
+    pub fn label(&self, default_preset: Preset) -> String {
+        let mut label = self.preset.unwrap_or(default_preset).name().to_string();
+        for (p, v) in &self.overrides {
+            label.push_str(&format!("_{}_{}", p.name, p.show(*v)));
+        }
+        label
+    }
+
     pub fn config(&self, default_preset: Preset) -> Result<TrackerConfig> {
         let mut c = TrackerConfig::preset(self.preset.unwrap_or(default_preset));
         for (p, v) in &self.overrides {

@@ -59,7 +59,7 @@ pub struct Side {
 
 /// A side with its tracker and fusion flags, e.g. "cbmot --score-decay 0.1" or
 /// "cbmot --fusion confidence --star", and its label ("cbmot_score-decay_0.1").
-pub fn parse_side(spec: &str) -> Result<Side> {
+pub fn parse_side(spec: &str, input: &InputArgs) -> Result<Side> {
     let mut words: Vec<&str> = spec.split_whitespace().collect();
     let mut preset = Preset::Cbmot;
     if let Some(first) = words.first().filter(|w| !w.starts_with('-')) {
@@ -72,7 +72,7 @@ pub fn parse_side(spec: &str) -> Result<Side> {
         words.remove(0);
     }
     let side = SideSpec::try_parse_from(&words).map_err(|e| anyhow::anyhow!("{spec:?}: {e}"))?;
-    let cfg = side.tracker.config(preset).with_context(|| format!("{spec:?}"))?;
+    let cfg = side.tracker.config_for(preset, input).with_context(|| format!("{spec:?}"))?;
     let fusion = side.fusion.config(None).with_context(|| format!("{spec:?}"))?;
     let mut label = preset.name().to_string();
     for w in &words {
@@ -95,8 +95,8 @@ pub fn record(
     a: &CompareArgs,
     open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>,
 ) -> Result<(Recording, String)> {
-    let side_a = parse_side(&a.a)?;
-    let side_b = parse_side(&a.b)?;
+    let side_a = parse_side(&a.a, &a.input)?;
+    let side_b = parse_side(&a.b, &a.input)?;
     let (cfg_a, mut la, fa) = (side_a.cfg.clone(), side_a.label.clone(), side_a.fusion.clone());
     let (cfg_b, mut lb, fb) = (side_b.cfg.clone(), side_b.label.clone(), side_b.fusion.clone());
     if let Some(l) = &a.a_label {
@@ -142,7 +142,9 @@ pub fn record(
     let name = format!("cbmot compare: {la} vs {lb} ({})", session.scene_names.join(", "));
     let views = |r: &RunRecorder| focus_views(r, session, &prep.focus, &prep.fused_focus);
     let (foc_a, foc_b) = (views(&ra), views(&rb));
-    let bp = blueprint::compare(&ra.paths, &rb.paths, session.eye(), (&foc_a, &foc_b));
+    let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
+    let mut bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
+    bp.paused_on = prep.case_frames;
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);
     diff.begin(recording.stream())?;

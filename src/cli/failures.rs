@@ -43,9 +43,14 @@ pub struct FailuresArgs {
     /// Only cases of this kind (repeatable). Ranks stay those of the whole list.
     #[arg(long, value_enum)]
     pub kind: Vec<Kind>,
-    /// Score threshold of the evaluation pass, in [0, 1]. Default: each class's best-MOTA threshold.
-    #[arg(long)]
+    /// Score threshold of the evaluation pass, on the written scores' scale (any threshold the
+    /// evaluation prints). Default: each class's best-MOTA threshold.
+    #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
+    /// Only cases of this class (repeatable; nuScenes names: car, pedestrian, bicycle, …; KITTI's
+    /// Cyclist is bicycle). Ranks stay those of the whole list.
+    #[arg(long = "class", value_name = "CLASS", value_parser = parse_class)]
+    pub classes: Vec<crate::detections::Class>,
     /// Only this scene's cases (repeatable).
     #[arg(long = "scene", value_name = "NAME")]
     pub scenes: Vec<String>,
@@ -57,10 +62,21 @@ pub struct FailuresArgs {
     pub json: bool,
 }
 
-/// The `cbmot replay` command line that crops case `rank` (1-based): this command's input,
-/// tracker, fusion, --scene and --threshold flags, then `--failure`.
-fn replay_command(rank: usize) -> String {
-    let own_valued = ["--top", "--kind"];
+fn parse_class(s: &str) -> std::result::Result<crate::detections::Class, String> {
+    let name = match s.to_ascii_lowercase().as_str() {
+        "cyclist" => "bicycle".to_string(),
+        n => n.to_string(),
+    };
+    crate::detections::Class::from_name(&name).ok_or_else(|| {
+        let all: Vec<&str> = crate::detections::Class::ALL.iter().map(|c| c.name()).collect();
+        format!("unknown class {s:?} (one of {})", all.join(", "))
+    })
+}
+
+/// The `cbmot replay` command line that crops the case of `key`: this command's input,
+/// tracker, fusion, --scene and --threshold flags, then `--failure KEY` (checked on replay).
+fn replay_command(key: &str) -> String {
+    let own_valued = ["--top", "--kind", "--class"];
     let own_flags = ["--json"];
     let mut out = vec!["cbmot".to_string(), "replay".to_string()];
     let mut args = std::env::args().skip_while(|a| a != "failures").skip(1).peekable();
@@ -77,7 +93,7 @@ fn replay_command(rank: usize) -> String {
         }
         out.push(if a.contains(' ') { format!("'{a}'") } else { a });
     }
-    out.push(format!("--failure {rank}"));
+    out.push(format!("--failure {key}"));
     out.join(" ")
 }
 
@@ -89,14 +105,16 @@ fn kind_name(k: CaseKind) -> &'static str {
     }
 }
 
-fn case_json(rank: usize, c: &Case, command: &str) -> serde_json::Value {
+fn case_json(rank: usize, c: &Case, key: &str, command: &str) -> serde_json::Value {
     let (a, b) = window(c, 10, 10);
     serde_json::json!({
         "rank": rank,
+        "key": key,
         "kind": kind_name(c.kind),
         "scene": c.scene,
         "frame": c.frame,
         "frames": c.frames,
+        "events": c.events,
         "class": c.class,
         "gt_id": c.gt_id,
         "tracker_ids": c.tracker_ids,
@@ -119,7 +137,9 @@ fn writers(tracklets: &[(u32, Option<u32>)]) -> Vec<String> {
 fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> String {
     let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
     let what = match c.kind {
+        CaseKind::Ids if c.events > 1 => format!("{} swaps {} in {} fr", c.events, ids.join("↔"), c.frames),
         CaseKind::Ids => format!("ID switch {}", ids.join(" → ")),
+        CaseKind::Fp if c.frames > 1 => format!("false track {} for {} fr", ids.join(","), c.frames),
         CaseKind::Fp => format!("false positive {}", ids.join(",")),
         CaseKind::Fn => format!("missed for {} frame(s)", c.frames),
     };
@@ -150,9 +170,9 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         connect: None,
     };
     crop.check()?;
-    let cfg = a.tracker.config(Preset::Cbmot)?;
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
     let fcfg = a.fusion.config(None)?;
-    let session = Session::load(&a.input, &crop)?;
+    let session = Session::load(&a.input, &crop, &cfg)?;
     let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
     let Some(ev) =
         session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), a.threshold, None, a.iou_threshold)?
@@ -160,6 +180,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         bail!("no ground truth: `cbmot failures` needs a dataroot with annotations or --kitti labels");
     };
     let cases = session.cases(&ev);
+    let prefix = crate::record::run::id_prefix(fcfg.is_some());
     let (ids, fp, fn_) = event_counts(&cases);
     let kinds: Vec<CaseKind> = a.kind.iter().map(|k| k.case_kind()).collect();
     let shown: Vec<(usize, &Case)> = cases
@@ -167,13 +188,15 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         .enumerate()
         .map(|(i, c)| (i + 1, c))
         .filter(|(_, c)| kinds.is_empty() || kinds.contains(&c.kind))
+        .filter(|(_, c)| a.classes.is_empty() || a.classes.contains(&c.class))
         .take(a.top)
         .collect();
     if a.json {
         let list: Vec<serde_json::Value> = shown
             .iter()
             .map(|&(r, c)| {
-                let mut v = case_json(r, c, &replay_command(r));
+                let key = c.key(prefix);
+                let mut v = case_json(r, c, &key, &replay_command(&key));
                 if ev.sources.is_some() {
                     // The LIDAR tracklet behind each common ID (null: a camera-only box).
                     let t: Vec<Option<u32>> = session.case_tracklets(&ev, c).iter().map(|x| x.1).collect();
@@ -186,8 +209,8 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     } else {
         for &(r, c) in &shown {
             let w = ev.sources.is_some().then(|| writers(&session.case_tracklets(&ev, c)));
-            println!("{}", case_line(r, c, crate::record::run::id_prefix(fcfg.is_some()), w.as_deref()));
-            println!("      {}", replay_command(r));
+            println!("{}", case_line(r, c, prefix, w.as_deref()));
+            println!("      {}", replay_command(&c.key(prefix)));
         }
     }
     let at = match a.threshold {

@@ -41,13 +41,14 @@ pub fn run(a: FuseArgs) -> Result<()> {
 fn ablation(a: &FuseArgs) -> Result<()> {
     let t0 = Instant::now();
     let t = &a.track;
-    let cfg = t.tracker.config(Preset::Cbmot)?;
+    let cfg = t.tracker.config_for(Preset::Cbmot, &t.input)?;
     super::eval::refuse_with_ablation(t.eval, &t.eval_opts, &t.kitti_eval)?;
     // The rows' fusion settings start from the flags (velocity gate, θ_f, profile).
     let base = t.fusion.config(Some(FusionRule::Confidence))?.expect("a default rule");
     let Some(root) = t.input.dataroot() else { bail!("--ablation needs ground truth: give --dataroot") };
     let (version, split) = t.input.version_split(&root)?;
-    let (input, gt) = rayon::join(|| t.input.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
+    let (input, gt) =
+        rayon::join(|| t.input.load(Some(&cfg)), || crate::data::nuscenes::load_gt(&root, &version, &split));
     let (frames, gt) = (input?.frames, gt?);
     let cams = t.fusion.load(&t.input, &frames)?;
     let study = Study::new(&frames, &gt, t.eval_opts.config());

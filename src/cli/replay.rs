@@ -13,7 +13,7 @@ use crate::record::blueprint::{self, Focus};
 use crate::record::frames::Run;
 use crate::record::run::FocusSet;
 use crate::record::{Recording, RunRecorder};
-use crate::tracker::{Choice, Preset};
+use crate::tracker::Preset;
 
 #[derive(Args, Debug)]
 pub struct ReplayArgs {
@@ -29,7 +29,8 @@ pub struct ReplayArgs {
     /// cbmot-replay.rrd otherwise (none when streamed with --spawn / --connect only).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Name of the run's subtree in the recording. Default: the preset name.
+    /// Name of the run's subtree in the recording. Default: the preset and the tracker flags
+    /// given (`cbmot_score-decay_0.1`).
     #[arg(long)]
     pub label: Option<String>,
 }
@@ -37,7 +38,13 @@ pub struct ReplayArgs {
 pub fn run(a: ReplayArgs) -> Result<()> {
     let t0 = Instant::now();
     let is_demo = a.input.dataroot.is_none() && a.input.frames.is_none() && a.input.kitti.is_none();
-    let sinks = a.crop.sinks(a.out.as_deref(), if is_demo { "cbmot-demo.rrd" } else { "cbmot-replay.rrd" })?;
+    // A crop is named after its case: it does not replace the whole replay's file.
+    let default_out = match (&a.crop.failure, is_demo) {
+        (Some(f), _) => format!("cbmot-failure-{}.rrd", f.file_stem()),
+        (None, true) => "cbmot-demo.rrd".to_string(),
+        (None, false) => "cbmot-replay.rrd".to_string(),
+    };
+    let sinks = a.crop.sinks(a.out.as_deref(), &default_out)?;
     let (recording, summary) = record(&a, |name, bp| Ok(Recording::open(&sinks, name, bp)?))?;
     finish_recording(recording, &summary, t0)
 }
@@ -49,9 +56,9 @@ pub fn record(
     open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>,
 ) -> Result<(Recording, String)> {
     let t0 = Instant::now();
-    let cfg = a.tracker.config(Preset::Cbmot)?;
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
     let fcfg = a.fusion.config(None)?;
-    let label = a.label.clone().unwrap_or_else(|| a.tracker.preset.unwrap_or(Preset::Cbmot).name().to_string());
+    let label = a.label.clone().unwrap_or_else(|| a.tracker.label(Preset::Cbmot));
     let mut prep = prepare(&a.input, &a.crop, &cfg, &a.fusion)?;
     if let Some(c) = &prep.case {
         eprintln!("failure case {c}");
@@ -74,7 +81,9 @@ pub fn record(
     recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
     let focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
-    let bp = blueprint::replay(&recorder.paths, session.eye(), &focus);
+    let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
+    let mut bp = blueprint::replay(&recorder.paths, eye, &focus);
+    bp.paused_on = prep.case_frames;
     let recording = open(&name, &bp)?;
     let mut runs =
         [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];
@@ -110,7 +119,11 @@ pub fn record(
         "\n## recording\n\nscore series: {} tracklets with their own (matched after birth, in focus or in a failure), {} in the per-class series\n\nscene origins (subtracted from global coordinates): {}\n",
         run.series_written,
         run.series_skipped,
-        if run.origins.is_empty() {
+        if session.kitti.is_some() {
+            "none: each frame is in its own sensor frame (KITTI's rectified camera 0 turned to x forward, y left, \
+             z up; the data has no ego poses, so the frame moves with the car)"
+                .to_string()
+        } else if run.origins.is_empty() {
             "none: every frame is centred on its ego position (global orientation kept)".to_string()
         } else {
             run.origins.iter().map(|(s, o)| format!("{s} ({:.3}, {:.3})", o[0], o[1])).collect::<Vec<_>>().join("; ")
@@ -118,7 +131,8 @@ pub fn record(
     ));
     if let Some(e) = &eval {
         md.push_str(&format!(
-            "\n## evaluation (nuScenes metrics; failure events at {})\n\n```\n{}```\n",
+            "\n## evaluation ({} metrics; failure events at {})\n\n```\n{}```\n",
+            e.name,
             threshold_text(a.crop.threshold, &prep),
             e.table
         ));

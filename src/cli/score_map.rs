@@ -18,10 +18,10 @@ pub struct ScoreMapArgs {
 }
 
 pub fn run(a: ScoreMapArgs) -> Result<()> {
-    if a.input.score_map.is_some() || a.input.score_transform != Default::default() {
+    if a.input.score_map.is_some() || a.input.score_transform.is_some() {
         bail!("score-map fits on the raw scores: drop --score-map and --score-transform");
     }
-    let frames = a.input.load()?.frames;
+    let frames = a.input.load_raw()?.frames;
     let fitted_on = match &a.input.kitti {
         Some(_) => format!("kitti {}", a.input.kitti_split),
         None => a.input.spec()?.detections.display().to_string(),

@@ -42,13 +42,16 @@ pub struct CropArgs {
     /// fused boxes, fused-score series and fusion events.
     #[arg(long, value_name = "IDS", value_delimiter = ',')]
     pub focus: Vec<String>,
-    /// Crop the N-th case of `cbmot failures` (same input, tracker flags and --threshold): its
-    /// scene, a window of frames around it (unless --frame-range is given), its tracklets in focus
-    /// (with --fusion its common IDs and the LIDAR tracklets behind them).
-    #[arg(long, value_name = "N")]
-    pub failure: Option<usize>,
-    /// Score threshold of the failure events, in [0, 1]. Default: each class's best-MOTA threshold.
-    #[arg(long)]
+    /// Crop a case of `cbmot failures` (same input, tracker flags and --threshold), by its rank
+    /// N or by the key the list prints (ids/0013/45/0013:7/T12-T30; checked: a run whose flags
+    /// changed the case is an error): its scene, a window of frames around it (unless
+    /// --frame-range is given), its tracklets in focus (with --fusion its common IDs and the
+    /// LIDAR tracklets behind them).
+    #[arg(long, value_name = "N|KEY")]
+    pub failure: Option<crate::eval::failures::CaseRef>,
+    /// Score threshold of the failure events, on the written scores' scale (any threshold the
+    /// evaluation prints). Default: each class's best-MOTA threshold.
+    #[arg(long, allow_negative_numbers = true)]
     pub threshold: Option<f64>,
     /// KITTI input: the 3D IoU a box needs to match a label in the failure events' evaluation.
     #[arg(long, default_value_t = 0.25)]
@@ -68,7 +71,14 @@ impl CropArgs {
     /// checked (viewer, URL) before any input is read.
     pub fn sinks(&self, out: Option<&Path>, default_out: &str) -> Result<crate::record::Sinks> {
         let live = self.spawn || self.connect.is_some();
+        let given = out.is_some();
         let out = out.map(Path::to_owned).or_else(|| (!live).then(|| PathBuf::from(default_out)));
+        if let Some(p) = out.as_ref().filter(|p| p.is_file()) {
+            // Not a surprise for a file the user named; a default one may hold an earlier run.
+            if !given {
+                eprintln!("note: {} exists and will be replaced (--out FILE writes elsewhere)", p.display());
+            }
+        }
         let sinks = crate::record::Sinks { out, spawn: self.spawn, connect: self.connect.clone() };
         sinks.check()?;
         Ok(sinks)
@@ -77,15 +87,13 @@ impl CropArgs {
     /// Checks the flags that need no input: a clear error before anything is read or written.
     pub fn check(&self) -> Result<()> {
         if let Some(t) = self.threshold {
-            if !(0.0..=1.0).contains(&t) {
-                bail!("--threshold {t}: a score threshold is in [0, 1]");
+            // On the scores' own scale: raw logits (AB3DMOT) have thresholds outside [0, 1].
+            if !t.is_finite() {
+                bail!("--threshold {t}: a score threshold is a finite number (the evaluation prints its own)");
             }
         }
         if !(self.iou_threshold > 0.0 && self.iou_threshold <= 1.0) {
             bail!("--iou-threshold {}: a 3D IoU threshold is in (0, 1]", self.iou_threshold);
-        }
-        if self.failure == Some(0) {
-            bail!("--failure counts from 1 (the first case of `cbmot failures`)");
         }
         self.focus_ids()?;
         Ok(())
@@ -153,20 +161,21 @@ pub struct Session {
 /// Reads the input's frames and, for nuScenes input unless `no_gt`, its ground truth. The
 /// detections and the annotations are the two big files (0.5 and 0.75 GB on the 150-scene
 /// benchmark set): parsed side by side.
-fn read(input: &InputArgs, no_gt: bool) -> Result<(InputSpec, Vec<Frame>, Option<GroundTruth>)> {
+fn read(input: &InputArgs, no_gt: bool, cfg: &TrackerConfig) -> Result<(InputSpec, Vec<Frame>, Option<GroundTruth>)> {
     let spec = input.spec()?;
     let gt_tables = match &spec.frames {
         FrameSource::NuScenes { dataroot, version, split } if !no_gt => Some((dataroot, version, split)),
         _ => None,
     };
-    let (loaded, gt) = rayon::join(|| input.load(), || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
+    let (loaded, gt) = rayon::join(|| input.load(Some(cfg)), || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
     let gt = gt.transpose().context("loading ground truth (pass --no-gt to go without)")?;
     Ok((spec, loaded?.frames, gt))
 }
 
 impl Session {
-    pub fn load(input: &InputArgs, crop: &CropArgs) -> Result<Session> {
-        let (spec, frames, gt) = read(input, crop.no_gt)?;
+    /// The session of `crop`, its scores and velocities checked for `cfg` (the tracker to run).
+    pub fn load(input: &InputArgs, crop: &CropArgs, cfg: &TrackerConfig) -> Result<Session> {
+        let (spec, frames, gt) = read(input, crop.no_gt, cfg)?;
         Session::crop(spec, frames, gt, crop)
     }
 
@@ -219,8 +228,13 @@ impl Session {
         match &spec.frames {
             FrameSource::File(p) => inputs.push(p.clone()),
             FrameSource::Kitti { root: k, .. } => {
-                // The labels, shown as GT boxes; the failure events are the KITTI evaluation's.
-                inputs.push(k.path().join("label_02"));
+                // The files read, each with its hash: per recorded sequence its detections of
+                // the three classes, labels (GT boxes and the failure events) and calibration.
+                inputs.clear();
+                for s in &scene_names {
+                    inputs.extend(["Car", "Pedestrian", "Cyclist"].map(|c| k.detection_file(c, s)));
+                    inputs.extend([k.label_file(s), k.calib_file(s)].into_iter().filter(|p| p.is_file()));
+                }
                 kitti = Some(k.clone());
                 for s in &scene_names {
                     let p = k.calib_file(s);
@@ -432,6 +446,27 @@ impl Session {
         c.tracker_ids.iter().zip(earlier).map(|(&id, e)| (id, self.tracklet_of(ev, i, &id.to_string(), e))).collect()
     }
 
+    /// Where a listed case's box is in the recording's frame at the case's first frame: its GT
+    /// box, else the written box of its event (a false positive), relative to the ego on
+    /// nuScenes (the recording centres every frame on it).
+    pub fn case_position(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<[f64; 2]> {
+        let i = (0..self.frames.len())
+            .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)?;
+        let sample = self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]));
+        let origin =
+            if self.kitti.is_some() { [0.0, 0.0] } else { sample.map_or([0.0, 0.0], |s| [s.ego[0], s.ego[1]]) };
+        let gt = c.gt_id.as_ref().and_then(|id| sample?.boxes.iter().find(|b| &b.instance == id));
+        let xy = match gt {
+            Some(b) => [b.translation[0], b.translation[1]],
+            None => {
+                let evs = self.frame_events(Some(ev))[i]?;
+                let id = c.tracker_ids.last()?.to_string();
+                evs.iter().find(|e| e.pred.as_ref().is_some_and(|p| p.0 == id)).and_then(|e| e.pred.as_ref())?.1
+            }
+        };
+        Some([xy[0] - origin[0], xy[1] - origin[1]])
+    }
+
     /// The common IDs the fused output writes in the recorded frames (for `--focus F5`).
     fn fused_ids_recorded(&self, cfg: &TrackerConfig, f: &FusionConfig, cams: &[Vec<CameraBox>]) -> HashSet<u32> {
         let (_, sources) = crate::fusion::run_with_sources(cfg, Some((f, cams)), &self.frames);
@@ -529,6 +564,11 @@ pub struct Prepared {
     pub thresholds: Option<Vec<(crate::detections::Class, f64)>>,
     /// The case `--failure` crops, as a line.
     pub case: Option<String>,
+    /// Its first and last frame on the `frame` timeline (the scene's frame numbers).
+    pub case_frames: Option<(i64, i64)>,
+    /// Where its box is at its first frame, in the recording's frame (ego-centred on
+    /// nuScenes, the sensor's on KITTI): the 3D view opens there.
+    pub case_at: Option<[f64; 2]>,
     /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
     pub fused_focus: Vec<u32>,
     /// With fusion and `--failure` or `--focus F…`: the camera tracklets of the session's frames
@@ -555,13 +595,15 @@ pub fn prepare(
     let mut crop = crop.clone();
     let mut thresholds = None;
     let mut case = None;
+    let mut case_frames = None;
+    let mut case_at = None;
     let mut read_once = None;
     let mut case_focus = Vec::new();
     let mut crop_cams: Option<Vec<Vec<CameraBox>>> = None;
-    if let Some(n) = crop.failure {
+    if let Some(which) = crop.failure.clone() {
         let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
         // Read once: the crop below is taken from the whole session's frames and ground truth.
-        let (spec, frames, gt) = read(input, crop.no_gt)?;
+        let (spec, frames, gt) = read(input, crop.no_gt, cfg)?;
         let full = Session::crop(spec.clone(), frames, gt, &whole)?;
         let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
         let ev = full
@@ -570,9 +612,11 @@ pub fn prepare(
                 anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)")
             })?;
         let list = full.cases(&ev);
-        let Some(c) = list.get(n - 1) else {
-            bail!("--failure {n}: the list has {} case(s) (see `cbmot failures`)", list.len());
-        };
+        let prefix = crate::record::run::id_prefix(ev.sources.is_some());
+        let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;
+        let key = c.key(prefix);
+        case_frames = Some((c.frame as i64, (c.frame + c.frames.max(1) - 1) as i64));
+        case_at = full.case_position(&ev, c);
         crop.scenes = vec![c.scene.clone()];
         if crop.range.is_none() {
             crop.range = Some(crate::eval::failures::window(c, 10, 10));
@@ -592,7 +636,7 @@ pub fn prepare(
             }
         };
         case = Some(format!(
-            "{} {:?} in {} frame {} (class {}, GT {}, {ids})",
+            "{} {key}: {:?} in {} frame {} (class {}, GT {}, {ids})",
             n,
             c.kind,
             c.scene,
@@ -618,7 +662,7 @@ pub fn prepare(
             s.elsewhere.extend(elsewhere);
             s
         }
-        None => Session::load(input, &crop)?,
+        None => Session::load(input, &crop, cfg)?,
     };
     if !focus.is_empty() || !case_focus.is_empty() {
         let ids = session.ids_per_scene(cfg);
@@ -654,7 +698,7 @@ pub fn prepare(
     if let Some(c) = &crop_cams {
         debug_assert_eq!(c.len(), session.frames.len());
     }
-    Ok(Prepared { session, focus, thresholds, case, fused_focus, cams: crop_cams })
+    Ok(Prepared { session, focus, thresholds, case, case_frames, case_at, fused_focus, cams: crop_cams })
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {

@@ -180,8 +180,8 @@ pub fn input_flags(i: &InputArgs) -> String {
     if let Some(d) = &i.detections {
         let _ = write!(s, " --detections {}", q(d));
     }
-    if i.score_transform != Default::default() {
-        let _ = write!(s, " --score-transform {}", i.score_transform.flag());
+    if let Some(t) = i.score_transform {
+        let _ = write!(s, " --score-transform {}", t.flag());
     }
     if let Some(m) = &i.score_map {
         let _ = write!(s, " --score-map {}", q(m));
@@ -249,7 +249,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         Some(s) => Objective::from_name(s)
             .with_context(|| format!("--objective {s:?}: amota or mota (samota and CLASS are KITTI's)"))?,
     };
-    let (frames, gt) = load_inputs(&a)?;
+    let (frames, gt) = load_inputs(&a, &base)?;
     let eval = EvalConfig { parallel: false, ..a.metric.config() };
     let t_load = t0.elapsed().as_secs_f64();
     let fcfg = a.fusion.config(None)?;
@@ -303,10 +303,14 @@ pub fn run(a: SweepArgs) -> Result<()> {
 }
 
 /// The frames and the ground truth, read once for every point.
-fn load_inputs(a: &SweepArgs) -> Result<(Vec<crate::detections::Frame>, crate::data::nuscenes::GroundTruth)> {
+fn load_inputs(
+    a: &SweepArgs,
+    base: &TrackerConfig,
+) -> Result<(Vec<crate::detections::Frame>, crate::data::nuscenes::GroundTruth)> {
     let Some(root) = a.input.dataroot() else { bail!("sweep needs ground truth: give --dataroot") };
     let (version, split) = a.input.version_split(&root)?;
-    let (input, gt) = rayon::join(|| a.input.load(), || crate::data::nuscenes::load_gt(&root, &version, &split));
+    let (input, gt) =
+        rayon::join(|| a.input.load(Some(base)), || crate::data::nuscenes::load_gt(&root, &version, &split));
     let (input, gt) = (input?, gt?);
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
@@ -393,7 +397,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
     let classes = a.kitti_classes.kitti_classes.clone();
     let objective =
         KittiObjective::parse(a.objective.as_deref().unwrap_or("samota"), &classes).map_err(anyhow::Error::msg)?;
-    let frames = a.input.load()?.frames;
+    let frames = a.input.load(Some(base))?.frames;
     let root = crate::data::kitti::KittiRoot::new(a.input.kitti.clone().expect("KITTI input"), &a.input.kitti_detector);
     let seqs = root.sequences(&a.input.kitti_split)?;
     let study = KittiStudy::new(&frames, &root, &seqs, classes.clone())?;

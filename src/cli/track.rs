@@ -27,7 +27,8 @@ pub struct TrackArgs {
     /// Print the effective tracker configuration as JSON and exit.
     #[arg(long)]
     pub print_config: bool,
-    /// Evaluate right after tracking (needs a dataroot with ground truth), without re-reading the tracks.
+    /// Evaluate right after tracking (needs ground truth: a dataroot with annotations, or --kitti
+    /// labels), without re-reading the tracks.
     #[arg(long)]
     pub eval: bool,
     #[command(flatten)]
@@ -51,7 +52,7 @@ pub fn run(a: TrackArgs) -> Result<()> {
 
 /// `track`, with fusion on by default when `default_rule` is given (`cbmot fuse`).
 pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
-    let cfg = a.tracker.config(Preset::Cbmot)?;
+    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
     let fcfg = a.fusion.config(default_rule)?;
     let run = if a.eval { super::eval::EvalRun::AfterTracking } else { super::eval::EvalRun::None };
     super::eval::refuse_ignored(run, a.input.kitti.is_some(), &a.eval_opts, &a.kitti_eval)?;
@@ -68,7 +69,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     if a.input.kitti.is_some() {
         return kitti(&a, &cfg, fcfg.is_some(), t0);
     }
-    let input = a.input.load()?;
+    let input = a.input.load(Some(&cfg))?;
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
     }
@@ -183,7 +184,7 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         anyhow::bail!("--fusion needs camera tracklets, which the KITTI input does not have");
     }
     let spec = a.input.spec()?;
-    let frames = a.input.load()?.frames;
+    let frames = a.input.load(Some(cfg))?.frames;
     if a.parse_only {
         let n: usize = frames.iter().map(|f| f.detections.len()).sum();
         eprintln!("{} frames, {n} detections: valid, {:.2} s", frames.len(), t0.elapsed().as_secs_f64());

@@ -29,8 +29,11 @@ pub struct Case {
     pub scene: String,
     /// Key frame within the scene (counted from 0) where the case starts.
     pub frame: usize,
-    /// Frames it lasts (runs of misses; 1 otherwise).
+    /// Frames it spans, from `frame` (a run of misses, a false track, a repeated swap).
     pub frames: usize,
+    /// The failure events it holds (one per frame of a miss run or a false track, one per
+    /// switch of a repeated swap).
+    pub events: usize,
     pub class: Class,
     /// The GT object (ID switches, misses).
     pub gt_id: Option<String>,
@@ -44,6 +47,75 @@ pub struct Case {
     pub threshold: f64,
 }
 
+impl Case {
+    /// The case's key, stable across runs that list the same case and different for any other:
+    /// `kind/scene/frame/GT/ids`, e.g. `ids/0013/45/0013:7/T12-T30` (`-` for no GT or no id;
+    /// `prefix` names the ids: `T` tracklets, `F` fused). `--failure KEY` takes it, so a run
+    /// whose flags changed the case is refused instead of cropping another case at the same rank.
+    pub fn key(&self, prefix: &str) -> String {
+        let kind = match self.kind {
+            CaseKind::Ids => "ids",
+            CaseKind::Fp => "fp",
+            CaseKind::Fn => "fn",
+        };
+        let ids: Vec<String> = self.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
+        let ids = if ids.is_empty() { "-".to_string() } else { ids.join("-") };
+        format!("{kind}/{}/{}/{}/{ids}", self.scene, self.frame, self.gt_id.as_deref().unwrap_or("-"))
+    }
+}
+
+/// Which case `--failure` names: its rank in the list, or its key.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CaseRef {
+    Rank(usize),
+    Key(String),
+}
+
+impl std::str::FromStr for CaseRef {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if let Ok(n) = s.parse::<usize>() {
+            return if n == 0 {
+                Err("counts from 1 (the first case of `cbmot failures`)".into())
+            } else {
+                Ok(CaseRef::Rank(n))
+            };
+        }
+        if s.split('/').count() == 5 {
+            return Ok(CaseRef::Key(s.to_string()));
+        }
+        Err(format!("expected a rank (1, 2, …) or a case key like ids/0013/45/0013:7/T12-T30, got {s:?}"))
+    }
+}
+
+impl CaseRef {
+    /// A file-name part for it: the rank, or the key with its separators as `_`.
+    pub fn file_stem(&self) -> String {
+        match self {
+            CaseRef::Rank(n) => n.to_string(),
+            CaseRef::Key(k) => k.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect(),
+        }
+    }
+
+    /// The case it names in `list` (ids written with `prefix`), or why none.
+    pub fn find<'a>(&self, list: &'a [Case], prefix: &str) -> Result<(usize, &'a Case), String> {
+        match self {
+            CaseRef::Rank(n) => list
+                .get(n - 1)
+                .map(|c| (*n, c))
+                .ok_or_else(|| format!("--failure {n}: the list has {} case(s) (see `cbmot failures`)", list.len())),
+            CaseRef::Key(k) => {
+                list.iter().enumerate().find(|(_, c)| &c.key(prefix) == k).map(|(i, c)| (i + 1, c)).ok_or_else(|| {
+                    format!(
+                        "--failure {k}: no such case in this run's list: the input, the tracker flags or --threshold \
+                     differ from those of the list it came from (see `cbmot failures` with the same flags)"
+                    )
+                })
+            }
+        }
+    }
+}
+
 /// Where each evaluation sample is: its scene and its key-frame index within the scene.
 pub struct SamplePlace<'a> {
     pub scene: &'a str,
@@ -54,14 +126,23 @@ fn tracker_id(s: &str) -> Option<u32> {
     s.parse().ok()
 }
 
+/// Switches between the same two ids on one GT object at most this many frames apart are one
+/// case: two tracklets taking turns on an object is one problem, not one row per turn.
+pub const SWAP_GAP: usize = 10;
+
 /// The ranked cases of per-sample failure events (`events[k]`: the events of sample `k`, in
-/// frame order within each scene) at per-class `thresholds`.
+/// frame order within each scene) at per-class `thresholds`. Grouped for a person: a GT
+/// object's consecutive misses are one case, so are a written track's false positives in
+/// consecutive frames, and the switches between the same two ids on one object within
+/// [`SWAP_GAP`] frames of each other.
 pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Class, f64)]) -> Vec<Case> {
     let th = |c: Class| thresholds.iter().find(|x| x.0 == c).map_or(f64::NAN, |x| x.1);
-    let mut ids = Vec::new();
-    let mut fps = Vec::new();
-    // Open runs of misses per (scene, GT object): index into `runs`, and the last frame.
+    let mut ids: Vec<Case> = Vec::new();
+    let mut fps: Vec<Case> = Vec::new();
+    // Open groups: index into their list, and the last frame.
     let mut open: HashMap<(&str, &str), (usize, usize)> = HashMap::new();
+    let mut open_fp: HashMap<(&str, String, Class), (usize, usize)> = HashMap::new();
+    let mut open_ids: HashMap<(&str, String, [u32; 2]), (usize, usize)> = HashMap::new();
     let mut runs: Vec<Case> = Vec::new();
     for (place, evs) in places.iter().zip(events) {
         for e in evs.iter() {
@@ -70,6 +151,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                 scene: place.scene.to_string(),
                 frame: place.frame,
                 frames: 1,
+                events: 1,
                 class: e.class,
                 gt_id: e.gt.as_ref().map(|g| g.0.clone()),
                 tracker_ids: Vec::new(),
@@ -82,13 +164,45 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                     let mut c = base(CaseKind::Ids);
                     c.tracker_ids.extend(e.previous_pred.as_deref().and_then(tracker_id));
                     c.tracker_ids.extend(e.pred.as_ref().and_then(|p| tracker_id(&p.0)));
-                    ids.push(c);
+                    let gt = e.gt.as_ref().map_or(String::new(), |g| g.0.clone());
+                    let mut pair = [
+                        c.tracker_ids.first().copied().unwrap_or(u32::MAX),
+                        c.tracker_ids.last().copied().unwrap_or(u32::MAX),
+                    ];
+                    pair.sort_unstable();
+                    match open_ids.get_mut(&(place.scene, gt.clone(), pair)) {
+                        Some((k, last)) if place.frame - *last <= SWAP_GAP => {
+                            ids[*k].events += 1;
+                            ids[*k].frames = place.frame - ids[*k].frame + 1;
+                            *last = place.frame;
+                        }
+                        _ => {
+                            open_ids.insert((place.scene, gt, pair), (ids.len(), place.frame));
+                            ids.push(c);
+                        }
+                    }
                 }
                 FailureKind::Fp => {
                     let mut c = base(CaseKind::Fp);
                     c.tracker_ids.extend(e.pred.as_ref().and_then(|p| tracker_id(&p.0)));
                     c.distance = None;
-                    fps.push(c);
+                    let id = e.pred.as_ref().map_or(String::new(), |p| p.0.clone());
+                    match open_fp.get_mut(&(place.scene, id.clone(), e.class)) {
+                        Some((k, last)) if *last + 1 == place.frame => {
+                            fps[*k].events += 1;
+                            fps[*k].frames += 1;
+                            // The track's most confident box ranks it.
+                            fps[*k].score = match (fps[*k].score, c.score) {
+                                (Some(a), Some(b)) => Some(a.max(b)),
+                                (a, b) => a.or(b),
+                            };
+                            *last = place.frame;
+                        }
+                        _ => {
+                            open_fp.insert((place.scene, id, e.class), (fps.len(), place.frame));
+                            fps.push(c);
+                        }
+                    }
                 }
                 FailureKind::Fn => {
                     let Some((gid, _)) = &e.gt else { continue };
@@ -96,6 +210,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                     match open.get_mut(&key) {
                         Some((k, last)) if *last + 1 == place.frame && runs[*k].class == e.class => {
                             runs[*k].frames += 1;
+                            runs[*k].events += 1;
                             *last = place.frame;
                         }
                         _ => {
@@ -119,7 +234,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
 
 /// Failure events of each kind the cases hold: ID switches, false positives, misses.
 pub fn event_counts(cases: &[Case]) -> (usize, usize, usize) {
-    let n = |k: CaseKind| cases.iter().filter(|c| c.kind == k).map(|c| c.frames).sum::<usize>();
+    let n = |k: CaseKind| cases.iter().filter(|c| c.kind == k).map(|c| c.events).sum::<usize>();
     (n(CaseKind::Ids), n(CaseKind::Fp), n(CaseKind::Fn))
 }
 
@@ -167,6 +282,33 @@ mod tests {
     }
 
     #[test]
+    fn one_problem_is_one_case() {
+        use FailureKind::*;
+        let places: Vec<SamplePlace> = (0..30).map(|f| SamplePlace { scene: "s", frame: f }).collect();
+        let mut e: Vec<Vec<FrameEvent>> = vec![Vec::new(); 30];
+        // T1 and T2 take turns on GT a at frames 3, 5, 8 and 20 (12 frames after 8: a new episode).
+        for (f, (prev, now)) in [(3, ("1", "2")), (5, ("2", "1")), (8, ("1", "2")), (20, ("2", "1"))] {
+            e[f].push(ev(IdSwitch, Some("a"), Some(now), Some(prev), Some(0.7)));
+        }
+        // T9 is a false track in frames 0..4, then again at 6.
+        for f in [0, 1, 2, 3, 6] {
+            e[f].push(ev(Fp, None, Some("9"), None, Some(0.3 + f as f64 / 100.0)));
+        }
+        let refs: Vec<&[FrameEvent]> = e.iter().map(|v| v.as_slice()).collect();
+        let c = cases(&places, &refs, &[(Class::Car, 0.25)]);
+        let summary: Vec<(CaseKind, usize, usize, usize)> =
+            c.iter().map(|c| (c.kind, c.frame, c.frames, c.events)).collect();
+        assert_eq!(
+            summary,
+            // The lone false positive at frame 6 is the more confident one (0.36 against 0.33).
+            [(CaseKind::Ids, 3, 6, 3), (CaseKind::Ids, 20, 1, 1), (CaseKind::Fp, 6, 1, 1), (CaseKind::Fp, 0, 4, 4)]
+        );
+        assert_eq!(c[0].tracker_ids, vec![1, 2]);
+        assert_eq!(c[3].score, Some(0.3 + 3.0 / 100.0));
+        assert_eq!(event_counts(&c), (4, 5, 0));
+    }
+
+    #[test]
     fn ranked_switches_then_confident_false_positives_then_long_miss_runs() {
         use FailureKind::*;
         let places: Vec<SamplePlace> = (0..5).map(|f| SamplePlace { scene: "s", frame: f }).collect();
@@ -190,5 +332,19 @@ mod tests {
         // Every event is counted once.
         assert_eq!(event_counts(&c), (1, 2, 5));
         assert_eq!(window(&c[3], 5, 5), (0, 8));
+        // Keys name each case and find it again; a rank finds the same one.
+        let keys: Vec<String> = c.iter().map(|c| c.key("T")).collect();
+        assert_eq!(keys[0], "ids/s/3/b/T1-T2");
+        assert_eq!(keys[3], "fn/s/0/a/-");
+        assert_eq!(keys.iter().collect::<std::collections::HashSet<_>>().len(), keys.len());
+        for (i, k) in keys.iter().enumerate() {
+            let r: CaseRef = k.parse().unwrap();
+            assert_eq!(r.find(&c, "T").unwrap().0, i + 1);
+            assert_eq!(CaseRef::Rank(i + 1).find(&c, "T").unwrap().1, &c[i]);
+        }
+        let gone: CaseRef = "ids/s/3/b/T1-T9".parse().unwrap();
+        assert!(gone.find(&c, "T").unwrap_err().contains("no such case"));
+        assert!("0".parse::<CaseRef>().is_err() && "x".parse::<CaseRef>().is_err());
+        assert!(CaseRef::Rank(7).find(&c, "T").unwrap_err().contains("has 6 case(s)"));
     }
 }

@@ -38,6 +38,15 @@ impl Eye {
     /// sensor, looking along the camera's field of view.
     pub const KITTI_CAMERA: Eye = Eye { position: [-18.0, 0.0, 26.0], look_target: [22.0, 0.0, 0.0] };
 
+    /// A failure crop: close to the case's box at `target` (the recording's frame at the
+    /// case's frame), from behind along x on KITTI (the sensor looks along x), from the south
+    /// on nuScenes, and from above, so that the neighbours within ~15 m are in the picture.
+    pub fn near(target: [f64; 2], kitti: bool) -> Eye {
+        let t = [target[0] as f32, target[1] as f32, 0.0];
+        let position = if kitti { [t[0] - 14.0, t[1], 16.0] } else { [t[0], t[1] - 16.0, 20.0] };
+        Eye { position, look_target: t }
+    }
+
     fn archetype(&self) -> bp::EyeControls3D {
         bp::EyeControls3D::new()
             .with_kind(bpc::Eye3DKind::Orbital)
@@ -164,6 +173,9 @@ pub struct Blueprint {
     pub root: Node,
     /// Open the selection panel (the focus blueprint shows the state of what is clicked).
     pub selection_panel: bool,
+    /// A failure crop: open paused, with the time selection on the case's frames (first, last
+    /// on the `frame` timeline), instead of playing through the crop.
+    pub paused_on: Option<(i64, i64)>,
 }
 
 /// A node's id: its kind (a view's class) and its position in the tree, as a UUID. The viewer
@@ -190,7 +202,7 @@ fn uuid_text(b: &[u8; 16]) -> String {
 
 impl Blueprint {
     pub fn new(root: Node) -> Self {
-        Blueprint { root, selection_panel: false }
+        Blueprint { root, selection_panel: false, paused_on: None }
     }
 
     /// Every view with its blueprint path (`view/<id>`), in tree order.
@@ -282,7 +294,13 @@ impl Blueprint {
         rec.log("blueprint_panel", &collapsed)?;
         let sel = if self.selection_panel { bpc::PanelState::Expanded } else { bpc::PanelState::Collapsed };
         rec.log("selection_panel", &bp::PanelBlueprint::new().with_state(sel))?;
-        rec.log("time_panel", &bp::TimePanelBlueprint::new().with_timeline(TIMELINE))?;
+        let mut time = bp::TimePanelBlueprint::new().with_timeline(TIMELINE);
+        if let Some((a, b)) = self.paused_on {
+            let range =
+                rerun::external::re_sdk_types::datatypes::AbsoluteTimeRange { min: TimeInt(a), max: TimeInt(b) };
+            time = time.with_play_state(bpc::PlayState::Paused).with_time_selection(range);
+        }
+        rec.log("time_panel", &time)?;
         rec.flush_blocking().ok();
         Ok(storage.take())
     }

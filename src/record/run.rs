@@ -179,6 +179,10 @@ pub struct RunRecorder {
     pub max_series: usize,
     /// Scene origins (subtracted from global coordinates, which f32 resolves only to ~1e-4 m).
     pub origins: Vec<(String, [f64; 3])>,
+    /// The height of the top of each written ID's last box in the scene: the marker height of
+    /// a false positive on a box the evaluation interpolated (nuScenes fills a track's gaps),
+    /// which the tracker did not write in that frame.
+    last_top: HashMap<u32, f64>,
 }
 
 fn rel(p: [f64; 3], o: [f64; 3]) -> [f32; 3] {
@@ -303,6 +307,34 @@ fn log_with(rec: &RecordingStream, path: String, geometry: &dyn AsComponents, fi
     rec.log(path, &[geometry, fields])
 }
 
+/// How far above the top of its box a failure marker floats: close enough to be read as that
+/// box's, far enough not to hide inside it.
+pub const MARKER_ABOVE_BOX: f64 = 0.2;
+
+/// Where a failure event's marker goes, in the frame's (global or sensor) coordinates: above the
+/// box it is about, looked up in the frame by its ID — the GT object of a miss or a switch, the
+/// written box of a false positive (of a switch too when the GT box is not in the frame). `None`
+/// when the frame has neither box.
+fn marker_anchor(v: &FrameView, e: &FrameEvent) -> Option<[f64; 3]> {
+    let top = |t: [f64; 3], s: [f64; 3]| [t[0], t[1], t[2] + s[2] / 2.0 + MARKER_ABOVE_BOX];
+    let gt_box = || {
+        let (id, _) = e.gt.as_ref()?;
+        let b = v.gt?.boxes.iter().find(|b| &b.instance == id)?;
+        Some(top(b.translation, b.size))
+    };
+    let pred_box = || {
+        let id: u32 = e.pred.as_ref()?.0.parse().ok()?;
+        match &v.fusion {
+            Some(fv) => fv.fused.iter().find(|b| b.id == id).map(|b| top(b.geom.translation, b.geom.size)),
+            None => v.out.iter().find(|b| b.id == id).map(|b| top(b.geom.translation, b.geom.size)),
+        }
+    };
+    match e.kind {
+        FailureKind::Fp => pred_box(),
+        _ => gt_box().or_else(pred_box),
+    }
+}
+
 impl RunRecorder {
     pub fn new(run: &str, max_series: usize) -> Self {
         RunRecorder {
@@ -330,6 +362,7 @@ impl RunRecorder {
             series_skipped: 0,
             max_series,
             origins: Vec::new(),
+            last_top: HashMap::new(),
         }
     }
 
@@ -385,6 +418,7 @@ impl RunRecorder {
 
     fn start_scene(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         self.finish_scene(rec)?;
+        self.last_top.clear();
         self.scene_index = Some(v.scene_index);
         self.scene = v.scene.to_string();
         self.origin = v.ego.or_else(|| v.frame.detections.first().map(|d| d.geom.translation)).unwrap_or([0.0; 3]);
@@ -424,6 +458,7 @@ impl RunRecorder {
         self.log_gt(rec, v)?;
         self.log_trails(rec, v)?;
         let failures = self.log_failures(rec, v)?;
+        self.remember_tops(v);
         self.step_events(v);
         self.buffer_series(v);
         for id in v.trace.deaths().map(|s| s.id).collect::<Vec<_>>() {
@@ -528,7 +563,13 @@ impl RunRecorder {
             out.iter().map(|b| quat(b.geom.rotation)),
         )
         .colored(out.iter().map(|b| color(b)))
-        .labelled(texts!(&out, |b| "T{} c={:.2}", b.id, b.score))
+        // With a focus only the focused boxes are labelled (a crowd of labels hides them); the
+        // others keep their id in the selection panel.
+        .labelled(TextColumn::of(&out, |t, b| {
+            if !focused || self.tracklet_in_focus(b.id) {
+                put(t, format_args!("T{} c={:.2}", b.id, b.score));
+            }
+        }))
         // With fusion the written box is the fused one, labelled on top of this one.
         .with_show_labels(v.fusion.is_none())
         .classed(out.iter().map(|b| class_id(b.class)))
@@ -702,11 +743,13 @@ impl RunRecorder {
             (FailureKind::Fn, "fn", palette::FN),
             (FailureKind::IdSwitch, "ids", palette::IDS),
         ] {
-            let sel: Vec<&FrameEvent> = fev.iter().filter(|e| e.kind == kind).collect();
-            let pos = |e: &FrameEvent| {
-                let p = if kind == FailureKind::Fp { e.pred.as_ref() } else { e.gt.as_ref().or(e.pred.as_ref()) };
-                p.map_or([0.0, 0.0], |x| x.1)
-            };
+            // Only events whose box is in the frame get a marker (the failure log lists them all).
+            let placed: Vec<(&FrameEvent, [f32; 3])> = fev
+                .iter()
+                .filter(|e| e.kind == kind)
+                .filter_map(|e| marker_anchor(v, e).or_else(|| self.interpolated_anchor(e)).map(|p| (e, rel(p, o))))
+                .collect();
+            let sel: Vec<&FrameEvent> = placed.iter().map(|x| x.0).collect();
             fn pred(e: &FrameEvent) -> &str {
                 e.pred.as_ref().map_or("?", |x| x.0.as_str())
             }
@@ -715,7 +758,7 @@ impl RunRecorder {
                 FailureKind::Fn => put(t, format_args!("FN {} {}", e.class, e.gt.as_ref().map_or("", |x| short(&x.0)))),
                 _ => put(t, format_args!("IDS {pfx}{} → {pfx}{}", e.previous_pred.as_deref().unwrap_or("?"), pred(e))),
             });
-            let geometry = points(sel.iter().map(|e| rel([pos(e)[0], pos(e)[1], 2.0], o)))
+            let geometry = points(placed.iter().map(|x| x.1))
                 .labelled(label)
                 .with_show_labels(kind == FailureKind::IdSwitch)
                 .with_colors([Color::from(color)])
@@ -752,6 +795,22 @@ impl RunRecorder {
             self.failures.push(v.frame_index, v.timestamp, &text, level);
         }
         Ok(counts)
+    }
+
+    /// A false positive on a box the evaluation interpolated: at the event's position, at the
+    /// height of the ID's last written box.
+    fn interpolated_anchor(&self, e: &FrameEvent) -> Option<[f64; 3]> {
+        let (id, xy) = e.pred.as_ref()?;
+        let top = self.last_top.get(&id.parse().ok()?)?;
+        Some([xy[0], xy[1], top + MARKER_ABOVE_BOX])
+    }
+
+    fn remember_tops(&mut self, v: &FrameView) {
+        let top = |g: &crate::detections::BoxGeom| g.translation[2] + g.size[2] / 2.0;
+        match &v.fusion {
+            Some(fv) => self.last_top.extend(fv.fused.iter().map(|b| (b.id, top(&b.geom)))),
+            None => self.last_top.extend(v.out.iter().map(|b| (b.id, top(&b.geom)))),
+        }
     }
 
     fn threshold(&self, class: Class) -> Option<f64> {
