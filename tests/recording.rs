@@ -1008,33 +1008,3 @@ fn a_failure_key_names_its_case_and_a_changed_flag_is_an_error() {
     let err = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).err().unwrap().to_string();
     assert!(err.contains("no such case in this run's list"), "{err}");
 }
-
-/// A failure crop opens paused with the time selection on the case's frames, and its 3D view
-/// looks at the case's box.
-#[test]
-fn a_failure_crop_opens_paused_on_its_case() {
-    let (case, frame) = failure_case(&["--failure", "1"]);
-    let (_, bp) = record_cli(&["replay", "--failure", "1"]);
-    use rerun::external::re_sdk_types::blueprint::{archetypes as bpa, components as bpc};
-    let play: Vec<bpc::PlayState> = bp
-        .iter()
-        .flat_map(|c| c.iter_component::<bpc::PlayState>(bpa::TimePanelBlueprint::descriptor_play_state().component))
-        .flat_map(|v| v.to_vec())
-        .collect();
-    assert_eq!(play, vec![bpc::PlayState::Paused], "{case}");
-    let sel: Vec<bpc::AbsoluteTimeRange> = bp
-        .iter()
-        .flat_map(|c| {
-            c.iter_component::<bpc::AbsoluteTimeRange>(bpa::TimePanelBlueprint::descriptor_time_selection().component)
-        })
-        .flat_map(|v| v.to_vec())
-        .collect();
-    assert_eq!(sel.len(), 1);
-    assert_eq!(sel[0].0.min.0, frame, "{case}");
-    // A replay without --failure plays as before.
-    let (_, bp) = record_cli(&["replay", "--scene", "synth-0000"]);
-    assert!(bp.iter().all(|c| c
-        .iter_component::<bpc::PlayState>(bpa::TimePanelBlueprint::descriptor_play_state().component)
-        .count()
-        == 0));
-}

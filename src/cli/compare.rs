@@ -143,8 +143,7 @@ pub fn record(
     let views = |r: &RunRecorder| focus_views(r, session, &prep.focus, &prep.fused_focus);
     let (foc_a, foc_b) = (views(&ra), views(&rb));
     let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
-    let mut bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
-    bp.paused_on = prep.case_frames;
+    let bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);
     diff.begin(recording.stream())?;

@@ -82,8 +82,7 @@ pub fn record(
     let focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
-    let mut bp = blueprint::replay(&recorder.paths, eye, &focus);
-    bp.paused_on = prep.case_frames;
+    let bp = blueprint::replay(&recorder.paths, eye, &focus);
     let recording = open(&name, &bp)?;
     let mut runs =
         [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];

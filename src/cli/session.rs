@@ -564,8 +564,6 @@ pub struct Prepared {
     pub thresholds: Option<Vec<(crate::detections::Class, f64)>>,
     /// The case `--failure` crops, as a line.
     pub case: Option<String>,
-    /// Its first and last frame on the `frame` timeline (the scene's frame numbers).
-    pub case_frames: Option<(i64, i64)>,
     /// Where its box is at its first frame, in the recording's frame (ego-centred on
     /// nuScenes, the sensor's on KITTI): the 3D view opens there.
     pub case_at: Option<[f64; 2]>,
@@ -595,7 +593,6 @@ pub fn prepare(
     let mut crop = crop.clone();
     let mut thresholds = None;
     let mut case = None;
-    let mut case_frames = None;
     let mut case_at = None;
     let mut read_once = None;
     let mut case_focus = Vec::new();
@@ -615,7 +612,6 @@ pub fn prepare(
         let prefix = crate::record::run::id_prefix(ev.sources.is_some());
         let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;
         let key = c.key(prefix);
-        case_frames = Some((c.frame as i64, (c.frame + c.frames.max(1) - 1) as i64));
         case_at = full.case_position(&ev, c);
         crop.scenes = vec![c.scene.clone()];
         if crop.range.is_none() {
@@ -698,7 +694,7 @@ pub fn prepare(
     if let Some(c) = &crop_cams {
         debug_assert_eq!(c.len(), session.frames.len());
     }
-    Ok(Prepared { session, focus, thresholds, case, case_frames, case_at, fused_focus, cams: crop_cams })
+    Ok(Prepared { session, focus, thresholds, case, case_at, fused_focus, cams: crop_cams })
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {

@@ -173,9 +173,6 @@ pub struct Blueprint {
     pub root: Node,
     /// Open the selection panel (the focus blueprint shows the state of what is clicked).
     pub selection_panel: bool,
-    /// A failure crop: open paused, with the time selection on the case's frames (first, last
-    /// on the `frame` timeline), instead of playing through the crop.
-    pub paused_on: Option<(i64, i64)>,
 }
 
 /// A node's id: its kind (a view's class) and its position in the tree, as a UUID. The viewer
@@ -202,7 +199,7 @@ fn uuid_text(b: &[u8; 16]) -> String {
 
 impl Blueprint {
     pub fn new(root: Node) -> Self {
-        Blueprint { root, selection_panel: false, paused_on: None }
+        Blueprint { root, selection_panel: false }
     }
 
     /// Every view with its blueprint path (`view/<id>`), in tree order.
@@ -294,13 +291,7 @@ impl Blueprint {
         rec.log("blueprint_panel", &collapsed)?;
         let sel = if self.selection_panel { bpc::PanelState::Expanded } else { bpc::PanelState::Collapsed };
         rec.log("selection_panel", &bp::PanelBlueprint::new().with_state(sel))?;
-        let mut time = bp::TimePanelBlueprint::new().with_timeline(TIMELINE);
-        if let Some((a, b)) = self.paused_on {
-            let range =
-                rerun::external::re_sdk_types::datatypes::AbsoluteTimeRange { min: TimeInt(a), max: TimeInt(b) };
-            time = time.with_play_state(bpc::PlayState::Paused).with_time_selection(range);
-        }
-        rec.log("time_panel", &time)?;
+        rec.log("time_panel", &bp::TimePanelBlueprint::new().with_timeline(TIMELINE))?;
         rec.flush_blocking().ok();
         Ok(storage.take())
     }
