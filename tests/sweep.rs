@@ -113,3 +113,33 @@ fn a_reused_evaluation_is_that_of_the_identical_output() {
         assert_eq!(p[0]["metrics"][m].as_f64(), e["overall"][m].as_f64(), "{m}");
     }
 }
+
+/// `sweep --kitti` prints the best point's `cbmot track` command, and that command, run as
+/// printed, gives the point's objective: the defaults the input decides (kf-3d for detections
+/// without velocities, logits read through a sigmoid) are the sweep's too, or named in it.
+#[test]
+fn a_kitti_sweeps_printed_command_reproduces_its_best_point() {
+    let Some(data) = common::shared_data() else { return };
+    let kitti = data.join("kitti");
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(cbmot()
+        .args(["sweep", "-q", "--kitti"])
+        .arg(&kitti)
+        .args(["--kitti-split", "0001", "--update", "multiplication,max", "--max-age", "40", "--score-decay", "0.2"])
+        .arg("--out")
+        .arg(dir.path().join("sweep")));
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let mut lines = out.lines();
+    let best: f64 = lines.next().unwrap().split("samota ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let command = lines.next().unwrap();
+    assert!(command.starts_with("cbmot track ") && command.contains("--score-transform sigmoid"), "{out}");
+    let mut track = cbmot();
+    track.args(command.split(' ').skip(1)).args(["-q", "--json", "--kitti-out"]).arg(dir.path().join("res"));
+    let v: serde_json::Value = serde_json::from_slice(&run(&mut track).stdout).unwrap();
+    let at = |r: &&serde_json::Value| r["iou_threshold"].as_f64() == Some(0.25);
+    let s: Vec<f64> =
+        v["results"].as_array().unwrap().iter().filter(at).map(|r| r["samota"].as_f64().unwrap()).collect();
+    assert_eq!(s.len(), 3, "{v}");
+    let mean = s.iter().sum::<f64>() / 3.0;
+    assert!((mean - best).abs() < 5e-5, "printed best {best}, its command gives {mean} ({command})");
+}

@@ -140,6 +140,7 @@ impl InputArgs {
         for n in &found.notes {
             super::say_once(n);
         }
+        input.scores_read_as = found.applied;
         if let Some(w) = cfg.and_then(|c| check_velocities(&input.frames, c)) {
             // KITTI's default is kf-3d: a point tracker there was asked for.
             super::say_once(&w);
@@ -254,13 +255,9 @@ impl TrackerArgs {
     pub fn config_for(&self, default_preset: Preset, input: &InputArgs) -> Result<TrackerConfig> {
         let mut c = self.config(default_preset)?;
         let motion_given = self.overrides.iter().any(|(p, _)| p.name == "motion");
-        if input.kitti.is_some() && !motion_given && c.motion == crate::tracker::config::Motion::Point {
-            c.motion = crate::tracker::config::Motion::Kf3d;
+        if input.kitti.is_some() && !motion_given && crate::data::defaults::kitti_motion(&mut c) {
             c.validate().map_err(anyhow::Error::msg)?;
-            super::say_once(
-                "note: KITTI detections carry no velocities, so the point tracker would predict no motion: \
-                 --motion kf-3d (a Kalman filter on the positions; --motion point keeps the point tracker)",
-            );
+            super::say_once(crate::data::defaults::KITTI_MOTION_NOTE);
         }
         Ok(c)
     }

@@ -162,8 +162,9 @@ fn q(p: &Path) -> String {
     }
 }
 
-/// The input flags as given, for a reproducing command.
-pub fn input_flags(i: &InputArgs) -> String {
+/// The input flags as given, for a reproducing command, and the score transform chosen for
+/// the input when none was given (`read_as`): the best point's command may not choose the same.
+pub fn input_flags(i: &InputArgs, read_as: Option<crate::data::results::ScoreTransform>) -> String {
     let mut s = String::new();
     if let Some(d) = &i.dataroot {
         let _ = write!(s, " --dataroot {}", q(d));
@@ -180,7 +181,7 @@ pub fn input_flags(i: &InputArgs) -> String {
     if let Some(d) = &i.detections {
         let _ = write!(s, " --detections {}", q(d));
     }
-    if let Some(t) = i.score_transform {
+    if let Some(t) = i.score_transform.or(read_as) {
         let _ = write!(s, " --score-transform {}", t.flag());
     }
     if let Some(m) = &i.score_map {
@@ -231,7 +232,13 @@ pub fn run(a: SweepArgs) -> Result<()> {
     if let Some(j) = a.jobs {
         rayon::ThreadPoolBuilder::new().num_threads(j as usize).build_global().context("--jobs")?;
     }
-    let base = TrackerConfig::preset(a.preset);
+    let mut base = TrackerConfig::preset(a.preset);
+    // The default `track` gives this input (KITTI: kf-3d), so that the best point's printed
+    // command, which names only the values the point changes, reproduces it.
+    let motion_axis = a.axes.lists.iter().any(|(p, _)| p.name == "motion");
+    if a.input.kitti.is_some() && !motion_axis && crate::data::defaults::kitti_motion(&mut base) {
+        super::say_once(crate::data::defaults::KITTI_MOTION_NOTE);
+    }
     let grid = a.grid(&base);
     let configs = grid.configs(&base).map_err(anyhow::Error::msg)?;
     if configs.is_empty() {
@@ -249,7 +256,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         Some(s) => Objective::from_name(s)
             .with_context(|| format!("--objective {s:?}: amota or mota (samota and CLASS are KITTI's)"))?,
     };
-    let (frames, gt) = load_inputs(&a, &base)?;
+    let (frames, gt, read_as) = load_inputs(&a, scores_for(&base, &configs))?;
     let eval = EvalConfig { parallel: false, ..a.metric.config() };
     let t_load = t0.elapsed().as_secs_f64();
     let fcfg = a.fusion.config(None)?;
@@ -268,7 +275,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let best_i = best(&points, objective).expect("non-empty");
     let command = format!(
         "cbmot track{} {}{}{} --eval{}",
-        input_flags(&a.input),
+        input_flags(&a.input, read_as),
         params::flags(&points[best_i].config),
         fcfg.as_ref().map(fusion_flags).unwrap_or_default(),
         a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default(),
@@ -302,20 +309,31 @@ pub fn run(a: SweepArgs) -> Result<()> {
     Ok(())
 }
 
-/// The frames and the ground truth, read once for every point.
+/// The configuration the input's scores are checked for: one input serves every point, read as
+/// probabilities if any point needs them.
+fn scores_for<'c>(base: &'c TrackerConfig, configs: &'c [TrackerConfig]) -> &'c TrackerConfig {
+    configs.iter().find(|c| crate::data::defaults::needs_probabilities(c)).unwrap_or(base)
+}
+
+/// The frames, the ground truth and the score transform chosen for them, read once for every point.
+#[allow(clippy::type_complexity)]
 fn load_inputs(
     a: &SweepArgs,
-    base: &TrackerConfig,
-) -> Result<(Vec<crate::detections::Frame>, crate::data::nuscenes::GroundTruth)> {
+    cfg: &TrackerConfig,
+) -> Result<(
+    Vec<crate::detections::Frame>,
+    crate::data::nuscenes::GroundTruth,
+    Option<crate::data::results::ScoreTransform>,
+)> {
     let Some(root) = a.input.dataroot() else { bail!("sweep needs ground truth: give --dataroot") };
     let (version, split) = a.input.version_split(&root)?;
     let (input, gt) =
-        rayon::join(|| a.input.load(Some(base)), || crate::data::nuscenes::load_gt(&root, &version, &split));
+        rayon::join(|| a.input.load(Some(cfg)), || crate::data::nuscenes::load_gt(&root, &version, &split));
     let (input, gt) = (input?, gt?);
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
     }
-    Ok((input.frames, gt))
+    Ok((input.frames, gt, input.scores_read_as))
 }
 
 /// The grid's points, then the line search's; returns them with the grid's best point and
@@ -397,7 +415,8 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
     let classes = a.kitti_classes.kitti_classes.clone();
     let objective =
         KittiObjective::parse(a.objective.as_deref().unwrap_or("samota"), &classes).map_err(anyhow::Error::msg)?;
-    let frames = a.input.load(Some(base))?.frames;
+    let input = a.input.load(Some(scores_for(base, configs)))?;
+    let (frames, read_as) = (input.frames, input.scores_read_as);
     let root = crate::data::kitti::KittiRoot::new(a.input.kitti.clone().expect("KITTI input"), &a.input.kitti_detector);
     let seqs = root.sequences(&a.input.kitti_split)?;
     let study = KittiStudy::new(&frames, &root, &seqs, classes.clone())?;
@@ -418,7 +437,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
     let command = format!(
         "cbmot track --kitti {}{} --kitti-split {} --preset {}{} --eval{}",
         q(root.path()),
-        input_flags(&a.input),
+        input_flags(&a.input, read_as),
         a.input.kitti_split,
         a.preset.name(),
         changed.concat(),

@@ -93,6 +93,22 @@ pub fn check_scores(frames: &mut [Frame], reading: ScoreReading, cfg: Option<&Tr
     out
 }
 
+/// What [`kitti_motion`] says when it chooses the motion model.
+pub const KITTI_MOTION_NOTE: &str =
+    "note: KITTI detections carry no velocities, so the point tracker would predict no \
+     motion: --motion kf-3d (a Kalman filter on the positions; --motion point keeps the point tracker)";
+
+/// The motion model on KITTI input when the user gave none: KITTI detections have no
+/// velocities, so the point tracker (which moves a tracklet by the detector's velocity) is
+/// replaced by AB3DMOT's box Kalman filter. Returns whether it changed `cfg`.
+pub fn kitti_motion(cfg: &mut TrackerConfig) -> bool {
+    let point = cfg.motion == Motion::Point;
+    if point {
+        cfg.motion = Motion::Kf3d;
+    }
+    point
+}
+
 /// Detections with a non-zero velocity, and all detections.
 pub fn velocity_counts(frames: &[Frame]) -> (usize, usize) {
     let all = frames.iter().map(|f| f.detections.len()).sum();

@@ -60,18 +60,21 @@ pub struct InputSpec {
 pub struct Input {
     pub frames: Vec<Frame>,
     pub skipped_classes: Vec<(String, usize)>,
+    /// The score transform chosen for the input after reading it, when none was given
+    /// ([`super::defaults::check_scores`]): a command that reproduces the run must name it.
+    pub scores_read_as: Option<ScoreTransform>,
 }
 
 impl InputSpec {
     pub fn load(&self) -> Result<Input> {
         if let FrameSource::Kitti { root, split } = &self.frames {
             let frames = root.frames(&root.sequences(split)?, self.options.score_transform)?;
-            return Ok(Input { frames, skipped_classes: Vec::new() });
+            return Ok(Input { frames, skipped_classes: Vec::new(), scores_read_as: None });
         }
         let order = self.frames.load()?;
         let set = read_detections(&self.detections, self.options)?;
         let skipped_classes = set.skipped_classes.clone();
         let frames = assemble(&self.detections, order, set, self.missing)?;
-        Ok(Input { frames, skipped_classes })
+        Ok(Input { frames, skipped_classes, scores_read_as: None })
     }
 }
