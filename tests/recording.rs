@@ -989,7 +989,8 @@ fn failure_markers_lie_on_their_boxes_on_the_demo() {
 #[test]
 fn failure_markers_lie_on_their_boxes_on_kitti() {
     let Some(kitti) = shared_kitti() else { return };
-    markers_lie_on_their_boxes(&["--kitti", &kitti, "--score-transform", "sigmoid"]);
+    // The defaults a new user gets (kf-3d, logits read through a sigmoid).
+    markers_lie_on_their_boxes(&["--kitti", &kitti]);
 }
 
 /// `--failure KEY` crops the case the list printed with that key, and the same key under a

@@ -97,20 +97,12 @@ fn replay_command(key: &str) -> String {
     out.join(" ")
 }
 
-fn kind_name(k: CaseKind) -> &'static str {
-    match k {
-        CaseKind::Ids => "ids",
-        CaseKind::Fp => "fp",
-        CaseKind::Fn => "fn",
-    }
-}
-
 fn case_json(rank: usize, c: &Case, key: &str, command: &str) -> serde_json::Value {
     let (a, b) = window(c, 10, 10);
     serde_json::json!({
         "rank": rank,
         "key": key,
-        "kind": kind_name(c.kind),
+        "kind": c.kind.name(),
         "scene": c.scene,
         "frame": c.frame,
         "frames": c.frames,

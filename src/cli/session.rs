@@ -73,11 +73,9 @@ impl CropArgs {
         let live = self.spawn || self.connect.is_some();
         let given = out.is_some();
         let out = out.map(Path::to_owned).or_else(|| (!live).then(|| PathBuf::from(default_out)));
-        if let Some(p) = out.as_ref().filter(|p| p.is_file()) {
-            // Not a surprise for a file the user named; a default one may hold an earlier run.
-            if !given {
-                eprintln!("note: {} exists and will be replaced (--out FILE writes elsewhere)", p.display());
-            }
+        // Not a surprise for a file the user named; a default one may hold an earlier run.
+        if let Some(p) = out.as_ref().filter(|p| !given && p.is_file()) {
+            eprintln!("note: {} exists and will be replaced (--out FILE writes elsewhere)", p.display());
         }
         let sinks = crate::record::Sinks { out, spawn: self.spawn, connect: self.connect.clone() };
         sinks.check()?;
@@ -230,16 +228,15 @@ impl Session {
             FrameSource::Kitti { root: k, .. } => {
                 // The files read, each with its hash: per recorded sequence its detections of
                 // the three classes, labels (GT boxes and the failure events) and calibration.
+                // (The reader reads the labels too, for the sequence's length.)
                 inputs.clear();
                 for s in &scene_names {
                     inputs.extend(["Car", "Pedestrian", "Cyclist"].map(|c| k.detection_file(c, s)));
                     inputs.extend([k.label_file(s), k.calib_file(s)].into_iter().filter(|p| p.is_file()));
-                }
-                kitti = Some(k.clone());
-                for s in &scene_names {
                     let p = k.calib_file(s);
                     calib.push(if p.is_file() { Some(crate::data::kitti::read_calib(&p)?) } else { None });
                 }
+                kitti = Some(k.clone());
                 if !crop.no_gt {
                     let g = crate::data::kitti::ground_truth(k, &frames)?;
                     gt_of = (0..frames.len()).map(Some).collect();
@@ -432,14 +429,16 @@ impl Session {
         None
     }
 
+    /// The session frame a listed case starts at.
+    fn frame_of_case(&self, c: &crate::eval::failures::Case) -> Option<usize> {
+        (0..self.frames.len())
+            .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)
+    }
+
     /// The IDs a listed case involves (the switch's previous and new one, the false positive's),
     /// each with the tracker tracklet behind it (the LIDAR tracklet when fusing).
     pub fn case_tracklets(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Vec<(u32, Option<u32>)> {
-        let Some(i) = (0..self.frames.len())
-            .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)
-        else {
-            return Vec::new();
-        };
+        let Some(i) = self.frame_of_case(c) else { return Vec::new() };
         // A switch lists its previous ID, then its new one (the previous one only when it was a number).
         let switch = c.kind == crate::eval::failures::CaseKind::Ids && c.tracker_ids.len() == 2;
         let earlier = [switch, false];
@@ -450,8 +449,7 @@ impl Session {
     /// box, else the written box of its event (a false positive), relative to the ego on
     /// nuScenes (the recording centres every frame on it).
     pub fn case_position(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<[f64; 2]> {
-        let i = (0..self.frames.len())
-            .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)?;
+        let i = self.frame_of_case(c)?;
         let sample = self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]));
         let origin =
             if self.kitti.is_some() { [0.0, 0.0] } else { sample.map_or([0.0, 0.0], |s| [s.ego[0], s.ego[1]]) };

@@ -22,6 +22,17 @@ pub enum CaseKind {
     Fn,
 }
 
+impl CaseKind {
+    /// Its name in keys, JSON and `--kind`: ids, fp, fn.
+    pub fn name(self) -> &'static str {
+        match self {
+            CaseKind::Ids => "ids",
+            CaseKind::Fp => "fp",
+            CaseKind::Fn => "fn",
+        }
+    }
+}
+
 /// One failure case.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Case {
@@ -53,11 +64,7 @@ impl Case {
     /// `prefix` names the ids: `T` tracklets, `F` fused). `--failure KEY` takes it, so a run
     /// whose flags changed the case is refused instead of cropping another case at the same rank.
     pub fn key(&self, prefix: &str) -> String {
-        let kind = match self.kind {
-            CaseKind::Ids => "ids",
-            CaseKind::Fp => "fp",
-            CaseKind::Fn => "fn",
-        };
+        let kind = self.kind.name();
         let ids: Vec<String> = self.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
         let ids = if ids.is_empty() { "-".to_string() } else { ids.join("-") };
         format!("{kind}/{}/{}/{}/{ids}", self.scene, self.frame, self.gt_id.as_deref().unwrap_or("-"))
@@ -140,7 +147,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
     let mut ids: Vec<Case> = Vec::new();
     let mut fps: Vec<Case> = Vec::new();
     // Open groups: index into their list, and the last frame.
-    let mut open: HashMap<(&str, &str), (usize, usize)> = HashMap::new();
+    let mut open: HashMap<(&str, &str, Class), (usize, usize)> = HashMap::new();
     let mut open_fp: HashMap<(&str, String, Class), (usize, usize)> = HashMap::new();
     let mut open_ids: HashMap<(&str, String, [u32; 2]), (usize, usize)> = HashMap::new();
     let mut runs: Vec<Case> = Vec::new();
@@ -170,57 +177,22 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                         c.tracker_ids.last().copied().unwrap_or(u32::MAX),
                     ];
                     pair.sort_unstable();
-                    match open_ids.get_mut(&(place.scene, gt.clone(), pair)) {
-                        Some((k, last)) if place.frame - *last <= SWAP_GAP => {
-                            ids[*k].events += 1;
-                            ids[*k].frames = place.frame - ids[*k].frame + 1;
-                            *last = place.frame;
-                        }
-                        _ => {
-                            open_ids.insert((place.scene, gt, pair), (ids.len(), place.frame));
-                            ids.push(c);
-                        }
-                    }
+                    group(&mut open_ids, &mut ids, (place.scene, gt, pair), SWAP_GAP, c, false);
                 }
                 FailureKind::Fp => {
                     let mut c = base(CaseKind::Fp);
                     c.tracker_ids.extend(e.pred.as_ref().and_then(|p| tracker_id(&p.0)));
                     c.distance = None;
                     let id = e.pred.as_ref().map_or(String::new(), |p| p.0.clone());
-                    match open_fp.get_mut(&(place.scene, id.clone(), e.class)) {
-                        Some((k, last)) if *last + 1 == place.frame => {
-                            fps[*k].events += 1;
-                            fps[*k].frames += 1;
-                            // The track's most confident box ranks it.
-                            fps[*k].score = match (fps[*k].score, c.score) {
-                                (Some(a), Some(b)) => Some(a.max(b)),
-                                (a, b) => a.or(b),
-                            };
-                            *last = place.frame;
-                        }
-                        _ => {
-                            open_fp.insert((place.scene, id, e.class), (fps.len(), place.frame));
-                            fps.push(c);
-                        }
-                    }
+                    // The track's most confident box ranks it.
+                    group(&mut open_fp, &mut fps, (place.scene, id, e.class), 1, c, true);
                 }
                 FailureKind::Fn => {
                     let Some((gid, _)) = &e.gt else { continue };
-                    let key = (place.scene, gid.as_str());
-                    match open.get_mut(&key) {
-                        Some((k, last)) if *last + 1 == place.frame && runs[*k].class == e.class => {
-                            runs[*k].frames += 1;
-                            runs[*k].events += 1;
-                            *last = place.frame;
-                        }
-                        _ => {
-                            let mut c = base(CaseKind::Fn);
-                            c.score = None;
-                            c.distance = None;
-                            open.insert(key, (runs.len(), place.frame));
-                            runs.push(c);
-                        }
-                    }
+                    let mut c = base(CaseKind::Fn);
+                    c.score = None;
+                    c.distance = None;
+                    group(&mut open, &mut runs, (place.scene, gid.as_str(), e.class), 1, c, false);
                 }
                 FailureKind::Tp | FailureKind::Fragmentation => {}
             }
@@ -230,6 +202,39 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
     fps.sort_by(|a, b| b.score.unwrap_or(f64::NEG_INFINITY).total_cmp(&a.score.unwrap_or(f64::NEG_INFINITY)));
     runs.sort_by_key(|r| std::cmp::Reverse(r.frames));
     ids.into_iter().chain(fps).chain(runs).collect()
+}
+
+/// Adds `c` to the open group of `key` when that group's last frame is 1 to `gap` frames
+/// before `c`'s (its span and event count grow; with `max_score` it keeps the higher score),
+/// else opens a new group with it. `open` holds each key's group (its index in `list`) and
+/// last frame.
+fn group<K: Eq + std::hash::Hash>(
+    open: &mut HashMap<K, (usize, usize)>,
+    list: &mut Vec<Case>,
+    key: K,
+    gap: usize,
+    c: Case,
+    max_score: bool,
+) {
+    match open.get_mut(&key) {
+        // Later frames only: a second event of one key in the same frame is a case of its own.
+        Some((k, last)) if c.frame > *last && c.frame - *last <= gap => {
+            let g = &mut list[*k];
+            g.events += 1;
+            g.frames = c.frame - g.frame + 1;
+            if max_score {
+                g.score = match (g.score, c.score) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    (a, b) => a.or(b),
+                };
+            }
+            *last = c.frame;
+        }
+        _ => {
+            open.insert(key, (list.len(), c.frame));
+            list.push(c);
+        }
+    }
 }
 
 /// Failure events of each kind the cases hold: ID switches, false positives, misses.

@@ -307,6 +307,19 @@ fn log_with(rec: &RecordingStream, path: String, geometry: &dyn AsComponents, fi
     rec.log(path, &[geometry, fields])
 }
 
+/// The boxes the evaluated output writes in the frame, with their IDs: the fused boxes when
+/// fusing, else the tracker's.
+fn written<'a>(v: &'a FrameView) -> Box<dyn Iterator<Item = (u32, &'a crate::detections::BoxGeom)> + 'a> {
+    match &v.fusion {
+        Some(fv) => Box::new(fv.fused.iter().map(|b| (b.id, &b.geom))),
+        None => Box::new(v.out.iter().map(|b| (b.id, &b.geom))),
+    }
+}
+
+fn box_top(g: &crate::detections::BoxGeom) -> f64 {
+    g.translation[2] + g.size[2] / 2.0
+}
+
 /// How far above the top of its box a failure marker floats: close enough to be read as that
 /// box's, far enough not to hide inside it.
 pub const MARKER_ABOVE_BOX: f64 = 0.2;
@@ -316,18 +329,15 @@ pub const MARKER_ABOVE_BOX: f64 = 0.2;
 /// written box of a false positive (of a switch too when the GT box is not in the frame). `None`
 /// when the frame has neither box.
 fn marker_anchor(v: &FrameView, e: &FrameEvent) -> Option<[f64; 3]> {
-    let top = |t: [f64; 3], s: [f64; 3]| [t[0], t[1], t[2] + s[2] / 2.0 + MARKER_ABOVE_BOX];
+    let above = |t: [f64; 3], top: f64| [t[0], t[1], top + MARKER_ABOVE_BOX];
     let gt_box = || {
         let (id, _) = e.gt.as_ref()?;
         let b = v.gt?.boxes.iter().find(|b| &b.instance == id)?;
-        Some(top(b.translation, b.size))
+        Some(above(b.translation, b.translation[2] + b.size[2] / 2.0))
     };
     let pred_box = || {
         let id: u32 = e.pred.as_ref()?.0.parse().ok()?;
-        match &v.fusion {
-            Some(fv) => fv.fused.iter().find(|b| b.id == id).map(|b| top(b.geom.translation, b.geom.size)),
-            None => v.out.iter().find(|b| b.id == id).map(|b| top(b.geom.translation, b.geom.size)),
-        }
+        written(v).find(|(i, _)| *i == id).map(|(_, g)| above(g.translation, box_top(g)))
     };
     match e.kind {
         FailureKind::Fp => pred_box(),
@@ -806,11 +816,7 @@ impl RunRecorder {
     }
 
     fn remember_tops(&mut self, v: &FrameView) {
-        let top = |g: &crate::detections::BoxGeom| g.translation[2] + g.size[2] / 2.0;
-        match &v.fusion {
-            Some(fv) => self.last_top.extend(fv.fused.iter().map(|b| (b.id, top(&b.geom)))),
-            None => self.last_top.extend(v.out.iter().map(|b| (b.id, top(&b.geom)))),
-        }
+        self.last_top.extend(written(v).map(|(id, g)| (id, box_top(g))));
     }
 
     fn threshold(&self, class: Class) -> Option<f64> {
