@@ -83,6 +83,35 @@ fn bad_input_fails_with_a_message_and_writes_nothing() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--score-decay"));
 }
 
+/// `--out` with `--kitti` was silently ignored (the results went to ./kitti-out): now it is an
+/// error that names the flag that does it, before anything is read or written.
+#[test]
+fn track_kitti_with_out_is_refused_and_names_kitti_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tracks.json");
+    let o = cbmot()
+        .current_dir(dir.path())
+        .args(["track", "--quiet", "--kitti", "no-such-root", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--kitti-out DIR"), "{e}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+}
+
+/// score-map fits on raw scores: its help does not offer the flags it refuses.
+#[test]
+fn score_map_help_lists_no_flag_it_refuses() {
+    let o = cbmot().args(["score-map", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&o.stdout);
+    assert!(help.contains("--kitti") && help.contains("--out"), "{help}");
+    assert!(!help.contains("--score-transform <") && !help.contains("--score-map <"), "{help}");
+    let o = cbmot().args(["score-map", "--score-transform", "sigmoid", "--out", "x.json"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("fits on the raw scores"));
+}
+
 #[test]
 fn synth_writes_a_dataroot_that_track_reads() {
     let dir = tempfile::tempdir().unwrap();

@@ -8,7 +8,9 @@ use clap::Args;
 use super::args::InputArgs;
 use crate::score_map::ScoreMap;
 
+// The map is fitted on raw scores: the two flags that change them are refused, so not listed.
 #[derive(Args, Debug)]
+#[command(mut_arg("score_transform", |a| a.hide(true)), mut_arg("score_map", |a| a.hide(true)))]
 pub struct ScoreMapArgs {
     #[command(flatten)]
     pub input: InputArgs,

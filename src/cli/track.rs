@@ -21,9 +21,10 @@ pub struct TrackArgs {
     pub tracker: TrackerArgs,
     #[command(flatten)]
     pub fusion: FusionArgs,
-    /// Output tracking results (nuScenes submission format).
-    #[arg(long, default_value = "tracks.json")]
-    pub out: PathBuf,
+    /// Output tracking results (nuScenes submission format). Default: tracks.json. (With
+    /// --kitti the results are a folder of <seq>.txt files: --kitti-out.)
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
     /// Print the effective tracker configuration as JSON and exit.
     #[arg(long)]
     pub print_config: bool,
@@ -84,7 +85,8 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     let bar = super::progress(frames.len() as u64, a.quiet, "tracking");
     let mut pipeline = Pipeline::new(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), &frames);
     let float_ids = fcfg.as_ref().is_some_and(|f| f.reference_compat);
-    let writer = TrackingWriter::create(&a.out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("tracks.json"));
+    let writer = TrackingWriter::create(&out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
     let t = track_to_file(&mut pipeline, &frames, writer, a.eval, &bar)?;
     bar.finish_and_clear();
     if std::env::var_os("CBMOT_TIMING").is_some() {
@@ -105,7 +107,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         t.written_ids,
         t.boxes,
         t0.elapsed().as_secs_f64(),
-        a.out.display()
+        out.display()
     );
     if a.eval {
         let Some(root) = a.input.dataroot() else {
@@ -182,6 +184,13 @@ fn track_to_file(
 fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: bool, t0: Instant) -> Result<()> {
     if fusion {
         anyhow::bail!("--fusion needs camera tracklets, which the KITTI input does not have");
+    }
+    if let Some(o) = &a.out {
+        // Not silently ignored: the KITTI results are a folder.
+        anyhow::bail!(
+            "--out {}: KITTI results are one <seq>.txt per sequence in a folder: name it with --kitti-out DIR",
+            o.display()
+        );
     }
     let spec = a.input.spec()?;
     let frames = a.input.load(Some(cfg))?.frames;
