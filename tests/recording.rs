@@ -9,7 +9,7 @@ use cbmot::eval::nuscenes::FailureKind;
 use cbmot::record::blueprint::{Eye, Focus};
 use cbmot::record::{blueprint, FrameView, Recording, RunRecorder};
 use cbmot::synth::{write_dataroot, SynthConfig};
-use cbmot::tracker::config::{Preset, TrackerConfig};
+use cbmot::tracker::config::{Choice, Preset, TrackerConfig};
 use cbmot::tracker::trace::{FrameTrace, StepKind};
 use cbmot::tracker::{FrameInput, OutputBox, Tracker};
 use rerun::components::{LineStrip3D, Scalar, Text};
@@ -596,6 +596,23 @@ fn compare_logs_the_differing_writes_and_both_views_share_an_eye() {
     }
 }
 
+/// A compare crop sees the frames before its window: a box at the window's first frame that
+/// continues different tracks in the two runs is linked differently there too (the crop
+/// 25..31 of synth-0000 once reported none, as if both runs started at #25).
+#[test]
+fn a_compare_crop_logs_the_differing_writes_the_whole_run_logs_in_its_window() {
+    let rows = |range: &[&str]| {
+        let (all, _) = record_cli(&[&["compare", "--scene", "synth-0000"], range].concat());
+        let mut r: Vec<(i64, String)> =
+            texts(&all, "diff/log").into_iter().filter(|(f, _)| (25..31).contains(f)).collect();
+        r.sort();
+        r
+    };
+    let whole = rows(&[]);
+    assert!(whole.iter().any(|(f, t)| *f == 25 && t.contains("linked differently")), "{whole:?}");
+    assert_eq!(rows(&["--frame-range", "25..31"]), whole);
+}
+
 #[test]
 fn bad_focus_failure_and_threshold_are_errors_before_any_file() {
     use clap::Parser;
@@ -641,6 +658,43 @@ fn failure_counts_equal_the_evaluations(args: &[&str]) {
     let fp: Vec<f64> =
         cases.iter().filter(|c| c.kind == cbmot::eval::failures::CaseKind::Fp).map(|c| c.score.unwrap()).collect();
     assert!(fp.windows(2).all(|w| w[0] >= w[1]));
+    nearest_agrees_with_the_evaluations_pairs(ev.name, &cases);
+}
+
+/// Each row's nearest box, measured from the session's boxes apart from the evaluation: a
+/// switch's pair is one the evaluation matched (nuScenes: its own centre distance, within 2 m;
+/// KITTI: 3D IoU at least the 0.25 it matched with), and most false positives and misses have
+/// a box of their class in the frame to be measured against.
+fn nearest_agrees_with_the_evaluations_pairs(name: &str, cases: &[cbmot::eval::failures::Case]) {
+    use cbmot::eval::failures::CaseKind;
+    for c in cases.iter().filter(|c| c.kind == CaseKind::Ids) {
+        let n = c.nearest.as_ref().unwrap_or_else(|| panic!("{}: no pair measured", c.key("T")));
+        assert_eq!(n.id, format!("T{}", c.tracker_ids.last().unwrap()));
+        match name {
+            "nuScenes" => {
+                let d = c.distance.unwrap();
+                assert!(
+                    (n.distance - d).abs() < 1e-6 && d <= 2.0,
+                    "{}: {} vs the evaluation's {d}",
+                    c.key("T"),
+                    n.distance
+                );
+            }
+            _ => assert!(n.iou.unwrap() >= 0.25 - 1e-6, "{}: IoU {:?}", c.key("T"), n.iou),
+        }
+    }
+    for kind in [CaseKind::Fp, CaseKind::Fn] {
+        let of: Vec<_> = cases.iter().filter(|c| c.kind == kind).collect();
+        let measured = of
+            .iter()
+            .filter(|c| {
+                c.nearest
+                    .as_ref()
+                    .is_some_and(|n| n.distance.is_finite() && n.iou.is_some_and(|v| (0.0..=1.0).contains(&v)))
+            })
+            .count();
+        assert!(measured * 2 > of.len(), "{kind:?}: {measured} of {} measured", of.len());
+    }
 }
 
 #[test]
@@ -674,7 +728,7 @@ fn failure_crop_equals_a_fresh_load(args: &[&str], scenes: &[&str]) {
     // The list ranked over the user's --scene selection (all scenes when none).
     let a = parse(&[scenes, &["--failure", "3"]].concat());
     let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
+    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion, None).unwrap();
     let s = &p.session;
     assert_eq!(s.scene_names.len(), 1);
     let rec: Vec<usize> = s.scene_of.iter().zip(&s.recorded).filter(|(_, &r)| r).map(|(x, _)| x.1).collect();
@@ -724,7 +778,7 @@ fn a_fused_failure_focuses_on_the_lidar_tracklets_behind_its_ids() {
     let args = ["cbmot", "replay", "--fusion", "confidence", "--star", "--failure", "2"];
     let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(args).unwrap().command else { panic!() };
     let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
+    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion, None).unwrap();
     let case = p.case.unwrap();
     // The case's two common IDs: "fused ids F94 (LIDAR tracklet T135), F137 (…)".
     let list = case.split("fused ids ").nth(1).unwrap();
@@ -799,7 +853,7 @@ fn failure_case(args: &[&str]) -> (String, i64) {
     full.extend(args);
     let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(&full).unwrap().command else { panic!() };
     let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-    let case = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap().case.unwrap();
+    let case = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion, None).unwrap().case.unwrap();
     let frame = case.split(" frame ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     (case, frame)
 }
@@ -868,7 +922,7 @@ fn a_fused_focus_check_hands_its_camera_tracklets_on() {
     let args = ["cbmot", "replay", "--fusion", "confidence", "--scene", "synth-0000", "--focus", "F48"];
     let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(args).unwrap().command else { panic!() };
     let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).unwrap();
+    let p = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion, None).unwrap();
     let fcfg = a.fusion.config(None).unwrap();
     let fresh = a.fusion.cameras_of(&fcfg, &a.input, &p.session.frames, &p.session.elsewhere).unwrap();
     assert!(p.cams.as_ref() == Some(&fresh) && fresh.iter().any(|c| !c.is_empty()));
@@ -932,9 +986,7 @@ fn markers_lie_on_their_boxes(args: &[&str]) {
     let (all, _) = record_cli(&full);
     let cli = cbmot::cli::Cli::try_parse_from(["cbmot"].iter().chain(&full)).unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-    let session = cbmot::cli::session::Session::load(&a.input, &a.crop, &cfg).unwrap();
-    let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+    let (session, ev) = evaluated_session(&a);
     let (n_ids, n_fp, n_fn) = ev.counts.unwrap();
 
     let gt_ids = field_texts(&all, "cbmot/world/gt", "cbmot.GroundTruth:instance");
@@ -981,6 +1033,28 @@ fn markers_lie_on_their_boxes(args: &[&str]) {
     }
 }
 
+/// The session of a replay and its evaluation: of the tracker's output, or with --results of
+/// the results file's tracks, computed apart from the recorder.
+fn evaluated_session(
+    a: &cbmot::cli::replay::ReplayArgs,
+) -> (cbmot::cli::session::Session, cbmot::cli::session::Evaluation) {
+    use cbmot::cli::session::Session;
+    match &a.results {
+        Some(p) => {
+            let session = Session::load_under_results(&a.input, &a.crop).unwrap();
+            let given = session.read_results(p).unwrap();
+            let ev = session.evaluate_given(&given, None, None, 0.25).unwrap().unwrap();
+            (session, ev)
+        }
+        None => {
+            let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
+            let session = Session::load(&a.input, &a.crop, &cfg).unwrap();
+            let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+            (session, ev)
+        }
+    }
+}
+
 #[test]
 fn failure_markers_lie_on_their_boxes_on_the_demo() {
     markers_lie_on_their_boxes(&[]);
@@ -1006,6 +1080,167 @@ fn a_failure_key_names_its_case_and_a_changed_flag_is_an_error() {
     let full = ["cbmot", "replay", "--score-decay", "0.05", "--failure", &key];
     let cbmot::cli::Command::Replay(a) = cbmot::cli::Cli::try_parse_from(full).unwrap().command else { panic!() };
     let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-    let err = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion).err().unwrap().to_string();
+    let err = cbmot::cli::session::prepare(&a.input, &a.crop, &cfg, &a.fusion, None).err().unwrap().to_string();
     assert!(err.contains("no such case in this run's list"), "{err}");
+}
+
+/// Another tracker's results on the demo, written as a user's tracker would: the count-based
+/// tracker's output in a nuScenes results file, under IDs of its own (`trk-<n>`, or the plain
+/// numbers with `numbered`).
+fn foreign_results(dir: &std::path::Path, preset: Preset, numbered: bool) -> std::path::PathBuf {
+    let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay"]).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let frames = a.input.load_raw().unwrap().frames;
+    let outputs = cbmot::tracker::run(&TrackerConfig::preset(preset), &frames, None);
+    let mut results = serde_json::Map::new();
+    for (f, out) in frames.iter().zip(&outputs) {
+        let boxes: Vec<serde_json::Value> = out
+            .iter()
+            .map(|b| {
+                let id = if numbered { b.id.to_string() } else { format!("trk-{}", b.id) };
+                serde_json::json!({
+                    "sample_token": f.token, "translation": b.geom.translation, "size": b.geom.size,
+                    "rotation": b.geom.rotation, "velocity": b.geom.velocity, "tracking_id": id,
+                    "tracking_name": b.class.name(), "tracking_score": b.score,
+                })
+            })
+            .collect();
+        results.insert(f.token.clone(), serde_json::Value::Array(boxes));
+    }
+    let meta = serde_json::json!({"use_camera": false, "use_lidar": true, "use_radar": false, "use_map": false, "use_external": false});
+    let p = dir.join(format!("{}-tracks.json", preset.name()));
+    std::fs::write(&p, serde_json::to_vec(&serde_json::json!({"meta": meta, "results": results})).unwrap()).unwrap();
+    p
+}
+
+/// `replay --results` and `failures --results` evaluate the file as `cbmot eval --results`
+/// does (the evaluation CI checks against the official devkit): the same table, and failure
+/// cases whose counts are that evaluation's.
+#[test]
+fn a_results_file_is_evaluated_as_cbmot_eval_evaluates_it() {
+    use cbmot::cli::session::Session;
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::CountBased, false);
+    let cli =
+        <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--results", file.to_str().unwrap()])
+            .unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let session = Session::load_under_results(&a.input, &a.crop).unwrap();
+    let given = session.read_results(&file).unwrap();
+    // Its IDs are not numbers: numbered in order of first sight, the file's names kept.
+    let names = given.names.as_ref().expect("numbered IDs");
+    assert!(names.iter().all(|n| n.starts_with("trk-")) && names.len() > 10);
+    let ev = session.evaluate_given(&given, None, None, 0.25).unwrap().unwrap();
+    let root = cbmot::cli::args::demo_dir();
+    let (version, split) = a.input.version_split(&root).unwrap();
+    let gt = cbmot::data::nuscenes::load_gt(&root, &version, &split).unwrap();
+    let input =
+        cbmot::eval::input::read_tracking_results(&file, &gt, &split, cbmot::eval::input::Coverage { lenient: false })
+            .unwrap();
+    let result = cbmot::eval::nuscenes::evaluate(&gt, &input.predictions, input.meta, &Default::default());
+    assert_eq!(ev.table, cbmot::eval::report::table(&result));
+    let counts = cbmot::eval::failures::event_counts(&session.cases(&ev));
+    assert!(counts.0 > 0 && counts.1 > 0 && counts.2 > 0, "{counts:?}");
+    assert_eq!(Some(counts), ev.counts);
+}
+
+#[test]
+fn the_failure_markers_of_a_results_file_lie_on_their_boxes() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::CountBased, false);
+    markers_lie_on_their_boxes(&["--results", file.to_str().unwrap(), "--label", "cbmot"]);
+}
+
+/// A results replay records the file's boxes as written tracklets with their scores, and says
+/// what it cannot show; the events log names IDs as they appear.
+#[test]
+fn a_results_replay_records_the_files_boxes_and_says_what_is_absent() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::CountBased, false);
+    let f = file.to_str().unwrap();
+    let (all, _) = record_cli(&["replay", "--results", f, "--scene", "synth-0000", "--label", "cbmot"]);
+    let cli =
+        <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--results", f, "--scene", "synth-0000"])
+            .unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop).unwrap();
+    let given = session.read_results(&file).unwrap();
+    let scores = field_scalars(&all, "cbmot/world/tracklets", "cbmot.Tracklet:c");
+    let states = field_texts(&all, "cbmot/world/tracklets", "cbmot.Tracklet:state");
+    let ids = field_texts(&all, "cbmot/world/tracklets", "cbmot.Tracklet:id");
+    let mut n = 0;
+    for (i, out) in given.outputs.iter().enumerate() {
+        let want: Vec<(String, f64)> = out.iter().map(|b| (format!("T{}", b.id), b.score)).collect();
+        let f = i as i64;
+        let got: Vec<(String, f64)> =
+            ids.get(&f).map_or(Vec::new(), |v| v.iter().cloned().zip(scores[&f].iter().copied()).collect());
+        assert_eq!(got, want, "frame {i}");
+        assert!(states.get(&f).is_none_or(|v| v.iter().all(|s| s == "written (results file)")));
+        n += want.len();
+    }
+    assert!(n > 100, "{n} boxes");
+    // No decision of the other tracker is made up.
+    for p in ["cbmot/world/matches", "cbmot/world/births", "cbmot/world/deaths", "cbmot/world/predicted"] {
+        assert!(positions_at(&all, p).values().all(|v| v.is_empty()), "{p} has entries");
+    }
+    let events = texts(&all, "cbmot/events");
+    assert!(events.iter().any(|(_, t)| t.starts_with("T0 first written: ")), "{:?}", &events[..3.min(events.len())]);
+}
+
+/// Tracker and fusion flags would change nothing in a results file: refused, by name.
+#[test]
+fn tracker_flags_with_results_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::CountBased, false);
+    let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from([
+        "cbmot",
+        "replay",
+        "--results",
+        file.to_str().unwrap(),
+        "--score-decay",
+        "0.1",
+    ])
+    .unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let open = |_: &str, _: &blueprint::Blueprint| -> anyhow::Result<Recording> { panic!("opened") };
+    let err = cbmot::cli::replay::record(&a, open).err().unwrap().to_string();
+    assert!(err.contains("--score-decay") && err.contains("--results"), "{err}");
+}
+
+/// cbmot's own output written to a file and replayed beside cbmot's run of the same
+/// configuration: the comparison finds no box that differs.
+#[test]
+fn a_trackers_written_file_compared_with_the_tracker_differs_nowhere() {
+    use clap::Parser;
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::Cbmot, true);
+    let f = file.to_str().unwrap();
+    let open =
+        |name: &str, bp: &blueprint::Blueprint| -> anyhow::Result<Recording> { Ok(Recording::memory(name, bp)?.0) };
+    let summary = |args: &[&str]| {
+        let cli = cbmot::cli::Cli::try_parse_from(["cbmot", "compare"].iter().chain(args)).unwrap();
+        let cbmot::cli::Command::Compare(a) = cli.command else { panic!() };
+        cbmot::cli::compare::record(&a, open).unwrap().1
+    };
+    let same = summary(&["--a-results", f, "--b", "cbmot", "--scene", "synth-0001"]);
+    assert!(same.ends_with("only results_cbmot-tracks writes: 0, only cbmot: 0, linked differently: 0"), "{same}");
+    // Against another configuration it does differ (the comparison can see a difference).
+    let other = summary(&["--a-results", f, "--b", "count-based", "--scene", "synth-0001"]);
+    assert!(!other.ends_with("writes: 0, only count-based: 0, linked differently: 0"), "{other}");
+}
+
+/// KITTI: another tracker's results folder (AB3DMOT's rows; here the ab3dmot preset's output)
+/// replayed against the labels: every failure marker on its box.
+#[test]
+fn the_failure_markers_of_a_kitti_results_folder_lie_on_their_boxes() {
+    let Some(kitti) = shared_kitti() else { return };
+    let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--kitti", &kitti]).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let frames = a.input.load_raw().unwrap().frames;
+    let outputs = cbmot::tracker::run(&TrackerConfig::preset(Preset::Ab3dmot), &frames, None);
+    let dir = tempfile::tempdir().unwrap();
+    cbmot::data::kitti::write_results(dir.path(), &cbmot::data::kitti::render_results(&frames, &outputs)).unwrap();
+    let d = dir.path().to_str().unwrap();
+    // The val split: AB3DMOT switches pedestrians, not cars.
+    markers_lie_on_their_boxes(&["--kitti", &kitti, "--results", d, "--label", "cbmot"]);
 }

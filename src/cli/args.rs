@@ -148,6 +148,24 @@ impl InputArgs {
         Ok(input)
     }
 
+    /// The input under another tracker's results (`--results`): its frames, with the
+    /// detections when there are any to show (a nuScenes dataroot need not have a detections
+    /// file then: the frames come from its samples, empty). Scores are shown as read.
+    pub fn load_under_results(&self) -> Result<Input> {
+        let spec = self.spec()?;
+        if self.detections.is_some() || spec.frames.kitti().is_some() || spec.detections.is_file() {
+            return self.load_raw();
+        }
+        super::say_once(&format!(
+            "no detections file {}: the recording shows the results and the ground truth only (--detections FILE adds them)",
+            spec.detections.display()
+        ));
+        let order = spec.frames.load()?;
+        let none = crate::data::results::DetectionSet::default();
+        let frames = crate::data::frames::assemble(&spec.detections, order, none, MissingFrames::Empty)?;
+        Ok(Input { frames, skipped_classes: Vec::new(), scores_read_as: None })
+    }
+
     /// Reads the input as the flags say, with `--score-map` applied and nothing decided.
     pub fn load_raw(&self) -> Result<Input> {
         let map = match &self.score_map {
@@ -280,6 +298,30 @@ impl TrackerArgs {
         c.validate().map_err(anyhow::Error::msg)?;
         Ok(c)
     }
+}
+
+/// `--results` replays another tracker's output: tracker and fusion flags would change
+/// nothing in it, so they are refused rather than ignored.
+pub fn refuse_tracker_flags(t: &TrackerArgs, f: &FusionArgs) -> Result<()> {
+    let mut set: Vec<String> = t.preset.map(|_| "--preset".to_string()).into_iter().collect();
+    set.extend(t.overrides.iter().map(|(p, _)| format!("--{}", p.name)));
+    if f.fusion.is_some() {
+        set.push("--fusion".into());
+    }
+    if !set.is_empty() {
+        bail!(
+            "--results replays another tracker's output: {} would change nothing in it (drop {}, or leave out --results to run cbmot's tracker)",
+            set.join(", "),
+            if set.len() == 1 { "it" } else { "them" }
+        );
+    }
+    Ok(())
+}
+
+/// The default run name of a results file or folder: `results_<its name>`.
+pub fn results_label(p: &Path) -> String {
+    let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    crate::record::layout::sanitize(&format!("results_{name}"))
 }
 
 /// The names of the flags whose condition holds (the flags a command line set), in order.

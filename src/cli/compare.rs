@@ -9,9 +9,10 @@ use clap::{Args, Parser};
 use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::replay::focus_views;
 use super::session::{command_line, finish_recording, interrupt_flag, prepare, CropArgs, Evaluation};
-use crate::fusion::{FusionConfig, Pipeline};
+use crate::data::given::GivenTracks;
+use crate::fusion::FusionConfig;
 use crate::record::diff::DiffRecorder;
-use crate::record::frames::Run;
+use crate::record::frames::{Run, Source};
 use crate::record::run::FocusSet;
 use crate::record::{blueprint, layout::sanitize, Recording, RunRecorder};
 use crate::tracker::config::{Preset, TrackerConfig};
@@ -27,6 +28,14 @@ pub struct CompareArgs {
     /// Side B, the same way.
     #[arg(long, default_value = "cbmot")]
     pub b: String,
+    /// Side A is another tracker's results instead of a cbmot configuration: a nuScenes
+    /// tracking results JSON, or with --kitti a folder of `<seq>.txt` files (as `replay
+    /// --results`).
+    #[arg(long, value_name = "FILE|DIR", conflicts_with = "a")]
+    pub a_results: Option<PathBuf>,
+    /// Side B is another tracker's results, the same way.
+    #[arg(long, value_name = "FILE|DIR", conflicts_with = "b")]
+    pub b_results: Option<PathBuf>,
     /// Subtree names of the two sides. Default: derived from --a / --b.
     #[arg(long)]
     pub a_label: Option<String>,
@@ -55,7 +64,40 @@ pub struct Side {
     pub fusion: Option<FusionConfig>,
     fusion_args: FusionArgs,
     pub label: String,
+    /// Another tracker's results, replayed instead of the tracker.
+    pub results: Option<PathBuf>,
 }
+
+/// A side: another tracker's `results`, else the tracker `spec` says.
+fn side(spec: &str, results: Option<&std::path::Path>, input: &InputArgs) -> Result<Side> {
+    let Some(p) = results else { return parse_side(spec, input) };
+    Ok(Side {
+        cfg: TrackerConfig::preset(Preset::Cbmot),
+        fusion: None,
+        fusion_args: FusionArgs::default(),
+        label: super::args::results_label(p),
+        results: Some(p.to_owned()),
+    })
+}
+
+impl Side {
+    /// What the recording's properties say the side is.
+    fn describe(&self) -> Result<String> {
+        Ok(match &self.results {
+            Some(p) => format!(
+                "another tracker's results, `{}` (its written boxes, IDs and scores; no matches, decays or deaths)",
+                p.display()
+            ),
+            None => format!(
+                "```json\n{}\n```",
+                serde_json::to_string_pretty(&serde_json::json!({"tracker": self.cfg, "fusion": self.fusion}))?
+            ),
+        })
+    }
+}
+
+/// Flags of the input, not of a side: how the detections are read is one for both sides.
+const INPUT_FLAGS: [&str; 4] = ["--score-transform", "--score-map", "--skip-unknown-classes", "--missing-frames-empty"];
 
 /// A side with its tracker and fusion flags, e.g. "cbmot --score-decay 0.1" or
 /// "cbmot --fusion confidence --star", and its label ("cbmot_score-decay_0.1").
@@ -71,6 +113,12 @@ pub fn parse_side(spec: &str, input: &InputArgs) -> Result<Side> {
         };
         words.remove(0);
     }
+    if let Some(w) = words.iter().find(|w| INPUT_FLAGS.contains(&w.split('=').next().unwrap_or(w))) {
+        bail!(
+            "{spec:?}: {w} says how the input is read, and both sides track the same input: give it outside \
+             --a/--b (cbmot compare {w} … --a … --b …)"
+        );
+    }
     let side = SideSpec::try_parse_from(&words).map_err(|e| anyhow::anyhow!("{spec:?}: {e}"))?;
     let cfg = side.tracker.config_for(preset, input).with_context(|| format!("{spec:?}"))?;
     let fusion = side.fusion.config(None).with_context(|| format!("{spec:?}"))?;
@@ -79,7 +127,7 @@ pub fn parse_side(spec: &str, input: &InputArgs) -> Result<Side> {
         label.push('_');
         label.push_str(w.trim_start_matches('-'));
     }
-    Ok(Side { cfg, fusion, fusion_args: side.fusion, label: sanitize(&label) })
+    Ok(Side { cfg, fusion, fusion_args: side.fusion, label: sanitize(&label), results: None })
 }
 
 pub fn run(a: CompareArgs) -> Result<()> {
@@ -95,8 +143,8 @@ pub fn record(
     a: &CompareArgs,
     open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>,
 ) -> Result<(Recording, String)> {
-    let side_a = parse_side(&a.a, &a.input)?;
-    let side_b = parse_side(&a.b, &a.input)?;
+    let side_a = side(&a.a, a.a_results.as_deref(), &a.input)?;
+    let side_b = side(&a.b, a.b_results.as_deref(), &a.input)?;
     let (cfg_a, mut la, fa) = (side_a.cfg.clone(), side_a.label.clone(), side_a.fusion.clone());
     let (cfg_b, mut lb, fb) = (side_b.cfg.clone(), side_b.label.clone(), side_b.fusion.clone());
     if let Some(l) = &a.a_label {
@@ -110,12 +158,22 @@ pub fn record(
         lb.push_str("_b");
     }
     // --failure: a case of side B's list (`cbmot failures` with B's configuration).
-    let mut prep = prepare(&a.input, &a.crop, &cfg_b, &side_b.fusion_args)?;
+    let mut prep = prepare(&a.input, &a.crop, &cfg_b, &side_b.fusion_args, side_b.results.as_deref())?;
     if let Some(c) = &prep.case {
         eprintln!("failure case (of side B) {c}");
     }
     // Side B's camera tracklets when preparing read them (with B's flags), read once.
     let read_b = prep.cams.take();
+    let given_a = side_a.results.as_deref().map(|p| prep.session.read_results(p)).transpose()?;
+    let given_b = match (prep.given.take(), &side_b.results) {
+        (Some(g), _) => Some(g),
+        (None, Some(p)) => Some(prep.session.read_results(p)?),
+        (None, None) => None,
+    };
+    // The results files are inputs too (the detections file may not exist under them).
+    for g in given_a.iter().chain(&given_b) {
+        prep.session.add_results_inputs(g);
+    }
     let session = &prep.session;
     // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
     let cams = |s: &Side| s.fusion_args.cameras_of(&s.fusion, &a.input, &session.frames, &session.elsewhere);
@@ -126,34 +184,50 @@ pub fn record(
     };
     let fus_a = fa.as_ref().map(|f| (f, cams_a.as_slice()));
     let fus_b = fb.as_ref().map(|f| (f, cams_b.as_slice()));
-    let th = prep.thresholds.as_deref();
-    let eval_a = session.evaluate(&cfg_a, fus_a, a.crop.threshold, th, a.crop.iou_threshold)?;
-    let eval_b = session.evaluate(&cfg_b, fus_b, a.crop.threshold, th, a.crop.iou_threshold)?;
+    let (th, thr, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);
+    let evaluate = |given: &Option<GivenTracks>, cfg: &TrackerConfig, fus| match given {
+        Some(g) => session.evaluate_given(g, th, thr, iou),
+        None => session.evaluate(cfg, fus, th, thr, iou),
+    };
+    let eval_a = evaluate(&given_a, &cfg_a, fus_a)?;
+    let eval_b = evaluate(&given_b, &cfg_b, fus_b)?;
     let stop = interrupt_flag();
-    let recorder = |label: &str, ev: Option<&Evaluation>| {
+    let recorder = |label: &str, ev: Option<&Evaluation>, results: bool| {
         let mut r = RunRecorder::new(label, a.crop.max_series);
+        r.replays_results = results;
         r.focus =
             FocusSet { ids: prep.focus.iter().copied().collect(), fused: prep.fused_focus.iter().copied().collect() };
         r.failure_ids = session.failure_ids(ev);
         r.thresholds = ev.map(|e| e.thresholds.clone()).unwrap_or_default();
         r
     };
-    let (ra, rb) = (recorder(&la, eval_a.as_ref()), recorder(&lb, eval_b.as_ref()));
+    let (ra, rb) =
+        (recorder(&la, eval_a.as_ref(), given_a.is_some()), recorder(&lb, eval_b.as_ref(), given_b.is_some()));
     let name = format!("cbmot compare: {la} vs {lb} ({})", session.scene_names.join(", "));
     let views = |r: &RunRecorder| focus_views(r, session, &prep.focus, &prep.fused_focus);
-    let (foc_a, foc_b) = (views(&ra), views(&rb));
+    let (mut foc_a, mut foc_b) = (views(&ra), views(&rb));
+    (foc_a.span, foc_b.span) = (session.score_span(given_a.as_ref()), session.score_span(given_b.as_ref()));
     let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
     let bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);
+    // A results file's boxes name no detection: the two sides' boxes are paired by position.
+    diff.by_position = given_a.is_some() || given_b.is_some();
     diff.begin(recording.stream())?;
+    let (out_a, out_b) =
+        (given_a.as_ref().map(|g| g.outputs.as_slice()), given_b.as_ref().map(|g| g.outputs.as_slice()));
+    let frames = &session.frames;
     let mut runs = [
-        Run::new(Pipeline::new(&cfg_a, fus_a, &session.frames), ra, session.frame_events(eval_a.as_ref())),
-        Run::new(Pipeline::new(&cfg_b, fus_b, &session.frames), rb, session.frame_events(eval_b.as_ref())),
+        Run::new(Source::of(out_a, &cfg_a, fus_a, frames), ra, session.frame_events(eval_a.as_ref())),
+        Run::new(Source::of(out_b, &cfg_b, fus_b, frames), rb, session.frame_events(eval_b.as_ref())),
     ];
     // A fusing side writes its fused boxes; the LIDAR tracker's boxes are recorded beside.
     let (n_rec, inputs) = session.record_frames(&recording, &mut runs, &stop, |rec, f| {
         let (wa, wb) = (f.steps[0].written(), f.steps[1].written());
+        if !f.recorded {
+            diff.unrecorded(f.frame_index as u32, f.first, (&wa, &wb));
+            return Ok(());
+        }
         let (pa, pb) = (&f.recorders[0], &f.recorders[1]);
         diff.frame(
             rec,
@@ -167,14 +241,14 @@ pub fn record(
     diff.finish(recording.stream())?;
     let (only_a, only_b, linked) = diff.totals;
     let mut md = format!(
-        "# cbmot {} compare\n\ncommand: `{}`\n\nA = `{la}` ({}), B = `{lb}` ({}); scenes: {}; frames recorded: {n_rec}\n\nboxes written by one run only: {la} {only_a}, {lb} {only_b}; boxes both write but as continuations of different tracks: {linked}\n\n## configuration A\n\n```json\n{}\n```\n\n## configuration B\n\n```json\n{}\n```\n\n## inputs\n\n{}\n",
+        "# cbmot {} compare\n\ncommand: `{}`\n\nA = `{la}` ({}), B = `{lb}` ({}); scenes: {}; frames recorded: {n_rec}\n\nboxes written by one run only: {la} {only_a}, {lb} {only_b}; boxes both write but as continuations of different tracks: {linked}\n\n## configuration A\n\n{}\n\n## configuration B\n\n{}\n\n## inputs\n\n{}\n",
         env!("CARGO_PKG_VERSION"),
         command_line(),
-        a.a,
-        a.b,
+        side_a.results.as_ref().map_or(a.a.clone(), |p| p.display().to_string()),
+        side_b.results.as_ref().map_or(a.b.clone(), |p| p.display().to_string()),
         session.scene_names.join(", "),
-        serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg_a, "fusion": fa}))?,
-        serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg_b, "fusion": fb}))?,
+        side_a.describe()?,
+        side_b.describe()?,
         inputs
     );
     if let Some(c) = &prep.case {
@@ -190,4 +264,19 @@ pub fn record(
         "recorded {n_rec} frames: {la} vs {lb}; boxes only {la} writes: {only_a}, only {lb}: {only_b}, linked differently: {linked}"
     );
     Ok((recording, summary))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_input_flag_in_a_side_is_refused_with_where_it_goes() {
+        let input = InputArgs::default();
+        for spec in ["ab3dmot --score-transform sigmoid", "cbmot --score-map=m.json"] {
+            let e = parse_side(spec, &input).err().expect("refused").to_string();
+            assert!(e.contains("both sides track the same input") && e.contains("outside"), "{e}");
+        }
+        assert_eq!(parse_side("cbmot --score-decay 0.1", &input).unwrap().label, "cbmot_score-decay_0.1");
+    }
 }

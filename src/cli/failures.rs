@@ -4,7 +4,7 @@
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 
-use super::args::{FusionArgs, InputArgs, TrackerArgs};
+use super::args::{refuse_tracker_flags, FusionArgs, InputArgs, TrackerArgs};
 use super::session::{CropArgs, Session};
 use crate::eval::failures::{event_counts, window, Case, CaseKind};
 use crate::tracker::Preset;
@@ -60,6 +60,11 @@ pub struct FailuresArgs {
     /// Print the list as JSON (objects with a `kind` field: ids, fp, fn).
     #[arg(long)]
     pub json: bool,
+    /// List the failures of another tracker's results instead of cbmot's: a nuScenes tracking
+    /// results JSON, or with --kitti a folder of `<seq>.txt` files. The printed replay commands
+    /// crop them (`replay --results FILE --failure KEY`). Tracker flags are refused with it.
+    #[arg(long, value_name = "FILE|DIR")]
+    pub results: Option<std::path::PathBuf>,
 }
 
 fn parse_class(s: &str) -> std::result::Result<crate::detections::Class, String> {
@@ -112,6 +117,7 @@ fn case_json(rank: usize, c: &Case, key: &str, command: &str) -> serde_json::Val
         "tracker_ids": c.tracker_ids,
         "score": c.score,
         "distance": c.distance,
+        "nearest": c.nearest,
         "threshold": c.threshold,
         "frame_range": format!("{a}..{b}"),
         "replay": command,
@@ -122,6 +128,11 @@ fn case_json(rank: usize, c: &Case, key: &str, command: &str) -> serde_json::Val
 /// (a camera-only box), in the order of the case's IDs.
 fn writers(tracklets: &[(u32, Option<u32>)]) -> Vec<String> {
     tracklets.iter().map(|(_, t)| t.map_or("camera".to_string(), |t| format!("T{t}"))).collect()
+}
+
+/// A GT or tracker ID as the list shows it: nuScenes instance tokens cut to 12 characters.
+fn short(id: &str) -> String {
+    id.chars().take(12).collect()
 }
 
 /// One case as a line; `prefix` names the evaluated output's ids (`T` tracklets, `F` fused).
@@ -135,15 +146,20 @@ fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> S
         CaseKind::Fp => format!("false positive {}", ids.join(",")),
         CaseKind::Fn => format!("missed for {} frame(s)", c.frames),
     };
+    let near = c.nearest.as_ref();
+    // The other side's box: a false positive's GT object, a miss's written box (a switch's is in the row).
+    let beside =
+        near.filter(|_| c.kind != CaseKind::Ids).map(|n| format!("  nearest {}", short(&n.id))).unwrap_or_default();
     format!(
-        "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<28} GT {:<12} score {:<6} dist {:<6} th {}",
+        "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<28} GT {:<12} score {:<6} dist {:<6} iou {:<5} th {}{beside}",
         c.scene,
         c.frame,
         c.class.to_string(),
         what,
-        c.gt_id.as_deref().map_or("-".to_string(), |g| g.chars().take(12).collect()),
+        c.gt_id.as_deref().map_or("-".to_string(), short),
         c.score.map_or("-".into(), |s| format!("{s:.3}")),
-        c.distance.map_or("-".into(), |d| format!("{d:.2}")),
+        near.map(|n| n.distance).or(c.distance).map_or("-".into(), |d| format!("{d:.2}")),
+        near.and_then(|n| n.iou).map_or("-".into(), |v| format!("{v:.2}")),
         crate::eval::kitti::threshold_text(c.threshold, 3)
     ) + &fused.filter(|w| !w.is_empty()).map(|w| format!("  written by {}", w.join(" → "))).unwrap_or_default()
 }
@@ -162,17 +178,29 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         connect: None,
     };
     crop.check()?;
-    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
-    let fcfg = a.fusion.config(None)?;
-    let session = Session::load(&a.input, &crop, &cfg)?;
-    let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
-    let Some(ev) =
-        session.evaluate(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), a.threshold, None, a.iou_threshold)?
-    else {
+    let ev = match &a.results {
+        Some(p) => {
+            refuse_tracker_flags(&a.tracker, &a.fusion)?;
+            let session = Session::load_under_results(&a.input, &crop)?;
+            let given = session.read_results(p)?;
+            let ev = session.evaluate_given(&given, a.threshold, None, a.iou_threshold)?;
+            ev.map(|e| (session, e))
+        }
+        None => {
+            let cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
+            let fcfg = a.fusion.config(None)?;
+            let session = Session::load(&a.input, &crop, &cfg)?;
+            let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
+            let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
+            let ev = session.evaluate(&cfg, fusion, a.threshold, None, a.iou_threshold)?;
+            ev.map(|e| (session, e))
+        }
+    };
+    let Some((session, ev)) = ev else {
         bail!("no ground truth: `cbmot failures` needs a dataroot with annotations or --kitti labels");
     };
     let cases = session.cases(&ev);
-    let prefix = crate::record::run::id_prefix(fcfg.is_some());
+    let prefix = crate::record::run::id_prefix(ev.sources.is_some());
     let (ids, fp, fn_) = event_counts(&cases);
     let kinds: Vec<CaseKind> = a.kind.iter().map(|k| k.case_kind()).collect();
     let shown: Vec<(usize, &Case)> = cases

@@ -6,11 +6,11 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 
-use super::args::{FusionArgs, InputArgs, TrackerArgs};
+use super::args::{refuse_tracker_flags, results_label, FusionArgs, InputArgs, TrackerArgs};
 use super::session::{command_line, finish_recording, interrupt_flag, prepare, CropArgs};
-use crate::fusion::Pipeline;
+use crate::data::given::GivenTracks;
 use crate::record::blueprint::{self, Focus};
-use crate::record::frames::Run;
+use crate::record::frames::{Run, Source};
 use crate::record::run::FocusSet;
 use crate::record::{Recording, RunRecorder};
 use crate::tracker::Preset;
@@ -26,13 +26,21 @@ pub struct ReplayArgs {
     #[command(flatten)]
     pub crop: CropArgs,
     /// Save the recording to this file. Default: cbmot-demo.rrd for the bundled demo,
+    /// cbmot-results.rrd with --results, cbmot-failure-<N|key>.rrd with --failure,
     /// cbmot-replay.rrd otherwise (none when streamed with --spawn / --connect only).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Name of the run's subtree in the recording. Default: the preset and the tracker flags
-    /// given (`cbmot_score-decay_0.1`).
+    /// given (`cbmot_score-decay_0.1`), or `results_<name>` with --results.
     #[arg(long)]
     pub label: Option<String>,
+    /// Replay another tracker's results instead of running cbmot's: a nuScenes tracking
+    /// results JSON for the dataroot's frames, or with --kitti a folder of `<seq>.txt` files
+    /// (AB3DMOT's rows with a score column). Recorded against GT with the failure markers,
+    /// failure log and score series; what only that tracker knew (matches, predictions, score
+    /// decays, deaths) is absent. Tracker and fusion flags are refused with it.
+    #[arg(long, value_name = "FILE|DIR")]
+    pub results: Option<PathBuf>,
 }
 
 pub fn run(a: ReplayArgs) -> Result<()> {
@@ -41,6 +49,7 @@ pub fn run(a: ReplayArgs) -> Result<()> {
     // A crop is named after its case: it does not replace the whole replay's file.
     let default_out = match (&a.crop.failure, is_demo) {
         (Some(f), _) => format!("cbmot-failure-{}.rrd", f.file_stem()),
+        (None, _) if a.results.is_some() => "cbmot-results.rrd".to_string(),
         (None, true) => "cbmot-demo.rrd".to_string(),
         (None, false) => "cbmot-replay.rrd".to_string(),
     };
@@ -56,10 +65,20 @@ pub fn record(
     open: impl FnOnce(&str, &blueprint::Blueprint) -> Result<Recording>,
 ) -> Result<(Recording, String)> {
     let t0 = Instant::now();
-    let cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
+    let results = a.results.as_deref();
+    if results.is_some() {
+        refuse_tracker_flags(&a.tracker, &a.fusion)?;
+    }
+    let cfg = match results {
+        Some(_) => a.tracker.config(Preset::Cbmot)?,
+        None => a.tracker.config_for(Preset::Cbmot, &a.input)?,
+    };
     let fcfg = a.fusion.config(None)?;
-    let label = a.label.clone().unwrap_or_else(|| a.tracker.label(Preset::Cbmot));
-    let mut prep = prepare(&a.input, &a.crop, &cfg, &a.fusion)?;
+    let label = a.label.clone().unwrap_or_else(|| match results {
+        Some(p) => results_label(p),
+        None => a.tracker.label(Preset::Cbmot),
+    });
+    let mut prep = prepare(&a.input, &a.crop, &cfg, &a.fusion, results)?;
     if let Some(c) = &prep.case {
         eprintln!("failure case {c}");
     }
@@ -67,10 +86,17 @@ pub fn record(
         Some(c) => c,
         None => a.fusion.cameras_of(&fcfg, &a.input, &prep.session.frames, &prep.session.elsewhere)?,
     };
+    if let Some(g) = &prep.given {
+        prep.session.add_results_inputs(g);
+    }
     let session = &prep.session;
     let t_load = t0.elapsed().as_secs_f64();
     let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
-    let eval = session.evaluate(&cfg, fusion, a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold)?;
+    let (threshold, thresholds, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);
+    let eval = match &prep.given {
+        Some(g) => session.evaluate_given(g, threshold, thresholds, iou)?,
+        None => session.evaluate(&cfg, fusion, threshold, thresholds, iou)?,
+    };
     let t_eval = t0.elapsed().as_secs_f64();
     let stop = interrupt_flag();
 
@@ -79,13 +105,15 @@ pub fn record(
         FocusSet { ids: prep.focus.iter().copied().collect(), fused: prep.fused_focus.iter().copied().collect() };
     recorder.failure_ids = session.failure_ids(eval.as_ref());
     recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
-    let focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
+    recorder.replays_results = prep.given.is_some();
+    let mut focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
+    focus.span = session.score_span(prep.given.as_ref());
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
     let bp = blueprint::replay(&recorder.paths, eye, &focus);
     let recording = open(&name, &bp)?;
-    let mut runs =
-        [Run::new(Pipeline::new(&cfg, fusion, &session.frames), recorder, session.frame_events(eval.as_ref()))];
+    let source = Source::of(prep.given.as_ref().map(|g| g.outputs.as_slice()), &cfg, fusion, &session.frames);
+    let mut runs = [Run::new(source, recorder, session.frame_events(eval.as_ref()))];
     let (n_rec, inputs) = session.record_frames(&recording, &mut runs, &stop, |_, _| Ok(()))?;
     let [run] = runs;
     let run = run.recorder;
@@ -97,13 +125,19 @@ pub fn record(
         );
     }
     let mut md = format!(
-        "# cbmot {} replay\n\ncommand: `{}`\n\nrun `{}`, scenes: {}\n\nframes recorded: {n_rec} of {}\n\n## configuration\n\n```json\n{}\n```\n\n## inputs\n\n{}\n",
+        "# cbmot {} replay\n\ncommand: `{}`\n\nrun `{}`, scenes: {}\n\nframes recorded: {n_rec} of {}\n\n{}\n\n## inputs\n\n{}\n",
         env!("CARGO_PKG_VERSION"),
         command_line(),
         label,
         session.scene_names.join(", "),
         session.frames.len(),
-        serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg, "fusion": fcfg}))?,
+        match &prep.given {
+            Some(g) => results_text(g, session),
+            None => format!(
+                "## configuration\n\n```json\n{}\n```",
+                serde_json::to_string_pretty(&serde_json::json!({"tracker": cfg, "fusion": fcfg}))?
+            ),
+        },
         inputs
     );
     if let Some(c) = &prep.case {
@@ -145,6 +179,40 @@ pub fn record(
     Ok((recording, summary))
 }
 
+/// The recording properties' account of a replayed results file: what it shows and what it
+/// cannot, and the file's own IDs when they were numbered.
+fn results_text(g: &GivenTracks, session: &super::session::Session) -> String {
+    let mut s = format!(
+        "## results\n\n`{}`: another tracker's output, replayed. Shown: its written boxes, IDs and scores \
+         (the score series are the written scores), against the ground truth with the evaluation's failures. \
+         Absent, as only that tracker knew them: matches, predictions, score decays, births and deaths \
+         (the event log says when an ID is first written, and written again after a gap).\n",
+        g.path.display()
+    );
+    if g.names.is_some() {
+        let mut ids: Vec<u32> = g
+            .outputs
+            .iter()
+            .zip(&session.recorded)
+            .filter(|(_, &r)| r)
+            .flat_map(|(o, _)| o.iter().map(|b| b.id))
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        s.push_str("\nThe file's IDs are not whole numbers: T<n> is the n-th ID first written. In the recorded frames:\n\n| ID | the file's ID |\n|---|---|\n");
+        for id in ids.iter().take(MAX_ID_ROWS) {
+            s.push_str(&format!("| T{id} | `{}` |\n", g.name(*id)));
+        }
+        if ids.len() > MAX_ID_ROWS {
+            s.push_str(&format!("| … | {} more |\n", ids.len() - MAX_ID_ROWS));
+        }
+    }
+    s
+}
+
+/// Rows of the ID table in a recording's properties (a long table is not read).
+const MAX_ID_ROWS: usize = 500;
+
 fn threshold_text(threshold: Option<f64>, prep: &super::session::Prepared) -> String {
     match (threshold, &prep.thresholds) {
         (Some(t), _) => format!("threshold {t}"),
@@ -166,5 +234,5 @@ pub fn focus_views(r: &RunRecorder, session: &super::session::Session, ids: &[u3
             t.chain(fused.iter().map(move |&id| r.paths.fused_score(s, id)))
         })
         .collect();
-    Focus { series, events: Some(r.paths.focus_events()) }
+    Focus { series, events: Some(r.paths.focus_events()), ..Focus::default() }
 }

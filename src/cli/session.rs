@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use super::args::InputArgs;
+use crate::data::given::GivenTracks;
 use crate::data::input::{FrameSource, InputSpec};
 use crate::data::nuscenes::{load_gt, GroundTruth};
 use crate::detections::{scene_ranges, Frame};
@@ -158,14 +159,23 @@ pub struct Session {
 
 /// Reads the input's frames and, for nuScenes input unless `no_gt`, its ground truth. The
 /// detections and the annotations are the two big files (0.5 and 0.75 GB on the 150-scene
-/// benchmark set): parsed side by side.
-fn read(input: &InputArgs, no_gt: bool, cfg: &TrackerConfig) -> Result<(InputSpec, Vec<Frame>, Option<GroundTruth>)> {
+/// benchmark set): parsed side by side. `cfg`: the tracker to run on the detections (their
+/// scores and velocities are checked for it), or none under a results file.
+fn read(
+    input: &InputArgs,
+    no_gt: bool,
+    cfg: Option<&TrackerConfig>,
+) -> Result<(InputSpec, Vec<Frame>, Option<GroundTruth>)> {
     let spec = input.spec()?;
     let gt_tables = match &spec.frames {
         FrameSource::NuScenes { dataroot, version, split } if !no_gt => Some((dataroot, version, split)),
         _ => None,
     };
-    let (loaded, gt) = rayon::join(|| input.load(Some(cfg)), || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
+    let frames = || match cfg {
+        Some(c) => input.load(Some(c)),
+        None => input.load_under_results(),
+    };
+    let (loaded, gt) = rayon::join(frames, || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
     let gt = gt.transpose().context("loading ground truth (pass --no-gt to go without)")?;
     Ok((spec, loaded?.frames, gt))
 }
@@ -173,8 +183,27 @@ fn read(input: &InputArgs, no_gt: bool, cfg: &TrackerConfig) -> Result<(InputSpe
 impl Session {
     /// The session of `crop`, its scores and velocities checked for `cfg` (the tracker to run).
     pub fn load(input: &InputArgs, crop: &CropArgs, cfg: &TrackerConfig) -> Result<Session> {
-        let (spec, frames, gt) = read(input, crop.no_gt, cfg)?;
+        let (spec, frames, gt) = read(input, crop.no_gt, Some(cfg))?;
         Session::crop(spec, frames, gt, crop)
+    }
+
+    /// The session of `crop` under another tracker's results (`--results`): no tracker runs.
+    pub fn load_under_results(input: &InputArgs, crop: &CropArgs) -> Result<Session> {
+        let (spec, frames, gt) = read(input, crop.no_gt, None)?;
+        Session::crop(spec, frames, gt, crop)
+    }
+
+    /// Another tracker's results (a nuScenes results file, a KITTI results folder) for the
+    /// session's frames; what the reader noticed is said on stderr.
+    pub fn read_results(&self, path: &Path) -> Result<GivenTracks> {
+        let given = match &self.kitti {
+            Some(_) => GivenTracks::read_kitti(path, &self.frames)?,
+            None => GivenTracks::read_nuscenes(path, &self.frames)?,
+        };
+        for n in &given.notes {
+            eprintln!("note: {n}");
+        }
+        Ok(given)
     }
 
     /// The session of `crop` from frames and nuScenes ground truth already read (`read`).
@@ -282,13 +311,53 @@ impl Session {
         thresholds: Option<&[(crate::detections::Class, f64)]>,
         iou: f64,
     ) -> Result<Option<Evaluation>> {
-        let Some(gt) = &self.gt else { return Ok(None) };
-        let (outputs, sources) = crate::fusion::run_with_sources(cfg, fusion, &self.frames);
-        if let Some(root) = &self.kitti {
-            return self.evaluate_kitti(root, &outputs, threshold, thresholds, iou).map(Some);
+        if self.gt.is_none() {
+            return Ok(None);
         }
+        let (outputs, sources) = crate::fusion::run_with_sources(cfg, fusion, &self.frames);
+        let written = Written { outputs, sources, use_camera: fusion.is_some(), kitti_dir: None };
+        self.evaluate_written(written, threshold, thresholds, iou).map(Some)
+    }
+
+    /// Adds a results file's files to the inputs; a detections file that does not exist was
+    /// not read (results can be replayed without one) and leaves the table.
+    pub fn add_results_inputs(&mut self, g: &GivenTracks) {
+        self.inputs.retain(|p| p.is_file());
+        self.inputs.extend(g.files.iter().cloned());
+    }
+
+    /// [`Session::evaluate`] of another tracker's results: a KITTI folder is evaluated from its
+    /// files, as `cbmot eval --kitti --results` does; nuScenes boxes as the file has them.
+    pub fn evaluate_given(
+        &self,
+        given: &GivenTracks,
+        threshold: Option<f64>,
+        thresholds: Option<&[(crate::detections::Class, f64)]>,
+        iou: f64,
+    ) -> Result<Option<Evaluation>> {
+        if self.gt.is_none() {
+            return Ok(None);
+        }
+        let kitti_dir = given.kitti.then_some(given.path.as_path());
+        let written = Written { outputs: given.outputs.clone(), sources: None, use_camera: false, kitti_dir };
+        self.evaluate_written(written, threshold, thresholds, iou).map(Some)
+    }
+
+    /// The evaluation of written boxes (the session has ground truth).
+    fn evaluate_written(
+        &self,
+        w: Written,
+        threshold: Option<f64>,
+        thresholds: Option<&[(crate::detections::Class, f64)]>,
+        iou: f64,
+    ) -> Result<Evaluation> {
+        let gt = self.gt.as_ref().expect("checked by the caller");
+        if let Some(root) = &self.kitti {
+            return self.evaluate_kitti(root, w.outputs, w.kitti_dir, threshold, thresholds, iou);
+        }
+        let (outputs, sources) = (w.outputs, w.sources);
         let preds = crate::eval::input::from_tracker(gt, &self.frames, &outputs)?;
-        let meta = serde_json::json!({"use_camera": fusion.is_some(), "use_lidar": true});
+        let meta = serde_json::json!({"use_camera": w.use_camera, "use_lidar": true});
         let result = evaluate(gt, &preds, meta, &EvalConfig::default());
         let thresholds = match thresholds {
             Some(t) => t.to_vec(),
@@ -297,7 +366,7 @@ impl Session {
         let events = failure_events_at(gt, &preds, &result, &thresholds);
         let counts = crate::eval::failures::evaluation_counts(&result, &thresholds);
         let table = crate::eval::report::table(&result);
-        Ok(Some(Evaluation { table, events, thresholds, counts, name: "nuScenes", sources }))
+        Ok(Evaluation { table, events, thresholds, counts, name: "nuScenes", sources, written: outputs })
     }
 
     /// The KITTI evaluation of the tracker's output (AB3DMOT's script, 3D IoU ≥ `iou`) and its
@@ -305,16 +374,20 @@ impl Session {
     fn evaluate_kitti(
         &self,
         root: &crate::data::kitti::KittiRoot,
-        outputs: &[Vec<crate::tracker::OutputBox>],
+        outputs: Vec<Vec<crate::tracker::OutputBox>>,
+        dir: Option<&Path>,
         threshold: Option<f64>,
         thresholds: Option<&[(crate::detections::Class, f64)]>,
         iou: f64,
     ) -> Result<Evaluation> {
-        use crate::eval::kitti::{ClassData, EvalClass, KittiEventKind};
+        use crate::eval::kitti::{ClassData, EvalClass, KittiEventKind, Results};
         use crate::eval::nuscenes::{FailureKind, FrameEvent};
-        let texts = crate::data::kitti::render_results(&self.frames, outputs);
-        let inputs =
-            crate::eval::kitti::eval_inputs(root, &self.scene_names, crate::eval::kitti::Results::Texts(&texts))?;
+        let texts = match dir {
+            Some(_) => Vec::new(),
+            None => crate::data::kitti::render_results(&self.frames, &outputs),
+        };
+        let results = dir.map_or(Results::Texts(&texts), Results::Dir);
+        let inputs = crate::eval::kitti::eval_inputs(root, &self.scene_names, results)?;
         let index: std::collections::HashMap<(&str, u32), usize> = self
             .frames
             .iter()
@@ -374,7 +447,15 @@ impl Session {
                 });
             }
         }
-        Ok(Evaluation { table, events, thresholds: used, counts: Some(counts), name: "KITTI", sources: None })
+        Ok(Evaluation {
+            table,
+            events,
+            thresholds: used,
+            counts: Some(counts),
+            name: "KITTI",
+            sources: None,
+            written: outputs,
+        })
     }
 
     /// The ranked failure cases of an evaluation (`cbmot failures`).
@@ -388,7 +469,58 @@ impl Session {
                 evs.push(&ev.events[*k].events);
             }
         }
-        crate::eval::failures::cases(&places, &evs, &ev.thresholds)
+        let mut list = crate::eval::failures::cases(&places, &evs, &ev.thresholds);
+        for c in &mut list {
+            c.nearest = self.nearest(ev, c);
+        }
+        list
+    }
+
+    /// What lies nearest a listed case's box at its first frame (see
+    /// [`crate::eval::failures::Nearest`]): GT and written boxes of the case's class in the
+    /// frame both are in (global on nuScenes, the sensor's on KITTI).
+    fn nearest(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<crate::eval::failures::Nearest> {
+        use crate::detections::BoxGeom;
+        use crate::eval::failures::{CaseKind, Nearest};
+        let i = self.frame_of_case(c)?;
+        let sample = self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]))?;
+        let gts: Vec<(&str, BoxGeom)> =
+            sample.boxes.iter().filter(|b| b.class == c.class).map(|b| (b.instance.as_str(), b.geom())).collect();
+        let written: Vec<&crate::tracker::OutputBox> =
+            ev.written.get(i)?.iter().filter(|b| b.class == c.class).collect();
+        let prefix = crate::record::run::id_prefix(ev.sources.is_some());
+        // A tracker's box of the case: the written one, else (nuScenes interpolates a track over
+        // the frames it skips) where the evaluation's event put it, without a box to overlap.
+        let tracker_box = |id: u32| -> Option<(Option<BoxGeom>, [f64; 2])> {
+            if let Some(b) = written.iter().find(|b| b.id == id) {
+                return Some((Some(b.geom), [b.geom.translation[0], b.geom.translation[1]]));
+            }
+            let evs = self.frame_events(Some(ev))[i]?;
+            let at = evs.iter().filter_map(|e| e.pred.as_ref()).find(|p| p.0 == id.to_string())?.1;
+            Some((None, at))
+        };
+        let measure = |g: &BoxGeom, t: (Option<BoxGeom>, [f64; 2]), id: String| Nearest {
+            distance: (g.translation[0] - t.1[0]).hypot(g.translation[1] - t.1[1]),
+            iou: t.0.map(|b| crate::geometry::iou_giou_3d(g, &b).0),
+            id,
+        };
+        let closest = |all: Vec<Nearest>| all.into_iter().min_by(|a, b| a.distance.total_cmp(&b.distance));
+        let gt_box = || gts.iter().find(|g| Some(g.0) == c.gt_id.as_deref());
+        match c.kind {
+            CaseKind::Ids => {
+                let id = *c.tracker_ids.last()?;
+                Some(measure(&gt_box()?.1, tracker_box(id)?, format!("{prefix}{id}")))
+            }
+            CaseKind::Fp => {
+                let t = tracker_box(*c.tracker_ids.last()?)?;
+                closest(gts.iter().map(|g| measure(&g.1, t, g.0.to_string())).collect())
+            }
+            CaseKind::Fn => {
+                let g = gt_box()?;
+                let at = |b: &BoxGeom| (Some(*b), [b.translation[0], b.translation[1]]);
+                closest(written.iter().map(|w| measure(&g.1, at(&w.geom), format!("{prefix}{}", w.id))).collect())
+            }
+        }
     }
 
     /// Per frame: its failure events.
@@ -484,6 +616,14 @@ impl Session {
         }
     }
 
+    /// The span of the scores a run on this session records: the detections' (a tracker's
+    /// scores stay within them, or within [0, 1]), and `given` results' own.
+    pub fn score_span(&self, given: Option<&GivenTracks>) -> crate::record::blueprint::ScoreSpan {
+        let dets = self.frames.iter().flat_map(|f| f.detections.iter().map(|d| d.score));
+        let written = given.into_iter().flat_map(|g| g.outputs.iter().flatten().map(|b| b.score));
+        crate::record::blueprint::ScoreSpan::of(dets.chain(written))
+    }
+
     /// How the 3D views open: on the ego (nuScenes) or along the camera (KITTI).
     pub fn eye(&self) -> crate::record::Eye {
         if self.kitti.is_some() {
@@ -493,9 +633,16 @@ impl Session {
         }
     }
 
-    /// Tracklet ids alive in each recorded scene (running the tracker once with a trace).
-    pub fn ids_per_scene(&self, cfg: &TrackerConfig) -> Vec<HashSet<u32>> {
+    /// Tracklet ids alive in each recorded scene (running the tracker once with a trace), or
+    /// with `given` the IDs its results write there.
+    pub fn ids_per_scene(&self, cfg: &TrackerConfig, given: Option<&GivenTracks>) -> Vec<HashSet<u32>> {
         let mut out = vec![HashSet::new(); self.scene_names.len()];
+        if let Some(g) = given {
+            for (i, o) in g.outputs.iter().enumerate().filter(|(i, _)| self.recorded[*i]) {
+                out[self.scene_of[i].0 as usize].extend(o.iter().map(|b| b.id));
+            }
+            return out;
+        }
         let mut t = crate::tracker::Tracker::new(cfg.clone());
         let mut tr = crate::tracker::trace::FrameTrace::default();
         for (i, f) in self.frames.iter().enumerate() {
@@ -539,6 +686,15 @@ impl Session {
     }
 }
 
+/// What an evaluation evaluates: boxes written per frame, with fusion the LIDAR tracklets
+/// behind their common IDs, and for KITTI results a folder to evaluate from.
+struct Written<'a> {
+    outputs: Vec<Vec<crate::tracker::OutputBox>>,
+    sources: Option<crate::fusion::Sources>,
+    use_camera: bool,
+    kitti_dir: Option<&'a Path>,
+}
+
 /// The evaluation of one configuration: its table, failure events per sample (per frame on
 /// KITTI), their thresholds and the evaluation's own counts at them.
 pub struct Evaluation {
@@ -552,6 +708,8 @@ pub struct Evaluation {
     pub counts: Option<(usize, usize, usize)>,
     /// With fusion, the events' IDs are common IDs: the LIDAR tracklets behind them per frame.
     pub sources: Option<crate::fusion::Sources>,
+    /// Per session frame, the boxes evaluated (the fused ones with fusion).
+    pub written: Vec<Vec<crate::tracker::OutputBox>>,
 }
 
 /// What a recording session records: the input cropped to a scene, frames and focus, and the
@@ -570,16 +728,20 @@ pub struct Prepared {
     /// With fusion and `--failure` or `--focus F…`: the camera tracklets of the session's frames
     /// (cropped from those the list was ranked with), so that the camera file is read once.
     pub cams: Option<Vec<Vec<CameraBox>>>,
+    /// Under `--results`: the results of the session's frames.
+    pub given: Option<GivenTracks>,
 }
 
 /// Loads the session of a recording: with `--failure N`, the N-th case of the ranked list of
-/// `cfg` on the whole input decides scene, frames and focus. Checks --focus against the ids the
-/// recorded scenes hold. Every error comes before a file is written.
+/// `cfg` on the whole input (or of the `results` file's tracks) decides scene, frames and focus.
+/// Checks --focus against the ids the recorded scenes hold. Every error comes before a file is
+/// written.
 pub fn prepare(
     input: &InputArgs,
     crop: &CropArgs,
     cfg: &TrackerConfig,
     fusion: &super::args::FusionArgs,
+    results: Option<&Path>,
 ) -> Result<Prepared> {
     crop.check()?;
     let (mut focus, mut fused_focus) = crop.focus_ids()?;
@@ -595,17 +757,27 @@ pub fn prepare(
     let mut read_once = None;
     let mut case_focus = Vec::new();
     let mut crop_cams: Option<Vec<Vec<CameraBox>>> = None;
+    let mut given = None;
     if let Some(which) = crop.failure.clone() {
         let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
         // Read once: the crop below is taken from the whole session's frames and ground truth.
-        let (spec, frames, gt) = read(input, crop.no_gt, cfg)?;
+        let (spec, frames, gt) = read(input, crop.no_gt, results.is_none().then_some(cfg))?;
         let full = Session::crop(spec.clone(), frames, gt, &whole)?;
         let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
-        let ev = full
-            .evaluate(cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), crop.threshold, None, crop.iou_threshold)?
-            .ok_or_else(|| {
-                anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)")
-            })?;
+        let full_given = results.map(|p| full.read_results(p)).transpose()?;
+        let ev = match &full_given {
+            Some(g) => full.evaluate_given(g, crop.threshold, None, crop.iou_threshold)?,
+            None => full.evaluate(
+                cfg,
+                fcfg.as_ref().map(|f| (f, cams.as_slice())),
+                crop.threshold,
+                None,
+                crop.iou_threshold,
+            )?,
+        }
+        .ok_or_else(|| {
+            anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)")
+        })?;
         let list = full.cases(&ev);
         let prefix = crate::record::run::id_prefix(ev.sources.is_some());
         let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;
@@ -638,6 +810,15 @@ pub fn prepare(
             c.class,
             c.gt_id.as_deref().unwrap_or("none"),
         ));
+        if let (Some(text), Some(n)) = (case.as_mut(), &c.nearest) {
+            let what = match c.kind {
+                crate::eval::failures::CaseKind::Ids => "the pair",
+                crate::eval::failures::CaseKind::Fp => "nearest GT object",
+                crate::eval::failures::CaseKind::Fn => "nearest written box",
+            };
+            let iou = n.iou.map_or("none (the evaluation's interpolated box)".into(), |v| format!("{v:.2}"));
+            text.push_str(&format!("; {what} {}: {:.2} m, 3D IoU {iou}", n.id, n.distance));
+        }
         if ev.sources.is_some() {
             fused_focus.extend(tracklets.iter().map(|(id, _)| *id));
         }
@@ -648,6 +829,8 @@ pub fn prepare(
             let keep = full.frames.iter().map(|f| f.scene == c.scene);
             crop_cams = Some(cams.into_iter().zip(keep).filter_map(|(v, k)| k.then_some(v)).collect());
         }
+        // The crop keeps the case's scene: its frames' results.
+        given = full_given.map(|g| g.keep(full.frames.iter().map(|f| f.scene == c.scene)));
         read_once = Some((spec, full.frames, full.gt, full.elsewhere));
     }
     let session = match read_once {
@@ -656,10 +839,14 @@ pub fn prepare(
             s.elsewhere.extend(elsewhere);
             s
         }
+        None if results.is_some() => Session::load_under_results(input, &crop)?,
         None => Session::load(input, &crop, cfg)?,
     };
+    if let (None, Some(p)) = (&given, results) {
+        given = Some(session.read_results(p)?);
+    }
     if !focus.is_empty() || !case_focus.is_empty() {
-        let ids = session.ids_per_scene(cfg);
+        let ids = session.ids_per_scene(cfg, given.as_ref());
         let recorded = |id: &u32| ids.iter().any(|s| s.contains(id));
         if let Some(id) = focus.iter().find(|id| !recorded(id)) {
             bail!(
@@ -692,7 +879,7 @@ pub fn prepare(
     if let Some(c) = &crop_cams {
         debug_assert_eq!(c.len(), session.frames.len());
     }
-    Ok(Prepared { session, focus, thresholds, case, case_at, fused_focus, cams: crop_cams })
+    Ok(Prepared { session, focus, thresholds, case, case_at, fused_focus, cams: crop_cams, given })
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {

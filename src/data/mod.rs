@@ -6,6 +6,7 @@ pub mod camera;
 pub mod defaults;
 pub mod error;
 pub mod frames;
+pub mod given;
 pub mod input;
 pub mod kitti;
 pub mod nuscenes;

@@ -301,6 +301,18 @@ pub struct GtBox {
     pub num_pts: i64,
 }
 
+impl GtBox {
+    /// Its box (no velocity: the annotations have none).
+    pub fn geom(&self) -> crate::detections::BoxGeom {
+        crate::detections::BoxGeom {
+            translation: self.translation,
+            size: self.size,
+            rotation: self.rotation,
+            velocity: [0.0; 2],
+        }
+    }
+}
+
 /// One sample of the ground truth.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GtSample {

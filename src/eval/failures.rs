@@ -56,6 +56,22 @@ pub struct Case {
     pub distance: Option<f64>,
     /// The score threshold of the evaluation pass that produced it.
     pub threshold: f64,
+    /// What lies nearest the case's box at its first frame on the evaluation's other side
+    /// (filled by the caller, which has the boxes): a localisation error is near with a low
+    /// IoU, a label gap or a ghost far from anything.
+    pub nearest: Option<Nearest>,
+}
+
+/// The other side of a case's box at its first frame, of its class: for a false positive the
+/// nearest GT object, for a miss the nearest written box (at any score), for a switch the GT
+/// object and the box that took it. BEV centre distance in metres, 3D IoU (none for a box the
+/// nuScenes evaluation interpolated over a frame the tracker skipped: only its centre is known).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Nearest {
+    pub distance: f64,
+    pub iou: Option<f64>,
+    /// The GT object (a false positive's) or the written ID (a miss's, a switch's new one).
+    pub id: String,
 }
 
 impl Case {
@@ -165,6 +181,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                 score: e.score,
                 distance: e.distance,
                 threshold: th(e.class),
+                nearest: None,
             };
             match e.kind {
                 FailureKind::IdSwitch => {

@@ -81,10 +81,17 @@ impl View {
     pub fn spatial_3d(name: impl Into<String>, origin: impl Into<String>, eye: Eye) -> Self {
         View::new("3D", name, origin).with_property("EyeControls3D", &eye.archetype())
     }
-    /// A time series of scores: y from a little below 0 to 1; `window`: the key frames around
-    /// the time cursor only (else the whole timeline); `legend`: shown in the top-left corner.
-    pub fn scores(name: impl Into<String>, origin: impl Into<String>, window: bool, legend: bool) -> Self {
-        let range = if legend { SCORE_RANGE_LEGEND } else { SCORE_RANGE };
+    /// A time series of scores: y from a little below the span's low end (0) to its high end
+    /// (1); `window`: the key frames around the time cursor only (else the whole timeline);
+    /// `legend`: shown in the top-left corner.
+    pub fn scores(
+        name: impl Into<String>,
+        origin: impl Into<String>,
+        span: ScoreSpan,
+        window: bool,
+        legend: bool,
+    ) -> Self {
+        let range = span.axis(legend);
         let mut v = View::new("TimeSeries", name, origin)
             .with_property(
                 "ScalarAxis",
@@ -315,6 +322,34 @@ pub struct Focus {
     pub series: Vec<String>,
     /// Their event log (`/<run>/focus/events`).
     pub events: Option<String>,
+    /// The span of the run's scores, which the score axis covers.
+    pub span: ScoreSpan,
+}
+
+/// The lowest and highest score a run's series can hold: [0, 1] for probabilities, wider for
+/// a detector's or another tracker's raw scores (AB3DMOT writes logits up to ~16).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScoreSpan(pub f64, pub f64);
+
+impl Default for ScoreSpan {
+    fn default() -> Self {
+        ScoreSpan(0.0, 1.0)
+    }
+}
+
+impl ScoreSpan {
+    /// [0, 1], widened to every finite score of `scores`.
+    pub fn of(scores: impl Iterator<Item = f64>) -> ScoreSpan {
+        scores.filter(|s| s.is_finite()).fold(ScoreSpan::default(), |m, s| ScoreSpan(m.0.min(s), m.1.max(s)))
+    }
+
+    /// The axis: the span with [`SCORE_RANGE`]'s margins (with a legend, [`SCORE_RANGE_LEGEND`]'s
+    /// headroom), scaled to the span's width.
+    fn axis(self, legend: bool) -> [f64; 2] {
+        let base = if legend { SCORE_RANGE_LEGEND } else { SCORE_RANGE };
+        let w = self.1 - self.0;
+        [self.0 + base[0] * w, self.1 + (base[1] - 1.0) * w]
+    }
 }
 
 /// The score views of one run: a window around the cursor (the focused tracklets alone when
@@ -324,14 +359,15 @@ fn scores(p: &Paths, focus: &Focus) -> Node {
     let mut tabs_v: Vec<Node> = Vec::new();
     if !focus.series.is_empty() {
         tabs_v.push(
-            View::scores(format!("{}: focus scores", p.run), root.clone(), true, true)
+            View::scores(format!("{}: focus scores", p.run), root.clone(), focus.span, true, true)
                 .with_contents(focus.series.iter().map(|s| format!("+ /{}/**", s.trim_start_matches('/'))))
                 .into(),
         );
     }
     // With 100+ tracklets a legend would cover the plot: the series name shows on hover.
-    tabs_v.push(View::scores(format!("{}: scores c, ĉ, s (window)", p.run), root.clone(), true, false).into());
-    tabs_v.push(View::scores(format!("{}: scores, whole timeline", p.run), root, false, false).into());
+    let span = focus.span;
+    tabs_v.push(View::scores(format!("{}: scores c, ĉ, s (window)", p.run), root.clone(), span, true, false).into());
+    tabs_v.push(View::scores(format!("{}: scores, whole timeline", p.run), root, span, false, false).into());
     tabs(tabs_v)
 }
 
@@ -422,7 +458,11 @@ mod tests {
     #[test]
     fn a_view_id_names_one_class_in_every_layout() {
         let (a, b) = (Paths::new("count-based"), Paths::new("cbmot"));
-        let focus = Focus { series: vec!["/cbmot/scores/s/T1".into()], events: Some("/cbmot/focus/events".into()) };
+        let focus = Focus {
+            series: vec!["/cbmot/scores/s/T1".into()],
+            events: Some("/cbmot/focus/events".into()),
+            ..Focus::default()
+        };
         let none = Focus::default();
         let layouts = [
             replay(&b, Eye::EGO_50M, &none),
@@ -458,5 +498,14 @@ mod tests {
         assert!(views
             .iter()
             .any(|(_, v)| v.name.contains("whole timeline") && !props(v).contains(&"VisibleTimeRanges")));
+    }
+
+    #[test]
+    fn the_score_axis_covers_the_span_with_the_same_margins() {
+        assert_eq!(ScoreSpan::default().axis(false), SCORE_RANGE);
+        assert_eq!(ScoreSpan::default().axis(true), SCORE_RANGE_LEGEND);
+        let s = ScoreSpan::of([0.3, -2.0, 8.0, f64::NAN].into_iter());
+        assert_eq!(s, ScoreSpan(-2.0, 8.0));
+        assert_eq!(s.axis(false), [-2.5, 8.5]);
     }
 }

@@ -16,6 +16,54 @@ fn identity(b: &OutputBox) -> (DetRef, Class) {
     (b.src, b.class)
 }
 
+/// How far apart (BEV centres, metres) two runs' boxes of a class may be and still be one
+/// write, when a side is a results file (its boxes have no detection to be identified by).
+pub const PAIR_GATE: f64 = 1.0;
+
+/// Gives the boxes of `a` and `b` that are one write by position a shared identity: pairs of the
+/// same class within [`PAIR_GATE`], nearest first, one to one; the others identities of their
+/// own. For a side that is a results file, where no box names the detection it came from.
+pub fn pair_by_position(frame: u32, a: &mut [OutputBox], b: &mut [OutputBox]) {
+    let d = |x: &OutputBox, y: &OutputBox| {
+        (x.geom.translation[0] - y.geom.translation[0]).hypot(x.geom.translation[1] - y.geom.translation[1])
+    };
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, x) in a.iter().enumerate() {
+        for (j, y) in b.iter().enumerate() {
+            if x.class == y.class && d(x, y) <= PAIR_GATE {
+                pairs.push((d(x, y), i, j));
+            }
+        }
+    }
+    pairs.sort_by(|p, q| p.0.total_cmp(&q.0).then((p.1, p.2).cmp(&(q.1, q.2))));
+    // Unpaired boxes get identities from ranges no pair reaches (a frame has far fewer boxes).
+    const A_ALONE: u32 = 1 << 30;
+    const B_ALONE: u32 = 1 << 31;
+    for (i, x) in a.iter_mut().enumerate() {
+        x.src = DetRef { frame, index: A_ALONE + i as u32 };
+    }
+    for (j, y) in b.iter_mut().enumerate() {
+        y.src = DetRef { frame, index: B_ALONE + j as u32 };
+    }
+    let (mut used_a, mut used_b) = (vec![false; a.len()], vec![false; b.len()]);
+    let mut k = 0u32;
+    for (_, i, j) in pairs {
+        if !used_a[i] && !used_b[j] {
+            (used_a[i], used_b[j]) = (true, true);
+            a[i].src = DetRef { frame, index: k };
+            b[j].src = DetRef { frame, index: k };
+            k += 1;
+        }
+    }
+}
+
+/// Copies of both sides with the identities [`pair_by_position`] gives them.
+fn paired_sides(frame: u32, sides: (&[OutputBox], &[OutputBox])) -> (Vec<OutputBox>, Vec<OutputBox>) {
+    let (mut a, mut b) = (sides.0.to_vec(), sides.1.to_vec());
+    pair_by_position(frame, &mut a, &mut b);
+    (a, b)
+}
+
 /// How one frame's written boxes differ; indices into the two runs' box lists.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct FrameDiff {
@@ -62,28 +110,31 @@ impl Differ {
     }
 }
 
-/// The text rows of one frame's difference: frame, class and the ids on each side.
-pub fn diff_rows(d: &FrameDiff, a: &[OutputBox], b: &[OutputBox], labels: (&str, &str)) -> Vec<String> {
+/// The text rows of one frame's difference: frame, class and the ids on each side; boxes
+/// paired `by_position` (see [`pair_by_position`]) rather than by their detection.
+pub fn diff_rows(
+    d: &FrameDiff,
+    a: &[OutputBox],
+    b: &[OutputBox],
+    labels: (&str, &str),
+    by_position: bool,
+) -> Vec<String> {
     let (la, lb) = labels;
+    let none = if by_position { "none within 1 m" } else { "none from this detection" };
+    let same = if by_position { "same place" } else { "same detection" };
     let mut rows = Vec::new();
     for &i in &d.only_a {
         let x = &a[i];
-        rows.push(format!(
-            "{}: only {la} writes T{} (c={:.3}); {lb}: none from this detection",
-            x.class, x.id, x.score
-        ));
+        rows.push(format!("{}: only {la} writes T{} (c={:.3}); {lb}: {none}", x.class, x.id, x.score));
     }
     for &j in &d.only_b {
         let y = &b[j];
-        rows.push(format!(
-            "{}: only {lb} writes T{} (c={:.3}); {la}: none from this detection",
-            y.class, y.id, y.score
-        ));
+        rows.push(format!("{}: only {lb} writes T{} (c={:.3}); {la}: {none}", y.class, y.id, y.score));
     }
     for &(i, j) in &d.linked_differently {
         let (x, y) = (&a[i], &b[j]);
         rows.push(format!(
-            "{}: linked differently: {la} T{} vs {lb} T{} (same detection, different tracks)",
+            "{}: linked differently: {la} T{} vs {lb} T{} ({same}, different tracks)",
             x.class, x.id, y.id
         ));
     }
@@ -97,12 +148,20 @@ pub struct DiffRecorder {
     pub differ: Differ,
     /// Totals: boxes only A writes, only B writes, linked differently.
     pub totals: (usize, usize, usize),
+    /// A side is a results file: boxes are one write by position ([`pair_by_position`]).
+    pub by_position: bool,
     rows: Vec<(i64, f64, String)>,
 }
 
 impl DiffRecorder {
     pub fn new(a: &str, b: &str) -> Self {
-        DiffRecorder { labels: (a.into(), b.into()), differ: Differ::default(), totals: (0, 0, 0), rows: Vec::new() }
+        DiffRecorder {
+            labels: (a.into(), b.into()),
+            differ: Differ::default(),
+            totals: (0, 0, 0),
+            by_position: false,
+            rows: Vec::new(),
+        }
     }
 
     pub fn begin(&self, rec: &RecordingStream) -> Result<()> {
@@ -132,12 +191,19 @@ impl DiffRecorder {
         worlds: (String, String),
         origins: ([f64; 3], [f64; 3]),
     ) -> Result<()> {
-        let (a, b) = sides;
+        let paired;
+        let (a, b) = match self.by_position {
+            false => sides,
+            true => {
+                paired = paired_sides(at.0 as u32, sides);
+                (paired.0.as_slice(), paired.1.as_slice())
+            }
+        };
         let d = self.differ.frame(first, a, b);
         self.totals.0 += d.only_a.len();
         self.totals.1 += d.only_b.len();
         self.totals.2 += d.linked_differently.len();
-        for r in diff_rows(&d, a, b, (&self.labels.0, &self.labels.1)) {
+        for r in diff_rows(&d, a, b, (&self.labels.0, &self.labels.1), self.by_position) {
             self.rows.push((at.0, at.1, r));
         }
         rec.log("diff/linked_differently", &Scalars::single(d.linked_differently.len() as f64))?;
@@ -148,6 +214,17 @@ impl DiffRecorder {
         markers(rec, worlds.1, &lb, b, &d.only_b, &re_b, origins.1, palette::ONLY_B)?;
         rec.log(format!("diff/only_{la}"), &Scalars::single(d.only_a.len() as f64))?;
         rec.log(format!("diff/only_{lb}"), &Scalars::single(d.only_b.len() as f64))
+    }
+
+    /// A frame before the recorded window: not logged, but it says which track each later box
+    /// continues (a crop that starts at a switch must still see it as one).
+    pub fn unrecorded(&mut self, frame: u32, first: bool, sides: (&[OutputBox], &[OutputBox])) {
+        if self.by_position {
+            let (a, b) = paired_sides(frame, sides);
+            self.differ.frame(first, &a, &b);
+        } else {
+            self.differ.frame(first, sides.0, sides.1);
+        }
     }
 
     /// Sends the text log of the differing writes.
@@ -247,7 +324,7 @@ mod tests {
         let b = [bx(8, 2, 5)];
         let f2 = d.frame(false, &a, &b);
         assert_eq!(f2.linked_differently, vec![(0, 0)]);
-        let rows = diff_rows(&f2, &a, &b, ("A", "B"));
+        let rows = diff_rows(&f2, &a, &b, ("A", "B"), false);
         assert_eq!(rows, vec!["car: linked differently: A T1 vs B T8 (same detection, different tracks)".to_string()]);
         // A new scene forgets the previous links.
         let f3 = d.frame(true, &[bx(1, 3, 0)], &[bx(8, 3, 0)]);
@@ -257,9 +334,30 @@ mod tests {
     #[test]
     fn rows_name_class_and_ids_of_both_sides() {
         let d = FrameDiff { only_a: vec![0], only_b: vec![0], linked_differently: vec![] };
-        let rows = diff_rows(&d, &[bx(3, 0, 0)], &[bx(4, 0, 1)], ("count-based", "cbmot"));
+        let rows = diff_rows(&d, &[bx(3, 0, 0)], &[bx(4, 0, 1)], ("count-based", "cbmot"), false);
         assert_eq!(rows.len(), 2);
         assert!(rows[0].starts_with("car: only count-based writes T3"));
         assert!(rows[1].starts_with("car: only cbmot writes T4"));
+    }
+
+    fn at(id: u32, x: f64, class: Class) -> OutputBox {
+        let mut b = bx(id, 0, 99);
+        b.geom.translation = [x, 0.0, 0.0];
+        b.class = class;
+        b
+    }
+
+    #[test]
+    fn boxes_are_paired_by_position_nearest_first_within_the_gate_and_class() {
+        let mut a = [at(1, 0.0, Class::Car), at(2, 0.6, Class::Car), at(3, 5.0, Class::Car), at(4, 9.0, Class::Car)];
+        let mut b = [at(7, 0.5, Class::Car), at(8, 5.9, Class::Car), at(9, 9.0, Class::Pedestrian)];
+        pair_by_position(3, &mut a, &mut b);
+        // T2–T7 (0.1 m) before T1–T7 (0.5 m); T3–T8 at 0.9 m; T4 and the pedestrian T9 stay apart.
+        assert_eq!(a[1].src, b[0].src);
+        assert_eq!(a[2].src, b[1].src);
+        let all: std::collections::HashSet<DetRef> = a.iter().chain(&b).map(|x| x.src).collect();
+        assert_eq!(all.len(), 5, "two pairs and three alone");
+        let d = Differ::default().frame(true, &a, &b);
+        assert_eq!((d.only_a, d.only_b), (vec![0, 3], vec![2]));
     }
 }

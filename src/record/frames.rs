@@ -11,6 +11,7 @@ use crate::data::nuscenes::GtSample;
 use crate::detections::Frame;
 use crate::eval::nuscenes::FrameEvent;
 use crate::fusion::{FusionTrace, Pipeline, Step};
+use crate::tracker::replayed::Replayed;
 use crate::tracker::trace::FrameTrace;
 
 /// The frames a recording walks through.
@@ -27,9 +28,56 @@ pub struct Input<'a> {
     pub cameras: Vec<Option<[f64; 12]>>,
 }
 
-/// One run of a recording: its pipeline, its recorder and its failure events per frame.
+/// What a run steps: the tracker (and fusion) on the detections, or another tracker's results.
+pub enum Source<'a> {
+    Tracker(Pipeline<'a>),
+    Results(Replayed<'a>),
+}
+
+impl<'a> From<Pipeline<'a>> for Source<'a> {
+    fn from(p: Pipeline<'a>) -> Self {
+        Source::Tracker(p)
+    }
+}
+
+impl<'a> From<Replayed<'a>> for Source<'a> {
+    fn from(r: Replayed<'a>) -> Self {
+        Source::Results(r)
+    }
+}
+
+impl<'a> Source<'a> {
+    /// `given` results replayed, else the tracker `cfg` (fused with `fusion`) on `frames`.
+    pub fn of(
+        given: Option<&'a [Vec<crate::tracker::OutputBox>]>,
+        cfg: &crate::tracker::config::TrackerConfig,
+        fusion: Option<(&crate::fusion::FusionConfig, &'a [Vec<crate::fusion::CameraBox>])>,
+        frames: &'a [Frame],
+    ) -> Self {
+        match given {
+            Some(outputs) => Source::Results(Replayed::new(frames, outputs)),
+            None => Source::Tracker(Pipeline::new(cfg, fusion, frames)),
+        }
+    }
+
+    fn step(&mut self, i: usize, trace: &mut FrameTrace, ftrace: &mut FusionTrace) -> Step {
+        match self {
+            Source::Tracker(p) => p.step(i, Some(trace), Some(ftrace)),
+            Source::Results(r) => Step { lidar: r.step(i, Some(trace)), fused: None },
+        }
+    }
+
+    fn cams(&self, i: usize) -> &[crate::fusion::CameraBox] {
+        match self {
+            Source::Tracker(p) => p.cams(i),
+            Source::Results(_) => &[],
+        }
+    }
+}
+
+/// One run of a recording: what it steps, its recorder and its failure events per frame.
 pub struct Run<'a> {
-    pub pipeline: Pipeline<'a>,
+    pub source: Source<'a>,
     pub recorder: RunRecorder,
     pub events: Vec<Option<&'a [FrameEvent]>>,
     trace: FrameTrace,
@@ -37,17 +85,20 @@ pub struct Run<'a> {
 }
 
 impl<'a> Run<'a> {
-    pub fn new(pipeline: Pipeline<'a>, recorder: RunRecorder, events: Vec<Option<&'a [FrameEvent]>>) -> Self {
-        Run { pipeline, recorder, events, trace: FrameTrace::default(), ftrace: FusionTrace::default() }
+    pub fn new(source: impl Into<Source<'a>>, recorder: RunRecorder, events: Vec<Option<&'a [FrameEvent]>>) -> Self {
+        Run { source: source.into(), recorder, events, trace: FrameTrace::default(), ftrace: FusionTrace::default() }
     }
 }
 
-/// What a frame hook sees of a recorded frame.
+/// What a frame hook sees of a frame.
 pub struct Recorded<'s> {
     pub frame_index: i64,
     pub timestamp: f64,
-    /// The frame starts a scene.
+    /// The frame starts a scene of the input (not merely of the recorded window).
     pub first: bool,
+    /// The frame is logged (inside the recorded window); the hook sees the others too, as
+    /// state before the window matters (which track a box continues).
+    pub recorded: bool,
     /// Each run's step and recorder.
     pub steps: Vec<&'s Step>,
     pub recorders: Vec<&'s RunRecorder>,
@@ -65,7 +116,8 @@ pub enum LoopError {
 const KITTI_IMAGE: (f64, f64) = (1242.0, 375.0);
 
 /// Steps every run through every frame and logs the recorded ones (setting the `frame` and
-/// `time` timelines), then calls `hook` for each recorded frame; ends the runs. Returns the
+/// `time` timelines), then calls `hook` for each frame (told whether it was recorded); ends
+/// the runs. Returns the
 /// number of frames recorded. `stop` (Ctrl-C) ends the loop with [`LoopError::Interrupted`].
 pub fn record(
     recording: &Recording,
@@ -87,7 +139,7 @@ pub fn record(
         }
         steps.clear();
         for r in runs.iter_mut() {
-            steps.push(r.pipeline.step(i, Some(&mut r.trace), Some(&mut r.ftrace)));
+            steps.push(r.source.step(i, &mut r.trace, &mut r.ftrace));
         }
         if !input.recorded[i] {
             for (r, step) in runs.iter_mut().zip(&steps) {
@@ -95,6 +147,15 @@ pub fn record(
                     r.recorder.unrecorded(input.scene_of[i], fused);
                 }
             }
+            let seen = Recorded {
+                frame_index: i as i64,
+                timestamp: f.timestamp,
+                first: f.first || i == 0,
+                recorded: false,
+                steps: steps.iter().collect(),
+                recorders: runs.iter().map(|r| &r.recorder).collect(),
+            };
+            hook(rec, &seen)?;
             continue;
         }
         let scene_index = input.scene_of[i];
@@ -109,7 +170,7 @@ pub fn record(
             }
             let gt = input.gt[i];
             let fusion =
-                step.fused.as_ref().map(|fu| FusionView { cams: r.pipeline.cams(i), trace: &r.ftrace, fused: fu });
+                step.fused.as_ref().map(|fu| FusionView { cams: r.source.cams(i), trace: &r.ftrace, fused: fu });
             let view = FrameView {
                 frame_index: i as i64,
                 timestamp: f.timestamp,
@@ -128,7 +189,8 @@ pub fn record(
         let seen = Recorded {
             frame_index: i as i64,
             timestamp: f.timestamp,
-            first: f.first || new_scene,
+            first: f.first || i == 0,
+            recorded: true,
             steps: steps.iter().collect(),
             recorders: runs.iter().map(|r| &r.recorder).collect(),
         };

@@ -172,6 +172,8 @@ pub struct RunRecorder {
     pub failure_ids: HashSet<(u32, u32)>,
     /// Per class: the score threshold of the failure events, for the failure log.
     pub thresholds: Vec<(Class, f64)>,
+    /// The run replays a results file: no matches, births or deaths to count (unknown, not 0).
+    pub replays_results: bool,
     /// Tracklets with a score series of their own, and those whose scores went to the per-class
     /// series (never matched after birth, or over the cap).
     pub series_written: usize,
@@ -213,6 +215,7 @@ fn state_text(k: &StepKind) -> &'static str {
         StepKind::Born { .. } => "born",
         StepKind::Coasting { .. } => "coasting",
         StepKind::Died { .. } => "died",
+        StepKind::Written => "written (results file)",
     }
 }
 
@@ -368,6 +371,7 @@ impl RunRecorder {
             focus: FocusSet::default(),
             failure_ids: HashSet::new(),
             thresholds: Vec::new(),
+            replays_results: false,
             series_written: 0,
             series_skipped: 0,
             max_series,
@@ -402,6 +406,7 @@ impl RunRecorder {
         for (name, color) in [
             ("tracklets", palette::TRACKLETS),
             ("active", palette::ACTIVE),
+            ("written", palette::ACTIVE),
             ("detections", palette::DETECTIONS),
             ("matches", palette::MATCH),
             ("births", palette::BIRTH),
@@ -412,6 +417,11 @@ impl RunRecorder {
             ("fused", palette::FUSED),
             ("cross-modal pairs", palette::PAIR),
         ] {
+            // A results file's run counts what it wrote; a tracker's its decisions.
+            let tracker_only = ["tracklets", "active", "matches", "births", "deaths"].contains(&name);
+            if (self.replays_results && tracker_only) || (!self.replays_results && name == "written") {
+                continue;
+            }
             rec.log_static(self.paths.stat(name), &SeriesLines::new().with_names([name]).with_colors([color]))?;
         }
         Ok(())
@@ -502,6 +512,9 @@ impl RunRecorder {
     }
 
     fn counts(&self, v: &FrameView) -> Vec<(&'static str, f64)> {
+        if self.replays_results {
+            return vec![("written", v.out.len() as f64), ("detections", v.frame.detections.len() as f64)];
+        }
         vec![
             ("tracklets", v.trace.alive().count() as f64),
             ("active", v.out.len() as f64),
@@ -907,6 +920,11 @@ impl RunRecorder {
                     format!("T{} died: {} (c after decay {:.3}, age {})", s.id, reason.describe(), s.c_new, s.age),
                     TextLogLevel::WARN,
                 )),
+                // A results file says only what was written: when an ID appears, and again after a gap.
+                StepKind::Written => (!self.written.contains_key(&s.id)).then(|| {
+                    let what = if s.hits == 1 { "first written" } else { "written again" };
+                    (format!("T{} {what}: {} c={:.3}", s.id, s.class, s.c_new), TextLogLevel::DEBUG)
+                }),
                 _ => {
                     let was = self.written.get(&s.id).copied().unwrap_or(false);
                     (was != s.output).then(|| {

@@ -7,6 +7,7 @@ pub mod lifecycle;
 pub mod matching;
 pub mod motion;
 pub mod params;
+pub mod replayed;
 pub mod score;
 pub mod trace;
 

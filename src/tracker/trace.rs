@@ -55,6 +55,9 @@ pub enum StepKind {
     Coasting { candidates: u32 },
     /// Unmatched and deleted.
     Died { reason: DeathReason, candidates: u32 },
+    /// Written by another tracker (a results file replayed): that it was written is all that
+    /// is known, not why (no match, decay or death).
+    Written,
 }
 
 /// One tracklet's step.

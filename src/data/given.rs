@@ -1,0 +1,214 @@
+//! Another tracker's results, read for the debugger (`replay --results`, `failures --results`):
+//! per frame of the input, the boxes it wrote, under its own IDs. Whole-number IDs are kept as
+//! they are (T12 is the file's "12"); a file with other IDs ("car_12", UUIDs) gets numbers in
+//! order of first sight, and [`GivenTracks::names`] maps them back.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use super::error::{Error, Result};
+use super::kitti::{class_of, frame_of_token, read_label_rows, Integers};
+use crate::detections::{DetRef, Frame};
+use crate::tracker::OutputBox;
+
+/// A results file (nuScenes JSON) or folder (KITTI `<seq>.txt`), aligned with a session's frames.
+#[derive(Clone, Debug)]
+pub struct GivenTracks {
+    /// The file or folder given.
+    pub path: PathBuf,
+    /// The files read (one per sequence on KITTI), for the recording's input table.
+    pub files: Vec<PathBuf>,
+    /// Per frame of the session, the boxes written there.
+    pub outputs: Vec<Vec<OutputBox>>,
+    /// When the file's IDs are not all whole numbers: `names[n]` is the file's ID of T<n>.
+    pub names: Option<Vec<String>>,
+    /// KITTI results: evaluated from their files, as `cbmot eval --kitti` does.
+    pub kitti: bool,
+    /// What a user should know about the file (boxes outside the input, frames it leaves empty).
+    pub notes: Vec<String>,
+}
+
+impl GivenTracks {
+    /// Reads nuScenes tracking results for `frames` (by sample token). Samples of other scenes
+    /// are left out; a file with no sample of the input is an error (another split, another
+    /// dataroot). IDs restart nowhere: a file's ID names one track.
+    pub fn read_nuscenes(path: &Path, frames: &[Frame]) -> Result<GivenTracks> {
+        let raw = crate::eval::input::parse_tracking_file(path)?;
+        let set = super::results::validate_tracking(path, raw)?;
+        let pos: HashMap<&str, usize> = frames.iter().enumerate().map(|(i, f)| (f.token.as_str(), i)).collect();
+        let mut rows: Vec<Vec<(&super::results::TrackingBox, u32)>> = vec![Vec::new(); frames.len()];
+        for (token, boxes) in &set.samples {
+            if let Some(&i) = pos.get(token.as_str()) {
+                rows[i] = boxes.iter().enumerate().map(|(k, b)| (b, k as u32)).collect();
+            }
+        }
+        let covered = set.samples.iter().filter(|(t, _)| pos.contains_key(t.as_str())).count();
+        if covered == 0 {
+            return Err(Error::file(
+                path,
+                format!(
+                    "none of its {} samples is a frame of the input (another split or dataroot? --dataroot, --version, --split choose the frames)",
+                    set.samples.len()
+                ),
+            ));
+        }
+        let mut ids = Ids::new(rows.iter().flatten().map(|(b, _)| b.id.as_str()));
+        let outputs = rows
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r.iter()
+                    .map(|&(b, k)| OutputBox {
+                        id: ids.number(&b.id),
+                        class: b.class,
+                        score: b.score,
+                        geom: b.geom,
+                        src: DetRef { frame: i as u32, index: k },
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut notes = Vec::new();
+        if covered < frames.len() {
+            notes.push(format!(
+                "{} of the input's {} frames have no entry in the results: shown without tracks",
+                frames.len() - covered,
+                frames.len()
+            ));
+        }
+        Ok(GivenTracks {
+            path: path.to_owned(),
+            files: vec![path.to_owned()],
+            outputs,
+            names: ids.names(),
+            kitti: false,
+            notes,
+        })
+    }
+
+    /// Reads a KITTI results folder (`<seq>.txt` per sequence of `frames`, AB3DMOT's rows with
+    /// a score column) in the tracker's frame (x forward, y left, z up at the sensor). Rows of
+    /// classes other than Car, Pedestrian and Cyclist are left out, as the evaluation does.
+    pub fn read_kitti(dir: &Path, frames: &[Frame]) -> Result<GivenTracks> {
+        let index: HashMap<(&str, u32), usize> =
+            frames.iter().enumerate().map(|(i, f)| ((f.scene.as_str(), frame_of_token(&f.token)), i)).collect();
+        let mut outputs: Vec<Vec<OutputBox>> = vec![Vec::new(); frames.len()];
+        let (mut files, mut notes) = (Vec::new(), Vec::new());
+        let mut seqs: Vec<&str> = frames.iter().map(|f| f.scene.as_str()).collect();
+        seqs.dedup();
+        for seq in seqs {
+            let p = dir.join(format!("{seq}.txt"));
+            if !p.is_file() {
+                return Err(Error::field(
+                    &p,
+                    "file",
+                    "sequence",
+                    format!("no results for sequence {seq} (one <seq>.txt per sequence of the input; --kitti-split chooses them)"),
+                ));
+            }
+            let (mut outside, mut other) = (0usize, 0usize);
+            for (k, r) in read_label_rows(&p, Integers::Script, true)?.into_iter().enumerate() {
+                let Some(class) = class_of(&r.kind) else {
+                    other += 1;
+                    continue;
+                };
+                let Some(&i) = index.get(&(seq, r.frame)) else {
+                    outside += 1;
+                    continue;
+                };
+                let id = u32::try_from(r.track_id).map_err(|_| {
+                    Error::field(
+                        &p,
+                        format!("frame {}", r.frame),
+                        "track_id",
+                        format!("{} is not a tracker ID (a whole number ≥ 0)", r.track_id),
+                    )
+                })?;
+                let score = r.score.ok_or_else(|| {
+                    Error::field(
+                        &p,
+                        format!("frame {}", r.frame),
+                        "score",
+                        "missing: results rows have 18 columns, the last the score",
+                    )
+                })?;
+                outputs[i].push(OutputBox {
+                    id,
+                    class,
+                    score,
+                    geom: r.cam.geom(),
+                    src: DetRef { frame: i as u32, index: k as u32 },
+                });
+            }
+            if outside > 0 {
+                notes.push(format!(
+                    "{}: {outside} rows in frames past the sequence's input frames, left out",
+                    p.display()
+                ));
+            }
+            if other > 0 {
+                notes.push(format!(
+                    "{}: {other} rows of other classes than Car, Pedestrian, Cyclist, left out",
+                    p.display()
+                ));
+            }
+            files.push(p);
+        }
+        Ok(GivenTracks { path: dir.to_owned(), files, outputs, names: None, kitti: true, notes })
+    }
+
+    /// The tracks of the frames `keep` says (a crop to whole scenes of the frames read).
+    pub fn keep(&self, keep: impl Iterator<Item = bool>) -> GivenTracks {
+        let outputs = self.outputs.iter().zip(keep).filter(|(_, k)| *k).map(|(o, _)| o.clone()).collect();
+        GivenTracks { outputs, ..self.clone() }
+    }
+
+    /// The file's own name of tracker ID `id`.
+    pub fn name(&self, id: u32) -> String {
+        match &self.names {
+            Some(n) => n.get(id as usize).cloned().unwrap_or_else(|| id.to_string()),
+            None => id.to_string(),
+        }
+    }
+}
+
+/// The numbers of a file's IDs: the IDs themselves when every one is a whole number that fits,
+/// else numbers in order of first sight.
+struct Ids {
+    numbered: Option<HashMap<String, u32>>,
+    names: Vec<String>,
+}
+
+impl Ids {
+    fn new<'a>(all: impl Iterator<Item = &'a str> + Clone) -> Ids {
+        let whole = all.clone().all(|s| s.parse::<u32>().is_ok_and(|n| n < u32::MAX));
+        Ids { numbered: (!whole).then(HashMap::new), names: Vec::new() }
+    }
+
+    fn number(&mut self, id: &str) -> u32 {
+        let Some(m) = &mut self.numbered else { return id.parse().expect("checked whole") };
+        *m.entry(id.to_string()).or_insert_with(|| {
+            self.names.push(id.to_string());
+            self.names.len() as u32 - 1
+        })
+    }
+
+    fn names(self) -> Option<Vec<String>> {
+        self.numbered.map(|_| self.names)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn whole_ids_are_kept_and_others_numbered_in_order_of_first_sight() {
+        let mut ids = Ids::new(["12", "3", "12"].into_iter());
+        assert_eq!((ids.number("12"), ids.number("3")), (12, 3));
+        assert_eq!(ids.names(), None);
+        let mut ids = Ids::new(["car_7", "3", "car_7"].into_iter());
+        assert_eq!((ids.number("car_7"), ids.number("3"), ids.number("car_7")), (0, 1, 0));
+        assert_eq!(ids.names(), Some(vec!["car_7".to_string(), "3".to_string()]));
+    }
+}
