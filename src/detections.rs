@@ -20,6 +20,12 @@ pub enum Class {
 }
 
 impl Class {
+    /// A person, a two-wheeler or a small static object: about a metre across, so that the
+    /// viewer frames it closer and marks it smaller than a vehicle.
+    pub fn is_small(self) -> bool {
+        matches!(self, Class::Pedestrian | Class::Bicycle | Class::Motorcycle | Class::TrafficCone | Class::Barrier)
+    }
+
     pub const ALL: [Class; 10] = [
         Class::Bicycle,
         Class::Bus,

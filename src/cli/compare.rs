@@ -207,7 +207,9 @@ pub fn record(
     let views = |r: &RunRecorder| focus_views(r, session, &prep.focus, &prep.fused_focus);
     let (mut foc_a, mut foc_b) = (views(&ra), views(&rb));
     (foc_a.span, foc_b.span) = (session.score_span(given_a.as_ref()), session.score_span(given_b.as_ref()));
-    let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
+    (foc_a.focus_span, foc_b.focus_span) =
+        (session.focus_span(given_a.as_ref(), &prep.focus), session.focus_span(given_b.as_ref(), &prep.focus));
+    let eye = prep.eye();
     let bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);

@@ -108,8 +108,9 @@ pub fn record(
     recorder.replays_results = prep.given.is_some();
     let mut focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
     focus.span = session.score_span(prep.given.as_ref());
+    focus.focus_span = session.focus_span(prep.given.as_ref(), &prep.focus);
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
-    let eye = prep.case_at.map_or(session.eye(), |p| crate::record::Eye::near(p, session.kitti.is_some()));
+    let eye = prep.eye();
     let bp = blueprint::replay(&recorder.paths, eye, &focus);
     let recording = open(&name, &bp)?;
     let source = Source::of(prep.given.as_ref().map(|g| g.outputs.as_slice()), &cfg, fusion, &session.frames);

@@ -624,6 +624,19 @@ impl Session {
         crate::record::blueprint::ScoreSpan::of(dets.chain(written))
     }
 
+    /// The span of the scores `focus` (tracker IDs) has in the recorded frames of `given`
+    /// results; none for a tracker's run (its scores are probabilities, [0, 1]).
+    pub fn focus_span(
+        &self,
+        given: Option<&GivenTracks>,
+        focus: &[u32],
+    ) -> Option<crate::record::blueprint::ScoreSpan> {
+        let g = given.filter(|_| !focus.is_empty())?;
+        let recorded = g.outputs.iter().zip(&self.recorded).filter(|(_, &r)| r).flat_map(|(o, _)| o);
+        let scores = recorded.filter(|b| focus.contains(&b.id)).map(|b| b.score);
+        Some(crate::record::blueprint::ScoreSpan::of(scores))
+    }
+
     /// How the 3D views open: on the ego (nuScenes) or along the camera (KITTI).
     pub fn eye(&self) -> crate::record::Eye {
         if self.kitti.is_some() {
@@ -712,6 +725,16 @@ pub struct Evaluation {
     pub written: Vec<Vec<crate::tracker::OutputBox>>,
 }
 
+impl Prepared {
+    /// Where the 3D view opens: near the case's box for a failure crop, else the input's eye.
+    pub fn eye(&self) -> crate::record::Eye {
+        match self.case_at {
+            Some((p, class)) => crate::record::Eye::near(p, self.session.kitti.is_some(), class),
+            None => self.session.eye(),
+        }
+    }
+}
+
 /// What a recording session records: the input cropped to a scene, frames and focus, and the
 /// failure-event thresholds (of `--failure`'s list, which the crop must keep).
 pub struct Prepared {
@@ -721,8 +744,8 @@ pub struct Prepared {
     /// The case `--failure` crops, as a line.
     pub case: Option<String>,
     /// Where its box is at its first frame, in the recording's frame (ego-centred on
-    /// nuScenes, the sensor's on KITTI): the 3D view opens there.
-    pub case_at: Option<[f64; 2]>,
+    /// nuScenes, the sensor's on KITTI), and its class: the 3D view opens there.
+    pub case_at: Option<([f64; 2], crate::detections::Class)>,
     /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
     pub fused_focus: Vec<u32>,
     /// With fusion and `--failure` or `--focus F…`: the camera tracklets of the session's frames
@@ -782,7 +805,7 @@ pub fn prepare(
         let prefix = crate::record::run::id_prefix(ev.sources.is_some());
         let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;
         let key = c.key(prefix);
-        case_at = full.case_position(&ev, c);
+        case_at = full.case_position(&ev, c).map(|p| (p, c.class));
         crop.scenes = vec![c.scene.clone()];
         if crop.range.is_none() {
             crop.range = Some(crate::eval::failures::window(c, 10, 10));

@@ -12,6 +12,7 @@ use rerun::external::re_sdk_types::datatypes::{TimeInt, TimeRange, TimeRangeBoun
 use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, SerializedComponentBatch};
 
 use super::layout::Paths;
+use crate::detections::Class;
 
 /// The timeline every view and the time panel use.
 pub const TIMELINE: &str = "frame";
@@ -40,10 +41,20 @@ impl Eye {
 
     /// A failure crop: close to the case's box at `target` (the recording's frame at the
     /// case's frame), from behind along x on KITTI (the sensor looks along x), from the south
-    /// on nuScenes, and from above, so that the neighbours within ~15 m are in the picture.
-    pub fn near(target: [f64; 2], kitti: bool) -> Eye {
+    /// on nuScenes, and from above, so that the neighbours within ~15 m of a vehicle are in the
+    /// picture; for a person or a two-wheeler, whose neighbours are a metre away, from 10 m and
+    /// steeper (a swap between two pedestrians is unreadable from 21 m).
+    pub fn near(target: [f64; 2], kitti: bool, class: Class) -> Eye {
         let t = [target[0] as f32, target[1] as f32, 0.0];
-        let position = if kitti { [t[0] - 14.0, t[1], 16.0] } else { [t[0], t[1] - 16.0, 20.0] };
+        // (back, up): a small object's neighbours are often one behind the other, so steeper.
+        let (back, up) = if class.is_small() {
+            (4.0, 9.0)
+        } else if kitti {
+            (14.0, 16.0)
+        } else {
+            (16.0, 20.0)
+        };
+        let position = if kitti { [t[0] - back, t[1], up] } else { [t[0], t[1] - back, up] };
         Eye { position, look_target: t }
     }
 
@@ -324,6 +335,9 @@ pub struct Focus {
     pub events: Option<String>,
     /// The span of the run's scores, which the score axis covers.
     pub span: ScoreSpan,
+    /// The focused tracklets' own span, when narrower than the run's is worth it (a results
+    /// file's raw scores: the run's reach 16, a focused track's often 3).
+    pub focus_span: Option<ScoreSpan>,
 }
 
 /// The lowest and highest score a run's series can hold: [0, 1] for probabilities, wider for
@@ -359,9 +373,15 @@ fn scores(p: &Paths, focus: &Focus) -> Node {
     let mut tabs_v: Vec<Node> = Vec::new();
     if !focus.series.is_empty() {
         tabs_v.push(
-            View::scores(format!("{}: focus scores", p.run), root.clone(), focus.span, true, true)
-                .with_contents(focus.series.iter().map(|s| format!("+ /{}/**", s.trim_start_matches('/'))))
-                .into(),
+            View::scores(
+                format!("{}: focus scores", p.run),
+                root.clone(),
+                focus.focus_span.unwrap_or(focus.span),
+                true,
+                true,
+            )
+            .with_contents(focus.series.iter().map(|s| format!("+ /{}/**", s.trim_start_matches('/'))))
+            .into(),
         );
     }
     // With 100+ tracklets a legend would cover the plot: the series name shows on hover.
@@ -441,6 +461,23 @@ pub fn compare(a: &Paths, b: &Paths, eye: Eye, focus: (&Focus, &Focus)) -> Bluep
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_crop_looks_at_its_case_closer_and_steeper_for_a_pedestrian() {
+        let dist = |e: &Eye| {
+            let d: Vec<f32> = (0..3).map(|k| e.position[k] - e.look_target[k]).collect();
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        };
+        for kitti in [true, false] {
+            let (car, ped) =
+                (Eye::near([30.0, -2.0], kitti, Class::Car), Eye::near([30.0, -2.0], kitti, Class::Pedestrian));
+            assert_eq!((car.look_target, ped.look_target), ([30.0, -2.0, 0.0], [30.0, -2.0, 0.0]));
+            assert!(dist(&ped) < 10.0 && dist(&car) > 20.0, "{} {}", dist(&ped), dist(&car));
+            // From higher above: two neighbours one behind the other stay apart in the picture.
+            let elevation = |e: &Eye| (e.position[2] / dist(e)).asin();
+            assert!(elevation(&ped) > elevation(&car) + 0.2);
+        }
+    }
 
     #[test]
     fn ids_are_uuids_and_stable() {

@@ -319,6 +319,16 @@ fn written<'a>(v: &'a FrameView) -> Box<dyn Iterator<Item = (u32, &'a crate::det
     }
 }
 
+/// A failure marker's radius: under a person's or two-wheeler's width, so that two neighbours'
+/// markers (a swap) stay apart and leave their boxes visible.
+fn marker_radius(class: Class) -> f32 {
+    if class.is_small() {
+        0.2
+    } else {
+        0.45
+    }
+}
+
 fn box_top(g: &crate::detections::BoxGeom) -> f64 {
     g.translation[2] + g.size[2] / 2.0
 }
@@ -785,7 +795,7 @@ impl RunRecorder {
                 .labelled(label)
                 .with_show_labels(kind == FailureKind::IdSwitch)
                 .with_colors([Color::from(color)])
-                .with_radii([0.45]);
+                .with_radii(sel.iter().map(|e| marker_radius(e.class)));
             let tracker_ids = TextColumn::of(&sel, |t, e| {
                 if let Some(p) = &e.previous_pred {
                     put(t, format_args!("{pfx}{p} → "));
