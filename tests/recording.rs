@@ -714,6 +714,38 @@ fn failure_counts_equal_the_kitti_evaluations_on_the_val_split() {
     failure_counts_equal_the_evaluations(&["--kitti", &kitti, "--score-transform", "sigmoid"]);
 }
 
+/// The kind of a switch, on cases whose story the recordings tell apart from this code (docs/
+/// debugging.md): on KITTI val the default tracker's 0008 car is taken by a new tracklet at #3
+/// while T17 is no longer written (a re-birth); AB3DMOT's two pedestrians in 0014 exchange
+/// tracks at #26, each previous track now on the other object (a swap).
+#[test]
+fn a_switch_is_named_by_what_became_of_its_previous_track() {
+    use cbmot::eval::failures::SwitchKind;
+    let Some(kitti) = shared_kitti() else { return };
+    let kind = |extra: &[&str], key: &str| {
+        let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(
+            [&["cbmot", "replay", "--kitti", &kitti], extra].concat(),
+        )
+        .unwrap();
+        let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+        let (session, ev) = evaluated_session(&a);
+        session.cases(&ev).into_iter().find(|c| c.key("T") == key).unwrap_or_else(|| panic!("{key}")).switch
+    };
+    assert_eq!(kind(&[], "ids/0008/3/0008:5/T17-T20"), Some(SwitchKind::Rebirth));
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ab3dmot");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+        .args(["track", "-q", "--kitti", &kitti, "--preset", "ab3dmot", "--kitti-out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let results = out.to_str().unwrap();
+    for key in ["ids/0014/26/0014:2/T6-T7", "ids/0014/26/0014:1/T7-T6"] {
+        assert_eq!(kind(&["--results", results], key), Some(SwitchKind::Swap), "{key}");
+    }
+}
+
 /// `--failure N` reads the input once and crops the recorded session from the whole one: the
 /// same session as loading the input again for the crop it chose.
 fn failure_crop_equals_a_fresh_load(args: &[&str], scenes: &[&str]) {

@@ -118,6 +118,7 @@ fn case_json(rank: usize, c: &Case, key: &str, command: &str) -> serde_json::Val
         "score": c.score,
         "distance": c.distance,
         "nearest": c.nearest,
+        "switch": c.switch,
         "threshold": c.threshold,
         "frame_range": format!("{a}..{b}"),
         "replay": command,
@@ -146,12 +147,17 @@ fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> S
         CaseKind::Fp => format!("false positive {}", ids.join(",")),
         CaseKind::Fn => format!("missed for {} frame(s)", c.frames),
     };
+    // The first switch's kind: what the previous track did, where the new one came from.
+    let what = match c.switch {
+        Some(k) => format!("{what} ({})", k.name()),
+        None => what,
+    };
     let near = c.nearest.as_ref();
     // The other side's box: a false positive's GT object, a miss's written box (a switch's is in the row).
     let beside =
         near.filter(|_| c.kind != CaseKind::Ids).map(|n| format!("  nearest {}", short(&n.id))).unwrap_or_default();
     format!(
-        "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<28} GT {:<12} score {:<6} dist {:<6} iou {:<5} th {}{beside}",
+        "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<39} GT {:<12} score {:<6} dist {:<6} iou {:<5} th {}{beside}",
         c.scene,
         c.frame,
         c.class.to_string(),

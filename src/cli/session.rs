@@ -366,7 +366,16 @@ impl Session {
         let events = failure_events_at(gt, &preds, &result, &thresholds);
         let counts = crate::eval::failures::evaluation_counts(&result, &thresholds);
         let table = crate::eval::report::table(&result);
-        Ok(Evaluation { table, events, thresholds, counts, name: "nuScenes", sources, written: outputs })
+        Ok(Evaluation {
+            table,
+            events,
+            thresholds,
+            counts,
+            name: "nuScenes",
+            sources,
+            written: outputs,
+            match_iou: None,
+        })
     }
 
     /// The KITTI evaluation of the tracker's output (AB3DMOT's script, 3D IoU ≥ `iou`) and its
@@ -455,6 +464,7 @@ impl Session {
             name: "KITTI",
             sources: None,
             written: outputs,
+            match_iou: Some(iou),
         })
     }
 
@@ -472,8 +482,41 @@ impl Session {
         let mut list = crate::eval::failures::cases(&places, &evs, &ev.thresholds);
         for c in &mut list {
             c.nearest = self.nearest(ev, c);
+            c.switch = self.switch_kind(ev, c);
         }
         list
+    }
+
+    /// The kind of a listed ID switch at its first frame (see [`crate::eval::failures::SwitchKind`]):
+    /// from the written boxes and the GT, the previous track is on another object when it would
+    /// match it by the evaluation's rule (nuScenes: centre within 2 m; KITTI: 3D IoU at least
+    /// the evaluation's).
+    fn switch_kind(
+        &self,
+        ev: &Evaluation,
+        c: &crate::eval::failures::Case,
+    ) -> Option<crate::eval::failures::SwitchKind> {
+        use crate::eval::failures::{CaseKind, SwitchKind};
+        let (&[previous, new], CaseKind::Ids) = (c.tracker_ids.as_slice(), c.kind) else { return None };
+        let i = self.frame_of_case(c)?;
+        let sample = self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]))?;
+        let written = |k: usize, id: u32| ev.written[k].iter().find(|b| b.id == id);
+        let scene = self.scene_of[i].0;
+        let earlier = (0..i).rev().take_while(|&k| self.scene_of[k].0 == scene);
+        let new_before = earlier.into_iter().any(|k| written(k, new).is_some());
+        let on_other = written(i, previous).is_some_and(|p| {
+            sample.boxes.iter().filter(|g| g.class == p.class && Some(&g.instance) != c.gt_id.as_ref()).any(|g| {
+                let g = g.geom();
+                match ev.match_iou {
+                    Some(th) => crate::geometry::iou_giou_3d(&g, &p.geom).0 >= th,
+                    None => {
+                        (g.translation[0] - p.geom.translation[0]).hypot(g.translation[1] - p.geom.translation[1])
+                            <= 2.0
+                    }
+                }
+            })
+        });
+        Some(SwitchKind::of(written(i, previous).is_some(), on_other, !new_before))
     }
 
     /// What lies nearest a listed case's box at its first frame (see
@@ -723,6 +766,8 @@ pub struct Evaluation {
     pub sources: Option<crate::fusion::Sources>,
     /// Per session frame, the boxes evaluated (the fused ones with fusion).
     pub written: Vec<Vec<crate::tracker::OutputBox>>,
+    /// KITTI: the 3D IoU a box needs to match a label (nuScenes matches by a 2 m centre distance).
+    pub match_iou: Option<f64>,
 }
 
 impl Prepared {
@@ -841,6 +886,9 @@ pub fn prepare(
             };
             let iou = n.iou.map_or("none (the evaluation's interpolated box)".into(), |v| format!("{v:.2}"));
             text.push_str(&format!("; {what} {}: {:.2} m, 3D IoU {iou}", n.id, n.distance));
+        }
+        if let (Some(text), Some(k)) = (case.as_mut(), c.switch) {
+            text.push_str(&format!("; a {} ({})", k.name(), k.meaning()));
         }
         if ev.sources.is_some() {
             fused_focus.extend(tracklets.iter().map(|(id, _)| *id));

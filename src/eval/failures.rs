@@ -60,6 +60,60 @@ pub struct Case {
     /// (filled by the caller, which has the boxes): a localisation error is near with a low
     /// IoU, a label gap or a ghost far from anything.
     pub nearest: Option<Nearest>,
+    /// An ID switch's kind, where the written boxes tell it (filled by the caller).
+    pub switch: Option<SwitchKind>,
+}
+
+/// What became of an ID switch's previous track in the switch's frame, and where the new one
+/// came from: the kinds of switch that call for different fixes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchKind {
+    /// The previous track is written on another GT object now: two tracks exchanged objects
+    /// (association between neighbours).
+    Swap,
+    /// The previous track is still written, on no GT object; a second track took the object
+    /// (a duplicate won the match).
+    Takeover,
+    /// The previous track is not written, and the new one is first written in this frame: the
+    /// object lost its track and got a new one (a missed association, a gate too tight).
+    #[serde(rename = "re-birth")]
+    Rebirth,
+    /// The previous track is not written, and the new one was written before: an existing
+    /// track took over the object (a duplicate taking turns, a track re-activated).
+    Handover,
+}
+
+impl SwitchKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            SwitchKind::Swap => "swap",
+            SwitchKind::Takeover => "takeover",
+            SwitchKind::Rebirth => "re-birth",
+            SwitchKind::Handover => "handover",
+        }
+    }
+
+    /// What it says, for the recording's case line.
+    pub fn meaning(self) -> &'static str {
+        match self {
+            SwitchKind::Swap => "the previous track is on another object now",
+            SwitchKind::Takeover => "the previous track is still written, on no object: another took this one",
+            SwitchKind::Rebirth => "the previous track is not written now, and the new one starts here",
+            SwitchKind::Handover => "the previous track is not written now, and an older track took the object",
+        }
+    }
+
+    /// The kind from the switch's frame: is the previous track written, is it on another GT
+    /// object, and is the new track first written in this frame.
+    pub fn of(previous_written: bool, previous_on_other_object: bool, new_first_written_now: bool) -> SwitchKind {
+        match (previous_written, previous_on_other_object, new_first_written_now) {
+            (true, true, _) => SwitchKind::Swap,
+            (true, false, _) => SwitchKind::Takeover,
+            (false, _, true) => SwitchKind::Rebirth,
+            (false, _, false) => SwitchKind::Handover,
+        }
+    }
 }
 
 /// The other side of a case's box at its first frame, of its class: for a false positive the
@@ -182,6 +236,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                 distance: e.distance,
                 threshold: th(e.class),
                 nearest: None,
+                switch: None,
             };
             match e.kind {
                 FailureKind::IdSwitch => {
@@ -328,6 +383,19 @@ mod tests {
         assert_eq!(c[0].tracker_ids, vec![1, 2]);
         assert_eq!(c[3].score, Some(0.3 + 3.0 / 100.0));
         assert_eq!(event_counts(&c), (4, 5, 0));
+    }
+
+    #[test]
+    fn a_switch_is_named_by_what_its_previous_track_does() {
+        use SwitchKind::*;
+        // (previous written, previous on another object, new first written now)
+        assert_eq!(SwitchKind::of(true, true, false), Swap);
+        assert_eq!(SwitchKind::of(true, true, true), Swap);
+        assert_eq!(SwitchKind::of(true, false, true), Takeover);
+        assert_eq!(SwitchKind::of(false, false, true), Rebirth);
+        assert_eq!(SwitchKind::of(false, false, false), Handover);
+        assert_eq!(serde_json::to_value(Rebirth).unwrap(), "re-birth");
+        assert_eq!(Rebirth.name(), "re-birth");
     }
 
     #[test]
