@@ -746,6 +746,72 @@ fn a_switch_is_named_by_what_became_of_its_previous_track() {
     }
 }
 
+/// Every component value of `field` on `path`, static or not.
+fn all_texts(all: &[Chunk], path: &str, field: &'static str) -> Vec<String> {
+    let chunks = all.iter().filter(|c| path_of(c) == path);
+    chunks
+        .flat_map(|c| {
+            c.iter_component::<Text>(field.into())
+                .flat_map(|v| v.iter().map(|t| t.to_string()).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The colours `field` holds on `path`, as the legend writes them (`#rrggbb`).
+fn colours(all: &[Chunk], path: &str, field: &'static str) -> std::collections::HashSet<String> {
+    let chunks = all.iter().filter(|c| path_of(c) == path);
+    chunks
+        .flat_map(|c| {
+            c.iter_component::<rerun::components::Color>(field.into())
+                .flat_map(|v| {
+                    v.iter()
+                        .map(|x| {
+                            let [r, g, b, _] = x.0.to_array();
+                            format!("#{r:02x}{g:02x}{b:02x}")
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The "colours" tab says what the 3D view draws in which colour: the colours of the GT boxes and
+/// of the failure markers as recorded are the ones its lines name; a results replay's legend
+/// names no tracker decision, a tracker's does.
+#[test]
+fn the_colour_legend_names_the_colours_the_recording_draws() {
+    let (all, bp) = record_cli(&["replay", "--scene", "synth-0000"]);
+    let legend = all_texts(&all, "cbmot/legend", rerun::TextDocument::descriptor_text().component.as_str()).join("\n");
+    let line = |what: &str| {
+        legend.lines().find(|l| l.contains(what)).unwrap_or_else(|| panic!("{what}: {legend}")).to_string()
+    };
+    let gt = colours(&all, "cbmot/world/gt", rerun::Boxes3D::descriptor_colors().component.as_str());
+    assert_eq!(gt.len(), 1, "{gt:?}");
+    assert!(line("ground truth").contains(gt.iter().next().unwrap()));
+    for (kind, what) in [("ids", "ID switch"), ("fp", "false positive"), ("fn", "miss")] {
+        let field: &'static str = rerun::Points3D::descriptor_colors().component.as_str();
+        let c = colours(&all, &format!("cbmot/world/eval/{kind}"), field);
+        assert_eq!(c.len(), 1, "{kind}: {c:?}");
+        let spheres = line("**spheres**");
+        let at = spheres.find(what).unwrap();
+        assert!(spheres[at..].starts_with(&format!("{what} `{}`", c.iter().next().unwrap())), "{kind}: {spheres}");
+    }
+    assert!(legend.contains("matches"));
+    let (views, _) = views(&bp);
+    assert!(views.values().any(|(c, n)| c == "TextDocument" && n == "colours"));
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::CountBased, false);
+    let (all, _) =
+        record_cli(&["replay", "--results", file.to_str().unwrap(), "--scene", "synth-0000", "--label", "cbmot"]);
+    let legend = all_texts(&all, "cbmot/legend", rerun::TextDocument::descriptor_text().component.as_str()).join("\n");
+    assert!(
+        legend.contains("the results file's boxes") && !legend.contains("matches") && !legend.contains("death"),
+        "{legend}"
+    );
+}
+
 /// `--failure N` reads the input once and crops the recorded session from the whole one: the
 /// same session as loading the input again for the crop it chose.
 fn failure_crop_equals_a_fresh_load(args: &[&str], scenes: &[&str]) {

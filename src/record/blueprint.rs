@@ -134,6 +134,9 @@ impl View {
     pub fn text_log(name: impl Into<String>, origin: impl Into<String>) -> Self {
         View::new("TextLog", name, origin)
     }
+    pub fn text_document(name: impl Into<String>, origin: impl Into<String>) -> Self {
+        View::new("TextDocument", name, origin)
+    }
     pub fn with_contents(mut self, contents: impl IntoIterator<Item = String>) -> Self {
         self.contents = contents.into_iter().collect();
         self
@@ -400,6 +403,7 @@ fn events(p: &Paths, focus: &Focus) -> Node {
         );
     }
     v.push(View::text_log(format!("{}: events", p.run), format!("/{}", p.events())).into());
+    v.push(View::text_document("colours", format!("/{}", p.legend())).into());
     tabs(v)
 }
 
@@ -452,6 +456,7 @@ pub fn compare(a: &Paths, b: &Paths, eye: Eye, focus: (&Focus, &Focus)) -> Bluep
                     .into(),
                 View::time_series(format!("{}: counts", a.run), format!("/{}", a.stats_root())).into(),
                 View::time_series(format!("{}: counts", b.run), format!("/{}", b.stats_root())).into(),
+                View::text_document("colours", format!("/{}", b.legend())).into(),
             ]),
         ],
         &[4.0, 1.6],

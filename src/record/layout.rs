@@ -44,6 +44,10 @@ impl Paths {
     pub fn failures(&self) -> String {
         format!("{}/failures", self.run)
     }
+    /// What the colours of the 3D view mean (a static text document).
+    pub fn legend(&self) -> String {
+        format!("{}/legend", self.run)
+    }
     /// The event rows about the focused tracklets.
     pub fn focus_events(&self) -> String {
         format!("{}/focus/events", self.run)

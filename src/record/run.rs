@@ -411,6 +411,7 @@ impl RunRecorder {
     /// Static parts of the run: coordinate system, class annotation context, series styles.
     pub fn begin(&self, rec: &RecordingStream) -> Result<()> {
         rec.log_static(self.paths.world(), &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        rec.log_static(self.paths.legend(), &rerun::TextDocument::from_markdown(self.legend()))?;
         let ctx = rerun::AnnotationContext::new(Class::ALL.map(|c| (class_id(c), c.name(), class_color(c))));
         rec.log_static(self.paths.world(), &ctx)?;
         for (name, color) in [
@@ -435,6 +436,71 @@ impl RunRecorder {
             rec.log_static(self.paths.stat(name), &SeriesLines::new().with_names([name]).with_colors([color]))?;
         }
         Ok(())
+    }
+
+    /// The 3D view's colour key, from the palette the recorder draws with; a results file's
+    /// run leaves out what only a tracker has (matches, births, deaths, hidden tracklets).
+    pub fn legend(&self) -> String {
+        let hex = |c: rerun::Rgba32| {
+            let [r, g, b, _] = c.to_array();
+            format!("`#{r:02x}{g:02x}{b:02x}`")
+        };
+        let mut rows = vec![
+            format!("- **white wireframe** {}: ground truth (`GT car 26802a`)", hex(palette::GT)),
+            format!(
+                "- **wireframe by score**, dark purple {} (0) → teal {} (0.5) → yellow {} (1, and any raw score above): detections (`car s=0.71` on hover)",
+                hex(score_color(0.0)),
+                hex(score_color(0.5)),
+                hex(score_color(1.0))
+            ),
+        ];
+        if self.replays_results {
+            rows.push(
+                "- **solid, one colour per ID**: the results file's boxes (`T17 c=0.83`: its ID and written score)"
+                    .into(),
+            );
+        } else {
+            rows.push("- **solid, one colour per ID**: the boxes the tracker writes (`T17 c=0.83`)".into());
+            rows.push(
+                "- **pale translucent, the ID's colour**: tracklets alive but not written (`17 c=0.41 inactive`)"
+                    .into(),
+            );
+        }
+        rows.push(format!(
+            "- **grey translucent** {}: written boxes out of focus (a focus or `--failure` crop)",
+            hex(palette::DIMMED)
+        ));
+        rows.push(format!(
+            "- **spheres**: ID switch {} (`IDS T3 → T7`), false positive {}, miss {}, on the box they are about (the evaluation's, at its thresholds)",
+            hex(palette::IDS),
+            hex(palette::FP),
+            hex(palette::FN)
+        ));
+        rows.push("- **lines in an ID's colour**: a focused track's trail, its written positions so far".into());
+        if !self.replays_results {
+            rows.push(format!(
+                "- **yellow lines** {}: matches, detection → the tracklet's prediction (`T17 0.42`: the cost)",
+                hex(palette::MATCH)
+            ));
+            rows.push(format!(
+                "- **points**: birth {}, death {} (`T17 died: max-age reached`)",
+                hex(palette::BIRTH),
+                hex(palette::DEATH)
+            ));
+        }
+        rows.push(format!("- **white point** {}: the ego (nuScenes)", hex(palette::EGO)));
+        rows.push(format!(
+            "- with `--fusion`: LIDAR tracklets {} and camera tracklets {} (wireframes), their pairs {}, fused boxes one colour per common ID",
+            hex(palette::LIDAR),
+            hex(palette::CAMERA),
+            hex(palette::PAIR)
+        ));
+        rows.push(format!(
+            "- in `compare`: spheres over boxes only run A {} or only run B {} writes",
+            hex(palette::ONLY_A),
+            hex(palette::ONLY_B)
+        ));
+        format!("# What the 3D view's colours mean\n\n{}\n", rows.join("\n"))
     }
 
     /// The origin subtracted from global coordinates in the current frame.
