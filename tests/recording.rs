@@ -746,6 +746,59 @@ fn a_switch_is_named_by_what_became_of_its_previous_track() {
     }
 }
 
+/// A crop draws the association gate around each focused prediction: a ring of the class's
+/// radius centred on the tracklet's predicted position, and every match of a focused tracklet
+/// costs (metres, the centre metric) no more than that radius.
+#[test]
+fn a_crop_draws_each_focused_gate_around_its_prediction() {
+    let (all, _) = record_cli(&["replay", "--failure", "ids/synth-0000/10/26802afab0a743f2010bceb7a84669b0/T16-T33"]);
+    let car = TrackerConfig::preset(Preset::Cbmot)
+        .distance_gates()
+        .into_iter()
+        .find(|g| g.0 == cbmot::detections::Class::Car)
+        .unwrap()
+        .1;
+    let label = rerun::LineStrips3D::descriptor_labels().component.as_str();
+    let labels = field_texts(&all, "cbmot/world/focus/gates", label);
+    let predicted = positions_at(&all, "cbmot/world/predicted");
+    let predicted_ids =
+        field_texts(&all, "cbmot/world/predicted", rerun::Points3D::descriptor_labels().component.as_str());
+    let mut strips: HashMap<i64, Vec<Vec<[f32; 3]>>> = HashMap::new();
+    for c in all.iter().filter(|c| path_of(c) == "cbmot/world/focus/gates") {
+        let comp = rerun::LineStrips3D::descriptor_strips().component;
+        for (f, v) in frames_of(c).iter().zip(c.iter_component::<LineStrip3D>(comp)) {
+            strips.insert(*f, v.iter().map(|s| s.0.iter().map(|p| [p.x(), p.y(), p.z()]).collect()).collect());
+        }
+    }
+    let mut rings = 0;
+    for (f, ls) in &labels {
+        for (l, strip) in ls.iter().zip(&strips[f]) {
+            let (id, r) = l.split_once(" gate ").unwrap();
+            let r: f64 = r.trim_end_matches(" m").parse().unwrap();
+            assert!((r - car).abs() < 0.05, "{l}: the car gate is {car}");
+            let k = predicted_ids[f].iter().position(|p| p == &format!("{id} predicted")).unwrap();
+            let c = predicted[f][k];
+            for p in strip {
+                let d = ((p[0] - c[0]) as f64).hypot((p[1] - c[1]) as f64);
+                assert!((d - car).abs() < 1e-3, "frame {f} {l}: a ring point {d} m from the prediction");
+                assert_eq!(p[2], c[2], "frame {f} {l}: the ring at the prediction's height");
+            }
+            rings += 1;
+        }
+    }
+    assert!(rings > 10, "{rings} rings");
+    let matches = field_texts(&all, "cbmot/world/matches", rerun::LineStrips3D::descriptor_labels().component.as_str());
+    let mut checked = 0;
+    for l in matches.values().flatten() {
+        let (id, cost) = l.split_once(' ').unwrap();
+        if id == "T16" || id == "T33" {
+            assert!(cost.parse::<f64>().unwrap() <= car + 1e-9, "{l}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 5, "{checked} focused matches");
+}
+
 /// Every component value of `field` on `path`, static or not.
 fn all_texts(all: &[Chunk], path: &str, field: &'static str) -> Vec<String> {
     let chunks = all.iter().filter(|c| path_of(c) == path);

@@ -201,8 +201,15 @@ pub fn record(
         r.thresholds = ev.map(|e| e.thresholds.clone()).unwrap_or_default();
         r
     };
-    let (ra, rb) =
+    let (mut ra, mut rb) =
         (recorder(&la, eval_a.as_ref(), given_a.is_some()), recorder(&lb, eval_b.as_ref(), given_b.is_some()));
+    // A tracker side's gates around its focused predictions (a results side has no predictions).
+    if given_a.is_none() {
+        ra.gates = cfg_a.distance_gates();
+    }
+    if given_b.is_none() {
+        rb.gates = cfg_b.distance_gates();
+    }
     let name = format!("cbmot compare: {la} vs {lb} ({})", session.scene_names.join(", "));
     let views = |r: &RunRecorder| focus_views(r, session, &prep.focus, &prep.fused_focus);
     let (mut foc_a, mut foc_b) = (views(&ra), views(&rb));

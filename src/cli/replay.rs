@@ -106,6 +106,9 @@ pub fn record(
     recorder.failure_ids = session.failure_ids(eval.as_ref());
     recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
     recorder.replays_results = prep.given.is_some();
+    if !recorder.replays_results {
+        recorder.gates = cfg.distance_gates();
+    }
     let mut focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
     focus.span = session.score_span(prep.given.as_ref());
     focus.focus_span = session.focus_span(prep.given.as_ref(), &prep.focus);

@@ -172,6 +172,9 @@ pub struct RunRecorder {
     pub failure_ids: HashSet<(u32, u32)>,
     /// Per class: the score threshold of the failure events, for the failure log.
     pub thresholds: Vec<(Class, f64)>,
+    /// Per class: the association gate's radius, for the classes whose metric is a centre
+    /// distance (an overlap gate has no radius); drawn around each focused prediction.
+    pub gates: Vec<(Class, f64)>,
     /// The run replays a results file: no matches, births or deaths to count (unknown, not 0).
     pub replays_results: bool,
     /// Tracklets with a score series of their own, and those whose scores went to the per-class
@@ -382,6 +385,7 @@ impl RunRecorder {
             failure_ids: HashSet::new(),
             thresholds: Vec::new(),
             replays_results: false,
+            gates: Vec::new(),
             series_written: 0,
             series_skipped: 0,
             max_series,
@@ -487,6 +491,10 @@ impl RunRecorder {
                 hex(palette::BIRTH),
                 hex(palette::DEATH)
             ));
+            rows.push(
+                "- **rings in an ID's colour**: a focused tracklet's association gate around its prediction (`T17 gate 3.0 m`; centre-distance metrics only, an overlap gate has no radius)"
+                    .into(),
+            );
         }
         rows.push(format!("- **white point** {}: the ego (nuScenes)", hex(palette::EGO)));
         rows.push(format!(
@@ -553,6 +561,7 @@ impl RunRecorder {
         self.log_ego(rec, v)?;
         self.log_gt(rec, v)?;
         self.log_trails(rec, v)?;
+        self.log_gates(rec, v)?;
         let failures = self.log_failures(rec, v)?;
         self.remember_tops(v);
         self.step_events(v);
@@ -826,7 +835,45 @@ impl RunRecorder {
             &LineStrips3D::new(self.trails.values().map(|t| t.iter().map(|&p| rel(p, o)).collect::<Vec<_>>()))
                 .colored(ids.iter().map(|&id| id_color(si, id)))
                 .labelled(texts!(&ids, |id| "T{id} trail"))
+                // On hover only: the box and the gate ring carry the ID where the trail ends.
+                .with_show_labels(false)
                 .with_radii([0.08]),
+        )
+    }
+
+    /// The association gate around each focused tracklet's prediction: a detection (moved back
+    /// by its velocity with the point tracker) can be matched to it only inside the ring.
+    fn log_gates(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
+        if self.focus.ids.is_empty() || self.gates.is_empty() {
+            return Ok(());
+        }
+        let (o, si) = (self.origin, v.scene_index);
+        let gated: Vec<(&TrackletStep, [f64; 2], f64)> = v
+            .trace
+            .tracklets
+            .iter()
+            .filter(|s| self.focus.ids.contains(&s.id))
+            .filter_map(|s| {
+                let r = self.gates.iter().find(|g| g.0 == s.class)?.1;
+                Some((s, s.predicted?, r))
+            })
+            .collect();
+        const N: usize = 48;
+        // At the prediction's height, as its point is drawn (KITTI's ground is 1.7 m below the sensor).
+        let ring = |c: [f64; 2], z: f64, r: f64| -> Vec<[f32; 3]> {
+            (0..=N)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / N as f64;
+                    rel([c[0] + r * a.cos(), c[1] + r * a.sin(), z], o)
+                })
+                .collect()
+        };
+        rec.log(
+            self.paths.world_item("focus/gates"),
+            &LineStrips3D::new(gated.iter().map(|(s, c, r)| ring(*c, s.center[2], *r)))
+                .colored(gated.iter().map(|(s, _, _)| id_color(si, s.id)))
+                .labelled(texts!(&gated, |(s, _, r)| "T{} gate {r:.1} m", s.id))
+                .with_radii([0.03]),
         )
     }
 

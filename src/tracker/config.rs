@@ -329,6 +329,17 @@ impl TrackerConfig {
         }
     }
 
+    /// The gate radius in metres of each class whose metric is a centre distance (BEV or 3D):
+    /// what the recorder draws around a prediction. Overlap and Mahalanobis gates have none.
+    pub fn distance_gates(&self) -> Vec<(Class, f64)> {
+        Class::ALL
+            .iter()
+            .map(|&c| (c, self.class_params(c)))
+            .filter(|(_, p)| matches!(p.metric, Metric::Center | Metric::Center3d))
+            .map(|(c, p)| (c, p.threshold))
+            .collect()
+    }
+
     /// Sets the matcher of every class.
     pub fn set_matcher(&mut self, v: Matcher) {
         self.matcher = v;
