@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use super::error::{Error, Result};
-use super::kitti::{class_of, frame_of_token, read_label_rows, Integers};
+use super::kitti::{class_of, frame_of_token, read_label_rows, results_file, Integers};
 use crate::detections::{DetRef, Frame};
 use crate::tracker::OutputBox;
 
@@ -97,15 +97,7 @@ impl GivenTracks {
         let mut seqs: Vec<&str> = frames.iter().map(|f| f.scene.as_str()).collect();
         seqs.dedup();
         for seq in seqs {
-            let p = dir.join(format!("{seq}.txt"));
-            if !p.is_file() {
-                return Err(Error::field(
-                    &p,
-                    "file",
-                    "sequence",
-                    format!("no results for sequence {seq} (one <seq>.txt per sequence of the input; --kitti-split chooses them)"),
-                ));
-            }
+            let p = results_file(dir, seq, "sequence of the input; --kitti-split chooses them")?;
             let (mut outside, mut other) = (0usize, 0usize);
             for (k, r) in read_label_rows(&p, Integers::Script, true)?.into_iter().enumerate() {
                 let Some(class) = class_of(&r.kind) else {

@@ -457,6 +457,21 @@ pub fn token(seq: &str, frame: u32) -> String {
     format!("{seq}:{frame:06}")
 }
 
+/// A results folder's file of sequence `seq` (`<dir>/<seq>.txt`), or an error naming it;
+/// `which` says which sequences the folder must hold.
+pub fn results_file(dir: &Path, seq: &str, which: &str) -> Result<PathBuf> {
+    let p = dir.join(format!("{seq}.txt"));
+    if !p.is_file() {
+        return Err(Error::field(
+            &p,
+            "file",
+            "sequence",
+            format!("no results for sequence {seq} (one <seq>.txt per {which})"),
+        ));
+    }
+    Ok(p)
+}
+
 /// The frame number of a token made by [`token`] (0 for another token).
 pub fn frame_of_token(token: &str) -> u32 {
     token.rsplit(':').next().and_then(|s| s.parse().ok()).unwrap_or(0)

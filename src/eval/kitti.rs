@@ -27,7 +27,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::assignment::linear_sum_assignment;
-use crate::data::error::{Error, Result};
+use crate::data::error::Result;
 use crate::data::kitti::{parse_label_rows, read_label_rows, CamBox, Integers, KittiLabel, KittiRoot};
 use crate::tracker::config::Choice;
 
@@ -120,15 +120,7 @@ pub fn eval_inputs(root: &KittiRoot, seqs: &[String], results: Results) -> Resul
         let gt = read_rows(&root.label_file(seq), false)?;
         let tracker = match results {
             Results::Dir(d) => {
-                let p = d.join(format!("{seq}.txt"));
-                if !p.is_file() {
-                    return Err(Error::field(
-                        &p,
-                        "file",
-                        "sequence",
-                        format!("no results for sequence {seq} (one <seq>.txt per evaluated sequence)"),
-                    ));
-                }
+                let p = crate::data::kitti::results_file(d, seq, "evaluated sequence")?;
                 read_rows(&p, true)?
             }
             Results::Texts(t) => match t.iter().find(|(s, _)| s == seq) {

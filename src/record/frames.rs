@@ -141,64 +141,70 @@ pub fn record(
         for r in runs.iter_mut() {
             steps.push(r.source.step(i, &mut r.trace, &mut r.ftrace));
         }
-        if !input.recorded[i] {
+        if input.recorded[i] {
+            log_frame(recording, input, runs, &steps, i, &mut cam_scene)?;
+            n_rec += 1;
+        } else {
             for (r, step) in runs.iter_mut().zip(&steps) {
                 if let Some(fused) = &step.fused {
                     r.recorder.unrecorded(input.scene_of[i], fused);
                 }
             }
-            let seen = Recorded {
-                frame_index: i as i64,
-                timestamp: f.timestamp,
-                first: f.first || i == 0,
-                recorded: false,
-                steps: steps.iter().collect(),
-                recorders: runs.iter().map(|r| &r.recorder).collect(),
-            };
-            hook(rec, &seen)?;
-            continue;
-        }
-        let scene_index = input.scene_of[i];
-        recording.set_time(i as i64, f.timestamp);
-        let new_scene = cam_scene != Some(scene_index);
-        cam_scene = Some(scene_index);
-        for (r, step) in runs.iter_mut().zip(&steps) {
-            if new_scene {
-                if let Some(Some(p)) = input.cameras.get(scene_index as usize) {
-                    r.recorder.camera(rec, p, KITTI_IMAGE.0, KITTI_IMAGE.1)?;
-                }
-            }
-            let gt = input.gt[i];
-            let fusion =
-                step.fused.as_ref().map(|fu| FusionView { cams: r.source.cams(i), trace: &r.ftrace, fused: fu });
-            let view = FrameView {
-                frame_index: i as i64,
-                timestamp: f.timestamp,
-                scene_index,
-                scene: &input.scene_names[scene_index as usize],
-                frame: f,
-                trace: &r.trace,
-                out: &step.lidar,
-                ego: gt.map(|g| g.ego),
-                gt,
-                events: r.events.get(i).copied().flatten(),
-                fusion,
-            };
-            r.recorder.frame(rec, &view)?;
         }
         let seen = Recorded {
             frame_index: i as i64,
             timestamp: f.timestamp,
             first: f.first || i == 0,
-            recorded: true,
+            recorded: input.recorded[i],
             steps: steps.iter().collect(),
             recorders: runs.iter().map(|r| &r.recorder).collect(),
         };
         hook(rec, &seen)?;
-        n_rec += 1;
     }
     for r in runs.iter_mut() {
         r.recorder.finish(rec)?;
     }
     Ok(n_rec)
+}
+
+/// Logs frame `i` of every run (its steps done): sets the time, the camera at a scene's first
+/// recorded frame, and each run's frame view.
+fn log_frame(
+    recording: &Recording,
+    input: &Input,
+    runs: &mut [Run],
+    steps: &[Step],
+    i: usize,
+    cam_scene: &mut Option<u32>,
+) -> Result<(), rerun::RecordingStreamError> {
+    let rec = recording.stream();
+    let f = &input.frames[i];
+    let scene_index = input.scene_of[i];
+    recording.set_time(i as i64, f.timestamp);
+    let new_scene = *cam_scene != Some(scene_index);
+    *cam_scene = Some(scene_index);
+    for (r, step) in runs.iter_mut().zip(steps) {
+        if new_scene {
+            if let Some(Some(p)) = input.cameras.get(scene_index as usize) {
+                r.recorder.camera(rec, p, KITTI_IMAGE.0, KITTI_IMAGE.1)?;
+            }
+        }
+        let gt = input.gt[i];
+        let fusion = step.fused.as_ref().map(|fu| FusionView { cams: r.source.cams(i), trace: &r.ftrace, fused: fu });
+        let view = FrameView {
+            frame_index: i as i64,
+            timestamp: f.timestamp,
+            scene_index,
+            scene: &input.scene_names[scene_index as usize],
+            frame: f,
+            trace: &r.trace,
+            out: &step.lidar,
+            ego: gt.map(|g| g.ego),
+            gt,
+            events: r.events.get(i).copied().flatten(),
+            fusion,
+        };
+        r.recorder.frame(rec, &view)?;
+    }
+    Ok(())
 }
