@@ -1022,9 +1022,23 @@ fn a_crop_is_on_the_timeline_at_its_frames_in_the_scene() {
     assert_eq!(frames, vec![5, 6, 7, 8]);
     // A failure crop: the switch's failure row at the listed frame.
     let (case, frame) = failure_case(&["--failure", "1"]);
-    let (all, _) = record_cli(&["replay", "--failure", "1"]);
+    let (all, bp) = record_cli(&["replay", "--failure", "1"]);
     let rows = texts(&all, "cbmot/failures");
     assert!(rows.iter().any(|(f, t)| *f == frame && t.starts_with("ID switch")), "{case}: {rows:?}");
+    // The time panel marks the case's frames from the one before (the blueprint cannot place
+    // the cursor there).
+    let comp =
+        rerun::external::re_sdk_types::blueprint::archetypes::TimePanelBlueprint::descriptor_time_selection().component;
+    let marked: Vec<(i64, i64)> = bp
+        .iter()
+        .filter(|c| path_of(c) == "time_panel")
+        .flat_map(|c| {
+            c.iter_component::<rerun::external::re_sdk_types::blueprint::components::AbsoluteTimeRange>(comp)
+                .flat_map(|v| v.iter().map(|r| (r.0.min.0, r.0.max.0)).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert_eq!(marked, vec![(frame - 1, frame)], "{case}");
 }
 
 /// `--focus F48` with fusion: the fused boxes of F48 keep their colour, every other written box
@@ -1264,6 +1278,37 @@ fn foreign_results(dir: &std::path::Path, preset: Preset, numbered: bool) -> std
     p
 }
 
+/// What a results file holds beyond the input is said, not dropped silently: samples of no frame
+/// of the input, an ID written twice in one sample; a sample over the evaluation's 500 boxes is
+/// refused as `cbmot eval` refuses it.
+#[test]
+fn a_results_files_extra_samples_and_repeated_ids_are_said_and_an_oversized_sample_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::Cbmot, true);
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    let results = v["results"].as_object_mut().unwrap();
+    let (token, boxes) =
+        results.iter().find(|(_, b)| !b.as_array().unwrap().is_empty()).map(|(t, b)| (t.clone(), b.clone())).unwrap();
+    let first = boxes[0].clone();
+    results.get_mut(&token).unwrap().as_array_mut().unwrap().push(first.clone());
+    let mut stranger = first.clone();
+    stranger["sample_token"] = "not_a_token".into();
+    results.insert("not_a_token".into(), serde_json::json!([stranger]));
+    std::fs::write(&file, serde_json::to_vec(&v).unwrap()).unwrap();
+    let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay"]).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop).unwrap();
+    let given = session.read_results(&file).unwrap();
+    let notes = given.notes.join("\n");
+    assert!(notes.contains("1 of its 121 samples are no frame of the input"), "{notes}");
+    assert!(notes.contains("1 boxes repeat a tracking_id already written in their sample"), "{notes}");
+    let many: Vec<serde_json::Value> = (0..501).map(|_| first.clone()).collect();
+    v["results"][&token] = serde_json::Value::Array(many);
+    std::fs::write(&file, serde_json::to_vec(&v).unwrap()).unwrap();
+    let e = session.read_results(&file).unwrap_err().to_string();
+    assert!(e.contains(&format!("sample {token} has 501 boxes, more than the 500 allowed")), "{e}");
+}
+
 /// `replay --results` and `failures --results` evaluate the file as `cbmot eval --results`
 /// does (the evaluation CI checks against the official devkit): the same table, and failure
 /// cases whose counts are that evaluation's.
@@ -1378,6 +1423,29 @@ fn a_trackers_written_file_compared_with_the_tracker_differs_nowhere() {
     // Against another configuration it does differ (the comparison can see a difference).
     let other = summary(&["--a-results", f, "--b", "count-based", "--scene", "synth-0001"]);
     assert!(!other.ends_with("writes: 0, only count-based: 0, linked differently: 0"), "{other}");
+}
+
+/// compare reads the input once for both sides, its logits as probabilities when either side's
+/// score update needs them: swapping the sides swaps the comparison's counts (side B alone
+/// once decided, and cbmot as side A ran on raw logits: 7 boxes against 9).
+#[test]
+fn a_kitti_comparison_reads_the_scores_for_either_side_alike() {
+    use clap::Parser;
+    let Some(kitti) = shared_kitti() else { return };
+    let open =
+        |name: &str, bp: &blueprint::Blueprint| -> anyhow::Result<Recording> { Ok(Recording::memory(name, bp)?.0) };
+    let counts = |a: &str, b: &str| {
+        let args = ["cbmot", "compare", "--kitti", &kitti, "--kitti-split", "0001", "--a", a, "--b", b];
+        let cli = cbmot::cli::Cli::try_parse_from(args).unwrap();
+        let cbmot::cli::Command::Compare(c) = cli.command else { panic!() };
+        let summary = cbmot::cli::compare::record(&c, open).unwrap().1;
+        let n: Vec<usize> =
+            summary.split(": ").skip(1).filter_map(|p| p.split(',').next()?.trim().parse().ok()).collect();
+        assert_eq!(n.len(), 3, "{summary}");
+        (n[0], n[1], n[2])
+    };
+    let (only_cbmot, only_ab3dmot, linked) = counts("cbmot", "ab3dmot");
+    assert_eq!(counts("ab3dmot", "cbmot"), (only_ab3dmot, only_cbmot, linked));
 }
 
 /// KITTI: another tracker's results folder (AB3DMOT's rows; here the ab3dmot preset's output)

@@ -8,7 +8,7 @@ use clap::{Args, Parser};
 
 use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::replay::focus_views;
-use super::session::{command_line, finish_recording, interrupt_flag, prepare, CropArgs, Evaluation};
+use super::session::{command_line, finish_recording, interrupt_flag, prepare_reading, CropArgs, Evaluation};
 use crate::data::given::GivenTracks;
 use crate::fusion::FusionConfig;
 use crate::record::diff::DiffRecorder;
@@ -158,7 +158,16 @@ pub fn record(
         lb.push_str("_b");
     }
     // --failure: a case of side B's list (`cbmot failures` with B's configuration).
-    let mut prep = prepare(&a.input, &a.crop, &cfg_b, &side_b.fusion_args, side_b.results.as_deref())?;
+    // The input is read once for both sides: its scores as logits when either tracker's score
+    // update needs probabilities (side B alone decided it, and a cbmot side A ran on raw logits).
+    let trackers: Vec<&TrackerConfig> = [(&side_a, &cfg_a), (&side_b, &cfg_b)]
+        .into_iter()
+        .filter(|(s, _)| s.results.is_none())
+        .map(|(_, c)| c)
+        .collect();
+    let reader =
+        trackers.iter().copied().find(|c| crate::data::defaults::needs_probabilities(c)).or(trackers.first().copied());
+    let mut prep = prepare_reading(&a.input, &a.crop, &cfg_b, &side_b.fusion_args, side_b.results.as_deref(), reader)?;
     if let Some(c) = &prep.case {
         eprintln!("failure case (of side B) {c}");
     }
@@ -217,7 +226,8 @@ pub fn record(
     (foc_a.focus_span, foc_b.focus_span) =
         (session.focus_span(given_a.as_ref(), &prep.focus), session.focus_span(given_b.as_ref(), &prep.focus));
     let eye = prep.eye();
-    let bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
+    let mut bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
+    bp.time_selection = prep.case_span;
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);
     // A results file's boxes name no detection: the two sides' boxes are paired by position.

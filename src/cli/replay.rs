@@ -114,7 +114,8 @@ pub fn record(
     focus.focus_span = session.focus_span(prep.given.as_ref(), &prep.focus);
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let eye = prep.eye();
-    let bp = blueprint::replay(&recorder.paths, eye, &focus);
+    let mut bp = blueprint::replay(&recorder.paths, eye, &focus);
+    bp.time_selection = prep.case_span;
     let recording = open(&name, &bp)?;
     let source = Source::of(prep.given.as_ref().map(|g| g.outputs.as_slice()), &cfg, fusion, &session.frames);
     let mut runs = [Run::new(source, recorder, session.frame_events(eval.as_ref()))];

@@ -791,6 +791,8 @@ pub struct Prepared {
     /// Where its box is at its first frame, in the recording's frame (ego-centred on
     /// nuScenes, the sensor's on KITTI), and its class: the 3D view opens there.
     pub case_at: Option<([f64; 2], crate::detections::Class)>,
+    /// Its frames on the recording's `frame` timeline, from the one before it to its last.
+    pub case_span: Option<(i64, i64)>,
     /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
     pub fused_focus: Vec<u32>,
     /// With fusion and `--failure` or `--focus F…`: the camera tracklets of the session's frames
@@ -811,6 +813,20 @@ pub fn prepare(
     fusion: &super::args::FusionArgs,
     results: Option<&Path>,
 ) -> Result<Prepared> {
+    prepare_reading(input, crop, cfg, fusion, results, results.is_none().then_some(cfg))
+}
+
+/// [`prepare`], with the input's scores and velocities checked for `reader`, the tracker that
+/// will run on them (`compare`: the side whose score update needs probabilities, which may
+/// not be the side `cfg` lists the failures of); none when only results are replayed.
+pub fn prepare_reading(
+    input: &InputArgs,
+    crop: &CropArgs,
+    cfg: &TrackerConfig,
+    fusion: &super::args::FusionArgs,
+    results: Option<&Path>,
+    reader: Option<&TrackerConfig>,
+) -> Result<Prepared> {
     crop.check()?;
     let (mut focus, mut fused_focus) = crop.focus_ids()?;
     let fcfg = fusion.config(None)?;
@@ -822,6 +838,7 @@ pub fn prepare(
     let mut thresholds = None;
     let mut case = None;
     let mut case_at = None;
+    let mut case_span = None;
     let mut read_once = None;
     let mut case_focus = Vec::new();
     let mut crop_cams: Option<Vec<Vec<CameraBox>>> = None;
@@ -829,7 +846,7 @@ pub fn prepare(
     if let Some(which) = crop.failure.clone() {
         let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
         // Read once: the crop below is taken from the whole session's frames and ground truth.
-        let (spec, frames, gt) = read(input, crop.no_gt, results.is_none().then_some(cfg))?;
+        let (spec, frames, gt) = read(input, crop.no_gt, reader)?;
         let full = Session::crop(spec.clone(), frames, gt, &whole)?;
         let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
         let full_given = results.map(|p| full.read_results(p)).transpose()?;
@@ -851,6 +868,9 @@ pub fn prepare(
         let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;
         let key = c.key(prefix);
         case_at = full.case_position(&ev, c).map(|p| (p, c.class));
+        // The crop holds the case's scene from its start: a frame's index is its frame in the
+        // scene. From the last frame before the case (a one-frame mark is not drawn) to its end.
+        case_span = Some((c.frame.saturating_sub(1) as i64, (c.frame + c.frames.max(1) - 1) as i64));
         crop.scenes = vec![c.scene.clone()];
         if crop.range.is_none() {
             crop.range = Some(crate::eval::failures::window(c, 10, 10));
@@ -910,8 +930,10 @@ pub fn prepare(
             s.elsewhere.extend(elsewhere);
             s
         }
-        None if results.is_some() => Session::load_under_results(input, &crop)?,
-        None => Session::load(input, &crop, cfg)?,
+        None => {
+            let (spec, frames, gt) = read(input, crop.no_gt, reader)?;
+            Session::crop(spec, frames, gt, &crop)?
+        }
     };
     if let (None, Some(p)) = (&given, results) {
         given = Some(session.read_results(p)?);
@@ -950,7 +972,7 @@ pub fn prepare(
     if let Some(c) = &crop_cams {
         debug_assert_eq!(c.len(), session.frames.len());
     }
-    Ok(Prepared { session, focus, thresholds, case, case_at, fused_focus, cams: crop_cams, given })
+    Ok(Prepared { session, focus, thresholds, case, case_at, case_span, fused_focus, cams: crop_cams, given })
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {

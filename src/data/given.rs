@@ -3,7 +3,7 @@
 //! they are (T12 is the file's "12"); a file with other IDs ("car_12", UUIDs) gets numbers in
 //! order of first sight, and [`GivenTracks::names`] maps them back.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use super::error::{Error, Result};
@@ -43,6 +43,17 @@ impl GivenTracks {
             }
         }
         let covered = set.samples.iter().filter(|(t, _)| pos.contains_key(t.as_str())).count();
+        // The evaluation's own limit: a file it refuses is refused here too, not half-evaluated.
+        if let Some((t, b)) = set.samples.iter().find(|(_, b)| b.len() > crate::eval::nuscenes::MAX_BOXES_PER_SAMPLE) {
+            return Err(Error::file(
+                path,
+                format!(
+                    "sample {t} has {} boxes, more than the {} allowed",
+                    b.len(),
+                    crate::eval::nuscenes::MAX_BOXES_PER_SAMPLE
+                ),
+            ));
+        }
         if covered == 0 {
             return Err(Error::file(
                 path,
@@ -69,6 +80,22 @@ impl GivenTracks {
             })
             .collect();
         let mut notes = Vec::new();
+        if covered < set.samples.len() {
+            notes.push(format!(
+                "{}: {} of its {} samples are no frame of the input (another split or scene?): left out",
+                path.display(),
+                set.samples.len() - covered,
+                set.samples.len()
+            ));
+        }
+        let twice: usize =
+            rows.iter().map(|r| r.len() - r.iter().map(|(b, _)| &b.id).collect::<HashSet<_>>().len()).sum();
+        if twice > 0 {
+            notes.push(format!(
+                "{}: {twice} boxes repeat a tracking_id already written in their sample (one ID, two boxes in a frame)",
+                path.display()
+            ));
+        }
         if covered < frames.len() {
             notes.push(format!(
                 "{} of the input's {} frames have no entry in the results: shown without tracks",
@@ -109,12 +136,8 @@ impl GivenTracks {
                     continue;
                 };
                 let id = u32::try_from(r.track_id).map_err(|_| {
-                    Error::field(
-                        &p,
-                        format!("frame {}", r.frame),
-                        "track_id",
-                        format!("{} is not a tracker ID (a whole number ≥ 0)", r.track_id),
-                    )
+                    let why = if r.track_id < 0 { "negative" } else { "over 4294967295, the largest ID kept" };
+                    Error::field(&p, format!("frame {}", r.frame), "track_id", format!("{} is {why}", r.track_id))
                 })?;
                 let score = r.score.ok_or_else(|| {
                     Error::field(

@@ -460,14 +460,21 @@ pub fn token(seq: &str, frame: u32) -> String {
 /// A results folder's file of sequence `seq` (`<dir>/<seq>.txt`), or an error naming it;
 /// `which` says which sequences the folder must hold.
 pub fn results_file(dir: &Path, seq: &str, which: &str) -> Result<PathBuf> {
+    if !dir.is_dir() {
+        let what = if dir.exists() { "not a folder" } else { "does not exist" };
+        return Err(Error::file(dir, format!("{what}: KITTI results are a folder of <seq>.txt files")));
+    }
     let p = dir.join(format!("{seq}.txt"));
     if !p.is_file() {
-        return Err(Error::field(
-            &p,
-            "file",
-            "sequence",
-            format!("no results for sequence {seq} (one <seq>.txt per {which})"),
-        ));
+        let why = match std::fs::symlink_metadata(&p) {
+            Err(_) => format!("no results for sequence {seq} (one <seq>.txt per {which})"),
+            Ok(m) if m.is_dir() => format!("the results of sequence {seq} are a folder, not a file"),
+            Ok(m) if m.file_type().is_symlink() && !p.exists() => {
+                format!("the results of sequence {seq} are a broken link")
+            }
+            Ok(_) => format!("the results of sequence {seq} are not a regular file"),
+        };
+        return Err(Error::field(&p, "file", "sequence", why));
     }
     Ok(p)
 }
@@ -687,6 +694,22 @@ pub fn ground_truth(root: &KittiRoot, frames: &[Frame]) -> Result<super::nuscene
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_results_folders_missing_or_odd_sequence_file_is_named_with_its_cause() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let err = |p: &Path| results_file(p, "0001", "sequence").unwrap_err().to_string();
+        assert!(err(&d.join("none")).contains("does not exist: KITTI results are a folder"));
+        std::fs::write(d.join("a.json"), "{}").unwrap();
+        assert!(err(&d.join("a.json")).contains("not a folder"));
+        assert!(err(d).contains("no results for sequence 0001 (one <seq>.txt per sequence)"));
+        std::fs::create_dir(d.join("0001.txt")).unwrap();
+        assert!(err(d).contains("are a folder, not a file"));
+        std::fs::remove_dir(d.join("0001.txt")).unwrap();
+        std::fs::write(d.join("0001.txt"), "").unwrap();
+        assert_eq!(results_file(d, "0001", "sequence").unwrap(), d.join("0001.txt"));
+    }
 
     #[test]
     fn sequence_names_cannot_leave_their_folders() {

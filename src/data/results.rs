@@ -382,12 +382,13 @@ pub fn score_of(path: &Path, loc: &dyn Fn() -> String, name: &str, v: Option<f64
     }
     let s = tr.apply(raw);
     if !(0.0..=1.0).contains(&s) {
-        return Err(Error::field(
-            path,
-            loc(),
-            name,
-            format!("score {raw} is outside [0, 1] (if the detector writes logits, pass --score-transform sigmoid)"),
-        ));
+        // A detector's logits can be read through a sigmoid; a tracker's scores are its own.
+        let hint = if name == "tracking_score" {
+            "tracking results' scores are probabilities: the tracker must write them in [0, 1]"
+        } else {
+            "if the detector writes logits, pass --score-transform sigmoid"
+        };
+        return Err(Error::field(path, loc(), name, format!("score {raw} is outside [0, 1] ({hint})")));
     }
     Ok(s)
 }

@@ -8,7 +8,7 @@
 
 use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg};
 use rerun::external::re_sdk_types::blueprint::{archetypes as bp, components as bpc};
-use rerun::external::re_sdk_types::datatypes::{TimeInt, TimeRange, TimeRangeBoundary, Uuid};
+use rerun::external::re_sdk_types::datatypes::{AbsoluteTimeRange, TimeInt, TimeRange, TimeRangeBoundary, Uuid};
 use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder, SerializedComponentBatch};
 
 use super::layout::Paths;
@@ -194,6 +194,9 @@ pub struct Blueprint {
     pub root: Node,
     /// Open the selection panel (the focus blueprint shows the state of what is clicked).
     pub selection_panel: bool,
+    /// Frames the time panel marks as selected (`frame` timeline, inclusive): a failure crop's
+    /// case, from the frame before it. Rerun 0.36's blueprint cannot place the time cursor, so the case is marked instead.
+    pub time_selection: Option<(i64, i64)>,
 }
 
 /// A node's id: its kind (a view's class) and its position in the tree, as a UUID. The viewer
@@ -220,7 +223,7 @@ fn uuid_text(b: &[u8; 16]) -> String {
 
 impl Blueprint {
     pub fn new(root: Node) -> Self {
-        Blueprint { root, selection_panel: false }
+        Blueprint { root, selection_panel: false, time_selection: None }
     }
 
     /// Every view with its blueprint path (`view/<id>`), in tree order.
@@ -312,7 +315,11 @@ impl Blueprint {
         rec.log("blueprint_panel", &collapsed)?;
         let sel = if self.selection_panel { bpc::PanelState::Expanded } else { bpc::PanelState::Collapsed };
         rec.log("selection_panel", &bp::PanelBlueprint::new().with_state(sel))?;
-        rec.log("time_panel", &bp::TimePanelBlueprint::new().with_timeline(TIMELINE))?;
+        let mut time_panel = bp::TimePanelBlueprint::new().with_timeline(TIMELINE);
+        if let Some((min, max)) = self.time_selection {
+            time_panel = time_panel.with_time_selection(AbsoluteTimeRange { min: TimeInt(min), max: TimeInt(max) });
+        }
+        rec.log("time_panel", &time_panel)?;
         rec.flush_blocking().ok();
         Ok(storage.take())
     }
