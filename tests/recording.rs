@@ -1448,6 +1448,61 @@ fn a_kitti_comparison_reads_the_scores_for_either_side_alike() {
     assert_eq!(counts("ab3dmot", "cbmot"), (only_ab3dmot, only_cbmot, linked));
 }
 
+/// A KITTI recording's properties are KITTI's: the evaluation named KITTI, the sensor frame
+/// (not "global orientation kept"), the inputs hashed (no "Is a directory" row) and a run
+/// label from the flags; `failures --threshold` takes the evaluation's raw-score thresholds.
+#[test]
+fn a_kitti_recordings_properties_are_true_for_kitti_and_thresholds_take_its_scale() {
+    let Some(kitti) = shared_kitti() else { return };
+    let args = [
+        "replay",
+        "--kitti",
+        &kitti,
+        "--kitti-split",
+        "0001",
+        "--preset",
+        "ab3dmot",
+        "--score-decay",
+        "0.1",
+        "--frame-range",
+        "0..3",
+    ];
+    let (all, _) = record_cli(&args);
+    let field: &'static str = rerun::TextDocument::descriptor_text().component.as_str();
+    let md = all.iter().filter(|c| path_of(c).contains("__properties")).flat_map(|c| {
+        c.iter_component::<Text>(field.into())
+            .flat_map(|v| v.iter().map(|t| t.to_string()).collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    });
+    let md = md.collect::<Vec<_>>().join("\n");
+    assert!(md.contains("(KITTI metrics"), "{md}");
+    for wrong in ["nuScenes metrics", "os error", "global orientation kept"] {
+        assert!(!md.contains(wrong), "{wrong}: {md}");
+    }
+    assert!(md.contains("sensor frame") && md.contains("ab3dmot_score-decay_0.1"), "{md}");
+    let hashed =
+        md.lines().filter(|l| l.starts_with("| `") && l.split('`').nth(3).is_some_and(|h| h.len() == 64)).count();
+    assert!(hashed >= 2, "{hashed} hashed inputs: {md}");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+        .args([
+            "failures",
+            "--kitti",
+            &kitti,
+            "--kitti-split",
+            "0001",
+            "--preset",
+            "ab3dmot",
+            "--threshold",
+            "1.5",
+            "--top",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && e.contains("failure events at threshold 1.5"), "{e}");
+}
+
 /// KITTI: another tracker's results folder (AB3DMOT's rows; here the ab3dmot preset's output)
 /// replayed against the labels: every failure marker on its box.
 #[test]
