@@ -1041,8 +1041,8 @@ fn a_crop_is_on_the_timeline_at_its_frames_in_the_scene() {
     assert_eq!(marked, vec![(frame - 1, frame)], "{case}");
 }
 
-/// `--focus F48` with fusion: the fused boxes of F48 keep their colour, every other written box
-/// is dimmed.
+/// `--focus F48` with fusion: the fused boxes of F48 keep their colour and label, every other
+/// written box is dimmed and unlabelled.
 #[test]
 fn a_focused_common_id_is_the_one_fused_box_in_colour() {
     let (all, _) = record_cli(&[
@@ -1077,6 +1077,13 @@ fn a_focused_common_id_is_the_one_fused_box_in_colour() {
         }
     }
     assert!(seen > 0, "F48 is written in the crop");
+    // Only the focused box is labelled (a crowd of labels hid it).
+    let labels = field_texts(&all, path, rerun::Boxes3D::descriptor_labels().component.as_str());
+    for (f, ids) in &ids {
+        for (id, l) in ids.iter().zip(&labels[f]) {
+            assert_eq!(l.is_empty(), id != "F48", "frame {f}: {id} labelled {l:?}");
+        }
+    }
 }
 
 /// `--focus F48` reads the camera file to check the ID, and hands those camera tracklets to the

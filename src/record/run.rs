@@ -1235,7 +1235,13 @@ impl RunRecorder {
                 palette::DIMMED
             }
         }))
-        .labelled(texts!(fv.fused, |b| "F{} {} fs={:.2}", b.id, from(b), b.score))
+        // With a focus only the focused fused boxes are labelled, as the tracklets are; the
+        // others keep their ID in the selection panel (fields below).
+        .labelled(TextColumn::of(fv.fused, |t, b| {
+            if self.focus.is_empty() || self.fused_in_focus(b) {
+                put(t, format_args!("F{} {} fs={:.2}", b.id, from(b), b.score));
+            }
+        }))
         .with_show_labels(true)
         .classed(fv.fused.iter().map(|b| class_id(b.class)))
         .with_fill_mode(FillMode::Solid);
