@@ -143,6 +143,9 @@ fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> S
     let what = match c.kind {
         CaseKind::Ids if c.events > 1 => format!("{} swaps {} in {} fr", c.events, ids.join("↔"), c.frames),
         CaseKind::Ids => format!("ID switch {}", ids.join(" → ")),
+        CaseKind::Fp if c.frames > c.events => {
+            format!("false track {} in {} of {} fr", ids.join(","), c.events, c.frames)
+        }
         CaseKind::Fp if c.frames > 1 => format!("false track {} for {} fr", ids.join(","), c.frames),
         CaseKind::Fp => format!("false positive {}", ids.join(",")),
         CaseKind::Fn => format!("missed for {} frame(s)", c.frames),

@@ -204,14 +204,14 @@ fn tracker_id(s: &str) -> Option<u32> {
 }
 
 /// Switches between the same two ids on one GT object at most this many frames apart are one
-/// case: two tracklets taking turns on an object is one problem, not one row per turn.
+/// case: two tracklets taking turns on an object is one problem, not one row per turn. So are
+/// a written track's false positives this close (a false track that is matched now and then).
 pub const SWAP_GAP: usize = 10;
 
 /// The ranked cases of per-sample failure events (`events[k]`: the events of sample `k`, in
 /// frame order within each scene) at per-class `thresholds`. Grouped for a person: a GT
-/// object's consecutive misses are one case, so are a written track's false positives in
-/// consecutive frames, and the switches between the same two ids on one object within
-/// [`SWAP_GAP`] frames of each other.
+/// object's consecutive misses are one case; a written track's false positives, and the
+/// switches between the same two ids on one object, within [`SWAP_GAP`] frames of each other.
 pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Class, f64)]) -> Vec<Case> {
     let th = |c: Class| thresholds.iter().find(|x| x.0 == c).map_or(f64::NAN, |x| x.1);
     let mut ids: Vec<Case> = Vec::new();
@@ -257,7 +257,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                     c.distance = None;
                     let id = e.pred.as_ref().map_or(String::new(), |p| p.0.clone());
                     // The track's most confident box ranks it.
-                    group(&mut open_fp, &mut fps, (place.scene, id, e.class), 1, c, true);
+                    group(&mut open_fp, &mut fps, (place.scene, id, e.class), SWAP_GAP, c, true);
                 }
                 FailureKind::Fn => {
                     let Some((gid, _)) = &e.gt else { continue };
@@ -367,8 +367,8 @@ mod tests {
         for (f, (prev, now)) in [(3, ("1", "2")), (5, ("2", "1")), (8, ("1", "2")), (20, ("2", "1"))] {
             e[f].push(ev(IdSwitch, Some("a"), Some(now), Some(prev), Some(0.7)));
         }
-        // T9 is a false track in frames 0..4, then again at 6.
-        for f in [0, 1, 2, 3, 6] {
+        // T9 is a false track in frames 0..4, then again at 6 and at 17 (11 frames later: a new episode).
+        for f in [0, 1, 2, 3, 6, 17] {
             e[f].push(ev(Fp, None, Some("9"), None, Some(0.3 + f as f64 / 100.0)));
         }
         let refs: Vec<&[FrameEvent]> = e.iter().map(|v| v.as_slice()).collect();
@@ -377,12 +377,12 @@ mod tests {
             c.iter().map(|c| (c.kind, c.frame, c.frames, c.events)).collect();
         assert_eq!(
             summary,
-            // The lone false positive at frame 6 is the more confident one (0.36 against 0.33).
-            [(CaseKind::Ids, 3, 6, 3), (CaseKind::Ids, 20, 1, 1), (CaseKind::Fp, 6, 1, 1), (CaseKind::Fp, 0, 4, 4)]
+            // The lone false positive at frame 17 is the more confident one (0.47 against 0.36).
+            [(CaseKind::Ids, 3, 6, 3), (CaseKind::Ids, 20, 1, 1), (CaseKind::Fp, 17, 1, 1), (CaseKind::Fp, 0, 7, 5)]
         );
         assert_eq!(c[0].tracker_ids, vec![1, 2]);
-        assert_eq!(c[3].score, Some(0.3 + 3.0 / 100.0));
-        assert_eq!(event_counts(&c), (4, 5, 0));
+        assert_eq!(c[3].score, Some(0.3 + 6.0 / 100.0));
+        assert_eq!(event_counts(&c), (4, 6, 0));
     }
 
     #[test]
