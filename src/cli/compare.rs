@@ -9,7 +9,6 @@ use clap::{Args, Parser};
 use super::args::{FusionArgs, InputArgs, TrackerArgs};
 use super::replay::focus_views;
 use super::session::{command_line, finish_recording, interrupt_flag, prepare_reading, CropArgs, Evaluation};
-use crate::data::given::GivenTracks;
 use crate::fusion::FusionConfig;
 use crate::record::diff::DiffRecorder;
 use crate::record::frames::{Run, Source};
@@ -194,37 +193,25 @@ pub fn record(
     let fus_a = fa.as_ref().map(|f| (f, cams_a.as_slice()));
     let fus_b = fb.as_ref().map(|f| (f, cams_b.as_slice()));
     let (th, thr, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);
-    let evaluate = |given: &Option<GivenTracks>, cfg: &TrackerConfig, fus| match given {
-        Some(g) => session.evaluate_given(g, th, thr, iou),
-        None => session.evaluate(cfg, fus, th, thr, iou),
-    };
-    let eval_a = evaluate(&given_a, &cfg_a, fus_a)?;
-    let eval_b = evaluate(&given_b, &cfg_b, fus_b)?;
+    let eval_a = session.evaluate_run(given_a.as_ref(), &cfg_a, fus_a, th, thr, iou)?;
+    let eval_b = session.evaluate_run(given_b.as_ref(), &cfg_b, fus_b, th, thr, iou)?;
     let stop = interrupt_flag();
-    let recorder = |label: &str, ev: Option<&Evaluation>, results: bool| {
+    let recorder = |label: &str, ev: Option<&Evaluation>, tracker: Option<&TrackerConfig>| {
         let mut r = RunRecorder::new(label, a.crop.max_series);
-        r.replays_results = results;
+        r.stepping(tracker);
         r.focus =
             FocusSet { ids: prep.focus.iter().copied().collect(), fused: prep.fused_focus.iter().copied().collect() };
         r.failure_ids = session.failure_ids(ev);
         r.thresholds = ev.map(|e| e.thresholds.clone()).unwrap_or_default();
         r
     };
-    let (mut ra, mut rb) =
-        (recorder(&la, eval_a.as_ref(), given_a.is_some()), recorder(&lb, eval_b.as_ref(), given_b.is_some()));
-    // A tracker side's gates around its focused predictions (a results side has no predictions).
-    if given_a.is_none() {
-        ra.gates = cfg_a.distance_gates();
-    }
-    if given_b.is_none() {
-        rb.gates = cfg_b.distance_gates();
-    }
+    let (ra, rb) = (
+        recorder(&la, eval_a.as_ref(), given_a.is_none().then_some(&cfg_a)),
+        recorder(&lb, eval_b.as_ref(), given_b.is_none().then_some(&cfg_b)),
+    );
     let name = format!("cbmot compare: {la} vs {lb} ({})", session.scene_names.join(", "));
-    let views = |r: &RunRecorder| focus_views(r, session, &prep.focus, &prep.fused_focus);
-    let (mut foc_a, mut foc_b) = (views(&ra), views(&rb));
-    (foc_a.span, foc_b.span) = (session.score_span(given_a.as_ref()), session.score_span(given_b.as_ref()));
-    (foc_a.focus_span, foc_b.focus_span) =
-        (session.focus_span(given_a.as_ref(), &prep.focus), session.focus_span(given_b.as_ref(), &prep.focus));
+    let views = |r: &RunRecorder, g: Option<&_>| focus_views(r, session, &prep.focus, &prep.fused_focus, g);
+    let (foc_a, foc_b) = (views(&ra, given_a.as_ref()), views(&rb, given_b.as_ref()));
     let eye = prep.eye();
     let mut bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
     bp.time_selection = prep.case_span;

@@ -93,10 +93,7 @@ pub fn record(
     let t_load = t0.elapsed().as_secs_f64();
     let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
     let (threshold, thresholds, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);
-    let eval = match &prep.given {
-        Some(g) => session.evaluate_given(g, threshold, thresholds, iou)?,
-        None => session.evaluate(&cfg, fusion, threshold, thresholds, iou)?,
-    };
+    let eval = session.evaluate_run(prep.given.as_ref(), &cfg, fusion, threshold, thresholds, iou)?;
     let t_eval = t0.elapsed().as_secs_f64();
     let stop = interrupt_flag();
 
@@ -105,13 +102,8 @@ pub fn record(
         FocusSet { ids: prep.focus.iter().copied().collect(), fused: prep.fused_focus.iter().copied().collect() };
     recorder.failure_ids = session.failure_ids(eval.as_ref());
     recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
-    recorder.replays_results = prep.given.is_some();
-    if !recorder.replays_results {
-        recorder.gates = cfg.distance_gates();
-    }
-    let mut focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus);
-    focus.span = session.score_span(prep.given.as_ref());
-    focus.focus_span = session.focus_span(prep.given.as_ref(), &prep.focus);
+    recorder.stepping(prep.given.is_none().then_some(&cfg));
+    let focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus, prep.given.as_ref());
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let eye = prep.eye();
     let mut bp = blueprint::replay(&recorder.paths, eye, &focus);
@@ -227,9 +219,18 @@ fn threshold_text(threshold: Option<f64>, prep: &super::session::Prepared) -> St
 }
 
 /// The focus views: the focused tracklets' series in every recorded scene, their event log.
-pub fn focus_views(r: &RunRecorder, session: &super::session::Session, ids: &[u32], fused: &[u32]) -> Focus {
+pub fn focus_views(
+    r: &RunRecorder,
+    session: &super::session::Session,
+    ids: &[u32],
+    fused: &[u32],
+    given: Option<&GivenTracks>,
+) -> Focus {
+    // The score axes span the recorded scores (a results file's raw scores leave [0, 1]).
+    let span = session.score_span(given);
+    let focus_span = session.focus_span(given, ids);
     if ids.is_empty() && fused.is_empty() {
-        return Focus::default();
+        return Focus { span, focus_span, ..Focus::default() };
     }
     let series = session
         .scene_names
@@ -239,5 +240,5 @@ pub fn focus_views(r: &RunRecorder, session: &super::session::Session, ids: &[u3
             t.chain(fused.iter().map(move |&id| r.paths.fused_score(s, id)))
         })
         .collect();
-    Focus { series, events: Some(r.paths.focus_events()), ..Focus::default() }
+    Focus { series, events: Some(r.paths.focus_events()), span, focus_span }
 }

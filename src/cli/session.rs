@@ -316,7 +316,24 @@ impl Session {
         }
         let (outputs, sources) = crate::fusion::run_with_sources(cfg, fusion, &self.frames);
         let written = Written { outputs, sources, use_camera: fusion.is_some(), kitti_dir: None };
-        self.evaluate_written(written, threshold, thresholds, iou).map(Some)
+        self.evaluate_written(written, threshold, thresholds, iou)
+    }
+
+    /// The evaluation of what a run writes: `given` results ([`Session::evaluate_given`]),
+    /// else the tracker `cfg` with `fusion` ([`Session::evaluate`]).
+    pub fn evaluate_run(
+        &self,
+        given: Option<&GivenTracks>,
+        cfg: &TrackerConfig,
+        fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
+        threshold: Option<f64>,
+        thresholds: Option<&[(crate::detections::Class, f64)]>,
+        iou: f64,
+    ) -> Result<Option<Evaluation>> {
+        match given {
+            Some(g) => self.evaluate_given(g, threshold, thresholds, iou),
+            None => self.evaluate(cfg, fusion, threshold, thresholds, iou),
+        }
     }
 
     /// Adds a results file's files to the inputs; a detections file that does not exist was
@@ -335,25 +352,22 @@ impl Session {
         thresholds: Option<&[(crate::detections::Class, f64)]>,
         iou: f64,
     ) -> Result<Option<Evaluation>> {
-        if self.gt.is_none() {
-            return Ok(None);
-        }
         let kitti_dir = given.kitti.then_some(given.path.as_path());
         let written = Written { outputs: given.outputs.clone(), sources: None, use_camera: false, kitti_dir };
-        self.evaluate_written(written, threshold, thresholds, iou).map(Some)
+        self.evaluate_written(written, threshold, thresholds, iou)
     }
 
-    /// The evaluation of written boxes (the session has ground truth).
+    /// The evaluation of written boxes; none without ground truth.
     fn evaluate_written(
         &self,
         w: Written,
         threshold: Option<f64>,
         thresholds: Option<&[(crate::detections::Class, f64)]>,
         iou: f64,
-    ) -> Result<Evaluation> {
-        let gt = self.gt.as_ref().expect("checked by the caller");
+    ) -> Result<Option<Evaluation>> {
+        let Some(gt) = &self.gt else { return Ok(None) };
         if let Some(root) = &self.kitti {
-            return self.evaluate_kitti(root, w.outputs, w.kitti_dir, threshold, thresholds, iou);
+            return self.evaluate_kitti(root, w.outputs, w.kitti_dir, threshold, thresholds, iou).map(Some);
         }
         let (outputs, sources) = (w.outputs, w.sources);
         let preds = crate::eval::input::from_tracker(gt, &self.frames, &outputs)?;
@@ -366,7 +380,7 @@ impl Session {
         let events = failure_events_at(gt, &preds, &result, &thresholds);
         let counts = crate::eval::failures::evaluation_counts(&result, &thresholds);
         let table = crate::eval::report::table(&result);
-        Ok(Evaluation {
+        Ok(Some(Evaluation {
             table,
             events,
             thresholds,
@@ -375,7 +389,7 @@ impl Session {
             sources,
             written: outputs,
             match_iou: None,
-        })
+        }))
     }
 
     /// The KITTI evaluation of the tracker's output (AB3DMOT's script, 3D IoU ≥ `iou`) and its
@@ -481,8 +495,10 @@ impl Session {
         }
         let mut list = crate::eval::failures::cases(&places, &evs, &ev.thresholds);
         for c in &mut list {
-            c.nearest = self.nearest(ev, c);
-            c.switch = self.switch_kind(ev, c);
+            if let Some(i) = self.frame_of_case(c) {
+                c.nearest = self.nearest(ev, c, i);
+                c.switch = self.switch_kind(ev, c, i);
+            }
         }
         list
     }
@@ -495,11 +511,11 @@ impl Session {
         &self,
         ev: &Evaluation,
         c: &crate::eval::failures::Case,
+        i: usize,
     ) -> Option<crate::eval::failures::SwitchKind> {
         use crate::eval::failures::{CaseKind, SwitchKind};
         let (&[previous, new], CaseKind::Ids) = (c.tracker_ids.as_slice(), c.kind) else { return None };
-        let i = self.frame_of_case(c)?;
-        let sample = self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]))?;
+        let sample = self.sample_at(i)?;
         let written = |k: usize, id: u32| ev.written[k].iter().find(|b| b.id == id);
         let scene = self.scene_of[i].0;
         let earlier = (0..i).rev().take_while(|&k| self.scene_of[k].0 == scene);
@@ -510,8 +526,9 @@ impl Session {
                 match ev.match_iou {
                     Some(th) => crate::geometry::iou_giou_3d(&g, &p.geom).0 >= th,
                     None => {
-                        (g.translation[0] - p.geom.translation[0]).hypot(g.translation[1] - p.geom.translation[1])
-                            <= 2.0
+                        let xy = |t: [f64; 3]| [t[0], t[1]];
+                        crate::eval::numeric::hypot_distance(xy(g.translation), xy(p.geom.translation))
+                            < crate::eval::nuscenes::DIST_TH_TP
                     }
                 }
             })
@@ -522,11 +539,15 @@ impl Session {
     /// What lies nearest a listed case's box at its first frame (see
     /// [`crate::eval::failures::Nearest`]): GT and written boxes of the case's class in the
     /// frame both are in (global on nuScenes, the sensor's on KITTI).
-    fn nearest(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<crate::eval::failures::Nearest> {
+    fn nearest(
+        &self,
+        ev: &Evaluation,
+        c: &crate::eval::failures::Case,
+        i: usize,
+    ) -> Option<crate::eval::failures::Nearest> {
         use crate::detections::BoxGeom;
         use crate::eval::failures::{CaseKind, Nearest};
-        let i = self.frame_of_case(c)?;
-        let sample = self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]))?;
+        let sample = self.sample_at(i)?;
         let gts: Vec<(&str, BoxGeom)> =
             sample.boxes.iter().filter(|b| b.class == c.class).map(|b| (b.instance.as_str(), b.geom())).collect();
         let written: Vec<&crate::tracker::OutputBox> =
@@ -538,12 +559,11 @@ impl Session {
             if let Some(b) = written.iter().find(|b| b.id == id) {
                 return Some((Some(b.geom), [b.geom.translation[0], b.geom.translation[1]]));
             }
-            let evs = self.frame_events(Some(ev))[i]?;
-            let at = evs.iter().filter_map(|e| e.pred.as_ref()).find(|p| p.0 == id.to_string())?.1;
+            let at = self.events_at(ev, i)?.iter().filter_map(|e| e.pred.as_ref()).find(|p| p.0 == id.to_string())?.1;
             Some((None, at))
         };
         let measure = |g: &BoxGeom, t: (Option<BoxGeom>, [f64; 2]), id: String| Nearest {
-            distance: (g.translation[0] - t.1[0]).hypot(g.translation[1] - t.1[1]),
+            distance: crate::eval::numeric::hypot_distance([g.translation[0], g.translation[1]], t.1),
             iou: t.0.map(|b| crate::geometry::iou_giou_3d(g, &b).0),
             id,
         };
@@ -569,6 +589,16 @@ impl Session {
     /// Per frame: its failure events.
     pub fn frame_events<'e>(&self, ev: Option<&'e Evaluation>) -> Vec<Option<&'e [crate::eval::nuscenes::FrameEvent]>> {
         self.gt_of.iter().map(|k| ev.and_then(|e| k.map(|k| e.events[k].events.as_slice()))).collect()
+    }
+
+    /// Frame `i`'s failure events.
+    fn events_at<'e>(&self, ev: &'e Evaluation, i: usize) -> Option<&'e [crate::eval::nuscenes::FrameEvent]> {
+        self.gt_of[i].map(|k| ev.events[k].events.as_slice())
+    }
+
+    /// Frame `i`'s ground-truth sample.
+    fn sample_at(&self, i: usize) -> Option<&crate::data::nuscenes::GtSample> {
+        self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]))
     }
 
     /// (scene index, tracker id) of the tracklets a listed failure involves.
@@ -625,14 +655,14 @@ impl Session {
     /// nuScenes (the recording centres every frame on it).
     pub fn case_position(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<[f64; 2]> {
         let i = self.frame_of_case(c)?;
-        let sample = self.gt_of[i].and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]));
+        let sample = self.sample_at(i);
         let origin =
             if self.kitti.is_some() { [0.0, 0.0] } else { sample.map_or([0.0, 0.0], |s| [s.ego[0], s.ego[1]]) };
         let gt = c.gt_id.as_ref().and_then(|id| sample?.boxes.iter().find(|b| &b.instance == id));
         let xy = match gt {
             Some(b) => [b.translation[0], b.translation[1]],
             None => {
-                let evs = self.frame_events(Some(ev))[i]?;
+                let evs = self.events_at(ev, i)?;
                 let id = c.tracker_ids.last()?.to_string();
                 evs.iter().find(|e| e.pred.as_ref().is_some_and(|p| p.0 == id)).and_then(|e| e.pred.as_ref())?.1
             }
@@ -654,7 +684,7 @@ impl Session {
             recorded: &self.recorded,
             scene_of: &self.scene_of_index,
             scene_names: &self.scene_names,
-            gt: self.gt_of.iter().map(|k| k.and_then(|k| self.gt.as_ref().map(|g| &g.samples[k]))).collect(),
+            gt: (0..self.frames.len()).map(|i| self.sample_at(i)).collect(),
             cameras: self.calib.iter().map(|c| c.as_ref().map(|c| c.p[2])).collect(),
         }
     }
@@ -850,19 +880,11 @@ pub fn prepare_reading(
         let full = Session::crop(spec.clone(), frames, gt, &whole)?;
         let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
         let full_given = results.map(|p| full.read_results(p)).transpose()?;
-        let ev = match &full_given {
-            Some(g) => full.evaluate_given(g, crop.threshold, None, crop.iou_threshold)?,
-            None => full.evaluate(
-                cfg,
-                fcfg.as_ref().map(|f| (f, cams.as_slice())),
-                crop.threshold,
-                None,
-                crop.iou_threshold,
-            )?,
-        }
-        .ok_or_else(|| {
-            anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)")
-        })?;
+        let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
+        let ev =
+            full.evaluate_run(full_given.as_ref(), cfg, fusion, crop.threshold, None, crop.iou_threshold)?.ok_or_else(
+                || anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)"),
+            )?;
         let list = full.cases(&ev);
         let prefix = crate::record::run::id_prefix(ev.sources.is_some());
         let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;

@@ -24,9 +24,8 @@ pub const PAIR_GATE: f64 = 1.0;
 /// same class within [`PAIR_GATE`], nearest first, one to one; the others identities of their
 /// own. For a side that is a results file, where no box names the detection it came from.
 pub fn pair_by_position(frame: u32, a: &mut [OutputBox], b: &mut [OutputBox]) {
-    let d = |x: &OutputBox, y: &OutputBox| {
-        (x.geom.translation[0] - y.geom.translation[0]).hypot(x.geom.translation[1] - y.geom.translation[1])
-    };
+    let xy = |b: &OutputBox| [b.geom.translation[0], b.geom.translation[1]];
+    let d = |x: &OutputBox, y: &OutputBox| crate::eval::numeric::hypot_distance(xy(x), xy(y));
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for (i, x) in a.iter().enumerate() {
         for (j, y) in b.iter().enumerate() {

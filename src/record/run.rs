@@ -442,6 +442,13 @@ impl RunRecorder {
         Ok(())
     }
 
+    /// What the run steps: the tracker `tracker` (its gates are drawn), or with none another
+    /// tracker's results (only what it wrote is counted).
+    pub fn stepping(&mut self, tracker: Option<&crate::tracker::config::TrackerConfig>) {
+        self.replays_results = tracker.is_none();
+        self.gates = tracker.map(|c| c.distance_gates()).unwrap_or_default();
+    }
+
     /// The 3D view's colour key, from the palette the recorder draws with; a results file's
     /// run leaves out what only a tracker has (matches, births, deaths, hidden tracklets).
     pub fn legend(&self) -> String {
@@ -466,7 +473,7 @@ impl RunRecorder {
         } else {
             rows.push("- **solid, one colour per ID**: the boxes the tracker writes (`T17 c=0.83`)".into());
             rows.push(
-                "- **pale translucent, the ID's colour**: tracklets alive but not written (`17 c=0.41 inactive`)"
+                "- **pale translucent, the ID's colour**: tracklets alive but not written (`T17 c=0.41 inactive`)"
                     .into(),
             );
         }
