@@ -1213,7 +1213,7 @@ fn evaluated_session(
     use cbmot::cli::session::Session;
     match &a.results {
         Some(p) => {
-            let session = Session::load_under_results(&a.input, &a.crop).unwrap();
+            let session = Session::load_under_results(&a.input, &a.crop, p).unwrap();
             let given = session.read_results(p).unwrap();
             let ev = session.evaluate_given(&given, None, None, 0.25).unwrap().unwrap();
             (session, ev)
@@ -1304,7 +1304,7 @@ fn a_results_files_extra_samples_and_repeated_ids_are_said_and_an_oversized_samp
     std::fs::write(&file, serde_json::to_vec(&v).unwrap()).unwrap();
     let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay"]).unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop).unwrap();
+    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop, &file).unwrap();
     let given = session.read_results(&file).unwrap();
     let notes = given.notes.join("\n");
     assert!(notes.contains("1 of its 121 samples are no frame of the input"), "{notes}");
@@ -1328,7 +1328,7 @@ fn a_results_file_is_evaluated_as_cbmot_eval_evaluates_it() {
         <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--results", file.to_str().unwrap()])
             .unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let session = Session::load_under_results(&a.input, &a.crop).unwrap();
+    let session = Session::load_under_results(&a.input, &a.crop, &file).unwrap();
     let given = session.read_results(&file).unwrap();
     // Its IDs are not numbers: numbered in order of first sight, the file's names kept.
     let names = given.names.as_ref().expect("numbered IDs");
@@ -1366,7 +1366,7 @@ fn a_results_replay_records_the_files_boxes_and_says_what_is_absent() {
         <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--results", f, "--scene", "synth-0000"])
             .unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop).unwrap();
+    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop, &file).unwrap();
     let given = session.read_results(&file).unwrap();
     let scores = field_scalars(&all, "cbmot/world/tracklets", "cbmot.Tracklet:c");
     let states = field_texts(&all, "cbmot/world/tracklets", "cbmot.Tracklet:state");
@@ -1524,4 +1524,146 @@ fn the_failure_markers_of_a_kitti_results_folder_lie_on_their_boxes() {
     let d = dir.path().to_str().unwrap();
     // The val split: AB3DMOT switches pedestrians, not cars.
     markers_lie_on_their_boxes(&["--kitti", &kitti, "--results", d, "--label", "cbmot"]);
+}
+
+/// A seeded Waymo case (`cbmot synth --format waymo`, 2 contexts × 30 frames) in a temporary
+/// folder: its segments, detections and ground truth paths.
+fn waymo_case() -> (tempfile::TempDir, [String; 3]) {
+    let d = tempfile::tempdir().unwrap();
+    let args = ["synth", "--format", "waymo", "--out", ".", "--scenes", "2", "--frames", "30", "--objects", "30"];
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot")).current_dir(d.path()).args(args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p = |n: &str| d.path().join(n).to_str().unwrap().to_string();
+    let paths = [p("segments"), p("detections.bin"), p("gt.bin")];
+    (d, paths)
+}
+
+/// The yaw of a Rerun quaternion [x, y, z, w].
+fn rerun_yaw(q: [f32; 4]) -> f64 {
+    let [x, y, z, w] = q.map(|v| v as f64);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+/// A Waymo recording shows each frame in its vehicle frame: every GT box where the ground-truth
+/// file puts it (centre and heading in the vehicle frame, as synth wrote them), and the ego at
+/// the origin. With segments the tracker ran in the world frame and the boxes came back; without
+/// them (results and ground truth only) the frames are the files' own.
+#[test]
+fn a_waymo_recording_is_in_the_vehicle_frame() {
+    use cbmot::data::waymo::{read_objects, Role};
+    let (_d, [seg, dets, gt]) = waymo_case();
+    let objects = read_objects(std::path::Path::new(&gt), Role::GroundTruth).unwrap();
+    // (context, timestamp) of each recorded frame, in order: the frame timeline's index.
+    let keys_of = |sets: &[&[cbmot::data::waymo::WaymoObject]]| {
+        let mut k: Vec<(String, i64)> =
+            sets.iter().flat_map(|s| s.iter().map(|o| (o.context.clone(), o.timestamp))).collect();
+        k.sort();
+        k.dedup();
+        k
+    };
+    let segment_frames = cbmot::data::waymo::read_frames(std::path::Path::new(&seg)).unwrap();
+    let tracks = _d.path().join("tracks.bin");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+        .args(["track", "--waymo-frames", &seg, "--detections", &dets, "--out", tracks.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let written = read_objects(&tracks, Role::Results).unwrap();
+    let runs: [(Vec<&str>, Vec<(String, i64)>); 2] = [
+        (
+            vec!["replay", "--waymo-frames", &seg, "--detections", &dets, "--waymo-gt", &gt],
+            segment_frames.iter().map(|f| (f.context.clone(), f.timestamp)).collect(),
+        ),
+        // Without segments, the frames are those the two files name.
+        (
+            vec!["replay", "--waymo-gt", &gt, "--results", tracks.to_str().unwrap(), "--label", "cbmot"],
+            keys_of(&[&objects, &written]),
+        ),
+    ];
+    for (args, keys) in runs {
+        let (all, _) = record_cli(&args);
+        let ids = field_texts(&all, "cbmot/world/gt", "cbmot.GroundTruth:instance");
+        let boxes = boxes_at(&all, "cbmot/world/gt");
+        let (mut n, mut worst) = (0usize, 0.0f64);
+        for o in &objects {
+            let f = keys.iter().position(|k| k.0 == o.context && k.1 == o.timestamp).unwrap() as i64;
+            let j = ids[&f].iter().position(|i| *i == o.id).unwrap_or_else(|| panic!("{args:?}: GT {} at {f}", o.id));
+            let (c, _, q) = boxes[&f][j];
+            let d = (0..3).map(|k| (c[k] as f64 - o.bx.center[k]).powi(2)).sum::<f64>().sqrt();
+            let dh = (rerun_yaw(q) - o.bx.heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            assert!(d < 2e-3 && dh.abs() < 1e-4, "{args:?}: GT {} at frame {f}: {d} m, {dh} rad off", o.id);
+            worst = worst.max(d);
+            n += 1;
+        }
+        assert_eq!(n, ids.values().map(|v| v.len()).sum::<usize>(), "{args:?}: one recorded GT box per object");
+        for (f, p) in positions_at(&all, "cbmot/world/ego") {
+            assert_eq!(p, vec![[0.0, 0.0, 1.0]], "{args:?}: the ego at frame {f}");
+        }
+        eprintln!("{args:?}: {n} GT boxes, the farthest {worst:.1e} m from the file's");
+    }
+}
+
+#[test]
+fn failure_markers_lie_on_their_boxes_on_waymo() {
+    let (d, [seg, dets, gt]) = waymo_case();
+    markers_lie_on_their_boxes(&["--waymo-frames", &seg, "--detections", &dets]);
+    failure_counts_equal_the_evaluations(&["--waymo-frames", &seg, "--detections", &dets]);
+    failure_crop_equals_a_fresh_load(&["--waymo-frames", &seg, "--detections", &dets], &[]);
+    // Another tracker's results, without segments: the frames the files name.
+    let r = d.path().join("r.bin");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+        .args(["track", "--waymo-frames", &seg, "--detections", &dets, "--preset", "count-based"])
+        .args(["--out", r.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    markers_lie_on_their_boxes(&["--waymo-gt", &gt, "--results", r.to_str().unwrap(), "--label", "cbmot"]);
+}
+
+/// The failure list of a Waymo run and `replay --failure` agree: the crop names the case the
+/// list printed, and its events are the evaluation's at the list's cutoffs (a crop's own
+/// evaluation of one context would choose others).
+#[test]
+fn a_waymo_failure_crop_is_the_listed_case_at_the_lists_cutoffs() {
+    let (d, [seg, dets, _]) = waymo_case();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+        .current_dir(d.path())
+        .args(["failures", "--waymo-frames", &seg, "--detections", &dets, "--json", "--top", "40"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let list: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    let case = list.iter().find(|c| c["kind"] == "ids").expect("an ID switch in the list");
+    assert!(case["type"].is_string() && case["timestamp"].is_i64(), "{case}");
+    let key = case["key"].as_str().unwrap();
+    let (all, _) = record_cli(&["replay", "--waymo-frames", &seg, "--detections", &dets, "--failure", key]);
+    let field: &'static str = rerun::TextDocument::descriptor_text().component.as_str();
+    let props = all
+        .iter()
+        .filter(|c| path_of(c).contains("__properties"))
+        .flat_map(|c| {
+            c.iter_component::<Text>(field.into())
+                .flat_map(|v| v.iter().map(|t| t.to_string()).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(props.contains(key), "the crop names its case");
+    assert!(props.contains("vehicle frame"), "the recording says its frame");
+    let th = field_scalars(&all, "cbmot/world/eval/ids", "cbmot.Failure:threshold");
+    let at = th.values().flatten().copied().collect::<Vec<_>>();
+    assert!(!at.is_empty());
+    let cutoff = case["threshold"].as_f64().unwrap();
+    let class = field_texts(&all, "cbmot/world/eval/ids", "cbmot.Failure:class");
+    let same_class: Vec<f64> = th
+        .iter()
+        .flat_map(|(f, v)| v.iter().zip(&class[f]).filter(|(_, c)| **c == case["class"]).map(|(t, _)| *t))
+        .collect();
+    assert!(same_class.iter().all(|t| (t - cutoff).abs() < 1e-6), "{same_class:?} vs the list's {cutoff}");
+    // compare on Waymo: both sides recorded against the same GT, the differing writes logged.
+    let (all, _) = record_cli(&["compare", "--waymo-frames", &seg, "--detections", &dets, "--failure", key]);
+    for side in ["count-based", "cbmot"] {
+        assert!(!boxes_at(&all, &format!("{side}/world/gt")).is_empty(), "{side}: GT boxes");
+    }
 }

@@ -225,12 +225,16 @@ fn sweep_failures_and_events_on_waymo() {
     let nums = |line: &str| -> Vec<i64> {
         line.split(|c: char| !c.is_ascii_digit()).filter(|s| !s.is_empty()).map(|s| s.parse().unwrap()).collect()
     };
-    let listed = err.lines().find(|l| l.contains("failure events at each type's LEVEL_2 cutoff")).unwrap();
+    let listed = err.lines().find(|l| l.contains("failure events at each type's LEVEL_2 best score cutoff")).unwrap();
     let eval = err.lines().find(|l| l.contains("the Waymo evaluation's LEVEL_2 counts")).unwrap();
     let (a, b) = (nums(listed), nums(eval));
     // (ids, fp, fn) of the cases = (mismatches, fp, misses) of the evaluation.
     assert_eq!(&a[a.len() - 3..], &b[1..4], "{err}");
-    assert!(String::from_utf8_lossy(&o.stdout).lines().count() == 5);
+    // Five cases, each with the replay command that crops it.
+    let out = String::from_utf8_lossy(&o.stdout);
+    let commands: Vec<&str> = out.lines().filter_map(|l| l.trim().strip_prefix("cbmot replay ")).collect();
+    assert_eq!((out.lines().count(), commands.len()), (10, 5), "{out}");
+    assert!(commands.iter().all(|c| c.starts_with("--waymo-gt gt.bin --results best.bin --failure ")), "{out}");
     ok(p, &["eval", "--waymo-gt", "gt.bin", "--results", "best.bin", "--events", "ev.json"]);
     let ev: serde_json::Value = serde_json::from_slice(&std::fs::read(p.join("ev.json")).unwrap()).unwrap();
     let ev = ev.as_array().unwrap();

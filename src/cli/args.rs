@@ -78,6 +78,12 @@ pub struct InputArgs {
     /// track vehicles, pedestrians and cyclists only).
     #[arg(long, requires = "waymo_frames")]
     pub waymo_signs: bool,
+    /// Waymo ground truth: an `Objects` file (e.g. the validation set's gt.bin), or segment
+    /// TFRecords with laser labels. Default with --waymo-frames: the segments' own labels.
+    /// Without --waymo-frames (with --results TRACKS.bin): the frames are those the two files
+    /// name, each in its own vehicle frame (there are no poses).
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["dataroot", "frames", "kitti"])]
+    pub waymo_gt: Option<PathBuf>,
 }
 
 /// `synth_info.json` of a generated dataroot (`split`, or `eval_set` as the golden datasets name it).
@@ -91,7 +97,7 @@ struct SynthInfo {
 impl InputArgs {
     /// The dataroot in use, if frames come from one.
     pub fn dataroot(&self) -> Option<PathBuf> {
-        if self.kitti.is_some() || self.waymo_frames.is_some() {
+        if self.kitti.is_some() || self.is_waymo() {
             return None;
         }
         if self.frames.is_some() {
@@ -107,9 +113,15 @@ impl InputArgs {
             skip_unknown_classes: self.skip_unknown_classes,
         };
         let missing = if self.missing_frames_empty { MissingFrames::Empty } else { MissingFrames::Error };
-        if self.waymo_frames.is_some() {
-            // `track` reads Waymo input itself; every other command would take it for nuScenes.
-            bail!("--waymo-frames: this command does not read Waymo input yet (`cbmot track` and `cbmot eval --waymo-gt` do)");
+        if self.is_waymo() {
+            // Waymo input is read by the commands that take it; any other would take it for nuScenes.
+            if self.waymo_frames.is_none() {
+                bail!(
+                    "--waymo-gt without --waymo-frames: the ground truth alone goes with another tracker's results \
+                     (replay, compare and failures --results TRACKS.bin); to track, give --waymo-frames SEGMENTS --detections DETS.bin"
+                );
+            }
+            bail!("--waymo-frames: this command does not read Waymo input (track, replay, compare, failures, sweep and eval do)");
         }
         if let Some(k) = &self.kitti {
             let root = crate::data::kitti::KittiRoot::new(k, &self.kitti_detector);
@@ -197,19 +209,32 @@ impl InputArgs {
         Ok(input)
     }
 
+    /// Whether the input is Waymo's (segments, or ground truth for results).
+    pub fn is_waymo(&self) -> bool {
+        self.waymo_frames.is_some() || self.waymo_gt.is_some()
+    }
+
     /// The Waymo input (`--waymo-frames`, `--detections`) as the tracker's frames, with the
     /// poses to write results back; sign detections skipped are counted in one line.
     pub fn read_waymo(&self) -> Result<crate::data::waymo::input::WaymoRun> {
+        self.read_waymo_frames(true)
+    }
+
+    /// [`InputArgs::read_waymo`]; without `needs_detections` (another tracker's results are
+    /// shown) the frames may come without detections.
+    pub fn read_waymo_frames(&self, needs_detections: bool) -> Result<crate::data::waymo::input::WaymoRun> {
         use crate::data::waymo::{input, read_frames, read_objects, Role};
         let frames_path = self.waymo_frames.clone().expect("a Waymo input");
-        let Some(dets_path) = self.detections.clone() else {
+        if self.detections.is_none() && needs_detections {
             bail!("--waymo-frames needs the detections: --detections DETS.bin (a Waymo `Objects` file)")
-        };
+        }
         if self.score_map.is_some() {
             bail!("--score-map is fitted on nuScenes or KITTI detections; with Waymo input use --score-transform");
         }
-        let (frames, dets) = rayon::join(|| read_frames(&frames_path), || read_objects(&dets_path, Role::Detections));
-        let run = input::assemble(&frames_path, frames?, &dets_path, dets?, self.waymo_signs)?;
+        let dets = |p: &Option<PathBuf>| p.as_ref().map_or(Ok(Vec::new()), |p| read_objects(p, Role::Detections));
+        let (frames, d) = rayon::join(|| read_frames(&frames_path), || dets(&self.detections));
+        let dets_path = self.detections.clone().unwrap_or_else(|| frames_path.clone());
+        let run = input::assemble(&frames_path, frames?, &dets_path, d?, self.waymo_signs)?;
         if run.skipped > 0 {
             super::say_once(&format!("skipped {} sign detections (--waymo-signs tracks them)", run.skipped));
         }
@@ -371,13 +396,28 @@ pub fn waymo_motion(
     motion_given: bool,
 ) -> Result<()> {
     let n_det: usize = run.frames.iter().map(|f| f.detections.len()).sum();
-    if run.with_speed == 0 && n_det > 0 && !motion_given && crate::data::defaults::kitti_motion(cfg) {
+    motion_of_speeds(run.with_speed, n_det, cfg, motion_given)
+}
+
+/// [`waymo_motion`] before the input is read (`replay`, `compare`, `failures`: their session
+/// reads it after the tracker is chosen): the detections file alone decides. Nothing to do
+/// without Waymo detections, or with `--motion` given.
+pub fn waymo_motion_of_file(input: &InputArgs, cfg: &mut TrackerConfig, motion_given: bool) -> Result<()> {
+    let (Some(_), Some(d), false) = (&input.waymo_frames, &input.detections, motion_given) else { return Ok(()) };
+    let dets = crate::data::waymo::read_objects(d, crate::data::waymo::Role::Detections)?;
+    let tracked = dets.iter().filter(|o| crate::data::waymo::input::tracker_class(o.kind, input.waymo_signs).is_some());
+    let (n, with_speed) = tracked.fold((0, 0), |(n, w), o| (n + 1, w + o.speed.is_some() as usize));
+    motion_of_speeds(with_speed, n, cfg, motion_given)
+}
+
+fn motion_of_speeds(with_speed: usize, n_det: usize, cfg: &mut TrackerConfig, motion_given: bool) -> Result<()> {
+    if with_speed == 0 && n_det > 0 && !motion_given && crate::data::defaults::kitti_motion(cfg) {
         cfg.validate().map_err(anyhow::Error::msg)?;
         super::say_once(crate::data::defaults::WAYMO_MOTION_NOTE);
-    } else if run.with_speed > 0 && run.with_speed < n_det {
+    } else if with_speed > 0 && with_speed < n_det {
         super::say_once(&format!(
             "warning: {} of {n_det} detections carry no speed: the point tracker predicts no motion for them",
-            n_det - run.with_speed
+            n_det - with_speed
         ));
     }
     Ok(())
@@ -530,6 +570,9 @@ impl FusionArgs {
         elsewhere: &HashSet<String>,
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
         match fusion {
+            Some(_) if input.is_waymo() => {
+                bail!("--fusion needs camera tracklets, which the Waymo input does not have")
+            }
             Some(_) => self.read(input, frames, elsewhere),
             None => Ok(Vec::new()),
         }

@@ -119,7 +119,8 @@ pub fn parse_side(spec: &str, input: &InputArgs) -> Result<Side> {
         );
     }
     let side = SideSpec::try_parse_from(&words).map_err(|e| anyhow::anyhow!("{spec:?}: {e}"))?;
-    let cfg = side.tracker.config_for(preset, input).with_context(|| format!("{spec:?}"))?;
+    let mut cfg = side.tracker.config_for(preset, input).with_context(|| format!("{spec:?}"))?;
+    super::args::waymo_motion_of_file(input, &mut cfg, side.tracker.gives("motion"))?;
     let fusion = side.fusion.config(None).with_context(|| format!("{spec:?}"))?;
     let mut label = preset.name().to_string();
     for w in &words {
@@ -241,7 +242,7 @@ pub fn record(
             f.first,
             (&wa, &wb),
             (pa.paths.world_item("differs"), pb.paths.world_item("differs")),
-            (pa.origin(), pb.origin()),
+            (pa.view(), pb.view()),
         )
     })?;
     diff.finish(recording.stream())?;

@@ -65,15 +65,14 @@ pub struct FailuresArgs {
     /// crop them (`replay --results FILE --failure KEY`). Tracker flags are refused with it.
     #[arg(long, value_name = "FILE|DIR")]
     pub results: Option<std::path::PathBuf>,
-    /// Waymo: the ground truth (an `Objects` file, or segment TFRecords). With --waymo-frames
-    /// the default is the segments' laser labels; with --results TRACKS.bin it is needed.
-    #[arg(long, value_name = "PATH")]
-    pub waymo_gt: Option<std::path::PathBuf>,
 }
 
 fn parse_class(s: &str) -> std::result::Result<crate::detections::Class, String> {
+    // KITTI's and Waymo's names of the classes they share with nuScenes.
     let name = match s.to_ascii_lowercase().as_str() {
         "cyclist" => "bicycle".to_string(),
+        "vehicle" => "car".to_string(),
+        "sign" => "traffic_cone".to_string(),
         n => n.to_string(),
     };
     crate::detections::Class::from_name(&name).ok_or_else(|| {
@@ -154,9 +153,17 @@ fn case_what(c: &Case, ids: &[String]) -> String {
     }
 }
 
+/// A class as the dataset names it (Waymo's types: vehicle, pedestrian, sign, cyclist).
+fn class_name(c: crate::detections::Class, waymo: bool) -> String {
+    match waymo {
+        true => crate::data::waymo::input::waymo_type(c).name().to_string(),
+        false => c.to_string(),
+    }
+}
+
 /// One case as a line; `prefix` names the evaluated output's ids (`T` tracklets, `F` fused).
 /// With fusion, `fused` says what wrote the IDs (see [`writers`]).
-fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> String {
+fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>, waymo: bool) -> String {
     let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
     let what = case_what(c, &ids);
     // The first switch's kind: what the previous track did, where the new one came from.
@@ -172,7 +179,7 @@ fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> S
         "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<39} GT {:<12} score {:<6} dist {:<6} iou {:<5} th {}{beside}",
         c.scene,
         c.frame,
-        c.class.to_string(),
+        class_name(c.class, waymo),
         what,
         c.gt_id.as_deref().map_or("-".to_string(), short),
         c.score.map_or("-".into(), |s| format!("{s:.3}")),
@@ -183,9 +190,6 @@ fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>) -> S
 }
 
 pub fn run(a: FailuresArgs) -> Result<()> {
-    if a.input.waymo_frames.is_some() || a.waymo_gt.is_some() {
-        return waymo(&a);
-    }
     let crop = CropArgs {
         scenes: a.scenes.clone(),
         range: None,
@@ -202,13 +206,14 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     let ev = match &a.results {
         Some(p) => {
             refuse_tracker_flags(&a.tracker, &a.fusion)?;
-            let session = Session::load_under_results(&a.input, &crop)?;
+            let session = Session::load_under_results(&a.input, &crop, p)?;
             let given = session.read_results(p)?;
             let ev = session.evaluate_given(&given, a.threshold, None, a.iou_threshold)?;
             ev.map(|e| (session, e))
         }
         None => {
-            let cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
+            let mut cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
+            super::args::waymo_motion_of_file(&a.input, &mut cfg, a.tracker.gives("motion"))?;
             let fcfg = a.fusion.config(None)?;
             let session = Session::load(&a.input, &crop, &cfg)?;
             let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
@@ -218,7 +223,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         }
     };
     let Some((session, ev)) = ev else {
-        bail!("no ground truth: `cbmot failures` needs a dataroot with annotations or --kitti labels");
+        bail!("no ground truth: `cbmot failures` needs a dataroot with annotations, --kitti labels or Waymo's (--waymo-gt)");
     };
     let cases = session.cases(&ev);
     let prefix = crate::record::run::id_prefix(ev.sources.is_some());
@@ -243,6 +248,11 @@ pub fn run(a: FailuresArgs) -> Result<()> {
                     let t: Vec<Option<u32>> = session.case_tracklets(&ev, c).iter().map(|x| x.1).collect();
                     v["lidar_tracklets"] = serde_json::json!(t);
                 }
+                if let Some(w) = &session.waymo {
+                    // The case's first frame by its key, and the type by Waymo's name.
+                    v["type"] = serde_json::json!(class_name(c.class, true));
+                    v["timestamp"] = serde_json::json!(session.frame_of_case(c).map(|k| w.keys[k].1));
+                }
                 v
             })
             .collect();
@@ -250,126 +260,30 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     } else {
         for &(r, c) in &shown {
             let w = ev.sources.is_some().then(|| writers(&session.case_tracklets(&ev, c)));
-            println!("{}", case_line(r, c, prefix, w.as_deref()));
+            println!("{}", case_line(r, c, prefix, w.as_deref(), session.waymo.is_some()));
             println!("      {}", replay_command(&c.key(prefix)));
         }
     }
-    let at = match a.threshold {
-        Some(t) => format!("threshold {t}"),
-        None => "each class's best-MOTA threshold".into(),
+    let at = match (a.threshold, session.waymo.is_some()) {
+        (Some(t), true) => format!("score cutoff {t}"),
+        (Some(t), false) => format!("threshold {t}"),
+        (None, true) => "each type's LEVEL_2 best score cutoff".into(),
+        (None, false) => "each class's best-MOTA threshold".into(),
     };
     eprintln!(
         "{} of {} cases listed; failure events at {at}: {ids} ID switches, {fp} false positives, {fn_} misses",
         shown.len(),
         cases.len()
     );
-    if let Some((e_ids, e_fp, e_fn)) = ev.counts {
-        eprintln!("the {} evaluation's counts at these thresholds: {e_ids} ID switches, {e_fp} false positives, {e_fn} misses", ev.name);
+    match (ev.counts, session.waymo.is_some()) {
+        (Some((m, fp, miss)), true) => eprintln!(
+            "the Waymo evaluation's LEVEL_2 counts there: {m} mismatches, {fp} false positives, {miss} misses"
+        ),
+        (Some((e_ids, e_fp, e_fn)), false) => eprintln!(
+            "the {} evaluation's counts at these thresholds: {e_ids} ID switches, {e_fp} false positives, {e_fn} misses",
+            ev.name
+        ),
+        (None, _) => {}
     }
-    Ok(())
-}
-
-/// `failures` on Waymo: the cases of the Waymo matching, each type at its LEVEL_2 cutoff.
-fn waymo(a: &FailuresArgs) -> Result<()> {
-    use crate::data::waymo::{input, read_objects, Role};
-    use crate::eval::waymo::{cases, evaluate, failure_events, group, Config};
-    if a.threshold.is_some() {
-        bail!("--threshold: on Waymo each type's cases are at its LEVEL_2 best score cutoff (the evaluation's own)");
-    }
-    let (preds, gt) = match &a.results {
-        Some(p) => {
-            refuse_tracker_flags(&a.tracker, &a.fusion)?;
-            let gt_path = a.waymo_gt.clone().or_else(|| a.input.waymo_frames.clone());
-            let Some(gt_path) = gt_path else { bail!("--results on Waymo needs the ground truth: --waymo-gt GT.bin") };
-            let (preds, gt) = rayon::join(|| read_objects(p, Role::Results), || super::eval::read_waymo_gt(&gt_path));
-            (preds?, gt?)
-        }
-        None => {
-            if a.input.waymo_frames.is_none() {
-                bail!("--waymo-gt without --results: give the tracker's input (--waymo-frames, --detections) or --results TRACKS.bin");
-            }
-            if a.fusion.fusion.is_some() {
-                bail!("--fusion needs camera tracklets, which the Waymo input does not have");
-            }
-            let mut cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
-            let mut run = a.input.load_waymo(&mut cfg, a.tracker.gives("motion"))?;
-            let outputs = crate::tracker::run_scenes(&cfg, &run.frames);
-            let preds = input::results(&run, &outputs);
-            let gt = super::eval::waymo_gt_of(a.waymo_gt.as_deref(), &mut run)?;
-            (preds, gt)
-        }
-    };
-    let contexts = group(&preds, &gt);
-    let cfg = Config::default();
-    let e = evaluate(&contexts, &cfg);
-    let wc = cases(&failure_events(&contexts, &cfg, &e));
-    let kinds: Vec<CaseKind> = a.kind.iter().map(|k| k.case_kind()).collect();
-    let shown: Vec<(usize, &Case)> = wc
-        .cases
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (i + 1, c))
-        .filter(|(_, c)| kinds.is_empty() || kinds.contains(&c.kind))
-        .filter(|(_, c)| a.classes.is_empty() || a.classes.contains(&c.class))
-        .filter(|(_, c)| a.scenes.is_empty() || a.scenes.contains(&c.scene))
-        .take(a.top)
-        .collect();
-    let ids_of = |c: &Case| -> Vec<String> {
-        // A context without result boxes has misses only (no IDs to name).
-        let names = wc.pred_ids.get(&c.scene).map_or(&[][..], |v| v.as_slice());
-        c.tracker_ids.iter().map(|&i| names.get(i as usize).cloned().unwrap_or_default()).collect()
-    };
-    let ts = |c: &Case| wc.timestamps.get(&(c.scene.clone(), c.frame)).copied().unwrap_or_default();
-    let type_name = |c: &Case| crate::data::waymo::input::waymo_type(c.class).name();
-    if a.json {
-        let list: Vec<serde_json::Value> = shown
-            .iter()
-            .map(|&(rank, c)| {
-                serde_json::json!({
-                    "rank": rank, "kind": c.kind.name(), "context": c.scene, "frame": c.frame,
-                    "timestamp": ts(c), "frames": c.frames, "events": c.events, "type": type_name(c),
-                    "gt_id": c.gt_id, "tracker_ids": ids_of(c), "score": c.score, "distance": c.distance,
-                    "cutoff": c.threshold,
-                })
-            })
-            .collect();
-        println!("{}", serde_json::to_string_pretty(&list)?);
-    } else {
-        for &(rank, c) in &shown {
-            let ids = ids_of(c);
-            // An eviction: the prediction alone (its previous object left the frame).
-            let what = match c.kind {
-                CaseKind::Ids if ids.len() == 1 => format!("track {} took it from an object that left", ids[0]),
-                _ => case_what(c, &ids),
-            };
-            println!(
-                "{rank:>4}  {} frame {:>3} (t {})  {:<10} {:<44} GT {:<22} score {:<6} dist {:<5} cutoff {:.2}",
-                c.scene,
-                c.frame,
-                ts(c),
-                type_name(c),
-                what,
-                c.gt_id.as_deref().unwrap_or("-"),
-                c.score.map_or("-".into(), |s| format!("{s:.3}")),
-                c.distance.map_or("-".into(), |d| format!("{d:.2}")),
-                c.threshold
-            );
-        }
-    }
-    let (ids, fp, fn_) = event_counts(&wc.cases);
-    eprintln!(
-        "{} of {} cases listed; failure events at each type's LEVEL_2 cutoff: {ids} ID switches, {fp} false positives, {fn_} misses",
-        shown.len(),
-        wc.cases.len()
-    );
-    let l2 = |f: fn(&crate::eval::waymo::BreakdownMetrics) -> i64| -> i64 {
-        e.breakdowns.iter().filter(|b| b.name.starts_with("OBJECT_TYPE_") && b.name.ends_with("_LEVEL_2")).map(f).sum()
-    };
-    eprintln!(
-        "the Waymo evaluation's LEVEL_2 counts there: {} mismatches, {} false positives, {} misses (replay and crops of Waymo cases are not available yet)",
-        l2(|b| b.mismatches),
-        l2(|b| b.false_positives),
-        l2(|b| b.misses)
-    );
     Ok(())
 }

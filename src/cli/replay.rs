@@ -71,7 +71,11 @@ pub fn record(
     }
     let cfg = match results {
         Some(_) => a.tracker.config(Preset::Cbmot)?,
-        None => a.tracker.config_for(Preset::Cbmot, &a.input)?,
+        None => {
+            let mut c = a.tracker.config_for(Preset::Cbmot, &a.input)?;
+            super::args::waymo_motion_of_file(&a.input, &mut c, a.tracker.gives("motion"))?;
+            c
+        }
     };
     let fcfg = a.fusion.config(None)?;
     let label = a.label.clone().unwrap_or_else(|| match results {
@@ -153,6 +157,15 @@ pub fn record(
             "none: each frame is in its own sensor frame (KITTI's rectified camera 0 turned to x forward, y left, \
              z up; the data has no ego poses, so the frame moves with the car)"
                 .to_string()
+        } else if let Some(w) = &session.waymo {
+            match w.posed {
+                true => "none: every frame is in the ego's vehicle frame (x forward, y left, z up), from the \
+                         segments' poses; the tracker ran in the world frame"
+                    .to_string(),
+                false => "none: every frame is in its own vehicle frame (x forward, y left, z up); without the \
+                          segments (--waymo-frames) there are no poses, so the frame moves with the car"
+                    .to_string(),
+            }
         } else if run.origins.is_empty() {
             "none: every frame is centred on its ego position (global orientation kept)".to_string()
         } else {

@@ -18,7 +18,7 @@ use crate::detections::{scene_ranges, Frame};
 use crate::eval::nuscenes::{evaluate, event_thresholds, failure_events_at, EvalConfig, SampleEvents};
 use crate::fusion::{CameraBox, FusionConfig};
 use crate::record::frames::{self, Recorded, Run};
-use crate::record::Recording;
+use crate::record::{Ego, Recording, View};
 use crate::tracker::config::{Choice, TrackerConfig};
 use rerun::{RecordingStream, RecordingStreamError};
 
@@ -155,17 +155,41 @@ pub struct Session {
     pub kitti: Option<crate::data::kitti::KittiRoot>,
     /// Tokens of the input's frames in scenes left out (`--scene`, `--failure`).
     pub elsewhere: HashSet<String>,
+    /// Waymo input: the frames' poses and keys, and the ground truth as evaluated.
+    pub waymo: Option<WaymoFrames>,
+}
+
+/// What a Waymo session has besides its frames, per session frame.
+#[derive(Clone)]
+pub struct WaymoFrames {
+    /// Each frame's pose (vehicle → world); the identity without segments.
+    pub poses: Vec<crate::data::waymo::input::Pose>,
+    pub keys: Vec<(String, i64)>,
+    /// The poses are the segments' (else each frame stays in its own vehicle frame).
+    pub posed: bool,
+    /// The ground truth of the session's contexts, in the vehicle frame, as the metric reads it.
+    pub gt: Vec<crate::data::waymo::WaymoObject>,
+    /// The files read.
+    pub inputs: Vec<PathBuf>,
+}
+
+/// An input as read, before the crop: frames and ground truth, with the nuScenes or KITTI
+/// input's specification, or a Waymo input's own data.
+struct Loaded {
+    spec: Option<InputSpec>,
+    frames: Vec<Frame>,
+    gt: Option<GroundTruth>,
+    waymo: Option<WaymoFrames>,
 }
 
 /// Reads the input's frames and, for nuScenes input unless `no_gt`, its ground truth. The
 /// detections and the annotations are the two big files (0.5 and 0.75 GB on the 150-scene
 /// benchmark set): parsed side by side. `cfg`: the tracker to run on the detections (their
-/// scores and velocities are checked for it), or none under a results file.
-fn read(
-    input: &InputArgs,
-    no_gt: bool,
-    cfg: Option<&TrackerConfig>,
-) -> Result<(InputSpec, Vec<Frame>, Option<GroundTruth>)> {
+/// scores and velocities are checked for it), or none under the `results` file.
+fn read(input: &InputArgs, no_gt: bool, cfg: Option<&TrackerConfig>, results: Option<&Path>) -> Result<Loaded> {
+    if input.is_waymo() {
+        return read_waymo(input, no_gt, cfg, results);
+    }
     let spec = input.spec()?;
     let gt_tables = match &spec.frames {
         FrameSource::NuScenes { dataroot, version, split } if !no_gt => Some((dataroot, version, split)),
@@ -177,28 +201,86 @@ fn read(
     };
     let (loaded, gt) = rayon::join(frames, || gt_tables.map(|(d, v, s)| load_gt(d, v, s)));
     let gt = gt.transpose().context("loading ground truth (pass --no-gt to go without)")?;
-    Ok((spec, loaded?.frames, gt))
+    Ok(Loaded { spec: Some(spec), frames: loaded?.frames, gt, waymo: None })
+}
+
+/// [`read`] on Waymo input: segments (with the detections, or under `results` without), or
+/// without segments the frames the ground truth and the results name, each in its own
+/// vehicle frame. The ground truth: `--waymo-gt`, else the segments' laser labels.
+fn read_waymo(input: &InputArgs, no_gt: bool, cfg: Option<&TrackerConfig>, results: Option<&Path>) -> Result<Loaded> {
+    use crate::data::waymo::{input as wi, read_objects, Role};
+    let mut inputs = Vec::new();
+    let (run, gt, posed) = match &input.waymo_frames {
+        Some(f) => {
+            let mut run = input.read_waymo_frames(cfg.is_some())?;
+            if let Some(c) = cfg {
+                input.check_waymo_scores(&mut run, c);
+            }
+            inputs.push(f.clone());
+            let gt = match no_gt {
+                true => None,
+                false => Some(
+                    super::eval::waymo_gt_of(input.waymo_gt.as_deref(), &mut run)
+                        .context("loading ground truth (pass --no-gt to go without)")?,
+                ),
+            };
+            (run, gt, true)
+        }
+        None => {
+            let gt_path = input.waymo_gt.as_deref().expect("Waymo input");
+            let Some(r) = results else {
+                bail!(
+                    "--waymo-gt without --waymo-frames shows another tracker's results: give --results TRACKS.bin, \
+                     or the tracker's input (--waymo-frames SEGMENTS --detections DETS.bin)"
+                )
+            };
+            let (g, res) = rayon::join(|| super::eval::read_waymo_gt(gt_path), || read_objects(r, Role::Results));
+            let (g, res) = (g?, res?);
+            let frames = wi::frames_of_objects([g.as_slice(), res.as_slice()]);
+            let dets = input.detections.as_deref().map(|d| read_objects(d, Role::Detections)).transpose()?;
+            let dets_path = input.detections.as_deref().unwrap_or(gt_path);
+            let run = wi::assemble(gt_path, frames, dets_path, dets.unwrap_or_default(), false)?;
+            super::say_once(
+                "no segments (--waymo-frames): each frame is shown in its own vehicle frame, without the ego's motion",
+            );
+            (run, (!no_gt).then_some(g), false)
+        }
+    };
+    inputs.extend(input.detections.iter().chain(&input.waymo_gt).cloned());
+    let gt_samples = gt.as_ref().map(|g| {
+        let (samples, outside) = wi::ground_truth(&run, g);
+        if outside > 0 {
+            super::say_once(&format!(
+                "{outside} ground-truth objects are in frames the input does not have (other segments?): left out"
+            ));
+        }
+        samples
+    });
+    let keys: HashSet<(&str, i64)> = run.keys.iter().map(|(c, t)| (c.as_str(), *t)).collect();
+    let gt: Vec<_> =
+        gt.unwrap_or_default().into_iter().filter(|o| keys.contains(&(o.context.as_str(), o.timestamp))).collect();
+    let waymo = WaymoFrames { poses: run.poses, keys: run.keys, posed, gt, inputs };
+    Ok(Loaded { spec: None, frames: run.frames, gt: gt_samples, waymo: Some(waymo) })
 }
 
 impl Session {
     /// The session of `crop`, its scores and velocities checked for `cfg` (the tracker to run).
     pub fn load(input: &InputArgs, crop: &CropArgs, cfg: &TrackerConfig) -> Result<Session> {
-        let (spec, frames, gt) = read(input, crop.no_gt, Some(cfg))?;
-        Session::crop(spec, frames, gt, crop)
+        Session::crop(read(input, crop.no_gt, Some(cfg), None)?, crop)
     }
 
-    /// The session of `crop` under another tracker's results (`--results`): no tracker runs.
-    pub fn load_under_results(input: &InputArgs, crop: &CropArgs) -> Result<Session> {
-        let (spec, frames, gt) = read(input, crop.no_gt, None)?;
-        Session::crop(spec, frames, gt, crop)
+    /// The session of `crop` under another tracker's `results` (`--results`): no tracker runs.
+    pub fn load_under_results(input: &InputArgs, crop: &CropArgs, results: &Path) -> Result<Session> {
+        Session::crop(read(input, crop.no_gt, None, Some(results))?, crop)
     }
 
     /// Another tracker's results (a nuScenes results file, a KITTI results folder) for the
     /// session's frames; what the reader noticed is said on stderr.
     pub fn read_results(&self, path: &Path) -> Result<GivenTracks> {
-        let given = match &self.kitti {
-            Some(_) => GivenTracks::read_kitti(path, &self.frames)?,
-            None => GivenTracks::read_nuscenes(path, &self.frames)?,
+        let given = match (&self.kitti, &self.waymo) {
+            (Some(_), _) => GivenTracks::read_kitti(path, &self.frames)?,
+            (None, Some(w)) => GivenTracks::read_waymo(path, &self.frames, &w.poses, &w.keys)?,
+            (None, None) => GivenTracks::read_nuscenes(path, &self.frames)?,
         };
         for n in &given.notes {
             eprintln!("note: {n}");
@@ -206,13 +288,9 @@ impl Session {
         Ok(given)
     }
 
-    /// The session of `crop` from frames and nuScenes ground truth already read (`read`).
-    fn crop(
-        spec: InputSpec,
-        mut frames: Vec<Frame>,
-        mut nuscenes_gt: Option<GroundTruth>,
-        crop: &CropArgs,
-    ) -> Result<Session> {
+    /// The session of `crop` from an input already read ([`read`]).
+    fn crop(loaded: Loaded, crop: &CropArgs) -> Result<Session> {
+        let Loaded { spec, mut frames, gt: mut nuscenes_gt, mut waymo } = loaded;
         // Scene selection: keep whole scenes (tracking needs them from the start).
         let ranges = scene_ranges(&frames);
         let names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
@@ -237,6 +315,12 @@ impl Session {
                 frames.into_iter().partition(|_| *it.next().expect("same length"));
             frames = kept;
             elsewhere.extend(left.into_iter().map(|f| f.token));
+            if let Some(w) = &mut waymo {
+                let (mut a, mut b) = (keep.iter(), keep.iter());
+                w.poses.retain(|_| *a.next().expect("same length"));
+                w.keys.retain(|_| *b.next().expect("same length"));
+                w.gt.retain(|o| want.contains(o.context.as_str()));
+            }
         }
         let ranges = scene_ranges(&frames);
         let scene_names: Vec<String> = ranges.iter().map(|r| frames[r.start].scene.clone()).collect();
@@ -248,13 +332,14 @@ impl Session {
         if !recorded.iter().any(|&r| r) {
             bail!("the frame range records no frame");
         }
-        let mut inputs = vec![spec.detections.clone()];
+        let mut inputs = spec.iter().map(|s| s.detections.clone()).collect::<Vec<_>>();
         let (mut gt, mut gt_of) = (None, vec![None; frames.len()]);
         let mut calib = Vec::new();
         let mut kitti = None;
-        match &spec.frames {
-            FrameSource::File(p) => inputs.push(p.clone()),
-            FrameSource::Kitti { root: k, .. } => {
+        match spec.as_ref().map(|s| &s.frames) {
+            None => inputs.extend(waymo.iter().flat_map(|w| w.inputs.iter().cloned())),
+            Some(FrameSource::File(p)) => inputs.push(p.clone()),
+            Some(FrameSource::Kitti { root: k, .. }) => {
                 // The files read, each with its hash: per recorded sequence its detections of
                 // the three classes, labels (GT boxes and the failure events) and calibration.
                 // (The reader reads the labels too, for the sequence's length.)
@@ -272,18 +357,19 @@ impl Session {
                     gt = Some(g);
                 }
             }
-            FrameSource::NuScenes { dataroot, version, .. } => {
+            Some(FrameSource::NuScenes { dataroot, version, .. }) => {
                 let t = dataroot.join(version);
                 inputs.extend(["scene", "sample", "sample_annotation"].map(|n| t.join(format!("{n}.json"))));
-                if let Some(mut g) = nuscenes_gt.take() {
-                    let keep: HashSet<&str> = scene_names.iter().map(|s| s.as_str()).collect();
-                    g.samples.retain(|s| keep.contains(s.scene.as_str()));
-                    let pos: std::collections::HashMap<&str, usize> =
-                        g.samples.iter().enumerate().map(|(i, s)| (s.token.as_str(), i)).collect();
-                    gt_of = frames.iter().map(|f| pos.get(f.token.as_str()).copied()).collect();
-                    gt = Some(g);
-                }
             }
+        }
+        // nuScenes and Waymo ground truth (KITTI's is read above): the kept scenes' samples.
+        if let Some(mut g) = nuscenes_gt.take().filter(|_| kitti.is_none()) {
+            let keep: HashSet<&str> = scene_names.iter().map(|s| s.as_str()).collect();
+            g.samples.retain(|s| keep.contains(s.scene.as_str()));
+            let pos: std::collections::HashMap<&str, usize> =
+                g.samples.iter().enumerate().map(|(i, s)| (s.token.as_str(), i)).collect();
+            gt_of = frames.iter().map(|f| pos.get(f.token.as_str()).copied()).collect();
+            gt = Some(g);
         }
         Ok(Session {
             frames,
@@ -297,6 +383,7 @@ impl Session {
             inputs,
             calib,
             elsewhere,
+            waymo,
         })
     }
 
@@ -315,7 +402,7 @@ impl Session {
             return Ok(None);
         }
         let (outputs, sources) = crate::fusion::run_with_sources(cfg, fusion, &self.frames);
-        let written = Written { outputs, sources, use_camera: fusion.is_some(), kitti_dir: None };
+        let written = Written { outputs, sources, use_camera: fusion.is_some(), given: None };
         self.evaluate_written(written, threshold, thresholds, iou)
     }
 
@@ -352,8 +439,7 @@ impl Session {
         thresholds: Option<&[(crate::detections::Class, f64)]>,
         iou: f64,
     ) -> Result<Option<Evaluation>> {
-        let kitti_dir = given.kitti.then_some(given.path.as_path());
-        let written = Written { outputs: given.outputs.clone(), sources: None, use_camera: false, kitti_dir };
+        let written = Written { outputs: given.outputs.clone(), sources: None, use_camera: false, given: Some(given) };
         self.evaluate_written(written, threshold, thresholds, iou)
     }
 
@@ -367,7 +453,11 @@ impl Session {
     ) -> Result<Option<Evaluation>> {
         let Some(gt) = &self.gt else { return Ok(None) };
         if let Some(root) = &self.kitti {
-            return self.evaluate_kitti(root, w.outputs, w.kitti_dir, threshold, thresholds, iou).map(Some);
+            let dir = w.given.filter(|g| g.kitti).map(|g| g.path.as_path());
+            return self.evaluate_kitti(root, w.outputs, dir, threshold, thresholds, iou).map(Some);
+        }
+        if let Some(wf) = &self.waymo {
+            return Ok(Some(self.evaluate_waymo(wf, w, threshold, thresholds)));
         }
         let (outputs, sources) = (w.outputs, w.sources);
         let preds = crate::eval::input::from_tracker(gt, &self.frames, &outputs)?;
@@ -388,8 +478,92 @@ impl Session {
             name: "nuScenes",
             sources,
             written: outputs,
-            match_iou: None,
+            match_iou: Vec::new(),
         }))
+    }
+
+    /// The official Waymo evaluation of what a run wrote (another tracker's objects as read,
+    /// or the tracker's boxes back in each frame's vehicle frame) and its events: each type's
+    /// at `thresholds` when given, else at `threshold`, else at its LEVEL_2 best cutoff
+    /// (waymo-eval §5.2), with the recording's IDs.
+    fn evaluate_waymo(
+        &self,
+        wf: &WaymoFrames,
+        w: Written,
+        threshold: Option<f64>,
+        thresholds: Option<&[(crate::detections::Class, f64)]>,
+    ) -> Evaluation {
+        use crate::data::waymo::{input::tracker_class, ObjectType};
+        use crate::eval::waymo::{self as we, Config};
+        let kept: HashSet<&str> = self.scene_names.iter().map(|s| s.as_str()).collect();
+        let preds = match w.given.and_then(|g| g.waymo.as_ref()) {
+            Some(all) => all.iter().filter(|o| kept.contains(o.context.as_str())).cloned().collect(),
+            None => crate::data::waymo::input::results_of(&wf.poses, &wf.keys, &w.outputs),
+        };
+        let contexts = we::group(&preds, &wf.gt);
+        let cfg = Config::default();
+        let e = we::evaluate(&contexts, &cfg);
+        let class = |t: ObjectType| tracker_class(t, true).expect("every type has a class");
+        let given =
+            |t: ObjectType| thresholds.and_then(|v| v.iter().find(|x| x.0 == class(t))).map(|x| x.1).or(threshold);
+        let cutoffs = ObjectType::ALL.map(|t| given(t).map_or_else(|| we::event_cutoff(&e, t), |c| c as f32));
+        // Signs are listed only when the run has them (tracked with --waymo-signs, or in the
+        // results): otherwise every sign is a miss nobody asked about.
+        let sign = crate::detections::Class::TrafficCone;
+        let signs = preds.iter().any(|o| o.kind == ObjectType::Sign)
+            || self.frames.iter().any(|f| f.detections.iter().any(|d| d.class == sign));
+        let listed: Vec<ObjectType> = ObjectType::ALL.into_iter().filter(|&t| t != ObjectType::Sign || signs).collect();
+        let mut events = we::failure_events_at(&contexts, &cfg, cutoffs);
+        events.retain(|e| listed.contains(&e.object_type));
+        // The recording's ID of a prediction: a results file's number for it, else the tracker's own.
+        let by_name = w.given.map(|g| g.numbers());
+        let numbers = |id: &str| match &by_name {
+            Some(f) => f(id),
+            None => id.parse().ok(),
+        };
+        let index: std::collections::HashMap<(&str, i64), usize> =
+            wf.keys.iter().enumerate().map(|(i, (c, t))| ((c.as_str(), *t), i)).collect();
+        let mut per: Vec<SampleEvents> =
+            self.frames.iter().map(|f| SampleEvents { token: f.token.clone(), events: Vec::new() }).collect();
+        for ev in &events {
+            let Some(&i) = index.get(&(ev.context.as_str(), ev.timestamp)) else { continue };
+            let pose = &wf.poses[i];
+            let place = |c: [f64; 3]| {
+                let p = pose.to_world(c);
+                [p[0], p[1]]
+            };
+            per[i].events.push(we::frame_event(ev, numbers, place));
+        }
+        // The events are per GT sample, as nuScenes' are; every Waymo frame has one.
+        let events = match &self.gt {
+            Some(g) => {
+                let mut by_token: std::collections::HashMap<String, SampleEvents> =
+                    per.into_iter().map(|s| (s.token.clone(), s)).collect();
+                g.samples
+                    .iter()
+                    .map(|s| {
+                        by_token.remove(&s.token).unwrap_or(SampleEvents { token: s.token.clone(), events: Vec::new() })
+                    })
+                    .collect()
+            }
+            None => Vec::new(),
+        };
+        let l2 = |f: fn(&we::BreakdownMetrics) -> i64| -> usize {
+            listed.iter().map(|&t| f(we::type_level(&e.breakdowns, t, 2)) as usize).sum()
+        };
+        // The evaluation's own counts are those of its cutoffs: not of cutoffs given.
+        let counts = (threshold.is_none() && thresholds.is_none())
+            .then(|| (l2(|b| b.mismatches), l2(|b| b.false_positives), l2(|b| b.misses)));
+        Evaluation {
+            table: we::table(&e),
+            events,
+            thresholds: listed.iter().map(|&t| (class(t), cutoffs[t.index()] as f64)).collect(),
+            counts,
+            name: "Waymo",
+            sources: None,
+            written: w.outputs,
+            match_iou: ObjectType::ALL.iter().map(|&t| (class(t), cfg.iou_thresholds[t.index()] as f64)).collect(),
+        }
     }
 
     /// The KITTI evaluation of the tracker's output (AB3DMOT's script, 3D IoU ≥ `iou`) and its
@@ -470,6 +644,7 @@ impl Session {
                 });
             }
         }
+        let match_iou = used.iter().map(|&(c, _)| (c, iou)).collect();
         Ok(Evaluation {
             table,
             events,
@@ -478,7 +653,7 @@ impl Session {
             name: "KITTI",
             sources: None,
             written: outputs,
-            match_iou: Some(iou),
+            match_iou,
         })
     }
 
@@ -523,8 +698,8 @@ impl Session {
         let on_other = written(i, previous).is_some_and(|p| {
             sample.boxes.iter().filter(|g| g.class == p.class && Some(&g.instance) != c.gt_id.as_ref()).any(|g| {
                 let g = g.geom();
-                match ev.match_iou {
-                    Some(th) => crate::geometry::iou_giou_3d(&g, &p.geom).0 >= th,
+                match ev.match_iou.iter().find(|m| m.0 == p.class) {
+                    Some(&(_, th)) => crate::geometry::iou_giou_3d(&g, &p.geom).0 >= th,
                     None => {
                         let xy = |t: [f64; 3]| [t[0], t[1]];
                         crate::eval::numeric::hypot_distance(xy(g.translation), xy(p.geom.translation))
@@ -635,7 +810,7 @@ impl Session {
     }
 
     /// The session frame a listed case starts at.
-    fn frame_of_case(&self, c: &crate::eval::failures::Case) -> Option<usize> {
+    pub fn frame_of_case(&self, c: &crate::eval::failures::Case) -> Option<usize> {
         (0..self.frames.len())
             .find(|&i| self.scene_of[i].1 == c.frame && self.scene_names[self.scene_of[i].0 as usize] == c.scene)
     }
@@ -656,18 +831,35 @@ impl Session {
     pub fn case_position(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<[f64; 2]> {
         let i = self.frame_of_case(c)?;
         let sample = self.sample_at(i);
-        let origin =
-            if self.kitti.is_some() { [0.0, 0.0] } else { sample.map_or([0.0, 0.0], |s| [s.ego[0], s.ego[1]]) };
         let gt = c.gt_id.as_ref().and_then(|id| sample?.boxes.iter().find(|b| &b.instance == id));
-        let xy = match gt {
-            Some(b) => [b.translation[0], b.translation[1]],
+        let at = match gt {
+            Some(b) => b.translation,
             None => {
                 let evs = self.events_at(ev, i)?;
                 let id = c.tracker_ids.last()?.to_string();
-                evs.iter().find(|e| e.pred.as_ref().is_some_and(|p| p.0 == id)).and_then(|e| e.pred.as_ref())?.1
+                let xy =
+                    evs.iter().find(|e| e.pred.as_ref().is_some_and(|p| p.0 == id)).and_then(|e| e.pred.as_ref())?.1;
+                [xy[0], xy[1], self.ego_at(i).map_or(0.0, |e| e.position[2])]
             }
         };
-        Some([xy[0] - origin[0], xy[1] - origin[1]])
+        let view = if self.kitti.is_some() {
+            View::default()
+        } else {
+            self.ego_at(i).map_or(View::default(), |e| View::of_ego(&e))
+        };
+        let p = view.point64(at);
+        Some([p[0], p[1]])
+    }
+
+    /// Where the ego is in frame `i`, as the recording centres on it: the sample's ego
+    /// position (nuScenes; KITTI's sensor origin), or on Waymo the frame's pose, whose vehicle
+    /// frame the recording shows.
+    pub fn ego_at(&self, i: usize) -> Option<Ego> {
+        if let Some(w) = &self.waymo {
+            let p = &w.poses[i];
+            return Some(Ego { position: p.t, rotation: Some(p.r) });
+        }
+        self.sample_at(i).map(|s| Ego { position: s.ego, rotation: None })
     }
 
     /// The common IDs the fused output writes in the recorded frames (for `--focus F5`).
@@ -685,6 +877,7 @@ impl Session {
             scene_of: &self.scene_of_index,
             scene_names: &self.scene_names,
             gt: (0..self.frames.len()).map(|i| self.sample_at(i)).collect(),
+            egos: (0..self.frames.len()).map(|i| self.ego_at(i)).collect(),
             cameras: self.calib.iter().map(|c| c.as_ref().map(|c| c.p[2])).collect(),
         }
     }
@@ -710,13 +903,21 @@ impl Session {
         Some(crate::record::blueprint::ScoreSpan::of(scores))
     }
 
-    /// How the 3D views open: on the ego (nuScenes) or along the camera (KITTI).
+    /// How the 3D views open: on the ego (nuScenes), along the camera (KITTI), or behind the
+    /// ego looking ahead (Waymo's vehicle frame).
     pub fn eye(&self) -> crate::record::Eye {
         if self.kitti.is_some() {
             crate::record::Eye::KITTI_CAMERA
+        } else if self.waymo.is_some() {
+            crate::record::Eye::VEHICLE
         } else {
             crate::record::Eye::EGO_50M
         }
+    }
+
+    /// Whether the recording's frame looks along x (KITTI's sensor, Waymo's vehicle frame).
+    pub fn along_x(&self) -> bool {
+        self.kitti.is_some() || self.waymo.is_some()
     }
 
     /// Tracklet ids alive in each recorded scene (running the tracker once with a trace), or
@@ -778,7 +979,9 @@ struct Written<'a> {
     outputs: Vec<Vec<crate::tracker::OutputBox>>,
     sources: Option<crate::fusion::Sources>,
     use_camera: bool,
-    kitti_dir: Option<&'a Path>,
+    /// Another tracker's results: a KITTI folder is evaluated from its files, Waymo objects
+    /// as read.
+    given: Option<&'a GivenTracks>,
 }
 
 /// The evaluation of one configuration: its table, failure events per sample (per frame on
@@ -796,15 +999,16 @@ pub struct Evaluation {
     pub sources: Option<crate::fusion::Sources>,
     /// Per session frame, the boxes evaluated (the fused ones with fusion).
     pub written: Vec<Vec<crate::tracker::OutputBox>>,
-    /// KITTI: the 3D IoU a box needs to match a label (nuScenes matches by a 2 m centre distance).
-    pub match_iou: Option<f64>,
+    /// KITTI and Waymo: per class, the 3D IoU a box needs to match a label (nuScenes matches
+    /// by a 2 m centre distance: none).
+    pub match_iou: Vec<(crate::detections::Class, f64)>,
 }
 
 impl Prepared {
     /// Where the 3D view opens: near the case's box for a failure crop, else the input's eye.
     pub fn eye(&self) -> crate::record::Eye {
         match self.case_at {
-            Some((p, class)) => crate::record::Eye::near(p, self.session.kitti.is_some(), class),
+            Some((p, class)) => crate::record::Eye::near(p, self.session.along_x(), class),
             None => self.session.eye(),
         }
     }
@@ -860,6 +1064,9 @@ pub fn prepare_reading(
     crop.check()?;
     let (mut focus, mut fused_focus) = crop.focus_ids()?;
     let fcfg = fusion.config(None)?;
+    if fcfg.is_some() && input.is_waymo() {
+        bail!("--fusion needs camera tracklets, which the Waymo input does not have");
+    }
     if let (Some(id), None) = (fused_focus.first(), &fcfg) {
         bail!("--focus F{id}: common IDs (F…) are the fused output's; they need --fusion");
     }
@@ -876,15 +1083,19 @@ pub fn prepare_reading(
     if let Some(which) = crop.failure.clone() {
         let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
         // Read once: the crop below is taken from the whole session's frames and ground truth.
-        let (spec, frames, gt) = read(input, crop.no_gt, reader)?;
-        let full = Session::crop(spec.clone(), frames, gt, &whole)?;
+        let loaded = read(input, crop.no_gt, reader, results)?;
+        let spec = loaded.spec.clone();
+        let full = Session::crop(loaded, &whole)?;
         let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
         let full_given = results.map(|p| full.read_results(p)).transpose()?;
         let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
-        let ev =
-            full.evaluate_run(full_given.as_ref(), cfg, fusion, crop.threshold, None, crop.iou_threshold)?.ok_or_else(
-                || anyhow::anyhow!("--failure needs ground truth (a dataroot with annotations, or --kitti labels)"),
-            )?;
+        let ev = full
+            .evaluate_run(full_given.as_ref(), cfg, fusion, crop.threshold, None, crop.iou_threshold)?
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--failure needs ground truth (a dataroot with annotations, --kitti labels, or Waymo's)"
+                )
+            })?;
         let list = full.cases(&ev);
         let prefix = crate::record::run::id_prefix(ev.sources.is_some());
         let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;
@@ -944,18 +1155,15 @@ pub fn prepare_reading(
         }
         // The crop keeps the case's scene: its frames' results.
         given = full_given.map(|g| g.keep(full.frames.iter().map(|f| f.scene == c.scene)));
-        read_once = Some((spec, full.frames, full.gt, full.elsewhere));
+        read_once = Some((Loaded { spec, frames: full.frames, gt: full.gt, waymo: full.waymo }, full.elsewhere));
     }
     let session = match read_once {
-        Some((spec, frames, gt, elsewhere)) => {
-            let mut s = Session::crop(spec, frames, gt, &crop)?;
+        Some((loaded, elsewhere)) => {
+            let mut s = Session::crop(loaded, &crop)?;
             s.elsewhere.extend(elsewhere);
             s
         }
-        None => {
-            let (spec, frames, gt) = read(input, crop.no_gt, reader)?;
-            Session::crop(spec, frames, gt, &crop)?
-        }
+        None => Session::crop(read(input, crop.no_gt, reader, results)?, &crop)?,
     };
     if let (None, Some(p)) = (&given, results) {
         given = Some(session.read_results(p)?);

@@ -37,10 +37,6 @@ pub struct SweepArgs {
     pub objective: Option<String>,
     #[command(flatten)]
     pub kitti_classes: KittiClasses,
-    /// With --waymo-frames: the ground truth (an `Objects` file, or segment TFRecords). Default: the segments' laser
-    /// labels.
-    #[arg(long, value_name = "FILE", requires = "waymo_frames")]
-    pub waymo_gt: Option<PathBuf>,
     /// After the grid, refine this hyperparameter around the best point (the paper's line search):
     /// score-decay, det-th, active-th or dlt-th.
     #[arg(long, value_name = "PARAM", value_parser = line_param)]
@@ -515,7 +511,7 @@ fn waymo(
     }
     let objective = WaymoObjective::parse(a.objective.as_deref().unwrap_or("mota")).map_err(anyhow::Error::msg)?;
     a.input.check_waymo_scores(&mut run, scores_for(base, configs));
-    let gt = super::eval::waymo_gt_of(a.waymo_gt.as_deref(), &mut run)?;
+    let gt = super::eval::waymo_gt_of(a.input.waymo_gt.as_deref(), &mut run)?;
     let contexts = run.frames.iter().filter(|f| f.first).count();
     eprintln!("sweep: {} points on {} frames of {contexts} Waymo contexts", configs.len(), run.frames.len());
     let study = WaymoStudy { run: &run, gt: &gt };
@@ -538,7 +534,7 @@ fn waymo(
     if let Some(t) = a.input.score_transform {
         input.push_str(&format!(" --score-transform {}", t.flag()));
     }
-    if let Some(g) = &a.waymo_gt {
+    if let Some(g) = &a.input.waymo_gt {
         input.push_str(&format!(" --waymo-gt {}", q(g)));
     }
     let command = format!("cbmot track{input} --preset {}{} --eval", a.preset.name(), changed.concat());

@@ -40,10 +40,6 @@ pub struct TrackArgs {
     /// With --kitti: the folder for the per-sequence KITTI result files (<seq>.txt).
     #[arg(long, value_name = "DIR", default_value = "kitti-out")]
     pub kitti_out: PathBuf,
-    /// With --waymo-frames --eval: the ground truth (an `Objects` file, or segment TFRecords).
-    /// Default: the segments' own laser labels.
-    #[arg(long, value_name = "FILE", requires = "waymo_frames")]
-    pub waymo_gt: Option<PathBuf>,
     /// Load and validate the input, then stop (checks a file; the baseline of the benchmark).
     #[arg(long)]
     pub parse_only: bool,
@@ -234,7 +230,7 @@ fn waymo(a: &TrackArgs, mut cfg: crate::tracker::config::TrackerConfig, fusion: 
     if fusion {
         anyhow::bail!("--fusion needs camera tracklets, which the Waymo input does not have");
     }
-    if a.waymo_gt.is_some() && !a.eval {
+    if a.input.waymo_gt.is_some() && !a.eval {
         anyhow::bail!("--waymo-gt given without --eval (it is the ground truth --eval evaluates against)");
     }
     let mut run = a.input.load_waymo(&mut cfg, a.tracker.gives("motion"))?;
@@ -250,7 +246,7 @@ fn waymo(a: &TrackArgs, mut cfg: crate::tracker::config::TrackerConfig, fusion: 
     }
     let t_read = t0.elapsed().as_secs_f64();
     // The ground truth is read before anything is written (an output may not replace it).
-    let gt = if a.eval { Some(super::eval::waymo_gt_of(a.waymo_gt.as_deref(), &mut run)?) } else { None };
+    let gt = if a.eval { Some(super::eval::waymo_gt_of(a.input.waymo_gt.as_deref(), &mut run)?) } else { None };
     let outputs = crate::tracker::run_scenes(&cfg, &run.frames);
     let t_tracked = t0.elapsed().as_secs_f64();
     let results = input::results(&run, &outputs);

@@ -24,6 +24,9 @@ pub struct GivenTracks {
     pub names: Option<Vec<String>>,
     /// KITTI results: evaluated from their files, as `cbmot eval --kitti` does.
     pub kitti: bool,
+    /// Waymo results: the objects as read (vehicle frame), evaluated as `cbmot eval
+    /// --waymo-gt` does, not rebuilt from the world-frame boxes.
+    pub waymo: Option<std::sync::Arc<Vec<crate::data::waymo::WaymoObject>>>,
     /// What a user should know about the file (boxes outside the input, frames it leaves empty).
     pub notes: Vec<String>,
 }
@@ -109,6 +112,7 @@ impl GivenTracks {
             outputs,
             names: ids.names(),
             kitti: false,
+            waymo: None,
             notes,
         })
     }
@@ -169,7 +173,85 @@ impl GivenTracks {
             }
             files.push(p);
         }
-        Ok(GivenTracks { path: dir.to_owned(), files, outputs, names: None, kitti: true, notes })
+        Ok(GivenTracks { path: dir.to_owned(), files, outputs, names: None, kitti: true, waymo: None, notes })
+    }
+
+    /// Reads Waymo tracking results (an `Objects` file, vehicle frame) for `frames`, whose
+    /// poses and (context, timestamp) keys are given: boxes go to the tracker's (world) frame.
+    /// Objects of other frames are left out and counted; a file with none of the frames is an
+    /// error. A file's ID names one track within its context (the metric's rule).
+    pub fn read_waymo(
+        path: &Path,
+        frames: &[Frame],
+        poses: &[crate::data::waymo::input::Pose],
+        keys: &[(String, i64)],
+    ) -> Result<GivenTracks> {
+        use crate::data::waymo::{input, read_objects, Role};
+        let objects = read_objects(path, Role::Results)?;
+        let index: HashMap<(&str, i64), usize> =
+            keys.iter().enumerate().map(|(i, (c, t))| ((c.as_str(), *t), i)).collect();
+        let placed: Vec<(usize, usize)> = objects
+            .iter()
+            .enumerate()
+            .filter_map(|(k, o)| index.get(&(o.context.as_str(), o.timestamp)).map(|&i| (i, k)))
+            .collect();
+        if placed.is_empty() && !objects.is_empty() {
+            return Err(Error::file(
+                path,
+                format!("none of its {} objects is in a frame of the input (other segments?)", objects.len()),
+            ));
+        }
+        let mut rows: Vec<Vec<usize>> = vec![Vec::new(); frames.len()];
+        for &(i, k) in &placed {
+            rows[i].push(k);
+        }
+        let mut ids = Ids::new(rows.iter().flatten().map(|&k| objects[k].id.as_str()));
+        let outputs: Vec<Vec<OutputBox>> = rows
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r.iter()
+                    .map(|&k| {
+                        let o = &objects[k];
+                        OutputBox {
+                            id: ids.number(&o.id),
+                            class: input::tracker_class(o.kind, true).expect("every type has a class"),
+                            score: o.score as f64,
+                            geom: input::box_to_world(&poses[i], &o.bx, o.speed),
+                            src: DetRef { frame: i as u32, index: k as u32 },
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut notes = Vec::new();
+        if placed.len() < objects.len() {
+            notes.push(format!(
+                "{}: {} of its {} objects are in no frame of the input (other segments?): left out",
+                path.display(),
+                objects.len() - placed.len(),
+                objects.len()
+            ));
+        }
+        Ok(GivenTracks {
+            path: path.to_owned(),
+            files: vec![path.to_owned()],
+            outputs,
+            names: ids.names(),
+            kitti: false,
+            waymo: Some(std::sync::Arc::new(objects)),
+            notes,
+        })
+    }
+
+    /// The number the recording gives the file's ID `name` (see [`GivenTracks::names`]).
+    pub fn numbers(&self) -> impl Fn(&str) -> Option<u32> + '_ {
+        let by_name: Option<HashMap<&str, u32>> =
+            self.names.as_ref().map(|n| n.iter().enumerate().map(|(i, s)| (s.as_str(), i as u32)).collect());
+        move |name: &str| match &by_name {
+            Some(m) => m.get(name).copied(),
+            None => name.parse().ok(),
+        }
     }
 
     /// The tracks of the frames `keep` says (a crop to whole scenes of the frames read).

@@ -765,13 +765,19 @@ pub fn event_cutoff(e: &WaymoEval, t: ObjectType) -> f32 {
 /// [`event_cutoff`]: the passes that produced the evaluation's counts, replayed with their
 /// events kept (so the switches, false positives and misses are the evaluation's own).
 pub fn failure_events(contexts: &[ContextInput], cfg: &Config, e: &WaymoEval) -> Vec<WaymoEvent> {
+    failure_events_at(contexts, cfg, ObjectType::ALL.map(|t| event_cutoff(e, t)))
+}
+
+/// [`failure_events`] at given score cutoffs, one per type in proto order (a crop keeps the
+/// cutoffs of the whole input's evaluation).
+pub fn failure_events_at(contexts: &[ContextInput], cfg: &Config, cutoffs: [f32; 4]) -> Vec<WaymoEvent> {
     let per: Vec<Vec<WaymoEvent>> = contexts
         .par_iter()
         .map(|c| {
             let tfs: Vec<[TypeFrame; 4]> = c.frames.iter().map(type_frames).collect();
             let mut out = Vec::new();
             for t in ObjectType::ALL {
-                let cutoff = event_cutoff(e, t);
+                let cutoff = cutoffs[t.index()];
                 let shard_frames = shard_frames(c, &tfs, Generator::ObjectType, t.index());
                 let mut mot = Mot::new(c.pred_ids.len(), c.gt_ids.len());
                 for (k, ((f, tf), sf)) in c.frames.iter().zip(&tfs).zip(&shard_frames).enumerate() {
@@ -808,88 +814,39 @@ pub fn failure_events(contexts: &[ContextInput], cfg: &Config, e: &WaymoEval) ->
     per.into_iter().flatten().collect()
 }
 
-/// The ranked failure cases of the events ([`crate::eval::failures::cases`]: a miss run per
-/// object, a false track per prediction ID, the swaps of one pair on one object grouped), with
-/// what is needed to show them: the prediction IDs behind the case's numbers, per context.
-pub struct WaymoCases {
-    pub cases: Vec<crate::eval::failures::Case>,
-    /// Per context, the prediction ID of each number in a case's `tracker_ids`.
-    pub pred_ids: HashMap<String, Vec<String>>,
-    /// (context, frame) → timestamp.
-    pub timestamps: HashMap<(String, usize), i64>,
-}
-
-/// Groups the events into cases. Prediction IDs are numbered per context for the grouping
-/// (Waymo IDs are strings); an eviction is an ID switch with the prediction only.
-pub fn cases(events: &[WaymoEvent]) -> WaymoCases {
-    use crate::eval::failures::SamplePlace;
+/// An event as the debugger's failure event: its prediction named by `pred_id` (the
+/// recording's number of a prediction ID), its boxes' centres placed by `place` (vehicle →
+/// the recording's frame). An eviction is an ID switch with the prediction only; a match a
+/// true positive.
+pub fn frame_event(
+    e: &WaymoEvent,
+    pred_id: impl Fn(&str) -> Option<u32>,
+    place: impl Fn([f64; 3]) -> [f64; 2],
+) -> crate::eval::nuscenes::FrameEvent {
     use crate::eval::nuscenes::{FailureKind, FrameEvent};
-    let mut sorted: Vec<&WaymoEvent> = events.iter().collect();
-    sorted.sort_by(|a, b| a.context.cmp(&b.context).then(a.frame.cmp(&b.frame)));
-    let mut numbers: HashMap<(&str, &str), u32> = HashMap::new();
-    let mut pred_ids: HashMap<String, Vec<String>> = HashMap::new();
-    let mut places: Vec<(String, usize)> = Vec::new();
-    let mut per_sample: Vec<Vec<FrameEvent>> = Vec::new();
-    let mut timestamps = HashMap::new();
-    let mut thresholds: Vec<(crate::detections::Class, f64)> = Vec::new();
-    for e in sorted {
-        let class = crate::data::waymo::input::tracker_class(e.object_type, true).expect("every type has a class");
-        if !thresholds.iter().any(|t| t.0 == class) {
-            thresholds.push((class, e.cutoff as f64));
-        }
-        if places.last() != Some(&(e.context.clone(), e.frame)) {
-            places.push((e.context.clone(), e.frame));
-            per_sample.push(Vec::new());
-            timestamps.insert((e.context.clone(), e.frame), e.timestamp);
-        }
-        let xy = |b: &EventBox| [b.center[0], b.center[1]];
-        let pred = e.pred.as_ref().map(|b| (number(&mut numbers, &mut pred_ids, &e.context, &b.id), xy(b)));
-        let kind = match e.kind {
-            WaymoEventKind::Match => FailureKind::Tp,
-            WaymoEventKind::IdSwitch | WaymoEventKind::Eviction => FailureKind::IdSwitch,
-            WaymoEventKind::FalsePositive => FailureKind::Fp,
-            WaymoEventKind::Miss => FailureKind::Fn,
-        };
-        let previous_pred = match e.kind {
-            WaymoEventKind::IdSwitch => {
-                e.previous.as_deref().map(|id| number(&mut numbers, &mut pred_ids, &e.context, id))
-            }
-            _ => None,
-        };
-        let distance = match (&e.gt, &e.pred) {
-            (Some(g), Some(p)) => Some((g.center[0] - p.center[0]).hypot(g.center[1] - p.center[1])),
-            _ => None,
-        };
-        per_sample.last_mut().expect("a sample").push(FrameEvent {
-            kind,
-            class,
-            gt: e.gt.as_ref().map(|b| (b.id.clone(), xy(b))),
-            pred,
-            distance,
-            previous_pred,
-            score: e.score.map(|s| s as f64),
-        });
+    let kind = match e.kind {
+        WaymoEventKind::Match => FailureKind::Tp,
+        WaymoEventKind::IdSwitch | WaymoEventKind::Eviction => FailureKind::IdSwitch,
+        WaymoEventKind::FalsePositive => FailureKind::Fp,
+        WaymoEventKind::Miss => FailureKind::Fn,
+    };
+    let previous_pred = match e.kind {
+        WaymoEventKind::IdSwitch => e.previous.as_deref().and_then(&pred_id).map(|n| n.to_string()),
+        _ => None,
+    };
+    let distance = match (&e.gt, &e.pred) {
+        (Some(g), Some(p)) => Some((g.center[0] - p.center[0]).hypot(g.center[1] - p.center[1])),
+        _ => None,
+    };
+    FrameEvent {
+        kind,
+        class: crate::data::waymo::input::tracker_class(e.object_type, true).expect("every type has a class"),
+        gt: e.gt.as_ref().map(|b| (b.id.clone(), place(b.center))),
+        pred: e.pred.as_ref().and_then(|b| Some((pred_id(&b.id)?.to_string(), place(b.center)))),
+        distance,
+        previous_pred,
+        score: e.score.map(|s| s as f64),
     }
-    let sample_places: Vec<SamplePlace> = places.iter().map(|(c, f)| SamplePlace { scene: c, frame: *f }).collect();
-    let refs: Vec<&[FrameEvent]> = per_sample.iter().map(|v| v.as_slice()).collect();
-    let cases = crate::eval::failures::cases(&sample_places, &refs, &thresholds);
-    WaymoCases { cases, pred_ids, timestamps }
-}
-
-/// The number of a prediction ID within its context, given in first-seen order.
-fn number<'a>(
-    numbers: &mut HashMap<(&'a str, &'a str), u32>,
-    names: &mut HashMap<String, Vec<String>>,
-    context: &'a str,
-    id: &'a str,
-) -> String {
-    let list = names.entry(context.to_string()).or_default();
-    let n = list.len() as u32;
-    let k = *numbers.entry((context, id)).or_insert(n);
-    if k == n {
-        list.push(id.to_string());
-    }
-    k.to_string()
 }
 
 /// The per-frame data of one shard of a context.

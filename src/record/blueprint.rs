@@ -38,23 +38,27 @@ impl Eye {
     /// KITTI: the tracker frame is the sensor's (x forward, z up); from above and behind the
     /// sensor, looking along the camera's field of view.
     pub const KITTI_CAMERA: Eye = Eye { position: [-18.0, 0.0, 26.0], look_target: [22.0, 0.0, 0.0] };
+    /// Waymo: the vehicle frame (x forward, z up at the ego); from above and behind the ego,
+    /// looking ahead over the 75 m the top LIDAR labels.
+    pub const VEHICLE: Eye = Eye { position: [-30.0, 0.0, 42.0], look_target: [28.0, 0.0, 0.0] };
 
     /// A failure crop: close to the case's box at `target` (the recording's frame at the
-    /// case's frame), from behind along x on KITTI (the sensor looks along x), from the south
-    /// on nuScenes, and from above, so that the neighbours within ~15 m of a vehicle are in the
-    /// picture; for a person or a two-wheeler, whose neighbours are a metre away, from 10 m and
-    /// steeper (a swap between two pedestrians is unreadable from 21 m).
-    pub fn near(target: [f64; 2], kitti: bool, class: Class) -> Eye {
+    /// case's frame), from behind along x when the frame looks `along_x` (KITTI's sensor,
+    /// Waymo's vehicle), from the south on nuScenes, and from above, so that the neighbours
+    /// within ~15 m of a vehicle are in the picture; for a person or a two-wheeler, whose
+    /// neighbours are a metre away, from 10 m and steeper (a swap between two pedestrians is
+    /// unreadable from 21 m).
+    pub fn near(target: [f64; 2], along_x: bool, class: Class) -> Eye {
         let t = [target[0] as f32, target[1] as f32, 0.0];
         // (back, up): a small object's neighbours are often one behind the other, so steeper.
         let (back, up) = if class.is_small() {
             (4.0, 9.0)
-        } else if kitti {
+        } else if along_x {
             (14.0, 16.0)
         } else {
             (16.0, 20.0)
         };
-        let position = if kitti { [t[0] - back, t[1], up] } else { [t[0], t[1] - back, up] };
+        let position = if along_x { [t[0] - back, t[1], up] } else { [t[0], t[1] - back, up] };
         Eye { position, look_target: t }
     }
 

@@ -8,6 +8,7 @@ use rerun::{Points3D, RecordingStream, Scalars, SeriesLines, TextLogLevel};
 
 use super::layout::palette;
 use super::run::{color, Result};
+use super::view::View;
 use crate::detections::{Class, DetRef};
 use crate::tracker::OutputBox;
 
@@ -179,8 +180,8 @@ impl DiffRecorder {
         )
     }
 
-    /// One frame, after both runs' frames were logged (the time is set); `origins`: each run's
-    /// current origin.
+    /// One frame, after both runs' frames were logged (the time is set); `views`: each run's
+    /// current world → recording transform.
     pub fn frame(
         &mut self,
         rec: &RecordingStream,
@@ -188,7 +189,7 @@ impl DiffRecorder {
         first: bool,
         sides: (&[OutputBox], &[OutputBox]),
         worlds: (String, String),
-        origins: ([f64; 3], [f64; 3]),
+        views: (View, View),
     ) -> Result<()> {
         let paired;
         let (a, b) = match self.by_position {
@@ -209,8 +210,8 @@ impl DiffRecorder {
         let re_a: Vec<usize> = d.linked_differently.iter().map(|p| p.0).collect();
         let re_b: Vec<usize> = d.linked_differently.iter().map(|p| p.1).collect();
         let (la, lb) = (self.labels.0.clone(), self.labels.1.clone());
-        markers(rec, worlds.0, &la, a, &d.only_a, &re_a, origins.0, palette::ONLY_A)?;
-        markers(rec, worlds.1, &lb, b, &d.only_b, &re_b, origins.1, palette::ONLY_B)?;
+        markers(rec, worlds.0, &la, a, &d.only_a, &re_a, views.0, palette::ONLY_A)?;
+        markers(rec, worlds.1, &lb, b, &d.only_b, &re_b, views.1, palette::ONLY_B)?;
         rec.log(format!("diff/only_{la}"), &Scalars::single(d.only_a.len() as f64))?;
         rec.log(format!("diff/only_{lb}"), &Scalars::single(d.only_b.len() as f64))
     }
@@ -256,12 +257,12 @@ fn markers(
     boxes: &[OutputBox],
     only: &[usize],
     relinked: &[usize],
-    o: [f64; 3],
+    o: View,
     only_color: rerun::Rgba32,
 ) -> Result<()> {
     let at = |&i: &usize| {
-        let t = boxes[i].geom.translation;
-        [(t[0] - o[0]) as f32, (t[1] - o[1]) as f32, (t[2] + 1.5) as f32]
+        let p = o.point64(boxes[i].geom.translation);
+        [p[0] as f32, p[1] as f32, (p[2] + 1.5) as f32]
     };
     rec.log(
         path,

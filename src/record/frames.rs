@@ -24,6 +24,8 @@ pub struct Input<'a> {
     pub scene_names: &'a [String],
     /// Per frame: its ground truth, if any.
     pub gt: Vec<Option<&'a GtSample>>,
+    /// Per frame: where the ego is, when the input knows (the view is centred on it).
+    pub egos: Vec<Option<super::view::Ego>>,
     /// Per scene: the camera's 3×4 projection matrix (KITTI image 2), drawn as a frustum.
     pub cameras: Vec<Option<[f64; 12]>>,
 }
@@ -199,7 +201,7 @@ fn log_frame(
             frame: f,
             trace: &r.trace,
             out: &step.lidar,
-            ego: gt.map(|g| g.ego),
+            ego: input.egos[i],
             gt,
             events: r.events.get(i).copied().flatten(),
             fusion,

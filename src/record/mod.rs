@@ -9,6 +9,7 @@ pub mod fields;
 pub mod frames;
 pub mod layout;
 pub mod run;
+pub mod view;
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +17,7 @@ use rerun::{RecordingStream, RecordingStreamBuilder};
 
 pub use blueprint::{Blueprint, Eye};
 pub use run::{FrameView, FusionView, RunRecorder};
+pub use view::{Ego, View};
 
 /// The application id; blueprints bind to it.
 pub const APP_ID: &str = "cbmot";

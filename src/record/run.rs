@@ -12,6 +12,7 @@ use rerun::{
 
 use super::fields::{arrows, batch, boxes, lines, points, put, texts, Classed, Colored, Fields, Labelled, TextColumn};
 use super::layout::{class_color, class_id, id_color, inactive_color, palette, score_color, Paths};
+use super::view::{Ego, View};
 use crate::data::nuscenes::GtSample;
 use crate::detections::{Class, Frame};
 use crate::eval::nuscenes::{FailureKind, FrameEvent};
@@ -33,7 +34,8 @@ pub struct FrameView<'a> {
     pub frame: &'a Frame,
     pub trace: &'a FrameTrace,
     pub out: &'a [OutputBox],
-    pub ego: Option<[f64; 3]>,
+    /// Where the ego is (nuScenes, Waymo): the 3D view is centred on it.
+    pub ego: Option<Ego>,
     pub gt: Option<&'a GtSample>,
     pub events: Option<&'a [FrameEvent]>,
     /// The late-fusion step, when fusion is on.
@@ -146,7 +148,8 @@ pub struct RunRecorder {
     pub paths: Paths,
     scene_index: Option<u32>,
     scene: String,
-    origin: [f64; 3],
+    /// The current frame's world → recording transform.
+    view: View,
     series: HashMap<u32, Series>,
     /// Fused-score series by common ID.
     fused_series: HashMap<u32, Series>,
@@ -188,15 +191,6 @@ pub struct RunRecorder {
     /// a false positive on a box the evaluation interpolated (nuScenes fills a track's gaps),
     /// which the tracker did not write in that frame.
     last_top: HashMap<u32, f64>,
-}
-
-fn rel(p: [f64; 3], o: [f64; 3]) -> [f32; 3] {
-    [(p[0] - o[0]) as f32, (p[1] - o[1]) as f32, (p[2] - o[2]) as f32]
-}
-
-/// nuScenes [w, x, y, z] → Rerun's [x, y, z, w].
-fn quat(q: [f64; 4]) -> [f32; 4] {
-    [q[1] as f32, q[2] as f32, q[3] as f32, q[0] as f32]
 }
 
 /// nuScenes [w, l, h] → Rerun half sizes along the box axes (length along x).
@@ -332,6 +326,12 @@ fn marker_radius(class: Class) -> f32 {
     }
 }
 
+/// A trail's point: 0.2 m above the view's ground, under the box.
+fn on_ground(mut p: [f32; 3]) -> [f32; 3] {
+    p[2] = 0.2;
+    p
+}
+
 fn box_top(g: &crate::detections::BoxGeom) -> f64 {
     g.translation[2] + g.size[2] / 2.0
 }
@@ -367,7 +367,7 @@ impl RunRecorder {
             paths: Paths::new(run),
             scene_index: None,
             scene: String::new(),
-            origin: [0.0; 3],
+            view: View::default(),
             series: HashMap::new(),
             fused_series: HashMap::new(),
             short: BTreeMap::new(),
@@ -518,9 +518,9 @@ impl RunRecorder {
         format!("# What the 3D view's colours mean\n\n{}\n", rows.join("\n"))
     }
 
-    /// The origin subtracted from global coordinates in the current frame.
-    pub fn origin(&self) -> [f64; 3] {
-        self.origin
+    /// The current frame's world → recording transform.
+    pub fn view(&self) -> View {
+        self.view
     }
 
     fn is_focus(&self, id: u32) -> bool {
@@ -532,12 +532,17 @@ impl RunRecorder {
         self.last_top.clear();
         self.scene_index = Some(v.scene_index);
         self.scene = v.scene.to_string();
-        self.origin = v.ego.or_else(|| v.frame.detections.first().map(|d| d.geom.translation)).unwrap_or([0.0; 3]);
-        self.origin[2] = 0.0;
-        if v.ego.is_none() {
-            self.origins.push((self.scene.clone(), self.origin));
-        }
-        let text = format!("scene {} starts (origin {:.1}, {:.1})", v.scene, self.origin[0], self.origin[1]);
+        self.view = match &v.ego {
+            Some(e) => View::of_ego(e),
+            None => {
+                let at = v.frame.detections.first().map_or([0.0; 3], |d| d.geom.translation);
+                let origin = [at[0], at[1], 0.0];
+                self.origins.push((self.scene.clone(), origin));
+                View::shifted(origin)
+            }
+        };
+        let o = self.view.origin;
+        let text = format!("scene {} starts (origin {:.1}, {:.1})", v.scene, o[0], o[1]);
         self.events.push(v.frame_index, v.timestamp, &text, TextLogLevel::INFO);
         Ok(())
     }
@@ -548,9 +553,10 @@ impl RunRecorder {
             self.start_scene(rec, v)?;
         }
         // With ego poses the view is centred on the ego vehicle every frame (what moves around it
-        // is what a perception engineer looks at); otherwise on the scene's origin.
-        if let Some(e) = v.ego {
-            self.origin = [e[0], e[1], 0.0];
+        // is what a perception engineer looks at), in its vehicle frame on Waymo; otherwise on
+        // the scene's origin.
+        if let Some(e) = &v.ego {
+            self.view = View::of_ego(e);
         }
         if let Some(fv) = &v.fusion {
             self.fused_scene(v.scene_index);
@@ -619,7 +625,7 @@ impl RunRecorder {
 
     /// Detections: wireframes coloured by score; fields: index, class, s, what took it.
     fn log_detections(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
-        let (o, dets) = (self.origin, &v.frame.detections);
+        let (o, dets) = (self.view, &v.frame.detections);
         // The tracklet that took each detection (matched or born from it), and the cost.
         let mut taken = vec![(f64::NAN, f64::NAN); dets.len()];
         for s in &v.trace.tracklets {
@@ -630,9 +636,9 @@ impl RunRecorder {
             }
         }
         let geometry = boxes(
-            dets.iter().map(|d| rel(d.geom.translation, o)),
+            dets.iter().map(|d| o.point(d.geom.translation)),
             dets.iter().map(|d| half(d.geom.size)),
-            dets.iter().map(|d| quat(d.geom.rotation)),
+            dets.iter().map(|d| o.rotation(d.geom.rotation)),
         )
         .colored(dets.iter().map(|d| score_color(d.score)))
         .classed(dets.iter().map(|d| class_id(d.class)))
@@ -657,7 +663,7 @@ impl RunRecorder {
     /// Written tracklets: the boxes the tracker outputs (stale while coasting), colour per id;
     /// with a focus, the focused ones bright and labelled, the others dimmed.
     fn log_tracklets(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
-        let (o, si) = (self.origin, v.scene_index);
+        let (o, si) = (self.view, v.scene_index);
         let out: Vec<&OutputBox> = {
             let steps: HashSet<u32> = v.trace.alive().map(|s| s.id).collect();
             // Only boxes with a step carry fields; the tracker writes alive tracklets only.
@@ -673,9 +679,9 @@ impl RunRecorder {
             }
         };
         let geometry = boxes(
-            out.iter().map(|b| rel(b.geom.translation, o)),
+            out.iter().map(|b| o.point(b.geom.translation)),
             out.iter().map(|b| half(b.geom.size)),
-            out.iter().map(|b| quat(b.geom.rotation)),
+            out.iter().map(|b| o.rotation(b.geom.rotation)),
         )
         .colored(out.iter().map(|b| color(b)))
         // With a focus only the focused boxes are labelled (a crowd of labels hides them); the
@@ -694,12 +700,12 @@ impl RunRecorder {
 
     /// Alive but not written (inactive, or internal classes): dimmed, at their internal position.
     fn log_inactive(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
-        let (o, si) = (self.origin, v.scene_index);
+        let (o, si) = (self.view, v.scene_index);
         let inactive: Vec<&TrackletStep> = v.trace.alive().filter(|s| !s.output).collect();
         let geometry = boxes(
-            inactive.iter().map(|s| rel(s.center, o)),
+            inactive.iter().map(|s| o.point(s.center)),
             inactive.iter().map(|s| half(s.size)),
-            inactive.iter().map(|s| quat(yaw_quat(s.yaw))),
+            inactive.iter().map(|s| o.rotation(yaw_quat(s.yaw))),
         )
         .colored(inactive.iter().map(|s| inactive_color(si, s.id)))
         .labelled(texts!(&inactive, |s| "T{} c={:.2} inactive", s.id, s.c_new))
@@ -711,9 +717,9 @@ impl RunRecorder {
 
     /// Where each existing tracklet was predicted before association.
     fn log_predicted(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
-        let (o, si) = (self.origin, v.scene_index);
+        let (o, si) = (self.view, v.scene_index);
         let predicted: Vec<_> = v.trace.tracklets.iter().filter_map(|s| s.predicted.map(|q| (s, q))).collect();
-        let geometry = points(predicted.iter().map(|(s, q)| rel([q[0], q[1], s.center[2]], o)))
+        let geometry = points(predicted.iter().map(|(s, q)| o.point([q[0], q[1], s.center[2]])))
             .colored(predicted.iter().map(|(s, _)| id_color(si, s.id)))
             .labelled(texts!(&predicted, |(s, _)| "T{} predicted", s.id))
             .with_show_labels(false)
@@ -726,12 +732,15 @@ impl RunRecorder {
     }
 
     fn log_velocities(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
-        let (o, si) = (self.origin, v.scene_index);
+        let (o, si) = (self.view, v.scene_index);
         rec.log(
             self.paths.world_item("velocities"),
             &arrows(
-                v.out.iter().map(|b| [(b.geom.velocity[0] * 0.5) as f32, (b.geom.velocity[1] * 0.5) as f32, 0.0]),
-                v.out.iter().map(|b| rel(b.geom.translation, o)),
+                v.out
+                    .iter()
+                    .map(|b| o.vector(b.geom.velocity))
+                    .map(|w| [(w[0] * 0.5) as f32, (w[1] * 0.5) as f32, 0.0]),
+                v.out.iter().map(|b| o.point(b.geom.translation)),
             )
             .colored(v.out.iter().map(|b| id_color(si, b.id))),
         )
@@ -739,7 +748,7 @@ impl RunRecorder {
 
     /// Match lines: detection → the tracklet's predicted position, labelled with the cost.
     fn log_matches(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
-        let (o, dets) = (self.origin, &v.frame.detections);
+        let (o, dets) = (self.view, &v.frame.detections);
         let matches: Vec<_> = v
             .trace
             .tracklets
@@ -751,7 +760,7 @@ impl RunRecorder {
             .collect();
         let geometry = lines(matches.iter().map(|(s, det, _)| {
             let q = s.predicted.unwrap_or([s.center[0], s.center[1]]);
-            [rel(dets[*det].geom.translation, o), rel([q[0], q[1], dets[*det].geom.translation[2]], o)]
+            [o.point(dets[*det].geom.translation), o.point([q[0], q[1], dets[*det].geom.translation[2]])]
         }))
         .labelled(texts!(&matches, |(s, _, cost)| "T{} {:.2}", s.id, cost))
         .with_show_labels(false)
@@ -767,7 +776,7 @@ impl RunRecorder {
 
     fn log_births(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let births: Vec<&TrackletStep> = v.trace.births().collect();
-        let geometry = points(births.iter().map(|s| rel(s.center, self.origin)))
+        let geometry = points(births.iter().map(|s| self.view.point(s.center)))
             .labelled(texts!(&births, |s| "T{} born", s.id))
             .with_show_labels(false)
             .with_colors([Color::from(palette::BIRTH)])
@@ -787,7 +796,7 @@ impl RunRecorder {
             StepKind::Died { reason, .. } => reason.describe(),
             _ => "",
         };
-        let geometry = points(deaths.iter().map(|s| rel(s.center, self.origin)))
+        let geometry = points(deaths.iter().map(|s| self.view.point(s.center)))
             .labelled(texts!(&deaths, |s| "T{} died: {}", s.id, reason(s)))
             .with_show_labels(false)
             .with_colors([Color::from(palette::DEATH)])
@@ -798,22 +807,22 @@ impl RunRecorder {
     }
 
     fn log_ego(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
-        let Some(e) = v.ego else { return Ok(()) };
+        let Some(e) = &v.ego else { return Ok(()) };
+        // 1 m above the ground under the ego.
+        let mut at = self.view.point(e.position);
+        at[2] = 1.0;
         rec.log(
             self.paths.world_item("ego"),
-            &points([rel([e[0], e[1], 1.0], self.origin)])
-                .with_labels(["ego"])
-                .with_radii([0.8])
-                .with_colors([Color::from(palette::EGO)]),
+            &points([at]).with_labels(["ego"]).with_radii([0.8]).with_colors([Color::from(palette::EGO)]),
         )
     }
 
     fn log_gt(&self, rec: &RecordingStream, v: &FrameView) -> Result<()> {
         let Some(gt) = v.gt else { return Ok(()) };
         let geometry = boxes(
-            gt.boxes.iter().map(|b| rel(b.translation, self.origin)),
+            gt.boxes.iter().map(|b| self.view.point(b.translation)),
             gt.boxes.iter().map(|b| half(b.size)),
-            gt.boxes.iter().map(|b| quat(b.rotation)),
+            gt.boxes.iter().map(|b| self.view.rotation(b.rotation)),
         )
         .labelled(texts!(&gt.boxes, |b| "GT {} {}", b.class, short(&b.instance)))
         .with_show_labels(false)
@@ -831,20 +840,21 @@ impl RunRecorder {
             return Ok(());
         }
         for b in v.out.iter().filter(|b| self.focus.ids.contains(&b.id)) {
-            let [x, y, _] = b.geom.translation;
-            self.trails.entry(b.id).or_default().push([x, y, 0.2]);
+            self.trails.entry(b.id).or_default().push(b.geom.translation);
         }
         // Kept in global coordinates: the ego-centred frame moves, so they are re-based each frame.
-        let (o, si) = (self.origin, v.scene_index);
+        let (o, si) = (self.view, v.scene_index);
         let ids: Vec<u32> = self.trails.keys().copied().collect();
         rec.log(
             self.paths.world_item("focus/trails"),
-            &LineStrips3D::new(self.trails.values().map(|t| t.iter().map(|&p| rel(p, o)).collect::<Vec<_>>()))
-                .colored(ids.iter().map(|&id| id_color(si, id)))
-                .labelled(texts!(&ids, |id| "T{id} trail"))
-                // On hover only: the box and the gate ring carry the ID where the trail ends.
-                .with_show_labels(false)
-                .with_radii([0.08]),
+            &LineStrips3D::new(
+                self.trails.values().map(|t| t.iter().map(|&p| on_ground(o.point(p))).collect::<Vec<_>>()),
+            )
+            .colored(ids.iter().map(|&id| id_color(si, id)))
+            .labelled(texts!(&ids, |id| "T{id} trail"))
+            // On hover only: the box and the gate ring carry the ID where the trail ends.
+            .with_show_labels(false)
+            .with_radii([0.08]),
         )
     }
 
@@ -854,7 +864,7 @@ impl RunRecorder {
         if self.focus.ids.is_empty() || self.gates.is_empty() {
             return Ok(());
         }
-        let (o, si) = (self.origin, v.scene_index);
+        let (o, si) = (self.view, v.scene_index);
         let gated: Vec<(&TrackletStep, [f64; 2], f64)> = v
             .trace
             .tracklets
@@ -871,7 +881,7 @@ impl RunRecorder {
             (0..=N)
                 .map(|k| {
                     let a = k as f64 * std::f64::consts::TAU / N as f64;
-                    rel([c[0] + r * a.cos(), c[1] + r * a.sin(), z], o)
+                    o.point([c[0] + r * a.cos(), c[1] + r * a.sin(), z])
                 })
                 .collect()
         };
@@ -887,7 +897,7 @@ impl RunRecorder {
     /// The evaluation's failures: markers in 3D, rows in the failure log; returns the counts.
     fn log_failures(&mut self, rec: &RecordingStream, v: &FrameView) -> Result<Vec<(&'static str, f64)>> {
         let Some(fev) = v.events else { return Ok(Vec::new()) };
-        let o = self.origin;
+        let o = self.view;
         // The evaluated output's ids: tracklets, or common IDs of the fused output.
         let pfx = id_prefix(v.fusion.is_some());
         let mut counts = Vec::new();
@@ -900,7 +910,7 @@ impl RunRecorder {
             let placed: Vec<(&FrameEvent, [f32; 3])> = fev
                 .iter()
                 .filter(|e| e.kind == kind)
-                .filter_map(|e| marker_anchor(v, e).or_else(|| self.interpolated_anchor(e)).map(|p| (e, rel(p, o))))
+                .filter_map(|e| marker_anchor(v, e).or_else(|| self.interpolated_anchor(e)).map(|p| (e, o.point(p))))
                 .collect();
             let sel: Vec<&FrameEvent> = placed.iter().map(|x| x.0).collect();
             fn pred(e: &FrameEvent) -> &str {
@@ -1147,7 +1157,7 @@ impl RunRecorder {
     }
 
     fn log_fusion_lidar(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
-        let o = self.origin;
+        let o = self.view;
         let lidar: Vec<_> = fv.trace.items.iter().filter(|i| !matches!(i.origin, Origin::Camera { .. })).collect();
         let name = |i: &crate::fusion::FusionItem| match i.origin {
             Origin::Fused { track, camera } => format!("L{track}+C{camera}"),
@@ -1155,9 +1165,9 @@ impl RunRecorder {
             Origin::Camera { .. } => String::new(),
         };
         let geometry = boxes(
-            lidar.iter().map(|i| rel([i.xy[0], i.xy[1], i.geom.translation[2]], o)),
+            lidar.iter().map(|i| o.point([i.xy[0], i.xy[1], i.geom.translation[2]])),
             lidar.iter().map(|i| half(i.geom.size)),
-            lidar.iter().map(|i| quat(i.geom.rotation)),
+            lidar.iter().map(|i| o.rotation(i.geom.rotation)),
         )
         .labelled(texts!(&lidar, |i| "{} fs={:.2}", name(i), i.score))
         .with_show_labels(false)
@@ -1186,11 +1196,11 @@ impl RunRecorder {
     }
 
     fn log_fusion_camera(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
-        let o = self.origin;
+        let o = self.view;
         let geometry = boxes(
-            fv.cams.iter().map(|c| rel(c.geom.translation, o)),
+            fv.cams.iter().map(|c| o.point(c.geom.translation)),
             fv.cams.iter().map(|c| half(c.geom.size)),
-            fv.cams.iter().map(|c| quat(c.geom.rotation)),
+            fv.cams.iter().map(|c| o.rotation(c.geom.rotation)),
         )
         .labelled(texts!(fv.cams, |c| "C{} s={:.2}", c.id, c.score))
         .with_show_labels(false)
@@ -1205,16 +1215,15 @@ impl RunRecorder {
     }
 
     fn log_fusion_pairs(&self, rec: &RecordingStream, fv: &FusionView) -> Result<()> {
-        let (o, pairs) = (self.origin, &fv.trace.pairs);
-        let geometry = lines(
-            pairs
-                .iter()
-                .map(|q| [rel([q.track_xy[0], q.track_xy[1], 1.0], o), rel([q.camera_xy[0], q.camera_xy[1], 1.0], o)]),
-        )
-        .labelled(texts!(pairs, |q| "L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate))
-        .with_show_labels(false)
-        .with_colors([Color::from(palette::PAIR)])
-        .with_radii([0.06]);
+        let (o, pairs) = (self.view, &fv.trace.pairs);
+        let geometry =
+            lines(pairs.iter().map(|q| {
+                [o.point([q.track_xy[0], q.track_xy[1], 1.0]), o.point([q.camera_xy[0], q.camera_xy[1], 1.0])]
+            }))
+            .labelled(texts!(pairs, |q| "L{}–C{} {:.2} m ≤ {:.2}", q.track, q.camera, q.distance, q.gate))
+            .with_show_labels(false)
+            .with_colors([Color::from(palette::PAIR)])
+            .with_radii([0.06]);
         let fields = Fields::new("cbmot.CrossModalPair")
             .texts("lidar", texts!(pairs, |q| "L{}", q.track))
             .texts("camera", texts!(pairs, |q| "C{}", q.camera))
@@ -1224,16 +1233,16 @@ impl RunRecorder {
     }
 
     fn log_fusion_fused(&self, rec: &RecordingStream, v: &FrameView, fv: &FusionView) -> Result<()> {
-        let (o, si) = (self.origin, v.scene_index);
+        let (o, si) = (self.view, v.scene_index);
         let from = |b: &FusedBox| match b.origin {
             Origin::Fused { track, camera } => format!("L{track}+C{camera}"),
             Origin::Lidar { track } => format!("L{track}"),
             Origin::Camera { camera } => format!("C{camera}"),
         };
         let geometry = boxes(
-            fv.fused.iter().map(|b| rel(b.geom.translation, o)),
+            fv.fused.iter().map(|b| o.point(b.geom.translation)),
             fv.fused.iter().map(|b| half(b.geom.size)),
-            fv.fused.iter().map(|b| quat(b.geom.rotation)),
+            fv.fused.iter().map(|b| o.rotation(b.geom.rotation)),
         )
         .colored(fv.fused.iter().map(|b| {
             if self.focus.is_empty() || self.fused_in_focus(b) {

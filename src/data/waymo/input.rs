@@ -190,8 +190,13 @@ pub fn assemble(
 
 /// The tracker's boxes as tracking results in each frame's vehicle frame.
 pub fn results(run: &WaymoRun, outputs: &[Vec<OutputBox>]) -> Vec<WaymoObject> {
+    results_of(&run.poses, &run.keys, outputs)
+}
+
+/// [`results`] of frames given by their poses and (context, timestamp) keys.
+pub fn results_of(poses: &[Pose], keys: &[(String, i64)], outputs: &[Vec<OutputBox>]) -> Vec<WaymoObject> {
     let mut out = Vec::with_capacity(outputs.iter().map(|o| o.len()).sum());
-    for ((boxes, pose), (context, ts)) in outputs.iter().zip(&run.poses).zip(&run.keys) {
+    for ((boxes, pose), (context, ts)) in outputs.iter().zip(poses).zip(keys) {
         for b in boxes {
             out.push(WaymoObject {
                 context: context.clone(),
@@ -208,6 +213,61 @@ pub fn results(run: &WaymoRun, outputs: &[Vec<OutputBox>]) -> Vec<WaymoObject> {
         }
     }
     out
+}
+
+/// The identity pose: a frame without a pose stays in its own vehicle frame.
+pub const IDENTITY: [f64; 16] = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+
+/// Frames without segments (ground truth and results only): every (context, timestamp) the
+/// objects name, contexts by name and each in time order, with the identity pose. A frame
+/// that no file has an object in is not known, and not there.
+pub fn frames_of_objects<'a>(sets: impl IntoIterator<Item = &'a [WaymoObject]>) -> Vec<WaymoFrame> {
+    let mut keys: Vec<(&str, i64)> = sets.into_iter().flatten().map(|o| (o.context.as_str(), o.timestamp)).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    keys.into_iter()
+        .map(|(c, t)| WaymoFrame { context: c.to_string(), timestamp: t, pose: IDENTITY, labels: Vec::new() })
+        .collect()
+}
+
+/// The ground truth of a run's frames as the recording shows it: per frame its objects in the
+/// world frame (each object's ID its instance; signs as traffic cones), and the number of
+/// objects in frames the run does not have.
+pub fn ground_truth(run: &WaymoRun, gt: &[WaymoObject]) -> (crate::data::nuscenes::GroundTruth, usize) {
+    use crate::data::nuscenes::{GroundTruth, GtBox, GtSample};
+    let index: HashMap<(&str, i64), usize> =
+        run.keys.iter().enumerate().map(|(i, (c, t))| ((c.as_str(), *t), i)).collect();
+    let mut samples: Vec<GtSample> = run
+        .frames
+        .iter()
+        .zip(&run.keys)
+        .zip(&run.poses)
+        .map(|((f, (_, ts)), p)| GtSample {
+            token: f.token.clone(),
+            scene: f.scene.clone(),
+            timestamp_us: *ts,
+            ego: p.t,
+            boxes: Vec::new(),
+            bike_racks: Vec::new(),
+        })
+        .collect();
+    let mut outside = 0;
+    for o in gt {
+        let Some(&i) = index.get(&(o.context.as_str(), o.timestamp)) else {
+            outside += 1;
+            continue;
+        };
+        let g = box_to_world(&run.poses[i], &o.bx, None);
+        samples[i].boxes.push(GtBox {
+            instance: o.id.clone(),
+            class: tracker_class(o.kind, true).expect("every type has a class"),
+            translation: g.translation,
+            size: g.size,
+            rotation: g.rotation,
+            num_pts: 0,
+        });
+    }
+    (GroundTruth { samples }, outside)
 }
 
 #[cfg(test)]
