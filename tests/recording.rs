@@ -1569,7 +1569,8 @@ fn a_waymo_recording_is_in_the_vehicle_frame() {
         .unwrap();
     assert!(o.status.success());
     let written = read_objects(&tracks, Role::Results).unwrap();
-    let runs: [(Vec<&str>, Vec<(String, i64)>); 2] = [
+    type Keys = Vec<(String, i64)>;
+    let runs: [(Vec<&str>, Keys); 2] = [
         (
             vec!["replay", "--waymo-frames", &seg, "--detections", &dets, "--waymo-gt", &gt],
             segment_frames.iter().map(|f| (f.context.clone(), f.timestamp)).collect(),
