@@ -294,3 +294,83 @@ fn outputs_never_replace_inputs_or_each_other() {
         "{e}"
     );
 }
+
+/// The two summary lines of `failures` (the cases' counts and the evaluation's) as numbers.
+fn summary_counts(err: &str) -> (Vec<i64>, Vec<i64>) {
+    let nums = |line: &str| -> Vec<i64> {
+        line.split(|c: char| !c.is_ascii_digit()).filter(|s| !s.is_empty()).map(|s| s.parse().unwrap()).collect()
+    };
+    let listed = err.lines().find(|l| l.contains("failure events at")).unwrap_or_else(|| panic!("{err}"));
+    let eval =
+        err.lines().find(|l| l.contains("the Waymo evaluation's LEVEL_2 counts")).unwrap_or_else(|| panic!("{err}"));
+    let (a, b) = (nums(listed), nums(eval));
+    (a[a.len() - 3..].to_vec(), b[1..4].to_vec())
+}
+
+/// Found by a hostile-input probe of `failures`/`replay` on Waymo results: a tracker without
+/// poses is refused, ground truth that matches no frame is an error, non-numeric IDs keep their
+/// numbers under a --scene crop and are shown as the file has them, a type without ground
+/// truth lists nothing the metric does not count.
+#[test]
+fn waymo_results_are_debugged_as_the_metric_counts_them() {
+    use cbmot::data::waymo::{write_objects, WaymoObject};
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    synth(p);
+    ok(p, &["track", "--waymo-frames", "segments", "--detections", "detections.bin", "--out", "t.bin"]);
+    // cbmot's tracker needs the poses.
+    let e = fails(p, &["compare", "--waymo-gt", "gt.bin", "--detections", "detections.bin", "--b-results", "t.bin"]);
+    assert!(e.contains("needs the") && e.contains("poses"), "{e}");
+    // Ground truth one microsecond off: no frame in common.
+    let gt = read_objects(&p.join("gt.bin"), Role::GroundTruth).unwrap();
+    let shifted: Vec<WaymoObject> =
+        gt.iter().map(|o| WaymoObject { timestamp: o.timestamp + 1, ..o.clone() }).collect();
+    write_objects(&p.join("shift.bin"), &shifted).unwrap();
+    let with_segments = ["failures", "--waymo-frames", "segments", "--detections", "detections.bin", "--waymo-gt"];
+    let e = fails(p, &[&with_segments[..], &["shift.bin"]].concat());
+    assert!(e.contains("shift.bin") && e.contains("frame_timestamp_micros"), "{e}");
+    let e = fails(p, &["failures", "--waymo-gt", "shift.bin", "--results", "t.bin"]);
+    assert!(e.contains("t.bin") && e.contains("frame_timestamp_micros"), "{e}");
+    // UUID-like IDs: numbered over the whole file, named in the list.
+    let res = read_objects(&p.join("t.bin"), Role::Results).unwrap();
+    let named: Vec<WaymoObject> =
+        res.iter().map(|o| WaymoObject { id: format!("trk-{}-{}", o.id, o.context.len()), ..o.clone() }).collect();
+    write_objects(&p.join("named.bin"), &named).unwrap();
+    let list = |extra: &[&str]| -> Vec<serde_json::Value> {
+        let args =
+            [&["failures", "--waymo-gt", "gt.bin", "--results", "named.bin", "--json", "--top", "1000"][..], extra];
+        serde_json::from_str(&ok(p, &args.concat()).0).unwrap()
+    };
+    let all = list(&[]);
+    let last = &all.last().unwrap()["scene"];
+    let scene = list(&["--scene", last.as_str().unwrap()]);
+    // Each of the file's IDs has one number, in the whole list and in the scene's.
+    let numbers = |v: &[serde_json::Value]| -> std::collections::HashMap<String, u64> {
+        let pairs = v.iter().flat_map(|c| {
+            let ids = c["tracker_ids"].as_array().unwrap().iter().map(|i| i.as_u64().unwrap());
+            let names = c["tracker_names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap().to_string());
+            names.zip(ids).collect::<Vec<_>>()
+        });
+        pairs.collect()
+    };
+    let (whole, cropped) = (numbers(&all), numbers(&scene));
+    assert!(!cropped.is_empty());
+    for (name, n) in &cropped {
+        assert!(
+            whole.get(name).is_none_or(|m| m == n),
+            "{name}: T{n} in the scene's list, T{:?} in the whole",
+            whole.get(name)
+        );
+    }
+    let c = all.iter().find(|c| c["kind"] == "fp").unwrap();
+    assert!(c["tracker_names"][0].as_str().unwrap().starts_with("trk-"), "{c}");
+    // No cyclist ground truth in the first context: its cyclist boxes count nowhere, and the cases
+    // still add up to the evaluation's counts.
+    let first = gt[0].context.clone();
+    let no_cyclists: Vec<WaymoObject> =
+        gt.into_iter().filter(|o| !(o.context == first && o.kind == cbmot::data::waymo::ObjectType::Cyclist)).collect();
+    write_objects(&p.join("nocyc.bin"), &no_cyclists).unwrap();
+    let o = cbmot(p, &["failures", "--waymo-gt", "nocyc.bin", "--results", "t.bin", "--scene", &first, "--top", "0"]);
+    let (listed, eval) = summary_counts(&String::from_utf8_lossy(&o.stderr));
+    assert_eq!(listed, eval);
+}

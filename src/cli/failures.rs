@@ -153,6 +153,14 @@ fn case_what(c: &Case, ids: &[String]) -> String {
     }
 }
 
+/// The classes Waymo's types become (vehicle, pedestrian, cyclist, sign).
+const WAYMO_CLASSES: [crate::detections::Class; 4] = [
+    crate::detections::Class::Car,
+    crate::detections::Class::Pedestrian,
+    crate::detections::Class::Bicycle,
+    crate::detections::Class::TrafficCone,
+];
+
 /// A class as the dataset names it (Waymo's types: vehicle, pedestrian, sign, cyclist).
 fn class_name(c: crate::detections::Class, waymo: bool) -> String {
     match waymo {
@@ -209,7 +217,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
             let session = Session::load_under_results(&a.input, &crop, p)?;
             let given = session.read_results(p)?;
             let ev = session.evaluate_given(&given, a.threshold, None, a.iou_threshold)?;
-            ev.map(|e| (session, e))
+            ev.map(|e| (session, e, Some(given)))
         }
         None => {
             let mut cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
@@ -219,14 +227,22 @@ pub fn run(a: FailuresArgs) -> Result<()> {
             let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
             let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
             let ev = session.evaluate(&cfg, fusion, a.threshold, None, a.iou_threshold)?;
-            ev.map(|e| (session, e))
+            ev.map(|e| (session, e, None))
         }
     };
-    let Some((session, ev)) = ev else {
+    let Some((session, ev, given)) = ev else {
         bail!("no ground truth: `cbmot failures` needs a dataroot with annotations, --kitti labels or Waymo's (--waymo-gt)");
     };
+    if let (Some(_), Some(c)) = (&session.waymo, a.classes.iter().find(|c| !WAYMO_CLASSES.contains(c))) {
+        bail!("--class {c}: not a Waymo type (vehicle, pedestrian, cyclist, sign)");
+    }
     let cases = session.cases(&ev);
     let prefix = crate::record::run::id_prefix(ev.sources.is_some());
+    // A results file's own IDs, when the list numbers them (they are not whole numbers).
+    let names = |c: &Case| -> Option<Vec<String>> {
+        let g = given.as_ref().filter(|g| g.names.is_some())?;
+        Some(c.tracker_ids.iter().map(|&id| g.name(id)).collect())
+    };
     let (ids, fp, fn_) = event_counts(&cases);
     let kinds: Vec<CaseKind> = a.kind.iter().map(|k| k.case_kind()).collect();
     let shown: Vec<(usize, &Case)> = cases
@@ -248,6 +264,9 @@ pub fn run(a: FailuresArgs) -> Result<()> {
                     let t: Vec<Option<u32>> = session.case_tracklets(&ev, c).iter().map(|x| x.1).collect();
                     v["lidar_tracklets"] = serde_json::json!(t);
                 }
+                if let Some(n) = names(c) {
+                    v["tracker_names"] = serde_json::json!(n);
+                }
                 if let Some(w) = &session.waymo {
                     // The case's first frame by its key, and the type by Waymo's name.
                     v["type"] = serde_json::json!(class_name(c.class, true));
@@ -260,7 +279,11 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     } else {
         for &(r, c) in &shown {
             let w = ev.sources.is_some().then(|| writers(&session.case_tracklets(&ev, c)));
-            println!("{}", case_line(r, c, prefix, w.as_deref(), session.waymo.is_some()));
+            let line = case_line(r, c, prefix, w.as_deref(), session.waymo.is_some());
+            match names(c) {
+                Some(n) => println!("{line}  (the file's IDs: {})", n.join(", ")),
+                None => println!("{line}"),
+            }
             println!("      {}", replay_command(&c.key(prefix)));
         }
     }

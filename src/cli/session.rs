@@ -216,7 +216,7 @@ fn read_waymo(input: &InputArgs, no_gt: bool, cfg: Option<&TrackerConfig>, resul
             if let Some(c) = cfg {
                 input.check_waymo_scores(&mut run, c);
             }
-            inputs.push(f.clone());
+            inputs.extend(crate::data::waymo::segment_files(f)?);
             let gt = match no_gt {
                 true => None,
                 false => Some(
@@ -228,6 +228,12 @@ fn read_waymo(input: &InputArgs, no_gt: bool, cfg: Option<&TrackerConfig>, resul
         }
         None => {
             let gt_path = input.waymo_gt.as_deref().expect("Waymo input");
+            if cfg.is_some() && results.is_some() {
+                bail!(
+                    "--waymo-gt without --waymo-frames: cbmot's tracker runs in the world frame, which needs the \
+                     segments' poses; give --waymo-frames SEGMENTS, or another tracker's results on both sides"
+                );
+            }
             let Some(r) = results else {
                 bail!(
                     "--waymo-gt without --waymo-frames shows another tracker's results: give --results TRACKS.bin, \
@@ -236,6 +242,26 @@ fn read_waymo(input: &InputArgs, no_gt: bool, cfg: Option<&TrackerConfig>, resul
             };
             let (g, res) = rayon::join(|| super::eval::read_waymo_gt(gt_path), || read_objects(r, Role::Results));
             let (g, res) = (g?, res?);
+            let keys: HashSet<(&str, i64)> = g.iter().map(|o| (o.context.as_str(), o.timestamp)).collect();
+            if !g.is_empty()
+                && !res.is_empty()
+                && !res.iter().any(|o| keys.contains(&(o.context.as_str(), o.timestamp)))
+            {
+                bail!(
+                    "{}: none of its frames is a frame of the ground truth {} (field frame_timestamp_micros; results \
+                     of other segments, or timestamps of another run?)",
+                    r.display(),
+                    gt_path.display()
+                );
+            }
+            let contexts: HashSet<&str> = g.iter().map(|o| o.context.as_str()).collect();
+            let foreign = res.iter().filter(|o| !contexts.contains(o.context.as_str())).count();
+            if foreign > 0 {
+                super::say_once(&format!(
+                    "{}: {foreign} objects are in contexts the ground truth does not have: they all count as false positives",
+                    r.display()
+                ));
+            }
             let frames = wi::frames_of_objects([g.as_slice(), res.as_slice()]);
             let dets = input.detections.as_deref().map(|d| read_objects(d, Role::Detections)).transpose()?;
             let dets_path = input.detections.as_deref().unwrap_or(gt_path);
@@ -246,16 +272,32 @@ fn read_waymo(input: &InputArgs, no_gt: bool, cfg: Option<&TrackerConfig>, resul
             (run, (!no_gt).then_some(g), false)
         }
     };
-    inputs.extend(input.detections.iter().chain(&input.waymo_gt).cloned());
-    let gt_samples = gt.as_ref().map(|g| {
-        let (samples, outside) = wi::ground_truth(&run, g);
-        if outside > 0 {
-            super::say_once(&format!(
-                "{outside} ground-truth objects are in frames the input does not have (other segments?): left out"
-            ));
+    inputs.extend(input.detections.iter().cloned());
+    if let Some(g) = &input.waymo_gt {
+        // Ground truth from segments: their files.
+        inputs.extend(if g.is_dir() { crate::data::waymo::segment_files(g)? } else { vec![g.clone()] });
+    }
+    let gt_samples = match gt.as_ref() {
+        None => None,
+        Some(g) => {
+            let (samples, outside) = wi::ground_truth(&run, g);
+            let gt_path = input.waymo_gt.as_deref().unwrap_or(Path::new("the segments"));
+            if outside > 0 && outside == g.len() {
+                bail!(
+                    "{}: none of its {outside} objects is in a frame of the segments (fields context_name, \
+                     frame_timestamp_micros: the ground truth of other segments, or timestamps of another run?)",
+                    gt_path.display()
+                );
+            }
+            if outside > 0 {
+                super::say_once(&format!(
+                    "{}: {outside} objects are in frames the segments do not have (other segments?): left out",
+                    gt_path.display()
+                ));
+            }
+            Some(samples)
         }
-        samples
-    });
+    };
     let keys: HashSet<(&str, i64)> = run.keys.iter().map(|(c, t)| (c.as_str(), *t)).collect();
     let gt: Vec<_> =
         gt.unwrap_or_default().into_iter().filter(|o| keys.contains(&(o.context.as_str(), o.timestamp))).collect();
@@ -279,7 +321,7 @@ impl Session {
     pub fn read_results(&self, path: &Path) -> Result<GivenTracks> {
         let given = match (&self.kitti, &self.waymo) {
             (Some(_), _) => GivenTracks::read_kitti(path, &self.frames)?,
-            (None, Some(w)) => GivenTracks::read_waymo(path, &self.frames, &w.poses, &w.keys)?,
+            (None, Some(w)) => GivenTracks::read_waymo(path, &self.frames, &w.poses, &w.keys, &self.elsewhere)?,
             (None, None) => GivenTracks::read_nuscenes(path, &self.frames)?,
         };
         for n in &given.notes {
@@ -512,7 +554,11 @@ impl Session {
         let sign = crate::detections::Class::TrafficCone;
         let signs = preds.iter().any(|o| o.kind == ObjectType::Sign)
             || self.frames.iter().any(|f| f.detections.iter().any(|d| d.class == sign));
-        let listed: Vec<ObjectType> = ObjectType::ALL.into_iter().filter(|&t| t != ObjectType::Sign || signs).collect();
+        // A type without ground truth in these contexts is not counted by the metric (no
+        // denominator): its boxes are not listed either, so the cases add up to its counts.
+        let counted = |t: ObjectType| we::type_level(&e.breakdowns, t, 2).num_objects_gt > 0;
+        let listed: Vec<ObjectType> =
+            ObjectType::ALL.into_iter().filter(|&t| (t != ObjectType::Sign || signs) && counted(t)).collect();
         let mut events = we::failure_events_at(&contexts, &cfg, cutoffs);
         events.retain(|e| listed.contains(&e.object_type));
         // The recording's ID of a prediction: a results file's number for it, else the tracker's own.
@@ -1091,10 +1137,13 @@ pub fn prepare_reading(
         let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
         let ev = full
             .evaluate_run(full_given.as_ref(), cfg, fusion, crop.threshold, None, crop.iou_threshold)?
-            .ok_or_else(|| {
-                anyhow::anyhow!(
-                    "--failure needs ground truth (a dataroot with annotations, --kitti labels, or Waymo's)"
-                )
+            .ok_or_else(|| match crop.no_gt {
+                true => anyhow::anyhow!("--failure needs ground truth: drop --no-gt"),
+                false => {
+                    anyhow::anyhow!(
+                        "--failure needs ground truth (a dataroot with annotations, --kitti labels, or Waymo's)"
+                    )
+                }
             })?;
         let list = full.cases(&ev);
         let prefix = crate::record::run::id_prefix(ev.sources.is_some());
@@ -1122,13 +1171,17 @@ pub fn prepare_reading(
                 format!("fused ids {}", each.join(", "))
             }
         };
+        let class = match full.waymo {
+            Some(_) => crate::data::waymo::input::waymo_type(c.class).name().to_string(),
+            None => c.class.to_string(),
+        };
         case = Some(format!(
             "{} {key}: {:?} in {} frame {} (class {}, GT {}, {ids})",
             n,
             c.kind,
             c.scene,
             c.frame,
-            c.class,
+            class,
             c.gt_id.as_deref().unwrap_or("none"),
         ));
         if let (Some(text), Some(n)) = (case.as_mut(), &c.nearest) {

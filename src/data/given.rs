@@ -180,11 +180,14 @@ impl GivenTracks {
     /// poses and (context, timestamp) keys are given: boxes go to the tracker's (world) frame.
     /// Objects of other frames are left out and counted; a file with none of the frames is an
     /// error. A file's ID names one track within its context (the metric's rule).
+    /// `elsewhere`: the tokens of the input's frames that the session leaves out (`--scene`),
+    /// whose objects are left out without a word.
     pub fn read_waymo(
         path: &Path,
         frames: &[Frame],
         poses: &[crate::data::waymo::input::Pose],
         keys: &[(String, i64)],
+        elsewhere: &HashSet<String>,
     ) -> Result<GivenTracks> {
         use crate::data::waymo::{input, read_objects, Role};
         let objects = read_objects(path, Role::Results)?;
@@ -195,7 +198,8 @@ impl GivenTracks {
             .enumerate()
             .filter_map(|(k, o)| index.get(&(o.context.as_str(), o.timestamp)).map(|&i| (i, k)))
             .collect();
-        if placed.is_empty() && !objects.is_empty() {
+        let left_out = objects.iter().filter(|o| elsewhere.contains(&input::token(&o.context, o.timestamp))).count();
+        if placed.is_empty() && left_out == 0 && !objects.is_empty() {
             return Err(Error::file(
                 path,
                 format!("none of its {} objects is in a frame of the input (other segments?)", objects.len()),
@@ -205,7 +209,11 @@ impl GivenTracks {
         for &(i, k) in &placed {
             rows[i].push(k);
         }
-        let mut ids = Ids::new(rows.iter().flatten().map(|&k| objects[k].id.as_str()));
+        // Numbered over the whole file, so that a --scene crop keeps the whole list's numbers.
+        let mut ids = Ids::new(objects.iter().map(|o| o.id.as_str()));
+        for o in &objects {
+            ids.number(&o.id);
+        }
         let outputs: Vec<Vec<OutputBox>> = rows
             .iter()
             .enumerate()
@@ -225,12 +233,22 @@ impl GivenTracks {
             })
             .collect();
         let mut notes = Vec::new();
-        if placed.len() < objects.len() {
+        if placed.len() + left_out < objects.len() {
             notes.push(format!(
                 "{}: {} of its {} objects are in no frame of the input (other segments?): left out",
                 path.display(),
-                objects.len() - placed.len(),
+                objects.len() - placed.len() - left_out,
                 objects.len()
+            ));
+        }
+        let twice: usize = rows
+            .iter()
+            .map(|r| r.len() - r.iter().map(|&k| objects[k].id.as_str()).collect::<HashSet<_>>().len())
+            .sum();
+        if twice > 0 {
+            notes.push(format!(
+                "{}: {twice} objects repeat an ID already in their frame: as the official metric does, only the first is evaluated (waymo-eval §1.2)",
+                path.display()
             ));
         }
         Ok(GivenTracks {
@@ -278,7 +296,8 @@ struct Ids {
 
 impl Ids {
     fn new<'a>(all: impl Iterator<Item = &'a str> + Clone) -> Ids {
-        let whole = all.clone().all(|s| s.parse::<u32>().is_ok_and(|n| n < u32::MAX));
+        // Only the canonical spelling: "053" and "+53" are other IDs than "53" to an evaluation.
+        let whole = all.clone().all(|s| s.parse::<u32>().is_ok_and(|n| n < u32::MAX && n.to_string() == s));
         Ids { numbered: (!whole).then(HashMap::new), names: Vec::new() }
     }
 
@@ -304,6 +323,8 @@ mod tests {
         let mut ids = Ids::new(["12", "3", "12"].into_iter());
         assert_eq!((ids.number("12"), ids.number("3")), (12, 3));
         assert_eq!(ids.names(), None);
+        let mut ids = Ids::new(["53", "053"].into_iter());
+        assert_eq!((ids.number("53"), ids.number("053")), (0, 1), "two IDs to an evaluation");
         let mut ids = Ids::new(["car_7", "3", "car_7"].into_iter());
         assert_eq!((ids.number("car_7"), ids.number("3"), ids.number("car_7")), (0, 1, 0));
         assert_eq!(ids.names(), Some(vec!["car_7".to_string(), "3".to_string()]));
