@@ -84,6 +84,7 @@ fn recording_agrees_with_trace_and_output() {
                 gt: None,
                 events: None,
                 fusion: None,
+                lidar: None,
             },
         )
         .unwrap();
@@ -229,6 +230,7 @@ fn the_fusion_step_is_recorded() {
                 gt: None,
                 events: None,
                 fusion: Some(FusionView { cams: &cams[i], trace: &ftr, fused: &fused }),
+                lidar: None,
             },
         )
         .unwrap();
@@ -1426,10 +1428,10 @@ fn a_trackers_written_file_compared_with_the_tracker_differs_nowhere() {
         cbmot::cli::compare::record(&a, open).unwrap().1
     };
     let same = summary(&["--a-results", f, "--b", "cbmot", "--scene", "synth-0001"]);
-    assert!(same.ends_with("only results_cbmot-tracks writes: 0, only cbmot: 0, linked differently: 0"), "{same}");
+    assert!(same.contains("only results_cbmot-tracks writes: 0, only cbmot: 0, linked differently: 0;"), "{same}");
     // Against another configuration it does differ (the comparison can see a difference).
     let other = summary(&["--a-results", f, "--b", "count-based", "--scene", "synth-0001"]);
-    assert!(!other.ends_with("writes: 0, only count-based: 0, linked differently: 0"), "{other}");
+    assert!(!other.contains("writes: 0, only count-based: 0, linked differently: 0"), "{other}");
 }
 
 /// compare reads the input once for both sides, its logits as probabilities when either side's
@@ -1667,4 +1669,217 @@ fn a_waymo_failure_crop_is_the_listed_case_at_the_lists_cutoffs() {
     for side in ["count-based", "cbmot"] {
         assert!(!boxes_at(&all, &format!("{side}/world/gt")).is_empty(), "{side}: GT boxes");
     }
+}
+
+/// The demo's sensor data in a replay: every recorded frame's LIDAR points (as many as its key
+/// frame's file holds, where the tables put the sensor), each camera's JPEG passed through
+/// under a pinhole with the calibrated intrinsics, and each GT box's `lidar_points` equal to a
+/// count made here from the file.
+#[test]
+fn the_demo_replay_records_the_sensor_data_under_the_boxes() {
+    use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
+    let demo = common_demo();
+    let (all, bp) = record_cli(&["replay", "--scene", "synth-0001", "--frame-range", "3..6"]);
+    let table = |n: &str| -> Vec<serde_json::Value> {
+        serde_json::from_slice(&std::fs::read(demo.join(format!("v1.0-synth/{n}.json"))).unwrap()).unwrap()
+    };
+    let by_token = |rows: Vec<serde_json::Value>| -> HashMap<String, serde_json::Value> {
+        rows.into_iter().map(|r| (r["token"].as_str().unwrap().to_string(), r)).collect()
+    };
+    let (calib, poses, sensors) =
+        (by_token(table("calibrated_sensor")), by_token(table("ego_pose")), by_token(table("sensor")));
+    let data = table("sample_data");
+    let iso = |r: &serde_json::Value| {
+        let t: Vec<f64> = r["translation"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let q: Vec<f64> = r["rotation"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        nalgebra::Isometry3::from_parts(
+            Translation3::new(t[0], t[1], t[2]),
+            UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3])),
+        )
+    };
+    let points = positions_at(&all, "sensors/lidar");
+    let gt_counts = field_scalars(&all, "cbmot/world/gt", "cbmot.GroundTruth:lidar_points");
+    let gt_boxes = boxes_at(&all, "cbmot/world/gt");
+    assert_eq!(points.len(), 3, "one point cloud per recorded frame");
+    // The scene's samples in order (the session holds this scene alone: frame i is its i-th).
+    let scene = table("scene").into_iter().find(|s| s["name"] == "synth-0001").unwrap();
+    let samples = by_token(table("sample"));
+    let mut frames = vec![scene["first_sample_token"].as_str().unwrap().to_string()];
+    while let Some(n) = samples[frames.last().unwrap()]["next"].as_str().filter(|n| !n.is_empty()) {
+        frames.push(n.to_string());
+    }
+    let (mut checked_boxes, mut nonzero) = (0, 0);
+    for (&f, pts) in &points {
+        let sample = frames[f as usize].as_str();
+        let rows: Vec<&serde_json::Value> = data.iter().filter(|d| d["sample_token"] == sample).collect();
+        let lidar = rows
+            .iter()
+            .find(|d| {
+                sensors[calib[d["calibrated_sensor_token"].as_str().unwrap()]["sensor_token"].as_str().unwrap()]
+                    ["channel"]
+                    == "LIDAR_TOP"
+            })
+            .unwrap();
+        let bytes = std::fs::read(demo.join(lidar["filename"].as_str().unwrap())).unwrap();
+        assert_eq!(pts.len(), bytes.len() / 20, "frame {f}: every point of the file");
+        let pose = &poses[lidar["ego_pose_token"].as_str().unwrap()];
+        let to_global = iso(pose) * iso(&calib[lidar["calibrated_sensor_token"].as_str().unwrap()]);
+        let ego: Vec<f64> = pose["translation"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let f32s: Vec<f32> = bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let global: Vec<[f64; 3]> = f32s
+            .chunks_exact(5)
+            .map(|p| {
+                let g = to_global * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                [g.x, g.y, g.z]
+            })
+            .collect();
+        // The recording centres each frame on the ego (global orientation and height kept).
+        for (r, g) in pts.iter().zip(&global) {
+            let want = [g[0] - ego[0], g[1] - ego[1], g[2]];
+            assert!((0..3).all(|k| (r[k] as f64 - want[k]).abs() < 1e-3), "frame {f}: {r:?} vs {want:?}");
+        }
+        // Each GT box's point count, counted here in the recording's own boxes.
+        for (b, &n) in gt_boxes[&f].iter().zip(&gt_counts[&f]) {
+            let inside = pts.iter().filter(|p| distance_to_box(**p, *b) == 0.0).count();
+            assert_eq!(inside as f64, n, "frame {f}: {n} points recorded, {inside} counted here");
+            checked_boxes += 1;
+            nonzero += (n > 0.0) as usize;
+        }
+        // Cameras: the file's bytes under a pinhole with the calibrated focal length.
+        for d in rows.iter().filter(|d| d["fileformat"] == "jpg") {
+            let c = &calib[d["calibrated_sensor_token"].as_str().unwrap()];
+            let ch = sensors[c["sensor_token"].as_str().unwrap()]["channel"].as_str().unwrap().to_string();
+            let path = format!("sensors/cameras/{ch}");
+            let blob = all
+                .iter()
+                .filter(|k| path_of(k) == format!("{path}/image"))
+                .flat_map(|k| {
+                    let blobs =
+                        k.iter_component::<rerun::components::Blob>(rerun::EncodedImage::descriptor_blob().component);
+                    frames_of(k)
+                        .into_iter()
+                        .zip(blobs)
+                        .filter(|(g, _)| *g == f)
+                        .map(|(_, v)| v[0].0.to_vec())
+                        .collect::<Vec<_>>()
+                })
+                .next()
+                .unwrap_or_else(|| panic!("{ch} at frame {f}: no image"));
+            assert!(blob == std::fs::read(demo.join(d["filename"].as_str().unwrap())).unwrap(), "{ch}: passed through");
+            let fx = all
+                .iter()
+                .filter(|k| path_of(k) == path)
+                .flat_map(|k| {
+                    k.iter_component::<rerun::components::PinholeProjection>(
+                        rerun::Pinhole::descriptor_image_from_camera().component,
+                    )
+                    .flat_map(|v| v.iter().map(|m| m.0.col(0)[0]).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+                })
+                .next()
+                .unwrap_or_else(|| panic!("{ch}: no pinhole"));
+            assert!((fx as f64 - c["camera_intrinsic"][0][0].as_f64().unwrap()).abs() < 1e-3, "{ch}: fx {fx}");
+        }
+    }
+    assert!(checked_boxes > 20 && nonzero * 2 > checked_boxes, "{nonzero} of {checked_boxes} GT boxes have points");
+    // The camera views are in the blueprint.
+    let (views, _) = views(&bp);
+    assert!(views.values().filter(|(class, _)| class == "2D").count() == 6, "{views:?}");
+}
+
+fn common_demo() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo")
+}
+
+/// A KITTI tracking root with sensor files, generated beside the shared data's labels,
+/// calibration and detections (linked, not copied): for sequence 0001's first frames, a
+/// velodyne file with a known number of points inside each labelled object (placed through the
+/// calibration's inverse, computed here) and an image_02 PNG. One velodyne file is cut short
+/// and one image is not an image: each is a warning, and the recording is still written.
+#[test]
+fn a_kitti_replay_records_velodyne_points_and_image_02_with_their_counts() {
+    use nalgebra::{Matrix3, Matrix4, Vector4};
+    let Some(kitti) = shared_kitti() else { return };
+    let shared = std::path::Path::new(&kitti);
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("kitti");
+    std::fs::create_dir_all(root.join("velodyne/0001")).unwrap();
+    std::fs::create_dir_all(root.join("image_02/0001")).unwrap();
+    for sub in ["label_02", "calib", "detections"] {
+        std::os::unix::fs::symlink(shared.join(sub), root.join(sub)).unwrap();
+    }
+    let calib = cbmot::data::kitti::read_calib(&shared.join("calib/0001.txt")).unwrap();
+    let t = &calib.tr_velo_to_cam;
+    let mut tr = Matrix4::identity();
+    for r in 0..3 {
+        for c in 0..4 {
+            tr[(r, c)] = t[4 * r + c];
+        }
+    }
+    let mut rect = Matrix4::identity();
+    rect.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::from_row_slice(&calib.r0_rect));
+    let rect_to_velo = (rect * tr).try_inverse().unwrap();
+    let labels = std::fs::read_to_string(shared.join("label_02/0001.txt")).unwrap();
+    let mut expected: HashMap<(i64, String), usize> = HashMap::new();
+    for frame in 0..4u32 {
+        let mut bytes: Vec<u8> = Vec::new();
+        let mut push = |p: [f64; 3]| {
+            let v = rect_to_velo * Vector4::new(p[0], p[1], p[2], 1.0);
+            for x in [v.x as f32, v.y as f32, v.z as f32, 0.5] {
+                bytes.extend_from_slice(&x.to_le_bytes());
+            }
+        };
+        for row in labels.lines().map(|l| l.split_whitespace().collect::<Vec<_>>()) {
+            if row[0].parse::<u32>().unwrap() != frame || !["Car", "Pedestrian", "Cyclist"].contains(&row[2]) {
+                continue;
+            }
+            let f = |k: usize| row[k].parse::<f64>().unwrap();
+            let (h, w, l, x, y, z) = (f(10), f(11), f(12), f(13), f(14), f(15));
+            // Within a quarter of the smaller footprint side of the centre: inside at any heading.
+            let r = w.min(l) / 4.0;
+            let n = 3 + row[1].parse::<usize>().unwrap() % 5;
+            for k in 0..n {
+                let a = k as f64 * 2.4;
+                push([x + r * a.cos(), y - h / 2.0 + (k as f64 / n as f64 - 0.5) * h / 2.0, z + r * a.sin()]);
+            }
+            expected.insert((frame as i64, format!("0001:{}", row[1])), n);
+        }
+        push([0.0, 1.6, 80.0]); // far ahead on the ground, in no box
+        std::fs::write(root.join(format!("velodyne/0001/{frame:06}.bin")), &bytes).unwrap();
+        let mut png = Vec::new();
+        image::ImageEncoder::write_image(
+            image::codecs::png::PngEncoder::new(&mut png),
+            &vec![90u8; 1242 * 375 * 3],
+            1242,
+            375,
+            image::ExtendedColorType::Rgb8,
+        )
+        .unwrap();
+        std::fs::write(root.join(format!("image_02/0001/{frame:06}.png")), &png).unwrap();
+    }
+    // Frame 4: a cut-off point file and an image that is not one.
+    std::fs::write(root.join("velodyne/0001/000004.bin"), [0u8; 18]).unwrap();
+    std::fs::write(root.join("image_02/0001/000004.png"), b"not an image").unwrap();
+    let r = root.to_str().unwrap();
+    let (all, bp) = record_cli(&["replay", "--kitti", r, "--kitti-split", "0001", "--frame-range", "0..5"]);
+    let ids = field_texts(&all, "cbmot/world/gt", "cbmot.GroundTruth:instance");
+    let counts = field_scalars(&all, "cbmot/world/gt", "cbmot.GroundTruth:lidar_points");
+    let (mut exact, mut total) = (0, 0);
+    for ((f, id), n) in &expected {
+        let k = ids[f].iter().position(|i| i == id).unwrap_or_else(|| panic!("GT {id} at frame {f}"));
+        let got = counts[f][k] as usize;
+        assert!(got >= *n, "{id} at frame {f}: {got} points recorded, {n} placed in it");
+        exact += (got == *n) as usize;
+        total += 1;
+    }
+    assert!(total > 5 && exact * 5 >= total * 4, "{exact} of {total} boxes hold exactly the points placed in them");
+    let points = positions_at(&all, "sensors/lidar");
+    for f in 0..4 {
+        let n: usize = expected.iter().filter(|((g, _), _)| *g == f).map(|(_, n)| n).sum();
+        assert_eq!(points[&f].len(), n + 1, "frame {f}: every point of the file");
+    }
+    assert!(!points.contains_key(&4), "the cut-off file is left out");
+    assert!(all.iter().any(|c| path_of(c) == "sensors/cameras/image_02/image"), "image_02 recorded");
+    let (views, _) = views(&bp);
+    assert_eq!(views.values().filter(|(class, _)| class == "2D").count(), 1);
 }

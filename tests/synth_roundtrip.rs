@@ -103,7 +103,8 @@ fn bundled_demo_is_regenerated_byte_for_byte() {
         );
     }
     let total: u64 = theirs.iter().map(|p| p.metadata().unwrap().len()).sum();
-    assert!(total < 5_000_000, "demo is {total} bytes");
+    // A few MB: the sensor files (sparse points, small images) are half of it.
+    assert!(total < 8_000_000, "demo is {total} bytes");
 }
 
 #[test]

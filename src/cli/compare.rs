@@ -216,6 +216,9 @@ pub fn record(
     let eye = prep.eye();
     let mut bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
     bp.time_selection = prep.case_span;
+    if let Some(s) = &session.sensors {
+        bp = bp.with_sensors(s.frames.iter().any(|f| !f.sweeps.is_empty()), &s.channels);
+    }
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);
     // A results file's boxes name no detection: the two sides' boxes are paired by position.
@@ -229,7 +232,7 @@ pub fn record(
         Run::new(Source::of(out_b, &cfg_b, fus_b, frames), rb, session.frame_events(eval_b.as_ref())),
     ];
     // A fusing side writes its fused boxes; the LIDAR tracker's boxes are recorded beside.
-    let (n_rec, inputs) = session.record_frames(&recording, &mut runs, &stop, |rec, f| {
+    let (n_rec, inputs, sensed) = session.record_frames(&recording, &mut runs, &stop, |rec, f| {
         let (wa, wb) = (f.steps[0].written(), f.steps[1].written());
         if !f.recorded {
             diff.unrecorded(f.frame_index as u32, f.first, (&wa, &wb));
@@ -268,7 +271,8 @@ pub fn record(
     }
     recording.properties(&md)?;
     let summary = format!(
-        "recorded {n_rec} frames: {la} vs {lb}; boxes only {la} writes: {only_a}, only {lb}: {only_b}, linked differently: {linked}"
+        "recorded {n_rec} frames: {la} vs {lb}; boxes only {la} writes: {only_a}, only {lb}: {only_b}, linked differently: {linked}{}",
+        super::session::sensor_summary(&sensed)
     );
     Ok((recording, summary))
 }

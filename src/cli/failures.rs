@@ -171,7 +171,15 @@ fn class_name(c: crate::detections::Class, waymo: bool) -> String {
 
 /// One case as a line; `prefix` names the evaluated output's ids (`T` tracklets, `F` fused).
 /// With fusion, `fused` says what wrote the IDs (see [`writers`]).
-fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>, waymo: bool) -> String {
+/// With the input's point files, `points` is the number of LIDAR points in the case's box.
+fn case_line(
+    rank: usize,
+    c: &Case,
+    prefix: &str,
+    fused: Option<&[String]>,
+    waymo: bool,
+    points: Option<u32>,
+) -> String {
     let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
     let what = case_what(c, &ids);
     // The first switch's kind: what the previous track did, where the new one came from.
@@ -194,7 +202,8 @@ fn case_line(rank: usize, c: &Case, prefix: &str, fused: Option<&[String]>, waym
         near.map(|n| n.distance).or(c.distance).map_or("-".into(), |d| format!("{d:.2}")),
         near.and_then(|n| n.iou).map_or("-".into(), |v| format!("{v:.2}")),
         crate::eval::kitti::threshold_text(c.threshold, 3)
-    ) + &fused.filter(|w| !w.is_empty()).map(|w| format!("  written by {}", w.join(" → "))).unwrap_or_default()
+    ) + &points.map(|n| format!("  {n} LIDAR point{} in the box", if n == 1 { "" } else { "s" })).unwrap_or_default()
+        + &fused.filter(|w| !w.is_empty()).map(|w| format!("  written by {}", w.join(" → "))).unwrap_or_default()
 }
 
 pub fn run(a: FailuresArgs) -> Result<()> {
@@ -209,6 +218,8 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         iou_threshold: a.iou_threshold,
         spawn: false,
         connect: None,
+        // The LIDAR points inside each case's box, when the input has point files.
+        sensors: super::session::SensorArgs::default(),
     };
     crop.check()?;
     let ev = match &a.results {
@@ -267,6 +278,9 @@ pub fn run(a: FailuresArgs) -> Result<()> {
                 if let Some(n) = names(c) {
                     v["tracker_names"] = serde_json::json!(n);
                 }
+                if let Some(n) = session.case_points(&ev, c) {
+                    v["lidar_points"] = serde_json::json!(n);
+                }
                 if let Some(w) = &session.waymo {
                     // The case's first frame by its key, and the type by Waymo's name.
                     v["type"] = serde_json::json!(class_name(c.class, true));
@@ -279,7 +293,8 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     } else {
         for &(r, c) in &shown {
             let w = ev.sources.is_some().then(|| writers(&session.case_tracklets(&ev, c)));
-            let line = case_line(r, c, prefix, w.as_deref(), session.waymo.is_some());
+            let points = session.case_points(&ev, c);
+            let line = case_line(r, c, prefix, w.as_deref(), session.waymo.is_some(), points);
             match names(c) {
                 Some(n) => println!("{line}  (the file's IDs: {})", n.join(", ")),
                 None => println!("{line}"),

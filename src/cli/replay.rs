@@ -112,10 +112,13 @@ pub fn record(
     let eye = prep.eye();
     let mut bp = blueprint::replay(&recorder.paths, eye, &focus);
     bp.time_selection = prep.case_span;
+    if let Some(s) = &session.sensors {
+        bp = bp.with_sensors(s.frames.iter().any(|f| !f.sweeps.is_empty()), &s.channels);
+    }
     let recording = open(&name, &bp)?;
     let source = Source::of(prep.given.as_ref().map(|g| g.outputs.as_slice()), &cfg, fusion, &session.frames);
     let mut runs = [Run::new(source, recorder, session.frame_events(eval.as_ref()))];
-    let (n_rec, inputs) = session.record_frames(&recording, &mut runs, &stop, |_, _| Ok(()))?;
+    let (n_rec, inputs, sensed) = session.record_frames(&recording, &mut runs, &stop, |_, _| Ok(()))?;
     let [run] = runs;
     let run = run.recorder;
     if std::env::var_os("CBMOT_TIMING").is_some() {
@@ -182,9 +185,10 @@ pub fn record(
     }
     recording.properties(&md)?;
     let summary = format!(
-        "recorded {n_rec} frames of {} scene(s), {} score series",
+        "recorded {n_rec} frames of {} scene(s), {} score series{}",
         session.scene_names.len(),
-        run.series_written
+        run.series_written,
+        super::session::sensor_summary(&sensed)
     );
     Ok((recording, summary))
 }

@@ -65,6 +65,51 @@ pub struct CropArgs {
     /// with --out, the file is written as well.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
     pub connect: Option<String>,
+    #[command(flatten)]
+    pub sensors: SensorArgs,
+}
+
+/// The sensor data recorded under the tracker (LIDAR points, camera images).
+#[derive(Args, Debug, Clone, Default)]
+pub struct SensorArgs {
+    /// Leave the LIDAR points and camera images out (they are recorded whenever the dataroot
+    /// has the files).
+    #[arg(long)]
+    pub no_sensors: bool,
+    /// Add this many earlier LIDAR sweeps to each key frame's, as the nuScenes devkit's
+    /// renderer does (its nsweeps − 1; the sweeps/ folder).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub lidar_sweeps: usize,
+    /// Record these cameras only (e.g. CAM_FRONT,CAM_BACK). Default: every camera.
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub cameras: Vec<String>,
+    /// Keep one LIDAR point per cube of this side in metres (e.g. 0.2): the points are most of
+    /// a recording's size. Per-box point counts use every point.
+    #[arg(long, value_name = "METRES", value_parser = positive_metres)]
+    pub lidar_voxel: Option<f64>,
+    /// Colour the points by height above the ground or by intensity.
+    #[arg(long, value_enum, default_value = "height")]
+    pub lidar_color: crate::record::sensors::PointColor,
+}
+
+fn positive_metres(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 100.0 => Ok(v),
+        _ => Err(format!("{s:?}: a size in metres in (0, 100]")),
+    }
+}
+
+impl SensorArgs {
+    fn options(&self) -> crate::data::sensors::SensorOptions {
+        crate::data::sensors::SensorOptions {
+            sweeps: self.lidar_sweeps,
+            cameras: (!self.cameras.is_empty()).then(|| self.cameras.clone()),
+        }
+    }
+
+    pub fn style(&self) -> crate::record::sensors::PointStyle {
+        crate::record::sensors::PointStyle { color: self.lidar_color, voxel: self.lidar_voxel }
+    }
 }
 
 impl CropArgs {
@@ -157,6 +202,64 @@ pub struct Session {
     pub elsewhere: HashSet<String>,
     /// Waymo input: the frames' poses and keys, and the ground truth as evaluated.
     pub waymo: Option<WaymoFrames>,
+    /// The frames' sensor files (nuScenes input with them, unless --no-sensors).
+    pub sensors: Option<crate::data::sensors::Sensors>,
+    pub point_style: crate::record::sensors::PointStyle,
+}
+
+/// Warns of sensor files that could not be read: the first few by name, then how many.
+fn say_unreadable(t: &frames::SensorTally) {
+    const SHOWN: usize = 3;
+    for e in t.unreadable.iter().take(SHOWN) {
+        eprintln!("warning: {e}: left out of its frame");
+    }
+    if t.unreadable.len() > SHOWN {
+        eprintln!("warning: {} more sensor files could not be read", t.unreadable.len() - SHOWN);
+    }
+}
+
+/// What the sensor data added to a recording, for its summary line; empty without any.
+pub fn sensor_summary(t: &frames::SensorTally) -> String {
+    if t.frames == 0 {
+        return String::new();
+    }
+    format!(
+        "; sensors in {} frames: points {}, images {}",
+        t.frames,
+        human_bytes(t.bytes.points),
+        human_bytes(t.bytes.images)
+    )
+}
+
+/// The sensor files of a nuScenes session's frames; none, with one line saying so, when the
+/// dataroot has no sensor files; a count of the files it lacks.
+fn sensors_of(
+    dataroot: &Path,
+    version: &str,
+    tokens: &[&str],
+    a: &SensorArgs,
+) -> Result<Option<crate::data::sensors::Sensors>> {
+    Ok(announced(crate::data::sensors::nuscenes(dataroot, version, tokens, &a.options())?, dataroot))
+}
+
+/// Sensor data found under `root`, or none with one line saying so; a count of the files the
+/// frames lack.
+fn announced(s: crate::data::sensors::Sensors, dataroot: &Path) -> Option<crate::data::sensors::Sensors> {
+    if s.is_empty() {
+        super::say_once(&format!(
+            "no sensor files in {} (samples/, or velodyne/ and image_02/ on KITTI): no LIDAR points or camera images",
+            dataroot.display()
+        ));
+        return None;
+    }
+    if s.missing > 0 {
+        super::say_once(&format!(
+            "warning: {} sensor files of the recorded frames are not in {}: those frames are recorded without them",
+            s.missing,
+            dataroot.display()
+        ));
+    }
+    Some(s)
 }
 
 /// What a Waymo session has besides its frames, per session frame.
@@ -378,6 +481,7 @@ impl Session {
         let (mut gt, mut gt_of) = (None, vec![None; frames.len()]);
         let mut calib = Vec::new();
         let mut kitti = None;
+        let mut sensors = None;
         match spec.as_ref().map(|s| &s.frames) {
             None => inputs.extend(waymo.iter().flat_map(|w| w.inputs.iter().cloned())),
             Some(FrameSource::File(p)) => inputs.push(p.clone()),
@@ -393,6 +497,17 @@ impl Session {
                     calib.push(if p.is_file() { Some(crate::data::kitti::read_calib(&p)?) } else { None });
                 }
                 kitti = Some(k.clone());
+                if !crop.sensors.no_sensors {
+                    let keys: Vec<Option<(String, u32, usize)>> = frames
+                        .iter()
+                        .zip(&scene_of)
+                        .zip(&recorded)
+                        .map(|((f, s), &r)| {
+                            r.then(|| (f.scene.clone(), crate::data::kitti::frame_of_token(&f.token), s.0 as usize))
+                        })
+                        .collect();
+                    sensors = announced(crate::data::sensors::kitti(k.root(), &keys, &calib), k.root());
+                }
                 if !crop.no_gt {
                     let g = crate::data::kitti::ground_truth(k, &frames)?;
                     gt_of = (0..frames.len()).map(Some).collect();
@@ -402,6 +517,12 @@ impl Session {
             Some(FrameSource::NuScenes { dataroot, version, .. }) => {
                 let t = dataroot.join(version);
                 inputs.extend(["scene", "sample", "sample_annotation"].map(|n| t.join(format!("{n}.json"))));
+                if !crop.sensors.no_sensors {
+                    // The recorded frames' only (the others are tracked, not drawn): "" names none.
+                    let tokens: Vec<&str> =
+                        frames.iter().zip(&recorded).map(|(f, &r)| if r { f.token.as_str() } else { "" }).collect();
+                    sensors = sensors_of(dataroot, version, &tokens, &crop.sensors)?;
+                }
             }
         }
         // nuScenes and Waymo ground truth (KITTI's is read above): the kept scenes' samples.
@@ -426,6 +547,8 @@ impl Session {
             calib,
             elsewhere,
             waymo,
+            sensors,
+            point_style: crop.sensors.style(),
         })
     }
 
@@ -871,6 +994,26 @@ impl Session {
         c.tracker_ids.iter().zip(earlier).map(|(&id, e)| (id, self.tracklet_of(ev, i, &id.to_string(), e))).collect()
     }
 
+    /// The key-frame LIDAR points inside a listed case's box at its first frame: a false
+    /// positive's written box, else its GT box. None without sensor data (or an unreadable file).
+    pub fn case_points(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<u32> {
+        let i = self.frame_of_case(c)?;
+        let sweep = self.sensors.as_ref()?.frames.get(i)?.sweeps.first()?.clone();
+        let one = crate::data::sensors::FrameSensors { sweeps: vec![sweep], shots: Vec::new() };
+        let (points, errors) = crate::data::sensors::global_points(&one);
+        if !errors.is_empty() {
+            return None;
+        }
+        let geom = match c.kind {
+            crate::eval::failures::CaseKind::Fp => {
+                let id = *c.tracker_ids.last()?;
+                ev.written.get(i)?.iter().find(|b| b.id == id)?.geom
+            }
+            _ => self.sample_at(i)?.boxes.iter().find(|b| Some(&b.instance) == c.gt_id.as_ref())?.geom(),
+        };
+        Some(crate::data::sensors::points_in_box(&points, &geom))
+    }
+
     /// Where a listed case's box is in the recording's frame at the case's first frame: its GT
     /// box, else the written box of its event (a false positive), relative to the ego on
     /// nuScenes (the recording centres every frame on it).
@@ -924,6 +1067,8 @@ impl Session {
             scene_names: &self.scene_names,
             gt: (0..self.frames.len()).map(|i| self.sample_at(i)).collect(),
             egos: (0..self.frames.len()).map(|i| self.ego_at(i)).collect(),
+            sensors: self.sensors.as_ref(),
+            point_style: self.point_style,
             cameras: self.calib.iter().map(|c| c.as_ref().map(|c| c.p[2])).collect(),
         }
     }
@@ -996,14 +1141,16 @@ impl Session {
         runs: &mut [Run],
         stop: &AtomicBool,
         hook: impl FnMut(&RecordingStream, &Recorded) -> std::result::Result<(), RecordingStreamError>,
-    ) -> Result<(usize, String)> {
+    ) -> Result<(usize, String, frames::SensorTally)> {
         let (n_rec, inputs) = std::thread::scope(|s| {
             let inputs = s.spawn(|| self.input_table());
             let n_rec = frames::record(recording, &self.record_input(), runs, stop, hook);
             (n_rec, inputs.join())
         });
         let inputs = inputs.map_err(|_| anyhow::anyhow!("hashing the input files failed"))?;
-        Ok((n_rec?, inputs))
+        let (n_rec, tally) = n_rec?;
+        say_unreadable(&tally);
+        Ok((n_rec, inputs, tally))
     }
 
     /// Input files with sizes and content hashes (BLAKE3), for the recording properties.

@@ -47,6 +47,11 @@ pub struct SynthArgs {
     /// with poses and laser labels, gt.bin and detections.bin as Waymo `Objects` files).
     #[arg(long, default_value = "nuscenes", value_parser = ["nuscenes", "waymo"])]
     pub format: String,
+    /// LIDAR point files and camera images for every frame (nuScenes format): `demo`
+    /// (sparse, the bundled demo's), `dense` (about 35 000 points per frame, 800 × 450 images)
+    /// or `none`.
+    #[arg(long, value_enum, default_value = "demo")]
+    pub sensors: crate::synth::SensorLevel,
 }
 
 pub fn run(a: SynthArgs) -> Result<()> {
@@ -62,6 +67,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
         version: a.version,
         split: a.split,
         interval_us: crate::synth::NUSCENES_INTERVAL_US,
+        sensors: a.sensors,
     };
     cfg.validate().map_err(anyhow::Error::msg)?;
     let t0 = Instant::now();

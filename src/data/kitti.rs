@@ -485,6 +485,11 @@ pub fn frame_of_token(token: &str) -> u32 {
 }
 
 impl KittiRoot {
+    /// The root folder (label_02/, calib/, detections/, and velodyne/, image_02/ when there).
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
     /// The root at `root`, reading detections of `detector` (`pointrcnn`; empty when only the
     /// labels are read).
     pub fn new(root: impl Into<PathBuf>, detector: &str) -> Self {

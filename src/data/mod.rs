@@ -13,6 +13,7 @@ pub mod nuscenes;
 pub mod output;
 pub mod read;
 pub mod results;
+pub mod sensors;
 pub mod waymo;
 
 pub use error::{Error, Result};

@@ -340,6 +340,50 @@ impl Blueprint {
     }
 }
 
+impl Blueprint {
+    /// With the recording's sensor data: the LIDAR points in every 3D view, and under each 3D
+    /// view a row of the cameras, each with that run's written boxes, GT and failure markers
+    /// projected into the image (the focus colours as in 3D).
+    pub fn with_sensors(mut self, lidar: bool, cameras: &[String]) -> Self {
+        let root = std::mem::replace(&mut self.root, horizontal([], &[]));
+        self.root = sensors_into(root, lidar, cameras);
+        self
+    }
+}
+
+fn sensors_into(node: Node, lidar: bool, cameras: &[String]) -> Node {
+    match node {
+        Node::View(mut v) if v.class == "3D" => {
+            if lidar {
+                v.contents.push(format!("+ /{}/**", super::sensors::LIDAR));
+            }
+            if cameras.is_empty() {
+                return v.into();
+            }
+            let world = v.origin.clone();
+            let row = cameras.iter().map(|ch| {
+                View::new("2D", ch.clone(), format!("/{}", super::sensors::camera(ch)))
+                    .with_contents([
+                        "$origin/**".to_string(),
+                        format!("+ {world}/tracklets/**"),
+                        format!("+ {world}/fused/**"),
+                        format!("+ {world}/gt/**"),
+                        format!("+ {world}/eval/**"),
+                    ])
+                    .into()
+            });
+            vertical([v.into(), horizontal(row, &[])], &[3.0, 1.0])
+        }
+        Node::View(v) => v.into(),
+        Node::Container { kind, name, children, shares } => Node::Container {
+            kind,
+            name,
+            children: children.into_iter().map(|c| sensors_into(c, lidar, cameras)).collect(),
+            shares,
+        },
+    }
+}
+
 /// What a run's score views show: every tracklet, or the focused ones first.
 #[derive(Clone, Debug, Default)]
 pub struct Focus {

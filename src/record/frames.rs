@@ -26,6 +26,9 @@ pub struct Input<'a> {
     pub gt: Vec<Option<&'a GtSample>>,
     /// Per frame: where the ego is, when the input knows (the view is centred on it).
     pub egos: Vec<Option<super::view::Ego>>,
+    /// The sensor data of the frames (points and images), recorded beside the runs.
+    pub sensors: Option<&'a crate::data::sensors::Sensors>,
+    pub point_style: super::sensors::PointStyle,
     /// Per scene: the camera's 3×4 projection matrix (KITTI image 2), drawn as a frustum.
     pub cameras: Vec<Option<[f64; 12]>>,
 }
@@ -117,17 +120,27 @@ pub enum LoopError {
 /// KITTI's image 2 is 1242 × 375 px (±2 px between sequences).
 const KITTI_IMAGE: (f64, f64) = (1242.0, 375.0);
 
+/// What the sensor data of a recording came to: bytes by kind, and the files that could not
+/// be read (the frame is recorded without them).
+#[derive(Debug, Default)]
+pub struct SensorTally {
+    pub bytes: super::sensors::SensorBytes,
+    pub frames: usize,
+    pub unreadable: Vec<String>,
+}
+
 /// Steps every run through every frame and logs the recorded ones (setting the `frame` and
 /// `time` timelines), then calls `hook` for each frame (told whether it was recorded); ends
-/// the runs. Returns the
-/// number of frames recorded. `stop` (Ctrl-C) ends the loop with [`LoopError::Interrupted`].
+/// the runs. Returns the number of frames recorded and what their sensor data came to.
+/// `stop` (Ctrl-C) ends the loop with [`LoopError::Interrupted`].
 pub fn record(
     recording: &Recording,
     input: &Input,
     runs: &mut [Run],
     stop: &AtomicBool,
     mut hook: impl FnMut(&RecordingStream, &Recorded) -> Result<(), rerun::RecordingStreamError>,
-) -> Result<usize, LoopError> {
+) -> Result<(usize, SensorTally), LoopError> {
+    let mut tally = SensorTally::default();
     let rec = recording.stream();
     for r in runs.iter() {
         r.recorder.begin(rec)?;
@@ -144,7 +157,7 @@ pub fn record(
             steps.push(r.source.step(i, &mut r.trace, &mut r.ftrace));
         }
         if input.recorded[i] {
-            log_frame(recording, input, runs, &steps, i, &mut cam_scene)?;
+            log_frame(recording, input, runs, &steps, i, &mut cam_scene, &mut tally)?;
             n_rec += 1;
         } else {
             for (r, step) in runs.iter_mut().zip(&steps) {
@@ -166,7 +179,34 @@ pub fn record(
     for r in runs.iter_mut() {
         r.recorder.finish(rec)?;
     }
-    Ok(n_rec)
+    Ok((n_rec, tally))
+}
+
+/// Reads frame `i`'s sensor files: the key-frame sweep's points first. A file that cannot be
+/// read is left out and named in the tally.
+fn read_sensors(input: &Input, i: usize, tally: &mut SensorTally) -> Option<super::sensors::SensorFrame> {
+    let fs = input.sensors?.frames.get(i)?;
+    if fs.sweeps.is_empty() && fs.shots.is_empty() {
+        return None;
+    }
+    let mut f = super::sensors::SensorFrame::default();
+    for (k, s) in fs.sweeps.iter().enumerate() {
+        let one = crate::data::sensors::FrameSensors { sweeps: vec![s.clone()], shots: Vec::new() };
+        let (pts, errors) = crate::data::sensors::global_points(&one);
+        tally.unreadable.extend(errors.into_iter().map(|e| e.to_string()));
+        if k == 0 {
+            f.key_points = pts.len();
+        }
+        f.points.extend(pts);
+    }
+    for shot in &fs.shots {
+        match crate::data::sensors::read_image(&shot.file) {
+            Ok((data, media)) => f.images.push((shot.clone(), data, media)),
+            Err(e) => tally.unreadable.push(e.to_string()),
+        }
+    }
+    tally.frames += 1;
+    Some(f)
 }
 
 /// Logs frame `i` of every run (its steps done): sets the time, the camera at a scene's first
@@ -178,11 +218,19 @@ fn log_frame(
     steps: &[Step],
     i: usize,
     cam_scene: &mut Option<u32>,
+    tally: &mut SensorTally,
 ) -> Result<(), rerun::RecordingStreamError> {
     let rec = recording.stream();
     let f = &input.frames[i];
     let scene_index = input.scene_of[i];
     recording.set_time(i as i64, f.timestamp);
+    let sensed = read_sensors(input, i, tally);
+    if let Some(s) = &sensed {
+        // The view the runs show this frame in (they centre it on the same ego).
+        let view = input.egos[i].as_ref().map_or(super::View::default(), super::View::of_ego);
+        tally.bytes += super::sensors::log_frame(rec, s, &view, &input.point_style)?;
+    }
+    let key_points = sensed.as_ref().map(|s| &s.points[..s.key_points]);
     let new_scene = *cam_scene != Some(scene_index);
     *cam_scene = Some(scene_index);
     for (r, step) in runs.iter_mut().zip(steps) {
@@ -205,6 +253,7 @@ fn log_frame(
             gt,
             events: r.events.get(i).copied().flatten(),
             fusion,
+            lidar: key_points,
         };
         r.recorder.frame(rec, &view)?;
     }

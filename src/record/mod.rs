@@ -9,6 +9,7 @@ pub mod fields;
 pub mod frames;
 pub mod layout;
 pub mod run;
+pub mod sensors;
 pub mod view;
 
 use std::path::{Path, PathBuf};

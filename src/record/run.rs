@@ -40,6 +40,9 @@ pub struct FrameView<'a> {
     pub events: Option<&'a [FrameEvent]>,
     /// The late-fusion step, when fusion is on.
     pub fusion: Option<FusionView<'a>>,
+    /// The key-frame LIDAR sweep's points (global frame), when the input has them: each box
+    /// carries the number inside it.
+    pub lidar: Option<&'a [[f64; 4]]>,
 }
 
 /// What the recorder needs of one frame's fusion step.
@@ -301,6 +304,19 @@ fn tracklet_fields(steps: &[&TrackletStep], misses: &HashMap<u32, u32>) -> Field
                 _ => f64::NAN,
             }),
         )
+}
+
+/// With the frame's LIDAR points, the number inside each box (the `lidar_points` field: a miss
+/// of a box with 2 points is the detector's, one with 200 the tracker's).
+fn with_points<'g>(
+    fields: Fields,
+    v: &FrameView,
+    boxes: impl Iterator<Item = &'g crate::detections::BoxGeom>,
+) -> Fields {
+    match v.lidar {
+        Some(p) => fields.scalars("lidar_points", boxes.map(|g| crate::data::sensors::points_in_box(p, g) as f64)),
+        None => fields,
+    }
 }
 
 fn log_with(rec: &RecordingStream, path: String, geometry: &dyn AsComponents, fields: &dyn AsComponents) -> Result<()> {
@@ -651,6 +667,7 @@ impl RunRecorder {
             .scalars("s", dets.iter().map(|d| d.score))
             .scalars("taken_by", taken.iter().map(|t| t.0))
             .scalars("cost", taken.iter().map(|t| t.1));
+        let fields = with_points(fields, v, dets.iter().map(|d| &d.geom));
         log_with(rec, self.paths.world_item("detections"), &geometry, &fields)
     }
 
@@ -695,7 +712,8 @@ impl RunRecorder {
         .with_show_labels(v.fusion.is_none())
         .classed(out.iter().map(|b| class_id(b.class)))
         .with_fill_mode(FillMode::Solid);
-        log_with(rec, self.paths.world_item("tracklets"), &geometry, &tracklet_fields(&steps, &self.misses))
+        let fields = with_points(tracklet_fields(&steps, &self.misses), v, out.iter().map(|b| &b.geom));
+        log_with(rec, self.paths.world_item("tracklets"), &geometry, &fields)
     }
 
     /// Alive but not written (inactive, or internal classes): dimmed, at their internal position.
@@ -831,6 +849,8 @@ impl RunRecorder {
         .with_fill_mode(FillMode::MajorWireframe);
         let fields = Fields::new("cbmot.GroundTruth")
             .texts("instance", TextColumn::of(&gt.boxes, |t, b| t.push_str(&b.instance)));
+        let geoms: Vec<crate::detections::BoxGeom> = gt.boxes.iter().map(|b| b.geom()).collect();
+        let fields = with_points(fields, v, geoms.iter());
         log_with(rec, self.paths.world_item("gt"), &geometry, &fields)
     }
 

@@ -77,6 +77,18 @@ impl View {
         }
     }
 
+    /// A sensor's orientation (→ global) in this view, as Rerun's [x, y, z, w].
+    pub fn turn(&self, q: nalgebra::UnitQuaternion<f64>) -> [f32; 4] {
+        let q = match &self.rotation {
+            None => q,
+            Some((r, _)) => {
+                let m = nalgebra::Matrix3::from_fn(|i, j| r[i][j]);
+                nalgebra::UnitQuaternion::from_matrix(&m).inverse() * q
+            }
+        };
+        [q.i as f32, q.j as f32, q.k as f32, q.w as f32]
+    }
+
     /// A ground-plane vector (a velocity) in this view.
     pub fn vector(&self, v: [f64; 2]) -> [f64; 2] {
         match &self.rotation {

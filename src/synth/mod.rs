@@ -5,6 +5,7 @@
 //! parallel and a dataset is reproduced byte for byte from its options.
 
 mod scene;
+pub mod sensors;
 pub mod waymo;
 mod write;
 
@@ -36,6 +37,35 @@ pub struct SynthConfig {
     /// (Not written when it is nuScenes', so the nuScenes datasets stay byte for byte.)
     #[serde(default = "nuscenes_interval", skip_serializing_if = "is_nuscenes_interval")]
     pub interval_us: i64,
+    /// LIDAR points and camera images for the frames (nuScenes format).
+    #[serde(default)]
+    pub sensors: SensorLevel,
+}
+
+/// How much sensor data a generated dataroot has.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum SensorLevel {
+    /// No point files or images (the tables name the LIDAR files all the same).
+    None,
+    /// Sparse: the bundled demo's (16 beams, 300 columns, 192 × 108 images).
+    #[default]
+    Demo,
+    /// A realistic density: about 35 000 points per frame (32 beams, 1 100 columns) and
+    /// 800 × 450 images.
+    Dense,
+}
+
+impl SensorLevel {
+    pub fn spec(self) -> Option<sensors::SensorSpec> {
+        match self {
+            SensorLevel::None => None,
+            SensorLevel::Demo => Some(sensors::SensorSpec::DEMO),
+            SensorLevel::Dense => {
+                Some(sensors::SensorSpec { beams: 32, columns: 1100, ground_every: 1, image: (800, 450), fov: 70.0 })
+            }
+        }
+    }
 }
 
 pub const NUSCENES_INTERVAL_US: i64 = 500_000;
@@ -63,6 +93,7 @@ impl Default for SynthConfig {
             version: "v1.0-synth".into(),
             split: "synth_val".into(),
             interval_us: NUSCENES_INTERVAL_US,
+            sensors: SensorLevel::Demo,
         }
     }
 }

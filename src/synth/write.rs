@@ -60,6 +60,15 @@ struct Globals {
     sensor: String,
     calib: String,
     categories: Vec<String>,
+    /// With sensors: each camera's sensor and calibrated_sensor tokens.
+    cameras: Vec<(String, String)>,
+    sensors: Option<super::sensors::SensorSpec>,
+}
+
+/// A token derived from another and a name (a camera's sample_data of a sample): no random
+/// stream is drawn, so the rest of a dataset does not change with its sensors.
+fn derived(token: &str, name: &str) -> String {
+    blake3::hash(format!("{token}/{name}").as_bytes()).to_hex()[..32].to_string()
 }
 
 fn tables<W: std::io::Write + ?Sized>(w: &mut W, items: impl Iterator<Item = impl Serialize>) -> std::io::Result<()> {
@@ -114,7 +123,7 @@ fn det_out<'a>(tok: &'a str, d: &'a Det, cam_id: Option<u64>) -> DetOut<'a> {
 /// Generates and writes a dataset into `dir`.
 pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     let scenes: Vec<SynthScene> = (0..cfg.scenes).into_par_iter().map(|k| generate_scene(cfg, k)).collect();
-    let g = Globals::new(cfg.seed);
+    let g = Globals::new(cfg.seed, cfg.sensors.spec());
     let tdir = dir.join(&cfg.version);
     std::fs::create_dir_all(&tdir).map_err(|e| crate::data::Error::io(&tdir, e))?;
     let mdir = dir.join("maps");
@@ -128,6 +137,9 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
         w.write_all(b"\n")
     })?;
     write_large_files(dir, &tdir, &scenes)?;
+    if let Some(spec) = &g.sensors {
+        write_sensor_files(dir, &scenes, spec)?;
+    }
     write_frames_and_info(dir, cfg, &scenes, names)?;
     Ok(Summary {
         scenes: scenes.len(),
@@ -140,14 +152,23 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
 
 impl Globals {
     /// The tokens every scene shares, from their own seeded stream.
-    fn new(seed: u64) -> Globals {
+    fn new(seed: u64, sensors: Option<super::sensors::SensorSpec>) -> Globals {
         let mut grng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_CB30_7000_0001);
+        let (log, map, sensor, calib) = (token(&mut grng), token(&mut grng), token(&mut grng), token(&mut grng));
+        let cameras = match sensors {
+            Some(_) => {
+                super::sensors::CAMERAS.iter().map(|(ch, _)| (derived(&sensor, ch), derived(&calib, ch))).collect()
+            }
+            None => Vec::new(),
+        };
         Globals {
-            log: token(&mut grng),
-            map: token(&mut grng),
-            sensor: token(&mut grng),
-            calib: token(&mut grng),
+            log,
+            map,
+            sensor,
+            calib,
             categories: CATEGORIES.iter().map(|_| token(&mut grng)).collect(),
+            cameras,
+            sensors,
         }
     }
 
@@ -170,17 +191,25 @@ fn write_static_tables(tdir: &Path, g: &Globals) -> Result<()> {
             .enumerate()
             .map(|(i, c)| json!({"token": g.categories[i], "name": c, "description": "synthetic", "index": i})),
     )?;
+    use super::sensors::{camera_mount, intrinsic, CAMERAS, LIDAR_MOUNT};
+    let cams = || g.cameras.iter().zip(CAMERAS);
     write_table(
         tdir,
         "sensor",
-        std::iter::once(json!({"token": g.sensor, "channel": "LIDAR_TOP", "modality": "lidar"})),
+        std::iter::once(json!({"token": g.sensor, "channel": "LIDAR_TOP", "modality": "lidar"}))
+            .chain(cams().map(|((s, _), (ch, _))| json!({"token": s, "channel": ch, "modality": "camera"}))),
     )?;
     write_table(
         tdir,
         "calibrated_sensor",
         std::iter::once(
-            json!({"token": g.calib, "sensor_token": g.sensor, "translation": [0.94, 0.0, 1.84], "rotation": [1.0, 0.0, 0.0, 0.0], "camera_intrinsic": []}),
-        ),
+            json!({"token": g.calib, "sensor_token": g.sensor, "translation": LIDAR_MOUNT, "rotation": [1.0, 0.0, 0.0, 0.0], "camera_intrinsic": []}),
+        )
+        .chain(cams().map(|((s, c), (_, yaw))| {
+            let (rotation, translation) = camera_mount(yaw);
+            let k = intrinsic(g.sensors.as_ref().expect("cameras with sensors"));
+            json!({"token": c, "sensor_token": s, "translation": translation, "rotation": rotation, "camera_intrinsic": k})
+        })),
     )?;
     write_table(
         tdir,
@@ -225,15 +254,32 @@ fn write_scene_tables(tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result
         }),
     )?;
     let calib = g.calib.as_str();
+    let size = g.sensors.map_or((0, 0), |s| s.image);
+    // Each camera's key-frame image of sample i of a scene.
+    let camera_rows = |s: &SynthScene, i: usize| -> Vec<serde_json::Value> {
+        let x = &s.samples[i];
+        let tok = |k: usize, ch: &str| derived(&s.samples[k].sd_token, ch);
+        g.cameras
+            .iter()
+            .zip(super::sensors::CAMERAS)
+            .map(|((_, c), (ch, _))| {
+                let (p, n) = prev_next(s, i, &|k| tok(k, ch));
+                json!({"token": tok(i, ch), "sample_token": x.token, "ego_pose_token": x.ego_token,
+                    "calibrated_sensor_token": c, "timestamp": x.timestamp, "fileformat": "jpg", "is_key_frame": true,
+                    "height": size.1, "width": size.0, "filename": format!("samples/{ch}/{}.jpg", tok(i, ch)), "prev": p, "next": n})
+            })
+            .collect()
+    };
     write_table(
         tdir,
         "sample_data",
         scenes.iter().flat_map(|s| {
-            s.samples.iter().enumerate().map(move |(i, x)| {
+            s.samples.iter().enumerate().flat_map(move |(i, x)| {
                 let (p, n) = prev_next(s, i, &|k| s.samples[k].sd_token.clone());
-                json!({"token": x.sd_token, "sample_token": x.token, "ego_pose_token": x.ego_token,
+                std::iter::once(json!({"token": x.sd_token, "sample_token": x.token, "ego_pose_token": x.ego_token,
                     "calibrated_sensor_token": calib, "timestamp": x.timestamp, "fileformat": "pcd", "is_key_frame": true,
-                    "height": 0, "width": 0, "filename": format!("samples/LIDAR_TOP/{}.pcd.bin", x.sd_token), "prev": p, "next": n})
+                    "height": 0, "width": 0, "filename": format!("samples/LIDAR_TOP/{}.pcd.bin", x.sd_token), "prev": p, "next": n}))
+                .chain(camera_rows(s, i))
             })
         }),
     )?;
@@ -345,6 +391,31 @@ fn write_large_files(dir: &Path, tdir: &Path, scenes: &[SynthScene]) -> Result<(
     r_det?;
     r_cam?;
     Ok(())
+}
+
+/// Each sample's LIDAR sweep and camera images, the files the sample_data rows name, written
+/// in parallel.
+fn write_sensor_files(dir: &Path, scenes: &[SynthScene], spec: &super::sensors::SensorSpec) -> Result<()> {
+    use super::sensors::{camera_image, lidar_sweep, CAMERAS};
+    for ch in std::iter::once("LIDAR_TOP").chain(CAMERAS.iter().map(|c| c.0)) {
+        let d = dir.join("samples").join(ch);
+        std::fs::create_dir_all(&d).map_err(|e| crate::data::Error::io(&d, e))?;
+    }
+    let samples: Vec<&super::scene::Sample> = scenes.iter().flat_map(|s| &s.samples).collect();
+    samples.par_iter().try_for_each(|x| -> Result<()> {
+        let pts = lidar_sweep(x, spec);
+        write_atomic(&dir.join(format!("samples/LIDAR_TOP/{}.pcd.bin", x.sd_token)), |w| w.write_all(&pts))?;
+        for (ch, yaw) in CAMERAS {
+            let px = camera_image(x, yaw, spec);
+            let mut jpg = Vec::new();
+            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpg, 80)
+                .encode(&px, spec.image.0, spec.image.1, image::ExtendedColorType::Rgb8)
+                .map_err(|e| crate::data::Error::file(dir, format!("encoding a camera image: {e}")))?;
+            let path = dir.join(format!("samples/{ch}/{}.jpg", derived(&x.sd_token, ch)));
+            write_atomic(&path, |w| w.write_all(&jpg))?;
+        }
+        Ok(())
+    })
 }
 
 /// The frames file and `synth_info.json`.

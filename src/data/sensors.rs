@@ -1,0 +1,409 @@
+//! The sensor data under the tracker: each frame's LIDAR point files and camera images, with
+//! where each sensor was (sensor → global), read from a nuScenes dataroot's tables. The files
+//! themselves are read one frame at a time ([`read_points`], [`read_image`]): a replay never
+//! holds more than the frame it records.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+
+use super::error::{Error, Result};
+
+/// Sensor → global, as nuScenes chains it: calibrated_sensor (sensor → ego), then ego_pose.
+pub type Rigid = Isometry3<f64>;
+
+/// A rigid transform from a nuScenes translation and [w, x, y, z] rotation.
+pub fn rigid(translation: [f64; 3], rotation: [f64; 4]) -> Rigid {
+    let [w, x, y, z] = rotation;
+    Isometry3::from_parts(
+        Translation3::new(translation[0], translation[1], translation[2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+    )
+}
+
+/// One LIDAR sweep: its file and where the sensor was.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sweep {
+    pub file: PathBuf,
+    pub to_global: Rigid,
+    /// Floats per point in the file (nuScenes 5: x, y, z, intensity, ring; KITTI 4).
+    pub stride: usize,
+}
+
+/// One camera image: its file, the camera's pose and intrinsics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shot {
+    pub channel: String,
+    pub file: PathBuf,
+    /// Camera (x right, y down, z forward) → global.
+    pub to_global: Rigid,
+    /// 3×3 row-major.
+    pub intrinsic: [[f64; 3]; 3],
+    pub width: u32,
+    pub height: u32,
+}
+
+/// What the sensors saw in one frame: the key-frame sweep first, then the earlier ones.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameSensors {
+    pub sweeps: Vec<Sweep>,
+    pub shots: Vec<Shot>,
+}
+
+/// Which sensor data to record.
+#[derive(Clone, Debug, Default)]
+pub struct SensorOptions {
+    /// Earlier LIDAR sweeps to add to each key frame's (the devkit renderer's `nsweeps` − 1).
+    pub sweeps: usize,
+    /// Camera channels; none: every camera the dataroot has.
+    pub cameras: Option<Vec<String>>,
+}
+
+/// The sensor data of a session's frames, and what the dataroot lacked.
+#[derive(Clone, Debug, Default)]
+pub struct Sensors {
+    pub frames: Vec<FrameSensors>,
+    /// Camera channels recorded, in the dataroot's sensor order.
+    pub channels: Vec<String>,
+    /// Files the tables name that are not there (counted, not an error).
+    pub missing: usize,
+}
+
+impl Sensors {
+    pub fn is_empty(&self) -> bool {
+        self.frames.iter().all(|f| f.sweeps.is_empty() && f.shots.is_empty())
+    }
+}
+
+#[derive(Deserialize)]
+struct SampleDataRec {
+    token: String,
+    sample_token: String,
+    ego_pose_token: String,
+    calibrated_sensor_token: String,
+    filename: String,
+    is_key_frame: bool,
+    #[serde(default)]
+    prev: String,
+    #[serde(default)]
+    width: u32,
+    #[serde(default)]
+    height: u32,
+}
+
+#[derive(Deserialize)]
+struct CalibRec {
+    token: String,
+    sensor_token: String,
+    translation: [f64; 3],
+    rotation: [f64; 4],
+    #[serde(default)]
+    camera_intrinsic: Vec<[f64; 3]>,
+}
+
+#[derive(Deserialize)]
+struct SensorRec {
+    token: String,
+    channel: String,
+    modality: String,
+}
+
+#[derive(Deserialize)]
+struct EgoPoseRec {
+    token: String,
+    translation: [f64; 3],
+    rotation: [f64; 4],
+}
+
+fn table<T: serde::de::DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
+    let path = dataroot.join(version).join(format!("{name}.json"));
+    let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))
+}
+
+/// The sensor data of the samples `tokens` (in session order) from a dataroot's tables:
+/// LIDAR_TOP's key-frame sweep and `opt.sweeps` earlier ones (by `prev`), and each chosen
+/// camera's key-frame image. A file the tables name but the dataroot lacks is left out and
+/// counted. A dataroot without sensor files gives empty frames.
+pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOptions) -> Result<Sensors> {
+    let sd_path = dataroot.join(version).join("sample_data.json");
+    let sensors: Vec<SensorRec> = table(dataroot, version, "sensor")?;
+    let calibs: Vec<CalibRec> = table(dataroot, version, "calibrated_sensor")?;
+    let poses: Vec<EgoPoseRec> = table(dataroot, version, "ego_pose")?;
+    let data: Vec<SampleDataRec> = table(dataroot, version, "sample_data")?;
+    let sensor: HashMap<&str, &SensorRec> = sensors.iter().map(|s| (s.token.as_str(), s)).collect();
+    let calib: HashMap<&str, &CalibRec> = calibs.iter().map(|c| (c.token.as_str(), c)).collect();
+    let pose: HashMap<&str, &EgoPoseRec> = poses.iter().map(|p| (p.token.as_str(), p)).collect();
+    let by_token: HashMap<&str, &SampleDataRec> = data.iter().map(|d| (d.token.as_str(), d)).collect();
+    let cameras: Vec<&str> = sensors.iter().filter(|s| s.modality == "camera").map(|s| s.channel.as_str()).collect();
+    let channels: Vec<String> = match &opt.cameras {
+        None => cameras.iter().map(|c| c.to_string()).collect(),
+        Some(want) => {
+            if let Some(c) = want.iter().find(|c| !cameras.contains(&c.as_str())) {
+                return Err(Error::file(
+                    &dataroot.join(version).join("sensor.json"),
+                    format!("--cameras {c}: no such camera (the dataroot's: {})", cameras.join(", ")),
+                ));
+            }
+            want.clone()
+        }
+    };
+    let want: HashMap<&str, usize> = tokens.iter().enumerate().map(|(i, t)| (*t, i)).collect();
+    let mut frames = vec![FrameSensors::default(); tokens.len()];
+    let mut missing = 0usize;
+    // Where a sample_data record's sensor was, and its channel.
+    let place = |d: &SampleDataRec| -> Result<(Rigid, &SensorRec, &CalibRec)> {
+        let at = || format!("sample_data {}", d.token);
+        let c = calib.get(d.calibrated_sensor_token.as_str()).ok_or_else(|| {
+            Error::field(&sd_path, at(), "calibrated_sensor_token", "names no calibrated_sensor record")
+        })?;
+        let s = sensor.get(c.sensor_token.as_str()).ok_or_else(|| {
+            Error::field(&sd_path, at(), "calibrated_sensor_token", "its sensor is not in sensor.json")
+        })?;
+        let p = pose
+            .get(d.ego_pose_token.as_str())
+            .ok_or_else(|| Error::field(&sd_path, at(), "ego_pose_token", "names no ego_pose record"))?;
+        Ok((rigid(p.translation, p.rotation) * rigid(c.translation, c.rotation), s, c))
+    };
+    for d in data.iter().filter(|d| d.is_key_frame) {
+        let Some(&i) = want.get(d.sample_token.as_str()) else { continue };
+        let (to_global, s, c) = place(d)?;
+        let file = dataroot.join(&d.filename);
+        if s.modality == "lidar" && s.channel == "LIDAR_TOP" {
+            let mut sweeps = vec![Sweep { file, to_global, stride: 5 }];
+            let mut prev = d.prev.as_str();
+            while sweeps.len() <= opt.sweeps {
+                let Some(p) = by_token.get(prev) else { break };
+                let (to_global, _, _) = place(p)?;
+                sweeps.push(Sweep { file: dataroot.join(&p.filename), to_global, stride: 5 });
+                prev = p.prev.as_str();
+            }
+            let before = sweeps.len();
+            sweeps.retain(|s| s.file.is_file());
+            missing += before - sweeps.len();
+            frames[i].sweeps = sweeps;
+        } else if s.modality == "camera" && channels.contains(&s.channel) {
+            if !file.is_file() {
+                missing += 1;
+                continue;
+            }
+            let k = &c.camera_intrinsic;
+            if k.len() != 3 {
+                return Err(Error::field(
+                    &dataroot.join(version).join("calibrated_sensor.json"),
+                    format!("calibrated_sensor {}", c.token),
+                    "camera_intrinsic",
+                    format!("a camera needs a 3×3 matrix, found {} rows", k.len()),
+                ));
+            }
+            frames[i].shots.push(Shot {
+                channel: s.channel.clone(),
+                file,
+                to_global,
+                intrinsic: [k[0], k[1], k[2]],
+                width: d.width,
+                height: d.height,
+            });
+        }
+    }
+    for f in &mut frames {
+        f.shots.sort_by_key(|s| channels.iter().position(|c| *c == s.channel));
+    }
+    let channels =
+        channels.into_iter().filter(|c| frames.iter().any(|f| f.shots.iter().any(|s| &s.channel == c))).collect();
+    Ok(Sensors { frames, channels, missing })
+}
+
+/// KITTI's rectified camera 0 as the tracker's frame (x forward, y left, z up): the rotation
+/// that takes rectified camera coordinates to it (see [`super::kitti::CamBox::geom`]).
+fn rect_to_tracker() -> nalgebra::Matrix3<f64> {
+    nalgebra::Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0)
+}
+
+/// A rigid transform from a rotation matrix that is rigid up to the calibration's rounding.
+fn rigid_of(r: nalgebra::Matrix3<f64>, t: Vector3<f64>) -> Rigid {
+    let q = UnitQuaternion::from_matrix(&r);
+    Isometry3::from_parts(Translation3::from(t), q)
+}
+
+/// Velodyne → tracker frame: `Tr_velo_cam`, then `R_rect`, then the turn to x forward.
+pub fn kitti_velo_to_tracker(c: &super::kitti::Calib) -> Rigid {
+    let t = &c.tr_velo_to_cam;
+    let r_tr = nalgebra::Matrix3::new(t[0], t[1], t[2], t[4], t[5], t[6], t[8], t[9], t[10]);
+    let r_rect = nalgebra::Matrix3::from_row_slice(&c.r0_rect);
+    let m = rect_to_tracker() * r_rect;
+    rigid_of(m * r_tr, m * Vector3::new(t[3], t[7], t[11]))
+}
+
+/// Camera 2 (the left colour camera) → tracker frame: P2 = K [I | t] on the rectified axes,
+/// so its centre is −K⁻¹ P2[:, 3]; the camera looks along the tracker's x.
+pub fn kitti_camera_to_tracker(c: &super::kitti::Calib) -> Rigid {
+    let p = &c.p[2];
+    let k = nalgebra::Matrix3::new(p[0], p[1], p[2], p[4], p[5], p[6], p[8], p[9], p[10]);
+    let t = k.try_inverse().unwrap_or_else(nalgebra::Matrix3::identity) * Vector3::new(p[3], p[7], p[11]);
+    rigid_of(rect_to_tracker(), rect_to_tracker() * -t)
+}
+
+/// A PNG's width and height, from its header.
+fn png_size(path: &Path) -> Option<(u32, u32)> {
+    use std::io::Read;
+    let mut head = [0u8; 24];
+    std::fs::File::open(path).ok()?.read_exact(&mut head).ok()?;
+    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    (head.starts_with(b"\x89PNG\r\n\x1a\n") && &head[12..16] == b"IHDR").then(|| (be(&head[16..20]), be(&head[20..24])))
+}
+
+/// The sensor data of KITTI tracking frames (the usual layout under the root:
+/// `velodyne/<seq>/<frame>.bin`, 4 float32 per point, and `image_02/<seq>/<frame>.png`), placed in the
+/// tracker's frame with each sequence's calibration (`calibs[scene]`; a sequence without one
+/// has no sensor data). `frames`: (sequence, frame, scene index) of each frame to record, none
+/// for the others. Files that are not there are counted.
+pub fn kitti(root: &Path, frames: &[Option<(String, u32, usize)>], calibs: &[Option<super::kitti::Calib>]) -> Sensors {
+    let mut out = Sensors { frames: vec![FrameSensors::default(); frames.len()], ..Sensors::default() };
+    for (i, (seq, frame, scene)) in frames.iter().enumerate().filter_map(|(i, f)| Some((i, f.as_ref()?))) {
+        let Some(Some(c)) = calibs.get(*scene) else { continue };
+        let velo = root.join("velodyne").join(seq).join(format!("{frame:06}.bin"));
+        let image = root.join("image_02").join(seq).join(format!("{frame:06}.png"));
+        match velo.is_file() {
+            true => out.frames[i].sweeps.push(Sweep { file: velo, to_global: kitti_velo_to_tracker(c), stride: 4 }),
+            false => out.missing += 1,
+        }
+        // A file that is not a PNG is named when its frame is recorded.
+        let size = png_size(&image).or_else(|| image.is_file().then_some((0, 0)));
+        match size {
+            Some((width, height)) => {
+                let p = &c.p[2];
+                out.frames[i].shots.push(Shot {
+                    channel: "image_02".into(),
+                    file: image,
+                    to_global: kitti_camera_to_tracker(c),
+                    intrinsic: [[p[0], p[1], p[2]], [p[4], p[5], p[6]], [p[8], p[9], p[10]]],
+                    width,
+                    height,
+                })
+            }
+            None => out.missing += 1,
+        }
+    }
+    if out.frames.iter().any(|f| !f.shots.is_empty()) {
+        out.channels = vec!["image_02".into()];
+    }
+    out
+}
+
+/// Most points a point file may hold (a 128-beam sweep has ~250 000): a file past it is not
+/// a LIDAR sweep.
+pub const MAX_POINTS: usize = 5_000_000;
+
+/// The points of a LIDAR file of `stride` little-endian float32 per point, x, y, z first;
+/// returns (x, y, z, intensity). A size that is not a whole number of points, or a
+/// non-finite coordinate, is an error naming the file.
+pub fn read_points(path: &Path, stride: usize) -> Result<Vec<[f32; 4]>> {
+    let limit = (MAX_POINTS * stride * 4) as u64;
+    let bytes = super::read::read_bounded(path, super::read::Kind::Binary, limit)?;
+    let size = stride * 4;
+    if bytes.len() % size != 0 {
+        return Err(Error::file(
+            path,
+            format!("{} bytes is not a whole number of points ({stride} float32 each): truncated?", bytes.len()),
+        ));
+    }
+    let f = |c: &[u8], k: usize| f32::from_le_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]]);
+    let mut out = Vec::with_capacity(bytes.len() / size);
+    for (n, c) in bytes.chunks_exact(size).enumerate() {
+        let p = [f(c, 0), f(c, 1), f(c, 2), if stride > 3 { f(c, 3) } else { 0.0 }];
+        if !p[..3].iter().all(|v| v.is_finite()) {
+            return Err(Error::file(path, format!("point {n} has a coordinate that is not a finite number")));
+        }
+        out.push(p);
+    }
+    Ok(out)
+}
+
+/// An image file's bytes, with its media type: JPEG or PNG, passed through undecoded.
+pub fn read_image(path: &Path) -> Result<(Vec<u8>, &'static str)> {
+    let bytes = super::read::read_input(path, super::read::Kind::Binary)?;
+    let kind = if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+        "image/jpeg"
+    } else if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        "image/png"
+    } else {
+        return Err(Error::file(path, "not a JPEG or PNG image"));
+    };
+    Ok((bytes, kind))
+}
+
+/// The points of one frame in the global frame: each sweep's points through its pose; `None`
+/// per sweep whose file could not be read, with why.
+pub fn global_points(f: &FrameSensors) -> (Vec<[f64; 4]>, Vec<Error>) {
+    let mut out = Vec::new();
+    let mut errors = Vec::new();
+    for s in &f.sweeps {
+        match read_points(&s.file, s.stride) {
+            Ok(pts) => out.extend(pts.into_iter().map(|p| {
+                let g = s.to_global * nalgebra::Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                [g.x, g.y, g.z, p[3] as f64]
+            })),
+            Err(e) => errors.push(e),
+        }
+    }
+    (out, errors)
+}
+
+/// The points of the first sweep (the key frame's) inside a box: nuScenes' `num_lidar_pts`
+/// rule, the box's own axes, its faces included.
+pub fn points_in_box(points: &[[f64; 4]], g: &crate::detections::BoxGeom) -> u32 {
+    let yaw = crate::geometry::quat_yaw(g.rotation);
+    let (s, c) = yaw.sin_cos();
+    let (hw, hl, hh) = (g.size[0] / 2.0, g.size[1] / 2.0, g.size[2] / 2.0);
+    let t = g.translation;
+    let r = hl.hypot(hw);
+    points
+        .iter()
+        .filter(|p| {
+            let d = Vector3::new(p[0] - t[0], p[1] - t[1], p[2] - t[2]);
+            if d.x.abs() > r || d.y.abs() > r || d.z.abs() > hh {
+                return false;
+            }
+            let (u, v) = (c * d.x + s * d.y, -s * d.x + c * d.y);
+            u.abs() <= hl && v.abs() <= hw
+        })
+        .count() as u32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_point_file_must_hold_whole_points_of_finite_numbers() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.pcd.bin");
+        let pts: Vec<u8> = [1.0f32, 2.0, 3.0, 0.5, 7.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&p, &pts).unwrap();
+        assert_eq!(read_points(&p, 5).unwrap(), vec![[1.0, 2.0, 3.0, 0.5]]);
+        std::fs::write(&p, &pts[..18]).unwrap();
+        let e = read_points(&p, 5).unwrap_err().to_string();
+        assert!(e.contains("a.pcd.bin") && e.contains("not a whole number of points"), "{e}");
+        let nan: Vec<u8> = [f32::NAN, 2.0, 3.0, 0.5].iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&p, &nan).unwrap();
+        assert!(read_points(&p, 4).unwrap_err().to_string().contains("point 0"));
+        std::fs::write(&p, b"GIF89a").unwrap();
+        assert!(read_image(&p).unwrap_err().to_string().contains("not a JPEG or PNG"));
+    }
+
+    #[test]
+    fn points_in_a_turned_box_are_counted_in_its_own_axes() {
+        let g = crate::detections::BoxGeom {
+            translation: [10.0, 0.0, 1.0],
+            size: [2.0, 4.0, 2.0],
+            rotation: crate::geometry::yaw_quat(std::f64::consts::FRAC_PI_2),
+            velocity: [0.0; 2],
+        };
+        // Length 4 m now along y: (10, 1.9) is inside, (11.9, 0) is not (width 2 m along x).
+        let pts = [[10.0, 1.9, 1.0, 0.0], [11.9, 0.0, 1.0, 0.0], [10.5, -1.0, 0.1, 0.0], [10.0, 0.0, 2.5, 0.0]];
+        assert_eq!(points_in_box(&pts, &g), 2);
+    }
+}
