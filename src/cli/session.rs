@@ -78,8 +78,8 @@ pub struct SensorArgs {
     pub no_sensors: bool,
     /// Add this many earlier LIDAR sweeps to each key frame's, as the nuScenes devkit's
     /// renderer does (its nsweeps − 1; the sweeps/ folder).
-    #[arg(long, default_value_t = 0, value_name = "N")]
-    pub lidar_sweeps: usize,
+    #[arg(long, default_value_t = 0, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=20))]
+    pub lidar_sweeps: u8,
     /// Record these cameras only (e.g. CAM_FRONT,CAM_BACK). Default: every camera.
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub cameras: Vec<String>,
@@ -94,15 +94,15 @@ pub struct SensorArgs {
 
 fn positive_metres(s: &str) -> std::result::Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 && v <= 100.0 => Ok(v),
-        _ => Err(format!("{s:?}: a size in metres in (0, 100]")),
+        Ok(v) if v.is_finite() && (0.001..=100.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?}: a size in metres in [0.001, 100]")),
     }
 }
 
 impl SensorArgs {
     fn options(&self) -> crate::data::sensors::SensorOptions {
         crate::data::sensors::SensorOptions {
-            sweeps: self.lidar_sweeps,
+            sweeps: self.lidar_sweeps as usize,
             cameras: (!self.cameras.is_empty()).then(|| self.cameras.clone()),
         }
     }
@@ -239,12 +239,31 @@ fn sensors_of(
     tokens: &[&str],
     a: &SensorArgs,
 ) -> Result<Option<crate::data::sensors::Sensors>> {
-    Ok(announced(crate::data::sensors::nuscenes(dataroot, version, tokens, &a.options())?, dataroot))
+    // Metadata-only dataroots (no samples/) are common: the sensor tables are not even read.
+    if !dataroot.join("samples").is_dir() {
+        return Ok(announced(crate::data::sensors::Sensors::default(), dataroot));
+    }
+    match crate::data::sensors::nuscenes(dataroot, version, tokens, &a.options()) {
+        Ok(s) => Ok(announced(s, dataroot)),
+        // A fault in the sensor tables costs the points and images, not the run; a --cameras
+        // the dataroot does not have is the user's to fix.
+        Err(e) if !a.cameras.is_empty() && e.to_string().contains("--cameras") => Err(e.into()),
+        Err(e) => {
+            super::say_once(&format!("warning: no sensor data: {e}"));
+            Ok(None)
+        }
+    }
 }
 
 /// Sensor data found under `root`, or none with one line saying so; a count of the files the
 /// frames lack.
 fn announced(s: crate::data::sensors::Sensors, dataroot: &Path) -> Option<crate::data::sensors::Sensors> {
+    if !s.bad_calib.is_empty() {
+        super::say_once(&format!(
+            "warning: the calibration of {} is not a rigid transform: no sensor data for it",
+            s.bad_calib.join(", ")
+        ));
+    }
     if s.is_empty() {
         super::say_once(&format!(
             "no sensor files in {} (samples/, or velodyne/ and image_02/ on KITTI): no LIDAR points or camera images",
@@ -254,7 +273,7 @@ fn announced(s: crate::data::sensors::Sensors, dataroot: &Path) -> Option<crate:
     }
     if s.missing > 0 {
         super::say_once(&format!(
-            "warning: {} sensor files of the recorded frames are not in {}: those frames are recorded without them",
+            "warning: {} sensor files of these frames are not in {}: those frames have no points or images",
             s.missing,
             dataroot.display()
         ));
@@ -1274,7 +1293,9 @@ pub fn prepare_reading(
     let mut crop_cams: Option<Vec<Vec<CameraBox>>> = None;
     let mut given = None;
     if let Some(which) = crop.failure.clone() {
-        let whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
+        // The whole input ranks the cases; only the crop records (and reads) sensor data.
+        let mut whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
+        whole.sensors.no_sensors = true;
         // Read once: the crop below is taken from the whole session's frames and ground truth.
         let loaded = read(input, crop.no_gt, reader, results)?;
         let spec = loaded.spec.clone();

@@ -48,7 +48,7 @@ pub struct SynthArgs {
     #[arg(long, default_value = "nuscenes", value_parser = ["nuscenes", "waymo"])]
     pub format: String,
     /// LIDAR point files and camera images for every frame (nuScenes format): `demo`
-    /// (sparse, the bundled demo's), `dense` (about 35 000 points per frame, 800 × 450 images)
+    /// (sparse, the bundled demo's), `dense` (about 35 000 points per frame, 1600 × 900 images)
     /// or `none`.
     #[arg(long, value_enum, default_value = "demo")]
     pub sensors: crate::synth::SensorLevel,

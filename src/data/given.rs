@@ -106,15 +106,7 @@ impl GivenTracks {
                 frames.len()
             ));
         }
-        Ok(GivenTracks {
-            path: path.to_owned(),
-            files: vec![path.to_owned()],
-            outputs,
-            names: ids.names(),
-            kitti: false,
-            waymo: None,
-            notes,
-        })
+        Ok(GivenTracks::of_file(path, outputs, ids, None, notes))
     }
 
     /// Reads a KITTI results folder (`<seq>.txt` per sequence of `frames`, AB3DMOT's rows with
@@ -251,15 +243,7 @@ impl GivenTracks {
                 path.display()
             ));
         }
-        Ok(GivenTracks {
-            path: path.to_owned(),
-            files: vec![path.to_owned()],
-            outputs,
-            names: ids.names(),
-            kitti: false,
-            waymo: Some(std::sync::Arc::new(objects)),
-            notes,
-        })
+        Ok(GivenTracks::of_file(path, outputs, ids, Some(std::sync::Arc::new(objects)), notes))
     }
 
     /// The number the recording gives the file's ID `name` (see [`GivenTracks::names`]).
@@ -269,6 +253,25 @@ impl GivenTracks {
         move |name: &str| match &by_name {
             Some(m) => m.get(name).copied(),
             None => name.parse().ok(),
+        }
+    }
+
+    /// The tracks of one results file (nuScenes JSON, Waymo `Objects`), numbered by `ids`.
+    fn of_file(
+        path: &Path,
+        outputs: Vec<Vec<OutputBox>>,
+        ids: Ids,
+        waymo: Option<std::sync::Arc<Vec<crate::data::waymo::WaymoObject>>>,
+        notes: Vec<String>,
+    ) -> GivenTracks {
+        GivenTracks {
+            path: path.to_owned(),
+            files: vec![path.to_owned()],
+            outputs,
+            names: ids.names(),
+            kitti: false,
+            waymo,
+            notes,
         }
     }
 

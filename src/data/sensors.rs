@@ -23,6 +23,15 @@ pub fn rigid(translation: [f64; 3], rotation: [f64; 4]) -> Rigid {
     )
 }
 
+/// Why a pose's translation and [w, x, y, z] rotation are not a rigid transform, if not.
+fn pose_defect(translation: [f64; 3], rotation: [f64; 4]) -> Option<String> {
+    let n = rotation.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !translation.iter().chain(&rotation).all(|v| v.is_finite()) {
+        return Some("holds a number that is not finite".into());
+    }
+    ((n - 1.0).abs() > 1e-3).then(|| format!("rotation is not a unit quaternion (norm {n})"))
+}
+
 /// One LIDAR sweep: its file and where the sensor was.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sweep {
@@ -65,10 +74,12 @@ pub struct SensorOptions {
 #[derive(Clone, Debug, Default)]
 pub struct Sensors {
     pub frames: Vec<FrameSensors>,
-    /// Camera channels recorded, in the dataroot's sensor order.
+    /// Camera channels recorded: the dataroot's, or `--cameras`' in its order.
     pub channels: Vec<String>,
     /// Files the tables name that are not there (counted, not an error).
     pub missing: usize,
+    /// KITTI sequences whose calibration is not rigid (no sensor data for them).
+    pub bad_calib: Vec<String>,
 }
 
 impl Sensors {
@@ -147,7 +158,11 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
                     format!("--cameras {c}: no such camera (the dataroot's: {})", cameras.join(", ")),
                 ));
             }
-            want.clone()
+            let mut v: Vec<String> = Vec::new();
+            for c in want.iter().filter(|c| !v.contains(c)).collect::<Vec<_>>() {
+                v.push(c.clone());
+            }
+            v
         }
     };
     let want: HashMap<&str, usize> = tokens.iter().enumerate().map(|(i, t)| (*t, i)).collect();
@@ -165,17 +180,46 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
         let p = pose
             .get(d.ego_pose_token.as_str())
             .ok_or_else(|| Error::field(&sd_path, at(), "ego_pose_token", "names no ego_pose record"))?;
+        let table = |t: &str| dataroot.join(version).join(format!("{t}.json"));
+        if let Some(why) = pose_defect(p.translation, p.rotation) {
+            return Err(Error::field(&table("ego_pose"), format!("ego_pose {}", p.token), "rotation", why));
+        }
+        if let Some(why) = pose_defect(c.translation, c.rotation) {
+            return Err(Error::field(
+                &table("calibrated_sensor"),
+                format!("calibrated_sensor {}", c.token),
+                "rotation",
+                why,
+            ));
+        }
         Ok((rigid(p.translation, p.rotation) * rigid(c.translation, c.rotation), s, c))
     };
-    for d in data.iter().filter(|d| d.is_key_frame) {
-        let Some(&i) = want.get(d.sample_token.as_str()) else { continue };
+    // The channel of a record, when it is one of those recorded (other sensors' rows are not
+    // looked at: a radar row's fault does not stop the points and images).
+    let wanted = |d: &SampleDataRec| -> Option<&SensorRec> {
+        let s = sensor.get(calib.get(d.calibrated_sensor_token.as_str())?.sensor_token.as_str())?;
+        let lidar = s.modality == "lidar" && s.channel == "LIDAR_TOP";
+        (lidar || (s.modality == "camera" && channels.contains(&s.channel))).then_some(*s)
+    };
+    for d in data.iter().filter(|d| d.is_key_frame && want.contains_key(d.sample_token.as_str())) {
+        let i = want[d.sample_token.as_str()];
+        if wanted(d).is_none() {
+            continue;
+        }
         let (to_global, s, c) = place(d)?;
         let file = dataroot.join(&d.filename);
-        if s.modality == "lidar" && s.channel == "LIDAR_TOP" {
+        if s.modality == "lidar" {
+            // Without the key frame's file the frame has no points: earlier sweeps alone would
+            // be counted as its own.
+            if !file.is_file() {
+                missing += 1;
+                continue;
+            }
             let mut sweeps = vec![Sweep { file, to_global, stride: 5 }];
+            let mut seen = std::collections::HashSet::from([d.token.as_str()]);
             let mut prev = d.prev.as_str();
             while sweeps.len() <= opt.sweeps {
-                let Some(p) = by_token.get(prev) else { break };
+                let Some(p) = by_token.get(prev).filter(|p| seen.insert(p.token.as_str())) else { break };
                 let (to_global, _, _) = place(p)?;
                 sweeps.push(Sweep { file: dataroot.join(&p.filename), to_global, stride: 5 });
                 prev = p.prev.as_str();
@@ -184,7 +228,7 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
             sweeps.retain(|s| s.file.is_file());
             missing += before - sweeps.len();
             frames[i].sweeps = sweeps;
-        } else if s.modality == "camera" && channels.contains(&s.channel) {
+        } else {
             if !file.is_file() {
                 missing += 1;
                 continue;
@@ -213,7 +257,7 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
     }
     let channels =
         channels.into_iter().filter(|c| frames.iter().any(|f| f.shots.iter().any(|s| &s.channel == c))).collect();
-    Ok(Sensors { frames, channels, missing })
+    Ok(Sensors { frames, channels, missing, ..Sensors::default() })
 }
 
 /// KITTI's rectified camera 0 as the tracker's frame (x forward, y left, z up): the rotation
@@ -223,13 +267,20 @@ fn rect_to_tracker() -> nalgebra::Matrix3<f64> {
 }
 
 /// A rigid transform from a rotation matrix that is rigid up to the calibration's rounding.
-fn rigid_of(r: nalgebra::Matrix3<f64>, t: Vector3<f64>) -> Rigid {
-    let q = UnitQuaternion::from_matrix(&r);
-    Isometry3::from_parts(Translation3::from(t), q)
+/// None when the matrix is not a rotation to the calibration's rounding (nalgebra's
+/// conversion does not end on a matrix with NaNs in it).
+fn rigid_of(r: nalgebra::Matrix3<f64>, t: Vector3<f64>) -> Option<Rigid> {
+    let finite = r.iter().chain(t.iter()).all(|v| v.is_finite());
+    if !finite || (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() > 1e-3 || r.determinant() < 0.0 {
+        return None;
+    }
+    let q = UnitQuaternion::from_matrix_eps(&r, 1e-12, 100, UnitQuaternion::identity());
+    Some(Isometry3::from_parts(Translation3::from(t), q))
 }
 
-/// Velodyne → tracker frame: `Tr_velo_cam`, then `R_rect`, then the turn to x forward.
-pub fn kitti_velo_to_tracker(c: &super::kitti::Calib) -> Rigid {
+/// Velodyne → tracker frame: `Tr_velo_cam`, then `R_rect`, then the turn to x forward; none
+/// when the calibration's matrices are not rigid.
+pub fn kitti_velo_to_tracker(c: &super::kitti::Calib) -> Option<Rigid> {
     let t = &c.tr_velo_to_cam;
     let r_tr = nalgebra::Matrix3::new(t[0], t[1], t[2], t[4], t[5], t[6], t[8], t[9], t[10]);
     let r_rect = nalgebra::Matrix3::from_row_slice(&c.r0_rect);
@@ -238,11 +289,12 @@ pub fn kitti_velo_to_tracker(c: &super::kitti::Calib) -> Rigid {
 }
 
 /// Camera 2 (the left colour camera) → tracker frame: P2 = K [I | t] on the rectified axes,
-/// so its centre is −K⁻¹ P2[:, 3]; the camera looks along the tracker's x.
-pub fn kitti_camera_to_tracker(c: &super::kitti::Calib) -> Rigid {
+/// so its centre is −K⁻¹ P2[:, 3]; the camera looks along the tracker's x. None when K is
+/// singular.
+pub fn kitti_camera_to_tracker(c: &super::kitti::Calib) -> Option<Rigid> {
     let p = &c.p[2];
     let k = nalgebra::Matrix3::new(p[0], p[1], p[2], p[4], p[5], p[6], p[8], p[9], p[10]);
-    let t = k.try_inverse().unwrap_or_else(nalgebra::Matrix3::identity) * Vector3::new(p[3], p[7], p[11]);
+    let t = k.try_inverse()? * Vector3::new(p[3], p[7], p[11]);
     rigid_of(rect_to_tracker(), rect_to_tracker() * -t)
 }
 
@@ -250,6 +302,10 @@ pub fn kitti_camera_to_tracker(c: &super::kitti::Calib) -> Rigid {
 fn png_size(path: &Path) -> Option<(u32, u32)> {
     use std::io::Read;
     let mut head = [0u8; 24];
+    // A FIFO or a folder is no image (opening a FIFO would wait for a writer).
+    if !path.is_file() {
+        return None;
+    }
     std::fs::File::open(path).ok()?.read_exact(&mut head).ok()?;
     let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
     (head.starts_with(b"\x89PNG\r\n\x1a\n") && &head[12..16] == b"IHDR").then(|| (be(&head[16..20]), be(&head[20..24])))
@@ -264,10 +320,14 @@ pub fn kitti(root: &Path, frames: &[Option<(String, u32, usize)>], calibs: &[Opt
     let mut out = Sensors { frames: vec![FrameSensors::default(); frames.len()], ..Sensors::default() };
     for (i, (seq, frame, scene)) in frames.iter().enumerate().filter_map(|(i, f)| Some((i, f.as_ref()?))) {
         let Some(Some(c)) = calibs.get(*scene) else { continue };
+        let (Some(velo_to), Some(cam_to)) = (kitti_velo_to_tracker(c), kitti_camera_to_tracker(c)) else {
+            out.bad_calib.push(seq.clone());
+            continue;
+        };
         let velo = root.join("velodyne").join(seq).join(format!("{frame:06}.bin"));
         let image = root.join("image_02").join(seq).join(format!("{frame:06}.png"));
         match velo.is_file() {
-            true => out.frames[i].sweeps.push(Sweep { file: velo, to_global: kitti_velo_to_tracker(c), stride: 4 }),
+            true => out.frames[i].sweeps.push(Sweep { file: velo, to_global: velo_to, stride: 4 }),
             false => out.missing += 1,
         }
         // A file that is not a PNG is named when its frame is recorded.
@@ -278,7 +338,7 @@ pub fn kitti(root: &Path, frames: &[Option<(String, u32, usize)>], calibs: &[Opt
                 out.frames[i].shots.push(Shot {
                     channel: "image_02".into(),
                     file: image,
-                    to_global: kitti_camera_to_tracker(c),
+                    to_global: cam_to,
                     intrinsic: [[p[0], p[1], p[2]], [p[4], p[5], p[6]], [p[8], p[9], p[10]]],
                     width,
                     height,
@@ -302,6 +362,9 @@ pub const MAX_POINTS: usize = 5_000_000;
 /// non-finite coordinate, is an error naming the file.
 pub fn read_points(path: &Path, stride: usize) -> Result<Vec<[f32; 4]>> {
     let limit = (MAX_POINTS * stride * 4) as u64;
+    if std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.len() > limit) {
+        return Err(Error::file(path, format!("more than {MAX_POINTS} points: not a LIDAR sweep")));
+    }
     let bytes = super::read::read_bounded(path, super::read::Kind::Binary, limit)?;
     let size = stride * 4;
     if bytes.len() % size != 0 {

@@ -138,15 +138,52 @@ pub fn record(
     input: &Input,
     runs: &mut [Run],
     stop: &AtomicBool,
-    mut hook: impl FnMut(&RecordingStream, &Recorded) -> Result<(), rerun::RecordingStreamError>,
+    hook: impl FnMut(&RecordingStream, &Recorded) -> Result<(), rerun::RecordingStreamError>,
 ) -> Result<(usize, SensorTally), LoopError> {
-    let mut tally = SensorTally::default();
+    // The sensor files of the recorded frames are read (and their points placed) one frame
+    // ahead on another thread: they are most of a recording's bytes.
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Sensed>(2);
+        if input.sensors.is_some() {
+            scope.spawn(move || {
+                for i in (0..input.frames.len()).filter(|&i| input.recorded[i]) {
+                    if tx.send(read_sensors(input, i)).is_err() {
+                        break;
+                    }
+                }
+            });
+        } else {
+            drop(tx);
+        }
+        record_frames(recording, input, runs, stop, hook, &rx)
+    })
+}
+
+/// What the frame loop carries from frame to frame: the scene whose camera was logged last,
+/// and the sensor data's tally.
+#[derive(Default)]
+struct LoopState {
+    cam_scene: Option<u32>,
+    tally: SensorTally,
+}
+
+/// A recorded frame's sensor data as read, and the files that could not be.
+type Sensed = (Option<super::sensors::SensorFrame>, Vec<String>);
+
+fn record_frames(
+    recording: &Recording,
+    input: &Input,
+    runs: &mut [Run],
+    stop: &AtomicBool,
+    mut hook: impl FnMut(&RecordingStream, &Recorded) -> Result<(), rerun::RecordingStreamError>,
+    sensed: &std::sync::mpsc::Receiver<Sensed>,
+) -> Result<(usize, SensorTally), LoopError> {
+    let mut state = LoopState::default();
     let rec = recording.stream();
     for r in runs.iter() {
         r.recorder.begin(rec)?;
     }
     let mut n_rec = 0usize;
-    let mut cam_scene = None;
     let mut steps: Vec<Step> = Vec::with_capacity(runs.len());
     for (i, f) in input.frames.iter().enumerate() {
         if stop.load(Ordering::SeqCst) {
@@ -157,7 +194,11 @@ pub fn record(
             steps.push(r.source.step(i, &mut r.trace, &mut r.ftrace));
         }
         if input.recorded[i] {
-            log_frame(recording, input, runs, &steps, i, &mut cam_scene, &mut tally)?;
+            // The reader sends every recorded frame's, in order (none without sensor data).
+            let (frame, unreadable) = sensed.recv().unwrap_or_default();
+            state.tally.unreadable.extend(unreadable);
+            state.tally.frames += frame.is_some() as usize;
+            log_frame(recording, input, runs, &steps, i, frame, &mut state)?;
             n_rec += 1;
         } else {
             for (r, step) in runs.iter_mut().zip(&steps) {
@@ -179,34 +220,34 @@ pub fn record(
     for r in runs.iter_mut() {
         r.recorder.finish(rec)?;
     }
-    Ok((n_rec, tally))
+    Ok((n_rec, state.tally))
 }
 
 /// Reads frame `i`'s sensor files: the key-frame sweep's points first. A file that cannot be
-/// read is left out and named in the tally.
-fn read_sensors(input: &Input, i: usize, tally: &mut SensorTally) -> Option<super::sensors::SensorFrame> {
-    let fs = input.sensors?.frames.get(i)?;
+/// read is left out and named.
+fn read_sensors(input: &Input, i: usize) -> Sensed {
+    let mut unreadable = Vec::new();
+    let Some(fs) = input.sensors.and_then(|s| s.frames.get(i)) else { return (None, unreadable) };
     if fs.sweeps.is_empty() && fs.shots.is_empty() {
-        return None;
+        return (None, unreadable);
     }
     let mut f = super::sensors::SensorFrame::default();
     for (k, s) in fs.sweeps.iter().enumerate() {
         let one = crate::data::sensors::FrameSensors { sweeps: vec![s.clone()], shots: Vec::new() };
         let (pts, errors) = crate::data::sensors::global_points(&one);
-        tally.unreadable.extend(errors.into_iter().map(|e| e.to_string()));
-        if k == 0 {
-            f.key_points = pts.len();
+        if k == 0 && errors.is_empty() {
+            f.key_points = Some(pts.len());
         }
+        unreadable.extend(errors.into_iter().map(|e| e.to_string()));
         f.points.extend(pts);
     }
     for shot in &fs.shots {
         match crate::data::sensors::read_image(&shot.file) {
             Ok((data, media)) => f.images.push((shot.clone(), data, media)),
-            Err(e) => tally.unreadable.push(e.to_string()),
+            Err(e) => unreadable.push(e.to_string()),
         }
     }
-    tally.frames += 1;
-    Some(f)
+    (Some(f), unreadable)
 }
 
 /// Logs frame `i` of every run (its steps done): sets the time, the camera at a scene's first
@@ -217,20 +258,24 @@ fn log_frame(
     runs: &mut [Run],
     steps: &[Step],
     i: usize,
-    cam_scene: &mut Option<u32>,
-    tally: &mut SensorTally,
+    sensed: Option<super::sensors::SensorFrame>,
+    state: &mut LoopState,
 ) -> Result<(), rerun::RecordingStreamError> {
+    let LoopState { cam_scene, tally } = state;
     let rec = recording.stream();
     let f = &input.frames[i];
     let scene_index = input.scene_of[i];
     recording.set_time(i as i64, f.timestamp);
-    let sensed = read_sensors(input, i, tally);
-    if let Some(s) = &sensed {
-        // The view the runs show this frame in (they centre it on the same ego).
+    let mut sensed = sensed;
+    if let Some(all) = input.sensors {
+        // The view the runs show this frame in (they centre it on the same ego). A frame
+        // without sensor files clears the last one's.
         let view = input.egos[i].as_ref().map_or(super::View::default(), super::View::of_ego);
-        tally.bytes += super::sensors::log_frame(rec, s, &view, &input.point_style)?;
+        let s = sensed.get_or_insert_with(Default::default);
+        tally.bytes += super::sensors::log_frame(rec, s, &view, &input.point_style, &all.channels)?;
     }
-    let key_points = sensed.as_ref().map(|s| &s.points[..s.key_points]);
+    // Counts only from a key-frame sweep that was read.
+    let key_points = sensed.as_ref().and_then(|s| Some(&s.points[..s.key_points?]));
     let new_scene = *cam_scene != Some(scene_index);
     *cam_scene = Some(scene_index);
     for (r, step) in runs.iter_mut().zip(steps) {

@@ -313,8 +313,13 @@ fn with_points<'g>(
     v: &FrameView,
     boxes: impl Iterator<Item = &'g crate::detections::BoxGeom>,
 ) -> Fields {
+    use rayon::prelude::*;
     match v.lidar {
-        Some(p) => fields.scalars("lidar_points", boxes.map(|g| crate::data::sensors::points_in_box(p, g) as f64)),
+        Some(p) => {
+            let boxes: Vec<&crate::detections::BoxGeom> = boxes.collect();
+            let n: Vec<f64> = boxes.par_iter().map(|g| crate::data::sensors::points_in_box(p, g) as f64).collect();
+            fields.scalars("lidar_points", n)
+        }
         None => fields,
     }
 }

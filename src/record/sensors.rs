@@ -36,11 +36,12 @@ pub struct PointStyle {
 }
 
 /// One frame's sensor data, read: the points in the global frame (x, y, z, intensity) and how
-/// many of them the key-frame sweep has (the first ones), and each camera's image.
+/// many of them the key-frame sweep has (the first ones; none when it could not be read), and
+/// each camera's image.
 #[derive(Debug, Default)]
 pub struct SensorFrame {
     pub points: Vec<[f64; 4]>,
-    pub key_points: usize,
+    pub key_points: Option<usize>,
     pub images: Vec<(Shot, Vec<u8>, &'static str)>,
 }
 
@@ -80,23 +81,41 @@ pub fn voxel_downsample(points: &mut Vec<[f32; 3]>, colors: &mut Vec<Color>, s: 
 fn point_color(style: PointColor, height: f64, intensity: f64) -> Color {
     let t = match style {
         PointColor::Height => ((height + 0.5) / 3.5).clamp(0.0, 1.0),
-        PointColor::Intensity => (intensity / 100.0).clamp(0.0, 1.0),
+        PointColor::Intensity => intensity.clamp(0.0, 1.0),
     };
     let mix = |a: f64, b: f64| (a + (b - a) * t) as u8;
     Color::from_unmultiplied_rgba(mix(55.0, 210.0), mix(70.0, 200.0), mix(110.0, 170.0), 200)
 }
 
 /// Logs a frame's points and images in `view` (the frame's recording frame); returns the bytes.
-pub fn log_frame(rec: &RecordingStream, f: &SensorFrame, view: &View, style: &PointStyle) -> Result<SensorBytes> {
+/// The images are moved into the recording (they are the frame's largest part). What the frame
+/// lacks of `channels` (and the points) is cleared: the viewer would show the last frame's.
+pub fn log_frame(
+    rec: &RecordingStream,
+    f: &mut SensorFrame,
+    view: &View,
+    style: &PointStyle,
+    channels: &[String],
+) -> Result<SensorBytes> {
     let mut bytes = SensorBytes::default();
-    if !f.points.is_empty() {
+    if f.points.is_empty() {
+        rec.log(LIDAR, &rerun::Clear::flat())?;
+    } else {
         let mut pts: Vec<[f32; 3]> = Vec::with_capacity(f.points.len());
-        let mut colors: Vec<Color> = Vec::with_capacity(f.points.len());
         for p in &f.points {
-            let q = view.point([p[0], p[1], p[2]]);
-            colors.push(point_color(style.color, q[2] as f64, p[3]));
-            pts.push(q);
+            pts.push(view.point([p[0], p[1], p[2]]));
         }
+        // Heights from the frame's ground (its lowest points: KITTI's sensor frame puts it
+        // 1.7 m down), intensities on the frame's own scale (KITTI 0–1, nuScenes 0–255).
+        let mut zs: Vec<f32> = pts.iter().map(|p| p[2]).collect();
+        let k = zs.len() / 50;
+        let ground = *zs.select_nth_unstable_by(k, f32::total_cmp).1 as f64;
+        let top = f.points.iter().map(|p| p[3]).fold(0.0f64, f64::max).max(1e-9);
+        let mut colors: Vec<Color> = pts
+            .iter()
+            .zip(&f.points)
+            .map(|(q, p)| point_color(style.color, q[2] as f64 - ground, p[3] / top))
+            .collect();
         if let Some(s) = style.voxel {
             voxel_downsample(&mut pts, &mut colors, s);
         }
@@ -105,7 +124,10 @@ pub fn log_frame(rec: &RecordingStream, f: &SensorFrame, view: &View, style: &Po
         let radius = rerun::components::Radius::new_ui_points(1.2);
         rec.log(LIDAR, &rerun::Points3D::new(pts).with_colors(colors).with_radii([radius]))?;
     }
-    for (shot, data, media) in &f.images {
+    for ch in channels.iter().filter(|c| !f.images.iter().any(|(s, _, _)| &s.channel == *c)) {
+        rec.log(camera(ch), &rerun::Clear::recursive())?;
+    }
+    for (shot, data, media) in f.images.drain(..) {
         let path = camera(&shot.channel);
         let t = shot.to_global.translation.vector;
         let at = view.point([t.x, t.y, t.z]);
@@ -121,8 +143,8 @@ pub fn log_frame(rec: &RecordingStream, f: &SensorFrame, view: &View, style: &Po
             .with_principal_point([k[0][2] as f32, k[1][2] as f32])
             .with_image_plane_distance(2.0),
         )?;
-        rec.log(format!("{path}/image"), &rerun::EncodedImage::new(data.clone()).with_media_type(*media))?;
         bytes.images += data.len() as u64;
+        rec.log(format!("{path}/image"), &rerun::EncodedImage::new(data).with_media_type(media))?;
     }
     Ok(bytes)
 }

@@ -83,7 +83,8 @@ impl View {
             None => q,
             Some((r, _)) => {
                 let m = nalgebra::Matrix3::from_fn(|i, j| r[i][j]);
-                nalgebra::UnitQuaternion::from_matrix(&m).inverse() * q
+                let r = nalgebra::UnitQuaternion::from_matrix_eps(&m, 1e-12, 100, nalgebra::UnitQuaternion::identity());
+                r.inverse() * q
             }
         };
         [q.i as f32, q.j as f32, q.k as f32, q.w as f32]

@@ -51,8 +51,8 @@ pub enum SensorLevel {
     /// Sparse: the bundled demo's (16 beams, 300 columns, 192 × 108 images).
     #[default]
     Demo,
-    /// A realistic density: about 35 000 points per frame (32 beams, 1 100 columns) and
-    /// 800 × 450 images.
+    /// A realistic density: about 35 000 points per frame (32 beams, 1 350 columns) and
+    /// 1600 × 900 images of about a camera photo's size.
     Dense,
 }
 
@@ -61,9 +61,14 @@ impl SensorLevel {
         match self {
             SensorLevel::None => None,
             SensorLevel::Demo => Some(sensors::SensorSpec::DEMO),
-            SensorLevel::Dense => {
-                Some(sensors::SensorSpec { beams: 32, columns: 1100, ground_every: 1, image: (800, 450), fov: 70.0 })
-            }
+            SensorLevel::Dense => Some(sensors::SensorSpec {
+                beams: 32,
+                columns: 1350,
+                ground_every: 1,
+                image: (1600, 900),
+                fov: 70.0,
+                texture: true,
+            }),
         }
     }
 }

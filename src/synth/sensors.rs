@@ -34,11 +34,15 @@ pub struct SensorSpec {
     pub image: (u32, u32),
     /// Horizontal field of view of each camera, degrees.
     pub fov: f64,
+    /// Pixel noise in the images, so that they compress about as a camera's photos do (the
+    /// size of a recording is mostly its sensor data).
+    pub texture: bool,
 }
 
 impl SensorSpec {
     /// The bundled demo's: sparse enough to keep `data/demo` a few MB.
-    pub const DEMO: SensorSpec = SensorSpec { beams: 16, columns: 300, ground_every: 8, image: (192, 108), fov: 70.0 };
+    pub const DEMO: SensorSpec =
+        SensorSpec { beams: 16, columns: 300, ground_every: 8, image: (192, 108), fov: 70.0, texture: false };
 }
 
 /// Rays stop at this range (m).
@@ -192,6 +196,13 @@ pub fn camera_image(s: &Sample, yaw_deg: f64, spec: &SensorSpec) -> Vec<u8> {
                 let i = (y as usize * w + x as usize) * 3;
                 px[i..i + 3].copy_from_slice(&c);
             }
+        }
+    }
+    if spec.texture {
+        // A fixed hash per pixel (no random stream), ±6 levels: about a camera photo's JPEG size.
+        for (i, v) in px.iter_mut().enumerate() {
+            let n = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(17).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            *v = (*v as i32 + ((n >> 60) as i32 * 3) / 4 - 6).clamp(0, 255) as u8;
         }
     }
     px
