@@ -18,7 +18,7 @@ bench-sweep:
 
 # The paper's Table III (fusion variants and voting baselines) on the 150-scene set.
 table3:
-    test -f bench-out/synth150/synth_info.json || cargo run --release -- synth --out bench-out/synth150 --scenes 150 --frames 40 --objects 500 --false-positives 10
+    test -f bench-out/synth150/synth_info.json || cargo run --release -- synth --out bench-out/synth150 --scenes 150 --frames 40 --objects 500 --false-positives 10 --sensors none
     cargo run --release -- fuse --ablation --dataroot bench-out/synth150 --ablation-out bench-out/table3.md
 
 # The KITTI val-split table (count-based vs confidence-based per update function) into docs/kitti-table.md.

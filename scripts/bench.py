@@ -25,7 +25,7 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "target", "release", "cbmot")
-BIG = ["--scenes", "150", "--frames", "40", "--objects", "500", "--false-positives", "10"]
+BIG = ["--scenes", "150", "--frames", "40", "--objects", "500", "--false-positives", "10", "--sensors", "none"]
 
 
 def run(cmd):
@@ -114,6 +114,28 @@ def bench_replay(d, runs):
           f".rrd {size / 1e6:.0f} MB (--no-gt {size2 / 1e6:.0f} MB), one-scene crop {os.path.getsize(crop) / 1e6:.1f} MB; peak {m:.0f} MB")
 
 
+def bench_sensors(d, runs):
+    """A one-scene dataroot of realistic sensor density (synth --sensors dense: ~34 000 points per
+    frame, six 1600x900 JPEGs of ~110 kB), replayed with and without its sensor data; and a
+    --failure crop (21 frames) of a three-scene one."""
+    sizes = {"sensors1": 1, "sensors3": 3}
+    for name, n in sizes.items():
+        root = os.path.join(d, name)
+        if not os.path.exists(os.path.join(root, "synth_info.json")):
+            subprocess.check_call([BIN, "synth", "--out", root, "--sensors", "dense", "--scenes", str(n), "--frames", "40",
+                                   "--objects", "60"], stderr=subprocess.DEVNULL)
+    one, three = (os.path.join(d, k) for k in sizes)
+    print(f"sensors: {one} (1 scene x 40 frames), {three} (3 scenes), synth --sensors dense")
+    for label, extra, crop in [("whole scene", [], "one"), ("--failure 1 crop", ["--failure", "1"], "three")]:
+        root = one if crop == "one" else three
+        out = os.path.join(d, f"sensors-{crop}.rrd")
+        t_s, _ = measure(f"replay {label}, with sensors", [BIN, "replay", "--dataroot", root, "--out", out] + extra, runs)
+        size = os.path.getsize(out)
+        out0 = os.path.join(d, f"sensors-{crop}-none.rrd")
+        t_0, _ = measure(f"replay {label}, --no-sensors", [BIN, "replay", "--dataroot", root, "--no-sensors", "--out", out0] + extra, runs)
+        print(f"  {label}: {t_s / t_0:.2f}x the time without sensors; .rrd {size / 1e6:.1f} MB (without {os.path.getsize(out0) / 1e6:.1f} MB)")
+
+
 def bench_sweep(d, runs):
     root = ensure_big(d)
     print(f"sweep: {root}, 150 scenes, the paper's 270-point grid")
@@ -160,7 +182,8 @@ def bench_waymo(d, runs):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", nargs="?", default="all", choices=["synth", "track", "eval", "replay", "sweep", "waymo", "all"])
+    ap.add_argument("what", nargs="?", default="all",
+                    choices=["synth", "track", "eval", "replay", "sensors", "sweep", "waymo", "all"])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--dir", default=os.path.join(ROOT, "bench-out"))
     a = ap.parse_args()
@@ -175,6 +198,8 @@ def main():
         bench_eval(a.dir, a.runs)
     if a.what in ("replay", "all"):
         bench_replay(a.dir, a.runs)
+    if a.what in ("sensors", "all"):
+        bench_sensors(a.dir, a.runs)
     if a.what in ("sweep", "all"):
         bench_sweep(a.dir, a.runs)
     if a.what in ("waymo", "all"):
