@@ -171,6 +171,12 @@ pub fn record(
     if let Some(c) = &prep.case {
         eprintln!("failure case (of side B) {c}");
     }
+    // The LIDAR points only: two rows of cameras would leave the 3D views too little room
+    // (the images are replay's), so they are neither read nor recorded.
+    if let Some(s) = &mut prep.session.sensors {
+        s.frames.iter_mut().for_each(|f| f.shots.clear());
+        s.channels.clear();
+    }
     // Side B's camera tracklets when preparing read them (with B's flags), read once.
     let read_b = prep.cams.take();
     let given_a = side_a.results.as_deref().map(|p| prep.session.read_results(p)).transpose()?;
