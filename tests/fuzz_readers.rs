@@ -56,6 +56,13 @@ const KITTI_DET: &[u8] = b"0,2,700,170,850,280,11.7,1.56,1.61,3.83,3.02,1.68,13.
 const KITTI_LABEL: &[u8] = b"0 1 Car 0 0 -1.8 700 170 850 280 1.56 1.61 3.83 3.02 1.68 13.19 -1.57 0.5\n0 -1 DontCare -1 -1 -10 100 150 220 230 -1000 -1000 -1000 -10 -10 -10 -10\n";
 const SEQMAP: &[u8] = b"0000 empty 000000 000059\n0003 empty 000000 000044\n";
 const CALIB: &[u8] = b"P0: 700 0 600 0 0 700 180 0 0 0 1 0\nP1: 700 0 600 0 0 700 180 0 0 0 1 0\nP2: 700 0 600 0 0 700 180 0 0 0 1 0\nP3: 700 0 600 0 0 700 180 0 0 0 1 0\nR_rect 1 0 0 0 1 0 0 0 1\nTr_velo_cam 1 0 0 0 0 1 0 0 0 0 1 0\nTr_imu_velo 1 0 0 0 0 1 0 0 0 0 1 0\n";
+/// Two points of 5 float32 (x, y, z, intensity, ring), as a nuScenes `.pcd.bin` holds them.
+const POINTS: &[u8] = &[
+    0, 0, 128, 63, 0, 0, 0, 64, 0, 0, 0, 63, 0, 0, 32, 65, 0, 0, 0, 0, 0, 0, 64, 64, 0, 0, 128, 64, 0, 0, 0, 0, 0, 0,
+    200, 66, 0, 0, 128, 63,
+];
+/// A PNG's signature and the start of its header.
+const PNG_HEAD: &[u8] = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\x04\xda\0\0\x01\x77\x08\x02";
 const MOT: &[u8] = b"1,1,10,20,30,40,1,-1,-1,-1\n2,1,11,21,30,40,1,-1,-1,-1\n";
 
 proptest! {
@@ -126,6 +133,45 @@ proptest! {
     }
 
     #[test]
+    fn lidar_point_files_and_the_points_in_a_box(bytes in input(POINTS)) {
+        let dir = tempfile::tempdir().unwrap();
+        let p = file(dir.path(), "p.bin", &bytes);
+        let g = cbmot::detections::BoxGeom {
+            translation: [1.0, 2.0, 0.5],
+            size: [2.0, 4.0, 1.5],
+            rotation: [1.0, 0.0, 0.0, 0.0],
+            velocity: [0.0; 2],
+        };
+        for stride in [4, 5] {
+            if let Ok(pts) = cbmot::data::sensors::read_points(&p, stride) {
+                prop_assert_eq!(pts.len() * stride * 4, bytes.len());
+                let global: Vec<[f64; 4]> = pts.iter().map(|q| q.map(|v| v as f64)).collect();
+                prop_assert!(cbmot::data::sensors::points_in_box(&global, &g) as usize <= global.len());
+            }
+        }
+    }
+
+    #[test]
+    fn camera_images(bytes in input(PNG_HEAD)) {
+        let dir = tempfile::tempdir().unwrap();
+        match cbmot::data::sensors::read_image(&file(dir.path(), "i.png", &bytes)) {
+            Ok((data, kind)) => prop_assert!(data == bytes && kind.starts_with("image/")),
+            Err(e) => prop_assert!(e.to_string().contains("i.png")),
+        }
+    }
+
+    /// The calibration of a KITTI sequence as the sensor data uses it: a matrix that is not a
+    /// rotation (values that overflow to NaN made the conversion run forever) is refused.
+    #[test]
+    fn kitti_calibration_as_sensor_poses(calib in input(CALIB)) {
+        if let Ok(c) = cbmot::data::kitti::parse_calib(Path::new("c.txt"), &String::from_utf8_lossy(&calib)) {
+            for t in [cbmot::data::sensors::kitti_velo_to_tracker(&c), cbmot::data::sensors::kitti_camera_to_tracker(&c)].into_iter().flatten() {
+                prop_assert!(t.translation.vector.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+
+    #[test]
     fn the_bounded_reader(bytes in proptest::collection::vec(any::<u8>(), 0..9000)) {
         use cbmot::data::read::{read_bounded, Kind};
         let dir = tempfile::tempdir().unwrap();
@@ -152,7 +198,12 @@ fn nuscenes_tables() {
         std::fs::copy(e.path(), dst.join(e.file_name())).unwrap();
     }
     // Small valid tables to mutate: the first records of each.
-    for table in ["scene", "sample", "splits"] {
+    let tokens: Vec<String> = {
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dst.join("sample.json")).unwrap()).unwrap();
+        v.as_array().unwrap().iter().take(3).map(|s| s["token"].as_str().unwrap().to_string()).collect()
+    };
+    let tokens: Vec<&str> = tokens.iter().map(|t| t.as_str()).collect();
+    for table in ["scene", "sample", "splits", "sensor", "calibrated_sensor", "ego_pose", "sample_data"] {
         let path = dst.join(format!("{table}.json"));
         let original = std::fs::read(&path).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&original).unwrap();
@@ -166,6 +217,8 @@ fn nuscenes_tables() {
             .run(&input(small), |bytes| {
                 std::fs::write(&path, &bytes).unwrap();
                 let _ = cbmot::data::nuscenes::split_samples(dir.path(), "v1.0-synth", "synth_val");
+                let opt = cbmot::data::sensors::SensorOptions { sweeps: 3, cameras: None };
+                let _ = cbmot::data::sensors::nuscenes(dir.path(), "v1.0-synth", &tokens, &opt);
                 Ok(())
             })
             .unwrap();

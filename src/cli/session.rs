@@ -516,6 +516,14 @@ impl Session {
                     calib.push(if p.is_file() { Some(crate::data::kitti::read_calib(&p)?) } else { None });
                 }
                 kitti = Some(k.clone());
+                if let Some(c) = crop.sensors.cameras.iter().find(|c| *c != "image_02") {
+                    bail!("--cameras {c}: a KITTI root has one camera, image_02");
+                }
+                if crop.sensors.lidar_sweeps > 0 {
+                    super::say_once(
+                        "--lidar-sweeps: KITTI has one velodyne file per frame, so there are no earlier sweeps to add",
+                    );
+                }
                 if !crop.sensors.no_sensors {
                     let keys: Vec<Option<(String, u32, usize)>> = frames
                         .iter()

@@ -398,6 +398,11 @@ pub fn read_image(path: &Path) -> Result<(Vec<u8>, &'static str)> {
     Ok((bytes, kind))
 }
 
+/// An encoded image's width and height, from its header (the image is not decoded).
+pub fn image_size(bytes: &[u8]) -> Option<(u32, u32)> {
+    image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().ok()?.into_dimensions().ok()
+}
+
 /// The points of one frame in the global frame: each sweep's points through its pose; `None`
 /// per sweep whose file could not be read, with why.
 pub fn global_points(f: &FrameSensors) -> (Vec<[f64; 4]>, Vec<Error>) {

@@ -167,6 +167,8 @@ struct LoopState {
     tally: SensorTally,
 }
 
+use crate::data::sensors::Shot;
+
 /// A recorded frame's sensor data as read, and the files that could not be.
 type Sensed = (Option<super::sensors::SensorFrame>, Vec<String>);
 
@@ -243,6 +245,11 @@ fn read_sensors(input: &Input, i: usize) -> Sensed {
     }
     for shot in &fs.shots {
         match crate::data::sensors::read_image(&shot.file) {
+            // A size the index could not read (KITTI's `.png` that is a JPEG): from the file.
+            Ok((data, media)) if shot.width == 0 => match crate::data::sensors::image_size(&data) {
+                Some((width, height)) => f.images.push((Shot { width, height, ..shot.clone() }, data, media)),
+                None => unreadable.push(format!("{}: an image whose size cannot be read", shot.file.display())),
+            },
             Ok((data, media)) => f.images.push((shot.clone(), data, media)),
             Err(e) => unreadable.push(e.to_string()),
         }
