@@ -125,6 +125,10 @@ def bench_sensors(d, runs):
             subprocess.check_call([BIN, "synth", "--out", root, "--sensors", "dense", "--scenes", str(n), "--frames", "40",
                                    "--objects", "60"], stderr=subprocess.DEVNULL)
     one, three = (os.path.join(d, k) for k in sizes)
+    big = os.path.join(d, "sensors150")
+    if not os.path.exists(os.path.join(big, "synth_info.json")):
+        subprocess.check_call([BIN, "synth", "--out", big] + BIG[:-2] + ["--sensors", "dense", "--sensor-scenes", "1"],
+                              stderr=subprocess.DEVNULL)
     print(f"sensors: {one} (1 scene x 40 frames), {three} (3 scenes), synth --sensors dense")
     for label, extra, crop in [("whole scene", [], "one"), ("--failure 1 crop", ["--failure", "1"], "three")]:
         root = one if crop == "one" else three
@@ -134,6 +138,13 @@ def bench_sensors(d, runs):
         out0 = os.path.join(d, f"sensors-{crop}-none.rrd")
         t_0, _ = measure(f"replay {label}, --no-sensors", [BIN, "replay", "--dataroot", root, "--no-sensors", "--out", out0] + extra, runs)
         print(f"  {label}: {t_s / t_0:.2f}x the time without sensors; .rrd {size / 1e6:.1f} MB (without {os.path.getsize(out0) / 1e6:.1f} MB)")
+    # A one-scene crop of the 150-scene set, whose first scene has dense sensor files.
+    out = os.path.join(d, "sensors-150-crop.rrd")
+    crop = ["replay", "--dataroot", big, "--scene", "synth-0000"]
+    t_s, _ = measure("replay --scene synth-0000 of 150, with sensors", [BIN] + crop + ["--out", out], runs)
+    size = os.path.getsize(out)
+    t_0, _ = measure("replay --scene synth-0000 of 150, --no-sensors", [BIN] + crop + ["--no-sensors", "--out", out], runs)
+    print(f"  one-scene crop of 150 scenes: {t_s / t_0:.2f}x the time without sensors; .rrd {size / 1e6:.1f} MB")
 
 
 def bench_sweep(d, runs):

@@ -133,3 +133,20 @@ fn custom_split_from_splits_json() {
     let e = cbmot::data::nuscenes::split_samples(&root, "v0-synthetic", "nope").unwrap_err().to_string();
     assert!(e.contains("no split named \"nope\"") && e.contains("my_split"), "{e}");
 }
+
+/// `--sensor-scenes N`: the first N scenes' sensor files only, the tables unchanged; and the
+/// sensor data draws no random stream, so detections and annotations do not depend on it.
+#[test]
+fn sensor_files_for_the_first_scenes_only_and_nothing_else_changes() {
+    use cbmot::synth::SensorLevel;
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let cfg = SynthConfig { scenes: 2, frames: 4, ..Default::default() };
+    write_dataroot(a.path(), &SynthConfig { sensor_scenes: Some(1), ..cfg.clone() }).unwrap();
+    write_dataroot(b.path(), &SynthConfig { sensors: SensorLevel::None, ..cfg }).unwrap();
+    assert_eq!(std::fs::read_dir(a.path().join("samples/LIDAR_TOP")).unwrap().count(), 4, "scene 0's 4 frames");
+    assert_eq!(std::fs::read_dir(a.path().join("samples/CAM_FRONT")).unwrap().count(), 4);
+    assert!(!b.path().join("samples").exists());
+    for f in ["detections.json", "camera_tracks.json", "v1.0-synth/sample_annotation.json"] {
+        assert!(std::fs::read(a.path().join(f)).unwrap() == std::fs::read(b.path().join(f)).unwrap(), "{f}");
+    }
+}

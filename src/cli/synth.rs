@@ -52,6 +52,10 @@ pub struct SynthArgs {
     /// or `none`.
     #[arg(long, value_enum, default_value = "demo")]
     pub sensors: crate::synth::SensorLevel,
+    /// Write the sensor files of the first N scenes only (the tables name them for every
+    /// scene): a large dataroot whose crop has realistic sensor data, as the benchmark uses.
+    #[arg(long, value_name = "N")]
+    pub sensor_scenes: Option<usize>,
 }
 
 pub fn run(a: SynthArgs) -> Result<()> {
@@ -68,6 +72,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
         split: a.split,
         interval_us: crate::synth::NUSCENES_INTERVAL_US,
         sensors: a.sensors,
+        sensor_scenes: a.sensor_scenes,
     };
     cfg.validate().map_err(anyhow::Error::msg)?;
     let t0 = Instant::now();

@@ -40,6 +40,10 @@ pub struct SynthConfig {
     /// LIDAR points and camera images for the frames (nuScenes format).
     #[serde(default)]
     pub sensors: SensorLevel,
+    /// Sensor files for the first this many scenes only (the tables name them for all): a
+    /// large dataroot whose crop has realistic sensor data, for the benchmark.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_scenes: Option<usize>,
 }
 
 /// How much sensor data a generated dataroot has.
@@ -99,6 +103,7 @@ impl Default for SynthConfig {
             split: "synth_val".into(),
             interval_us: NUSCENES_INTERVAL_US,
             sensors: SensorLevel::Demo,
+            sensor_scenes: None,
         }
     }
 }

@@ -138,7 +138,8 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     })?;
     write_large_files(dir, &tdir, &scenes)?;
     if let Some(spec) = &g.sensors {
-        write_sensor_files(dir, &scenes, spec)?;
+        let n = cfg.sensor_scenes.unwrap_or(scenes.len()).min(scenes.len());
+        write_sensor_files(dir, &scenes[..n], spec)?;
     }
     write_frames_and_info(dir, cfg, &scenes, names)?;
     Ok(Summary {
