@@ -514,7 +514,10 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
         for e in &ev.events[k.unwrap()].events {
             if cbmot::record::run::LISTED_FAILURES.contains(&e.kind) {
                 let th = ev.thresholds.iter().find(|t| t.0 == e.class).map(|t| t.1);
-                want.push((i as i64, cbmot::record::run::failure_text(e, th, "T")));
+                want.push((
+                    i as i64,
+                    cbmot::record::run::failure_text(e, th, "T", cbmot::record::layout::ClassNames::NuScenes),
+                ));
             }
         }
     }
@@ -1661,8 +1664,9 @@ fn a_waymo_failure_crop_is_the_listed_case_at_the_lists_cutoffs() {
     let class = field_texts(&all, "cbmot/world/eval/ids", "cbmot.Failure:class");
     let same_class: Vec<f64> = th
         .iter()
-        .flat_map(|(f, v)| v.iter().zip(&class[f]).filter(|(_, c)| **c == case["class"]).map(|(t, _)| *t))
+        .flat_map(|(f, v)| v.iter().zip(&class[f]).filter(|(_, c)| **c == case["type"]).map(|(t, _)| *t))
         .collect();
+    assert!(!same_class.is_empty(), "the case's own switch, named by its Waymo type");
     assert!(same_class.iter().all(|t| (t - cutoff).abs() < 1e-6), "{same_class:?} vs the list's {cutoff}");
     // compare on Waymo: both sides recorded against the same GT, the differing writes logged.
     let (all, _) = record_cli(&["compare", "--waymo-frames", &seg, "--detections", &dets, "--failure", key]);

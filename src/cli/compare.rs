@@ -206,6 +206,7 @@ pub fn record(
     let recorder = |label: &str, ev: Option<&Evaluation>, tracker: Option<&TrackerConfig>| {
         let mut r = RunRecorder::new(label, a.crop.max_series);
         r.stepping(tracker);
+        r.class_names = session.class_names();
         r.focus =
             FocusSet { ids: prep.focus.iter().copied().collect(), fused: prep.fused_focus.iter().copied().collect() };
         r.failure_ids = session.failure_ids(ev);

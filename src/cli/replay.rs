@@ -107,6 +107,7 @@ pub fn record(
     recorder.failure_ids = session.failure_ids(eval.as_ref());
     recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
     recorder.stepping(prep.given.is_none().then_some(&cfg));
+    recorder.class_names = session.class_names();
     let focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus, prep.given.as_ref());
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
     let eye = prep.eye();

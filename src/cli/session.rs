@@ -1133,6 +1133,14 @@ impl Session {
         }
     }
 
+    /// How the recording names the classes: Waymo's types on Waymo input.
+    pub fn class_names(&self) -> crate::record::layout::ClassNames {
+        match self.waymo {
+            Some(_) => crate::record::layout::ClassNames::Waymo,
+            None => crate::record::layout::ClassNames::NuScenes,
+        }
+    }
+
     /// Whether the recording's frame looks along x (KITTI's sensor, Waymo's vehicle frame).
     pub fn along_x(&self) -> bool {
         self.kitti.is_some() || self.waymo.is_some()

@@ -59,6 +59,24 @@ impl Paths {
     }
 }
 
+/// How a recording names the classes: nuScenes' names, or on Waymo input Waymo's types (the
+/// tracker's car is a vehicle, its bicycle a cyclist, its traffic cone a sign).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ClassNames {
+    #[default]
+    NuScenes,
+    Waymo,
+}
+
+impl ClassNames {
+    pub fn of(self, c: Class) -> &'static str {
+        match self {
+            ClassNames::NuScenes => c.name(),
+            ClassNames::Waymo => crate::data::waymo::input::waymo_type(c).name(),
+        }
+    }
+}
+
 /// Every colour of a recording but the per-id and per-class ones, in one place.
 pub mod palette {
     use rerun::Rgba32;

@@ -11,7 +11,7 @@ use rerun::{
 };
 
 use super::fields::{arrows, batch, boxes, lines, points, put, texts, Classed, Colored, Fields, Labelled, TextColumn};
-use super::layout::{class_color, class_id, id_color, inactive_color, palette, score_color, Paths};
+use super::layout::{class_color, class_id, id_color, inactive_color, palette, score_color, ClassNames, Paths};
 use super::view::{Ego, View};
 use crate::data::nuscenes::GtSample;
 use crate::detections::{Class, Frame};
@@ -183,6 +183,8 @@ pub struct RunRecorder {
     pub gates: Vec<(Class, f64)>,
     /// The run replays a results file: no matches, births or deaths to count (unknown, not 0).
     pub replays_results: bool,
+    /// How the classes are named in labels, logs and fields (Waymo's types on Waymo input).
+    pub class_names: ClassNames,
     /// Tracklets with a score series of their own, and those whose scores went to the per-class
     /// series (never matched after birth, or over the cap).
     pub series_written: usize,
@@ -248,29 +250,29 @@ pub fn id_prefix(fused: bool) -> &'static str {
     }
 }
 
-/// A failure event as one line: what happened, to whom (ids with `prefix`), at which threshold.
-pub fn failure_text(e: &FrameEvent, threshold: Option<f64>, prefix: &str) -> String {
+/// A failure event as one line: what happened, to whom (ids with `prefix`), at which threshold;
+/// the class as the dataset `names` it.
+pub fn failure_text(e: &FrameEvent, threshold: Option<f64>, prefix: &str, names: ClassNames) -> String {
     let gt = |e: &FrameEvent| e.gt.as_ref().map_or("?".to_string(), |g| g.0.clone());
     let pred = |e: &FrameEvent| e.pred.as_ref().map_or("?".to_string(), |p| format!("{prefix}{}", p.0));
     let dist = e.distance.map_or(String::new(), |d| format!(", {d:.2} m"));
     let th = threshold.map_or(String::new(), |t| format!(" [threshold {}]", crate::eval::kitti::threshold_text(t, 3)));
+    let class = names.of(e.class);
     match e.kind {
         FailureKind::IdSwitch => format!(
-            "ID switch {}: GT {} was {prefix}{}, now {}{dist}{th}",
-            e.class,
+            "ID switch {class}: GT {} was {prefix}{}, now {}{dist}{th}",
             gt(e),
             e.previous_pred.as_deref().unwrap_or("?"),
             pred(e)
         ),
         FailureKind::Fp => format!(
-            "false positive {}: {} (score {}) matches no GT{th}",
-            e.class,
+            "false positive {class}: {} (score {}) matches no GT{th}",
             pred(e),
             e.score.map_or("?".into(), |s| format!("{s:.3}"))
         ),
-        FailureKind::Fn => format!("miss {}: GT {} not tracked{th}", e.class, gt(e)),
-        FailureKind::Tp => format!("match {}: GT {} ↔ {}{dist}", e.class, gt(e), pred(e)),
-        FailureKind::Fragmentation => format!("fragment {}: GT {} tracked again by {}", e.class, gt(e), pred(e)),
+        FailureKind::Fn => format!("miss {class}: GT {} not tracked{th}", gt(e)),
+        FailureKind::Tp => format!("match {class}: GT {} ↔ {}{dist}", gt(e), pred(e)),
+        FailureKind::Fragmentation => format!("fragment {class}: GT {} tracked again by {}", gt(e), pred(e)),
     }
 }
 
@@ -406,6 +408,7 @@ impl RunRecorder {
             failure_ids: HashSet::new(),
             thresholds: Vec::new(),
             replays_results: false,
+            class_names: ClassNames::default(),
             gates: Vec::new(),
             series_written: 0,
             series_skipped: 0,
@@ -437,7 +440,8 @@ impl RunRecorder {
     pub fn begin(&self, rec: &RecordingStream) -> Result<()> {
         rec.log_static(self.paths.world(), &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         rec.log_static(self.paths.legend(), &rerun::TextDocument::from_markdown(self.legend()))?;
-        let ctx = rerun::AnnotationContext::new(Class::ALL.map(|c| (class_id(c), c.name(), class_color(c))));
+        let ctx =
+            rerun::AnnotationContext::new(Class::ALL.map(|c| (class_id(c), self.class_names.of(c), class_color(c))));
         rec.log_static(self.paths.world(), &ctx)?;
         for (name, color) in [
             ("tracklets", palette::TRACKLETS),
@@ -663,7 +667,7 @@ impl RunRecorder {
         )
         .colored(dets.iter().map(|d| score_color(d.score)))
         .classed(dets.iter().map(|d| class_id(d.class)))
-        .labelled(texts!(dets, |d| "{} s={:.2}", d.class, d.score))
+        .labelled(texts!(dets, |d| "{} s={:.2}", self.class_names.of(d.class), d.score))
         .with_show_labels(false)
         .with_radii([0.03])
         .with_fill_mode(FillMode::MajorWireframe);
@@ -847,7 +851,7 @@ impl RunRecorder {
             gt.boxes.iter().map(|b| half(b.size)),
             gt.boxes.iter().map(|b| self.view.rotation(b.rotation)),
         )
-        .labelled(texts!(&gt.boxes, |b| "GT {} {}", b.class, short(&b.instance)))
+        .labelled(texts!(&gt.boxes, |b| "GT {} {}", self.class_names.of(b.class), short(&b.instance)))
         .with_show_labels(false)
         .with_colors([Color::from(palette::GT)])
         .with_radii([0.015])
@@ -943,7 +947,10 @@ impl RunRecorder {
             }
             let label = TextColumn::of(&sel, |t, e| match kind {
                 FailureKind::Fp => put(t, format_args!("FP {pfx}{}", pred(e))),
-                FailureKind::Fn => put(t, format_args!("FN {} {}", e.class, e.gt.as_ref().map_or("", |x| short(&x.0)))),
+                FailureKind::Fn => put(
+                    t,
+                    format_args!("FN {} {}", self.class_names.of(e.class), e.gt.as_ref().map_or("", |x| short(&x.0))),
+                ),
                 _ => put(t, format_args!("IDS {pfx}{} → {pfx}{}", e.previous_pred.as_deref().unwrap_or("?"), pred(e))),
             });
             let geometry = points(placed.iter().map(|x| x.1))
@@ -962,7 +969,7 @@ impl RunRecorder {
             });
             let fields = Fields::new("cbmot.Failure")
                 .texts("kind", TextColumn::repeat(name, sel.len()))
-                .texts("class", texts!(&sel, |e| "{}", e.class))
+                .texts("class", texts!(&sel, |e| "{}", self.class_names.of(e.class)))
                 .texts("gt_id", TextColumn::of(&sel, |t, e| t.push_str(e.gt.as_ref().map_or("none", |g| &g.0))))
                 .texts("tracker_ids", tracker_ids)
                 .scalars("distance", sel.iter().map(|e| e.distance.unwrap_or(f64::NAN)))
@@ -973,7 +980,7 @@ impl RunRecorder {
         }
         for e in fev.iter().filter(|e| LISTED_FAILURES.contains(&e.kind)) {
             let level = if e.kind == FailureKind::IdSwitch { TextLogLevel::WARN } else { TextLogLevel::INFO };
-            let text = failure_text(e, self.threshold(e.class), pfx);
+            let text = failure_text(e, self.threshold(e.class), pfx, self.class_names);
             if e.kind == FailureKind::IdSwitch {
                 self.events.push(v.frame_index, v.timestamp, &text, level);
             }
@@ -1514,9 +1521,15 @@ mod tests {
             previous_pred: Some("3".into()),
             score: Some(0.9),
         };
-        assert_eq!(failure_text(&e, Some(0.6), "T"), "ID switch car: GT GT-é was T3, now T5, 0.50 m [threshold 0.600]");
-        assert_eq!(failure_text(&e, None, "F"), "ID switch car: GT GT-é was F3, now F5, 0.50 m");
+        assert_eq!(
+            failure_text(&e, Some(0.6), "T", ClassNames::NuScenes),
+            "ID switch car: GT GT-é was T3, now T5, 0.50 m [threshold 0.600]"
+        );
+        assert_eq!(failure_text(&e, None, "F", ClassNames::NuScenes), "ID switch car: GT GT-é was F3, now F5, 0.50 m");
         let fp = FrameEvent { kind: FailureKind::Fp, gt: None, previous_pred: None, distance: None, ..e };
-        assert_eq!(failure_text(&fp, None, "F"), "false positive car: F5 (score 0.900) matches no GT");
+        assert_eq!(
+            failure_text(&fp, None, "F", ClassNames::NuScenes),
+            "false positive car: F5 (score 0.900) matches no GT"
+        );
     }
 }
