@@ -28,8 +28,8 @@ pub struct CompareArgs {
     #[arg(long, default_value = "cbmot")]
     pub b: String,
     /// Side A is another tracker's results instead of a cbmot configuration: a nuScenes
-    /// tracking results JSON, or with --kitti a folder of `<seq>.txt` files (as `replay
-    /// --results`).
+    /// tracking results JSON, with --kitti a folder of `<seq>.txt` files, or on Waymo input an
+    /// `Objects` file (as `replay --results`).
     #[arg(long, value_name = "FILE|DIR", conflicts_with = "a")]
     pub a_results: Option<PathBuf>,
     /// Side B is another tracker's results, the same way.

@@ -61,7 +61,8 @@ pub struct FailuresArgs {
     #[arg(long)]
     pub json: bool,
     /// List the failures of another tracker's results instead of cbmot's: a nuScenes tracking
-    /// results JSON, or with --kitti a folder of `<seq>.txt` files. The printed replay commands
+    /// results JSON, with --kitti a folder of `<seq>.txt` files, or on Waymo input an `Objects`
+    /// file (with --waymo-gt, segments optional). The printed replay commands
     /// crop them (`replay --results FILE --failure KEY`). Tracker flags are refused with it.
     #[arg(long, value_name = "FILE|DIR")]
     pub results: Option<std::path::PathBuf>,

@@ -35,8 +35,9 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub label: Option<String>,
     /// Replay another tracker's results instead of running cbmot's: a nuScenes tracking
-    /// results JSON for the dataroot's frames, or with --kitti a folder of `<seq>.txt` files
-    /// (AB3DMOT's rows with a score column). Recorded against GT with the failure markers,
+    /// results JSON for the dataroot's frames, with --kitti a folder of `<seq>.txt` files
+    /// (AB3DMOT's rows with a score column), or on Waymo input (--waymo-frames, or --waymo-gt
+    /// alone) an `Objects` file (TRACKS.bin). Recorded against GT with the failure markers,
     /// failure log and score series; what only that tracker knew (matches, predictions, score
     /// decays, deaths) is absent. Tracker and fusion flags are refused with it.
     #[arg(long, value_name = "FILE|DIR")]
