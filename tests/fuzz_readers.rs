@@ -217,7 +217,8 @@ fn nuscenes_tables() {
             .run(&input(small), |bytes| {
                 std::fs::write(&path, &bytes).unwrap();
                 let _ = cbmot::data::nuscenes::split_samples(dir.path(), "v1.0-synth", "synth_val");
-                let opt = cbmot::data::sensors::SensorOptions { sweeps: 3, cameras: None };
+                let cameras = cbmot::data::sensors::nuscenes_cameras(dir.path(), "v1.0-synth").unwrap_or_default();
+                let opt = cbmot::data::sensors::SensorOptions { sweeps: 3, cameras };
                 let _ = cbmot::data::sensors::nuscenes(dir.path(), "v1.0-synth", &tokens, &opt);
                 Ok(())
             })

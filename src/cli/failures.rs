@@ -162,14 +162,6 @@ const WAYMO_CLASSES: [crate::detections::Class; 4] = [
     crate::detections::Class::TrafficCone,
 ];
 
-/// A class as the dataset names it (Waymo's types: vehicle, pedestrian, sign, cyclist).
-fn class_name(c: crate::detections::Class, waymo: bool) -> String {
-    match waymo {
-        true => crate::data::waymo::input::waymo_type(c).name().to_string(),
-        false => c.to_string(),
-    }
-}
-
 /// One case as a line; `prefix` names the evaluated output's ids (`T` tracklets, `F` fused).
 /// With fusion, `fused` says what wrote the IDs (see [`writers`]).
 /// With the input's point files, `points` is the number of LIDAR points in the case's box.
@@ -178,7 +170,7 @@ fn case_line(
     c: &Case,
     prefix: &str,
     fused: Option<&[String]>,
-    waymo: bool,
+    names: crate::record::layout::ClassNames,
     points: Option<u32>,
 ) -> String {
     let ids: Vec<String> = c.tracker_ids.iter().map(|i| format!("{prefix}{i}")).collect();
@@ -196,7 +188,7 @@ fn case_line(
         "{rank:>4}  {:<14} frame {:>3}  {:<10} {:<39} GT {:<12} score {:<6} dist {:<6} iou {:<5} th {}{beside}",
         c.scene,
         c.frame,
-        class_name(c.class, waymo),
+        names.of(c.class),
         what,
         c.gt_id.as_deref().map_or("-".to_string(), short),
         c.score.map_or("-".into(), |s| format!("{s:.3}")),
@@ -284,7 +276,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
                 }
                 if let Some(w) = &session.waymo {
                     // The case's first frame by its key, and the type by Waymo's name.
-                    v["type"] = serde_json::json!(class_name(c.class, true));
+                    v["type"] = serde_json::json!(session.class_names().of(c.class));
                     v["timestamp"] = serde_json::json!(session.frame_of_case(c).map(|k| w.keys[k].1));
                 }
                 v
@@ -295,7 +287,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         for &(r, c) in &shown {
             let w = ev.sources.is_some().then(|| writers(&session.case_tracklets(&ev, c)));
             let points = session.case_points(&ev, c);
-            let line = case_line(r, c, prefix, w.as_deref(), session.waymo.is_some(), points);
+            let line = case_line(r, c, prefix, w.as_deref(), session.class_names(), points);
             match names(c) {
                 Some(n) => println!("{line}  (the file's IDs: {})", n.join(", ")),
                 None => println!("{line}"),

@@ -100,13 +100,6 @@ fn positive_metres(s: &str) -> std::result::Result<f64, String> {
 }
 
 impl SensorArgs {
-    fn options(&self) -> crate::data::sensors::SensorOptions {
-        crate::data::sensors::SensorOptions {
-            sweeps: self.lidar_sweeps as usize,
-            cameras: (!self.cameras.is_empty()).then(|| self.cameras.clone()),
-        }
-    }
-
     pub fn style(&self) -> crate::record::sensors::PointStyle {
         crate::record::sensors::PointStyle { color: self.lidar_color, voxel: self.lidar_voxel }
     }
@@ -243,15 +236,21 @@ fn sensors_of(
     if !dataroot.join("samples").is_dir() {
         return Ok(announced(crate::data::sensors::Sensors::default(), dataroot));
     }
-    match crate::data::sensors::nuscenes(dataroot, version, tokens, &a.options()) {
+    use crate::data::sensors as ds;
+    // A fault in the sensor tables costs the points and images, not the run; a --cameras the
+    // dataroot does not have is the user's to fix.
+    let without = |e: crate::data::Error| {
+        super::say_once(&format!("warning: no sensor data: {e}"));
+        Ok(None)
+    };
+    let all = match ds::nuscenes_cameras(dataroot, version) {
+        Ok(all) => all,
+        Err(e) => return without(e),
+    };
+    let cameras = ds::chosen_cameras(dataroot, version, &all, &a.cameras)?;
+    match ds::nuscenes(dataroot, version, tokens, &ds::SensorOptions { sweeps: a.lidar_sweeps as usize, cameras }) {
         Ok(s) => Ok(announced(s, dataroot)),
-        // A fault in the sensor tables costs the points and images, not the run; a --cameras
-        // the dataroot does not have is the user's to fix.
-        Err(e) if !a.cameras.is_empty() && e.to_string().contains("--cameras") => Err(e.into()),
-        Err(e) => {
-            super::say_once(&format!("warning: no sensor data: {e}"));
-            Ok(None)
-        }
+        Err(e) => without(e),
     }
 }
 
@@ -719,31 +718,20 @@ impl Session {
         };
         let index: std::collections::HashMap<(&str, i64), usize> =
             wf.keys.iter().enumerate().map(|(i, (c, t))| ((c.as_str(), *t), i)).collect();
+        // The events are per GT sample, as nuScenes' are (every Waymo frame has one).
+        let samples = self.gt.as_ref().map_or(&[][..], |g| g.samples.as_slice());
         let mut per: Vec<SampleEvents> =
-            self.frames.iter().map(|f| SampleEvents { token: f.token.clone(), events: Vec::new() }).collect();
+            samples.iter().map(|s| SampleEvents { token: s.token.clone(), events: Vec::new() }).collect();
         for ev in &events {
             let Some(&i) = index.get(&(ev.context.as_str(), ev.timestamp)) else { continue };
+            let Some(k) = self.gt_of[i] else { continue };
             let pose = &wf.poses[i];
             let place = |c: [f64; 3]| {
                 let p = pose.to_world(c);
                 [p[0], p[1]]
             };
-            per[i].events.push(we::frame_event(ev, numbers, place));
+            per[k].events.push(we::frame_event(ev, numbers, place));
         }
-        // The events are per GT sample, as nuScenes' are; every Waymo frame has one.
-        let events = match &self.gt {
-            Some(g) => {
-                let mut by_token: std::collections::HashMap<String, SampleEvents> =
-                    per.into_iter().map(|s| (s.token.clone(), s)).collect();
-                g.samples
-                    .iter()
-                    .map(|s| {
-                        by_token.remove(&s.token).unwrap_or(SampleEvents { token: s.token.clone(), events: Vec::new() })
-                    })
-                    .collect()
-            }
-            None => Vec::new(),
-        };
         let l2 = |f: fn(&we::BreakdownMetrics) -> i64| -> usize {
             listed.iter().map(|&t| f(we::type_level(&e.breakdowns, t, 2)) as usize).sum()
         };
@@ -752,7 +740,7 @@ impl Session {
             .then(|| (l2(|b| b.mismatches), l2(|b| b.false_positives), l2(|b| b.misses)));
         Evaluation {
             table: we::table(&e),
-            events,
+            events: per,
             thresholds: listed.iter().map(|&t| (class(t), cutoffs[t.index()] as f64)).collect(),
             counts,
             name: "Waymo",
@@ -1025,12 +1013,7 @@ impl Session {
     /// positive's written box, else its GT box. None without sensor data (or an unreadable file).
     pub fn case_points(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<u32> {
         let i = self.frame_of_case(c)?;
-        let sweep = self.sensors.as_ref()?.frames.get(i)?.sweeps.first()?.clone();
-        let one = crate::data::sensors::FrameSensors { sweeps: vec![sweep], shots: Vec::new() };
-        let (points, errors) = crate::data::sensors::global_points(&one);
-        if !errors.is_empty() {
-            return None;
-        }
+        let sweep = self.sensors.as_ref()?.frames.get(i)?.sweeps.first()?;
         let geom = match c.kind {
             crate::eval::failures::CaseKind::Fp => {
                 let id = *c.tracker_ids.last()?;
@@ -1038,6 +1021,7 @@ impl Session {
             }
             _ => self.sample_at(i)?.boxes.iter().find(|b| Some(&b.instance) == c.gt_id.as_ref())?.geom(),
         };
+        let points = crate::data::sensors::sweep_points(sweep).ok()?;
         Some(crate::data::sensors::points_in_box(&points, &geom))
     }
 
@@ -1355,10 +1339,7 @@ pub fn prepare_reading(
                 format!("fused ids {}", each.join(", "))
             }
         };
-        let class = match full.waymo {
-            Some(_) => crate::data::waymo::input::waymo_type(c.class).name().to_string(),
-            None => c.class.to_string(),
-        };
+        let class = full.class_names().of(c.class);
         case = Some(format!(
             "{} {key}: {:?} in {} frame {} (class {}, GT {}, {ids})",
             n,

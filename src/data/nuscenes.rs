@@ -129,7 +129,7 @@ fn table_path(dataroot: &Path, version: &str, name: &str) -> PathBuf {
     dataroot.join(version).join(format!("{name}.json"))
 }
 
-fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
+pub(crate) fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
     let path = table_path(dataroot, version, name);
     let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
     serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))

@@ -66,8 +66,8 @@ pub struct FrameSensors {
 pub struct SensorOptions {
     /// Earlier LIDAR sweeps to add to each key frame's (the devkit renderer's `nsweeps` − 1).
     pub sweeps: usize,
-    /// Camera channels; none: every camera the dataroot has.
-    pub cameras: Option<Vec<String>>,
+    /// The camera channels to record ([`chosen_cameras`]).
+    pub cameras: Vec<String>,
 }
 
 /// The sensor data of a session's frames, and what the dataroot lacked.
@@ -128,15 +128,38 @@ struct EgoPoseRec {
     rotation: [f64; 4],
 }
 
-fn table<T: serde::de::DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
-    let path = dataroot.join(version).join(format!("{name}.json"));
-    let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
-    serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))
+use super::nuscenes::read_table as table;
+
+/// The camera channels of a dataroot's sensor table, in its order.
+pub fn nuscenes_cameras(dataroot: &Path, version: &str) -> Result<Vec<String>> {
+    let sensors: Vec<SensorRec> = table(dataroot, version, "sensor")?;
+    Ok(sensors.into_iter().filter(|s| s.modality == "camera").map(|s| s.channel).collect())
+}
+
+/// The cameras `--cameras` asks for (each once, in its order; none asked: every camera the
+/// dataroot has), or an error naming one the dataroot does not have.
+pub fn chosen_cameras(dataroot: &Path, version: &str, all: &[String], wanted: &[String]) -> Result<Vec<String>> {
+    if wanted.is_empty() {
+        return Ok(all.to_vec());
+    }
+    if let Some(c) = wanted.iter().find(|c| !all.contains(c)) {
+        return Err(Error::file(
+            &dataroot.join(version).join("sensor.json"),
+            format!("--cameras {c}: no such camera (the dataroot's: {})", all.join(", ")),
+        ));
+    }
+    let mut v: Vec<String> = Vec::new();
+    for c in wanted {
+        if !v.contains(c) {
+            v.push(c.clone());
+        }
+    }
+    Ok(v)
 }
 
 /// The sensor data of the samples `tokens` (in session order) from a dataroot's tables:
-/// LIDAR_TOP's key-frame sweep and `opt.sweeps` earlier ones (by `prev`), and each chosen
-/// camera's key-frame image. A file the tables name but the dataroot lacks is left out and
+/// LIDAR_TOP's key-frame sweep and `opt.sweeps` earlier ones (by `prev`), and the key-frame
+/// image of each camera of `opt.cameras`. A file the tables name but the dataroot lacks is left out and
 /// counted. A dataroot without sensor files gives empty frames.
 pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOptions) -> Result<Sensors> {
     let sd_path = dataroot.join(version).join("sample_data.json");
@@ -148,23 +171,7 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
     let calib: HashMap<&str, &CalibRec> = calibs.iter().map(|c| (c.token.as_str(), c)).collect();
     let pose: HashMap<&str, &EgoPoseRec> = poses.iter().map(|p| (p.token.as_str(), p)).collect();
     let by_token: HashMap<&str, &SampleDataRec> = data.iter().map(|d| (d.token.as_str(), d)).collect();
-    let cameras: Vec<&str> = sensors.iter().filter(|s| s.modality == "camera").map(|s| s.channel.as_str()).collect();
-    let channels: Vec<String> = match &opt.cameras {
-        None => cameras.iter().map(|c| c.to_string()).collect(),
-        Some(want) => {
-            if let Some(c) = want.iter().find(|c| !cameras.contains(&c.as_str())) {
-                return Err(Error::file(
-                    &dataroot.join(version).join("sensor.json"),
-                    format!("--cameras {c}: no such camera (the dataroot's: {})", cameras.join(", ")),
-                ));
-            }
-            let mut v: Vec<String> = Vec::new();
-            for c in want.iter().filter(|c| !v.contains(c)).collect::<Vec<_>>() {
-                v.push(c.clone());
-            }
-            v
-        }
-    };
+    let channels = &opt.cameras;
     let want: HashMap<&str, usize> = tokens.iter().enumerate().map(|(i, t)| (*t, i)).collect();
     let mut frames = vec![FrameSensors::default(); tokens.len()];
     let mut missing = 0usize;
@@ -256,7 +263,7 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
         f.shots.sort_by_key(|s| channels.iter().position(|c| *c == s.channel));
     }
     let channels =
-        channels.into_iter().filter(|c| frames.iter().any(|f| f.shots.iter().any(|s| &s.channel == c))).collect();
+        channels.iter().filter(|c| frames.iter().any(|f| f.shots.iter().any(|s| &s.channel == *c))).cloned().collect();
     Ok(Sensors { frames, channels, missing, ..Sensors::default() })
 }
 
@@ -266,9 +273,8 @@ fn rect_to_tracker() -> nalgebra::Matrix3<f64> {
     nalgebra::Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0)
 }
 
-/// A rigid transform from a rotation matrix that is rigid up to the calibration's rounding.
-/// None when the matrix is not a rotation to the calibration's rounding (nalgebra's
-/// conversion does not end on a matrix with NaNs in it).
+/// A rigid transform from a rotation matrix and a translation; none when the matrix is not a
+/// rotation to the calibration's rounding (nalgebra's conversion does not end on NaNs).
 fn rigid_of(r: nalgebra::Matrix3<f64>, t: Vector3<f64>) -> Option<Rigid> {
     let finite = r.iter().chain(t.iter()).all(|v| v.is_finite());
     if !finite || (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() > 1e-3 || r.determinant() < 0.0 {
@@ -403,25 +409,20 @@ pub fn image_size(bytes: &[u8]) -> Option<(u32, u32)> {
     image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().ok()?.into_dimensions().ok()
 }
 
-/// The points of one frame in the global frame: each sweep's points through its pose; `None`
-/// per sweep whose file could not be read, with why.
-pub fn global_points(f: &FrameSensors) -> (Vec<[f64; 4]>, Vec<Error>) {
-    let mut out = Vec::new();
-    let mut errors = Vec::new();
-    for s in &f.sweeps {
-        match read_points(&s.file, s.stride) {
-            Ok(pts) => out.extend(pts.into_iter().map(|p| {
-                let g = s.to_global * nalgebra::Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                [g.x, g.y, g.z, p[3] as f64]
-            })),
-            Err(e) => errors.push(e),
-        }
-    }
-    (out, errors)
+/// A sweep's points in the global frame (x, y, z, intensity), through its pose.
+pub fn sweep_points(s: &Sweep) -> Result<Vec<[f64; 4]>> {
+    let pts = read_points(&s.file, s.stride)?;
+    Ok(pts
+        .into_iter()
+        .map(|p| {
+            let g = s.to_global * nalgebra::Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+            [g.x, g.y, g.z, p[3] as f64]
+        })
+        .collect())
 }
 
-/// The points of the first sweep (the key frame's) inside a box: nuScenes' `num_lidar_pts`
-/// rule, the box's own axes, its faces included.
+/// The points inside a box: nuScenes' `num_lidar_pts` rule, the box's own axes, its faces
+/// included.
 pub fn points_in_box(points: &[[f64; 4]], g: &crate::detections::BoxGeom) -> u32 {
     let yaw = crate::geometry::quat_yaw(g.rotation);
     let (s, c) = yaw.sin_cos();
@@ -460,6 +461,21 @@ mod tests {
         assert!(read_points(&p, 4).unwrap_err().to_string().contains("point 0"));
         std::fs::write(&p, b"GIF89a").unwrap();
         assert!(read_image(&p).unwrap_err().to_string().contains("not a JPEG or PNG"));
+    }
+
+    #[test]
+    fn cameras_are_chosen_once_each_in_the_order_asked_and_an_unknown_one_is_named() {
+        let all: Vec<String> = ["CAM_FRONT", "CAM_BACK"].map(String::from).to_vec();
+        let ask = |w: &[&str]| {
+            chosen_cameras(Path::new("d"), "v", &all, &w.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+        };
+        assert_eq!(ask(&[]).unwrap(), all);
+        assert_eq!(ask(&["CAM_BACK", "CAM_FRONT", "CAM_BACK"]).unwrap(), ["CAM_BACK", "CAM_FRONT"]);
+        let e = ask(&["CAM_SIDE"]).unwrap_err().to_string();
+        assert!(
+            e.contains("sensor.json") && e.contains("--cameras CAM_SIDE") && e.contains("CAM_FRONT, CAM_BACK"),
+            "{e}"
+        );
     }
 
     #[test]

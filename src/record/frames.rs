@@ -235,13 +235,15 @@ fn read_sensors(input: &Input, i: usize) -> Sensed {
     }
     let mut f = super::sensors::SensorFrame::default();
     for (k, s) in fs.sweeps.iter().enumerate() {
-        let one = crate::data::sensors::FrameSensors { sweeps: vec![s.clone()], shots: Vec::new() };
-        let (pts, errors) = crate::data::sensors::global_points(&one);
-        if k == 0 && errors.is_empty() {
-            f.key_points = Some(pts.len());
+        match crate::data::sensors::sweep_points(s) {
+            Ok(pts) => {
+                if k == 0 {
+                    f.key_points = Some(pts.len());
+                }
+                f.points.extend(pts);
+            }
+            Err(e) => unreadable.push(e.to_string()),
         }
-        unreadable.extend(errors.into_iter().map(|e| e.to_string()));
-        f.points.extend(pts);
     }
     for shot in &fs.shots {
         match crate::data::sensors::read_image(&shot.file) {
