@@ -63,6 +63,14 @@ const POINTS: &[u8] = &[
 ];
 /// A PNG's signature and the start of its header.
 const PNG_HEAD: &[u8] = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\x04\xda\0\0\x01\x77\x08\x02";
+/// The one-frame segment of tests/golden/waymo_sensors (official protos): one TFRecord record.
+const WAYMO_FRAME: &[u8] = include_bytes!("golden/waymo_sensors/segment.tfrecord");
+/// A `MatrixFloat` of shape [2, 2, 4]: four pixels of range, intensity, elongation, NLZ.
+const RANGE_MATRIX: &[u8] = &[
+    0x0a, 64, 0, 0, 0x20, 0x41, 0, 0, 0, 0x3f, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x80, 0xbf, 0, 0, 0, 0x3f, 0, 0, 0, 0, 0,
+    0, 0, 0, 0, 0, 0xa0, 0x40, 0, 0, 0, 0x3f, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x48, 0x42, 0, 0, 0, 0x3f, 0, 0, 0, 0, 0,
+    0, 0, 0, 0x12, 6, 0x08, 2, 0x08, 2, 0x08, 4,
+];
 const MOT: &[u8] = b"1,1,10,20,30,40,1,-1,-1,-1\n2,1,11,21,30,40,1,-1,-1,-1\n";
 
 proptest! {
@@ -171,6 +179,54 @@ proptest! {
         }
     }
 
+    /// A Waymo frame record's sensor fields (the official-protos golden frame, fuzzed), through
+    /// the range-image decoding and the cameras.
+    #[test]
+    fn waymo_sensor_records(bytes in input(&WAYMO_FRAME[12..WAYMO_FRAME.len() - 4])) {
+        use prost::Message;
+        if let Ok(mut f) = cbmot::data::waymo::sensors::SensorFrame::decode(bytes.as_slice()) {
+            let _ = cbmot::data::waymo::sensors::points(&f);
+            let (shots, _) = cbmot::data::waymo::sensors::shots(&mut f, &["FRONT".into(), "SIDE_LEFT".into()], Path::new("s"));
+            prop_assert!(shots.iter().all(|(s, _)| s.width > 0 && s.intrinsic[0][0] > 0.0));
+        }
+    }
+
+    /// A range image's inflated `MatrixFloat`, fuzzed (the zlib layer hides most edits of the
+    /// record from the matrix parser).
+    #[test]
+    fn waymo_range_image_matrices(bytes in input(RANGE_MATRIX)) {
+        use cbmot::data::waymo::sensors as ws;
+        use std::io::Write;
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+        z.write_all(&bytes).unwrap();
+        let identity = cbmot::data::waymo::proto::Transform { transform: cbmot::data::waymo::input::IDENTITY.to_vec() };
+        let f = ws::SensorFrame {
+            context: Some(ws::SensorContext {
+                camera_calibrations: vec![],
+                laser_calibrations: vec![ws::LaserCalibration {
+                    name: Some(1),
+                    beam_inclinations: vec![],
+                    beam_inclination_min: Some(-0.3),
+                    beam_inclination_max: Some(0.05),
+                    extrinsic: Some(identity.clone()),
+                }],
+            }),
+            pose: Some(identity),
+            images: vec![],
+            lasers: vec![ws::Laser {
+                name: Some(1),
+                ri_return1: Some(ws::RangeImage {
+                    range_image_compressed: Some(z.finish().unwrap()),
+                    range_image_pose_compressed: None,
+                }),
+                ri_return2: None,
+            }],
+        };
+        if let Ok(Some(p)) = ws::points(&f) {
+            prop_assert!(p.iter().all(|q| q.iter().all(|v| v.is_finite())));
+        }
+    }
+
     #[test]
     fn the_bounded_reader(bytes in proptest::collection::vec(any::<u8>(), 0..9000)) {
         use cbmot::data::read::{read_bounded, Kind};
@@ -225,4 +281,17 @@ fn nuscenes_tables() {
             .unwrap();
         std::fs::write(&path, &original).unwrap();
     }
+}
+
+/// The Waymo fuzz targets start from valid inputs: the golden frame decodes with its range
+/// images, and the matrix holds four pixels, three with a return.
+#[test]
+fn the_waymo_fuzz_seeds_are_valid() {
+    use cbmot::data::waymo::sensors as ws;
+    use prost::Message;
+    let f = ws::SensorFrame::decode(&WAYMO_FRAME[12..WAYMO_FRAME.len() - 4]).unwrap();
+    assert_eq!(ws::points(&f).unwrap().map(|p| p.len()), Some(468));
+    let m = ws::MatrixFloat::decode(RANGE_MATRIX).unwrap();
+    assert_eq!(m.shape.unwrap().dims, [2, 2, 4]);
+    assert_eq!(m.data.iter().step_by(4).filter(|r| **r > 0.0).count(), 3);
 }

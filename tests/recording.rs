@@ -1791,6 +1791,85 @@ fn the_demo_replay_records_the_sensor_data_under_the_boxes() {
     assert!(views.values().filter(|(class, _)| class == "2D").count() == 6, "{views:?}");
 }
 
+/// A Waymo replay's sensor data: each recorded frame's points are the frame's range image
+/// decoded (the decoder is checked against the official code in tests/waymo_eval.rs), in the
+/// vehicle frame the recording shows, every GT box's `lidar_points` is a count made here, and
+/// each camera's JPEG is the record's, under a pinhole with the calibrated focal length.
+#[test]
+fn a_waymo_replay_records_the_range_images_and_cameras() {
+    use cbmot::data::waymo::sensors::{camera_name, points};
+    let (_d, [seg, dets, gt]) = waymo_case();
+    let (all, bp) = record_cli(&[
+        "replay",
+        "--waymo-frames",
+        &seg,
+        "--detections",
+        &dets,
+        "--waymo-gt",
+        &gt,
+        "--frame-range",
+        "3..6",
+    ]);
+    let frames = cbmot::data::waymo::read_frames(std::path::Path::new(&seg)).unwrap();
+    let recorded = positions_at(&all, "sensors/lidar");
+    let gt_counts = field_scalars(&all, "cbmot/world/gt", "cbmot.GroundTruth:lidar_points");
+    let gt_boxes = boxes_at(&all, "cbmot/world/gt");
+    assert_eq!(recorded.len(), 6, "3 frames of each of the 2 contexts");
+    let (mut checked, mut nonzero) = (0, 0);
+    for (&f, pts) in &recorded {
+        let record = frames[f as usize].record.as_ref().unwrap().read().unwrap();
+        let want = points(&record).unwrap().unwrap();
+        assert_eq!(pts.len(), want.len(), "frame {f}: every return");
+        for (r, w) in pts.iter().zip(&want) {
+            assert!((0..3).all(|k| (r[k] as f64 - w[k]).abs() < 1e-3), "frame {f}: {r:?} vs {w:?}");
+        }
+        for (b, &n) in gt_boxes[&f].iter().zip(&gt_counts[&f]) {
+            let inside = pts.iter().filter(|p| distance_to_box(**p, *b) == 0.0).count();
+            assert_eq!(inside as f64, n, "frame {f}: {n} points recorded, {inside} counted here");
+            checked += 1;
+            nonzero += (n > 0.0) as usize;
+        }
+        let calib = &record.context.as_ref().unwrap().camera_calibrations;
+        for img in &record.images {
+            let ch = camera_name(img.name.unwrap());
+            let path = format!("sensors/cameras/{ch}");
+            let blob = all
+                .iter()
+                .filter(|k| path_of(k) == format!("{path}/image"))
+                .flat_map(|k| {
+                    let blobs =
+                        k.iter_component::<rerun::components::Blob>(rerun::EncodedImage::descriptor_blob().component);
+                    frames_of(k)
+                        .into_iter()
+                        .zip(blobs)
+                        .filter(|(g, _)| *g == f)
+                        .map(|(_, v)| v[0].0.to_vec())
+                        .collect::<Vec<_>>()
+                })
+                .next()
+                .unwrap_or_else(|| panic!("{ch} at frame {f}: no image"));
+            assert!(&blob == img.image.as_ref().unwrap(), "{ch}: passed through");
+            let fx = all
+                .iter()
+                .filter(|k| path_of(k) == path)
+                .flat_map(|k| {
+                    k.iter_component::<rerun::components::PinholeProjection>(
+                        rerun::Pinhole::descriptor_image_from_camera().component,
+                    )
+                    .flat_map(|v| v.iter().map(|m| m.0.col(0)[0]).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+                })
+                .next()
+                .unwrap_or_else(|| panic!("{ch}: no pinhole"));
+            let c = calib.iter().find(|c| c.name == img.name).unwrap();
+            assert!((fx as f64 - c.intrinsic[0]).abs() < 1e-3, "{ch}: fx {fx}");
+        }
+    }
+    assert!(checked > 20 && nonzero * 3 > checked, "{nonzero} of {checked} GT boxes have points");
+    let (views, _) = views(&bp);
+    assert!(views.values().filter(|(class, _)| class == "2D").count() == 5, "{views:?}");
+}
+
 fn common_demo() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo")
 }

@@ -207,3 +207,63 @@ fn failure_events_add_up_to_the_evaluations_counts() {
     // The goldens hold every kind of event.
     assert_eq!(kinds_seen.len(), 5, "{kinds_seen:?}");
 }
+
+/// The official `frame_utils.convert_range_image_to_point_cloud` (first return, every laser)
+/// and camera model (`world_to_image`) on a frame built with the official protos
+/// (scripts/waymo_sensor_goldens.py): cbmot's decoding gives the same points, in the same
+/// order, and its pinholes put world points on the same pixels.
+#[test]
+fn range_images_and_cameras_decode_as_the_official_code_does() {
+    use cbmot::data::waymo::sensors::{points, read, shots, RecordAt};
+    let dir = golden_dir().join("../waymo_sensors");
+    let at = RecordAt { file: dir.join("segment.tfrecord"), offset: 0 };
+    let golden: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("points.json")).unwrap()).unwrap();
+    let mut frame = at.read().unwrap();
+    let ours = points(&frame).unwrap().expect("range images");
+    let want = golden["points"].as_array().unwrap();
+    assert_eq!(ours.len(), want.len(), "points per laser (official): {}", golden["per_laser"]);
+    // The official code computes in float32: 75 m ranges and a world pose at 130 m agree to
+    // about 1e-5 m.
+    let mut worst = 0.0f64;
+    for (k, (p, w)) in ours.iter().zip(want).enumerate() {
+        for c in 0..4 {
+            let d = (p[c] - w[c].as_f64().unwrap()).abs();
+            assert!(d < 2e-4, "point {k} coordinate {c}: cbmot {p:?}, official {w}");
+            worst = worst.max(d);
+        }
+    }
+    eprintln!("{} points, largest difference {worst:.2e}", ours.len());
+
+    let proj: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("projections.json")).unwrap()).unwrap();
+    let channels: Vec<String> = ["FRONT", "SIDE_LEFT"].map(String::from).to_vec();
+    let (cams, faults) = shots(&mut frame, &channels, &at.file);
+    assert!(faults.is_empty(), "{faults:?}");
+    // Shots are camera → vehicle; the frame's pose takes them to the world, as a replay does.
+    let pose = {
+        let r = cbmot::data::waymo::read_frames(&at.file).unwrap();
+        cbmot::data::waymo::input::Pose::of(&r[0].pose).rigid()
+    };
+    let sensed = read(&at, &pose, &channels).unwrap();
+    assert_eq!(sensed.points.as_ref().map(Vec::len), Some(want.len()));
+    assert_eq!(cams.len(), 2);
+    let world: Vec<[f64; 3]> =
+        proj["world_points"].as_array().unwrap().iter().map(|p| [0, 1, 2].map(|i| p[i].as_f64().unwrap())).collect();
+    for (cam, (shot, _)) in proj["cameras"].as_array().unwrap().iter().zip(&sensed.shots) {
+        assert_eq!(cam["camera"].as_str().unwrap(), shot.channel);
+        let k = shot.intrinsic;
+        for (p, uv) in world.iter().zip(cam["uv_ok"].as_array().unwrap()) {
+            let c = shot.to_global.inverse() * nalgebra::Point3::new(p[0], p[1], p[2]);
+            let ok = uv[2].as_f64().unwrap() == 1.0;
+            assert_eq!(c.z > 0.0, ok, "{}: {p:?} in front of the camera", shot.channel);
+            if ok {
+                let (u, v) = (k[0][0] * c.x / c.z + k[0][2], k[1][1] * c.y / c.z + k[1][2]);
+                let (wu, wv) = (uv[0].as_f64().unwrap(), uv[1].as_f64().unwrap());
+                assert!(
+                    (u - wu).abs() < 1e-6 * wu.abs().max(1.0) && (v - wv).abs() < 1e-6 * wv.abs().max(1.0),
+                    "{}: {p:?} at ({u}, {v}), official ({wu}, {wv})",
+                    shot.channel
+                );
+            }
+        }
+    }
+}

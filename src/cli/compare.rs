@@ -224,7 +224,7 @@ pub fn record(
     let mut bp = blueprint::compare(&ra.paths, &rb.paths, eye, (&foc_a, &foc_b));
     bp.time_selection = prep.case_span;
     if let Some(s) = &session.sensors {
-        bp = bp.with_sensors(s.frames.iter().any(|f| !f.sweeps.is_empty()), &s.channels);
+        bp = bp.with_sensors(s.has_lidar(), &s.channels);
     }
     let recording = open(&name, &bp)?;
     let mut diff = DiffRecorder::new(&la, &lb);

@@ -115,7 +115,7 @@ pub fn record(
     let mut bp = blueprint::replay(&recorder.paths, eye, &focus);
     bp.time_selection = prep.case_span;
     if let Some(s) = &session.sensors {
-        bp = bp.with_sensors(s.frames.iter().any(|f| !f.sweeps.is_empty()), &s.channels);
+        bp = bp.with_sensors(s.has_lidar(), &s.channels);
     }
     let recording = open(&name, &bp)?;
     let source = Source::of(prep.given.as_ref().map(|g| g.outputs.as_slice()), &cfg, fusion, &session.frames);

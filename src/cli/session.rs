@@ -247,7 +247,7 @@ fn sensors_of(
         Ok(all) => all,
         Err(e) => return without(e),
     };
-    let cameras = ds::chosen_cameras(dataroot, version, &all, &a.cameras)?;
+    let cameras = ds::chosen_cameras(&dataroot.join(version).join("sensor.json"), &all, &a.cameras)?;
     match ds::nuscenes(dataroot, version, tokens, &ds::SensorOptions { sweeps: a.lidar_sweeps as usize, cameras }) {
         Ok(s) => Ok(announced(s, dataroot)),
         Err(e) => without(e),
@@ -292,6 +292,46 @@ pub struct WaymoFrames {
     pub gt: Vec<crate::data::waymo::WaymoObject>,
     /// The files read.
     pub inputs: Vec<PathBuf>,
+    /// Where each frame's record is (its sensor data), none without segments.
+    pub records: Vec<Option<crate::data::waymo::sensors::RecordAt>>,
+}
+
+/// The sensor data of a Waymo session's recorded frames, read from their records when they
+/// are recorded. The first recorded frame's record tells what the recording shows (range
+/// images, which cameras).
+fn waymo_sensors(w: &WaymoFrames, recorded: &[bool], a: &SensorArgs) -> Result<Option<crate::data::sensors::Sensors>> {
+    use crate::data::waymo::sensors as ws;
+    let Some(first) = w.records.iter().zip(recorded).find_map(|(r, &k)| r.as_ref().filter(|_| k)) else {
+        return Ok(None);
+    };
+    let (lidar, all) = match first.read() {
+        Ok(f) => ws::contents(&f),
+        Err(e) => {
+            super::say_once(&format!("warning: no sensor data: {e}"));
+            return Ok(None);
+        }
+    };
+    if a.lidar_sweeps > 0 {
+        super::say_once(
+            "--lidar-sweeps: a Waymo frame has one range image per LIDAR, so there are no earlier sweeps to add",
+        );
+    }
+    let channels = crate::data::sensors::chosen_cameras(&first.file, &all, &a.cameras)?;
+    if !lidar && channels.is_empty() {
+        super::say_once(&format!(
+            "no sensor data in the segments ({} has no range images or camera images): no LIDAR points or camera images",
+            first.file.display()
+        ));
+        return Ok(None);
+    }
+    let records = w
+        .records
+        .iter()
+        .zip(&w.poses)
+        .zip(recorded)
+        .map(|((r, p), &k)| Some((r.clone().filter(|_| k)?, p.rigid())))
+        .collect();
+    Ok(Some(crate::data::sensors::waymo(records, lidar, channels)))
 }
 
 /// An input as read, before the crop: frames and ground truth, with the nuScenes or KITTI
@@ -422,7 +462,7 @@ fn read_waymo(input: &InputArgs, no_gt: bool, cfg: Option<&TrackerConfig>, resul
     let keys: HashSet<(&str, i64)> = run.keys.iter().map(|(c, t)| (c.as_str(), *t)).collect();
     let gt: Vec<_> =
         gt.unwrap_or_default().into_iter().filter(|o| keys.contains(&(o.context.as_str(), o.timestamp))).collect();
-    let waymo = WaymoFrames { poses: run.poses, keys: run.keys, posed, gt, inputs };
+    let waymo = WaymoFrames { poses: run.poses, keys: run.keys, posed, gt, inputs, records: run.records };
     Ok(Loaded { spec: None, frames: run.frames, gt: gt_samples, waymo: Some(waymo) })
 }
 
@@ -479,9 +519,10 @@ impl Session {
             frames = kept;
             elsewhere.extend(left.into_iter().map(|f| f.token));
             if let Some(w) = &mut waymo {
-                let (mut a, mut b) = (keep.iter(), keep.iter());
+                let (mut a, mut b, mut c) = (keep.iter(), keep.iter(), keep.iter());
                 w.poses.retain(|_| *a.next().expect("same length"));
                 w.keys.retain(|_| *b.next().expect("same length"));
+                w.records.retain(|_| *c.next().expect("same length"));
                 w.gt.retain(|o| want.contains(o.context.as_str()));
             }
         }
@@ -501,7 +542,12 @@ impl Session {
         let mut kitti = None;
         let mut sensors = None;
         match spec.as_ref().map(|s| &s.frames) {
-            None => inputs.extend(waymo.iter().flat_map(|w| w.inputs.iter().cloned())),
+            None => {
+                inputs.extend(waymo.iter().flat_map(|w| w.inputs.iter().cloned()));
+                if let Some(w) = waymo.as_ref().filter(|_| !crop.sensors.no_sensors) {
+                    sensors = waymo_sensors(w, &recorded, &crop.sensors)?;
+                }
+            }
             Some(FrameSource::File(p)) => inputs.push(p.clone()),
             Some(FrameSource::Kitti { root: k, .. }) => {
                 // The files read, each with its hash: per recorded sequence its detections of
@@ -1013,7 +1059,7 @@ impl Session {
     /// positive's written box, else its GT box. None without sensor data (or an unreadable file).
     pub fn case_points(&self, ev: &Evaluation, c: &crate::eval::failures::Case) -> Option<u32> {
         let i = self.frame_of_case(c)?;
-        let sweep = self.sensors.as_ref()?.frames.get(i)?.sweeps.first()?;
+        let sensed = self.sensors.as_ref()?.frames.get(i)?;
         let geom = match c.kind {
             crate::eval::failures::CaseKind::Fp => {
                 let id = *c.tracker_ids.last()?;
@@ -1021,7 +1067,7 @@ impl Session {
             }
             _ => self.sample_at(i)?.boxes.iter().find(|b| Some(&b.instance) == c.gt_id.as_ref())?.geom(),
         };
-        let points = crate::data::sensors::sweep_points(sweep).ok()?;
+        let points = crate::data::sensors::key_points(sensed)?;
         Some(crate::data::sensors::points_in_box(&points, &geom))
     }
 

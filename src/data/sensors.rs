@@ -54,11 +54,13 @@ pub struct Shot {
     pub height: u32,
 }
 
-/// What the sensors saw in one frame: the key-frame sweep first, then the earlier ones.
+/// What the sensors saw in one frame: the key-frame sweep first, then the earlier ones; or a
+/// Waymo frame's record, which holds its range images and camera images, with its pose.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct FrameSensors {
     pub sweeps: Vec<Sweep>,
     pub shots: Vec<Shot>,
+    pub waymo: Option<(super::waymo::sensors::RecordAt, Rigid)>,
 }
 
 /// Which sensor data to record.
@@ -80,12 +82,39 @@ pub struct Sensors {
     pub missing: usize,
     /// KITTI sequences whose calibration is not rigid (no sensor data for them).
     pub bad_calib: Vec<String>,
+    /// Waymo records with range images.
+    pub range_images: bool,
 }
 
 impl Sensors {
     pub fn is_empty(&self) -> bool {
-        self.frames.iter().all(|f| f.sweeps.is_empty() && f.shots.is_empty())
+        self.frames.iter().all(|f| f.sweeps.is_empty() && f.shots.is_empty() && f.waymo.is_none())
     }
+
+    /// Whether any frame has LIDAR points.
+    pub fn has_lidar(&self) -> bool {
+        self.range_images || self.frames.iter().any(|f| !f.sweeps.is_empty())
+    }
+}
+
+/// The LIDAR points of a frame's key-frame sweep (a Waymo frame's: every laser's first
+/// return), in the global frame; none when the frame has none or they cannot be read.
+pub fn key_points(f: &FrameSensors) -> Option<Vec<[f64; 4]>> {
+    match &f.waymo {
+        Some((at, to_global)) => super::waymo::sensors::read(at, to_global, &[]).ok()?.points,
+        None => sweep_points(f.sweeps.first()?).ok(),
+    }
+}
+
+/// The sensor data of Waymo frames: each recorded frame's record and pose (vehicle → world),
+/// none for the others; whether they have `range_images`, and `channels` the cameras to record.
+pub fn waymo(
+    records: Vec<Option<(super::waymo::sensors::RecordAt, Rigid)>>,
+    range_images: bool,
+    channels: Vec<String>,
+) -> Sensors {
+    let frames = records.into_iter().map(|waymo| FrameSensors { waymo, ..FrameSensors::default() }).collect();
+    Sensors { frames, channels, range_images, ..Sensors::default() }
 }
 
 #[derive(Deserialize)]
@@ -138,15 +167,12 @@ pub fn nuscenes_cameras(dataroot: &Path, version: &str) -> Result<Vec<String>> {
 
 /// The cameras `--cameras` asks for (each once, in its order; none asked: every camera the
 /// dataroot has), or an error naming one the dataroot does not have.
-pub fn chosen_cameras(dataroot: &Path, version: &str, all: &[String], wanted: &[String]) -> Result<Vec<String>> {
+pub fn chosen_cameras(source: &Path, all: &[String], wanted: &[String]) -> Result<Vec<String>> {
     if wanted.is_empty() {
         return Ok(all.to_vec());
     }
     if let Some(c) = wanted.iter().find(|c| !all.contains(c)) {
-        return Err(Error::file(
-            &dataroot.join(version).join("sensor.json"),
-            format!("--cameras {c}: no such camera (the dataroot's: {})", all.join(", ")),
-        ));
+        return Err(Error::file(source, format!("--cameras {c}: no such camera (its cameras: {})", all.join(", "))));
     }
     let mut v: Vec<String> = Vec::new();
     for c in wanted {
@@ -467,7 +493,7 @@ mod tests {
     fn cameras_are_chosen_once_each_in_the_order_asked_and_an_unknown_one_is_named() {
         let all: Vec<String> = ["CAM_FRONT", "CAM_BACK"].map(String::from).to_vec();
         let ask = |w: &[&str]| {
-            chosen_cameras(Path::new("d"), "v", &all, &w.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+            chosen_cameras(Path::new("d/v/sensor.json"), &all, &w.iter().map(|s| s.to_string()).collect::<Vec<_>>())
         };
         assert_eq!(ask(&[]).unwrap(), all);
         assert_eq!(ask(&["CAM_BACK", "CAM_FRONT", "CAM_BACK"]).unwrap(), ["CAM_BACK", "CAM_FRONT"]);

@@ -230,10 +230,22 @@ fn record_frames(
 fn read_sensors(input: &Input, i: usize) -> Sensed {
     let mut unreadable = Vec::new();
     let Some(fs) = input.sensors.and_then(|s| s.frames.get(i)) else { return (None, unreadable) };
-    if fs.sweeps.is_empty() && fs.shots.is_empty() {
+    if fs.sweeps.is_empty() && fs.shots.is_empty() && fs.waymo.is_none() {
         return (None, unreadable);
     }
     let mut f = super::sensors::SensorFrame::default();
+    if let Some((at, to_global)) = &fs.waymo {
+        let channels = input.sensors.map(|s| s.channels.as_slice()).unwrap_or_default();
+        match crate::data::waymo::sensors::read(at, to_global, channels) {
+            Ok(s) => {
+                f.key_points = s.points.as_ref().map(Vec::len);
+                f.points = s.points.unwrap_or_default();
+                f.images = s.shots.into_iter().map(|(shot, data)| (shot, data, "image/jpeg")).collect();
+                unreadable.extend(s.faults);
+            }
+            Err(e) => unreadable.push(e.to_string()),
+        }
+    }
     for (k, s) in fs.sweeps.iter().enumerate() {
         match crate::data::sensors::sweep_points(s) {
             Ok(pts) => {

@@ -91,6 +91,63 @@ fn hit(b: &Obb, o: [f64; 3], d: [f64; 3]) -> Option<f64> {
     (t0 > 0.0).then_some(t0)
 }
 
+/// Where a ray from `origin` along the unit direction `d` returns, and its intensity: the
+/// nearest box, else the ground (when `ground` is kept), within range.
+fn first_return(near: &[&Obb], origin: [f64; 3], d: [f64; 3], ground: bool) -> Option<(f64, f64)> {
+    let object = near.iter().filter_map(|b| hit(b, origin, d)).min_by(f64::total_cmp);
+    let g = (d[2] < 0.0).then(|| -origin[2] / d[2]).filter(|&t| t <= MAX_RANGE);
+    match (object, g) {
+        // 2 cm into the box: a return on a face would count in or out of it by rounding.
+        (Some(t), g) if g.is_none_or(|g| t < g) => Some((t + 0.02, 60.0)),
+        (_, Some(g)) if ground => Some((g, 8.0)),
+        _ => None,
+    }
+}
+
+/// The boxes a sensor at `origin` can see.
+fn near(boxes: &[Obb], origin: [f64; 3]) -> Vec<&Obb> {
+    boxes.iter().filter(|b| (b.c[0] - origin[0]).hypot(b.c[1] - origin[1]) < MAX_RANGE + 10.0).collect()
+}
+
+/// Waymo's TOP LIDAR: where it sits on the vehicle (its calibration's translation) and its
+/// beams' inclinations, lowest and highest (radians; the real one's −17.6° and +2.4°).
+pub const WAYMO_TOP_MOUNT: [f64; 3] = [1.43, 0.0, 2.184];
+pub const WAYMO_TOP_INCLINATION: (f64, f64) = (-0.3072, 0.0419);
+
+/// Waymo's five cameras (`CameraName.Name`) and their yaw on the vehicle, degrees.
+pub const WAYMO_CAMERAS: [(i32, f64); 5] = [(1, 0.0), (2, 45.0), (3, -45.0), (4, 90.0), (5, -90.0)];
+
+/// One sample's TOP range image in Waymo's layout ([beams, columns, 4]: range, intensity,
+/// elongation, no-label-zone): row 0 the highest beam, rows evenly spaced between
+/// [`WAYMO_TOP_INCLINATION`]'s ends, column k at azimuth ((W − k − 0.5) / W · 2 − 1) · π, and
+/// range −1 where there is no return (or the ground's is not kept, as [`lidar_sweep`] keeps
+/// one in `ground_every`).
+pub fn waymo_range_image(s: &Sample, spec: &SensorSpec) -> Vec<f32> {
+    let (h, w) = (spec.beams, spec.columns);
+    let boxes = obbs(s);
+    let (sy, cy) = s.ego_yaw.sin_cos();
+    let m = WAYMO_TOP_MOUNT;
+    let origin = [s.ego[0] + cy * m[0] - sy * m[1], s.ego[1] + sy * m[0] + cy * m[1], s.ego[2] + m[2]];
+    let near = near(&boxes, origin);
+    let (lo, hi) = WAYMO_TOP_INCLINATION;
+    let mut out = vec![0f32; h * w * 4];
+    for row in 0..h {
+        let el = (0.5 + (h - 1 - row) as f64) / h as f64 * (hi - lo) + lo;
+        for col in 0..w {
+            let az = (((w - col) as f64 - 0.5) / w as f64 * 2.0 - 1.0) * std::f64::consts::PI;
+            let ds = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
+            let d = [cy * ds[0] - sy * ds[1], sy * ds[0] + cy * ds[1], ds[2]];
+            let kept_ground = (row * w + col).is_multiple_of(spec.ground_every.max(1));
+            let px = &mut out[(row * w + col) * 4..(row * w + col) * 4 + 4];
+            match first_return(&near, origin, d, kept_ground) {
+                Some((t, intensity)) => px[..2].copy_from_slice(&[t as f32, intensity as f32 / 255.0]),
+                None => px[0] = -1.0,
+            }
+        }
+    }
+    out
+}
+
 /// One sample's LIDAR sweep in the sensor frame (x forward, y left, z up at the mount), as a
 /// nuScenes `.pcd.bin`: x, y, z, intensity, ring, float32 little-endian.
 pub fn lidar_sweep(s: &Sample, spec: &SensorSpec) -> Vec<u8> {
@@ -98,9 +155,7 @@ pub fn lidar_sweep(s: &Sample, spec: &SensorSpec) -> Vec<u8> {
     let (sy, cy) = s.ego_yaw.sin_cos();
     let m = LIDAR_MOUNT;
     let origin = [s.ego[0] + cy * m[0] - sy * m[1], s.ego[1] + sy * m[0] + cy * m[1], s.ego[2] + m[2]];
-    // Only boxes within range can be hit.
-    let near: Vec<&Obb> =
-        boxes.iter().filter(|b| (b.c[0] - origin[0]).hypot(b.c[1] - origin[1]) < MAX_RANGE + 10.0).collect();
+    let near = near(&boxes, origin);
     let mut out = Vec::new();
     for beam in 0..spec.beams {
         let el = (-25.0 + 30.0 * beam as f64 / (spec.beams.max(2) - 1) as f64).to_radians();
@@ -109,14 +164,8 @@ pub fn lidar_sweep(s: &Sample, spec: &SensorSpec) -> Vec<u8> {
             // Direction in the sensor frame, then turned with the ego.
             let ds = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
             let d = [cy * ds[0] - sy * ds[1], sy * ds[0] + cy * ds[1], ds[2]];
-            let object = near.iter().filter_map(|b| hit(b, origin, d)).min_by(f64::total_cmp);
-            let ground = (d[2] < 0.0).then(|| -origin[2] / d[2]).filter(|&t| t <= MAX_RANGE);
-            let (t, intensity) = match (object, ground) {
-                // 2 cm into the box: a return on a face would count in or out of it by rounding.
-                (Some(t), g) if g.is_none_or(|g| t < g) => (t + 0.02, 60.0),
-                (_, Some(g)) if (beam * spec.columns + col).is_multiple_of(spec.ground_every.max(1)) => (g, 8.0),
-                _ => continue,
-            };
+            let kept_ground = (beam * spec.columns + col).is_multiple_of(spec.ground_every.max(1));
+            let Some((t, intensity)) = first_return(&near, origin, d, kept_ground) else { continue };
             for v in [ds[0] * t, ds[1] * t, ds[2] * t, intensity, beam as f64] {
                 out.extend_from_slice(&(v as f32).to_le_bytes());
             }

@@ -46,6 +46,13 @@ impl Pose {
         Pose { r, t: [m[3], m[7], m[11]] }
     }
 
+    /// As a rigid transform (the pose is checked to be one when read).
+    pub fn rigid(&self) -> crate::data::sensors::Rigid {
+        let r = nalgebra::Matrix3::from_fn(|i, j| self.r[i][j]);
+        let q = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(r));
+        crate::data::sensors::Rigid::from_parts(nalgebra::Translation3::new(self.t[0], self.t[1], self.t[2]), q)
+    }
+
     /// The rotation's yaw, as CenterPoint adds it to a box heading (`atan2(R10, R00)`).
     pub fn yaw(&self) -> f64 {
         self.r[1][0].atan2(self.r[0][0])
@@ -118,6 +125,8 @@ pub struct WaymoRun {
     pub skipped: usize,
     /// Detections with `metadata.speed_x/speed_y`.
     pub with_speed: usize,
+    /// Where each frame's record is (none without segments).
+    pub records: Vec<Option<super::sensors::RecordAt>>,
 }
 
 /// The frame token of a Waymo frame: `<context>@<timestamp>`.
@@ -183,6 +192,7 @@ pub fn assemble(
         });
         run.keys.push((f.context, f.timestamp));
         run.labels.extend(f.labels);
+        run.records.push(f.record);
     }
     run.poses = poses;
     Ok(run)
@@ -226,7 +236,13 @@ pub fn frames_of_objects<'a>(sets: impl IntoIterator<Item = &'a [WaymoObject]>) 
     keys.sort_unstable();
     keys.dedup();
     keys.into_iter()
-        .map(|(c, t)| WaymoFrame { context: c.to_string(), timestamp: t, pose: IDENTITY, labels: Vec::new() })
+        .map(|(c, t)| WaymoFrame {
+            context: c.to_string(),
+            timestamp: t,
+            pose: IDENTITY,
+            labels: Vec::new(),
+            record: None,
+        })
         .collect()
 }
 

@@ -4,6 +4,7 @@
 
 pub mod input;
 pub mod proto;
+pub mod sensors;
 pub mod tfrecord;
 
 use std::collections::HashMap;
@@ -214,7 +215,7 @@ struct Label {
 }
 
 /// Reads a protobuf varint at `*at`.
-fn varint(b: &[u8], at: &mut usize) -> Option<u64> {
+pub(crate) fn varint(b: &[u8], at: &mut usize) -> Option<u64> {
     let mut v = 0u64;
     for shift in (0..64).step_by(7) {
         let byte = *b.get(*at)?;
@@ -396,6 +397,9 @@ pub struct WaymoFrame {
     pub pose: [f64; 16],
     /// `laser_labels`, as ground truth (score 1).
     pub labels: Vec<WaymoObject>,
+    /// Where the frame's record is (its sensor data is read from there when it is recorded);
+    /// none for a frame made up from objects.
+    pub record: Option<sensors::RecordAt>,
 }
 
 /// How far a pose may be from a rigid transform: rotation orthonormal and of determinant 1,
@@ -493,7 +497,13 @@ fn frame_of_record(path: &Path, offset: u64, bytes: &[u8]) -> Result<WaymoFrame>
             speed: l.speed,
         });
     }
-    Ok(WaymoFrame { context, timestamp: ts, pose, labels })
+    Ok(WaymoFrame {
+        context,
+        timestamp: ts,
+        pose,
+        labels,
+        record: Some(sensors::RecordAt { file: path.to_owned(), offset }),
+    })
 }
 
 /// The TFRecord files of a path: the file itself, or a folder's `*.tfrecord` files by name.
@@ -678,10 +688,16 @@ mod tests {
             timestamp: ts,
             pose,
             labels: vec![WaymoObject { score: 1.0, ..obj("a", ts) }],
+            record: None,
         };
         let frames = vec![f(100, yaw_pose(0.4, [10.0, -3.0, 1.0])), f(200, yaw_pose(0.5, [11.0, -3.0, 1.0]))];
         write_frames(&p, &frames).unwrap();
-        assert_eq!(read_frames(d.path()).unwrap(), frames);
+        // Each frame read knows where its record is (its sensor data is read from there).
+        let offsets = [0, 16 + frame_record(&frames[0]).len() as u64];
+        let at = |offset| Some(sensors::RecordAt { file: p.clone(), offset });
+        let want: Vec<WaymoFrame> =
+            frames.iter().zip(offsets).map(|(f, o)| WaymoFrame { record: at(o), ..f.clone() }).collect();
+        assert_eq!(read_frames(d.path()).unwrap(), want);
         let mut scaled = yaw_pose(0.4, [0.0; 3]);
         scaled[0] *= 2.0;
         let p = d.path().join("segment-y.tfrecord");

@@ -57,6 +57,14 @@ impl Reader {
         Ok(true)
     }
 
+    /// Moves to the record at byte `offset` (one that [`Reader::next_record`] gave before).
+    pub fn seek(&mut self, offset: u64) -> Result<()> {
+        use std::io::Seek;
+        self.file.seek(std::io::SeekFrom::Start(offset)).map_err(|e| Error::io(&self.path, e))?;
+        self.offset = offset;
+        Ok(())
+    }
+
     /// The next record's payload and its byte offset, or None at the end of the file.
     pub fn next_record(&mut self) -> Result<Option<(u64, Vec<u8>)>> {
         let at = self.offset;
