@@ -145,6 +145,21 @@ def bench_sensors(d, runs):
     size = os.path.getsize(out)
     t_0, _ = measure("replay --scene synth-0000 of 150, --no-sensors", [BIN] + crop + ["--no-sensors", "--out", out], runs)
     print(f"  one-scene crop of 150 scenes: {t_s / t_0:.2f}x the time without sensors; .rrd {size / 1e6:.1f} MB")
+    # Waymo: a 150-context set whose first context has the real TOP LIDAR's range image (64 x 2650,
+    # ~150 000 returns per frame) and five 1600x900 JPEGs in its segment.
+    wroot = os.path.join(d, "waymo-sensors150")
+    if not os.path.exists(os.path.join(wroot, "gt.bin")):
+        subprocess.check_call([BIN, "synth", "--format", "waymo", "--out", wroot, "--scenes", "150", "--sensors", "dense",
+                               "--sensor-scenes", "1"], stderr=subprocess.DEVNULL)
+    ctx = sorted(os.listdir(os.path.join(wroot, "segments")))[0][len("segment-"):-len(".tfrecord")]
+    base = [BIN, "replay", "--waymo-frames", os.path.join(wroot, "segments"), "--detections",
+            os.path.join(wroot, "detections.bin"), "--scene", ctx]
+    for label, extra in [("whole context", []), ("--failure 1 crop", ["--failure", "1"])]:
+        out = os.path.join(d, "waymo-sensors.rrd")
+        t_s, _ = measure(f"waymo replay {label} of 150, with sensors", base + extra + ["--out", out], runs)
+        size = os.path.getsize(out)
+        t_0, _ = measure(f"waymo replay {label} of 150, --no-sensors", base + extra + ["--no-sensors", "--out", out], runs)
+        print(f"  waymo {label} (one context of 150): {t_s / t_0:.2f}x the time without sensors; .rrd {size / 1e6:.1f} MB")
 
 
 def bench_sweep(d, runs):
@@ -162,7 +177,8 @@ def bench_sweep(d, runs):
           f"sweep / (270 x (track + eval)) = {t / (270 * one):.3f}; whole grid {t / 60:.1f} min")
 
 
-WAYMO_SET = ["--scenes", "200", "--frames", "200", "--objects", "150", "--seed", "1"]
+# Without sensor data: the tracker and the metric read labels and boxes only.
+WAYMO_SET = ["--scenes", "200", "--frames", "200", "--objects", "150", "--seed", "1", "--sensors", "none"]
 
 
 def bench_waymo(d, runs):
