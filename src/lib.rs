@@ -14,6 +14,7 @@ pub mod detections;
 pub mod eval;
 pub mod fusion;
 pub mod geometry;
+pub mod notes;
 pub mod plot;
 pub mod record;
 pub mod score_map;

@@ -82,16 +82,7 @@ pub fn main() -> ExitCode {
     }
 }
 
-/// A note or warning on stderr, once per process (compare's two sides and a crop's second read
-/// would say it again).
-pub fn say_once(line: &str) {
-    static SAID: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
-    let mut said = SAID.lock().unwrap_or_else(|e| e.into_inner());
-    if !said.iter().any(|s| s == line) {
-        said.push(line.to_string());
-        eprintln!("{line}");
-    }
-}
+pub use crate::notes::say_once;
 
 /// A progress bar on stderr for long runs; hidden when quiet, short or not a terminal.
 pub fn progress(len: u64, quiet: bool, what: &str) -> indicatif::ProgressBar {
