@@ -18,6 +18,7 @@ pub mod notes;
 pub mod plot;
 pub mod record;
 pub mod score_map;
+pub mod session;
 pub mod sweep;
 pub mod synth;
 pub mod tracker;

@@ -7,26 +7,15 @@ use anyhow::{bail, Context, Result};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Arg, ArgMatches, Args};
 
-use crate::data::defaults::{check_scores, check_velocities, ScoreReading};
-use crate::data::frames::MissingFrames;
-use crate::data::input::{FrameSource, Input, InputSpec};
-use crate::data::results::{DetectionOptions, ScoreTransform};
-use crate::score_map::ScoreMap;
+use crate::data::results::ScoreTransform;
 use crate::tracker::config::{Choice, Preset, TrackerConfig};
 use crate::tracker::params::{Kind, Param, Value, PARAMS};
 
-/// The bundled demo dataset (a `cbmot synth` output).
-pub fn demo_dir() -> PathBuf {
-    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
-    if built.is_dir() {
-        built
-    } else {
-        PathBuf::from("data/demo")
-    }
-}
+pub use crate::session::input::{demo_dir, waymo_motion, waymo_motion_of_file, Inputs};
 
+/// The input flags, parsed into [`Inputs`] (see [`InputArgs`]).
 #[derive(Args, Debug, Clone, Default)]
-pub struct InputArgs {
+struct InputFlags {
     /// nuScenes dataroot (frame order, ground truth, ego poses). Default: the bundled demo.
     #[arg(long, value_name = "DIR", conflicts_with = "frames")]
     pub dataroot: Option<PathBuf>,
@@ -86,205 +75,86 @@ pub struct InputArgs {
     pub waymo_gt: Option<PathBuf>,
 }
 
-/// `synth_info.json` of a generated dataroot (`split`, or `eval_set` as the golden datasets name it).
-#[derive(serde::Deserialize)]
-struct SynthInfo {
-    version: String,
-    split: Option<String>,
-    eval_set: Option<String>,
+/// The input flags of a command: they parse into the library's [`Inputs`], which the command
+/// uses through this wrapper (`a.input.load(…)`, `a.input.detections`).
+#[derive(Debug, Clone, Default)]
+pub struct InputArgs(pub Inputs);
+
+impl std::ops::Deref for InputArgs {
+    type Target = Inputs;
+    fn deref(&self) -> &Inputs {
+        &self.0
+    }
 }
 
-impl InputArgs {
-    /// The dataroot in use, if frames come from one.
-    pub fn dataroot(&self) -> Option<PathBuf> {
-        if self.kitti.is_some() || self.is_waymo() {
-            return None;
-        }
-        if self.frames.is_some() {
-            return self.dataroot.clone();
-        }
-        Some(self.dataroot.clone().unwrap_or_else(demo_dir))
+impl std::ops::DerefMut for InputArgs {
+    fn deref_mut(&mut self) -> &mut Inputs {
+        &mut self.0
     }
+}
 
-    /// Resolves defaults (demo dataset, synth_info.json) into an input specification.
-    pub fn spec(&self) -> Result<InputSpec> {
-        let options = DetectionOptions {
-            score_transform: self.score_transform.unwrap_or_default(),
-            skip_unknown_classes: self.skip_unknown_classes,
-        };
-        let missing = if self.missing_frames_empty { MissingFrames::Empty } else { MissingFrames::Error };
-        if self.is_waymo() {
-            // Waymo input is read by the commands that take it; any other would take it for nuScenes.
-            if self.waymo_frames.is_none() {
-                bail!(
-                    "--waymo-gt without --waymo-frames: the ground truth alone goes with another tracker's results \
-                     (replay, compare and failures --results TRACKS.bin); to track, give --waymo-frames SEGMENTS --detections DETS.bin"
-                );
-            }
-            bail!("--waymo-frames: this command does not read Waymo input (track, replay, compare, failures, sweep and eval do)");
-        }
-        if let Some(k) = &self.kitti {
-            let root = crate::data::kitti::KittiRoot::new(k, &self.kitti_detector);
-            let frames = FrameSource::Kitti { root, split: self.kitti_split.clone() };
-            return Ok(InputSpec { detections: k.join("detections"), frames, options, missing });
-        }
-        if let Some(f) = &self.frames {
-            let Some(d) = &self.detections else { bail!("--frames needs --detections FILE") };
-            return Ok(InputSpec { detections: d.clone(), frames: FrameSource::File(f.clone()), options, missing });
-        }
-        let root = self.dataroot().expect("dataroot when no frames file");
-        let (version, split) = self.version_split(&root)?;
-        let detections = self.detections.clone().unwrap_or_else(|| root.join("detections.json"));
-        Ok(InputSpec { detections, frames: FrameSource::NuScenes { dataroot: root, version, split }, options, missing })
-    }
-
-    /// The detector the scores come from: `--kitti-detector`, or the detection file's name.
-    pub fn detector(&self) -> Result<String> {
-        if self.kitti.is_some() {
-            return Ok(self.kitti_detector.clone());
-        }
-        let spec = self.spec()?;
-        Ok(spec.detections.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default())
-    }
-
-    /// How the scores are to be read.
-    pub fn score_reading(&self) -> ScoreReading {
-        match (&self.score_map, self.score_transform) {
-            (Some(_), _) => ScoreReading::Mapped,
-            (None, Some(t)) => ScoreReading::Given(t),
-            (None, None) => ScoreReading::Auto,
+impl From<InputFlags> for Inputs {
+    fn from(f: InputFlags) -> Inputs {
+        Inputs {
+            dataroot: f.dataroot,
+            version: f.version,
+            split: f.split,
+            frames: f.frames,
+            detections: f.detections,
+            score_transform: f.score_transform,
+            score_map: f.score_map,
+            skip_unknown_classes: f.skip_unknown_classes,
+            missing_frames_empty: f.missing_frames_empty,
+            kitti: f.kitti,
+            kitti_split: f.kitti_split,
+            kitti_detector: f.kitti_detector,
+            waymo_frames: f.waymo_frames,
+            waymo_signs: f.waymo_signs,
+            waymo_gt: f.waymo_gt,
         }
     }
+}
 
-    /// Reads the input, with `--score-map` applied. With `cfg` (the tracker that will run on
-    /// it), scores and velocities are checked against what it does with them
-    /// ([`crate::data::defaults`]): logits read as such by default, warnings said once.
-    pub fn load(&self, cfg: Option<&TrackerConfig>) -> Result<Input> {
-        let mut input = self.load_raw()?;
-        let found = check_scores(&mut input.frames, self.score_reading(), cfg);
-        for n in &found.notes {
-            super::say_once(n);
-        }
-        input.scores_read_as = found.applied;
-        if let Some(w) = cfg.and_then(|c| check_velocities(&input.frames, c)) {
-            // KITTI's default is kf-3d: a point tracker there was asked for.
-            super::say_once(&w);
-        }
-        Ok(input)
-    }
-
-    /// The input under another tracker's results (`--results`): its frames, with the
-    /// detections when there are any to show (a nuScenes dataroot need not have a detections
-    /// file then: the frames come from its samples, empty). Scores are shown as read.
-    pub fn load_under_results(&self) -> Result<Input> {
-        let spec = self.spec()?;
-        if self.detections.is_some() || spec.frames.kitti().is_some() || spec.detections.is_file() {
-            return self.load_raw();
-        }
-        super::say_once(&format!(
-            "no detections file {}: the recording shows the results and the ground truth only (--detections FILE adds them)",
-            spec.detections.display()
-        ));
-        let order = spec.frames.load()?;
-        let none = crate::data::results::DetectionSet::default();
-        let frames = crate::data::frames::assemble(&spec.detections, order, none, MissingFrames::Empty)?;
-        Ok(Input { frames, skipped_classes: Vec::new(), scores_read_as: None })
-    }
-
-    /// Reads the input as the flags say, with `--score-map` applied and nothing decided.
-    pub fn load_raw(&self) -> Result<Input> {
-        let map = match &self.score_map {
-            Some(p) => {
-                if self.score_transform.is_some() {
-                    bail!("--score-map maps the raw scores: it cannot be combined with --score-transform");
-                }
-                Some(ScoreMap::read(p, &self.detector()?).map_err(anyhow::Error::msg)?)
-            }
-            None => None,
-        };
-        let mut input = self.spec()?.load()?;
-        if let Some(m) = map {
-            m.apply(&mut input.frames).map_err(anyhow::Error::msg)?;
-        }
-        Ok(input)
-    }
-
-    /// Whether the input is Waymo's (segments, or ground truth for results).
-    pub fn is_waymo(&self) -> bool {
-        self.waymo_frames.is_some() || self.waymo_gt.is_some()
-    }
-
-    /// The Waymo input (`--waymo-frames`, `--detections`) as the tracker's frames, with the
-    /// poses to write results back; sign detections skipped are counted in one line.
-    pub fn read_waymo(&self) -> Result<crate::data::waymo::input::WaymoRun> {
-        self.read_waymo_frames(true)
-    }
-
-    /// [`InputArgs::read_waymo`]; without `needs_detections` (another tracker's results are
-    /// shown) the frames may come without detections.
-    pub fn read_waymo_frames(&self, needs_detections: bool) -> Result<crate::data::waymo::input::WaymoRun> {
-        use crate::data::waymo::{input, read_frames, read_objects, Role};
-        let frames_path = self.waymo_frames.clone().expect("a Waymo input");
-        if self.detections.is_none() && needs_detections {
-            bail!("--waymo-frames needs the detections: --detections DETS.bin (a Waymo `Objects` file)")
-        }
-        if self.score_map.is_some() {
-            bail!("--score-map is fitted on nuScenes or KITTI detections; with Waymo input use --score-transform");
-        }
-        let dets = |p: &Option<PathBuf>| p.as_ref().map_or(Ok(Vec::new()), |p| read_objects(p, Role::Detections));
-        let (frames, d) = rayon::join(|| read_frames(&frames_path), || dets(&self.detections));
-        let dets_path = self.detections.clone().unwrap_or_else(|| frames_path.clone());
-        let run = input::assemble(&frames_path, frames?, &dets_path, d?, self.waymo_signs)?;
-        if run.skipped > 0 {
-            super::say_once(&format!("skipped {} sign detections (--waymo-signs tracks them)", run.skipped));
-        }
-        Ok(run)
-    }
-
-    /// The Waymo input for the tracker `cfg` ([`InputArgs::load`]'s Waymo twin): read, the
-    /// motion model chosen by the detections' speeds unless `motion_given`, scores checked.
-    pub fn load_waymo(
-        &self,
-        cfg: &mut TrackerConfig,
-        motion_given: bool,
-    ) -> Result<crate::data::waymo::input::WaymoRun> {
-        let mut run = self.read_waymo()?;
-        waymo_motion(&run, cfg, motion_given)?;
-        self.check_waymo_scores(&mut run, cfg);
-        Ok(run)
-    }
-
-    /// The score and velocity checks of [`InputArgs::load`], on a Waymo run.
-    pub fn check_waymo_scores(&self, run: &mut crate::data::waymo::input::WaymoRun, cfg: &TrackerConfig) {
-        let found = check_scores(&mut run.frames, self.score_reading(), Some(cfg));
-        for n in &found.notes {
-            super::say_once(n);
-        }
-        if let Some(w) = check_velocities(&run.frames, cfg) {
-            super::say_once(&w);
+impl From<Inputs> for InputFlags {
+    fn from(i: Inputs) -> InputFlags {
+        InputFlags {
+            dataroot: i.dataroot,
+            version: i.version,
+            split: i.split,
+            frames: i.frames,
+            detections: i.detections,
+            score_transform: i.score_transform,
+            score_map: i.score_map,
+            skip_unknown_classes: i.skip_unknown_classes,
+            missing_frames_empty: i.missing_frames_empty,
+            kitti: i.kitti,
+            kitti_split: i.kitti_split,
+            kitti_detector: i.kitti_detector,
+            waymo_frames: i.waymo_frames,
+            waymo_signs: i.waymo_signs,
+            waymo_gt: i.waymo_gt,
         }
     }
+}
 
-    /// Version and split, from the flags or the dataroot's synth_info.json.
-    pub fn version_split(&self, root: &Path) -> Result<(String, String)> {
-        match (&self.version, &self.split) {
-            (Some(v), Some(s)) => Ok((v.clone(), s.clone())),
-            _ => {
-                let p = root.join("synth_info.json");
-                let info: SynthInfo = serde_json::from_slice(
-                    &crate::data::read::read_input(&p, crate::data::read::Kind::Json).with_context(|| {
-                        format!(
-                            "{}: no --version/--split given and no synth_info.json to default them from",
-                            p.display()
-                        )
-                    })?,
-                )
-                .with_context(|| format!("{}: malformed", p.display()))?;
-                let split = self.split.clone().or(info.split).or(info.eval_set);
-                let split = split.with_context(|| format!("{}: no split given and none recorded", p.display()))?;
-                Ok((self.version.clone().unwrap_or(info.version), split))
-            }
-        }
+impl clap::Args for InputArgs {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        InputFlags::augment_args(cmd)
+    }
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        InputFlags::augment_args_for_update(cmd)
+    }
+}
+
+impl clap::FromArgMatches for InputArgs {
+    fn from_arg_matches(m: &ArgMatches) -> Result<Self, clap::Error> {
+        InputFlags::from_arg_matches(m).map(|f| InputArgs(f.into()))
+    }
+    fn update_from_arg_matches(&mut self, m: &ArgMatches) -> Result<(), clap::Error> {
+        let mut f = InputFlags::from(self.0.clone());
+        f.update_from_arg_matches(m)?;
+        self.0 = f.into();
+        Ok(())
     }
 }
 
@@ -386,41 +256,6 @@ impl TrackerArgs {
         c.validate().map_err(anyhow::Error::msg)?;
         Ok(c)
     }
-}
-
-/// Waymo detections without any speed leave the point tracker nothing to predict with: kf-3d
-/// unless `--motion` was given, said in one line; a run where only some have one is warned.
-pub fn waymo_motion(
-    run: &crate::data::waymo::input::WaymoRun,
-    cfg: &mut TrackerConfig,
-    motion_given: bool,
-) -> Result<()> {
-    let n_det: usize = run.frames.iter().map(|f| f.detections.len()).sum();
-    motion_of_speeds(run.with_speed, n_det, cfg, motion_given)
-}
-
-/// [`waymo_motion`] before the input is read (`replay`, `compare`, `failures`: their session
-/// reads it after the tracker is chosen): the detections file alone decides. Nothing to do
-/// without Waymo detections, or with `--motion` given.
-pub fn waymo_motion_of_file(input: &InputArgs, cfg: &mut TrackerConfig, motion_given: bool) -> Result<()> {
-    let (Some(_), Some(d), false) = (&input.waymo_frames, &input.detections, motion_given) else { return Ok(()) };
-    let dets = crate::data::waymo::read_objects(d, crate::data::waymo::Role::Detections)?;
-    let tracked = dets.iter().filter(|o| crate::data::waymo::input::tracker_class(o.kind, input.waymo_signs).is_some());
-    let (n, with_speed) = tracked.fold((0, 0), |(n, w), o| (n + 1, w + o.speed.is_some() as usize));
-    motion_of_speeds(with_speed, n, cfg, motion_given)
-}
-
-fn motion_of_speeds(with_speed: usize, n_det: usize, cfg: &mut TrackerConfig, motion_given: bool) -> Result<()> {
-    if with_speed == 0 && n_det > 0 && !motion_given && crate::data::defaults::kitti_motion(cfg) {
-        cfg.validate().map_err(anyhow::Error::msg)?;
-        super::say_once(crate::data::defaults::WAYMO_MOTION_NOTE);
-    } else if with_speed > 0 && with_speed < n_det {
-        super::say_once(&format!(
-            "warning: {} of {n_det} detections carry no speed: the point tracker predicts no motion for them",
-            n_det - with_speed
-        ));
-    }
-    Ok(())
 }
 
 /// `--results` replays another tracker's output: tracker and fusion flags would change

@@ -495,7 +495,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     }
     let results = a.results.clone().unwrap_or_else(|| PathBuf::from("tracks.json"));
     let root = a.dataroot.clone().unwrap_or_else(demo_dir);
-    let input = super::args::InputArgs {
+    let input = crate::session::input::Inputs {
         dataroot: Some(root.clone()),
         version: a.version.clone(),
         split: a.split.clone(),
