@@ -374,3 +374,75 @@ fn waymo_results_are_debugged_as_the_metric_counts_them() {
     let (listed, eval) = summary_counts(&String::from_utf8_lossy(&o.stderr));
     assert_eq!(listed, eval);
 }
+
+/// Segments without sensor data record as before with one line, `--cameras` too; the cameras a
+/// recording shows are those of a context's first frames together (the first may lack one);
+/// a wrong camera is named with the segments' cameras.
+#[test]
+fn waymo_sensor_layouts_and_refusals() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(p, &["synth", "--format", "waymo", "--out", "none", "--scenes", "1", "--frames", "4", "--sensors", "none"]);
+    let (_, err) = ok(
+        p,
+        &[
+            "replay",
+            "--waymo-frames",
+            "none/segments",
+            "--detections",
+            "none/detections.bin",
+            "--cameras",
+            "FRONT",
+            "--out",
+            "n.rrd",
+        ],
+    );
+    assert!(err.contains("no sensor data in the segments") && !err.contains("sensors in"), "{err}");
+    ok(p, &["synth", "--format", "waymo", "--out", "s", "--scenes", "1", "--frames", "4"]);
+    // The first frame's images removed: the recording still has all five cameras.
+    let seg = p.join("s/segments").read_dir().unwrap().next().unwrap().unwrap().path();
+    let mut r = cbmot::data::waymo::tfrecord::Reader::open(&seg).unwrap();
+    let mut records = Vec::new();
+    while let Some((_, b)) = r.next_record().unwrap() {
+        records.push(b);
+    }
+    use prost::Message;
+    let mut first = cbmot::data::waymo::sensors::SensorFrame::decode(records[0].as_slice()).unwrap();
+    first.images.clear();
+    // Its pose is in the labels' part already (a repeated field concatenates when merged).
+    first.pose = None;
+    let labels = cbmot::data::waymo::proto::Frame::decode(records[0].as_slice()).unwrap();
+    let mut bytes = labels.encode_to_vec();
+    bytes.extend(first.encode_to_vec());
+    records[0] = bytes;
+    let mut out = Vec::new();
+    for b in &records {
+        cbmot::data::waymo::tfrecord::write_record(&mut out, b).unwrap();
+    }
+    std::fs::write(&seg, out).unwrap();
+    let (_, err) =
+        ok(p, &["replay", "--waymo-frames", "s/segments", "--detections", "s/detections.bin", "--out", "s.rrd"]);
+    // Before: the first frame alone decided, and no camera was recorded ("images 0.0 kB").
+    assert!(err.contains("sensors in 4 frames") && !err.contains("images 0.0 kB"), "{err}");
+    let e = fails(
+        p,
+        &[
+            "replay",
+            "--waymo-frames",
+            "s/segments",
+            "--detections",
+            "s/detections.bin",
+            "--cameras",
+            "REAR",
+            "--out",
+            "x.rrd",
+        ],
+    );
+    assert!(
+        e.contains(
+            "--cameras REAR: no such camera (its cameras: FRONT, FRONT_LEFT, FRONT_RIGHT, SIDE_LEFT, SIDE_RIGHT)"
+        ),
+        "{e}"
+    );
+    assert!(!p.join("x.rrd").exists());
+}

@@ -207,7 +207,7 @@ fn say_unreadable(t: &frames::SensorTally) {
         eprintln!("warning: {e}: left out of its frame");
     }
     if t.unreadable.len() > SHOWN {
-        eprintln!("warning: {} more sensor files could not be read", t.unreadable.len() - SHOWN);
+        eprintln!("warning: {} more sensor files or records could not be read", t.unreadable.len() - SHOWN);
     }
 }
 
@@ -297,33 +297,63 @@ pub struct WaymoFrames {
 }
 
 /// The sensor data of a Waymo session's recorded frames, read from their records when they
-/// are recorded. The first recorded frame's record tells what the recording shows (range
-/// images, which cameras).
+/// are recorded. What the recording shows (range images, which cameras) is what the first
+/// three recorded records of each context have, together (a frame may lack a camera).
 fn waymo_sensors(w: &WaymoFrames, recorded: &[bool], a: &SensorArgs) -> Result<Option<crate::data::sensors::Sensors>> {
     use crate::data::waymo::sensors as ws;
-    let Some(first) = w.records.iter().zip(recorded).find_map(|(r, &k)| r.as_ref().filter(|_| k)) else {
+    let at: Vec<&ws::RecordAt> =
+        w.records.iter().zip(recorded).filter_map(|(r, &k)| r.as_ref().filter(|_| k)).collect();
+    let Some(first) = at.first() else { return Ok(None) };
+    // Records are read again by their offset: a pipe cannot be.
+    if let Some(p) = at.iter().map(|r| &r.file).find(|p| !std::fs::metadata(p).is_ok_and(|m| m.is_file())) {
+        super::say_once(&format!(
+            "no sensor data: {} is not a regular file (a frame's record is read again when it is recorded)",
+            p.display()
+        ));
         return Ok(None);
-    };
-    let (lidar, all) = match first.read() {
-        Ok(f) => ws::contents(&f),
-        Err(e) => {
-            super::say_once(&format!("warning: no sensor data: {e}"));
-            return Ok(None);
+    }
+    let (mut lidar, mut all) = (false, Vec::<String>::new());
+    let mut contexts: Vec<&str> = w.keys.iter().zip(recorded).filter(|(_, &k)| k).map(|(k, _)| k.0.as_str()).collect();
+    contexts.dedup();
+    for ctx in contexts {
+        let read: Vec<_> = w
+            .keys
+            .iter()
+            .zip(&w.records)
+            .zip(recorded)
+            .filter(|((k, _), &r)| r && k.0 == ctx)
+            .filter_map(|((_, r), _)| r.as_ref())
+            .take(3)
+            .map(|r| r.read())
+            .collect();
+        for f in read.iter().filter_map(|r| r.as_ref().ok()) {
+            let (l, cams) = ws::contents(f);
+            lidar |= l;
+            for c in cams {
+                if !all.contains(&c) {
+                    all.push(c);
+                }
+            }
         }
-    };
+        // None of them reads: said once here (the frames' own faults are said as they are recorded).
+        if let (false, Some(Err(e))) = (read.iter().any(|r| r.is_ok()), read.first()) {
+            super::say_once(&format!("warning: no sensor data for context {}: {e}", crate::data::waymo::shown(ctx)));
+        }
+    }
+    all.sort_by_key(|c| ws::CAMERAS.iter().position(|k| k == c));
     if a.lidar_sweeps > 0 {
         super::say_once(
             "--lidar-sweeps: a Waymo frame has one range image per LIDAR, so there are no earlier sweeps to add",
         );
     }
-    let channels = crate::data::sensors::chosen_cameras(&first.file, &all, &a.cameras)?;
-    if !lidar && channels.is_empty() {
+    if !lidar && all.is_empty() {
         super::say_once(&format!(
-            "no sensor data in the segments ({} has no range images or camera images): no LIDAR points or camera images",
+            "no sensor data in the segments (the recorded frames of {} have no range images or camera images): no LIDAR points or camera images",
             first.file.display()
         ));
         return Ok(None);
     }
+    let channels = crate::data::sensors::chosen_cameras(&first.file, &all, &a.cameras)?;
     let records = w
         .records
         .iter()

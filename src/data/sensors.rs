@@ -1,7 +1,7 @@
 //! The sensor data under the tracker: each frame's LIDAR point files and camera images, with
 //! where each sensor was (sensor → global), read from a nuScenes dataroot's tables. The files
-//! themselves are read one frame at a time ([`read_points`], [`read_image`]): a replay never
-//! holds more than the frame it records.
+//! themselves are read one frame at a time ([`read_points`], [`read_image`]), a frame or two
+//! ahead of the one recorded.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

@@ -243,7 +243,11 @@ fn read_sensors(input: &Input, i: usize) -> Sensed {
                 f.images = s.shots.into_iter().map(|(shot, data)| (shot, data, "image/jpeg")).collect();
                 unreadable.extend(s.faults);
             }
-            Err(e) => unreadable.push(e.to_string()),
+            // Nothing of the frame was read: it does not count as a frame with sensor data.
+            Err(e) => {
+                unreadable.push(e.to_string());
+                return (None, unreadable);
+            }
         }
     }
     for (k, s) in fs.sweeps.iter().enumerate() {

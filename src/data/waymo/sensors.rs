@@ -136,15 +136,21 @@ pub fn laser_name(v: i32) -> String {
 }
 
 /// `CameraName.Name`'s names, by value: the channels of a Waymo recording.
+pub const CAMERAS: [&str; 9] =
+    ["UNKNOWN", "FRONT", "FRONT_LEFT", "FRONT_RIGHT", "SIDE_LEFT", "SIDE_RIGHT", "REAR_LEFT", "REAR", "REAR_RIGHT"];
+
+/// A camera's channel name.
 pub fn camera_name(v: i32) -> String {
-    const NAMES: [&str; 9] =
-        ["UNKNOWN", "FRONT", "FRONT_LEFT", "FRONT_RIGHT", "SIDE_LEFT", "SIDE_RIGHT", "REAR_LEFT", "REAR", "REAR_RIGHT"];
-    usize::try_from(v).ok().and_then(|i| NAMES.get(i)).map_or_else(|| format!("camera {v}"), |n| n.to_string())
+    usize::try_from(v).ok().and_then(|i| CAMERAS.get(i)).map_or_else(|| format!("camera {v}"), |n| n.to_string())
 }
 
 /// A decompressed matrix larger than this is refused: a TOP range image is 2.7 MB, its pixel
 /// poses 4 MB.
 const MAX_MATRIX_BYTES: u64 = 64 << 20;
+
+/// At most this many pixels in a frame's range images (a real frame has about 470 000: the
+/// TOP's 64 × 2650 and four 200 × 600): a record that claims more is not a Waymo frame's.
+pub const MAX_PIXELS: usize = 2_000_000;
 
 /// Where a frame's record is.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -160,7 +166,7 @@ impl RecordAt {
 
     /// The record's sensor fields.
     pub fn read(&self) -> Result<SensorFrame> {
-        let mut r = super::tfrecord::Reader::open(&self.file)?;
+        let mut r = super::tfrecord::Reader::reopen(&self.file)?;
         r.seek(self.offset)?;
         let Some((_, bytes)) = r.next_record()? else { return Err(self.err("the file ends before it")) };
         SensorFrame::decode(bytes.as_slice()).map_err(|e| self.err(format!("not a Waymo `Frame` ({e})")))
@@ -247,10 +253,18 @@ fn laser_points(
     ri: &RangeImage,
     frame_pose: &Matrix4<f64>,
     name: &str,
+    budget: &mut usize,
 ) -> std::result::Result<Vec<[f64; 4]>, String> {
     let field = |f: &str| format!("lasers[{name}].ri_return1.{f}");
     let (data, [h, w, ch]) =
         matrix(ri.range_image_compressed.as_deref().unwrap_or_default(), &field("range_image_compressed"))?;
+    if h * w > *budget {
+        return Err(format!(
+            "{}: {h} × {w} pixels, more than the {MAX_PIXELS} a frame's range images may have together",
+            field("range_image_compressed")
+        ));
+    }
+    *budget -= h * w;
     let cal = |f: &str| format!("context.laser_calibrations[{name}].{f}");
     let mut incl: Vec<f64> = if c.beam_inclinations.is_empty() {
         let (lo, hi) = (c.beam_inclination_min.unwrap_or(0.0), c.beam_inclination_max.unwrap_or(0.0));
@@ -278,6 +292,14 @@ fn laser_points(
                 return Err(format!(
                     "{}: shape {dims:?}, expected [{h}, {w}, 6] as the range image",
                     field("range_image_pose_compressed")
+                ));
+            }
+            if let Some(k) = p.iter().position(|v| !v.is_finite()) {
+                return Err(format!(
+                    "{}: pixel (row {}, column {}) has a pose value that is not a finite number",
+                    field("range_image_pose_compressed"),
+                    k / 6 / w,
+                    k / 6 % w
                 ));
             }
             Some(p)
@@ -330,14 +352,22 @@ pub fn points(f: &SensorFrame) -> std::result::Result<Option<Vec<[f64; 4]>>, Str
     let pose = transform(f.pose.as_ref(), "pose")?;
     let mut calibs: Vec<&LaserCalibration> = f.context.iter().flat_map(|c| &c.laser_calibrations).collect();
     calibs.sort_by_key(|c| c.name.unwrap_or(0));
+    if let Some(w) = calibs.windows(2).find(|w| w[0].name == w[1].name) {
+        return Err(format!(
+            "context.laser_calibrations: two calibrations of laser {}",
+            laser_name(w[0].name.unwrap_or(0))
+        ));
+    }
     let mut out: Option<Vec<[f64; 4]>> = None;
+    let mut budget = MAX_PIXELS;
     for c in calibs {
         let name = laser_name(c.name.unwrap_or(0));
-        let ri = f.lasers.iter().find(|l| l.name == c.name).and_then(|l| l.ri_return1.as_ref());
+        // The last entry of a laser, as the official code's dict keeps it.
+        let ri = f.lasers.iter().rfind(|l| l.name == c.name).and_then(|l| l.ri_return1.as_ref());
         let Some(ri) = ri.filter(|r| r.range_image_compressed.as_ref().is_some_and(|b| !b.is_empty())) else {
             continue;
         };
-        out.get_or_insert_with(Vec::new).extend(laser_points(c, ri, &pose, &name)?);
+        out.get_or_insert_with(Vec::new).extend(laser_points(c, ri, &pose, &name, &mut budget)?);
     }
     Ok(out)
 }
@@ -396,7 +426,11 @@ pub fn shots(f: &mut SensorFrame, channels: &[String], file: &std::path::Path) -
 /// What a frame record has: whether any laser has a range image, and its cameras' channels
 /// (the session's first recorded frame tells the recording's layout).
 pub fn contents(f: &SensorFrame) -> (bool, Vec<String>) {
-    let lidar = f.lasers.iter().any(|l| l.ri_return1.as_ref().is_some_and(|r| r.range_image_compressed.is_some()));
+    let calibrated = |l: &Laser| f.context.iter().flat_map(|c| &c.laser_calibrations).any(|c| c.name == l.name);
+    let lidar = f
+        .lasers
+        .iter()
+        .any(|l| calibrated(l) && l.ri_return1.as_ref().is_some_and(|r| r.range_image_compressed.is_some()));
     let mut cams: Vec<i32> = f.images.iter().filter_map(|i| i.name).collect();
     cams.sort_unstable();
     cams.dedup();
@@ -531,6 +565,15 @@ mod tests {
         assert!(e.contains("lasers[FRONT].ri_return1.range_image_compressed") && e.contains("7 values"), "{e}");
         f.lasers[0].ri_return1.as_mut().unwrap().range_image_compressed = Some(b"not zlib".to_vec());
         assert!(points(&f).unwrap_err().contains("not zlib data"));
+        // Two calibrations of one laser would decode its image twice.
+        let mut twice = f.clone();
+        let c = twice.context.as_ref().unwrap().laser_calibrations[0].clone();
+        twice.context.as_mut().unwrap().laser_calibrations.push(c);
+        assert!(points(&twice).unwrap_err().contains("two calibrations of laser FRONT"));
+        // A small record claiming millions of pixels (one-channel 1.0s compress to nothing).
+        f.lasers[0].ri_return1.as_mut().unwrap().range_image_compressed =
+            Some(compressed(&vec![1.0; 2_100_000], [2100, 1000, 1]));
+        assert!(points(&f).unwrap_err().contains("2100 × 1000 pixels, more than the 2000000"));
         // A zlib bomb: 100 MB of zeros stops at the bound.
         use std::io::Write;
         let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::best());

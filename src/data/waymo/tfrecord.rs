@@ -28,12 +28,20 @@ pub struct Reader {
 
 impl Reader {
     pub fn open(path: &Path) -> Result<Reader> {
+        let r = Reader::reopen(path)?;
+        let meta = r.file.get_ref().metadata().map_err(|e| Error::io(path, e))?;
+        crate::data::atomic::note_input(path, &meta);
+        Ok(r)
+    }
+
+    /// [`Reader::open`] of a file already noted as an input (a segment read again for a
+    /// frame's sensor data).
+    pub fn reopen(path: &Path) -> Result<Reader> {
         let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
         let meta = f.metadata().map_err(|e| Error::io(path, e))?;
         if meta.is_dir() {
             return Err(Error::file(path, "is a directory, expected a TFRecord file"));
         }
-        crate::data::atomic::note_input(path, &meta);
         let len = meta.file_type().is_file().then_some(meta.len());
         Ok(Reader { path: path.to_owned(), file: BufReader::with_capacity(1 << 20, f), offset: 0, len })
     }
