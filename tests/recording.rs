@@ -457,7 +457,7 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
     let crop: CropArgs = a.crop.clone();
     let cfg = TrackerConfig::preset(Preset::Cbmot);
-    let session = Session::load(&a.input, &crop, &cfg).unwrap();
+    let session = Session::load(&a.input, &crop.plain(), &cfg).unwrap();
     let outputs = cbmot::tracker::run(&cfg, &session.frames, None);
     let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
 
@@ -649,7 +649,7 @@ fn failure_counts_equal_the_evaluations(args: &[&str]) {
     let cli = cbmot::cli::Cli::try_parse_from(&full).unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
     let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-    let session = cbmot::cli::session::Session::load(&a.input, &a.crop, &cfg).unwrap();
+    let session = cbmot::cli::session::Session::load(&a.input, &a.crop.plain(), &cfg).unwrap();
     let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
     let cases = session.cases(&ev);
     let counts = cbmot::eval::failures::event_counts(&cases);
@@ -890,7 +890,7 @@ fn failure_crop_equals_a_fresh_load(args: &[&str], scenes: &[&str]) {
     let rec: Vec<usize> = s.scene_of.iter().zip(&s.recorded).filter(|(_, &r)| r).map(|(x, _)| x.1).collect();
     let range = format!("{}..{}", rec[0], rec[rec.len() - 1] + 1);
     let b = parse(&["--scene", &s.scene_names[0], "--frame-range", &range]);
-    let fresh = cbmot::cli::session::Session::load(&b.input, &b.crop, &cfg).unwrap();
+    let fresh = cbmot::cli::session::Session::load(&b.input, &b.crop.plain(), &cfg).unwrap();
     let tokens = |s: &cbmot::cli::session::Session| s.frames.iter().map(|f| f.token.clone()).collect::<Vec<_>>();
     assert_eq!(tokens(s), tokens(&fresh));
     assert_eq!(
@@ -1218,14 +1218,14 @@ fn evaluated_session(
     use cbmot::cli::session::Session;
     match &a.results {
         Some(p) => {
-            let session = Session::load_under_results(&a.input, &a.crop, p).unwrap();
+            let session = Session::load_under_results(&a.input, &a.crop.plain(), p).unwrap();
             let given = session.read_results(p).unwrap();
             let ev = session.evaluate_given(&given, None, None, 0.25).unwrap().unwrap();
             (session, ev)
         }
         None => {
             let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
-            let session = Session::load(&a.input, &a.crop, &cfg).unwrap();
+            let session = Session::load(&a.input, &a.crop.plain(), &cfg).unwrap();
             let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
             (session, ev)
         }
@@ -1309,7 +1309,7 @@ fn a_results_files_extra_samples_and_repeated_ids_are_said_and_an_oversized_samp
     std::fs::write(&file, serde_json::to_vec(&v).unwrap()).unwrap();
     let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay"]).unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop, &file).unwrap();
+    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop.plain(), &file).unwrap();
     let given = session.read_results(&file).unwrap();
     let notes = given.notes.join("\n");
     assert!(notes.contains("1 of its 121 samples are no frame of the input"), "{notes}");
@@ -1333,7 +1333,7 @@ fn a_results_file_is_evaluated_as_cbmot_eval_evaluates_it() {
         <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--results", file.to_str().unwrap()])
             .unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let session = Session::load_under_results(&a.input, &a.crop, &file).unwrap();
+    let session = Session::load_under_results(&a.input, &a.crop.plain(), &file).unwrap();
     let given = session.read_results(&file).unwrap();
     // Its IDs are not numbers: numbered in order of first sight, the file's names kept.
     let names = given.names.as_ref().expect("numbered IDs");
@@ -1371,7 +1371,7 @@ fn a_results_replay_records_the_files_boxes_and_says_what_is_absent() {
         <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay", "--results", f, "--scene", "synth-0000"])
             .unwrap();
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
-    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop, &file).unwrap();
+    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop.plain(), &file).unwrap();
     let given = session.read_results(&file).unwrap();
     let scores = field_scalars(&all, "cbmot/world/tracklets", "cbmot.Tracklet:c");
     let states = field_texts(&all, "cbmot/world/tracklets", "cbmot.Tracklet:state");

@@ -221,7 +221,7 @@ impl TrackerArgs {
     /// The configuration for this input: [`TrackerArgs::config`], with the point tracker
     /// replaced by kf-3d on KITTI unless `--motion` was given (KITTI detections have no
     /// velocities, so the point tracker would predict no motion), said in one line.
-    pub fn config_for(&self, default_preset: Preset, input: &InputArgs) -> Result<TrackerConfig> {
+    pub fn config_for(&self, default_preset: Preset, input: &Inputs) -> Result<TrackerConfig> {
         let mut c = self.config(default_preset)?;
         if input.kitti.is_some() && !self.gives("motion") && crate::data::defaults::kitti_motion(&mut c) {
             c.validate().map_err(anyhow::Error::msg)?;
@@ -375,7 +375,7 @@ impl FusionArgs {
     }
 
     /// The camera tracklet file: the flag, or the dataroot's camera_tracks.json.
-    pub fn camera_path(&self, input: &InputArgs) -> Result<PathBuf> {
+    pub fn camera_path(&self, input: &Inputs) -> Result<PathBuf> {
         if let Some(p) = &self.camera {
             return Ok(p.clone());
         }
@@ -389,7 +389,7 @@ impl FusionArgs {
     pub fn cameras(
         &self,
         fusion: &Option<crate::fusion::FusionConfig>,
-        input: &InputArgs,
+        input: &Inputs,
         frames: &[crate::detections::Frame],
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
         self.cameras_of(fusion, input, frames, &HashSet::new())
@@ -400,7 +400,7 @@ impl FusionArgs {
     pub fn cameras_of(
         &self,
         fusion: &Option<crate::fusion::FusionConfig>,
-        input: &InputArgs,
+        input: &Inputs,
         frames: &[crate::detections::Frame],
         elsewhere: &HashSet<String>,
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
@@ -416,7 +416,7 @@ impl FusionArgs {
     /// Reads the camera tracklets for `frames` (warnings printed).
     pub fn load(
         &self,
-        input: &InputArgs,
+        input: &Inputs,
         frames: &[crate::detections::Frame],
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
         self.read(input, frames, &HashSet::new())
@@ -424,7 +424,7 @@ impl FusionArgs {
 
     fn read(
         &self,
-        input: &InputArgs,
+        input: &Inputs,
         frames: &[crate::detections::Frame],
         elsewhere: &HashSet<String>,
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {

@@ -48,33 +48,7 @@ pub struct EvalArgs {
     pub waymo_gt: Option<PathBuf>,
 }
 
-/// Waymo ground truth: an `Objects` file, or the laser labels of segment TFRecords.
-pub fn read_waymo_gt(path: &std::path::Path) -> crate::data::Result<Vec<crate::data::waymo::WaymoObject>> {
-    let segments = path.is_dir() || path.extension().is_some_and(|x| x == "tfrecord");
-    if !segments {
-        return crate::data::waymo::read_objects(path, crate::data::waymo::Role::GroundTruth);
-    }
-    let labels: Vec<_> = crate::data::waymo::read_frames(path)?.into_iter().flat_map(|f| f.labels).collect();
-    if labels.is_empty() {
-        return Err(crate::data::Error::file(path, "its frames have no laser_labels (a test split?): no ground truth"));
-    }
-    Ok(labels)
-}
-
-/// The ground truth of a Waymo run: `--waymo-gt`, else the segments' own laser labels (taken
-/// out of `run`).
-pub fn waymo_gt_of(
-    path: Option<&std::path::Path>,
-    run: &mut crate::data::waymo::input::WaymoRun,
-) -> Result<Vec<crate::data::waymo::WaymoObject>> {
-    match path {
-        Some(p) => Ok(read_waymo_gt(p)?),
-        None if run.labels.is_empty() => {
-            bail!("no ground truth: the segments have no laser_labels; give --waymo-gt GT.bin")
-        }
-        None => Ok(std::mem::take(&mut run.labels)),
-    }
-}
+pub use crate::session::input::{read_waymo_gt, waymo_gt_of};
 
 /// Evaluates Waymo results, prints (table or JSON), says what the inputs left out, and adds
 /// `waymo_tracking_metrics.json` (into `--eval-out`) and the events (`--events`) to `set`, for

@@ -218,7 +218,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     let ev = match &a.results {
         Some(p) => {
             refuse_tracker_flags(&a.tracker, &a.fusion)?;
-            let session = Session::load_under_results(&a.input, &crop, p)?;
+            let session = Session::load_under_results(&a.input, &crop.plain(), p)?;
             let given = session.read_results(p)?;
             let ev = session.evaluate_given(&given, a.threshold, None, a.iou_threshold)?;
             ev.map(|e| (session, e, Some(given)))
@@ -227,7 +227,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
             let mut cfg = a.tracker.config_for(Preset::Cbmot, &a.input)?;
             super::args::waymo_motion_of_file(&a.input, &mut cfg, a.tracker.gives("motion"))?;
             let fcfg = a.fusion.config(None)?;
-            let session = Session::load(&a.input, &crop, &cfg)?;
+            let session = Session::load(&a.input, &crop.plain(), &cfg)?;
             let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
             let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
             let ev = session.evaluate(&cfg, fusion, a.threshold, None, a.iou_threshold)?;
