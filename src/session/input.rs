@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use super::error::{bail, Context, Error, Result};
 
 use crate::data::defaults::{check_scores, check_velocities, ScoreReading};
 use crate::data::frames::MissingFrames;
@@ -184,13 +184,13 @@ impl Inputs {
                 if self.score_transform.is_some() {
                     bail!("--score-map maps the raw scores: it cannot be combined with --score-transform");
                 }
-                Some(ScoreMap::read(p, &self.detector()?).map_err(anyhow::Error::msg)?)
+                Some(ScoreMap::read(p, &self.detector()?).map_err(Error::Input)?)
             }
             None => None,
         };
         let mut input = self.spec()?.load()?;
         if let Some(m) = map {
-            m.apply(&mut input.frames).map_err(anyhow::Error::msg)?;
+            m.apply(&mut input.frames).map_err(Error::Input)?;
         }
         Ok(input)
     }
@@ -265,7 +265,7 @@ impl Inputs {
                         )
                     })?,
                 )
-                .with_context(|| format!("{}: malformed", p.display()))?;
+                .map_err(|e| Error::Input(format!("{}: malformed: {e}", p.display())))?;
                 let split = self.split.clone().or(info.split).or(info.eval_set);
                 let split = split.with_context(|| format!("{}: no split given and none recorded", p.display()))?;
                 Ok((self.version.clone().unwrap_or(info.version), split))
@@ -298,7 +298,7 @@ pub fn waymo_motion_of_file(input: &Inputs, cfg: &mut TrackerConfig, motion_give
 
 fn motion_of_speeds(with_speed: usize, n_det: usize, cfg: &mut TrackerConfig, motion_given: bool) -> Result<()> {
     if with_speed == 0 && n_det > 0 && !motion_given && crate::data::defaults::kitti_motion(cfg) {
-        cfg.validate().map_err(anyhow::Error::msg)?;
+        cfg.validate().map_err(Error::Input)?;
         say_once(crate::data::defaults::WAYMO_MOTION_NOTE);
     } else if with_speed > 0 && with_speed < n_det {
         say_once(&format!(

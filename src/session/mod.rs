@@ -4,6 +4,7 @@
 //! recordings need. The CLI parses its flags into these types; a caller without a command line
 //! (the Python package) can build them itself.
 
+pub mod error;
 pub mod input;
 
 use std::collections::HashSet;
@@ -11,7 +12,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use anyhow::{bail, Context, Result};
+use error::{bail, Context, Result};
 
 use crate::data::given::GivenTracks;
 use crate::data::input::{FrameSource, InputSpec};
@@ -1092,7 +1093,7 @@ impl Session {
             let n_rec = frames::record(recording, &self.record_input(), runs, stop, hook);
             (n_rec, inputs.join())
         });
-        let inputs = inputs.map_err(|_| anyhow::anyhow!("hashing the input files failed"))?;
+        let inputs = inputs.map_err(|_| error::Error::Input("hashing the input files failed".into()))?;
         let (n_rec, tally) = n_rec?;
         say_unreadable(&tally);
         Ok((n_rec, inputs, tally))
