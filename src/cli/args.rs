@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Arg, ArgMatches, Args};
 
@@ -376,13 +376,7 @@ impl FusionArgs {
 
     /// The camera tracklet file: the flag, or the dataroot's camera_tracks.json.
     pub fn camera_path(&self, input: &Inputs) -> Result<PathBuf> {
-        if let Some(p) = &self.camera {
-            return Ok(p.clone());
-        }
-        match input.dataroot() {
-            Some(r) => Ok(r.join("camera_tracks.json")),
-            None => bail!("fusion needs camera tracklets: give --camera FILE"),
-        }
+        Ok(crate::session::camera_path(self.camera.as_deref(), input)?)
     }
 
     /// The camera tracklets for `frames` when `fusion` is on (none otherwise).
@@ -404,36 +398,17 @@ impl FusionArgs {
         frames: &[crate::detections::Frame],
         elsewhere: &HashSet<String>,
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
-        match fusion {
-            Some(_) if input.is_waymo() => {
-                bail!("--fusion needs camera tracklets, which the Waymo input does not have")
-            }
-            Some(_) => self.read(input, frames, elsewhere),
-            None => Ok(Vec::new()),
-        }
+        let fusion = fusion.clone().map(|config| crate::session::Fusion { config, camera: self.camera.clone() });
+        Ok(crate::session::camera_tracks(fusion.as_ref(), input, frames, elsewhere)?)
     }
 
-    /// Reads the camera tracklets for `frames` (warnings printed).
+    /// Reads the camera tracklets for `frames` (warnings said), fusion on or not (`cbmot fuse`).
     pub fn load(
         &self,
         input: &Inputs,
         frames: &[crate::detections::Frame],
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
-        self.read(input, frames, &HashSet::new())
-    }
-
-    fn read(
-        &self,
-        input: &Inputs,
-        frames: &[crate::detections::Frame],
-        elsewhere: &HashSet<String>,
-    ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
-        let p = self.camera_path(input)?;
-        let c = crate::data::camera::read_camera_of(&p, frames, elsewhere).context("reading the camera tracklets")?;
-        for w in &c.warnings {
-            eprintln!("warning: {w}");
-        }
-        Ok(c.frames)
+        self.cameras_of(&Some(crate::fusion::FusionConfig::default()), input, frames, &HashSet::new())
     }
 }
 

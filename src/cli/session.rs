@@ -8,11 +8,9 @@ use std::sync::Arc;
 use anyhow::{bail, Result};
 use clap::Args;
 
-use crate::data::given::GivenTracks;
-use crate::fusion::CameraBox;
 use crate::record::frames;
 use crate::session::input::Inputs;
-pub use crate::session::{read, Crop, Evaluation, Loaded, Sensing, Session};
+pub use crate::session::{read, Crop, Evaluation, Loaded, Prepared, Sensing, Session};
 use crate::tracker::config::TrackerConfig;
 
 #[derive(Args, Debug, Clone)]
@@ -194,38 +192,6 @@ pub fn sensor_summary(t: &frames::SensorTally) -> String {
     )
 }
 
-impl Prepared {
-    /// Where the 3D view opens: near the case's box for a failure crop, else the input's eye.
-    pub fn eye(&self) -> crate::record::Eye {
-        match self.case_at {
-            Some((p, class)) => crate::record::Eye::near(p, self.session.along_x(), class),
-            None => self.session.eye(),
-        }
-    }
-}
-
-/// What a recording session records: the input cropped to a scene, frames and focus, and the
-/// failure-event thresholds (of `--failure`'s list, which the crop must keep).
-pub struct Prepared {
-    pub session: Session,
-    pub focus: Vec<u32>,
-    pub thresholds: Option<Vec<(crate::detections::Class, f64)>>,
-    /// The case `--failure` crops, as a line.
-    pub case: Option<String>,
-    /// Where its box is at its first frame, in the recording's frame (ego-centred on
-    /// nuScenes, the sensor's on KITTI), and its class: the 3D view opens there.
-    pub case_at: Option<([f64; 2], crate::detections::Class)>,
-    /// Its frames on the recording's `frame` timeline, from the one before it to its last.
-    pub case_span: Option<(i64, i64)>,
-    /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
-    pub fused_focus: Vec<u32>,
-    /// With fusion and `--failure` or `--focus F…`: the camera tracklets of the session's frames
-    /// (cropped from those the list was ranked with), so that the camera file is read once.
-    pub cams: Option<Vec<Vec<CameraBox>>>,
-    /// Under `--results`: the results of the session's frames.
-    pub given: Option<GivenTracks>,
-}
-
 /// Loads the session of a recording: with `--failure N`, the N-th case of the ranked list of
 /// `cfg` on the whole input (or of the `results` file's tracks) decides scene, frames and focus.
 /// Checks --focus against the ids the recorded scenes hold. Every error comes before a file is
@@ -252,153 +218,17 @@ pub fn prepare_reading(
     reader: Option<&TrackerConfig>,
 ) -> Result<Prepared> {
     crop.check()?;
-    let (mut focus, mut fused_focus) = crop.focus_ids()?;
-    let fcfg = fusion.config(None)?;
-    if fcfg.is_some() && input.is_waymo() {
-        bail!("--fusion needs camera tracklets, which the Waymo input does not have");
-    }
-    if let (Some(id), None) = (fused_focus.first(), &fcfg) {
-        bail!("--focus F{id}: common IDs (F…) are the fused output's; they need --fusion");
-    }
-    let user_fused = fused_focus.clone();
-    let mut crop = crop.clone();
-    let mut thresholds = None;
-    let mut case = None;
-    let mut case_at = None;
-    let mut case_span = None;
-    let mut read_once = None;
-    let mut case_focus = Vec::new();
-    let mut crop_cams: Option<Vec<Vec<CameraBox>>> = None;
-    let mut given = None;
-    if let Some(which) = crop.failure.clone() {
-        // The whole input ranks the cases; only the crop records (and reads) sensor data.
-        let mut whole = CropArgs { scenes: crop.scenes.clone(), range: None, ..crop.clone() };
-        whole.sensors.no_sensors = true;
-        // Read once: the crop below is taken from the whole session's frames and ground truth.
-        let loaded = read(input, crop.no_gt, reader, results)?;
-        let spec = loaded.spec.clone();
-        let full = Session::crop(loaded, &whole.plain())?;
-        let cams = fusion.cameras_of(&fcfg, input, &full.frames, &full.elsewhere)?;
-        let full_given = results.map(|p| full.read_results(p)).transpose()?;
-        let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
-        let ev = full
-            .evaluate_run(full_given.as_ref(), cfg, fusion, crop.threshold, None, crop.iou_threshold)?
-            .ok_or_else(|| match crop.no_gt {
-                true => anyhow::anyhow!("--failure needs ground truth: drop --no-gt"),
-                false => {
-                    anyhow::anyhow!(
-                        "--failure needs ground truth (a dataroot with annotations, --kitti labels, or Waymo's)"
-                    )
-                }
-            })?;
-        let list = full.cases(&ev);
-        let prefix = crate::record::run::id_prefix(ev.sources.is_some());
-        let (n, c) = which.find(&list, prefix).map_err(anyhow::Error::msg)?;
-        let key = c.key(prefix);
-        case_at = full.case_position(&ev, c).map(|p| (p, c.class));
-        // The crop holds the case's scene from its start: a frame's index is its frame in the
-        // scene. From the last frame before the case (a one-frame mark is not drawn) to its end.
-        case_span = Some((c.frame.saturating_sub(1) as i64, (c.frame + c.frames.max(1) - 1) as i64));
-        crop.scenes = vec![c.scene.clone()];
-        if crop.range.is_none() {
-            crop.range = Some(crate::eval::failures::window(c, 10, 10));
-        }
-        let tracklets = full.case_tracklets(&ev, c);
-        let ids = match ev.sources {
-            None => format!("tracker ids {:?}", c.tracker_ids),
-            Some(_) => {
-                let each: Vec<String> = tracklets
-                    .iter()
-                    .map(|(id, t)| match t {
-                        Some(t) => format!("F{id} (LIDAR tracklet T{t})"),
-                        None => format!("F{id} (a camera-only box)"),
-                    })
-                    .collect();
-                format!("fused ids {}", each.join(", "))
-            }
-        };
-        let class = full.class_names().of(c.class);
-        case = Some(format!(
-            "{} {key}: {:?} in {} frame {} (class {}, GT {}, {ids})",
-            n,
-            c.kind,
-            c.scene,
-            c.frame,
-            class,
-            c.gt_id.as_deref().unwrap_or("none"),
-        ));
-        if let (Some(text), Some(n)) = (case.as_mut(), &c.nearest) {
-            let what = match c.kind {
-                crate::eval::failures::CaseKind::Ids => "the pair",
-                crate::eval::failures::CaseKind::Fp => "nearest GT object",
-                crate::eval::failures::CaseKind::Fn => "nearest written box",
-            };
-            let iou = n.iou.map_or("none (the evaluation's interpolated box)".into(), |v| format!("{v:.2}"));
-            text.push_str(&format!("; {what} {}: {:.2} m, 3D IoU {iou}", n.id, n.distance));
-        }
-        if let (Some(text), Some(k)) = (case.as_mut(), c.switch) {
-            text.push_str(&format!("; a {} ({})", k.name(), k.meaning()));
-        }
-        if ev.sources.is_some() {
-            fused_focus.extend(tracklets.iter().map(|(id, _)| *id));
-        }
-        case_focus = tracklets.into_iter().filter_map(|(_, t)| t).collect();
-        thresholds = Some(ev.thresholds);
-        if fcfg.is_some() {
-            // The crop keeps the case's scene: its frames' camera tracklets, in order.
-            let keep = full.frames.iter().map(|f| f.scene == c.scene);
-            crop_cams = Some(cams.into_iter().zip(keep).filter_map(|(v, k)| k.then_some(v)).collect());
-        }
-        // The crop keeps the case's scene: its frames' results.
-        given = full_given.map(|g| g.keep(full.frames.iter().map(|f| f.scene == c.scene)));
-        read_once = Some((Loaded { spec, frames: full.frames, gt: full.gt, waymo: full.waymo }, full.elsewhere));
-    }
-    let session = match read_once {
-        Some((loaded, elsewhere)) => {
-            let mut s = Session::crop(loaded, &crop.plain())?;
-            s.elsewhere.extend(elsewhere);
-            s
-        }
-        None => Session::crop(read(input, crop.no_gt, reader, results)?, &crop.plain())?,
+    let (focus, fused_focus) = crop.focus_ids()?;
+    let fusion = fusion.config(None)?.map(|config| crate::session::Fusion { config, camera: fusion.camera.clone() });
+    let request = crate::session::Request {
+        crop: crop.plain(),
+        focus,
+        fused_focus,
+        failure: crop.failure.clone(),
+        threshold: crop.threshold,
+        iou_threshold: crop.iou_threshold,
     };
-    if let (None, Some(p)) = (&given, results) {
-        given = Some(session.read_results(p)?);
-    }
-    if !focus.is_empty() || !case_focus.is_empty() {
-        let ids = session.ids_per_scene(cfg, given.as_ref());
-        let recorded = |id: &u32| ids.iter().any(|s| s.contains(id));
-        if let Some(id) = focus.iter().find(|id| !recorded(id)) {
-            bail!(
-                "--focus T{id}: no tracklet T{id} in the recorded frames of {} (tracklet ids restart in every scene)",
-                session.scene_names.join(", ")
-            );
-        }
-        // The case's tracklets that the recorded window shows (a switch's previous one may lie before it).
-        focus.extend(case_focus.into_iter().filter(recorded));
-    }
-    if let (false, Some(f)) = (user_fused.is_empty(), &fcfg) {
-        // Read once: the recording takes these camera tracklets too.
-        let cams = match crop_cams.take() {
-            Some(c) => c,
-            None => fusion.cameras_of(&fcfg, input, &session.frames, &session.elsewhere)?,
-        };
-        let written = session.fused_ids_recorded(cfg, f, &cams);
-        crop_cams = Some(cams);
-        if let Some(id) = user_fused.iter().find(|id| !written.contains(id)) {
-            bail!(
-                "--focus F{id}: no common ID F{id} written in the recorded frames of {} (common IDs restart in every scene)",
-                session.scene_names.join(", ")
-            );
-        }
-    }
-    focus.sort_unstable();
-    focus.dedup();
-    fused_focus.sort_unstable();
-    fused_focus.dedup();
-    if let Some(c) = &crop_cams {
-        debug_assert_eq!(c.len(), session.frames.len());
-    }
-    Ok(Prepared { session, focus, thresholds, case, case_at, case_span, fused_focus, cams: crop_cams, given })
+    Ok(crate::session::prepare(input, &request, cfg, fusion.as_ref(), results, reader)?)
 }
 
 /// Set by Ctrl-C: the frame loop stops and the recording is discarded (none is better than a

@@ -1168,3 +1168,249 @@ fn say_unreadable(t: &frames::SensorTally) {
         say_once(&format!("warning: {} more sensor files or records could not be read", t.unreadable.len() - SHOWN));
     }
 }
+
+/// Late fusion's inputs: its configuration and the camera tracklet file (none: the dataroot's
+/// camera_tracks.json).
+#[derive(Clone, Debug)]
+pub struct Fusion {
+    pub config: FusionConfig,
+    pub camera: Option<PathBuf>,
+}
+
+/// The camera tracklet file of `fusion` (its own, or the dataroot's camera_tracks.json).
+pub fn camera_path(camera: Option<&Path>, input: &Inputs) -> Result<PathBuf> {
+    if let Some(p) = camera {
+        return Ok(p.to_owned());
+    }
+    match input.dataroot() {
+        Some(r) => Ok(r.join("camera_tracks.json")),
+        None => bail!("fusion needs camera tracklets: give --camera FILE"),
+    }
+}
+
+/// The camera tracklets of `frames` when fusion is on (none otherwise; warnings said).
+/// `elsewhere` holds the tokens of the frames a crop left out (the camera file's entries for
+/// them are expected, not warned about).
+pub fn camera_tracks(
+    fusion: Option<&Fusion>,
+    input: &Inputs,
+    frames: &[Frame],
+    elsewhere: &HashSet<String>,
+) -> Result<Vec<Vec<CameraBox>>> {
+    let Some(f) = fusion else { return Ok(Vec::new()) };
+    if input.is_waymo() {
+        bail!("--fusion needs camera tracklets, which the Waymo input does not have");
+    }
+    let p = camera_path(f.camera.as_deref(), input)?;
+    let c = crate::data::camera::read_camera_of(&p, frames, elsewhere).context("reading the camera tracklets")?;
+    for w in &c.warnings {
+        say_once(&format!("warning: {w}"));
+    }
+    Ok(c.frames)
+}
+
+/// What a recording asks of its session: the crop, the tracklets and fused common IDs in
+/// focus, a failure case to crop, and the failure events' score and IoU thresholds.
+#[derive(Clone, Debug, Default)]
+pub struct Request {
+    pub crop: Crop,
+    pub focus: Vec<u32>,
+    pub fused_focus: Vec<u32>,
+    pub failure: Option<crate::eval::failures::CaseRef>,
+    pub threshold: Option<f64>,
+    pub iou_threshold: f64,
+}
+
+impl Prepared {
+    /// Where the 3D view opens: near the case's box for a failure crop, else the input's eye.
+    pub fn eye(&self) -> crate::record::Eye {
+        match self.case_at {
+            Some((p, class)) => crate::record::Eye::near(p, self.session.along_x(), class),
+            None => self.session.eye(),
+        }
+    }
+}
+
+/// What a recording session records: the input cropped to a scene, frames and focus, and the
+/// failure-event thresholds (of `--failure`'s list, which the crop must keep).
+pub struct Prepared {
+    pub session: Session,
+    pub focus: Vec<u32>,
+    pub thresholds: Option<Vec<(crate::detections::Class, f64)>>,
+    /// The case `--failure` crops, as a line.
+    pub case: Option<String>,
+    /// Where its box is at its first frame, in the recording's frame (ego-centred on
+    /// nuScenes, the sensor's on KITTI), and its class: the 3D view opens there.
+    pub case_at: Option<([f64; 2], crate::detections::Class)>,
+    /// Its frames on the recording's `frame` timeline, from the one before it to its last.
+    pub case_span: Option<(i64, i64)>,
+    /// With fusion: the common IDs in focus (`--focus F5`, and a fused case's IDs).
+    pub fused_focus: Vec<u32>,
+    /// With fusion and `--failure` or `--focus F…`: the camera tracklets of the session's frames
+    /// (cropped from those the list was ranked with), so that the camera file is read once.
+    pub cams: Option<Vec<Vec<CameraBox>>>,
+    /// Under `--results`: the results of the session's frames.
+    pub given: Option<GivenTracks>,
+}
+
+/// Loads the session of a recording: with `req.failure`, that case of the ranked list of `cfg`
+/// on the whole input (or of the `results` file's tracks) decides scene, frames and focus.
+/// Checks the focus against the ids the recorded scenes hold. The input's scores and
+/// velocities are checked for `reader`, the tracker that will run on them (none when only
+/// results are replayed). Every error comes before a file is written.
+pub fn prepare(
+    input: &Inputs,
+    req: &Request,
+    cfg: &TrackerConfig,
+    fusion: Option<&Fusion>,
+    results: Option<&Path>,
+    reader: Option<&TrackerConfig>,
+) -> Result<Prepared> {
+    let (mut focus, mut fused_focus) = (req.focus.clone(), req.fused_focus.clone());
+    let fcfg = fusion.map(|f| &f.config);
+    if fcfg.is_some() && input.is_waymo() {
+        bail!("--fusion needs camera tracklets, which the Waymo input does not have");
+    }
+    if let (Some(id), None) = (fused_focus.first(), &fcfg) {
+        bail!("--focus F{id}: common IDs (F…) are the fused output's; they need --fusion");
+    }
+    let user_fused = fused_focus.clone();
+    let mut crop = req.crop.clone();
+    let mut thresholds = None;
+    let mut case = None;
+    let mut case_at = None;
+    let mut case_span = None;
+    let mut read_once = None;
+    let mut case_focus = Vec::new();
+    let mut crop_cams: Option<Vec<Vec<CameraBox>>> = None;
+    let mut given = None;
+    if let Some(which) = req.failure.clone() {
+        // The whole input ranks the cases; only the crop records (and reads) sensor data.
+        let mut whole = Crop { range: None, ..crop.clone() };
+        whole.sensors.no_sensors = true;
+        // Read once: the crop below is taken from the whole session's frames and ground truth.
+        let loaded = read(input, crop.no_gt, reader, results)?;
+        let spec = loaded.spec.clone();
+        let full = Session::crop(loaded, &whole)?;
+        let cams = camera_tracks(fusion, input, &full.frames, &full.elsewhere)?;
+        let full_given = results.map(|p| full.read_results(p)).transpose()?;
+        let fusion = fcfg.map(|f| (f, cams.as_slice()));
+        let ev = full
+            .evaluate_run(full_given.as_ref(), cfg, fusion, req.threshold, None, req.iou_threshold)?
+            .ok_or_else(|| {
+                error::Error::Usage(match crop.no_gt {
+                    true => "--failure needs ground truth: drop --no-gt".into(),
+                    false => {
+                        "--failure needs ground truth (a dataroot with annotations, --kitti labels, or Waymo's)".into()
+                    }
+                })
+            })?;
+        let list = full.cases(&ev);
+        let prefix = crate::record::run::id_prefix(ev.sources.is_some());
+        let (n, c) = which.find(&list, prefix).map_err(error::Error::Usage)?;
+        let key = c.key(prefix);
+        case_at = full.case_position(&ev, c).map(|p| (p, c.class));
+        // The crop holds the case's scene from its start: a frame's index is its frame in the
+        // scene. From the last frame before the case (a one-frame mark is not drawn) to its end.
+        case_span = Some((c.frame.saturating_sub(1) as i64, (c.frame + c.frames.max(1) - 1) as i64));
+        crop.scenes = vec![c.scene.clone()];
+        if crop.range.is_none() {
+            crop.range = Some(crate::eval::failures::window(c, 10, 10));
+        }
+        let tracklets = full.case_tracklets(&ev, c);
+        let ids = match ev.sources {
+            None => format!("tracker ids {:?}", c.tracker_ids),
+            Some(_) => {
+                let each: Vec<String> = tracklets
+                    .iter()
+                    .map(|(id, t)| match t {
+                        Some(t) => format!("F{id} (LIDAR tracklet T{t})"),
+                        None => format!("F{id} (a camera-only box)"),
+                    })
+                    .collect();
+                format!("fused ids {}", each.join(", "))
+            }
+        };
+        let class = full.class_names().of(c.class);
+        case = Some(format!(
+            "{} {key}: {:?} in {} frame {} (class {}, GT {}, {ids})",
+            n,
+            c.kind,
+            c.scene,
+            c.frame,
+            class,
+            c.gt_id.as_deref().unwrap_or("none"),
+        ));
+        if let (Some(text), Some(n)) = (case.as_mut(), &c.nearest) {
+            let what = match c.kind {
+                crate::eval::failures::CaseKind::Ids => "the pair",
+                crate::eval::failures::CaseKind::Fp => "nearest GT object",
+                crate::eval::failures::CaseKind::Fn => "nearest written box",
+            };
+            let iou = n.iou.map_or("none (the evaluation's interpolated box)".into(), |v| format!("{v:.2}"));
+            text.push_str(&format!("; {what} {}: {:.2} m, 3D IoU {iou}", n.id, n.distance));
+        }
+        if let (Some(text), Some(k)) = (case.as_mut(), c.switch) {
+            text.push_str(&format!("; a {} ({})", k.name(), k.meaning()));
+        }
+        if ev.sources.is_some() {
+            fused_focus.extend(tracklets.iter().map(|(id, _)| *id));
+        }
+        case_focus = tracklets.into_iter().filter_map(|(_, t)| t).collect();
+        thresholds = Some(ev.thresholds);
+        if fcfg.is_some() {
+            // The crop keeps the case's scene: its frames' camera tracklets, in order.
+            let keep = full.frames.iter().map(|f| f.scene == c.scene);
+            crop_cams = Some(cams.into_iter().zip(keep).filter_map(|(v, k)| k.then_some(v)).collect());
+        }
+        // The crop keeps the case's scene: its frames' results.
+        given = full_given.map(|g| g.keep(full.frames.iter().map(|f| f.scene == c.scene)));
+        read_once = Some((Loaded { spec, frames: full.frames, gt: full.gt, waymo: full.waymo }, full.elsewhere));
+    }
+    let session = match read_once {
+        Some((loaded, elsewhere)) => {
+            let mut s = Session::crop(loaded, &crop)?;
+            s.elsewhere.extend(elsewhere);
+            s
+        }
+        None => Session::crop(read(input, crop.no_gt, reader, results)?, &crop)?,
+    };
+    if let (None, Some(p)) = (&given, results) {
+        given = Some(session.read_results(p)?);
+    }
+    if !focus.is_empty() || !case_focus.is_empty() {
+        let ids = session.ids_per_scene(cfg, given.as_ref());
+        let recorded = |id: &u32| ids.iter().any(|s| s.contains(id));
+        if let Some(id) = focus.iter().find(|id| !recorded(id)) {
+            bail!(
+                "--focus T{id}: no tracklet T{id} in the recorded frames of {} (tracklet ids restart in every scene)",
+                session.scene_names.join(", ")
+            );
+        }
+        // The case's tracklets that the recorded window shows (a switch's previous one may lie before it).
+        focus.extend(case_focus.into_iter().filter(recorded));
+    }
+    if let (false, Some(f)) = (user_fused.is_empty(), fcfg) {
+        // Read once: the recording takes these camera tracklets too.
+        let cams = match crop_cams.take() {
+            Some(c) => c,
+            None => camera_tracks(fusion, input, &session.frames, &session.elsewhere)?,
+        };
+        let written = session.fused_ids_recorded(cfg, f, &cams);
+        crop_cams = Some(cams);
+        if let Some(id) = user_fused.iter().find(|id| !written.contains(id)) {
+            bail!(
+                "--focus F{id}: no common ID F{id} written in the recorded frames of {} (common IDs restart in every scene)",
+                session.scene_names.join(", ")
+            );
+        }
+    }
+    focus.sort_unstable();
+    focus.dedup();
+    fused_focus.sort_unstable();
+    fused_focus.dedup();
+    if let Some(c) = &crop_cams {
+        debug_assert_eq!(c.len(), session.frames.len());
+    }
+    Ok(Prepared { session, focus, thresholds, case, case_at, case_span, fused_focus, cams: crop_cams, given })
+}
