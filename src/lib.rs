@@ -7,6 +7,16 @@
 //! Comments cite the reference behaviour in docs/spec/ ("spec §5.4", "quirk Q4"): src/eval/ cites
 //! nuscenes-eval.md, everything else tracker.md (docs/spec/README.md; tests/spec_citations.rs).
 
+/// `eprintln!` for the whole crate (it shadows the standard one, textually, in every module
+/// below): a note on a full or closed stderr is lost, not a panic ("failed printing to
+/// stderr"). The exit code still tells a failure.
+macro_rules! eprintln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
 pub mod assignment;
 pub mod cli;
 pub mod data;

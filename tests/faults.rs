@@ -291,3 +291,33 @@ fn endless_or_binary_inputs_are_refused_fast() {
     assert!(t0.elapsed() < Duration::from_secs(20));
     assert_eq!(listing(dir.path()), ["detections.json", "frames.json"]);
 }
+
+/// Stdout and stderr are error paths (issue 28, class 8): a full stdout is a one-line error
+/// and exit 1, a full stderr loses the notes but not the run, and a reader that closes the pipe
+/// (`| head -1`) ends the command quietly with success. Never "failed printing to stdout".
+#[test]
+fn a_full_or_closed_stdout_or_stderr_is_no_panic() {
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    for args in [&["failures"][..], &["eval", "--json", "--results", "nope.json"], &["track", "--print-config"]] {
+        let o = cbmot().args(args).stdout(full()).output().unwrap();
+        let err = stderr(&o);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        if args[0] != "eval" {
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+            assert_eq!(err.trim(), "error: writing to stdout: No space left on device (os error 28)", "{args:?}");
+        }
+    }
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("r.rrd");
+    let o = cbmot().args(["replay", "--out", out.to_str().unwrap()]).stderr(full()).output().unwrap();
+    assert!(o.status.success() && out.is_file(), "exit {:?}", o.status);
+    let o = cbmot().args(["replay", "--scene", "nope"]).stderr(full()).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    // A reader that stops after one line: stdout is a pipe closed early.
+    let mut child =
+        cbmot().args(["failures", "--top", "200"]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(o.status.success() && !err.contains("panicked") && !err.contains("error"), "{:?}: {err}", o.status);
+}

@@ -86,9 +86,9 @@ pub fn waymo_report(
         );
     }
     if opts.json {
-        println!("{}", serde_json::to_string_pretty(&e.to_json())?);
+        super::out::outln!("{}", serde_json::to_string_pretty(&e.to_json())?)?;
     } else {
-        print!("{}", crate::eval::waymo::table(&e));
+        super::out::out!("{}", crate::eval::waymo::table(&e))?;
     }
     if let Some(p) = &opts.events {
         let ev = crate::eval::waymo::failure_events(&contexts, &cfg, &e);
@@ -161,9 +161,9 @@ impl KittiEvalArgs {
             );
         }
         if opts.json {
-            println!("{}", serde_json::to_string_pretty(&kitti_json(&e, false))?);
+            super::out::outln!("{}", serde_json::to_string_pretty(&kitti_json(&e, false))?)?;
         } else {
-            print!("{}", crate::eval::kitti::table(&e));
+            super::out::out!("{}", crate::eval::kitti::table(&e))?;
         }
         if let Some(dir) = &opts.eval_out {
             let p = dir.join("kitti_metrics.json");
@@ -394,12 +394,12 @@ impl EvalOptions {
     pub fn report(&self, gt: &GroundTruth, preds: &Predictions, meta: serde_json::Value) -> Result<EvalResult> {
         let r = evaluate(gt, preds, meta, &self.config());
         if self.json {
-            println!("{}", serde_json::to_string_pretty(&json_value(&r))?);
+            super::out::outln!("{}", serde_json::to_string_pretty(&json_value(&r))?)?;
             if let Some(n) = double_count_note(&r) {
                 eprintln!("{n}");
             }
         } else {
-            print!("{}", table(&r));
+            super::out::out!("{}", table(&r))?;
         }
         if let Some(dir) = &self.eval_out {
             write_outputs(dir, &r)?;

@@ -282,17 +282,17 @@ pub fn run(a: FailuresArgs) -> Result<()> {
                 v
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&list)?);
+        super::out::outln!("{}", serde_json::to_string_pretty(&list)?)?;
     } else {
         for &(r, c) in &shown {
             let w = ev.sources.is_some().then(|| writers(&session.case_tracklets(&ev, c)));
             let points = session.case_points(&ev, c);
             let line = case_line(r, c, prefix, w.as_deref(), session.class_names(), points);
             match names(c) {
-                Some(n) => println!("{line}  (the file's IDs: {})", n.join(", ")),
-                None => println!("{line}"),
+                Some(n) => super::out::outln!("{line}  (the file's IDs: {})", n.join(", "))?,
+                None => super::out::outln!("{line}")?,
             }
-            println!("      {}", replay_command(&c.key(prefix)));
+            super::out::outln!("      {}", replay_command(&c.key(prefix)))?;
         }
     }
     let at = match (a.threshold, session.waymo.is_some()) {

@@ -73,7 +73,7 @@ fn ablation(a: &FuseArgs) -> Result<()> {
         frames.len(),
         t0.elapsed().as_secs_f64()
     );
-    print!("{md}");
+    super::out::out!("{md}")?;
     if let Some(p) = &a.ablation_out {
         write_atomic(p, |w| w.write_all(md.as_bytes())).with_context(|| format!("writing {}", p.display()))?;
         eprintln!("wrote {}", p.display());

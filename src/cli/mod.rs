@@ -5,6 +5,7 @@ pub mod compare;
 pub mod eval;
 pub mod failures;
 pub mod fuse;
+pub mod out;
 pub mod replay;
 pub mod score_map;
 pub mod session;
@@ -75,8 +76,12 @@ pub fn main() -> ExitCode {
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of stdout has gone (`| head`): nothing more to say.
+        Err(e) if e.is::<out::Closed>() => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            use std::io::Write;
+            // Stderr itself may be full or closed: the exit code still tells.
+            let _ = writeln!(std::io::stderr(), "error: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -259,7 +259,7 @@ pub fn finish_recording(recording: crate::record::Recording, summary: &str, t0: 
             );
             // Not after a recording streamed to stdout or a pipe: the line would land in the stream.
             if std::fs::metadata(&written).is_ok_and(|m| m.is_file()) {
-                println!("open it with: rerun {}", written.display());
+                super::out::outln!("open it with: rerun {}", written.display())?;
             }
         }
         None => eprintln!("{summary}; streamed in {:.2} s", t0.elapsed().as_secs_f64()),

@@ -324,7 +324,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     outputs
         .write(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
     outputs.commit()?;
-    print!("{summary}");
+    super::out::out!("{summary}")?;
     eprintln!(
         "wrote {}/{{sweep.csv, sweep.json, summary.md{}}} in {:.1} s",
         a.out.display(),
@@ -487,7 +487,7 @@ fn write_and_say(a: &SweepArgs, csv: &str, best: &str, command: &str, grid_s: f6
     let n = csv.lines().count().saturating_sub(1);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     crate::data::atomic::write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
-    println!("best of {n} points: {best}\n{command}");
+    super::out::outln!("best of {n} points: {best}\n{command}")?;
     eprintln!(
         "grid: {n} points in {grid_s:.1} s ({:.2} s per point); wrote {}/sweep.csv in {:.1} s",
         grid_s / n.max(1) as f64,

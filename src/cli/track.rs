@@ -64,7 +64,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
             None => serde_json::to_value(&cfg)?,
             Some(f) => serde_json::json!({"tracker": cfg, "fusion": f}),
         };
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        super::out::outln!("{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
     let t0 = Instant::now();
