@@ -60,7 +60,9 @@ impl ScoreMap {
     /// Reads and checks a map file; `detector` is the detector of the run it is used on.
     pub fn read(path: &std::path::Path, detector: &str) -> Result<ScoreMap, String> {
         let at = |m: String| format!("--score-map {}: {m}", path.display());
-        let bytes = std::fs::read(path).map_err(|e| at(e.to_string()))?;
+        // Through the bounded reader, which also notes it as an input no output may replace.
+        let bytes = crate::data::read::read_input(path, crate::data::read::Kind::Json)
+            .map_err(|e| format!("--score-map {e}"))?;
         let map: ScoreMap = serde_json::from_slice(&bytes)
             .map_err(|e| at(format!("not a score map (`cbmot score-map` writes one): {e}")))?;
         if map.format != FORMAT {

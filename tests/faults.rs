@@ -73,6 +73,14 @@ fn an_output_that_is_an_input_is_refused() {
     let e = fails(&o);
     assert!(e.contains("is an input of this command"), "{e}");
     assert_eq!(std::fs::read(&tracks).unwrap(), before);
+    // A score map read by track is an input too (issue 28: it was destroyed).
+    let map = dir.path().join("sm.json");
+    assert!(cbmot().args(["score-map", "--out"]).arg(&map).status().unwrap().success());
+    let before = std::fs::read(&map).unwrap();
+    let o = cbmot().args(["track", "--score-map"]).arg(&map).arg("--out").arg(&map).output().unwrap();
+    let e = fails(&o);
+    assert!(e.contains("is an input of this command"), "{e}");
+    assert_eq!(std::fs::read(&map).unwrap(), before);
 }
 
 #[test]
