@@ -2,7 +2,10 @@
 //! ("Score refinement for confidence-based 3D multi-object tracking") as a visual debugger.
 //!
 //! Data flows one way: sources (`data`, `synth`) → the pure tracker core (`tracker`) → sinks
-//! (writers, evaluation, recordings). The core does no I/O.
+//! (writers, evaluation, recordings). The core does no I/O. `session` sits between the readers
+//! and the commands: an input as plain values, read, cropped and evaluated for its failure
+//! events, with typed errors; `cli` parses flags into it and prints (the Python package will
+//! build the same values itself). Notes to the user go through `notes`.
 //!
 //! Comments cite the reference behaviour in docs/spec/ ("spec §5.4", "quirk Q4"): src/eval/ cites
 //! nuscenes-eval.md, everything else tracker.md (docs/spec/README.md; tests/spec_citations.rs).

@@ -295,3 +295,40 @@ fn failures_of_a_fused_run_say_what_wrote_each_common_id() {
     // Without fusion the IDs are the tracklets'.
     assert!(!run(&["--top", "5"]).contains("written by"));
 }
+
+/// Issue 28, classes 2 and 6: a value given twice to any list flag is an error naming the flag
+/// and the value (20 000 repeats end at once); a label is 1 to 100 characters; synth's sizes and
+/// noise scales are bounded. Nothing is written.
+#[test]
+fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("x.rrd");
+    let refused = |args: &[&str], want: &str| {
+        let o = cbmot().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!o.status.success() && err.contains(want), "{:?}: {err}", &args[..2]);
+        assert!(!err.contains("panicked"), "{err}");
+    };
+    let o = out.to_str().unwrap();
+    refused(
+        &["replay", "--scene", "synth-0001", "--scene", "synth-0001", "--out", o],
+        "--scene synth-0001: given twice",
+    );
+    refused(&["replay", "--focus", "T1,T2,T1", "--out", o], "--focus T1: given twice");
+    refused(&["replay", "--cameras", "CAM_FRONT,CAM_FRONT", "--out", o], "--cameras CAM_FRONT: given twice");
+    refused(&["eval", "--iou-thresholds", "0.5,0.5"], "--iou-thresholds 0.5: given twice");
+    // (One argument may hold 128 kB.)
+    let many = vec!["T1"; 20_000].join(",");
+    let t = std::time::Instant::now();
+    refused(&["replay", "--focus", &many, "--out", o], "--focus T1: given twice");
+    eprintln!("20 000 repeats refused in {:.2} s", t.elapsed().as_secs_f64());
+    refused(&["replay", "--label", &"x".repeat(100_000), "--out", o], "a label is 1 to 100 characters, got 100000");
+    refused(&["replay", "--label", "", "--out", o], "a label is 1 to 100 characters, got an empty one");
+    assert!(!out.exists());
+    let s = d.path().join("s");
+    let s = s.to_str().unwrap();
+    refused(&["synth", "--out", s, "--false-positives", "1e9"], "--false-positives 1000000000: a number in [0, 1000]");
+    refused(&["synth", "--out", s, "--lidar-noise", "1e308"], "--lidar-noise");
+    refused(&["synth", "--out", s, "--frames", "1000000"], "--frames 1000000: at most 10000");
+    assert!(!d.path().join("s").exists());
+}

@@ -158,6 +158,16 @@ impl clap::FromArgMatches for InputArgs {
     }
 }
 
+/// A run's label (a subtree name of the recording, repeated in every entity path and log
+/// line): 1 to 100 characters, so that a stray 100 kB argument cannot make a 700 MB recording.
+pub fn label(s: &str) -> std::result::Result<String, String> {
+    match s.chars().count() {
+        1..=100 => Ok(s.to_string()),
+        0 => Err("a label is 1 to 100 characters, got an empty one".into()),
+        n => Err(format!("a label is 1 to 100 characters, got {n}")),
+    }
+}
+
 /// A clap value parser for a [`Choice`]: its names are the possible values.
 pub fn choice<T: Choice + Send + Sync>() -> impl TypedValueParser<Value = T> {
     PossibleValuesParser::new(T::NAMES).map(|s| T::from_name(&s).expect("one of the possible values"))

@@ -35,10 +35,10 @@ pub struct CompareArgs {
     /// Side B is another tracker's results, the same way.
     #[arg(long, value_name = "FILE|DIR", conflicts_with = "b")]
     pub b_results: Option<PathBuf>,
-    /// Subtree names of the two sides. Default: derived from --a / --b.
-    #[arg(long)]
+    /// Subtree names of the two sides (1 to 100 characters). Default: derived from --a / --b.
+    #[arg(long, value_parser = super::args::label)]
     pub a_label: Option<String>,
-    #[arg(long)]
+    #[arg(long, value_parser = super::args::label)]
     pub b_label: Option<String>,
     #[command(flatten)]
     pub crop: CropArgs,

@@ -48,8 +48,38 @@ pub enum Command {
     Synth(synth::SynthArgs),
 }
 
+/// A value given twice to one list flag (`--scene a --scene a`, `--focus T1,T1`, a sweep grid
+/// `0.1,0.1`): an error for every list flag alike, since a repeat would be recorded, tracked or
+/// evaluated twice (issue 28). Also what stops a list of 20 000 repeated items at once.
+fn repeated_value(matches: &clap::ArgMatches) -> Option<String> {
+    use clap::CommandFactory;
+    let (name, sub) = matches.subcommand()?;
+    let cmd = Cli::command();
+    let cmd = cmd.find_subcommand(name)?;
+    for arg in cmd.get_arguments() {
+        let Ok(Some(raw)) = sub.try_get_raw(arg.get_id().as_str()) else { continue };
+        let mut seen = std::collections::HashSet::new();
+        for v in raw {
+            if !seen.insert(v) {
+                let flag = arg.get_long().map_or_else(|| arg.get_id().to_string(), |l| format!("--{l}"));
+                return Some(format!(
+                    "{flag} {}: given twice (each value of a list is taken once)",
+                    v.to_string_lossy()
+                ));
+            }
+        }
+    }
+    None
+}
+
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = Cli::command().get_matches();
+    if let Some(e) = repeated_value(&matches) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     // RERUN=off would make the Rerun SDK drop everything silently (and its blueprint sender panic):
     // a user who asks for a recording gets one. Done first, while the process has one thread.
     if matches!(cli.command, Command::Replay(_) | Command::Compare(_)) {

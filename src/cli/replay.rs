@@ -31,8 +31,8 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Name of the run's subtree in the recording. Default: the preset and the tracker flags
-    /// given (`cbmot_score-decay_0.1`), or `results_<name>` with --results.
-    #[arg(long)]
+    /// given (`cbmot_score-decay_0.1`), or `results_<name>` with --results. 1 to 100 characters.
+    #[arg(long, value_parser = super::args::label)]
     pub label: Option<String>,
     /// Replay another tracker's results instead of running cbmot's: a nuScenes tracking
     /// results JSON for the dataroot's frames, with --kitti a folder of `<seq>.txt` files

@@ -25,16 +25,16 @@ pub struct SynthArgs {
     pub objects: usize,
     /// Scale of the LIDAR position noise. Default 1.0 (about 0.1 m near, 0.5 m at 50 m); with
     /// --format waymo 0.3, so that boxes clear Waymo's IoU thresholds (0.7 for vehicles) as a
-    /// good detector's do.
+    /// good detector's do. At most 10.
     #[arg(long)]
     pub lidar_noise: Option<f64>,
-    /// Scale of the camera noise.
+    /// Scale of the camera noise, at most 10.
     #[arg(long, default_value_t = 1.0)]
     pub camera_noise: f64,
     /// Probability of a missed detection per visible object and frame.
     #[arg(long, default_value_t = 0.08)]
     pub miss_rate: f64,
-    /// Mean false positives per frame.
+    /// Mean false positives per frame, at most 1000.
     #[arg(long, default_value_t = 4.0)]
     pub false_positives: f64,
     /// Version folder name.

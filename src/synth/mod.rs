@@ -113,13 +113,22 @@ impl SynthConfig {
         if self.scenes == 0 || self.frames == 0 {
             return Err("scenes and frames must be at least 1".into());
         }
-        for (n, v) in [
-            ("lidar-noise", self.lidar_noise),
-            ("camera-noise", self.camera_noise),
-            ("false-positives", self.false_positives),
+        // Bounds that keep a dataset one that cbmot's own readers take, and its size finite
+        // (issue 28: --false-positives 1e9 aborted, --lidar-noise 1e308 wrote boxes track refuses).
+        for (n, v, max) in
+            [("scenes", self.scenes, 100_000), ("frames", self.frames, 10_000), ("objects", self.objects, 100_000)]
+        {
+            if v > max {
+                return Err(format!("--{n} {v}: at most {max}"));
+            }
+        }
+        for (n, v, max) in [
+            ("lidar-noise", self.lidar_noise, 10.0),
+            ("camera-noise", self.camera_noise, 10.0),
+            ("false-positives", self.false_positives, 1000.0),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{n} must be a non-negative number, got {v}"));
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(format!("--{n} {v}: a number in [0, {max}]"));
             }
         }
         if !(0.0..=1.0).contains(&self.miss_rate) {
