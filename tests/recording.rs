@@ -459,7 +459,7 @@ fn every_written_score_is_in_a_series_and_the_failure_log_is_the_evaluations() {
     let cfg = TrackerConfig::preset(Preset::Cbmot);
     let session = Session::load(&a.input, &crop.plain(), &cfg).unwrap();
     let outputs = cbmot::tracker::run(&cfg, &session.frames, None);
-    let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+    let ev = session.evaluate(&cfg, None, &CUT).unwrap().unwrap();
 
     // Every written box's score: in its tracklet's series at that frame, or in its class's
     // batched series (--max-series 5 forces most tracklets there).
@@ -650,7 +650,7 @@ fn failure_counts_equal_the_evaluations(args: &[&str]) {
     let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
     let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
     let session = cbmot::cli::session::Session::load(&a.input, &a.crop.plain(), &cfg).unwrap();
-    let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+    let ev = session.evaluate(&cfg, None, &CUT).unwrap().unwrap();
     let cases = session.cases(&ev);
     let counts = cbmot::eval::failures::event_counts(&cases);
     assert!(counts.0 > 0 && counts.1 > 0 && counts.2 > 0, "{counts:?}");
@@ -1220,13 +1220,13 @@ fn evaluated_session(
         Some(p) => {
             let session = Session::load_under_results(&a.input, &a.crop.plain(), p).unwrap();
             let given = session.read_results(p).unwrap();
-            let ev = session.evaluate_given(&given, None, None, 0.25).unwrap().unwrap();
+            let ev = session.evaluate_given(&given, &CUT).unwrap().unwrap();
             (session, ev)
         }
         None => {
             let cfg = a.tracker.config_for(Preset::Cbmot, &a.input).unwrap();
             let session = Session::load(&a.input, &a.crop.plain(), &cfg).unwrap();
-            let ev = session.evaluate(&cfg, None, None, None, 0.25).unwrap().unwrap();
+            let ev = session.evaluate(&cfg, None, &CUT).unwrap().unwrap();
             (session, ev)
         }
     }
@@ -1338,7 +1338,7 @@ fn a_results_file_is_evaluated_as_cbmot_eval_evaluates_it() {
     // Its IDs are not numbers: numbered in order of first sight, the file's names kept.
     let names = given.names.as_ref().expect("numbered IDs");
     assert!(names.iter().all(|n| n.starts_with("trk-")) && names.len() > 10);
-    let ev = session.evaluate_given(&given, None, None, 0.25).unwrap().unwrap();
+    let ev = session.evaluate_given(&given, &CUT).unwrap().unwrap();
     let root = cbmot::cli::args::demo_dir();
     let (version, split) = a.input.version_split(&root).unwrap();
     let gt = cbmot::data::nuscenes::load_gt(&root, &version, &split).unwrap();
@@ -1754,34 +1754,9 @@ fn the_demo_replay_records_the_sensor_data_under_the_boxes() {
             let c = &calib[d["calibrated_sensor_token"].as_str().unwrap()];
             let ch = sensors[c["sensor_token"].as_str().unwrap()]["channel"].as_str().unwrap().to_string();
             let path = format!("sensors/cameras/{ch}");
-            let blob = all
-                .iter()
-                .filter(|k| path_of(k) == format!("{path}/image"))
-                .flat_map(|k| {
-                    let blobs =
-                        k.iter_component::<rerun::components::Blob>(rerun::EncodedImage::descriptor_blob().component);
-                    frames_of(k)
-                        .into_iter()
-                        .zip(blobs)
-                        .filter(|(g, _)| *g == f)
-                        .map(|(_, v)| v[0].0.to_vec())
-                        .collect::<Vec<_>>()
-                })
-                .next()
-                .unwrap_or_else(|| panic!("{ch} at frame {f}: no image"));
+            let blob = image_at(&all, &path, f).unwrap_or_else(|| panic!("{ch} at frame {f}: no image"));
             assert!(blob == std::fs::read(demo.join(d["filename"].as_str().unwrap())).unwrap(), "{ch}: passed through");
-            let fx = all
-                .iter()
-                .filter(|k| path_of(k) == path)
-                .flat_map(|k| {
-                    k.iter_component::<rerun::components::PinholeProjection>(
-                        rerun::Pinhole::descriptor_image_from_camera().component,
-                    )
-                    .flat_map(|v| v.iter().map(|m| m.0.col(0)[0]).collect::<Vec<_>>())
-                    .collect::<Vec<_>>()
-                })
-                .next()
-                .unwrap_or_else(|| panic!("{ch}: no pinhole"));
+            let fx = pinhole_fx(&all, &path).unwrap_or_else(|| panic!("{ch}: no pinhole"));
             assert!((fx as f64 - c["camera_intrinsic"][0][0].as_f64().unwrap()).abs() < 1e-3, "{ch}: fx {fx}");
         }
     }
@@ -1833,34 +1808,9 @@ fn a_waymo_replay_records_the_range_images_and_cameras() {
         for img in &record.images {
             let ch = camera_name(img.name.unwrap());
             let path = format!("sensors/cameras/{ch}");
-            let blob = all
-                .iter()
-                .filter(|k| path_of(k) == format!("{path}/image"))
-                .flat_map(|k| {
-                    let blobs =
-                        k.iter_component::<rerun::components::Blob>(rerun::EncodedImage::descriptor_blob().component);
-                    frames_of(k)
-                        .into_iter()
-                        .zip(blobs)
-                        .filter(|(g, _)| *g == f)
-                        .map(|(_, v)| v[0].0.to_vec())
-                        .collect::<Vec<_>>()
-                })
-                .next()
-                .unwrap_or_else(|| panic!("{ch} at frame {f}: no image"));
+            let blob = image_at(&all, &path, f).unwrap_or_else(|| panic!("{ch} at frame {f}: no image"));
             assert!(&blob == img.image.as_ref().unwrap(), "{ch}: passed through");
-            let fx = all
-                .iter()
-                .filter(|k| path_of(k) == path)
-                .flat_map(|k| {
-                    k.iter_component::<rerun::components::PinholeProjection>(
-                        rerun::Pinhole::descriptor_image_from_camera().component,
-                    )
-                    .flat_map(|v| v.iter().map(|m| m.0.col(0)[0]).collect::<Vec<_>>())
-                    .collect::<Vec<_>>()
-                })
-                .next()
-                .unwrap_or_else(|| panic!("{ch}: no pinhole"));
+            let fx = pinhole_fx(&all, &path).unwrap_or_else(|| panic!("{ch}: no pinhole"));
             let c = calib.iter().find(|c| c.name == img.name).unwrap();
             assert!((fx as f64 - c.intrinsic[0]).abs() < 1e-3, "{ch}: fx {fx}");
         }
@@ -1869,6 +1819,28 @@ fn a_waymo_replay_records_the_range_images_and_cameras() {
     let (views, _) = views(&bp);
     assert!(views.values().filter(|(class, _)| class == "2D").count() == 5, "{views:?}");
 }
+
+/// The encoded image bytes of camera entity `path` at frame `f`.
+fn image_at(all: &[Chunk], path: &str, f: i64) -> Option<Vec<u8>> {
+    all.iter().filter(|k| path_of(k) == format!("{path}/image")).find_map(|k| {
+        let blobs = k.iter_component::<rerun::components::Blob>(rerun::EncodedImage::descriptor_blob().component);
+        frames_of(k).into_iter().zip(blobs).find(|(g, _)| *g == f).map(|(_, v)| v[0].0.to_vec())
+    })
+}
+
+/// The focal length (x) of camera entity `path`'s pinhole.
+fn pinhole_fx(all: &[Chunk], path: &str) -> Option<f32> {
+    all.iter().filter(|k| path_of(k) == path).find_map(|k| {
+        k.iter_component::<rerun::components::PinholeProjection>(
+            rerun::Pinhole::descriptor_image_from_camera().component,
+        )
+        .flat_map(|v| v.iter().map(|m| m.0.col(0)[0]).collect::<Vec<_>>())
+        .next()
+    })
+}
+
+/// The evaluations' default cutoffs: best-MOTA thresholds, KITTI's 0.25 IoU.
+const CUT: cbmot::session::Cutoffs = cbmot::session::Cutoffs { threshold: None, thresholds: None, iou: 0.25 };
 
 fn common_demo() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo")

@@ -200,8 +200,9 @@ pub fn record(
     let fus_a = fa.as_ref().map(|f| (f, cams_a.as_slice()));
     let fus_b = fb.as_ref().map(|f| (f, cams_b.as_slice()));
     let (th, thr, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);
-    let eval_a = session.evaluate_run(given_a.as_ref(), &cfg_a, fus_a, th, thr, iou)?;
-    let eval_b = session.evaluate_run(given_b.as_ref(), &cfg_b, fus_b, th, thr, iou)?;
+    let cut = crate::session::Cutoffs { threshold: th, thresholds: thr, iou };
+    let eval_a = session.evaluate_run(given_a.as_ref(), &cfg_a, fus_a, &cut)?;
+    let eval_b = session.evaluate_run(given_b.as_ref(), &cfg_b, fus_b, &cut)?;
     let stop = interrupt_flag();
     let recorder = |label: &str, ev: Option<&Evaluation>, tracker: Option<&TrackerConfig>| {
         let mut r = RunRecorder::new(label, a.crop.max_series);

@@ -220,7 +220,10 @@ pub fn run(a: FailuresArgs) -> Result<()> {
             refuse_tracker_flags(&a.tracker, &a.fusion)?;
             let session = Session::load_under_results(&a.input, &crop.plain(), p)?;
             let given = session.read_results(p)?;
-            let ev = session.evaluate_given(&given, a.threshold, None, a.iou_threshold)?;
+            let ev = session.evaluate_given(
+                &given,
+                &crate::session::Cutoffs { threshold: a.threshold, thresholds: None, iou: a.iou_threshold },
+            )?;
             ev.map(|e| (session, e, Some(given)))
         }
         None => {
@@ -230,7 +233,11 @@ pub fn run(a: FailuresArgs) -> Result<()> {
             let session = Session::load(&a.input, &crop.plain(), &cfg)?;
             let cams = a.fusion.cameras_of(&fcfg, &a.input, &session.frames, &session.elsewhere)?;
             let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
-            let ev = session.evaluate(&cfg, fusion, a.threshold, None, a.iou_threshold)?;
+            let ev = session.evaluate(
+                &cfg,
+                fusion,
+                &crate::session::Cutoffs { threshold: a.threshold, thresholds: None, iou: a.iou_threshold },
+            )?;
             ev.map(|e| (session, e, None))
         }
     };

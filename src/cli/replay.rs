@@ -98,7 +98,12 @@ pub fn record(
     let t_load = t0.elapsed().as_secs_f64();
     let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
     let (threshold, thresholds, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);
-    let eval = session.evaluate_run(prep.given.as_ref(), &cfg, fusion, threshold, thresholds, iou)?;
+    let eval = session.evaluate_run(
+        prep.given.as_ref(),
+        &cfg,
+        fusion,
+        &crate::session::Cutoffs { threshold, thresholds, iou },
+    )?;
     let t_eval = t0.elapsed().as_secs_f64();
     let stop = interrupt_flag();
 

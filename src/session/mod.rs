@@ -347,6 +347,16 @@ fn read_waymo(input: &Inputs, no_gt: bool, cfg: Option<&TrackerConfig>, results:
     Ok(Loaded { spec: None, frames: run.frames, gt: gt_samples, waymo: Some(waymo) })
 }
 
+/// The cutoffs of an evaluation's failure events: a score threshold per class when
+/// `thresholds` are given, else `threshold` for every class, else each class's best-MOTA
+/// threshold; and on KITTI the 3D IoU a box needs to match a label.
+#[derive(Clone, Copy, Debug)]
+pub struct Cutoffs<'a> {
+    pub threshold: Option<f64>,
+    pub thresholds: Option<&'a [(crate::detections::Class, f64)]>,
+    pub iou: f64,
+}
+
 impl Session {
     /// The session of `crop`, its scores and velocities checked for `cfg` (the tracker to run).
     pub fn load(input: &Inputs, crop: &Crop, cfg: &TrackerConfig) -> Result<Session> {
@@ -512,16 +522,14 @@ impl Session {
         &self,
         cfg: &TrackerConfig,
         fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
-        threshold: Option<f64>,
-        thresholds: Option<&[(crate::detections::Class, f64)]>,
-        iou: f64,
+        cut: &Cutoffs,
     ) -> Result<Option<Evaluation>> {
         if self.gt.is_none() {
             return Ok(None);
         }
         let (outputs, sources) = crate::fusion::run_with_sources(cfg, fusion, &self.frames);
         let written = Written { outputs, sources, use_camera: fusion.is_some(), given: None };
-        self.evaluate_written(written, threshold, thresholds, iou)
+        self.evaluate_written(written, cut)
     }
 
     /// The evaluation of what a run writes: `given` results ([`Session::evaluate_given`]),
@@ -531,13 +539,11 @@ impl Session {
         given: Option<&GivenTracks>,
         cfg: &TrackerConfig,
         fusion: Option<(&FusionConfig, &[Vec<CameraBox>])>,
-        threshold: Option<f64>,
-        thresholds: Option<&[(crate::detections::Class, f64)]>,
-        iou: f64,
+        cut: &Cutoffs,
     ) -> Result<Option<Evaluation>> {
         match given {
-            Some(g) => self.evaluate_given(g, threshold, thresholds, iou),
-            None => self.evaluate(cfg, fusion, threshold, thresholds, iou),
+            Some(g) => self.evaluate_given(g, cut),
+            None => self.evaluate(cfg, fusion, cut),
         }
     }
 
@@ -550,40 +556,28 @@ impl Session {
 
     /// [`Session::evaluate`] of another tracker's results: a KITTI folder is evaluated from its
     /// files, as `cbmot eval --kitti --results` does; nuScenes boxes as the file has them.
-    pub fn evaluate_given(
-        &self,
-        given: &GivenTracks,
-        threshold: Option<f64>,
-        thresholds: Option<&[(crate::detections::Class, f64)]>,
-        iou: f64,
-    ) -> Result<Option<Evaluation>> {
+    pub fn evaluate_given(&self, given: &GivenTracks, cut: &Cutoffs) -> Result<Option<Evaluation>> {
         let written = Written { outputs: given.outputs.clone(), sources: None, use_camera: false, given: Some(given) };
-        self.evaluate_written(written, threshold, thresholds, iou)
+        self.evaluate_written(written, cut)
     }
 
     /// The evaluation of written boxes; none without ground truth.
-    fn evaluate_written(
-        &self,
-        w: Written,
-        threshold: Option<f64>,
-        thresholds: Option<&[(crate::detections::Class, f64)]>,
-        iou: f64,
-    ) -> Result<Option<Evaluation>> {
+    fn evaluate_written(&self, w: Written, cut: &Cutoffs) -> Result<Option<Evaluation>> {
         let Some(gt) = &self.gt else { return Ok(None) };
         if let Some(root) = &self.kitti {
             let dir = w.given.filter(|g| g.kitti).map(|g| g.path.as_path());
-            return self.evaluate_kitti(root, w.outputs, dir, threshold, thresholds, iou).map(Some);
+            return self.evaluate_kitti(root, w.outputs, dir, cut.threshold, cut.thresholds, cut.iou).map(Some);
         }
         if let Some(wf) = &self.waymo {
-            return Ok(Some(self.evaluate_waymo(wf, w, threshold, thresholds)));
+            return Ok(Some(self.evaluate_waymo(wf, w, cut.threshold, cut.thresholds)));
         }
         let (outputs, sources) = (w.outputs, w.sources);
         let preds = crate::eval::input::from_tracker(gt, &self.frames, &outputs)?;
         let meta = serde_json::json!({"use_camera": w.use_camera, "use_lidar": true});
         let result = evaluate(gt, &preds, meta, &EvalConfig::default());
-        let thresholds = match thresholds {
+        let thresholds = match cut.thresholds {
             Some(t) => t.to_vec(),
-            None => event_thresholds(&result, threshold),
+            None => event_thresholds(&result, cut.threshold),
         };
         let events = failure_events_at(gt, &preds, &result, &thresholds);
         let counts = crate::eval::failures::evaluation_counts(&result, &thresholds);
@@ -1296,7 +1290,12 @@ pub fn prepare(
         let full_given = results.map(|p| full.read_results(p)).transpose()?;
         let fusion = fcfg.map(|f| (f, cams.as_slice()));
         let ev = full
-            .evaluate_run(full_given.as_ref(), cfg, fusion, req.threshold, None, req.iou_threshold)?
+            .evaluate_run(
+                full_given.as_ref(),
+                cfg,
+                fusion,
+                &Cutoffs { threshold: req.threshold, thresholds: None, iou: req.iou_threshold },
+            )?
             .ok_or_else(|| {
                 error::Error::Usage(match crop.no_gt {
                     true => "--failure needs ground truth: drop --no-gt".into(),
