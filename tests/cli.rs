@@ -330,5 +330,19 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     refused(&["synth", "--out", s, "--false-positives", "1e9"], "--false-positives 1000000000: a number in [0, 1000]");
     refused(&["synth", "--out", s, "--lidar-noise", "1e308"], "--lidar-noise");
     refused(&["synth", "--out", s, "--frames", "1000000"], "--frames 1000000: at most 10000");
+    // Class 9: a negative value is a value, out of its flag's range (not an unknown argument).
+    refused(
+        &["track", "--fusion", "confidence", "--decay-lidar", "-1", "--out", o],
+        "--decay-lidar -1: a number in [0, 1]",
+    );
+    refused(
+        &["track", "--fusion", "confidence", "--fusion-v-min", "-0.5", "--out", o],
+        "--fusion-v-min -0.5: a number in [0, 100]",
+    );
+    refused(&["synth", "--out", s, "--miss-rate", "-1"], "miss-rate must be in [0, 1], got -1");
+    refused(
+        &["replay", "--frame-range", "-1..3", "--out", o],
+        "expected A..B or A..=B with whole numbers, got \"-1..3\"",
+    );
     assert!(!d.path().join("s").exists());
 }

@@ -18,6 +18,8 @@ use crate::tracker::config::{Preset, TrackerConfig};
 use crate::tracker::Choice;
 
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct CompareArgs {
     #[command(flatten)]
     pub input: InputArgs,

@@ -15,6 +15,8 @@ use crate::eval::report::{double_count_note, json_value, table, write_outputs};
 use crate::tracker::config::Choice;
 
 #[derive(Args, Debug, Clone)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct EvalArgs {
     /// nuScenes dataroot with the ground truth. Default: the bundled demo.
     #[arg(long, value_name = "DIR")]

@@ -30,6 +30,8 @@ impl Kind {
 }
 
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct FailuresArgs {
     #[command(flatten)]
     pub input: InputArgs,

@@ -19,6 +19,8 @@ use crate::tracker::Choice;
 use crate::tracker::Preset;
 
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct FuseArgs {
     #[command(flatten)]
     pub track: TrackArgs,

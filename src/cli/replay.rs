@@ -16,6 +16,8 @@ use crate::record::{Recording, RunRecorder};
 use crate::tracker::Preset;
 
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct ReplayArgs {
     #[command(flatten)]
     pub input: InputArgs,

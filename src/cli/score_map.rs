@@ -10,6 +10,8 @@ use crate::score_map::ScoreMap;
 
 // The map is fitted on raw scores: the two flags that change them are refused, so not listed.
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 #[command(mut_arg("score_transform", |a| a.hide(true)), mut_arg("score_map", |a| a.hide(true)))]
 pub struct ScoreMapArgs {
     #[command(flatten)]

@@ -20,7 +20,7 @@ pub struct CropArgs {
     pub scenes: Vec<String>,
     /// Record only key frames A..B (half-open, or A..=B) of each scene, counted from 0 at the
     /// scene start. The tracker still runs from the scene start.
-    #[arg(long = "frame-range", value_name = "A..B", value_parser = parse_range)]
+    #[arg(long = "frame-range", value_name = "A..B", value_parser = parse_range, allow_hyphen_values = true)]
     pub range: Option<(usize, usize)>,
     /// At most this many per-tracklet score series (tracklets matched at least once) per run.
     #[arg(long, default_value_t = 2000)]

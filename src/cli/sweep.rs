@@ -19,6 +19,8 @@ use crate::tracker::config::{Choice, Preset, TrackerConfig};
 use crate::tracker::params::{self, param, Kind, Param, Value, PARAMS};
 
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct SweepArgs {
     #[command(flatten)]
     pub input: InputArgs,

@@ -9,6 +9,8 @@ use clap::Args;
 use crate::synth::{write_dataroot, SynthConfig};
 
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct SynthArgs {
     /// Output folder (a nuScenes dataroot plus detections.json, camera_tracks.json, frames.json).
     #[arg(long, default_value = "synth")]

@@ -14,6 +14,8 @@ use crate::fusion::{FusionRule, Pipeline};
 use crate::tracker::{OutputBox, Preset};
 
 #[derive(Args, Debug)]
+// Negative numbers are values, so that a value out of range gets its range in the message.
+#[command(allow_negative_numbers = true)]
 pub struct TrackArgs {
     #[command(flatten)]
     pub input: InputArgs,

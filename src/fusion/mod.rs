@@ -90,6 +90,20 @@ impl FusionConfig {
                 return Err(format!("--{n} must be a finite number, got {v}"));
             }
         }
+        // Decays and the deletion threshold act on scores in [0, 1]; the gate factor bounds and
+        // its exponent are non-negative (a negative decay wrote tracking scores of 2.2).
+        for (n, v, max) in [
+            ("decay-lidar", self.decay_lidar, 1.0),
+            ("decay-camera", self.decay_camera, 1.0),
+            ("fusion-dlt-th", self.dlt_th, 1.0),
+            ("fusion-v-min", self.v_min, 100.0),
+            ("fusion-v-max", self.v_max, 100.0),
+            ("fusion-v-weight", self.v_weight, 10.0),
+        ] {
+            if !(0.0..=max).contains(&v) {
+                return Err(format!("--{n} {v}: a number in [0, {max}]"));
+            }
+        }
         if self.v_min > self.v_max {
             return Err(format!("--fusion-v-min {} is above --fusion-v-max {}", self.v_min, self.v_max));
         }
