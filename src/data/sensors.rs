@@ -86,9 +86,16 @@ pub struct Sensors {
     pub range_images: bool,
 }
 
+impl FrameSensors {
+    /// No sensor data for the frame.
+    pub fn is_empty(&self) -> bool {
+        self.sweeps.is_empty() && self.shots.is_empty() && self.waymo.is_none()
+    }
+}
+
 impl Sensors {
     pub fn is_empty(&self) -> bool {
-        self.frames.iter().all(|f| f.sweeps.is_empty() && f.shots.is_empty() && f.waymo.is_none())
+        self.frames.iter().all(FrameSensors::is_empty)
     }
 
     /// Whether any frame has LIDAR points.
@@ -293,15 +300,16 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
     Ok(Sensors { frames, channels, missing, ..Sensors::default() })
 }
 
-/// KITTI's rectified camera 0 as the tracker's frame (x forward, y left, z up): the rotation
-/// that takes rectified camera coordinates to it (see [`super::kitti::CamBox::geom`]).
-fn rect_to_tracker() -> nalgebra::Matrix3<f64> {
+/// Camera axes (x right, y down, z forward: KITTI's rectified camera, Rerun's pinhole) → the
+/// vehicle's (x forward, y left, z up: the tracker's frame on KITTI, Waymo's camera frame).
+/// See [`super::kitti::CamBox::geom`].
+pub fn camera_axes_to_vehicle() -> nalgebra::Matrix3<f64> {
     nalgebra::Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0)
 }
 
 /// A rigid transform from a rotation matrix and a translation; none when the matrix is not a
 /// rotation to the calibration's rounding (nalgebra's conversion does not end on NaNs).
-fn rigid_of(r: nalgebra::Matrix3<f64>, t: Vector3<f64>) -> Option<Rigid> {
+pub fn rigid_of(r: nalgebra::Matrix3<f64>, t: Vector3<f64>) -> Option<Rigid> {
     let finite = r.iter().chain(t.iter()).all(|v| v.is_finite());
     if !finite || (r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() > 1e-3 || r.determinant() < 0.0 {
         return None;
@@ -316,7 +324,7 @@ pub fn kitti_velo_to_tracker(c: &super::kitti::Calib) -> Option<Rigid> {
     let t = &c.tr_velo_to_cam;
     let r_tr = nalgebra::Matrix3::new(t[0], t[1], t[2], t[4], t[5], t[6], t[8], t[9], t[10]);
     let r_rect = nalgebra::Matrix3::from_row_slice(&c.r0_rect);
-    let m = rect_to_tracker() * r_rect;
+    let m = camera_axes_to_vehicle() * r_rect;
     rigid_of(m * r_tr, m * Vector3::new(t[3], t[7], t[11]))
 }
 
@@ -327,7 +335,7 @@ pub fn kitti_camera_to_tracker(c: &super::kitti::Calib) -> Option<Rigid> {
     let p = &c.p[2];
     let k = nalgebra::Matrix3::new(p[0], p[1], p[2], p[4], p[5], p[6], p[8], p[9], p[10]);
     let t = k.try_inverse()? * Vector3::new(p[3], p[7], p[11]);
-    rigid_of(rect_to_tracker(), rect_to_tracker() * -t)
+    rigid_of(camera_axes_to_vehicle(), camera_axes_to_vehicle() * -t)
 }
 
 /// A PNG's width and height, from its header.

@@ -230,7 +230,7 @@ fn record_frames(
 fn read_sensors(input: &Input, i: usize) -> Sensed {
     let mut unreadable = Vec::new();
     let Some(fs) = input.sensors.and_then(|s| s.frames.get(i)) else { return (None, unreadable) };
-    if fs.sweeps.is_empty() && fs.shots.is_empty() && fs.waymo.is_none() {
+    if fs.is_empty() {
         return (None, unreadable);
     }
     let mut f = super::sensors::SensorFrame::default();

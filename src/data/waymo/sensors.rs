@@ -8,7 +8,7 @@ use std::f64::consts::PI;
 use std::io::Read;
 use std::path::PathBuf;
 
-use nalgebra::{Matrix3, Matrix4, Point3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix4, Point3, Rotation3, Vector3};
 use prost::Message;
 
 use super::proto::Transform;
@@ -372,11 +372,6 @@ pub fn points(f: &SensorFrame) -> std::result::Result<Option<Vec<[f64; 4]>>, Str
     Ok(out)
 }
 
-/// Rerun's camera axes (x right, y down, z forward) → Waymo's (x forward, y left, z up).
-fn rdf_to_waymo() -> Matrix3<f64> {
-    Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0)
-}
-
 /// The frame's camera images of `channels`, each with its pinhole (camera → vehicle; the
 /// lens distortion is not modelled) and JPEG bytes, moved out of the frame. A camera without
 /// a usable calibration, or an image that is not a JPEG, is named in the second list.
@@ -400,9 +395,10 @@ pub fn shots(f: &mut SensorFrame, channels: &[String], file: &std::path::Path) -
                 return Err(format!("{}: {width} × {height} is not an image size", field("width/height")));
             }
             let e = transform(c.extrinsic.as_ref(), &field("extrinsic"))?;
-            let r = e.fixed_view::<3, 3>(0, 0).into_owned() * rdf_to_waymo();
-            let q = UnitQuaternion::from_matrix_eps(&r, 1e-12, 100, UnitQuaternion::identity());
-            let to = Rigid::from_parts(nalgebra::Translation3::new(e[(0, 3)], e[(1, 3)], e[(2, 3)]), q);
+            // The viewer's camera axes into Waymo's camera frame, then the extrinsic.
+            let r = e.fixed_view::<3, 3>(0, 0).into_owned() * crate::data::sensors::camera_axes_to_vehicle();
+            let to = crate::data::sensors::rigid_of(r, e.fixed_view::<3, 1>(0, 3).into_owned())
+                .ok_or_else(|| format!("{}: not a rigid transform", field("extrinsic")))?;
             Ok(Shot {
                 channel: channel.clone(),
                 file: file.to_owned(),
