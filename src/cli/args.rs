@@ -418,7 +418,7 @@ impl FusionArgs {
         input: &Inputs,
         frames: &[crate::detections::Frame],
     ) -> Result<Vec<Vec<crate::fusion::CameraBox>>> {
-        self.cameras_of(&Some(crate::fusion::FusionConfig::default()), input, frames, &HashSet::new())
+        Ok(crate::session::read_camera_tracks(self.camera.as_deref(), input, frames, &HashSet::new())?)
     }
 }
 

@@ -1191,11 +1191,23 @@ pub fn camera_tracks(
     frames: &[Frame],
     elsewhere: &HashSet<String>,
 ) -> Result<Vec<Vec<CameraBox>>> {
-    let Some(f) = fusion else { return Ok(Vec::new()) };
+    match fusion {
+        Some(f) => read_camera_tracks(f.camera.as_deref(), input, frames, elsewhere),
+        None => Ok(Vec::new()),
+    }
+}
+
+/// The camera tracklets of `frames` from `camera` (none: the dataroot's camera_tracks.json).
+pub fn read_camera_tracks(
+    camera: Option<&Path>,
+    input: &Inputs,
+    frames: &[Frame],
+    elsewhere: &HashSet<String>,
+) -> Result<Vec<Vec<CameraBox>>> {
     if input.is_waymo() {
         bail!("--fusion needs camera tracklets, which the Waymo input does not have");
     }
-    let p = camera_path(f.camera.as_deref(), input)?;
+    let p = camera_path(camera, input)?;
     let c = crate::data::camera::read_camera_of(&p, frames, elsewhere).context("reading the camera tracklets")?;
     for w in &c.warnings {
         say_once(&format!("warning: {w}"));
