@@ -10,7 +10,7 @@ use clap::Args;
 
 use crate::record::frames;
 use crate::session::input::Inputs;
-pub use crate::session::{read, Crop, Evaluation, Loaded, Prepared, Sensing, Session};
+pub use crate::session::{Crop, Evaluation, Prepared, Sensing, Session};
 use crate::tracker::config::TrackerConfig;
 
 #[derive(Args, Debug, Clone)]

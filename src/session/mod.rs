@@ -217,18 +217,18 @@ fn waymo_sensors(w: &WaymoFrames, recorded: &[bool], a: &Sensing) -> Result<Opti
 
 /// An input as read, before the crop: frames and ground truth, with the nuScenes or KITTI
 /// input's specification, or a Waymo input's own data.
-pub struct Loaded {
-    pub spec: Option<InputSpec>,
-    pub frames: Vec<Frame>,
-    pub gt: Option<GroundTruth>,
-    pub waymo: Option<WaymoFrames>,
+struct Loaded {
+    spec: Option<InputSpec>,
+    frames: Vec<Frame>,
+    gt: Option<GroundTruth>,
+    waymo: Option<WaymoFrames>,
 }
 
 /// Reads the input's frames and, for nuScenes input unless `no_gt`, its ground truth. The
 /// detections and the annotations are the two big files (0.5 and 0.75 GB on the 150-scene
 /// benchmark set): parsed side by side. `cfg`: the tracker to run on the detections (their
 /// scores and velocities are checked for it), or none under the `results` file.
-pub fn read(input: &Inputs, no_gt: bool, cfg: Option<&TrackerConfig>, results: Option<&Path>) -> Result<Loaded> {
+fn read(input: &Inputs, no_gt: bool, cfg: Option<&TrackerConfig>, results: Option<&Path>) -> Result<Loaded> {
     if input.is_waymo() {
         return read_waymo(input, no_gt, cfg, results);
     }
@@ -383,7 +383,7 @@ impl Session {
     }
 
     /// The session of `crop` from an input already read ([`read`]).
-    pub fn crop(loaded: Loaded, crop: &Crop) -> Result<Session> {
+    fn crop(loaded: Loaded, crop: &Crop) -> Result<Session> {
         let Loaded { spec, mut frames, gt: mut nuscenes_gt, mut waymo } = loaded;
         // Scene selection: keep whole scenes (tracking needs them from the start).
         let ranges = scene_ranges(&frames);
