@@ -232,15 +232,8 @@ impl TrackerArgs {
     /// replaced by kf-3d on KITTI unless `--motion` was given (KITTI detections have no
     /// velocities, so the point tracker would predict no motion), said in one line.
     pub fn config_for(&self, default_preset: Preset, input: &Inputs) -> Result<TrackerConfig> {
-        let mut c = self.config(default_preset)?;
-        if input.kitti.is_some() && !self.gives("motion") && crate::data::defaults::kitti_motion(&mut c) {
-            c.validate().map_err(anyhow::Error::msg)?;
-            super::say_once(crate::data::defaults::KITTI_MOTION_NOTE);
-        }
-        if input.waymo_frames.is_some() {
-            crate::data::defaults::waymo_thresholds(&mut c);
-        }
-        Ok(c)
+        let dataset = crate::session::run::Dataset::of(input);
+        Ok(crate::session::run::tracker_config(self.preset.unwrap_or(default_preset), &self.overrides, dataset)?)
     }
 
     /// Whether the command line set this hyperparameter.
@@ -259,12 +252,8 @@ impl TrackerArgs {
     }
 
     pub fn config(&self, default_preset: Preset) -> Result<TrackerConfig> {
-        let mut c = TrackerConfig::preset(self.preset.unwrap_or(default_preset));
-        for (p, v) in &self.overrides {
-            (p.set)(&mut c, *v);
-        }
-        c.validate().map_err(anyhow::Error::msg)?;
-        Ok(c)
+        let nuscenes = crate::session::run::Dataset::NuScenes;
+        Ok(crate::session::run::tracker_config(self.preset.unwrap_or(default_preset), &self.overrides, nuscenes)?)
     }
 }
 

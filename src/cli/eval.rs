@@ -2,16 +2,16 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 
 use super::args::{choice, demo_dir, flags_given};
-use crate::data::nuscenes::{load_gt, GroundTruth};
-use crate::eval::input::{parse_tracking_file, validate_tracking_results, Coverage};
+use crate::data::nuscenes::GroundTruth;
 use crate::eval::nuscenes::{
     evaluate, failure_events, DistanceMode, EvalConfig, EvalResult, Interpolation, Predictions, ThresholdScores,
 };
 use crate::eval::report::{double_count_note, json_value, table, write_outputs};
+use crate::session::run::{evaluate_kitti, kitti_json, nuscenes_eval_input};
 use crate::tracker::config::Choice;
 
 #[derive(Args, Debug, Clone)]
@@ -149,19 +149,7 @@ impl KittiEvalArgs {
         results: crate::eval::kitti::Results,
         opts: &EvalOptions,
     ) -> Result<crate::eval::kitti::KittiEval> {
-        for &t in &self.iou_thresholds {
-            if !(t > 0.0 && t <= 1.0) {
-                anyhow::bail!("--iou-thresholds: {t} is not in (0, 1]");
-            }
-        }
-        let inputs = crate::eval::kitti::eval_inputs(root, seqs, results)?;
-        let e = crate::eval::kitti::evaluate(&inputs, &self.classes.kitti_classes, &self.iou_thresholds);
-        if e.tracker_rows_past_gt > 0 {
-            eprintln!(
-                "warning: {} tracker rows lie past the last frame of their sequence and are not evaluated",
-                e.tracker_rows_past_gt
-            );
-        }
+        let e = evaluate_kitti(root, seqs, results, &self.classes.kitti_classes, &self.iou_thresholds)?;
         if opts.json {
             super::out::outln!("{}", serde_json::to_string_pretty(&kitti_json(&e, false))?)?;
         } else {
@@ -176,21 +164,6 @@ impl KittiEvalArgs {
         }
         Ok(e)
     }
-}
-
-/// The KITTI metrics as JSON (non-finite values as null); the recall curves only when asked.
-fn kitti_json(e: &crate::eval::kitti::KittiEval, curves: bool) -> serde_json::Value {
-    let mut v = serde_json::to_value(e).unwrap_or_default();
-    if !curves {
-        if let Some(rs) = v.get_mut("results").and_then(|r| r.as_array_mut()) {
-            for r in rs {
-                if let Some(o) = r.as_object_mut() {
-                    o.remove("curve");
-                }
-            }
-        }
-    }
-    v
 }
 
 /// Options shared by `cbmot eval` and `cbmot track --eval`.
@@ -478,12 +451,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         ..Default::default()
     };
     let (version, split) = input.version_split(&root)?;
-    // The two large files are independent: read them at the same time.
-    let (gt, raw) = rayon::join(|| load_gt(&root, &version, &split), || parse_tracking_file(&results));
-    let gt = gt?;
-    let raw =
-        raw.with_context(|| "reading the tracking results (produce them with `cbmot track --out FILE`)".to_string())?;
-    let res = validate_tracking_results(&results, raw, &gt, &split, Coverage { lenient: a.opts.lenient })?;
+    let (gt, res) = nuscenes_eval_input(&root, &version, &split, &results, None, a.opts.lenient)?;
     if std::env::var_os("CBMOT_TIMING").is_some() {
         eprintln!("timing: inputs {:.2} s", t0.elapsed().as_secs_f64());
     }

@@ -350,12 +350,6 @@ fn take_vec(path: &Path, loc: &dyn Fn() -> String, name: &str, v: &Option<NumLis
     if v.len != n {
         return Err(Error::field(path, loc(), name, format!("expected {n} numbers, found {}", v.len)));
     }
-    if let Some(x) = v.vals[..n].iter().find(|x| !x.is_finite()) {
-        return Err(Error::field(path, loc(), name, format!("not a finite number: {x}")));
-    }
-    if let Some(x) = v.vals[..n].iter().find(|x| x.abs() > MAX_ABS) {
-        return Err(Error::field(path, loc(), name, format!("{x:e} is outside ±{MAX_ABS:e}")));
-    }
     Ok(v.vals)
 }
 
@@ -363,32 +357,56 @@ fn take_vec(path: &Path, loc: &dyn Fn() -> String, name: &str, v: &Option<NumLis
 pub fn geom_of(path: &Path, loc: &dyn Fn() -> String, r: &RawRecord) -> Result<BoxGeom> {
     let t = take_vec(path, loc, "translation", &r.translation, 3)?;
     let s = take_vec(path, loc, "size", &r.size, 3)?;
-    if s[..3].iter().any(|&x| x < 0.0) {
-        return Err(Error::field(path, loc(), "size", format!("negative size {:?}", &s[..3])));
-    }
     let q = take_vec(path, loc, "rotation", &r.rotation, 4)?;
-    if q.iter().map(|x| x * x).sum::<f64>() == 0.0 {
-        return Err(Error::field(path, loc(), "rotation", "zero quaternion"));
-    }
     let v = take_vec(path, loc, "velocity", &r.velocity, 2)?;
-    Ok(BoxGeom { translation: [t[0], t[1], t[2]], size: [s[0], s[1], s[2]], rotation: q, velocity: [v[0], v[1]] })
+    let g = BoxGeom { translation: [t[0], t[1], t[2]], size: [s[0], s[1], s[2]], rotation: q, velocity: [v[0], v[1]] };
+    check_geom(&g).map_err(|(field, msg)| Error::field(path, loc(), field, msg))?;
+    Ok(g)
+}
+
+/// The checks a box's numbers get wherever they come from (a file's record, or arrays given to
+/// the Python package's `Tracker.step`): finite, within ±[`MAX_ABS`], sizes ≥ 0, a non-zero
+/// quaternion. The error names the field.
+pub fn check_geom(g: &BoxGeom) -> std::result::Result<(), (&'static str, String)> {
+    let fields: [(&'static str, &[f64]); 4] =
+        [("translation", &g.translation), ("size", &g.size), ("rotation", &g.rotation), ("velocity", &g.velocity)];
+    for (name, vals) in fields {
+        if let Some(x) = vals.iter().find(|x| !x.is_finite()) {
+            return Err((name, format!("not a finite number: {x}")));
+        }
+        if let Some(x) = vals.iter().find(|x| x.abs() > MAX_ABS) {
+            return Err((name, format!("{x:e} is outside ±{MAX_ABS:e}")));
+        }
+        if name == "size" && vals.iter().any(|&x| x < 0.0) {
+            return Err((name, format!("negative size {vals:?}")));
+        }
+        if name == "rotation" && vals.iter().map(|x| x * x).sum::<f64>() == 0.0 {
+            return Err((name, "zero quaternion".into()));
+        }
+    }
+    Ok(())
 }
 
 /// A score field, transformed and checked to be in [0, 1].
 pub fn score_of(path: &Path, loc: &dyn Fn() -> String, name: &str, v: Option<f64>, tr: ScoreTransform) -> Result<f64> {
     let raw = v.ok_or_else(|| Error::field(path, loc(), name, "missing"))?;
+    let hint = match name {
+        // A detector's logits can be read through a sigmoid; a tracker's scores are its own.
+        "tracking_score" => "tracking results' scores are probabilities: the tracker must write them in [0, 1]",
+        _ => "if the detector writes logits, pass --score-transform sigmoid",
+    };
+    check_score(raw, tr, hint).map_err(|msg| Error::field(path, loc(), name, msg))
+}
+
+/// A score, transformed and checked to be finite and then in [0, 1]; `hint` says what to do
+/// about one outside.
+pub fn check_score(raw: f64, tr: ScoreTransform, hint: &str) -> std::result::Result<f64, String> {
     if !raw.is_finite() {
-        return Err(Error::field(path, loc(), name, format!("not a finite number: {raw}")));
+        return Err(format!("not a finite number: {raw}"));
     }
     let s = tr.apply(raw);
     if !(0.0..=1.0).contains(&s) {
-        // A detector's logits can be read through a sigmoid; a tracker's scores are its own.
-        let hint = if name == "tracking_score" {
-            "tracking results' scores are probabilities: the tracker must write them in [0, 1]"
-        } else {
-            "if the detector writes logits, pass --score-transform sigmoid"
-        };
-        return Err(Error::field(path, loc(), name, format!("score {raw} is outside [0, 1] ({hint})")));
+        return Err(format!("score {raw} is outside [0, 1] ({hint})"));
     }
     Ok(s)
 }

@@ -6,6 +6,7 @@
 
 pub mod error;
 pub mod input;
+pub mod run;
 
 use std::collections::HashSet;
 use std::io::Read;

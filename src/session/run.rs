@@ -1,0 +1,196 @@
+//! What `cbmot track` and `cbmot eval` run, as calls with plain arguments: the tracker
+//! configuration an input gets, tracking into the nuScenes submission format or KITTI's result
+//! files, and the two evaluations. The CLI and the Python package call these, so that both give
+//! the same bytes.
+
+use std::path::Path;
+
+use super::error::{bail, Context, Result};
+use super::input::Inputs;
+use crate::data::nuscenes::{load_gt, GroundTruth};
+use crate::data::results::Meta;
+use crate::detections::Frame;
+use crate::eval::input::{validate_tracking_results, Coverage, EvalInput};
+use crate::eval::nuscenes::{EvalConfig, EvalResult};
+use crate::notes::say_once;
+use crate::tracker::config::{Preset, TrackerConfig};
+use crate::tracker::params::{Param, Value};
+use crate::tracker::OutputBox;
+
+/// The dataset an input is from: each has its own defaults for the tracker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dataset {
+    NuScenes,
+    Kitti,
+    Waymo,
+}
+
+impl Dataset {
+    pub const NAMES: &'static [&'static str] = &["nuscenes", "kitti", "waymo"];
+
+    pub fn of(inputs: &Inputs) -> Dataset {
+        if inputs.kitti.is_some() {
+            Dataset::Kitti
+        } else if inputs.waymo_frames.is_some() {
+            Dataset::Waymo
+        } else {
+            Dataset::NuScenes
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Dataset> {
+        match name {
+            "nuscenes" => Some(Dataset::NuScenes),
+            "kitti" => Some(Dataset::Kitti),
+            "waymo" => Some(Dataset::Waymo),
+            _ => None,
+        }
+    }
+}
+
+/// A preset with these hyperparameters set, and the dataset's defaults for what was not set:
+/// on KITTI the point tracker becomes kf-3d unless `motion` is given (its detections carry no
+/// velocities; said once); on Waymo the centre gates are CenterPoint's Waymo gates.
+pub fn tracker_config(
+    preset: Preset,
+    overrides: &[(&'static Param, Value)],
+    dataset: Dataset,
+) -> Result<TrackerConfig> {
+    let mut c = TrackerConfig::preset(preset);
+    for (p, v) in overrides {
+        p.check(*v).map_err(|e| super::error::Error::Usage(format!("{}: {e}", p.name)))?;
+        (p.set)(&mut c, *v);
+    }
+    c.validate().map_err(super::error::Error::Usage)?;
+    let motion_given = overrides.iter().any(|(p, _)| p.name == "motion");
+    if dataset == Dataset::Kitti && !motion_given && crate::data::defaults::kitti_motion(&mut c) {
+        c.validate().map_err(super::error::Error::Usage)?;
+        say_once(crate::data::defaults::KITTI_MOTION_NOTE);
+    }
+    if dataset == Dataset::Waymo {
+        crate::data::defaults::waymo_thresholds(&mut c);
+    }
+    Ok(c)
+}
+
+/// A nuScenes or KITTI input, read as `cbmot track` reads it for `cfg` (scores read through a
+/// sigmoid when they are logits and the score update needs probabilities, said once).
+pub fn read_frames(inputs: &Inputs, cfg: &TrackerConfig) -> Result<Vec<Frame>> {
+    if inputs.waymo_frames.is_some() {
+        bail!("Waymo input is read by `cbmot track --waymo-frames`; this call reads nuScenes and KITTI input");
+    }
+    let input = inputs.load(Some(cfg))?;
+    for (name, n) in &input.skipped_classes {
+        say_once(&format!("skipped {n} boxes of unknown class {name:?}"));
+    }
+    Ok(input.frames)
+}
+
+/// Every frame's written boxes: the tracker (no fusion) over `frames`.
+pub fn track(cfg: &TrackerConfig, frames: &[Frame]) -> Vec<Vec<OutputBox>> {
+    crate::tracker::run(cfg, frames, None)
+}
+
+/// The tracking results in the nuScenes submission format, byte for byte what
+/// `cbmot track --out FILE` writes for them.
+pub fn results_json(frames: &[Frame], outputs: &[Vec<OutputBox>]) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    crate::data::output::write_tracking_to(&mut bytes, frames, outputs, Meta::lidar(false), false)
+        .expect("writing into memory cannot fail");
+    bytes
+}
+
+/// The nuScenes tracking results file `results` (or its bytes, named by `results`), checked
+/// against the ground truth of the dataroot's split, evaluated as the devkit does.
+pub struct NuScenesEval {
+    pub result: EvalResult,
+    pub gt: GroundTruth,
+    pub input: EvalInput,
+}
+
+/// Reads the ground truth and the results, checks them against each other and evaluates.
+/// `bytes`: the results' content, when it is not to be read from `results`.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_nuscenes(
+    root: &Path,
+    version: &str,
+    split: &str,
+    results: &Path,
+    bytes: Option<&[u8]>,
+    lenient: bool,
+    cfg: &EvalConfig,
+) -> Result<NuScenesEval> {
+    let (gt, input) = nuscenes_eval_input(root, version, split, results, bytes, lenient)?;
+    let result = crate::eval::nuscenes::evaluate(&gt, &input.predictions, input.meta.clone(), cfg);
+    Ok(NuScenesEval { result, gt, input })
+}
+
+/// The ground truth and the checked results of [`evaluate_nuscenes`], read at the same time
+/// (the two large files are independent).
+pub fn nuscenes_eval_input(
+    root: &Path,
+    version: &str,
+    split: &str,
+    results: &Path,
+    bytes: Option<&[u8]>,
+    lenient: bool,
+) -> Result<(GroundTruth, EvalInput)> {
+    let parse = || match bytes {
+        Some(b) => {
+            let strict = crate::eval::input::python_json_to_strict(b);
+            crate::data::results::parse_results(results, strict.as_deref().unwrap_or(b))
+        }
+        None => crate::eval::input::parse_tracking_file(results),
+    };
+    let (gt, raw) = rayon::join(|| load_gt(root, version, split), parse);
+    let gt = gt?;
+    let raw = raw.context("reading the tracking results (produce them with `cbmot track --out FILE`)")?;
+    let input = validate_tracking_results(results, raw, &gt, split, Coverage { lenient })?;
+    Ok((gt, input))
+}
+
+/// The nuScenes devkit's `metrics_summary.json`, as `cbmot eval --eval-out` writes it.
+pub fn summary_json(r: &EvalResult) -> String {
+    crate::eval::report::summary_json(r, None)
+}
+
+/// KITTI tracking results (a folder of `<seq>.txt`, or rendered texts) evaluated against the
+/// labels of the root's sequences, as `cbmot eval --kitti` does.
+pub fn evaluate_kitti(
+    root: &crate::data::kitti::KittiRoot,
+    seqs: &[String],
+    results: crate::eval::kitti::Results,
+    classes: &[crate::eval::kitti::EvalClass],
+    iou_thresholds: &[f64],
+) -> Result<crate::eval::kitti::KittiEval> {
+    for &t in iou_thresholds {
+        if !(t > 0.0 && t <= 1.0) {
+            bail!("--iou-thresholds: {t} is not in (0, 1]");
+        }
+    }
+    let inputs = crate::eval::kitti::eval_inputs(root, seqs, results)?;
+    let e = crate::eval::kitti::evaluate(&inputs, classes, iou_thresholds);
+    if e.tracker_rows_past_gt > 0 {
+        say_once(&format!(
+            "warning: {} tracker rows lie past the last frame of their sequence and are not evaluated",
+            e.tracker_rows_past_gt
+        ));
+    }
+    Ok(e)
+}
+
+/// The KITTI metrics as JSON (non-finite values as null), as `cbmot eval --kitti --json`
+/// prints them; with the recall curves when `curves` (as `kitti_metrics.json` has them).
+pub fn kitti_json(e: &crate::eval::kitti::KittiEval, curves: bool) -> serde_json::Value {
+    let mut v = serde_json::to_value(e).unwrap_or_default();
+    if !curves {
+        if let Some(rs) = v.get_mut("results").and_then(|r| r.as_array_mut()) {
+            for r in rs {
+                if let Some(o) = r.as_object_mut() {
+                    o.remove("curve");
+                }
+            }
+        }
+    }
+    v
+}
