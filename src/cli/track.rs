@@ -28,6 +28,11 @@ pub struct TrackArgs {
     /// Waymo `Objects` file, default tracks.bin.)
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Write every frame's trace (each tracklet's decision: matched detection and cost, scores
+    /// before and after, birth, death and why) as JSON lines, one per frame: what the Python
+    /// package's `Tracker.frame_trace()` returns after each step.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
     /// Print the effective tracker configuration as JSON and exit.
     #[arg(long)]
     pub print_config: bool,
@@ -70,6 +75,15 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         return Ok(());
     }
     let t0 = Instant::now();
+    if let Some(t) = &a.trace {
+        if a.input.waymo_frames.is_some() || fcfg.is_some() {
+            anyhow::bail!("--trace: the trace is written for the LIDAR tracker on nuScenes or KITTI input (not with --waymo-frames or --fusion)");
+        }
+        let out = a.out.clone().unwrap_or_else(|| PathBuf::from("tracks.json"));
+        if a.input.kitti.is_none() && crate::data::atomic::same_file(t, &out) {
+            anyhow::bail!("--trace {}: the same file as --out", t.display());
+        }
+    }
     if a.input.kitti.is_some() {
         return kitti(&a, &cfg, fcfg.is_some(), t0);
     }
@@ -93,7 +107,11 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     let float_ids = fcfg.as_ref().is_some_and(|f| f.reference_compat);
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("tracks.json"));
     let writer = TrackingWriter::create(&out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
-    let t = track_to_file(&mut pipeline, &frames, writer, a.eval, &bar)?;
+    let mut traces = a.trace.as_ref().map(|_| Vec::new());
+    let t = track_to_file(&mut pipeline, &frames, writer, a.eval, traces.as_mut(), &bar)?;
+    if let (Some(p), Some(lines)) = (&a.trace, &traces) {
+        crate::data::atomic::write_atomic(p, |w| w.write_all(lines))?;
+    }
     bar.finish_and_clear();
     if std::env::var_os("CBMOT_TIMING").is_some() {
         let end = t0.elapsed().as_secs_f64();
@@ -146,8 +164,10 @@ fn track_to_file(
     frames: &[crate::detections::Frame],
     mut writer: TrackingWriter,
     keep: bool,
+    mut traces: Option<&mut Vec<u8>>,
     bar: &indicatif::ProgressBar,
 ) -> Result<Tracked> {
+    let mut trace = crate::tracker::trace::FrameTrace::default();
     let t0 = Instant::now();
     let (mut written_ids, mut scene_ids, mut boxes) = (0usize, HashSet::new(), 0usize);
     let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<OutputBox>)>(1024);
@@ -164,7 +184,14 @@ fn track_to_file(
                 written_ids += scene_ids.len();
                 scene_ids.clear();
             }
-            let out = pipeline.step(i, None, None).into_written();
+            let out = match traces.as_deref_mut() {
+                Some(lines) => {
+                    let out = pipeline.step(i, Some(&mut trace), None).into_written();
+                    trace_line(lines, &trace);
+                    out
+                }
+                None => pipeline.step(i, None, None).into_written(),
+            };
             scene_ids.extend(out.iter().map(|b| b.id));
             boxes += out.len();
             if keep {
@@ -186,6 +213,12 @@ fn track_to_file(
     Ok(Tracked { written_ids, boxes, kept, seconds })
 }
 
+/// One frame's trace as a JSON line.
+fn trace_line(lines: &mut Vec<u8>, trace: &crate::tracker::trace::FrameTrace) {
+    serde_json::to_writer(&mut *lines, trace).expect("a trace serializes");
+    lines.push(b'\n');
+}
+
 /// `track --kitti`: KITTI sequences in, KITTI tracking result files out.
 fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: bool, t0: Instant) -> Result<()> {
     if fusion {
@@ -205,7 +238,13 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         eprintln!("{} frames, {n} detections: valid, {:.2} s", frames.len(), t0.elapsed().as_secs_f64());
         return Ok(());
     }
-    let outputs = crate::tracker::run(cfg, &frames, None);
+    let mut lines = Vec::new();
+    let mut on_trace = |t: &crate::tracker::trace::FrameTrace, _: &[OutputBox]| trace_line(&mut lines, t);
+    let sink: Option<&mut crate::tracker::TraceSink> = if a.trace.is_some() { Some(&mut on_trace) } else { None };
+    let outputs = crate::tracker::run(cfg, &frames, sink);
+    if let Some(p) = &a.trace {
+        crate::data::atomic::write_atomic(p, |w| w.write_all(&lines))?;
+    }
     // Rendered once: written, and with --eval evaluated as written (same rounding).
     let texts = crate::data::kitti::render_results(&frames, &outputs);
     let files = crate::data::kitti::write_results(&a.kitti_out, &texts)?;
