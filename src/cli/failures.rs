@@ -213,6 +213,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         iou_threshold: a.iou_threshold,
         spawn: false,
         connect: None,
+        recording_id: None,
         // The LIDAR points inside each case's box, when the input has point files.
         sensors: super::session::SensorArgs::default(),
     };

@@ -93,18 +93,7 @@ pub fn main() -> ExitCode {
     // SIGINT and SIGTERM remove every partial output before the process ends (after the
     // environment edit above: the handler runs on a thread of its own).
     crate::data::atomic::install_interrupt_cleanup();
-    let r = match cli.command {
-        Command::Track(a) => track::run(a),
-        Command::Replay(a) => replay::run(a),
-        Command::Compare(a) => compare::run(a),
-        Command::Synth(a) => synth::run(a),
-        Command::Eval(a) => eval::run(a),
-        Command::Failures(a) => failures::run(a),
-        Command::Sweep(a) => sweep::run(a),
-        Command::Fuse(a) => fuse::run(a),
-        Command::ScoreMap(a) => score_map::run(a),
-    };
-    match r {
+    match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         // The reader of stdout has gone (`| head`): nothing more to say.
         Err(e) if e.is::<out::Closed>() => ExitCode::SUCCESS,
@@ -114,6 +103,36 @@ pub fn main() -> ExitCode {
             let _ = writeln!(std::io::stderr(), "error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Track(a) => track::run(a),
+        Command::Replay(a) => replay::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Failures(a) => failures::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Fuse(a) => fuse::run(a),
+        Command::ScoreMap(a) => score_map::run(a),
+    }
+}
+
+/// Runs a command from its arguments (the first is the program's name) as the binary does,
+/// without exiting the process and without taking over SIGINT: the Python package's `replay`
+/// and `compare`. An error is the message the binary prints after "error: ".
+pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(), String> {
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = Cli::command().try_get_matches_from(args).map_err(|e| e.render().to_string())?;
+    if let Some(e) = repeated_value(&matches) {
+        return Err(e);
+    }
+    let cli = Cli::from_arg_matches(&matches).map_err(|e| e.render().to_string())?;
+    match dispatch(cli.command) {
+        Err(e) if !e.is::<out::Closed>() => Err(format!("{e:#}")),
+        _ => Ok(()),
     }
 }
 

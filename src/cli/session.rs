@@ -56,6 +56,11 @@ pub struct CropArgs {
     /// with --out, the file is written as well.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
     pub connect: Option<String>,
+    /// The recording's ID (default: a new one). Data logged elsewhere under the same
+    /// application ID ("cbmot") and recording ID opens as one recording in the viewer: the
+    /// Python package's recipe for a user's own `rr.log` calls beside cbmot's entities.
+    #[arg(long, value_name = "ID", value_parser = super::args::label)]
+    pub recording_id: Option<String>,
     #[command(flatten)]
     pub sensors: SensorArgs,
 }
@@ -122,7 +127,12 @@ impl CropArgs {
         if let Some(p) = out.as_ref().filter(|p| !given && p.is_file()) {
             eprintln!("note: {} exists and will be replaced (--out FILE writes elsewhere)", p.display());
         }
-        let sinks = crate::record::Sinks { out, spawn: self.spawn, connect: self.connect.clone() };
+        let sinks = crate::record::Sinks {
+            out,
+            spawn: self.spawn,
+            connect: self.connect.clone(),
+            recording_id: self.recording_id.clone(),
+        };
         sinks.check()?;
         Ok(sinks)
     }

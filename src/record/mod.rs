@@ -43,6 +43,8 @@ pub struct Sinks {
     pub spawn: bool,
     /// Streamed live to a running viewer at this URL (`rerun+http://127.0.0.1:9876/proxy`).
     pub connect: Option<String>,
+    /// The recording ID (default: a new one), so that other data logged under it joins it.
+    pub recording_id: Option<String>,
 }
 
 impl Sinks {
@@ -143,7 +145,10 @@ impl Recording {
         };
         let partial = file.as_ref().map(|f| f.temp_path().to_owned());
         // Ignore RERUN=off: the user asked for a recording, an empty one would be a silent loss.
-        let builder = RecordingStreamBuilder::new(APP_ID).recording_name(name).enabled(true);
+        let mut builder = RecordingStreamBuilder::new(APP_ID).recording_name(name).enabled(true);
+        if let Some(id) = &sinks.recording_id {
+            builder = builder.recording_id(id.clone());
+        }
         let mut live = sinks.live()?;
         let rec = match (&partial, live.is_empty()) {
             (Some(p), true) => builder.save(p)?,
