@@ -1,0 +1,251 @@
+"""cbmot: the confidence-based 3D multi-object tracker of Benbarka, Schröder and Zell ("Score
+refinement for confidence-based 3D multi-object tracking") as a visual debugger, from Python.
+
+A thin layer over the Rust core the ``cbmot`` command line uses: what a call returns is what the
+CLI writes for the same input (``cbmot.track`` equals ``cbmot track --out``, ``cbmot.evaluate``
+equals ``cbmot eval --eval-out``'s ``metrics_summary.json``). The GIL is released while the core
+works. Notes the CLI prints on stderr (a default chosen for the input) are ``UserWarning``\\ s.
+
+See docs/python.md in the repository for a walk-through.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Dict, List, Optional, Sequence, Union
+
+from . import _cbmot
+from ._cbmot import PARAMETERS, PRESETS, __version__
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+__all__ = [
+    "Tracker",
+    "read_frames",
+    "track",
+    "evaluate",
+    "results",
+    "replay",
+    "compare",
+    "kitti",
+    "PARAMETERS",
+    "PRESETS",
+    "__version__",
+]
+
+
+class Tracker:
+    """The tracker core, stepped frame by frame (paper Fig. 1: predict, match, score update,
+    filter update, object death).
+
+    ``preset`` is ``"cbmot"`` (the paper's confidence-based tracker), ``"count-based"``
+    (CenterPoint's) or ``"ab3dmot"``. Every other keyword is a tracker parameter of the CLI's
+    parameter table, by its flag's name with underscores: ``score_decay=0.2``,
+    ``update="multiplication"``, ``max_age=40`` (or ``None`` for unlimited), ``min_hits``,
+    ``det_th``, ``active_th``, ``dlt_th``, ``motion="kf-ca"``, ``metric``, ``matcher``,
+    ``lifecycle``, ``output_rule`` (see ``cbmot.PARAMETERS``). An unknown name is a
+    ``TypeError``; a value out of range a ``ValueError`` that gives the range.
+
+    ``dataset`` applies the defaults ``cbmot track`` takes for that input when a parameter is not
+    given: ``"kitti"`` replaces the point tracker by ``motion="kf-3d"`` (KITTI detections carry
+    no velocities), ``"waymo"`` takes CenterPoint's Waymo gates.
+    """
+
+    def __init__(self, preset: str = "cbmot", *, dataset: str = "nuscenes", **params: Any) -> None:
+        self._core = _cbmot.Tracker(preset, dataset=dataset, **params)
+
+    def step(
+        self,
+        translation: Any,
+        size: Any,
+        rotation: Any,
+        velocity: Any,
+        score: Any,
+        name: Sequence[str],
+        timestamp: float,
+        *,
+        first: bool = False,
+    ) -> Dict[str, Any]:
+        """Tracks one frame.
+
+        Arrays (anything numpy converts to float64): ``translation`` (N, 3) and ``size`` (N, 3,
+        width, length, height) in metres, ``rotation`` (N, 4) a quaternion w, x, y, z,
+        ``velocity`` (N, 2) in m/s, ``score`` (N,) detection scores in [0, 1]; ``name`` the N
+        class names (nuScenes': car, pedestrian, …); ``timestamp`` the frame's time in seconds.
+        ``first=True`` starts a new scene (tracklets, IDs and the clock reset).
+
+        Returns the frame's written tracks as numpy arrays, one row per box, in the tracker's
+        list order: ``tracking_id``, ``translation``, ``size``, ``rotation``, ``velocity``,
+        ``tracking_score`` (the refined score c), ``tracking_name``, and each box's tracklet
+        state: ``active`` (the active counter), ``age`` (frames since its last match, 1 on a
+        match), ``hits`` (matches since birth), ``misses`` (consecutive frames unmatched),
+        ``score_before_decay`` (c of the previous frame; NaN at birth), ``detection_frame`` and
+        ``detection_index`` (the step and row of the detection the box is from).
+
+        A wrong shape, a NaN or a value out of range is a ``ValueError`` naming the array and row.
+        """
+        return self._core.step(translation, size, rotation, velocity, score, name, timestamp, first=first)
+
+    def trace(self) -> List[Dict[str, Any]]:
+        """The last step's decision for every tracklet: ``id``, ``class``, ``kind`` (what happened:
+        ``{"kind": "matched", "det": i, "cost": c}``, ``born`` with its ``reason``, ``coasting``
+        with its gate ``candidates``, ``died`` with its ``reason``), the predicted centre, the
+        scores ``c_prev``, ``c_hat`` (after decay), ``s`` (the detection's) and ``c_new``, the
+        counters and whether it was written. Tracklets in list order, then the deaths."""
+        return self.frame_trace()["tracklets"]
+
+    def frame_trace(self) -> Dict[str, Any]:
+        """The last step's whole trace: ``frame``, ``scene``, ``tau`` (seconds since the previous
+        frame), ``detections``, ``candidate_pairs``, ``matches``, ``tracklets`` (see
+        :meth:`trace`), ``scene_reset_ids`` and ``wiped``; one line of ``cbmot track --trace``."""
+        return json.loads(self._core.trace_json())
+
+    @property
+    def config(self) -> Dict[str, Any]:
+        """The configuration, as ``cbmot track --print-config`` prints it."""
+        return json.loads(self._core.config_json())
+
+    @property
+    def flags(self) -> str:
+        """The ``cbmot track`` flags that give this configuration."""
+        return self._core.flags
+
+    @property
+    def births(self) -> int:
+        """Tracklets born so far, over all scenes."""
+        return self._core.births
+
+    @property
+    def frames(self) -> int:
+        """Frames stepped so far."""
+        return self._core.frames
+
+    def __repr__(self) -> str:
+        return f"cbmot.Tracker({self.flags})"
+
+
+def read_frames(
+    detections: Optional[PathLike] = None,
+    *,
+    dataroot: Optional[PathLike] = None,
+    version: Optional[str] = None,
+    split: Optional[str] = None,
+    frames: Optional[PathLike] = None,
+    score_transform: Optional[str] = None,
+    tracker: Optional[Tracker] = None,
+) -> List[Dict[str, Any]]:
+    """The frames of a nuScenes input as ``cbmot track`` reads them: a dataroot's split (default:
+    the bundled demo) with its ``detections.json``, or a ``frames`` file with ``detections``.
+    Scores are read for ``tracker`` (default: the cbmot preset), as the CLI does: logits go
+    through a sigmoid when the score update needs probabilities (a ``UserWarning`` says so).
+
+    Each frame is a dict: ``token``, ``timestamp`` (s), ``first``, ``scene`` and ``detections``,
+    the arrays :meth:`Tracker.step` takes (``t.step(**f["detections"], timestamp=f["timestamp"],
+    first=f["first"])``).
+    """
+    core = tracker._core if tracker is not None else None
+    return _cbmot.read_frames(
+        detections,
+        dataroot=dataroot,
+        version=version,
+        split=split,
+        frames=frames,
+        score_transform=score_transform,
+        tracker=core,
+    )
+
+
+def track(
+    detections: Optional[PathLike] = None,
+    *,
+    dataroot: Optional[PathLike] = None,
+    version: Optional[str] = None,
+    split: Optional[str] = None,
+    frames: Optional[PathLike] = None,
+    score_transform: Optional[str] = None,
+    preset: str = "cbmot",
+    **params: Any,
+) -> Dict[str, Any]:
+    """``cbmot track``: the tracking results dict (nuScenes submission format, ``results`` and
+    ``meta``) that ``cbmot track --out FILE`` writes for the same input and parameters."""
+    text = _cbmot.track_json(
+        detections,
+        dataroot=dataroot,
+        version=version,
+        split=split,
+        frames=frames,
+        score_transform=score_transform,
+        preset=preset,
+        **params,
+    )
+    return json.loads(text)
+
+
+def evaluate(
+    results: Union[PathLike, Dict[str, Any]],
+    *,
+    dataroot: Optional[PathLike] = None,
+    version: Optional[str] = None,
+    split: Optional[str] = None,
+    lenient: bool = False,
+) -> Dict[str, Any]:
+    """``cbmot eval``: the nuScenes tracking metrics of ``results`` (a results file, or the dict
+    :func:`track` returns) against the dataroot's split (default: the demo), as the dict of the
+    devkit's ``metrics_summary.json``, identical to the official devkit's. ``lenient``: missing
+    samples count as empty and extra samples are ignored, with warnings."""
+    if isinstance(results, dict):
+        content = json.dumps(results).encode()
+        return json.loads(
+            _cbmot.evaluate_json(
+                "<results dict>", content, dataroot=dataroot, version=version, split=split, lenient=lenient
+            )
+        )
+    return json.loads(
+        _cbmot.evaluate_json(results, None, dataroot=dataroot, version=version, split=split, lenient=lenient)
+    )
+
+
+def results(frames: Sequence[Union[str, Dict[str, Any]]], outputs: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
+    """Tracking results in the nuScenes submission format from a loop over
+    :meth:`Tracker.step`: ``frames[i]`` (a frame of :func:`read_frames`, or its sample token) and
+    ``outputs[i]`` (what ``step`` returned for it). The dict is what ``cbmot track`` writes for
+    the same boxes, for :func:`evaluate` or ``json.dump``."""
+    tokens = [f if isinstance(f, str) else f["token"] for f in frames]
+    return json.loads(_cbmot.results_json(tokens, list(outputs)))
+
+
+def _flags(kwargs: Dict[str, Any]) -> List[str]:
+    """Keyword arguments as the CLI's flags: ``max_age=3`` → ``--max-age 3``, ``True`` → the
+    bare flag, ``False``/``None`` left out, a list joined with commas."""
+    args: List[str] = []
+    for key, value in kwargs.items():
+        flag = "--" + key.replace("_", "-")
+        if value is None or value is False:
+            continue
+        if value is True:
+            args.append(flag)
+        elif isinstance(value, (list, tuple)):
+            args += [flag, ",".join(str(v) for v in value)]
+        else:
+            args += [flag, os.fspath(value) if isinstance(value, os.PathLike) else str(value)]
+    return args
+
+
+def replay(*, out: PathLike = "run.rrd", recording_id: Optional[str] = None, **flags: Any) -> None:
+    """``cbmot replay``: the tracker's recording, written to ``out`` exactly as the CLI writes it.
+    Every ``cbmot replay`` flag is a keyword (``dataroot=``, ``kitti=``, ``failure=3``,
+    ``preset=``, ``score_decay=``, ``spawn=True``, …; see ``cbmot replay --help``).
+
+    With ``recording_id=rr.get_recording_id()`` (after ``rr.init("cbmot", ...)``) the user's own
+    ``rr.log`` calls and cbmot's entities open as one recording in the viewer."""
+    _cbmot.run_command(["replay", *_flags({"out": out, "recording_id": recording_id, **flags})])
+
+
+def compare(*, out: PathLike = "compare.rrd", recording_id: Optional[str] = None, **flags: Any) -> None:
+    """``cbmot compare``: two runs side by side in one recording (``a=``, ``b=`` presets or
+    ``a_results=``/``b_results=`` files, and every other ``cbmot compare`` flag)."""
+    _cbmot.run_command(["compare", *_flags({"out": out, "recording_id": recording_id, **flags})])
+
+
+from . import kitti  # noqa: E402  (kitti uses the names above)

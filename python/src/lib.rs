@@ -1,0 +1,670 @@
+//! `cbmot._cbmot`: the Python bindings. Conversion only: every call goes to the library API
+//! the CLI also calls (`cbmot::session::run`, `cbmot::tracker`), and the results come back as
+//! the CLI writes them (JSON text, which the package's Python side parses) or as numpy arrays.
+//! The GIL is released while the core works.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use numpy::{AllowTypeChange, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use cbmot::data::results::{check_geom, check_score, ScoreTransform};
+use cbmot::detections::{BoxGeom, Class, DetRef, Detection, Frame};
+use cbmot::session::error::Error;
+use cbmot::session::input::Inputs;
+use cbmot::session::run::{self, Dataset};
+use cbmot::tracker::config::{Choice, Preset, TrackerConfig};
+use cbmot::tracker::params::{self, Kind, Param, Value, PARAMS};
+use cbmot::tracker::trace::FrameTrace;
+use cbmot::tracker::{FrameInput, OutputBox};
+
+// ---------------------------------------------------------------------------------------------
+// Errors and notes
+
+/// A session error as the Python exception a user expects, with the CLI's message.
+fn py_err(e: Error) -> PyErr {
+    let msg = format!("{:#}", anyhow_free(&e));
+    match e.root() {
+        Error::Data(cbmot::data::Error::Io { err, .. }) if err.kind() == std::io::ErrorKind::NotFound => {
+            PyFileNotFoundError::new_err(msg)
+        }
+        Error::Recording(_) => PyRuntimeError::new_err(msg),
+        _ => PyValueError::new_err(msg),
+    }
+}
+
+fn anyhow_free(e: &Error) -> String {
+    e.to_string()
+}
+
+fn data_err(e: cbmot::data::Error) -> PyErr {
+    py_err(Error::Data(e))
+}
+
+/// The notes the library says (a default chosen, a file left out), kept until the call returns
+/// and then given to Python's `warnings.warn`, so that a user can filter or record them.
+static NOTES: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+fn keep_note(line: &str) {
+    NOTES.lock().unwrap_or_else(|e| e.into_inner()).push(line.to_string());
+}
+
+fn warn_notes(py: Python<'_>) -> PyResult<()> {
+    let notes = std::mem::take(&mut *NOTES.lock().unwrap_or_else(|e| e.into_inner()));
+    if notes.is_empty() {
+        return Ok(());
+    }
+    let warnings = py.import("warnings")?;
+    for n in notes {
+        warnings.call_method1("warn", (n, py.get_type::<pyo3::exceptions::PyUserWarning>(), 2))?;
+    }
+    Ok(())
+}
+
+/// Runs `f` without the GIL, then says its notes.
+fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    let out = py.detach(f);
+    warn_notes(py)?;
+    Ok(out)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tracker parameters
+
+/// The preset's name, checked.
+fn preset_of(name: &str) -> PyResult<Preset> {
+    Preset::from_name(name)
+        .ok_or_else(|| PyValueError::new_err(format!("preset {name:?}: one of {}", Preset::NAMES.join(", "))))
+}
+
+fn dataset_of(name: &str) -> PyResult<Dataset> {
+    Dataset::from_name(name)
+        .ok_or_else(|| PyValueError::new_err(format!("dataset {name:?}: one of {}", Dataset::NAMES.join(", "))))
+}
+
+/// A keyword argument's name as the parameter table spells it (`score_decay` → `score-decay`).
+fn param_named(key: &str) -> PyResult<&'static Param> {
+    let name = key.replace('_', "-");
+    params::param(&name).ok_or_else(|| {
+        let known: Vec<String> = PARAMS.iter().map(|p| p.name.replace('-', "_")).collect();
+        PyTypeError::new_err(format!(
+            "unexpected keyword argument {key:?}: not a tracker parameter (the parameters: {})",
+            known.join(", ")
+        ))
+    })
+}
+
+/// One keyword argument's value, read as its parameter's kind and checked against its range.
+fn param_value(p: &'static Param, key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
+    let type_err = |what: &str| PyTypeError::new_err(format!("{key}: expected {what}, got {}", type_name(v)));
+    let value = match p.kind {
+        Kind::Real { .. } => {
+            if v.is_instance_of::<pyo3::types::PyBool>() || v.is_instance_of::<pyo3::types::PyString>() {
+                return Err(type_err("a number"));
+            }
+            Value::Real(v.extract::<f64>().map_err(|_| type_err("a number"))?)
+        }
+        Kind::Count => Value::Count(whole(key, v, 0)?),
+        Kind::MaxAge => {
+            if v.is_none() {
+                Value::Age(None)
+            } else if let Ok(s) = v.extract::<String>() {
+                p.parse(&s).map_err(|e| PyValueError::new_err(format!("{key}: {e}")))?
+            } else {
+                Value::Age(Some(whole(key, v, 1)?))
+            }
+        }
+        Kind::Choice(_) => {
+            let s: String = v.extract().map_err(|_| type_err("a string"))?;
+            return p.parse(&s).map_err(|e| PyValueError::new_err(format!("{key}: {e}")));
+        }
+    };
+    p.check(value).map_err(|e| PyValueError::new_err(format!("{key}: {e}")))?;
+    Ok(value)
+}
+
+/// A whole number in [lo, 2³²−1].
+fn whole(key: &str, v: &Bound<'_, PyAny>, lo: i64) -> PyResult<u32> {
+    if v.is_instance_of::<pyo3::types::PyBool>() || !v.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(PyTypeError::new_err(format!("{key}: expected a whole number, got {}", type_name(v))));
+    }
+    let n: i128 = v.extract()?;
+    if n < lo as i128 || n > u32::MAX as i128 {
+        return Err(PyValueError::new_err(format!("{key}: must be in [{lo}, {}], got {n}", u32::MAX)));
+    }
+    Ok(n as u32)
+}
+
+fn type_name(v: &Bound<'_, PyAny>) -> String {
+    v.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+}
+
+/// The keyword arguments as parameter overrides, in table order.
+fn overrides(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(&'static Param, Value)>> {
+    let mut out: Vec<(&'static Param, Value)> = Vec::new();
+    if let Some(kw) = kwargs {
+        for (k, v) in kw.iter() {
+            let key: String = k.extract()?;
+            let p = param_named(&key)?;
+            out.push((p, param_value(p, &key, &v)?));
+        }
+    }
+    out.sort_by_key(|(p, _)| PARAMS.iter().position(|q| q.name == p.name));
+    Ok(out)
+}
+
+fn config_of(preset: &str, dataset: Dataset, kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<TrackerConfig> {
+    let ov = overrides(kwargs)?;
+    run::tracker_config(preset_of(preset)?, &ov, dataset).map_err(py_err)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Arrays
+
+/// `name`'s rows of `k` numbers each: an (N, k) array, or an empty array for no rows.
+fn rows<const K: usize>(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; K]>> {
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = v
+        .extract()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: expected an array of numbers of shape (N, {K})")))?;
+    let shape = a.shape().to_vec();
+    if a.len() == 0 {
+        return Ok(Vec::new());
+    }
+    if shape.len() != 2 || shape[1] != K {
+        return Err(PyValueError::new_err(format!("{name}: expected shape (N, {K}), got {shape:?}")));
+    }
+    let view = a.as_array();
+    Ok((0..shape[0]).map(|i| std::array::from_fn(|j| view[[i, j]])).collect())
+}
+
+fn column(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> =
+        v.extract().map_err(|_| PyTypeError::new_err(format!("{name}: expected an array of numbers of shape (N,)")))?;
+    if a.len() == 0 {
+        return Ok(Vec::new());
+    }
+    if a.ndim() != 1 {
+        return Err(PyValueError::new_err(format!("{name}: expected shape (N,), got {:?}", a.shape())));
+    }
+    Ok(a.as_array().iter().copied().collect())
+}
+
+fn same_len(name: &str, n: usize, want: usize) -> PyResult<()> {
+    if n != want {
+        return Err(PyValueError::new_err(format!("{name}: {n} rows, but translation has {want}")));
+    }
+    Ok(())
+}
+
+/// One frame's detections from the step's arrays, each row checked as a file's record is.
+#[allow(clippy::too_many_arguments)]
+fn detections(
+    translation: &Bound<'_, PyAny>,
+    size: &Bound<'_, PyAny>,
+    rotation: &Bound<'_, PyAny>,
+    velocity: &Bound<'_, PyAny>,
+    score: &Bound<'_, PyAny>,
+    name: &Bound<'_, PyAny>,
+) -> PyResult<Vec<Detection>> {
+    let t = rows::<3>("translation", translation)?;
+    let s = rows::<3>("size", size)?;
+    let q = rows::<4>("rotation", rotation)?;
+    let v = rows::<2>("velocity", velocity)?;
+    let sc = column("score", score)?;
+    if name.is_instance_of::<pyo3::types::PyString>() {
+        return Err(PyTypeError::new_err("name: expected a list of N class names, got one string"));
+    }
+    let names: Vec<String> =
+        name.extract().map_err(|_| PyTypeError::new_err("name: expected a list of N class names (strings)"))?;
+    let n = t.len();
+    same_len("size", s.len(), n)?;
+    same_len("rotation", q.len(), n)?;
+    same_len("velocity", v.len(), n)?;
+    same_len("score", sc.len(), n)?;
+    same_len("name", names.len(), n)?;
+    (0..n)
+        .map(|i| {
+            let geom = BoxGeom { translation: t[i], size: s[i], rotation: q[i], velocity: v[i] };
+            check_geom(&geom).map_err(|(field, msg)| PyValueError::new_err(format!("{field}[{i}]: {msg}")))?;
+            let score = check_score(sc[i], ScoreTransform::None, "a detector's logits go through a sigmoid first")
+                .map_err(|msg| PyValueError::new_err(format!("score[{i}]: {msg}")))?;
+            let class = Class::from_name(&names[i]).ok_or_else(|| {
+                let known: Vec<&str> = Class::ALL.iter().map(|c| c.name()).collect();
+                PyValueError::new_err(format!("name[{i}]: unknown class {:?} (known: {})", names[i], known.join(", ")))
+            })?;
+            Ok(Detection { geom, class, score, attribute: String::new(), extra: Vec::new() })
+        })
+        .collect()
+}
+
+fn array2<'py, const K: usize>(py: Python<'py>, rows: impl Iterator<Item = [f64; K]>) -> PyResult<Bound<'py, PyAny>> {
+    let flat: Vec<f64> = rows.flat_map(|r| r.into_iter()).collect();
+    let n = flat.len() / K;
+    Ok(PyArray1::from_vec(py, flat).reshape([n, K])?.into_any())
+}
+
+/// A frame's detections as the step's arrays (what `read_frames` gives per frame).
+fn detection_arrays<'py>(py: Python<'py>, dets: &[Detection]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("translation", array2(py, dets.iter().map(|x| x.geom.translation))?)?;
+    d.set_item("size", array2(py, dets.iter().map(|x| x.geom.size))?)?;
+    d.set_item("rotation", array2(py, dets.iter().map(|x| x.geom.rotation))?)?;
+    d.set_item("velocity", array2(py, dets.iter().map(|x| x.geom.velocity))?)?;
+    d.set_item("score", PyArray1::from_vec(py, dets.iter().map(|x| x.score).collect()))?;
+    d.set_item("name", PyList::new(py, dets.iter().map(|x| x.class.name()))?)?;
+    Ok(d)
+}
+
+fn frame_dict<'py>(py: Python<'py>, f: &Frame) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("token", &f.token)?;
+    d.set_item("timestamp", f.timestamp)?;
+    d.set_item("first", f.first)?;
+    d.set_item("scene", &f.scene)?;
+    d.set_item("detections", detection_arrays(py, &f.detections)?)?;
+    Ok(d)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The tracker
+
+/// The tracker core, stepped one frame at a time (see cbmot/__init__.pyi).
+#[pyclass(module = "cbmot._cbmot", name = "Tracker")]
+struct PyTracker {
+    tracker: cbmot::tracker::Tracker,
+    trace: FrameTrace,
+    steps: u32,
+}
+
+#[pymethods]
+impl PyTracker {
+    #[new]
+    #[pyo3(signature = (preset = "cbmot", *, dataset = "nuscenes", **params))]
+    fn new(preset: &str, dataset: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let cfg = config_of(preset, dataset_of(dataset)?, params)?;
+        Python::attach(warn_notes)?;
+        Ok(PyTracker { tracker: cbmot::tracker::Tracker::new(cfg), trace: FrameTrace::default(), steps: 0 })
+    }
+
+    #[pyo3(signature = (translation, size, rotation, velocity, score, name, timestamp, *, first = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        translation: &Bound<'py, PyAny>,
+        size: &Bound<'py, PyAny>,
+        rotation: &Bound<'py, PyAny>,
+        velocity: &Bound<'py, PyAny>,
+        score: &Bound<'py, PyAny>,
+        name: &Bound<'py, PyAny>,
+        timestamp: f64,
+        first: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if !timestamp.is_finite() {
+            return Err(PyValueError::new_err(format!("timestamp: not a finite number: {timestamp}")));
+        }
+        let dets = detections(translation, size, rotation, velocity, score, name)?;
+        let index = self.steps;
+        let input = FrameInput { index, timestamp, first, detections: &dets, dropped_unknown: 0 };
+        let (tracker, trace) = (&mut self.tracker, &mut self.trace);
+        let out = py.detach(|| tracker.step(input, Some(trace)));
+        self.steps += 1;
+        self.written(py, &out)
+    }
+
+    /// The last step's tracklet decisions, as JSON (parsed by the Python side).
+    fn trace_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.trace).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// The configuration as `cbmot track --print-config` prints it, as JSON.
+    fn config_json(&self) -> PyResult<String> {
+        serde_json::to_string(self.tracker.config()).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// The `cbmot track` flags that give this configuration.
+    #[getter]
+    fn flags(&self) -> String {
+        params::flags(self.tracker.config())
+    }
+
+    /// Tracklets born so far, over all scenes.
+    #[getter]
+    fn births(&self) -> u64 {
+        self.tracker.births()
+    }
+
+    /// Frames stepped so far.
+    #[getter]
+    fn frames(&self) -> u32 {
+        self.steps
+    }
+}
+
+impl PyTracker {
+    /// The written boxes as numpy arrays, with each box's tracklet state.
+    fn written<'py>(&self, py: Python<'py>, out: &[OutputBox]) -> PyResult<Bound<'py, PyDict>> {
+        let state: HashMap<u32, &cbmot::tracker::Tracklet> =
+            self.tracker.tracklets().iter().map(|t| (t.id, t)).collect();
+        let before: HashMap<u32, Option<f64>> = self.trace.alive().map(|s| (s.id, s.c_prev)).collect();
+        let of = |b: &OutputBox| state.get(&b.id).copied();
+        let d = PyDict::new(py);
+        let ints = |f: &dyn Fn(&OutputBox) -> i64| PyArray1::from_vec(py, out.iter().map(f).collect());
+        d.set_item("tracking_id", ints(&|b| b.id as i64))?;
+        d.set_item("translation", array2(py, out.iter().map(|b| b.geom.translation))?)?;
+        d.set_item("size", array2(py, out.iter().map(|b| b.geom.size))?)?;
+        d.set_item("rotation", array2(py, out.iter().map(|b| b.geom.rotation))?)?;
+        d.set_item("velocity", array2(py, out.iter().map(|b| b.geom.velocity))?)?;
+        d.set_item("tracking_score", PyArray1::from_vec(py, out.iter().map(|b| b.score).collect()))?;
+        d.set_item("tracking_name", PyList::new(py, out.iter().map(|b| b.class.name()))?)?;
+        d.set_item("active", ints(&|b| of(b).map_or(0, |t| t.active as i64)))?;
+        d.set_item("age", ints(&|b| of(b).map_or(0, |t| t.age as i64)))?;
+        d.set_item("hits", ints(&|b| of(b).map_or(0, |t| t.hits as i64)))?;
+        d.set_item("misses", ints(&|b| of(b).map_or(0, |t| t.age.saturating_sub(1) as i64)))?;
+        let prev = |b: &OutputBox| before.get(&b.id).copied().flatten().unwrap_or(f64::NAN);
+        d.set_item("score_before_decay", PyArray1::from_vec(py, out.iter().map(prev).collect()))?;
+        d.set_item("detection_frame", ints(&|b| b.src.frame as i64))?;
+        d.set_item("detection_index", ints(&|b| b.src.index as i64))?;
+        Ok(d)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Whole runs
+
+#[allow(clippy::too_many_arguments)]
+fn nuscenes_inputs(
+    detections: Option<PathBuf>,
+    dataroot: Option<PathBuf>,
+    version: Option<String>,
+    split: Option<String>,
+    frames: Option<PathBuf>,
+    score_transform: Option<&str>,
+) -> PyResult<Inputs> {
+    let score_transform = score_transform
+        .map(|s| s.parse::<ScoreTransform>().map_err(|e| PyValueError::new_err(format!("score_transform: {e}"))))
+        .transpose()?;
+    Ok(Inputs { dataroot, version, split, frames, detections, score_transform, ..Default::default() })
+}
+
+fn kitti_inputs(root: PathBuf, split: &str, detector: &str) -> Inputs {
+    Inputs {
+        kitti: Some(root),
+        kitti_split: split.to_string(),
+        kitti_detector: detector.to_string(),
+        ..Default::default()
+    }
+}
+
+/// The frames of an input, read as `cbmot track` reads them for the tracker given.
+fn frames_of(py: Python<'_>, inputs: &Inputs, cfg: &TrackerConfig) -> PyResult<Vec<Frame>> {
+    detached(py, || run::read_frames(inputs, cfg))?.map_err(py_err)
+}
+
+fn frame_list<'py>(py: Python<'py>, frames: &[Frame]) -> PyResult<Bound<'py, PyList>> {
+    let items = frames.iter().map(|f| frame_dict(py, f)).collect::<PyResult<Vec<_>>>()?;
+    PyList::new(py, items)
+}
+
+#[pyfunction]
+#[pyo3(signature = (detections = None, *, dataroot = None, version = None, split = None, frames = None, score_transform = None, tracker = None))]
+#[allow(clippy::too_many_arguments)]
+fn read_frames<'py>(
+    py: Python<'py>,
+    detections: Option<PathBuf>,
+    dataroot: Option<PathBuf>,
+    version: Option<String>,
+    split: Option<String>,
+    frames: Option<PathBuf>,
+    score_transform: Option<&str>,
+    tracker: Option<PyRef<'py, PyTracker>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let inputs = nuscenes_inputs(detections, dataroot, version, split, frames, score_transform)?;
+    let cfg = match &tracker {
+        Some(t) => t.tracker.config().clone(),
+        None => run::tracker_config(Preset::Cbmot, &[], Dataset::NuScenes).map_err(py_err)?,
+    };
+    frame_list(py, &frames_of(py, &inputs, &cfg)?)
+}
+
+#[pyfunction]
+#[pyo3(signature = (detections = None, *, dataroot = None, version = None, split = None, frames = None, score_transform = None, preset = "cbmot", **params))]
+#[allow(clippy::too_many_arguments)]
+fn track_json(
+    py: Python<'_>,
+    detections: Option<PathBuf>,
+    dataroot: Option<PathBuf>,
+    version: Option<String>,
+    split: Option<String>,
+    frames: Option<PathBuf>,
+    score_transform: Option<&str>,
+    preset: &str,
+    params: Option<&Bound<'_, PyDict>>,
+) -> PyResult<String> {
+    let inputs = nuscenes_inputs(detections, dataroot, version, split, frames, score_transform)?;
+    let cfg = config_of(preset, Dataset::NuScenes, params)?;
+    let frames = frames_of(py, &inputs, &cfg)?;
+    let bytes = detached(py, || {
+        let outputs = run::track(&cfg, &frames);
+        run::results_json(&frames, &outputs)
+    })?;
+    String::from_utf8(bytes).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+#[pyfunction]
+#[pyo3(signature = (results, content = None, *, dataroot = None, version = None, split = None, lenient = false))]
+fn evaluate_json(
+    py: Python<'_>,
+    results: PathBuf,
+    content: Option<Vec<u8>>,
+    dataroot: Option<PathBuf>,
+    version: Option<String>,
+    split: Option<String>,
+    lenient: bool,
+) -> PyResult<String> {
+    let root = dataroot.unwrap_or_else(cbmot::session::input::demo_dir);
+    let inputs = Inputs { dataroot: Some(root.clone()), version, split, ..Default::default() };
+    let (version, split) = inputs.version_split(&root).map_err(py_err)?;
+    let cfg = cbmot::eval::nuscenes::EvalConfig::default();
+    let e = detached(py, || {
+        run::evaluate_nuscenes(&root, &version, &split, &results, content.as_deref(), lenient, &cfg)
+            .map(|e| (run::summary_json(&e.result), e.input.warnings))
+    })?
+    .map_err(py_err)?;
+    for w in e.1 {
+        keep_note(&format!("warning: {w}"));
+    }
+    warn_notes(py)?;
+    Ok(e.0)
+}
+
+#[pyfunction]
+#[pyo3(signature = (root, split = "val", *, detector = "pointrcnn", tracker = None))]
+fn kitti_read_frames<'py>(
+    py: Python<'py>,
+    root: PathBuf,
+    split: &str,
+    detector: &str,
+    tracker: Option<PyRef<'py, PyTracker>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let inputs = kitti_inputs(root, split, detector);
+    let cfg = match &tracker {
+        Some(t) => t.tracker.config().clone(),
+        None => run::tracker_config(Preset::Cbmot, &[], Dataset::Kitti).map_err(py_err)?,
+    };
+    frame_list(py, &frames_of(py, &inputs, &cfg)?)
+}
+
+#[pyfunction]
+#[pyo3(signature = (root, split = "val", *, detector = "pointrcnn", out = None, preset = "cbmot", **params))]
+fn kitti_track(
+    py: Python<'_>,
+    root: PathBuf,
+    split: &str,
+    detector: &str,
+    out: Option<PathBuf>,
+    preset: &str,
+    params: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Vec<(String, String)>> {
+    let inputs = kitti_inputs(root, split, detector);
+    let cfg = config_of(preset, Dataset::Kitti, params)?;
+    let frames = frames_of(py, &inputs, &cfg)?;
+    let texts = detached(py, || {
+        let outputs = run::track(&cfg, &frames);
+        cbmot::data::kitti::render_results(&frames, &outputs)
+    })?;
+    if let Some(dir) = out {
+        detached(py, || cbmot::data::kitti::write_results(&dir, &texts))?.map_err(data_err)?;
+    }
+    Ok(texts)
+}
+
+#[pyfunction]
+#[pyo3(signature = (root, results, split = "val", *, classes = None, iou_thresholds = None, curves = false))]
+fn kitti_evaluate_json(
+    py: Python<'_>,
+    root: PathBuf,
+    results: &Bound<'_, PyAny>,
+    split: &str,
+    classes: Option<Vec<String>>,
+    iou_thresholds: Option<Vec<f64>>,
+    curves: bool,
+) -> PyResult<String> {
+    use cbmot::eval::kitti::EvalClass;
+    let classes = match classes {
+        None => EvalClass::ALL.to_vec(),
+        Some(names) => names
+            .iter()
+            .map(|n| {
+                EvalClass::from_name(n).ok_or_else(|| {
+                    PyValueError::new_err(format!("classes: {n:?} is not one of {}", EvalClass::NAMES.join(", ")))
+                })
+            })
+            .collect::<PyResult<_>>()?,
+    };
+    let thresholds = iou_thresholds.unwrap_or_else(|| vec![0.25, 0.5, 0.7]);
+    let root = cbmot::data::kitti::KittiRoot::new(&root, "");
+    let seqs = root.sequences(split).map_err(data_err)?;
+    // A folder of <seq>.txt files, or the texts `kitti.track` returned.
+    let texts: Option<Vec<(String, String)>> = if let Ok(d) = results.extract::<HashMap<String, String>>() {
+        let mut v: Vec<(String, String)> = d.into_iter().collect();
+        v.sort();
+        Some(v)
+    } else {
+        None
+    };
+    let dir: Option<PathBuf> = if texts.is_none() {
+        Some(results.extract().map_err(|_| {
+            PyTypeError::new_err("results: expected a folder of <seq>.txt files or the dict kitti.track returns")
+        })?)
+    } else {
+        None
+    };
+    let e = detached(py, || {
+        let res = match (&texts, &dir) {
+            (Some(t), _) => cbmot::eval::kitti::Results::Texts(t),
+            (None, Some(d)) => cbmot::eval::kitti::Results::Dir(d),
+            (None, None) => unreachable!("one of the two"),
+        };
+        run::evaluate_kitti(&root, &seqs, res, &classes, &thresholds)
+    })?
+    .map_err(py_err)?;
+    serde_json::to_string(&run::kitti_json(&e, curves)).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// Tracking results in the nuScenes submission format from a Python loop's outputs: `tokens[i]`
+/// and `outputs[i]` (a `Tracker.step` result) per frame, as JSON, byte for byte what
+/// `cbmot track` writes for the same boxes.
+#[pyfunction]
+fn results_json(tokens: Vec<String>, outputs: Vec<Bound<'_, PyDict>>) -> PyResult<String> {
+    if tokens.len() != outputs.len() {
+        return Err(PyValueError::new_err(format!("{} tokens but {} outputs", tokens.len(), outputs.len())));
+    }
+    let frames: Vec<Frame> = tokens
+        .into_iter()
+        .map(|token| Frame {
+            token,
+            timestamp: 0.0,
+            first: false,
+            scene: String::new(),
+            detections: Vec::new(),
+            skipped_unknown: 0,
+        })
+        .collect();
+    let boxes = outputs.iter().enumerate().map(|(i, o)| output_boxes(i, o)).collect::<PyResult<Vec<_>>>()?;
+    String::from_utf8(run::results_json(&frames, &boxes)).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// A step result back into the written boxes.
+fn output_boxes(frame: usize, o: &Bound<'_, PyDict>) -> PyResult<Vec<OutputBox>> {
+    let get = |k: &str| o.get_item(k)?.ok_or_else(|| PyValueError::new_err(format!("outputs[{frame}]: no key {k:?}")));
+    let ids: Vec<i64> = get("tracking_id")?.extract()?;
+    let t = rows::<3>("translation", &get("translation")?)?;
+    let s = rows::<3>("size", &get("size")?)?;
+    let q = rows::<4>("rotation", &get("rotation")?)?;
+    let v = rows::<2>("velocity", &get("velocity")?)?;
+    let sc = column("tracking_score", &get("tracking_score")?)?;
+    let names: Vec<String> = get("tracking_name")?.extract()?;
+    let n = ids.len();
+    for (k, len) in [("translation", t.len()), ("size", s.len()), ("rotation", q.len()), ("velocity", v.len())] {
+        if len != n {
+            return Err(PyValueError::new_err(format!("outputs[{frame}]: {k} has {len} rows, tracking_id {n}")));
+        }
+    }
+    if sc.len() != n || names.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "outputs[{frame}]: tracking_score or tracking_name is not {n} long"
+        )));
+    }
+    (0..n)
+        .map(|i| {
+            let class = Class::from_name(&names[i]).ok_or_else(|| {
+                PyValueError::new_err(format!("outputs[{frame}]: tracking_name[{i}] {:?} is not a class", names[i]))
+            })?;
+            let id = u32::try_from(ids[i]).map_err(|_| {
+                PyValueError::new_err(format!("outputs[{frame}]: tracking_id[{i}] {} out of range", ids[i]))
+            })?;
+            Ok(OutputBox {
+                id,
+                class,
+                score: sc[i],
+                geom: BoxGeom { translation: t[i], size: s[i], rotation: q[i], velocity: v[i] },
+                src: DetRef { frame: frame as u32, index: 0 },
+            })
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// The CLI's recordings
+
+/// Runs one `cbmot` command (`replay`, `compare`) with these arguments, as the binary would.
+#[pyfunction]
+fn run_command(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
+    let r = detached(py, || cbmot::cli::run_args(std::iter::once("cbmot".to_string()).chain(args)))?;
+    r.map_err(PyValueError::new_err)
+}
+
+#[pymodule]
+fn _cbmot(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    cbmot::notes::take_over(keep_note);
+    m.add_class::<PyTracker>()?;
+    m.add_function(wrap_pyfunction!(read_frames, m)?)?;
+    m.add_function(wrap_pyfunction!(track_json, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_json, m)?)?;
+    m.add_function(wrap_pyfunction!(results_json, m)?)?;
+    m.add_function(wrap_pyfunction!(kitti_read_frames, m)?)?;
+    m.add_function(wrap_pyfunction!(kitti_track, m)?)?;
+    m.add_function(wrap_pyfunction!(kitti_evaluate_json, m)?)?;
+    m.add_function(wrap_pyfunction!(run_command, m)?)?;
+    let names: Vec<String> = PARAMS.iter().map(|p| p.name.replace('-', "_")).collect();
+    m.add("PARAMETERS", names)?;
+    let presets: Vec<&str> = Preset::NAMES.to_vec();
+    m.add("PRESETS", presets)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

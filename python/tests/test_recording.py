@@ -1,0 +1,64 @@
+"""cbmot.replay and cbmot.compare write the CLI's recordings; with recording_id a user's own
+rr.log data and cbmot's entities are one recording (same application and recording ID)."""
+
+import os
+import re
+import shutil
+import subprocess
+
+import pytest
+
+import cbmot
+
+
+@pytest.fixture(scope="module")
+def rerun_cli():
+    exe = shutil.which("rerun") or os.path.join(os.path.dirname(os.sys.executable), "rerun")
+    if not os.path.exists(exe):
+        pytest.skip("no rerun CLI (pip install rerun-sdk==0.36.3) to read the recordings back")
+    return exe
+
+
+def store_ids(rerun_cli, path):
+    out = subprocess.run([rerun_cli, "rrd", "print", str(path)], check=True, capture_output=True, text=True).stdout
+    return set(re.findall(r'store_id: StoreId\(\s*(\w+),\s*"([^"]*)",\s*"([^"]*)"', out))
+
+
+def verify(rerun_cli, path):
+    r = subprocess.run([rerun_cli, "rrd", "verify", str(path)], capture_output=True, text=True)
+    assert r.returncode == 0 and "1 file verified without error" in r.stdout + r.stderr, r
+
+
+def test_replay_with_a_recording_id_joins_the_users_data(rerun_cli, tmp_path):
+    rr = pytest.importorskip("rerun")
+    rid = "pytest-kitti-0001"
+    mine = tmp_path / "mine.rrd"
+    rec = rr.RecordingStream("cbmot", recording_id=rid)
+    rec.save(str(mine))
+    rec.set_time("frame", sequence=1)
+    rec.log("mine/points", rr.Points3D([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]))
+    rec.flush()
+    rec.disconnect()
+    out = tmp_path / "cbmot.rrd"
+    cbmot.replay(out=out, recording_id=rid, frame_range="0..3")
+    verify(rerun_cli, out)
+    assert store_ids(rerun_cli, out) >= {("Recording", "cbmot", rid)}
+    assert store_ids(rerun_cli, mine) == {("Recording", "cbmot", rid)}
+
+
+def test_replay_and_compare_write_the_cli_recordings(rerun_cli, tmp_path):
+    cbmot.replay(out=tmp_path / "r.rrd", frame_range="0..3", preset="count-based", max_age=5)
+    cbmot.compare(out=tmp_path / "c.rrd", frame_range="0..3")
+    for f in ("r.rrd", "c.rrd"):
+        verify(rerun_cli, tmp_path / f)
+    # A new recording ID by default.
+    (kind, app, rid), = {s for s in store_ids(rerun_cli, tmp_path / "r.rrd") if s[0] == "Recording"}
+    assert app == "cbmot" and rid
+
+
+def test_a_bad_flag_is_a_value_error_with_the_cli_message(tmp_path):
+    with pytest.raises(ValueError, match="--score-decay"):
+        cbmot.replay(out=tmp_path / "x.rrd", score_decay=3)
+    with pytest.raises(ValueError, match="unexpected argument '--no-such-flag'"):
+        cbmot.replay(out=tmp_path / "x.rrd", no_such_flag=True)
+    assert not (tmp_path / "x.rrd").exists()
