@@ -13,6 +13,11 @@ validating the same detections file), with the output on the working disk and on
 frames) against the official Waymo metric (scripts/waymo_oracle.py, one run, from the throwaway
 venv in $CBMOT_WAYMO_VENV, default /tmp/wv; see scripts/waymo_goldens.py), and `cbmot track
 --waymo-frames` against its --parse-only.
+`python` times the Python package's Tracker.step loop over that set's frames
+(scripts/bench_python_step.py, in the venv $CBMOT_PY_VENV, default target/py-venv, with cbmot
+installed: `pip install ./python`) against the tracking time of `cbmot track` on the same frames
+(CBMOT_TIMING's "track" figure, measured in the same run), and the pure-Python cost of building
+the arrays from the detections file.
 `sweep` times the paper's 270-point grid on that set (one run) against one `cbmot track` + `cbmot eval`.
 Each figure is the median of N runs (default 3) after one warm-up run, so the input is in the page cache.
 """
@@ -162,6 +167,39 @@ def bench_sensors(d, runs):
         print(f"  waymo {label} (one context of 150): {t_s / t_0:.2f}x the time without sensors; .rrd {size / 1e6:.1f} MB")
 
 
+def bench_python(d, runs):
+    import json
+    root = ensure_big(d)
+    py = os.path.join(os.environ.get("CBMOT_PY_VENV", os.path.join(ROOT, "target", "py-venv")), "bin", "python")
+    if not os.path.exists(py):
+        sys.exit(f"python: no venv at {py} (python3 -m venv target/py-venv; target/py-venv/bin/pip install numpy ./python)")
+    print(f"python: Tracker.step over {root} against cbmot track's tracking time")
+    out = os.path.join("/dev/shm" if os.path.isdir("/dev/shm") else d, "cbmot-bench-py-tracks.json")
+    env = dict(os.environ, CBMOT_TIMING="1")
+    cli, py_runs = [], []
+    for i in range(runs + 1):  # the first of each is a warm-up
+        p = subprocess.run([BIN, "track", "-q", "--dataroot", root, "--out", out], env=env, capture_output=True, text=True, check=True)
+        line = next(l for l in p.stderr.splitlines() if l.startswith("timing:"))
+        track_s = float(line.split("track ")[1].split(" s")[0])
+        q = subprocess.run([py, os.path.join(ROOT, "scripts", "bench_python_step.py"), root], capture_output=True, text=True, check=True)
+        r = json.loads(q.stdout.strip().splitlines()[-1])
+        if i > 0:
+            cli.append(track_s)
+            py_runs.append(r)
+    med = lambda xs: statistics.median(xs)  # noqa: E731
+    t_cli = med(cli)
+    t_step = med([r["step_loop"] for r in py_runs])
+    print(f"  {'cbmot track: tracking (CBMOT_TIMING)':<44} {t_cli:7.2f} s   (runs: {', '.join(f'{x:.2f}' for x in cli)})")
+    steps = ", ".join(f"{r['step_loop']:.2f}" for r in py_runs)
+    print(f"  {'Python: Tracker.step loop':<44} {t_step:7.2f} s   (runs: {steps})")
+    print(f"  {'Python: Tracker(trace=False).step loop':<44} {med([r['step_loop_no_trace'] for r in py_runs]):7.2f} s")
+    print(f"  {'Python: cbmot.read_frames (arrays)':<44} {med([r['read_frames'] for r in py_runs]):7.2f} s")
+    print(f"  {'user: json.load of detections.json':<44} {med([r['json_load'] for r in py_runs]):7.2f} s")
+    print(f"  {'user: per-frame arrays built in Python':<44} {med([r['build_arrays'] for r in py_runs]):7.2f} s")
+    r = py_runs[0]
+    print(f"  {r['frames']} frames, {r['detections']} detections, {r['boxes']} boxes written; ratio step loop / cbmot track: {t_step / t_cli:.2f}")
+
+
 def bench_sweep(d, runs):
     root = ensure_big(d)
     print(f"sweep: {root}, 150 scenes, the paper's 270-point grid")
@@ -210,7 +248,7 @@ def bench_waymo(d, runs):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("what", nargs="?", default="all",
-                    choices=["synth", "track", "eval", "replay", "sensors", "sweep", "waymo", "all"])
+                    choices=["synth", "track", "eval", "replay", "sensors", "python", "sweep", "waymo", "all"])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--dir", default=os.path.join(ROOT, "bench-out"))
     a = ap.parse_args()
@@ -227,6 +265,8 @@ def main():
         bench_replay(a.dir, a.runs)
     if a.what in ("sensors", "all"):
         bench_sensors(a.dir, a.runs)
+    if a.what in ("python", "all"):
+        bench_python(a.dir, a.runs)
     if a.what in ("sweep", "all"):
         bench_sweep(a.dir, a.runs)
     if a.what in ("waymo", "all"):

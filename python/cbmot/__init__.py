@@ -50,10 +50,13 @@ class Tracker:
     ``dataset`` applies the defaults ``cbmot track`` takes for that input when a parameter is not
     given: ``"kitti"`` replaces the point tracker by ``motion="kf-3d"`` (KITTI detections carry
     no velocities), ``"waymo"`` takes CenterPoint's Waymo gates.
+
+    ``trace=False`` keeps no step trace (:meth:`trace` then raises): on the benchmark set a
+    step loop then takes 0.89 s instead of 1.33 s (docs/benchmarks.md).
     """
 
-    def __init__(self, preset: str = "cbmot", *, dataset: str = "nuscenes", **params: Any) -> None:
-        self._core = _cbmot.Tracker(preset, dataset=dataset, **params)
+    def __init__(self, preset: str = "cbmot", *, dataset: str = "nuscenes", trace: bool = True, **params: Any) -> None:
+        self._core = _cbmot.Tracker(preset, dataset=dataset, trace=trace, **params)
 
     def step(
         self,

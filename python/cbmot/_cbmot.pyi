@@ -12,7 +12,7 @@ PRESETS: List[str]
 __version__: str
 
 class Tracker:
-    def __init__(self, preset: str = "cbmot", *, dataset: str = "nuscenes", **params: Any) -> None: ...
+    def __init__(self, preset: str = "cbmot", *, dataset: str = "nuscenes", trace: bool = True, **params: Any) -> None: ...
     def step(
         self,
         translation: Any,

@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -21,6 +21,10 @@ use cbmot::tracker::config::{Choice, Preset, TrackerConfig};
 use cbmot::tracker::params::{self, Kind, Param, Value, PARAMS};
 use cbmot::tracker::trace::FrameTrace;
 use cbmot::tracker::{FrameInput, OutputBox};
+
+// The CLI's allocator (src/main.rs), for the same speed; Python's own objects keep pymalloc.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 // ---------------------------------------------------------------------------------------------
 // Errors and notes
@@ -244,7 +248,8 @@ fn detections(
 fn array2<'py, const K: usize>(py: Python<'py>, rows: impl Iterator<Item = [f64; K]>) -> PyResult<Bound<'py, PyAny>> {
     let flat: Vec<f64> = rows.flat_map(|r| r.into_iter()).collect();
     let n = flat.len() / K;
-    Ok(PyArray1::from_vec(py, flat).reshape([n, K])?.into_any())
+    let a = numpy::ndarray::Array2::from_shape_vec((n, K), flat).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py).into_any())
 }
 
 /// A frame's detections as the step's arrays (what `read_frames` gives per frame).
@@ -276,18 +281,20 @@ fn frame_dict<'py>(py: Python<'py>, f: &Frame) -> PyResult<Bound<'py, PyDict>> {
 #[pyclass(module = "cbmot._cbmot", name = "Tracker")]
 struct PyTracker {
     tracker: cbmot::tracker::Tracker,
-    trace: FrameTrace,
+    /// The last step's trace, when traces are kept.
+    trace: Option<FrameTrace>,
     steps: u32,
 }
 
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (preset = "cbmot", *, dataset = "nuscenes", **params))]
-    fn new(preset: &str, dataset: &str, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    #[pyo3(signature = (preset = "cbmot", *, dataset = "nuscenes", trace = true, **params))]
+    fn new(preset: &str, dataset: &str, trace: bool, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let cfg = config_of(preset, dataset_of(dataset)?, params)?;
         Python::attach(warn_notes)?;
-        Ok(PyTracker { tracker: cbmot::tracker::Tracker::new(cfg), trace: FrameTrace::default(), steps: 0 })
+        let trace = trace.then(FrameTrace::default);
+        Ok(PyTracker { tracker: cbmot::tracker::Tracker::new(cfg), trace, steps: 0 })
     }
 
     #[pyo3(signature = (translation, size, rotation, velocity, score, name, timestamp, *, first = false))]
@@ -310,15 +317,22 @@ impl PyTracker {
         let dets = detections(translation, size, rotation, velocity, score, name)?;
         let index = self.steps;
         let input = FrameInput { index, timestamp, first, detections: &dets, dropped_unknown: 0 };
+        // Each tracklet's score before the step, by ID (IDs restart with a scene).
+        let mut before: Vec<(u32, f64)> =
+            if first { Vec::new() } else { self.tracker.tracklets().iter().map(|t| (t.id, t.c)).collect() };
+        before.sort_unstable_by_key(|p| p.0);
         let (tracker, trace) = (&mut self.tracker, &mut self.trace);
-        let out = py.detach(|| tracker.step(input, Some(trace)));
+        let out = py.detach(|| tracker.step(input, trace.as_mut()));
         self.steps += 1;
-        self.written(py, &out)
+        self.written(py, &out, &before)
     }
 
     /// The last step's tracklet decisions, as JSON (parsed by the Python side).
     fn trace_json(&self) -> PyResult<String> {
-        serde_json::to_string(&self.trace).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+        let Some(trace) = &self.trace else {
+            return Err(PyRuntimeError::new_err("this Tracker was made with trace=False: it keeps no trace"));
+        };
+        serde_json::to_string(trace).map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 
     /// The configuration as `cbmot track --print-config` prints it, as JSON.
@@ -347,28 +361,39 @@ impl PyTracker {
 
 impl PyTracker {
     /// The written boxes as numpy arrays, with each box's tracklet state.
-    fn written<'py>(&self, py: Python<'py>, out: &[OutputBox]) -> PyResult<Bound<'py, PyDict>> {
-        let state: HashMap<u32, &cbmot::tracker::Tracklet> =
-            self.tracker.tracklets().iter().map(|t| (t.id, t)).collect();
-        let before: HashMap<u32, Option<f64>> = self.trace.alive().map(|s| (s.id, s.c_prev)).collect();
-        let of = |b: &OutputBox| state.get(&b.id).copied();
+    fn written<'py>(&self, py: Python<'py>, out: &[OutputBox], before: &[(u32, f64)]) -> PyResult<Bound<'py, PyDict>> {
+        // The written boxes are tracklets of the list, in its order: one walk pairs them.
+        let tracks = self.tracker.tracklets();
+        let mut j = 0;
+        let state: Vec<(&OutputBox, Option<&cbmot::tracker::Tracklet>)> = out
+            .iter()
+            .map(|b| {
+                let t = tracks[j..].iter().position(|t| t.id == b.id).map(|k| {
+                    j += k;
+                    &tracks[j]
+                });
+                (b, t)
+            })
+            .collect();
+        type Row<'a> = (&'a OutputBox, Option<&'a cbmot::tracker::Tracklet>);
+        let ints = |f: &dyn Fn(&Row) -> i64| PyArray1::from_vec(py, state.iter().map(f).collect());
+        let counter = |f: fn(&cbmot::tracker::Tracklet) -> u32| ints(&move |r: &Row| r.1.map_or(0, |t| f(t) as i64));
+        let prev = |b: &OutputBox| before.binary_search_by_key(&b.id, |p| p.0).map_or(f64::NAN, |k| before[k].1);
         let d = PyDict::new(py);
-        let ints = |f: &dyn Fn(&OutputBox) -> i64| PyArray1::from_vec(py, out.iter().map(f).collect());
-        d.set_item("tracking_id", ints(&|b| b.id as i64))?;
+        d.set_item("tracking_id", ints(&|r| r.0.id as i64))?;
         d.set_item("translation", array2(py, out.iter().map(|b| b.geom.translation))?)?;
         d.set_item("size", array2(py, out.iter().map(|b| b.geom.size))?)?;
         d.set_item("rotation", array2(py, out.iter().map(|b| b.geom.rotation))?)?;
         d.set_item("velocity", array2(py, out.iter().map(|b| b.geom.velocity))?)?;
         d.set_item("tracking_score", PyArray1::from_vec(py, out.iter().map(|b| b.score).collect()))?;
         d.set_item("tracking_name", PyList::new(py, out.iter().map(|b| b.class.name()))?)?;
-        d.set_item("active", ints(&|b| of(b).map_or(0, |t| t.active as i64)))?;
-        d.set_item("age", ints(&|b| of(b).map_or(0, |t| t.age as i64)))?;
-        d.set_item("hits", ints(&|b| of(b).map_or(0, |t| t.hits as i64)))?;
-        d.set_item("misses", ints(&|b| of(b).map_or(0, |t| t.age.saturating_sub(1) as i64)))?;
-        let prev = |b: &OutputBox| before.get(&b.id).copied().flatten().unwrap_or(f64::NAN);
+        d.set_item("active", counter(|t| t.active))?;
+        d.set_item("age", counter(|t| t.age))?;
+        d.set_item("hits", counter(|t| t.hits))?;
+        d.set_item("misses", counter(|t| t.age.saturating_sub(1)))?;
         d.set_item("score_before_decay", PyArray1::from_vec(py, out.iter().map(prev).collect()))?;
-        d.set_item("detection_frame", ints(&|b| b.src.frame as i64))?;
-        d.set_item("detection_index", ints(&|b| b.src.index as i64))?;
+        d.set_item("detection_frame", ints(&|r| r.0.src.frame as i64))?;
+        d.set_item("detection_index", ints(&|r| r.0.src.index as i64))?;
         Ok(d)
     }
 }

@@ -134,3 +134,12 @@ def test_config_is_print_config(cli):
     want = json.loads(cli("track", "--print-config", "--preset", "count-based", "--max-age", "5").stdout)
     assert t.config == want
     assert "--max-age 5" in t.flags
+
+
+def test_without_a_trace_the_outputs_are_the_same(cli_tracks):
+    frames = cbmot.read_frames()
+    t = cbmot.Tracker(trace=False)
+    outputs = [t.step(**f["detections"], timestamp=f["timestamp"], first=f["first"]) for f in frames]
+    assert cbmot._cbmot.results_json([f["token"] for f in frames], outputs) == cli_tracks[0][0]
+    with pytest.raises(RuntimeError, match="trace=False"):
+        t.trace()
