@@ -1321,6 +1321,43 @@ fn a_results_files_extra_samples_and_repeated_ids_are_said_and_an_oversized_samp
     assert!(e.contains(&format!("sample {token} has 501 boxes, more than the 500 allowed")), "{e}");
 }
 
+/// A results box of a detection-only class (a barrier) is refused as `cbmot eval` refuses it,
+/// naming the sample, record and field: the evaluation has no class range for it, and indexed
+/// past its table (a panic of `replay --results` and `failures --results`, found by the
+/// Python package's Recorder test).
+#[test]
+fn a_results_box_of_a_class_the_evaluation_does_not_track_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = foreign_results(dir.path(), Preset::Cbmot, true);
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    let token = {
+        let results = v["results"].as_object_mut().unwrap();
+        let (token, boxes) = results.iter_mut().find(|(_, b)| b.as_array().unwrap().len() > 1).unwrap();
+        boxes[1]["tracking_name"] = "barrier".into();
+        token.clone()
+    };
+    std::fs::write(&file, serde_json::to_vec(&v).unwrap()).unwrap();
+    let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay"]).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let session = cbmot::cli::session::Session::load_under_results(&a.input, &a.crop.plain(), &file).unwrap();
+    let e = session.read_results(&file).unwrap_err().to_string();
+    let want = format!("sample {token}, record 1, field `tracking_name`: \"barrier\" is not a tracking class");
+    assert!(e.contains(&want), "{e}");
+    let rrd = dir.path().join("x.rrd");
+    let replay = vec!["replay", "--out", rrd.to_str().unwrap(), "--frame-range", "0..2"];
+    for args in [replay, vec!["failures"]] {
+        let cmd = args[0];
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+            .args(&args)
+            .args(["--results", file.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{cmd}: {err}");
+        assert!(err.contains(&want) && !err.contains("panicked"), "{cmd}: {err}");
+    }
+}
+
 /// `replay --results` and `failures --results` evaluate the file as `cbmot eval --results`
 /// does (the evaluation CI checks against the official devkit): the same table, and failure
 /// cases whose counts are that evaluation's.

@@ -57,6 +57,21 @@ impl GivenTracks {
                 ),
             ));
         }
+        // The evaluation's rule too (`cbmot eval` refuses such a file): the devkit knows the
+        // seven tracking classes only, and a barrier's box has no class range to filter it by.
+        for (t, boxes) in &set.samples {
+            if let Some((k, b)) = boxes.iter().enumerate().find(|(_, b)| !b.class.is_tracking()) {
+                return Err(Error::field(
+                    path,
+                    super::error::record(t, k),
+                    "tracking_name",
+                    format!(
+                        "{:?} is not a tracking class (bicycle, bus, car, motorcycle, pedestrian, trailer, truck)",
+                        b.class.name()
+                    ),
+                ));
+            }
+        }
         if covered == 0 {
             return Err(Error::file(
                 path,
