@@ -64,36 +64,15 @@ pub fn waymo_report(
     if let Some(dir) = opts.eval_out.as_ref().filter(|d| d.exists() && !d.is_dir()) {
         bail!("--eval-out {}: is a file, expected a folder", dir.display());
     }
-    use std::collections::BTreeSet;
-    let gt_contexts: BTreeSet<&str> = gt.iter().map(|o| o.context.as_str()).collect();
-    let pd_contexts: BTreeSet<&str> = preds.iter().map(|o| o.context.as_str()).collect();
-    let only_results: Vec<&&str> = pd_contexts.difference(&gt_contexts).collect();
-    if let Some(c) = only_results.first() {
-        eprintln!(
-            "warning: {} context(s) of the results have no ground truth (e.g. {c}): their boxes all count as false positives",
-            only_results.len()
-        );
-    }
-    let unmatched = gt_contexts.difference(&pd_contexts).count();
-    if unmatched > 0 {
-        eprintln!("warning: {unmatched} ground-truth context(s) have no results: their objects all count as misses");
-    }
-    let contexts = crate::eval::waymo::group(preds, gt);
-    let cfg = crate::eval::waymo::Config::default();
-    let e = crate::eval::waymo::evaluate(&contexts, &cfg);
-    if e.duplicate_predictions > 0 {
-        eprintln!(
-            "warning: {} result boxes repeat a tracking ID within their frame: as the official metric does, only the first box of an ID in a frame is evaluated (waymo-eval §1.2)",
-            e.duplicate_predictions
-        );
-    }
+    let e = crate::session::run::evaluate_waymo(gt, preds);
     if opts.json {
         super::out::outln!("{}", serde_json::to_string_pretty(&e.to_json())?)?;
     } else {
         super::out::out!("{}", crate::eval::waymo::table(&e))?;
     }
     if let Some(p) = &opts.events {
-        let ev = crate::eval::waymo::failure_events(&contexts, &cfg, &e);
+        let contexts = crate::eval::waymo::group(preds, gt);
+        let ev = crate::eval::waymo::failure_events(&contexts, &crate::eval::waymo::Config::default(), &e);
         set.write(p, |w| serde_json::to_writer(w, &ev).map_err(std::io::Error::other))?;
         eprintln!("failure events: {} (each type at its LEVEL_2 cutoff) → {}", ev.len(), p.display());
     }

@@ -194,3 +194,47 @@ pub fn kitti_json(e: &crate::eval::kitti::KittiEval, curves: bool) -> serde_json
     }
     v
 }
+
+/// `cbmot track --waymo-frames`: the Waymo `Objects` results of the tracker over the segments
+/// and detections of `inputs`, as the CLI writes them. `motion_given`: whether the caller set
+/// the motion model (otherwise the detections' velocities choose it, said once).
+pub fn track_waymo(inputs: &Inputs, mut cfg: TrackerConfig, motion_given: bool) -> Result<Vec<u8>> {
+    let run = inputs.load_waymo(&mut cfg, motion_given)?;
+    let outputs = crate::tracker::run_scenes(&cfg, &run.frames);
+    let results = crate::data::waymo::input::results(&run, &outputs);
+    Ok(crate::data::waymo::encode_objects(&results))
+}
+
+/// The official Waymo tracking metric of `preds` against `gt`, as `cbmot eval --waymo-gt`
+/// computes it; contexts on one side only are said once (their boxes all count as false
+/// positives or misses), as are boxes that repeat an ID in a frame.
+pub fn evaluate_waymo(
+    gt: &[crate::data::waymo::WaymoObject],
+    preds: &[crate::data::waymo::WaymoObject],
+) -> crate::eval::waymo::WaymoEval {
+    use std::collections::BTreeSet;
+    let gt_contexts: BTreeSet<&str> = gt.iter().map(|o| o.context.as_str()).collect();
+    let pd_contexts: BTreeSet<&str> = preds.iter().map(|o| o.context.as_str()).collect();
+    let only_results: Vec<&&str> = pd_contexts.difference(&gt_contexts).collect();
+    if let Some(c) = only_results.first() {
+        say_once(&format!(
+            "warning: {} context(s) of the results have no ground truth (e.g. {c}): their boxes all count as false positives",
+            only_results.len()
+        ));
+    }
+    let unmatched = gt_contexts.difference(&pd_contexts).count();
+    if unmatched > 0 {
+        say_once(&format!(
+            "warning: {unmatched} ground-truth context(s) have no results: their objects all count as misses"
+        ));
+    }
+    let contexts = crate::eval::waymo::group(preds, gt);
+    let e = crate::eval::waymo::evaluate(&contexts, &crate::eval::waymo::Config::default());
+    if e.duplicate_predictions > 0 {
+        say_once(&format!(
+            "warning: {} result boxes repeat a tracking ID within their frame: as the official metric does, only the first box of an ID in a frame is evaluated (waymo-eval §1.2)",
+            e.duplicate_predictions
+        ));
+    }
+    e
+}
