@@ -28,7 +28,9 @@ __all__ = [
     "results",
     "replay",
     "compare",
+    "Recorder",
     "kitti",
+    "waymo",
     "PARAMETERS",
     "PRESETS",
     "__version__",
@@ -218,6 +220,62 @@ def results(frames: Sequence[Union[str, Dict[str, Any]]], outputs: Sequence[Dict
     return json.loads(_cbmot.results_json(tokens, list(outputs)))
 
 
+class Recorder:
+    """Records a tracker of your own in cbmot's views: log each frame's tracks, and on
+    :meth:`close` cbmot replays them as ``cbmot replay --results`` does. The recording has your
+    boxes under ``/<label>/world/tracklets``, the GT, the evaluation's failure markers (FP, FN, ID
+    switches at each class's best-MOTA threshold), the failures log, one score series per track
+    and the blueprint, as for cbmot's own runs.
+
+    ``out`` is the ``.rrd`` to write. ``label`` names the run (``/<label>/…``). The input keywords
+    (``dataroot``, ``version``, ``split``, ``frames``, ``detections``) say which frames and
+    ground truth the tracks are on, as for :func:`track`; every other keyword is a ``cbmot
+    replay`` flag (``frame_range="5..9"``, ``scene=["scene-0001"]``, ``recording_id=``,
+    ``spawn=True``).
+
+    Use it as a context manager: the recording is written when the block ends without an
+    exception, and nothing is written otherwise.
+    """
+
+    def __init__(self, out: PathLike = "recording.rrd", *, label: str = "python", **flags: Any) -> None:
+        self.out = out
+        self.label = label
+        self._flags = flags
+        self._tokens: List[str] = []
+        self._outputs: List[Dict[str, Any]] = []
+
+    def log(self, frame: Union[str, Dict[str, Any]], tracks: Dict[str, Any]) -> None:
+        """Adds one frame's tracks: ``frame`` is a frame of :func:`read_frames` or its sample
+        token; ``tracks`` has the arrays :meth:`Tracker.step` returns (``tracking_id``,
+        ``translation``, ``size``, ``rotation``, ``velocity``, ``tracking_score``,
+        ``tracking_name``; other keys are ignored). Frames in the input's order."""
+        self._tokens.append(frame if isinstance(frame, str) else frame["token"])
+        self._outputs.append(tracks)
+
+    @property
+    def results(self) -> Dict[str, Any]:
+        """The tracks logged so far, as a tracking results dict (what :func:`evaluate` takes)."""
+        return json.loads(_cbmot.results_json(self._tokens, self._outputs))
+
+    def close(self) -> None:
+        """Writes the recording (through a results file in a temporary folder, removed after)."""
+        import tempfile
+
+        text = _cbmot.results_json(self._tokens, self._outputs)
+        with tempfile.TemporaryDirectory(prefix="cbmot-recorder-") as d:
+            path = os.path.join(d, "tracks.json")
+            with open(path, "w") as fh:
+                fh.write(text)
+            replay(out=self.out, results=path, label=self.label, **self._flags)
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, kind: Any, value: Any, tb: Any) -> None:
+        if kind is None:
+            self.close()
+
+
 def _flags(kwargs: Dict[str, Any]) -> List[str]:
     """Keyword arguments as the CLI's flags: ``max_age=3`` → ``--max-age 3``, ``True`` → the
     bare flag, ``False``/``None`` left out, a list joined with commas."""
@@ -251,4 +309,4 @@ def compare(*, out: PathLike = "compare.rrd", recording_id: Optional[str] = None
     _cbmot.run_command(["compare", *_flags({"out": out, "recording_id": recording_id, **flags})])
 
 
-from . import kitti  # noqa: E402  (kitti uses the names above)
+from . import kitti, waymo  # noqa: E402  (they use the names above)

@@ -87,3 +87,13 @@ def kitti_evaluate_json(
     curves: bool = False,
 ) -> str: ...
 def run_command(args: Sequence[str]) -> None: ...
+def waymo_track(
+    frames: _Path,
+    detections: _Path,
+    *,
+    out: Optional[_Path] = None,
+    signs: bool = False,
+    preset: str = "cbmot",
+    **params: Any,
+) -> bytes: ...
+def waymo_evaluate_json(gt: _Path, results: _Path) -> str: ...

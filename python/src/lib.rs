@@ -601,6 +601,43 @@ fn kitti_evaluate_json(
     serde_json::to_string(&run::kitti_json(&e, curves)).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+#[pyfunction]
+#[pyo3(signature = (frames, detections, *, out = None, signs = false, preset = "cbmot", **params))]
+#[allow(clippy::too_many_arguments)]
+fn waymo_track(
+    py: Python<'_>,
+    frames: PathBuf,
+    detections: PathBuf,
+    out: Option<PathBuf>,
+    signs: bool,
+    preset: &str,
+    params: Option<&Bound<'_, PyDict>>,
+) -> PyResult<pyo3::Py<pyo3::types::PyBytes>> {
+    let inputs =
+        Inputs { waymo_frames: Some(frames), detections: Some(detections), waymo_signs: signs, ..Default::default() };
+    let ov = overrides(params)?;
+    let motion_given = ov.iter().any(|(p, _)| p.name == "motion");
+    let cfg = run::tracker_config(preset_of(preset)?, &ov, Dataset::Waymo).map_err(py_err)?;
+    let bytes = detached(py, || run::track_waymo(&inputs, cfg, motion_given))?.map_err(py_err)?;
+    if let Some(p) = out {
+        detached(py, || cbmot::data::atomic::write_atomic(&p, |w| w.write_all(&bytes)))?.map_err(data_err)?;
+    }
+    Ok(pyo3::types::PyBytes::new(py, &bytes).unbind())
+}
+
+#[pyfunction]
+fn waymo_evaluate_json(py: Python<'_>, gt: PathBuf, results: PathBuf) -> PyResult<String> {
+    let e = detached(py, || -> Result<_, cbmot::data::Error> {
+        let (g, r) = (
+            cbmot::session::input::read_waymo_gt(&gt)?,
+            cbmot::data::waymo::read_objects(&results, cbmot::data::waymo::Role::Results)?,
+        );
+        Ok(run::evaluate_waymo(&g, &r))
+    })?
+    .map_err(data_err)?;
+    serde_json::to_string(&e.to_json()).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
 /// Tracking results in the nuScenes submission format from a Python loop's outputs: `tokens[i]`
 /// and `outputs[i]` (a `Tracker.step` result) per frame, as JSON, byte for byte what
 /// `cbmot track` writes for the same boxes.
@@ -686,6 +723,8 @@ fn _cbmot(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kitti_track, m)?)?;
     m.add_function(wrap_pyfunction!(kitti_evaluate_json, m)?)?;
     m.add_function(wrap_pyfunction!(run_command, m)?)?;
+    m.add_function(wrap_pyfunction!(waymo_track, m)?)?;
+    m.add_function(wrap_pyfunction!(waymo_evaluate_json, m)?)?;
     let names: Vec<String> = PARAMS.iter().map(|p| p.name.replace('-', "_")).collect();
     m.add("PARAMETERS", names)?;
     let presets: Vec<&str> = Preset::NAMES.to_vec();
