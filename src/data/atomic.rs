@@ -120,13 +120,7 @@ fn resolve(shown: &Path) -> Result<Target> {
         }
         Ok(m) if m.is_file() => {
             if let Some(input) = input_at(&m) {
-                return Err(Error::file(
-                    shown,
-                    format!(
-                        "is an input of this command ({}); writing it would destroy it, choose another output path",
-                        input.display()
-                    ),
-                ));
+                return Err(destroys_input(shown, &input));
             }
             if let Ok(real) = std::fs::canonicalize(shown) {
                 return Ok(Target::File(real));
@@ -163,13 +157,7 @@ fn resolve(shown: &Path) -> Result<Target> {
             ));
         }
         if let Some(input) = input_at(&meta) {
-            return Err(Error::file(
-                shown,
-                format!(
-                    "is an input of this command ({}); writing it would destroy it, choose another output path",
-                    input.display()
-                ),
-            ));
+            return Err(destroys_input(shown, &input));
         }
         return Ok(Target::File(p));
     }
@@ -206,6 +194,15 @@ fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File)> {
 
 fn unregister(tmp: &Path, temps: &mut Vec<PathBuf>) {
     temps.retain(|p| p != tmp);
+}
+
+/// The error of an output that is an input of the command.
+fn destroys_input(shown: &Path, input: &Path) -> Error {
+    let msg = format!(
+        "is an input of this command ({}); writing it would destroy it, choose another output path",
+        input.display()
+    );
+    Error::file(shown, msg)
 }
 
 /// Removes a temporary file (on every error path).
@@ -302,6 +299,12 @@ impl AtomicFile {
 
     fn rename_into_place(&mut self) -> Result<()> {
         let Some(tmp) = self.tmp.take() else { return Ok(()) };
+        // Checked again here: a file read after the output was created (a LIDAR sweep or an
+        // image a recording reads frame by frame) is an input too, and no output replaces it.
+        if let Some(input) = std::fs::metadata(&self.target).ok().and_then(|m| input_at(&m)) {
+            discard(&tmp);
+            return Err(destroys_input(&self.shown, &input));
+        }
         let mut temps = lock(&TEMPS);
         let r = std::fs::rename(&tmp, &self.target);
         if r.is_err() {
@@ -395,6 +398,13 @@ impl OutputSet {
 
     /// Moves every file into place, or none.
     pub fn commit(mut self) -> Result<()> {
+        // As for one file: an input read since the outputs were created is refused (all of them
+        // are then dropped, none moved).
+        for a in &self.files {
+            if let Some(input) = std::fs::metadata(&a.target).ok().and_then(|m| input_at(&m)) {
+                return Err(destroys_input(&a.shown, &input));
+            }
+        }
         // The previous content of each target, kept under a temporary name (a hard link).
         let mut backups: Vec<Option<PathBuf>> = Vec::new();
         let direct: Vec<bool> = self.files.iter().map(AtomicFile::is_direct).collect();
@@ -464,6 +474,29 @@ mod tests {
             std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         v.sort();
         v
+    }
+
+    /// A file read after the output was opened (a recording's LIDAR sweeps) is not replaced:
+    /// the commit refuses it, alone or in a set, and leaves no temporary file.
+    #[test]
+    fn an_input_read_after_the_output_was_opened_is_not_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let sweep = dir.path().join("sweep.bin");
+        std::fs::write(&sweep, b"points").unwrap();
+        let mut a = AtomicFile::create(&sweep).unwrap();
+        a.writer().write_all(b"recording").unwrap();
+        crate::data::read::read_input(&sweep, crate::data::read::Kind::Binary).unwrap();
+        let e = a.commit().unwrap_err().to_string();
+        assert!(e.contains("is an input of this command"), "{e}");
+        let image = dir.path().join("image.jpg");
+        std::fs::write(&image, b"pixels").unwrap();
+        let mut set = OutputSet::new();
+        set.write(&image, |w| w.write_all(b"recording")).unwrap();
+        crate::data::read::read_input(&image, crate::data::read::Kind::Binary).unwrap();
+        assert!(set.commit().unwrap_err().to_string().contains("is an input of this command"));
+        assert_eq!(std::fs::read(&sweep).unwrap(), b"points");
+        assert_eq!(std::fs::read(&image).unwrap(), b"pixels");
+        assert_eq!(names(dir.path()), vec!["image.jpg".to_string(), "sweep.bin".to_string()]);
     }
 
     #[test]
