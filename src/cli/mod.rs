@@ -120,20 +120,49 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
     }
 }
 
+/// Why [`run_args`] failed, with the message the binary prints after "error: ".
+#[derive(Debug, PartialEq)]
+pub enum CommandError {
+    /// A flag the command does not have.
+    UnknownFlag(String),
+    /// An input file that is not there.
+    NotFound(String),
+    /// Anything else: a bad value, a bad input, a failed write.
+    Failed(String),
+}
+
 /// Runs a command from its arguments (the first is the program's name) as the binary does,
 /// without exiting the process and without taking over SIGINT: the Python package's `replay`
-/// and `compare`. An error is the message the binary prints after "error: ".
-pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(), String> {
+/// and `compare`.
+pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(), CommandError> {
     use clap::{CommandFactory, FromArgMatches};
-    let matches = Cli::command().try_get_matches_from(args).map_err(|e| e.render().to_string())?;
+    let clap_error = |e: clap::Error| match e.kind() {
+        clap::error::ErrorKind::UnknownArgument => CommandError::UnknownFlag(e.render().to_string()),
+        _ => CommandError::Failed(e.render().to_string()),
+    };
+    let matches = Cli::command().try_get_matches_from(args).map_err(clap_error)?;
     if let Some(e) = repeated_value(&matches) {
-        return Err(e);
+        return Err(CommandError::Failed(e));
     }
-    let cli = Cli::from_arg_matches(&matches).map_err(|e| e.render().to_string())?;
+    let cli = Cli::from_arg_matches(&matches).map_err(clap_error)?;
     match dispatch(cli.command) {
-        Err(e) if !e.is::<out::Closed>() => Err(format!("{e:#}")),
+        Err(e) if !e.is::<out::Closed>() => {
+            let msg = format!("{e:#}");
+            Err(if is_not_found(&e) { CommandError::NotFound(msg) } else { CommandError::Failed(msg) })
+        }
         _ => Ok(()),
     }
+}
+
+/// Whether an error is, at its root, a file that is not there.
+fn is_not_found(e: &anyhow::Error) -> bool {
+    let missing = |d: &crate::data::Error| matches!(d, crate::data::Error::Io { err, .. } if err.kind() == std::io::ErrorKind::NotFound);
+    e.chain().any(|c| {
+        c.downcast_ref::<crate::data::Error>().is_some_and(missing)
+            || c.downcast_ref::<crate::session::error::Error>()
+                .is_some_and(|s| matches!(s.root(), crate::session::error::Error::Data(d) if missing(d)))
+            || c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::NotFound)
+    })
 }
 
 pub use crate::notes::say_once;
