@@ -15,6 +15,8 @@ import json
 import os
 from typing import Any, Dict, List, Optional, Sequence, Union
 
+import numpy as np
+
 from . import _cbmot
 from ._cbmot import PARAMETERS, PRESETS, __version__
 
@@ -97,13 +99,16 @@ class Tracker:
         ``{"kind": "matched", "det": i, "cost": c}``, ``born`` with its ``reason``, ``coasting``
         with its gate ``candidates``, ``died`` with its ``reason``), the predicted centre, the
         scores ``c_prev``, ``c_hat`` (after decay), ``s`` (the detection's) and ``c_new``, the
-        counters and whether it was written. Tracklets in list order, then the deaths."""
-        return self.frame_trace()["tracklets"]
+        counters and whether it was written. Tracklets in list order, then the deaths. Empty
+        before the first step."""
+        frame = self.frame_trace()
+        return frame["tracklets"] if frame is not None else []
 
-    def frame_trace(self) -> Dict[str, Any]:
+    def frame_trace(self) -> Optional[Dict[str, Any]]:
         """The last step's whole trace: ``frame``, ``scene``, ``tau`` (seconds since the previous
         frame), ``detections``, ``candidate_pairs``, ``matches``, ``tracklets`` (see
-        :meth:`trace`), ``scene_reset_ids`` and ``wiped``; one line of ``cbmot track --trace``."""
+        :meth:`trace`), ``scene_reset_ids`` and ``wiped``; one line of ``cbmot track --trace``.
+        ``None`` before the first step."""
         return json.loads(self._core.trace_json())
 
     @property
@@ -200,7 +205,7 @@ def evaluate(
     devkit's ``metrics_summary.json``, identical to the official devkit's. ``lenient``: missing
     samples count as empty and extra samples are ignored, with warnings."""
     if isinstance(results, dict):
-        content = json.dumps(results).encode()
+        content = json.dumps(results, default=_plain).encode()
         return json.loads(
             _cbmot.evaluate_json(
                 "<results dict>", content, dataroot=dataroot, version=version, split=split, lenient=lenient
@@ -209,6 +214,13 @@ def evaluate(
     return json.loads(
         _cbmot.evaluate_json(results, None, dataroot=dataroot, version=version, split=split, lenient=lenient)
     )
+
+
+def _plain(o: Any) -> Any:
+    """numpy scalars and arrays in a results dict, as json writes Python's own."""
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(f"Object of type {type(o).__name__} is not JSON serializable")
 
 
 def results(frames: Sequence[Union[str, Dict[str, Any]]], outputs: Sequence[Dict[str, Any]]) -> Dict[str, Any]:
@@ -243,14 +255,30 @@ class Recorder:
         self._flags = flags
         self._tokens: List[str] = []
         self._outputs: List[Dict[str, Any]] = []
+        self._closed = False
+        self._seen: set = set()
 
     def log(self, frame: Union[str, Dict[str, Any]], tracks: Dict[str, Any]) -> None:
         """Adds one frame's tracks: ``frame`` is a frame of :func:`read_frames` or its sample
         token; ``tracks`` has the arrays :meth:`Tracker.step` returns (``tracking_id``,
         ``translation``, ``size``, ``rotation``, ``velocity``, ``tracking_score``,
-        ``tracking_name``; other keys are ignored). Frames in the input's order."""
-        self._tokens.append(frame if isinstance(frame, str) else frame["token"])
-        self._outputs.append(tracks)
+        ``tracking_name``; other keys are ignored). Frames in the input's order. The boxes are
+        checked here (a ``ValueError`` names the field and row) and copied: changing the
+        arrays afterwards changes nothing."""
+        if self._closed:
+            raise RuntimeError("Recorder.log after close()")
+        token = frame if isinstance(frame, str) else frame["token"]
+        keys = ("tracking_id", "translation", "size", "rotation", "velocity", "tracking_score", "tracking_name")
+        missing = [k for k in keys if k not in tracks]
+        if missing:
+            raise ValueError(f"Recorder.log: tracks has no {', '.join(missing)}")
+        copy = {k: (list(tracks[k]) if k == "tracking_name" else np.array(tracks[k], copy=True)) for k in keys}
+        if token in self._seen:
+            raise ValueError(f"Recorder.log: frame {token} is logged twice")
+        _cbmot.results_json([token], [copy])  # the checks, now rather than at close()
+        self._seen.add(token)
+        self._tokens.append(token)
+        self._outputs.append(copy)
 
     @property
     def results(self) -> Dict[str, Any]:
@@ -260,6 +288,12 @@ class Recorder:
     def close(self) -> None:
         """Writes the recording (through a results file in a temporary folder, removed after)."""
         import tempfile
+
+        if self._closed:
+            raise RuntimeError("Recorder.close: already closed")
+        if not self._tokens:
+            raise ValueError("Recorder.close: no frame was logged")
+        self._closed = True
 
         text = _cbmot.results_json(self._tokens, self._outputs)
         with tempfile.TemporaryDirectory(prefix="cbmot-recorder-") as d:
@@ -282,14 +316,20 @@ def _flags(kwargs: Dict[str, Any]) -> List[str]:
     args: List[str] = []
     for key, value in kwargs.items():
         flag = "--" + key.replace("_", "-")
-        if value is None or value is False:
+        if key == "max_age" and value is None:
+            value = "unlimited"  # as Tracker(max_age=None) reads it
+        if value is None:
             continue
-        if value is True:
-            args.append(flag)
-        elif isinstance(value, (list, tuple)):
-            args += [flag, ",".join(str(v) for v in value)]
-        else:
-            args += [flag, os.fspath(value) if isinstance(value, os.PathLike) else str(value)]
+        if isinstance(value, (bool, np.bool_)):
+            if value:
+                args.append(flag)
+            continue
+        if isinstance(value, (list, tuple)):
+            value = ",".join(str(v) for v in value)
+        elif isinstance(value, os.PathLike):
+            value = os.fspath(value)
+        # One argument: a value that starts with "-" stays a value.
+        args.append(f"{flag}={value}")
     return args
 
 

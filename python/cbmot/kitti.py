@@ -52,8 +52,8 @@ def evaluate(
     3D IoU threshold (default car, pedestrian, cyclist at 0.25, 0.5, 0.7) of ``results``, a folder
     of ``<seq>.txt`` files or the dict :func:`track` returns. ``curves`` adds the per-recall
     curves (as ``kitti_metrics.json`` has them)."""
-    if isinstance(results, dict):
-        results = {str(k): str(v) for k, v in results.items()}
+    if isinstance(classes, str):
+        raise TypeError("classes: expected a list of class names, got one string")
     text = _cbmot.kitti_evaluate_json(
         root,
         results,

@@ -3,7 +3,6 @@
 //! the CLI writes them (JSON text, which the package's Python side parses) or as numpy arrays.
 //! The GIL is released while the core works.
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -110,7 +109,15 @@ fn param_value(p: &'static Param, key: &str, v: &Bound<'_, PyAny>) -> PyResult<V
             if v.is_instance_of::<pyo3::types::PyBool>() || v.is_instance_of::<pyo3::types::PyString>() {
                 return Err(type_err("a number"));
             }
-            Value::Real(v.extract::<f64>().map_err(|_| type_err("a number"))?)
+            match v.extract::<f64>() {
+                Ok(x) => Value::Real(x),
+                // An int too large for a float is out of any range.
+                Err(_) if v.is_instance_of::<pyo3::types::PyInt>() => {
+                    let Kind::Real { lo, hi } = p.kind else { unreachable!("a real parameter") };
+                    return Err(PyValueError::new_err(format!("{key}: must be in [{lo}, {hi}], got {v}")));
+                }
+                Err(_) => return Err(type_err("a number")),
+            }
         }
         Kind::Count => Value::Count(whole(key, v, 0)?),
         Kind::MaxAge => {
@@ -133,14 +140,23 @@ fn param_value(p: &'static Param, key: &str, v: &Bound<'_, PyAny>) -> PyResult<V
 
 /// A whole number in [lo, 2³²−1].
 fn whole(key: &str, v: &Bound<'_, PyAny>, lo: i64) -> PyResult<u32> {
-    if v.is_instance_of::<pyo3::types::PyBool>() || !v.is_instance_of::<pyo3::types::PyInt>() {
+    // Python's and numpy's integers (anything with __index__), not bools or floats.
+    let n: Option<i128> = if v.is_instance_of::<pyo3::types::PyBool>() || is_numpy_bool(v) {
+        None
+    } else {
+        v.call_method0("__index__").ok().and_then(|i| i.extract().ok())
+    };
+    let Some(n) = n else {
         return Err(PyTypeError::new_err(format!("{key}: expected a whole number, got {}", type_name(v))));
-    }
-    let n: i128 = v.extract()?;
+    };
     if n < lo as i128 || n > u32::MAX as i128 {
         return Err(PyValueError::new_err(format!("{key}: must be in [{lo}, {}], got {n}", u32::MAX)));
     }
     Ok(n as u32)
+}
+
+fn is_numpy_bool(v: &Bound<'_, PyAny>) -> bool {
+    type_name(v) == "bool_" || type_name(v) == "bool"
 }
 
 fn type_name(v: &Bound<'_, PyAny>) -> String {
@@ -175,11 +191,11 @@ fn rows<const K: usize>(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; 
         .extract()
         .map_err(|_| PyTypeError::new_err(format!("{name}: expected an array of numbers of shape (N, {K})")))?;
     let shape = a.shape().to_vec();
-    if a.len() == 0 {
-        return Ok(Vec::new());
-    }
-    if shape.len() != 2 || shape[1] != K {
-        return Err(PyValueError::new_err(format!("{name}: expected shape (N, {K}), got {shape:?}")));
+    match shape.as_slice() {
+        // `[]`: no rows.
+        [0] => return Ok(Vec::new()),
+        [_, k] if *k == K => {}
+        _ => return Err(PyValueError::new_err(format!("{name}: expected shape (N, {K}), got {shape:?}"))),
     }
     let view = a.as_array();
     Ok((0..shape[0]).map(|i| std::array::from_fn(|j| view[[i, j]])).collect())
@@ -188,9 +204,6 @@ fn rows<const K: usize>(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; 
 fn column(name: &str, v: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> =
         v.extract().map_err(|_| PyTypeError::new_err(format!("{name}: expected an array of numbers of shape (N,)")))?;
-    if a.len() == 0 {
-        return Ok(Vec::new());
-    }
     if a.ndim() != 1 {
         return Err(PyValueError::new_err(format!("{name}: expected shape (N,), got {:?}", a.shape())));
     }
@@ -284,6 +297,8 @@ struct PyTracker {
     /// The last step's trace, when traces are kept.
     trace: Option<FrameTrace>,
     steps: u32,
+    /// The last step's timestamp, until a scene starts: time may not go backwards inside one.
+    last_time: Option<f64>,
 }
 
 #[pymethods]
@@ -294,7 +309,7 @@ impl PyTracker {
         let cfg = config_of(preset, dataset_of(dataset)?, params)?;
         Python::attach(warn_notes)?;
         let trace = trace.then(FrameTrace::default);
-        Ok(PyTracker { tracker: cbmot::tracker::Tracker::new(cfg), trace, steps: 0 })
+        Ok(PyTracker { tracker: cbmot::tracker::Tracker::new(cfg), trace, steps: 0, last_time: None })
     }
 
     #[pyo3(signature = (translation, size, rotation, velocity, score, name, timestamp, *, first = false))]
@@ -314,6 +329,11 @@ impl PyTracker {
         if !timestamp.is_finite() {
             return Err(PyValueError::new_err(format!("timestamp: not a finite number: {timestamp}")));
         }
+        if let Some(prev) = self.last_time.filter(|&p| !first && timestamp < p) {
+            return Err(PyValueError::new_err(format!(
+                "timestamp: goes backwards inside a scene ({timestamp} after {prev}); first=True starts a new scene"
+            )));
+        }
         let dets = detections(translation, size, rotation, velocity, score, name)?;
         let index = self.steps;
         let input = FrameInput { index, timestamp, first, detections: &dets, dropped_unknown: 0 };
@@ -324,6 +344,7 @@ impl PyTracker {
         let (tracker, trace) = (&mut self.tracker, &mut self.trace);
         let out = py.detach(|| tracker.step(input, trace.as_mut()));
         self.steps += 1;
+        self.last_time = Some(timestamp);
         self.written(py, &out, &before)
     }
 
@@ -332,6 +353,9 @@ impl PyTracker {
         let Some(trace) = &self.trace else {
             return Err(PyRuntimeError::new_err("this Tracker was made with trace=False: it keeps no trace"));
         };
+        if self.steps == 0 {
+            return Ok("null".into());
+        }
         serde_json::to_string(trace).map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 
@@ -548,6 +572,26 @@ fn kitti_track(
     Ok(texts)
 }
 
+/// `kitti.track`'s dict as result texts: a str per sequence, every evaluated sequence there (as
+/// the folder needs its `<seq>.txt`; an empty text for a sequence without boxes).
+fn kitti_texts(d: &Bound<'_, PyDict>, seqs: &[String]) -> PyResult<Vec<(String, String)>> {
+    let mut v: Vec<(String, String)> = Vec::new();
+    for (k, x) in d.iter() {
+        let k: String = k.extract().map_err(|_| PyTypeError::new_err("results: the keys are sequence names (str)"))?;
+        let text: String = x.extract().map_err(|_| {
+            PyTypeError::new_err(format!("results[{k:?}]: expected the text of {k}.txt (str), got {}", type_name(&x)))
+        })?;
+        v.push((k, text));
+    }
+    if let Some(s) = seqs.iter().find(|s| !v.iter().any(|(k, _)| k == *s)) {
+        return Err(PyValueError::new_err(format!(
+            "results: no entry for sequence {s} (one per evaluated sequence, \"\" for one without boxes)"
+        )));
+    }
+    v.sort();
+    Ok(v)
+}
+
 #[pyfunction]
 #[pyo3(signature = (root, results, split = "val", *, classes = None, iou_thresholds = None, curves = false))]
 fn kitti_evaluate_json(
@@ -572,15 +616,15 @@ fn kitti_evaluate_json(
             .collect::<PyResult<_>>()?,
     };
     let thresholds = iou_thresholds.unwrap_or_else(|| vec![0.25, 0.5, 0.7]);
+    if classes.is_empty() || thresholds.is_empty() {
+        return Err(PyValueError::new_err("classes and iou_thresholds: at least one each"));
+    }
     let root = cbmot::data::kitti::KittiRoot::new(&root, "");
     let seqs = root.sequences(split).map_err(data_err)?;
     // A folder of <seq>.txt files, or the texts `kitti.track` returned.
-    let texts: Option<Vec<(String, String)>> = if let Ok(d) = results.extract::<HashMap<String, String>>() {
-        let mut v: Vec<(String, String)> = d.into_iter().collect();
-        v.sort();
-        Some(v)
-    } else {
-        None
+    let texts: Option<Vec<(String, String)>> = match results.cast::<PyDict>() {
+        Ok(d) => Some(kitti_texts(d, &seqs)?),
+        Err(_) => None,
     };
     let dir: Option<PathBuf> = if texts.is_none() {
         Some(results.extract().map_err(|_| {
@@ -646,6 +690,10 @@ fn results_json(tokens: Vec<String>, outputs: Vec<Bound<'_, PyDict>>) -> PyResul
     if tokens.len() != outputs.len() {
         return Err(PyValueError::new_err(format!("{} tokens but {} outputs", tokens.len(), outputs.len())));
     }
+    let mut seen = std::collections::HashSet::new();
+    if let Some((i, t)) = tokens.iter().enumerate().find(|(_, t)| !seen.insert(t.as_str())) {
+        return Err(PyValueError::new_err(format!("frames[{i}]: sample token {t} is given twice")));
+    }
     let frames: Vec<Frame> = tokens
         .into_iter()
         .map(|token| Frame {
@@ -663,40 +711,45 @@ fn results_json(tokens: Vec<String>, outputs: Vec<Bound<'_, PyDict>>) -> PyResul
 
 /// A step result back into the written boxes.
 fn output_boxes(frame: usize, o: &Bound<'_, PyDict>) -> PyResult<Vec<OutputBox>> {
-    let get = |k: &str| o.get_item(k)?.ok_or_else(|| PyValueError::new_err(format!("outputs[{frame}]: no key {k:?}")));
-    let ids: Vec<i64> = get("tracking_id")?.extract()?;
+    let err = |what: String| PyValueError::new_err(format!("outputs[{frame}]: {what}"));
+    let get = |k: &str| o.get_item(k)?.ok_or_else(|| err(format!("no key {k:?}")));
+    let ids: Vec<i128> = get("tracking_id")?
+        .extract()
+        .map_err(|_| PyTypeError::new_err(format!("outputs[{frame}]: tracking_id: expected whole numbers")))?;
     let t = rows::<3>("translation", &get("translation")?)?;
     let s = rows::<3>("size", &get("size")?)?;
     let q = rows::<4>("rotation", &get("rotation")?)?;
     let v = rows::<2>("velocity", &get("velocity")?)?;
     let sc = column("tracking_score", &get("tracking_score")?)?;
-    let names: Vec<String> = get("tracking_name")?.extract()?;
+    let names: Vec<String> = get("tracking_name")?.extract().map_err(|_| {
+        PyTypeError::new_err(format!("outputs[{frame}]: tracking_name: expected a list of class names"))
+    })?;
     let n = ids.len();
-    for (k, len) in [("translation", t.len()), ("size", s.len()), ("rotation", q.len()), ("velocity", v.len())] {
-        if len != n {
-            return Err(PyValueError::new_err(format!("outputs[{frame}]: {k} has {len} rows, tracking_id {n}")));
-        }
+    let lens = [("translation", t.len()), ("size", s.len()), ("rotation", q.len()), ("velocity", v.len())];
+    let more = [("tracking_score", sc.len()), ("tracking_name", names.len())];
+    if let Some((k, len)) = lens.into_iter().chain(more).find(|&(_, len)| len != n) {
+        return Err(err(format!("{k} has {len} rows, tracking_id {n}")));
     }
-    if sc.len() != n || names.len() != n {
-        return Err(PyValueError::new_err(format!(
-            "outputs[{frame}]: tracking_score or tracking_name is not {n} long"
-        )));
-    }
+    // The checks a results file's boxes get (`cbmot eval`'s), so that what is written is readable.
+    let mut ids_seen = std::collections::HashSet::new();
     (0..n)
         .map(|i| {
-            let class = Class::from_name(&names[i]).ok_or_else(|| {
-                PyValueError::new_err(format!("outputs[{frame}]: tracking_name[{i}] {:?} is not a class", names[i]))
+            let class = Class::from_name(&names[i]).filter(|c| c.is_tracking()).ok_or_else(|| {
+                err(format!(
+                    "tracking_name[{i}]: {:?} is not a tracking class (bicycle, bus, car, motorcycle, pedestrian, trailer, truck)",
+                    names[i]
+                ))
             })?;
-            let id = u32::try_from(ids[i]).map_err(|_| {
-                PyValueError::new_err(format!("outputs[{frame}]: tracking_id[{i}] {} out of range", ids[i]))
-            })?;
-            Ok(OutputBox {
-                id,
-                class,
-                score: sc[i],
-                geom: BoxGeom { translation: t[i], size: s[i], rotation: q[i], velocity: v[i] },
-                src: DetRef { frame: frame as u32, index: 0 },
-            })
+            let id = u32::try_from(ids[i])
+                .map_err(|_| err(format!("tracking_id[{i}]: {} is not in [0, {}]", ids[i], u32::MAX)))?;
+            if !ids_seen.insert(id) {
+                return Err(err(format!("tracking_id[{i}]: {id} is written twice in this frame")));
+            }
+            let geom = BoxGeom { translation: t[i], size: s[i], rotation: q[i], velocity: v[i] };
+            check_geom(&geom).map_err(|(field, msg)| err(format!("{field}[{i}]: {msg}")))?;
+            let score = check_score(sc[i], ScoreTransform::None, "tracking scores are probabilities")
+                .map_err(|msg| err(format!("tracking_score[{i}]: {msg}")))?;
+            Ok(OutputBox { id, class, score, geom, src: DetRef { frame: frame as u32, index: 0 } })
         })
         .collect()
 }
@@ -707,8 +760,13 @@ fn output_boxes(frame: usize, o: &Bound<'_, PyDict>) -> PyResult<Vec<OutputBox>>
 /// Runs one `cbmot` command (`replay`, `compare`) with these arguments, as the binary would.
 #[pyfunction]
 fn run_command(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
+    use cbmot::cli::CommandError;
     let r = detached(py, || cbmot::cli::run_args(std::iter::once("cbmot".to_string()).chain(args)))?;
-    r.map_err(PyValueError::new_err)
+    r.map_err(|e| match e {
+        CommandError::UnknownFlag(m) => PyTypeError::new_err(m),
+        CommandError::NotFound(m) => PyFileNotFoundError::new_err(m),
+        CommandError::Failed(m) => PyValueError::new_err(m),
+    })
 }
 
 #[pymodule]

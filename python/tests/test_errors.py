@@ -76,6 +76,54 @@ def test_a_bad_array_names_the_array_and_row(over, exc, message):
     assert t.frames == 0  # nothing was stepped
 
 
+def test_time_may_not_go_backwards_inside_a_scene():
+    t = cbmot.Tracker(motion="kf-ca")
+    t.step(**row(), timestamp=10.0, first=True)
+    t.step(**row(), timestamp=10.5)
+    with pytest.raises(ValueError, match=r"timestamp: goes backwards inside a scene \(9 after 10.5\)"):
+        t.step(**row(), timestamp=9.0)
+    assert t.frames == 2
+    t.step(**row(), timestamp=9.0, first=True)  # a new scene may start earlier
+
+
+@pytest.mark.parametrize("shape", [(3, 0), (0, 5), (0, 7)])
+def test_an_empty_array_of_the_wrong_width_is_refused(shape):
+    t = cbmot.Tracker()
+    arrays = {k: np.zeros(shape) for k in ("translation", "size", "rotation", "velocity")}
+    with pytest.raises(ValueError, match=r"translation: expected shape \(N, 3\), got \[" + str(shape[0])):
+        t.step(**arrays, score=[], name=[], timestamp=0.0, first=True)
+
+
+def test_numpy_integers_and_huge_numbers():
+    t = cbmot.Tracker(max_age=np.int64(3), min_hits=np.int32(2), score_decay=np.float32(0.25))
+    assert t.config["max_age"] == 3 and t.config["min_hits"] == 2
+    with pytest.raises(TypeError, match="max_age: expected a whole number, got bool"):
+        cbmot.Tracker(max_age=True)
+    with pytest.raises(ValueError, match=r"score_decay: must be in \[0, 1\]"):
+        cbmot.Tracker(score_decay=10**400)
+
+
+def test_results_refuse_what_eval_would_refuse():
+    t = cbmot.Tracker()
+    frames = cbmot.read_frames()[:2]
+    outs = [t.step(**f["detections"], timestamp=f["timestamp"], first=f["first"]) for f in frames]
+    with pytest.raises(ValueError, match="frames\\[1\\]: sample token .* is given twice"):
+        cbmot.results([frames[0], frames[0]], outs)
+    bad = dict(outs[1], tracking_score=np.full(len(outs[1]["tracking_id"]), np.nan))
+    with pytest.raises(ValueError, match=r"outputs\[1\]: tracking_score\[0\]: not a finite number"):
+        cbmot.results(frames, [outs[0], bad])
+    twice = dict(outs[1], tracking_id=np.zeros(len(outs[1]["tracking_id"]), dtype=int))
+    with pytest.raises(ValueError, match=r"outputs\[1\]: tracking_id\[1\]: 0 is written twice in this frame"):
+        cbmot.results(frames, [outs[0], twice])
+    with pytest.raises(ValueError, match=r'outputs\[0\]: no key "size"'):
+        cbmot.results(frames[:1], [{k: v for k, v in outs[0].items() if k != "size"}])
+
+
+def test_replay_flags_keep_their_values():
+    flags = cbmot._flags({"recording_id": "-x", "max_age": None, "no_gt": np.True_, "spawn": False, "scene": ["a", "b"]})
+    assert flags == ["--recording-id=-x", "--max-age=unlimited", "--no-gt", "--scene=a,b"]
+
+
 def test_a_bad_timestamp():
     with pytest.raises(ValueError, match="timestamp: not a finite number"):
         cbmot.Tracker().step(**row(), timestamp=float("inf"))
@@ -87,7 +135,8 @@ def test_no_detections_is_an_empty_frame():
     empty = dict(translation=[], size=[], rotation=[], velocity=[], score=[], name=[])
     out = t.step(**empty, timestamp=0.5)
     assert out["translation"].shape == (0, 3) and len(out["tracking_id"]) == 0
-    assert cbmot.Tracker().frame_trace()["tracklets"] == []
+    fresh = cbmot.Tracker()
+    assert fresh.frame_trace() is None and fresh.trace() == []
 
 
 def test_a_missing_file_is_file_not_found(tmp_path):

@@ -67,17 +67,37 @@ def test_a_recorder_records_the_users_tracks_with_cbmots_views(rerun_cli, cli, t
 def test_a_box_of_a_class_the_evaluation_does_not_track_is_refused(tmp_path):
     out = tmp_path / "x.rrd"
     rec = cbmot.Recorder(out)
-    for f, tracks in my_tracker(cbmot.read_frames(), classes=TRACKING | {"barrier"}):
-        rec.log(f, tracks)
-    with pytest.raises(ValueError, match='field `tracking_name`: "barrier" is not a tracking class'):
-        rec.close()
+    with pytest.raises(ValueError, match=r'tracking_name\[\d+\]: "barrier" is not a tracking class'):
+        for f, tracks in my_tracker(cbmot.read_frames(), classes=TRACKING | {"barrier"}):
+            rec.log(f, tracks)
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_a_logged_frame_is_a_copy_and_a_recorder_closes_once(tmp_path):
+    frames = cbmot.read_frames()
+    rec = cbmot.Recorder(tmp_path / "r.rrd", frame_range="0..2")
+    with pytest.raises(ValueError, match="no frame was logged"):
+        rec.close()
+    rec = cbmot.Recorder(tmp_path / "r.rrd", frame_range="0..2")
+    for f, tracks in my_tracker(frames):
+        rec.log(f, tracks)
+        tracks["tracking_score"][:] = 0.123
+    assert 0.123 not in [b["tracking_score"] for bs in rec.results["results"].values() for b in bs]
+    with pytest.raises(ValueError, match="logged twice"):
+        rec.log(frames[0], next(my_tracker(frames[:1]))[1])
+    rec.close()
+    with pytest.raises(RuntimeError, match="already closed"):
+        rec.close()
+    with pytest.raises(RuntimeError, match="after close"):
+        rec.log(frames[0], {})
 
 
 def test_nothing_is_written_after_an_exception(tmp_path):
     out = tmp_path / "never.rrd"
+    frames = cbmot.read_frames()
     with pytest.raises(RuntimeError):
         with cbmot.Recorder(out) as rec:
-            rec.log("token", {})
+            for f, tracks in my_tracker(frames[:3]):
+                rec.log(f, tracks)
             raise RuntimeError("the user's loop failed")
     assert not out.exists()

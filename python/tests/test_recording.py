@@ -56,9 +56,28 @@ def test_replay_and_compare_write_the_cli_recordings(rerun_cli, tmp_path):
     assert app == "cbmot" and rid
 
 
-def test_a_bad_flag_is_a_value_error_with_the_cli_message(tmp_path):
+def test_errors_are_the_cli_messages_as_python_exceptions(tmp_path):
     with pytest.raises(ValueError, match="--score-decay"):
         cbmot.replay(out=tmp_path / "x.rrd", score_decay=3)
-    with pytest.raises(ValueError, match="unexpected argument '--no-such-flag'"):
+    with pytest.raises(TypeError, match="unexpected argument '--no-such-flag'"):
         cbmot.replay(out=tmp_path / "x.rrd", no_such_flag=True)
+    with pytest.raises(FileNotFoundError, match="nope.json"):
+        cbmot.replay(out=tmp_path / "x.rrd", results=tmp_path / "nope.json")
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_a_recording_may_not_replace_a_sensor_file_it_reads(tmp_path):
+    """A LIDAR sweep is read while recording, after the output was opened: it is refused when
+    the recording would land on it, and the sweep is kept."""
+    import shutil
+
+    from conftest import DEMO
+
+    demo = tmp_path / "demo"
+    shutil.copytree(DEMO, demo)
+    sweep = sorted((demo / "samples" / "LIDAR_TOP").iterdir())[0]
+    before = sweep.read_bytes()
+    with pytest.raises(ValueError, match="is an input of this command"):
+        cbmot.replay(out=sweep, dataroot=demo)  # every key frame's sweep is read
+    assert sweep.read_bytes() == before
+    assert [p.name for p in sweep.parent.iterdir() if ".tmp" in p.name] == []
