@@ -536,6 +536,11 @@ impl KittiRoot {
                     let msg = format!("split {list:?}: {bad:?} is not a sequence name (letters, digits, `_`, `-`)");
                     return Err(Error::file(&self.root, msg));
                 }
+                // Each sequence once: twice would track and write it twice, with repeated IDs.
+                if let Some((i, s)) = seqs.iter().enumerate().find(|(i, s)| seqs[..*i].contains(s)) {
+                    let msg = format!("split {list:?}: sequence {s} is given twice (item {})", i + 1);
+                    return Err(Error::file(&self.root, msg));
+                }
                 seqs
             }
         })
@@ -724,6 +729,8 @@ mod tests {
             let e = root.sequences(bad).unwrap_err().to_string();
             assert!(e.starts_with("/data/kitti: split") && e.contains("is not a sequence name"), "{bad}: {e}");
         }
+        let e = root.sequences("0001,0006, 0001").unwrap_err().to_string();
+        assert_eq!(e, "/data/kitti: split \"0001,0006, 0001\": sequence 0001 is given twice (item 3)");
         let e = parse_seqmap(Path::new("s.seqmap"), "0001 empty 000000 000010\n../0002 empty 0 5\n").unwrap_err();
         assert_eq!(
             e.to_string(),
