@@ -122,6 +122,29 @@ pub struct Frame {
     pub skipped_unknown: usize,
 }
 
+/// Most detections one frame may have. Association compares every detection with every
+/// tracklet in its gate: 100 000 detections packed in one frame took 85 s and 21 GB in one step.
+/// A detector's output after NMS has hundreds (nuScenes' evaluation takes at most 500 boxes a
+/// sample).
+pub const MAX_DETECTIONS_PER_FRAME: usize = 10_000;
+
+/// The first frame with more than [`MAX_DETECTIONS_PER_FRAME`] detections, as an error message.
+pub fn check_frame_sizes(frames: &[Frame]) -> Result<(), String> {
+    match frames.iter().find(|f| f.detections.len() > MAX_DETECTIONS_PER_FRAME) {
+        Some(f) => Err(too_many_detections(&f.token, f.detections.len())),
+        None => Ok(()),
+    }
+}
+
+/// The message of a frame with `n` detections, more than a frame may have.
+pub fn too_many_detections(frame: &str, n: usize) -> String {
+    format!(
+        "frame {frame} has {n} detections, more than the {MAX_DETECTIONS_PER_FRAME} a frame may have \
+         (association compares each with every tracklet near it; a detector's output after NMS has hundreds: \
+         filter by score first)"
+    )
+}
+
 /// The scenes of an ordered frame list, as index ranges: a scene starts at every frame flagged
 /// `first` and at the list's first frame (spec §2). The one place frames are cut into scenes.
 pub fn scene_ranges(frames: &[Frame]) -> Vec<std::ops::Range<usize>> {

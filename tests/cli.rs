@@ -346,3 +346,26 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     );
     assert!(!d.path().join("s").exists());
 }
+
+/// A frame with more detections than a frame may have is refused before tracking, with the
+/// frame and the bound (issue 28, class 6: 100 000 packed detections took 85 s and 21 GB).
+#[test]
+fn a_frame_with_too_many_detections_is_refused_before_tracking() {
+    let d = tempfile::tempdir().unwrap();
+    let frames = d.path().join("frames.json");
+    std::fs::write(&frames, r#"{"frames": [{"token": "t0", "timestamp": 0.0, "first": true}]}"#).unwrap();
+    let rec = r#"{"sample_token": "t0", "translation": [1, 2, 0], "size": [2, 4, 1.5], "rotation": [1, 0, 0, 0], "velocity": [0, 0], "detection_name": "car", "detection_score": 0.5, "attribute_name": ""}"#;
+    let boxes = vec![rec; cbmot::detections::MAX_DETECTIONS_PER_FRAME + 1].join(",");
+    let dets = d.path().join("dets.json");
+    std::fs::write(&dets, format!(r#"{{"results": {{"t0": [{boxes}]}}, "meta": {{}}}}"#)).unwrap();
+    let out = d.path().join("tracks.json");
+    let o = cbmot()
+        .args(["track", "--frames", frames.to_str().unwrap(), "--detections", dets.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("frame t0 has 10001 detections, more than the 10000 a frame may have"), "{err}");
+    assert!(!out.exists());
+}

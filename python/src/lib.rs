@@ -238,6 +238,12 @@ fn detections(
     let names: Vec<String> =
         name.extract().map_err(|_| PyTypeError::new_err("name: expected a list of N class names (strings)"))?;
     let n = t.len();
+    if n > cbmot::detections::MAX_DETECTIONS_PER_FRAME {
+        return Err(PyValueError::new_err(format!(
+            "translation: {}",
+            cbmot::detections::too_many_detections("of this step", n)
+        )));
+    }
     same_len("size", s.len(), n)?;
     same_len("rotation", q.len(), n)?;
     same_len("velocity", v.len(), n)?;

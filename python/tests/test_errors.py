@@ -165,3 +165,9 @@ def test_notes_are_warnings():
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     assert "UserWarning" in out.stdout and "kf-3d" in out.stdout, out
     assert out.stderr == ""
+
+
+def test_a_step_with_too_many_detections_is_refused():
+    n = 10_001
+    with pytest.raises(ValueError, match="has 10001 detections, more than the 10000 a frame may have"):
+        cbmot.Tracker().step(**row(n), timestamp=0.0, first=True)

@@ -189,6 +189,7 @@ impl Inputs {
             None => None,
         };
         let mut input = self.spec()?.load()?;
+        crate::detections::check_frame_sizes(&input.frames).map_err(Error::Input)?;
         if let Some(m) = map {
             m.apply(&mut input.frames).map_err(Error::Input)?;
         }
@@ -221,6 +222,7 @@ impl Inputs {
         let (frames, d) = rayon::join(|| read_frames(&frames_path), || dets(&self.detections));
         let dets_path = self.detections.clone().unwrap_or_else(|| frames_path.clone());
         let run = input::assemble(&frames_path, frames?, &dets_path, d?, self.waymo_signs)?;
+        crate::detections::check_frame_sizes(&run.frames).map_err(Error::Input)?;
         if run.skipped > 0 {
             say_once(&format!("skipped {} sign detections (--waymo-signs tracks them)", run.skipped));
         }
