@@ -260,27 +260,8 @@ pub enum EvalRun {
     None,
 }
 
-/// Which evaluation a command runs: the one place the three datasets' evaluations are told apart
-/// for their flags.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Dataset {
-    NuScenes,
-    Kitti,
-    Waymo,
-}
-
-impl Dataset {
-    /// The dataset of an input (`--kitti`, `--waymo-frames`, else nuScenes).
-    pub fn of(input: &super::args::InputArgs) -> Dataset {
-        if input.kitti.is_some() {
-            Dataset::Kitti
-        } else if input.waymo_frames.is_some() {
-            Dataset::Waymo
-        } else {
-            Dataset::NuScenes
-        }
-    }
-}
+/// Which evaluation a command runs (and which defaults its tracker takes): the session layer's.
+pub use crate::session::run::Dataset;
 
 /// Refuses evaluation flags that would be ignored: any of them without an evaluation, the
 /// nuScenes evaluation's own with KITTI or Waymo, the KITTI evaluation's without KITTI,
