@@ -369,3 +369,47 @@ fn a_frame_with_too_many_detections_is_refused_before_tracking() {
     assert!(err.contains("frame t0 has 10001 detections, more than the 10000 a frame may have"), "{err}");
     assert!(!out.exists());
 }
+
+/// No output replaces a dataroot table, read or not by the command, and two outputs of one
+/// `track` never share a path: refused before any work, nothing changed (issue 28, class 1).
+#[test]
+fn outputs_never_replace_a_dataroot_table_or_each_other() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("demo");
+    let demo = cbmot::session::input::demo_dir();
+    std::fs::create_dir_all(root.join("v1.0-synth")).unwrap();
+    for f in ["synth_info.json", "detections.json"] {
+        std::fs::copy(demo.join(f), root.join(f)).unwrap();
+    }
+    let tables: Vec<std::path::PathBuf> =
+        std::fs::read_dir(demo.join("v1.0-synth")).unwrap().map(|e| e.unwrap().path()).collect();
+    for t in &tables {
+        std::fs::copy(t, root.join("v1.0-synth").join(t.file_name().unwrap())).unwrap();
+    }
+    let snapshot = |dir: &std::path::Path| {
+        let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                let p = e.unwrap().path();
+                (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap_or_default())
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let before = snapshot(&root.join("v1.0-synth"));
+    let r = root.to_str().unwrap();
+    let refused = |args: &[&str], want: &str| {
+        let o = cbmot().args(["track", "--quiet", "--dataroot", r]).args(args).current_dir(&root).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+    };
+    // ego_pose, instance and category are not read by `track`: still inputs of the dataroot.
+    for t in ["ego_pose", "instance", "category", "sample_data", "scene"] {
+        refused(&["--out", &format!("v1.0-synth/{t}.json")], "is an input of this command");
+    }
+    refused(&["--out", "x.json", "--eval", "--events", "x.json"], "--events x.json: the same file as --out");
+    refused(&["--out", "y.json", "--trace", "./y.json"], "--trace ./y.json: the same file as --out");
+    assert_eq!(snapshot(&root.join("v1.0-synth")), before);
+    assert!(!root.join("x.json").exists() && !root.join("y.json").exists());
+}

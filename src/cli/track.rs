@@ -75,15 +75,10 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         return Ok(());
     }
     let t0 = Instant::now();
-    if let Some(t) = &a.trace {
-        if a.input.waymo_frames.is_some() || fcfg.is_some() {
-            anyhow::bail!("--trace: the trace is written for the LIDAR tracker on nuScenes or KITTI input (not with --waymo-frames or --fusion)");
-        }
-        let out = a.out.clone().unwrap_or_else(|| PathBuf::from("tracks.json"));
-        if a.input.kitti.is_none() && crate::data::atomic::same_file(t, &out) {
-            anyhow::bail!("--trace {}: the same file as --out", t.display());
-        }
+    if a.trace.is_some() && (a.input.waymo_frames.is_some() || fcfg.is_some()) {
+        anyhow::bail!("--trace: the trace is written for the LIDAR tracker on nuScenes or KITTI input (not with --waymo-frames or --fusion)");
     }
+    distinct_outputs(&a)?;
     if a.input.kitti.is_some() {
         return kitti(&a, &cfg, fcfg.is_some(), t0);
     }
@@ -142,6 +137,25 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         let preds = crate::eval::input::from_tracker(&gt, &frames, &t.kept)?;
         let meta = serde_json::to_value(Meta::lidar(fcfg.is_some()))?;
         a.eval_opts.report(&gt, &preds, meta)?;
+    }
+    Ok(())
+}
+
+/// Refuses two file outputs on one path before any work (issue 28: `--out x --eval --events x`
+/// replaced the tracks with the events).
+fn distinct_outputs(a: &TrackArgs) -> Result<()> {
+    let default_out = if a.input.waymo_frames.is_some() { "tracks.bin" } else { "tracks.json" };
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(default_out));
+    let mut files: Vec<(&str, &std::path::Path)> = Vec::new();
+    if a.input.kitti.is_none() {
+        files.push(("--out", &out));
+    }
+    files.extend(a.eval_opts.events.as_deref().filter(|_| a.eval).map(|p| ("--events", p)));
+    files.extend(a.trace.as_deref().map(|p| ("--trace", p)));
+    for (i, (flag, p)) in files.iter().enumerate() {
+        if let Some((other, _)) = files[..i].iter().find(|(_, q)| crate::data::atomic::same_file(p, q)) {
+            anyhow::bail!("{flag} {}: the same file as {other} (each output needs its own path)", p.display());
+        }
     }
     Ok(())
 }

@@ -43,6 +43,19 @@ pub fn note_input(path: &Path, meta: &std::fs::Metadata) {
     }
 }
 
+/// Notes every regular file of `dir` as an input (not its subfolders): a dataroot's tables are
+/// the input of a command that reads any of them, read now or later, and no output replaces one.
+pub fn note_inputs_in(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let mut inputs = lock(&INPUTS);
+    for e in entries.flatten() {
+        let Ok(meta) = std::fs::metadata(e.path()) else { continue };
+        if meta.file_type().is_file() && !inputs.iter().any(|(d, i, _)| (*d, *i) == (meta.dev(), meta.ino())) {
+            inputs.push((meta.dev(), meta.ino(), e.path()));
+        }
+    }
+}
+
 /// The input a path is, if any: same device and inode, and the input's path still leads there
 /// (an inode number of a deleted input may be reused by another file).
 fn input_at(meta: &std::fs::Metadata) -> Option<PathBuf> {

@@ -125,8 +125,12 @@ struct CategoryRec {
     name: String,
 }
 
+/// A table's path. Every table of the version folder becomes an input of the command here,
+/// whichever it reads (issue 28: `track --out D/v1.0-x/ego_pose.json` replaced a table).
 fn table_path(dataroot: &Path, version: &str, name: &str) -> PathBuf {
-    dataroot.join(version).join(format!("{name}.json"))
+    let dir = dataroot.join(version);
+    super::atomic::note_inputs_in(&dir);
+    dir.join(format!("{name}.json"))
 }
 
 pub(crate) fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
