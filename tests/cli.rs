@@ -270,6 +270,16 @@ fn spawn_without_a_viewer_is_a_clear_error_before_anything_is_read_or_written() 
     let o = cbmot().args(["replay", "--connect", "not-a-url"]).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--connect not-a-url: "), "{err}");
+    // Nothing listens at the address (issue 28, class 5: this ran for over 400 s): not waited
+    // for. Without --out it is an error naming the address, with --out the file is written.
+    let dead = "rerun+http://127.0.0.1:1/proxy";
+    let o = cbmot().args(["replay", "--frame-range", "0..2", "--connect", dead]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("no viewer listens at 127.0.0.1:1"), "{err}");
+    let o = cbmot().args(["replay", "--frame-range", "0..2", "--connect", dead, "--out"]).arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("the recording goes to --out only"), "{err}");
+    assert!(out.is_file());
 }
 
 #[test]

@@ -127,7 +127,7 @@ impl CropArgs {
         if let Some(p) = out.as_ref().filter(|p| !given && p.is_file()) {
             eprintln!("note: {} exists and will be replaced (--out FILE writes elsewhere)", p.display());
         }
-        let sinks = crate::record::Sinks {
+        let mut sinks = crate::record::Sinks {
             out,
             spawn: self.spawn,
             connect: self.connect.clone(),

@@ -55,9 +55,24 @@ impl Sinks {
     /// `--spawn` a viewer to start (`rerun` on the PATH) or one already listening on the port
     /// (which `rerun::spawn` then uses). Without it the error came after the input was loaded
     /// and evaluated, seconds to minutes into a large replay.
-    pub fn check(&self) -> Result<()> {
-        if let Some(url) = &self.connect {
-            proxy_uri(url, "--connect")?;
+    ///
+    /// A `--connect` address where nothing listens is not waited for (the stream would retry
+    /// for as long as the replay runs, and say nothing): with `--out` the recording goes to the
+    /// file only, said once; without, it is an error naming the address.
+    pub fn check(&mut self) -> Result<()> {
+        if let Some(url) = self.connect.clone() {
+            let uri = proxy_uri(&url, "--connect")?;
+            let addr = format!("{}:{}", uri.origin.host, uri.origin.port);
+            if !listening(&addr) {
+                let why = format!("--connect {url}: no viewer listens at {addr}");
+                if self.out.is_none() {
+                    return Err(Error::Viewer(format!(
+                        "{why} (start one with `rerun`, or save the recording with --out)"
+                    )));
+                }
+                crate::notes::say_once(&format!("warning: {why}: the recording goes to --out only"));
+                self.connect = None;
+            }
         }
         if self.spawn {
             let opts = rerun::SpawnOptions::default();
@@ -96,6 +111,15 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 fn proxy_uri(url: &str, flag: &str) -> Result<rerun::external::re_uri::ProxyUri> {
     url.parse().map_err(|e| Error::Viewer(format!("{flag} {url}: {e}")))
+}
+
+/// Whether something accepts a TCP connection at `addr` (host:port) within a second.
+fn listening(addr: &str) -> bool {
+    use std::net::ToSocketAddrs;
+    let timeout = std::time::Duration::from_secs(1);
+    addr.to_socket_addrs()
+        .map(|mut a| a.any(|sa| std::net::TcpStream::connect_timeout(&sa, timeout).is_ok()))
+        .unwrap_or(false)
 }
 
 /// An executable file of this name in a directory of the PATH.
