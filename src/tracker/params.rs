@@ -211,12 +211,14 @@ impl Param {
         let t = s.trim();
         let v = match self.kind {
             Kind::Real { .. } => Value::Real(t.parse().map_err(|_| format!("{t:?} is not a number"))?),
-            Kind::Count => Value::Count(t.parse().map_err(|_| format!("{t:?} is not a whole number"))?),
+            Kind::Count => {
+                Value::Count(whole(t, 0).map_err(|e| e.unwrap_or_else(|| format!("{t:?} is not a whole number")))?)
+            }
             Kind::MaxAge => match t {
                 "unlimited" | "inf" | "none" => Value::Age(None),
-                _ => Value::Age(Some(
-                    t.parse().map_err(|_| format!("expected a number of frames or 'unlimited', got {t:?}"))?,
-                )),
+                _ => Value::Age(Some(whole(t, 1).map_err(|e| {
+                    e.unwrap_or_else(|| format!("expected a number of frames or 'unlimited', got {t:?}"))
+                })?)),
             },
             Kind::Choice(names) => Value::Choice(
                 names
@@ -260,6 +262,20 @@ impl Param {
             return Err("no values".into());
         }
         Ok(values)
+    }
+}
+
+/// A whole number in [lo, 2³²−1]; `Err(Some(_))` for one out of that range (with the range),
+/// `Err(None)` for text that is not a whole number.
+fn whole(t: &str, lo: u32) -> Result<u32, Option<String>> {
+    let n: u128 = t.parse().map_err(|_| {
+        t.strip_prefix('-')
+            .filter(|d| d.parse::<u128>().is_ok())
+            .map(|_| format!("must be in [{lo}, {}], got {t}", u32::MAX))
+    })?;
+    match u32::try_from(n) {
+        Ok(v) => Ok(v),
+        Err(_) => Err(Some(format!("must be in [{lo}, {}], got {t}", u32::MAX))),
     }
 }
 
@@ -337,6 +353,10 @@ mod tests {
             vec![Value::Age(Some(1)), Value::Age(Some(3)), Value::Age(Some(5))]
         );
         assert!(age.parse("0").is_err());
+        assert_eq!(age.parse("4294967296").unwrap_err(), "must be in [1, 4294967295], got 4294967296");
+        let hits = param("min-hits").unwrap();
+        assert_eq!(hits.parse("-1").unwrap_err(), "must be in [0, 4294967295], got -1");
+        assert!(hits.parse("1.5").unwrap_err().contains("not a whole number"));
         let up = param("update").unwrap();
         assert_eq!(up.parse_list("all").unwrap().len(), 5);
         assert!(up.parse("mul").unwrap_err().contains("parallel-addition"));
