@@ -259,7 +259,8 @@ fn outputs_never_replace_inputs_or_each_other() {
     assert!(e.contains("is an input of this command"), "{e}");
     assert_eq!(std::fs::read(p.join("g.bin")).unwrap(), before);
     let e = run(with(&["--out", "o.bin", "--eval", "--events", "o.bin"]));
-    assert!(e.contains("is also another output of this command"), "{e}");
+    // Refused before the work, by track's check of its file outputs.
+    assert!(e.contains("--events o.bin: the same file as --out"), "{e}");
     assert!(!p.join("o.bin").exists());
     std::fs::write(p.join("garbage.bin"), b"\xff\xff\xff").unwrap();
     let e = run(with(&["--out", "o.bin", "--eval", "--waymo-gt", "garbage.bin"]));
