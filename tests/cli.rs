@@ -423,3 +423,17 @@ fn outputs_never_replace_a_dataroot_table_or_each_other() {
     assert_eq!(snapshot(&root.join("v1.0-synth")), before);
     assert!(!root.join("x.json").exists() && !root.join("y.json").exists());
 }
+
+/// A recording to a full device says the path and the cause once (issue 28, class 9: a
+/// 441-character chain that never named the path).
+#[test]
+fn a_recording_to_a_full_device_names_the_path() {
+    if !std::path::Path::new("/dev/full").exists() {
+        return;
+    }
+    let o = cbmot().args(["replay", "--out", "/dev/full", "--frame-range", "0..2"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let last = err.lines().last().unwrap_or_default();
+    assert_eq!(last, "error: /dev/full: No space left on device (os error 28)", "{err}");
+}

@@ -141,6 +141,15 @@ pub struct Recording {
     file: Option<crate::data::atomic::AtomicFile>,
 }
 
+/// The deepest cause of an error, which is what a user can act on.
+fn root_cause(e: &dyn std::error::Error) -> String {
+    let mut e = e;
+    while let Some(s) = e.source() {
+        e = s;
+    }
+    e.to_string()
+}
+
 fn file_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::File { path: path.to_owned(), msg: e.to_string() }
 }
@@ -175,7 +184,11 @@ impl Recording {
         }
         let mut live = sinks.live()?;
         let rec = match (&partial, live.is_empty()) {
-            (Some(p), true) => builder.save(p)?,
+            (Some(p), true) => {
+                // Rerun's sink error repeats its chain at each level: say the root, with the path.
+                let shown = sinks.out.as_deref().unwrap_or(p);
+                builder.save(p).map_err(|e| file_error(shown, root_cause(&e)))?
+            }
             (p, _) => {
                 if let Some(p) = p {
                     let file = rerun::sink::FileSink::new(p)
