@@ -146,6 +146,21 @@ fn timestamps_going_backwards_inside_a_scene() {
     assert!(e.contains("frames.json: frame 1 (token t1), field `timestamp`: goes backwards"), "{e}");
 }
 
+/// A frame field of the wrong type names the frame and the field, not only a column (issue 28,
+/// class 9).
+#[test]
+fn a_frame_field_of_the_wrong_type_names_the_frame() {
+    let frames = FRAMES.replace("100.5", "\"x\"");
+    let e = Run::new().err(&frames, &good());
+    assert!(
+        e.contains("frames.json: frame 1 (token t1), field `timestamp`: expected a number (seconds), got \"x\""),
+        "{e}"
+    );
+    let frames = FRAMES.replacen("true", "1", 1);
+    let e = Run::new().err(&frames, &good());
+    assert!(e.contains("frames.json: frame 0 (token t0), field `first`: expected true or false, got 1"), "{e}");
+}
+
 #[test]
 fn wrong_list_length_and_missing_fields() {
     let d = dets(&[boxj("t0", "car", "0.9").replace("[1, 0, 0, 0]", "[1, 0, 0]")], &[]);

@@ -32,7 +32,8 @@ struct FramesFile {
 /// Reads a frames file `{"frames": [{"token", "timestamp", "first"}]}` and checks it.
 pub fn read_frames_file(path: &Path) -> Result<Vec<FrameMeta>> {
     let bytes = super::read::read_input(path, super::read::Kind::Json)?;
-    let f: FramesFile = serde_json::from_slice(&bytes).map_err(|e| Error::json(path, e))?;
+    let f: FramesFile = serde_json::from_slice(&bytes)
+        .map_err(|e| frame_field_error(path, &bytes).unwrap_or_else(|| Error::json(path, e)))?;
     let mut frames = f.frames;
     let mut k = 0;
     for f in frames.iter_mut() {
@@ -45,6 +46,34 @@ pub fn read_frames_file(path: &Path) -> Result<Vec<FrameMeta>> {
     }
     check_order(path, &frames)?;
     Ok(frames)
+}
+
+/// Whether a JSON value has a field's type.
+type IsType = fn(&serde_json::Value) -> bool;
+
+/// For a frames file serde refused: the first frame whose `token`, `timestamp` or `first` has
+/// the wrong type, named by index, token and field (serde's own message gives only a column).
+/// None when the fault is elsewhere (the JSON itself, the top level).
+fn frame_field_error(path: &Path, bytes: &[u8]) -> Option<Error> {
+    let v: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+    let frames = v.get("frames")?.as_array()?;
+    for (i, f) in frames.iter().enumerate() {
+        let token = f.get("token").and_then(|t| t.as_str()).unwrap_or("?");
+        let loc = format!("frame {i} (token {token})");
+        let wants: [(&str, &str, IsType); 3] = [
+            ("token", "a string", |x| x.is_string()),
+            ("timestamp", "a number (seconds)", |x| x.is_number()),
+            ("first", "true or false", |x| x.is_boolean()),
+        ];
+        for (field, what, ok) in wants {
+            match f.get(field) {
+                None => return Some(Error::field(path, loc, field, "missing")),
+                Some(x) if !ok(x) => return Some(Error::field(path, loc, field, format!("expected {what}, got {x}"))),
+                _ => {}
+            }
+        }
+    }
+    None
 }
 
 /// The checks every frame order must pass (spec §2, §13).
