@@ -437,3 +437,23 @@ fn a_recording_to_a_full_device_names_the_path() {
     let last = err.lines().last().unwrap_or_default();
     assert_eq!(last, "error: /dev/full: No space left on device (os error 28)", "{err}");
 }
+
+/// Names that become path components do not leave their root: `--kitti-detector ../../x`, a
+/// `--version` or a `synth_info.json` version with `/` or `..` (issue 28, class 3).
+#[test]
+fn names_that_become_path_components_stay_in_their_root() {
+    let err = |args: &[&str]| {
+        let o = cbmot().args(args).output().unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = err(&["track", "--kitti", "no/such/kitti", "--kitti-detector", "../../x"]);
+    assert!(e.contains("--kitti-detector \"../../x\": a detector is one folder-name prefix"), "{e}");
+    let e = err(&["track", "--version", "../v1.0-synth", "--split", "synth_val"]);
+    assert!(e.contains("--version: version \"../v1.0-synth\" is not one folder name of the dataroot"), "{e}");
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("synth_info.json"), r#"{"version": "../other/v1.0-synth", "split": "synth_val"}"#)
+        .unwrap();
+    let e = err(&["eval", "--dataroot", d.path().to_str().unwrap()]);
+    assert!(e.contains("synth_info.json: version \"../other/v1.0-synth\" is not one folder name"), "{e}");
+}

@@ -68,6 +68,12 @@ fn check_head(path: &Path, head: &[u8], kind: Kind, complete: bool) -> Result<()
     }
 }
 
+/// Whether `s` names one entry of a folder: not empty, no separator, not `.` or `..`. A name
+/// that becomes a path component (a version, a detector) must not leave its root (issue 28).
+pub fn is_one_component(s: &str) -> bool {
+    !s.is_empty() && s != "." && s != ".." && !s.contains(['/', '\\', '\0'])
+}
+
 /// Reads a whole input file within the bound. The UTF-8 byte order mark, if any, is dropped.
 pub fn read_input(path: &Path, kind: Kind) -> Result<Vec<u8>> {
     read_bounded(path, kind, max_bytes())

@@ -110,6 +110,12 @@ impl Inputs {
             bail!("--waymo-frames: this command does not read Waymo input (track, replay, compare, failures, sweep and eval do)");
         }
         if let Some(k) = &self.kitti {
+            if !crate::data::read::is_one_component(&self.kitti_detector) {
+                bail!(
+                    "--kitti-detector {:?}: a detector is one folder-name prefix under detections/ (no `/`, `.` or `..`)",
+                    self.kitti_detector
+                );
+            }
             let root = crate::data::kitti::KittiRoot::new(k, &self.kitti_detector);
             let frames = FrameSource::Kitti { root, split: self.kitti_split.clone() };
             return Ok(InputSpec { detections: k.join("detections"), frames, options, missing });
@@ -255,6 +261,19 @@ impl Inputs {
 
     /// Version and split, from the flags or the dataroot's synth_info.json.
     pub fn version_split(&self, root: &Path) -> Result<(String, String)> {
+        let (version, split) = self.version_split_unchecked(root)?;
+        if !crate::data::read::is_one_component(&version) {
+            let from = if self.version.is_some() {
+                "--version".to_string()
+            } else {
+                format!("{}", root.join("synth_info.json").display())
+            };
+            bail!("{from}: version {version:?} is not one folder name of the dataroot (no `/`, `.` or `..`)");
+        }
+        Ok((version, split))
+    }
+
+    fn version_split_unchecked(&self, root: &Path) -> Result<(String, String)> {
         match (&self.version, &self.split) {
             (Some(v), Some(s)) => Ok((v.clone(), s.clone())),
             _ => {
