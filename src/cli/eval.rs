@@ -84,6 +84,7 @@ pub fn waymo_report(
     Ok(e)
 }
 
+/// `eval::kitti::IOU_THRESHOLDS` as the flag's default text (a test ties the two).
 const IOU_THRESHOLDS: &str = "0.25,0.5,0.7";
 const KITTI_CLASSES: &str = "car,pedestrian,cyclist";
 
@@ -116,8 +117,8 @@ impl KittiClasses {
 impl KittiEvalArgs {
     /// The flags given (away from their defaults), by name.
     fn given(&self) -> Vec<&'static str> {
-        let default: Vec<f64> = IOU_THRESHOLDS.split(',').filter_map(|t| t.parse().ok()).collect();
-        flags_given(&[("--iou-thresholds", self.iou_thresholds != default), ("--kitti-classes", self.classes.given())])
+        let changed = self.iou_thresholds != crate::eval::kitti::IOU_THRESHOLDS;
+        flags_given(&[("--iou-thresholds", changed), ("--kitti-classes", self.classes.given())])
     }
 
     /// Evaluates, prints (table or JSON) and writes `kitti_metrics.json` into `--eval-out`.
@@ -509,6 +510,12 @@ mod tests {
                 assert!(e.contains("not to --ablation"), "{flag}: {e}");
             }
         }
+    }
+
+    #[test]
+    fn the_iou_thresholds_default_text_is_the_evaluations_default() {
+        let parsed: Vec<f64> = super::IOU_THRESHOLDS.split(',').map(|t| t.parse().unwrap()).collect();
+        assert_eq!(parsed, crate::eval::kitti::IOU_THRESHOLDS);
     }
 
     #[test]

@@ -803,6 +803,9 @@ pub struct KittiEval {
     pub tracker_rows_past_gt: usize,
 }
 
+/// The 3D IoU thresholds evaluated by default, AB3DMOT's (`--iou-thresholds`).
+pub const IOU_THRESHOLDS: [f64; 3] = [0.25, 0.5, 0.7];
+
 /// Evaluates the classes (each prepared once) at the IoU thresholds, in parallel.
 pub fn evaluate(seqs: &[SequenceInput], classes: &[EvalClass], iou_thresholds: &[f64]) -> KittiEval {
     use rayon::prelude::*;
