@@ -69,6 +69,18 @@ impl Class {
     pub fn is_tracking(self) -> bool {
         self.index() < 7
     }
+
+    /// The ten names, comma-separated (for a message about an unknown class).
+    pub fn known() -> String {
+        Class::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
+    }
+
+    /// The message for a tracking result of class `name` that is not a tracking class: the
+    /// devkit knows only the seven.
+    pub fn not_tracking(name: &str) -> String {
+        let seven: Vec<&str> = Class::TRACKING.iter().map(|c| c.name()).collect();
+        format!("{name:?} is not a tracking class ({})", seven.join(", "))
+    }
 }
 
 impl std::fmt::Display for Class {

@@ -30,7 +30,7 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// A session error as the Python exception a user expects, with the CLI's message.
 fn py_err(e: Error) -> PyErr {
-    let msg = format!("{:#}", anyhow_free(&e));
+    let msg = e.to_string();
     match e.root() {
         Error::Data(cbmot::data::Error::Io { err, .. }) if err.kind() == std::io::ErrorKind::NotFound => {
             PyFileNotFoundError::new_err(msg)
@@ -38,10 +38,6 @@ fn py_err(e: Error) -> PyErr {
         Error::Recording(_) => PyRuntimeError::new_err(msg),
         _ => PyValueError::new_err(msg),
     }
-}
-
-fn anyhow_free(e: &Error) -> String {
-    e.to_string()
 }
 
 fn data_err(e: cbmot::data::Error) -> PyErr {
@@ -256,8 +252,7 @@ fn detections(
             let score = check_score(sc[i], ScoreTransform::None, "a detector's logits go through a sigmoid first")
                 .map_err(|msg| PyValueError::new_err(format!("score[{i}]: {msg}")))?;
             let class = Class::from_name(&names[i]).ok_or_else(|| {
-                let known: Vec<&str> = Class::ALL.iter().map(|c| c.name()).collect();
-                PyValueError::new_err(format!("name[{i}]: unknown class {:?} (known: {})", names[i], known.join(", ")))
+                PyValueError::new_err(format!("name[{i}]: unknown class {:?} (known: {})", names[i], Class::known()))
             })?;
             Ok(Detection { geom, class, score, attribute: String::new(), extra: Vec::new() })
         })
@@ -455,6 +450,15 @@ fn kitti_inputs(root: PathBuf, split: &str, detector: &str) -> Inputs {
     }
 }
 
+/// The configuration an input's scores are read for: the tracker's, or the cbmot preset's with
+/// the dataset's defaults.
+fn reading_config(tracker: Option<&PyTracker>, dataset: Dataset) -> PyResult<TrackerConfig> {
+    match tracker {
+        Some(t) => Ok(t.tracker.config().clone()),
+        None => run::tracker_config(Preset::Cbmot, &[], dataset).map_err(py_err),
+    }
+}
+
 /// The frames of an input, read as `cbmot track` reads them for the tracker given.
 fn frames_of(py: Python<'_>, inputs: &Inputs, cfg: &TrackerConfig) -> PyResult<Vec<Frame>> {
     detached(py, || run::read_frames(inputs, cfg))?.map_err(py_err)
@@ -479,11 +483,7 @@ fn read_frames<'py>(
     tracker: Option<PyRef<'py, PyTracker>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let inputs = nuscenes_inputs(detections, dataroot, version, split, frames, score_transform)?;
-    let cfg = match &tracker {
-        Some(t) => t.tracker.config().clone(),
-        None => run::tracker_config(Preset::Cbmot, &[], Dataset::NuScenes).map_err(py_err)?,
-    };
-    frame_list(py, &frames_of(py, &inputs, &cfg)?)
+    frame_list(py, &frames_of(py, &inputs, &reading_config(tracker.as_deref(), Dataset::NuScenes)?)?)
 }
 
 #[pyfunction]
@@ -547,11 +547,7 @@ fn kitti_read_frames<'py>(
     tracker: Option<PyRef<'py, PyTracker>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let inputs = kitti_inputs(root, split, detector);
-    let cfg = match &tracker {
-        Some(t) => t.tracker.config().clone(),
-        None => run::tracker_config(Preset::Cbmot, &[], Dataset::Kitti).map_err(py_err)?,
-    };
-    frame_list(py, &frames_of(py, &inputs, &cfg)?)
+    frame_list(py, &frames_of(py, &inputs, &reading_config(tracker.as_deref(), Dataset::Kitti)?)?)
 }
 
 #[pyfunction]
@@ -621,7 +617,7 @@ fn kitti_evaluate_json(
             })
             .collect::<PyResult<_>>()?,
     };
-    let thresholds = iou_thresholds.unwrap_or_else(|| vec![0.25, 0.5, 0.7]);
+    let thresholds = iou_thresholds.unwrap_or_else(|| cbmot::eval::kitti::IOU_THRESHOLDS.to_vec());
     if classes.is_empty() || thresholds.is_empty() {
         return Err(PyValueError::new_err("classes and iou_thresholds: at least one each"));
     }
@@ -740,12 +736,9 @@ fn output_boxes(frame: usize, o: &Bound<'_, PyDict>) -> PyResult<Vec<OutputBox>>
     let mut ids_seen = std::collections::HashSet::new();
     (0..n)
         .map(|i| {
-            let class = Class::from_name(&names[i]).filter(|c| c.is_tracking()).ok_or_else(|| {
-                err(format!(
-                    "tracking_name[{i}]: {:?} is not a tracking class (bicycle, bus, car, motorcycle, pedestrian, trailer, truck)",
-                    names[i]
-                ))
-            })?;
+            let class = Class::from_name(&names[i])
+                .filter(|c| c.is_tracking())
+                .ok_or_else(|| err(format!("tracking_name[{i}]: {}", Class::not_tracking(&names[i]))))?;
             let id = u32::try_from(ids[i])
                 .map_err(|_| err(format!("tracking_id[{i}]: {} is not in [0, {}]", ids[i], u32::MAX)))?;
             if !ids_seen.insert(id) {

@@ -61,15 +61,8 @@ impl GivenTracks {
         // seven tracking classes only, and a barrier's box has no class range to filter it by.
         for (t, boxes) in &set.samples {
             if let Some((k, b)) = boxes.iter().enumerate().find(|(_, b)| !b.class.is_tracking()) {
-                return Err(Error::field(
-                    path,
-                    super::error::record(t, k),
-                    "tracking_name",
-                    format!(
-                        "{:?} is not a tracking class (bicycle, bus, car, motorcycle, pedestrian, trailer, truck)",
-                        b.class.name()
-                    ),
-                ));
+                let msg = crate::detections::Class::not_tracking(b.class.name());
+                return Err(Error::field(path, super::error::record(t, k), "tracking_name", msg));
             }
         }
         if covered == 0 {

@@ -446,7 +446,7 @@ pub fn validate_detections(path: &Path, raw: RawResults, opts: DetectionOptions)
                     "detection_name",
                     format!(
                         "unknown class {name:?} (known: {}; pass --skip-unknown-classes to skip such boxes)",
-                        known_classes()
+                        Class::known()
                     ),
                 ));
             };
@@ -470,10 +470,6 @@ pub fn validate_detections(path: &Path, raw: RawResults, opts: DetectionOptions)
     sk.sort();
     set.skipped_classes = sk;
     Ok(set)
-}
-
-fn known_classes() -> String {
-    Class::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
 }
 
 /// Reads and validates a detection results file.
@@ -520,7 +516,7 @@ pub fn validate_tracking(path: &Path, raw: RawResults) -> Result<TrackingSet> {
                     path,
                     loc(),
                     "tracking_name",
-                    format!("unknown class {name:?} (known: {})", known_classes()),
+                    format!("unknown class {name:?} (known: {})", Class::known()),
                 )
             })?;
             let geom = geom_of(path, &loc, &r)?;

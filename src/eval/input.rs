@@ -127,14 +127,9 @@ fn eval_box(path: &Path, token: &str, i: usize, r: &RawRecord, ids: &mut Interne
     let q = list("rotation", &r.rotation, 4, false)?;
     let v = list("velocity", &r.velocity, 2, true)?;
     let name = r.tracking_name.as_deref().ok_or_else(|| Error::field(path, loc(), "tracking_name", "missing"))?;
-    let class = Class::from_name(name).filter(|c| c.is_tracking()).ok_or_else(|| {
-        Error::field(
-            path,
-            loc(),
-            "tracking_name",
-            format!("{name:?} is not a tracking class (bicycle, bus, car, motorcycle, pedestrian, trailer, truck)"),
-        )
-    })?;
+    let class = Class::from_name(name)
+        .filter(|c| c.is_tracking())
+        .ok_or_else(|| Error::field(path, loc(), "tracking_name", Class::not_tracking(name)))?;
     let score = r.tracking_score.unwrap_or(-1.0);
     if score.is_nan() {
         return Err(Error::field(path, loc(), "tracking_score", "NaN is not allowed"));
