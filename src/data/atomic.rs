@@ -337,13 +337,13 @@ impl Drop for AtomicFile {
     }
 }
 
-/// Writes a whole file atomically.
 /// Whether two output paths name one file (symlinks followed for files that exist).
 pub fn same_file(a: &Path, b: &Path) -> bool {
     let norm = |p: &Path| std::fs::canonicalize(p).or_else(|_| std::path::absolute(p)).ok();
     norm(a).is_some_and(|x| Some(x) == norm(b))
 }
 
+/// Writes a whole file atomically.
 pub fn write_atomic(target: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
     let mut a = AtomicFile::create(target)?;
     f(a.writer()).map_err(|e| a.error(e))?;

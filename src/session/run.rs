@@ -58,9 +58,9 @@ pub fn tracker_config(
 ) -> Result<TrackerConfig> {
     let mut c = TrackerConfig::preset(preset);
     for (p, v) in overrides {
-        p.check(*v).map_err(|e| super::error::Error::Usage(format!("{}: {e}", p.name)))?;
         (p.set)(&mut c, *v);
     }
+    // Every parameter's range, then the combinations (`validate` checks both).
     c.validate().map_err(super::error::Error::Usage)?;
     let motion_given = overrides.iter().any(|(p, _)| p.name == "motion");
     if dataset == Dataset::Kitti && !motion_given && crate::data::defaults::kitti_motion(&mut c) {

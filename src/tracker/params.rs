@@ -268,15 +268,13 @@ impl Param {
 /// A whole number in [lo, 2³²−1]; `Err(Some(_))` for one out of that range (with the range),
 /// `Err(None)` for text that is not a whole number.
 fn whole(t: &str, lo: u32) -> Result<u32, Option<String>> {
-    let n: u128 = t.parse().map_err(|_| {
-        t.strip_prefix('-')
-            .filter(|d| d.parse::<u128>().is_ok())
-            .map(|_| format!("must be in [{lo}, {}], got {t}", u32::MAX))
-    })?;
-    match u32::try_from(n) {
-        Ok(v) => Ok(v),
-        Err(_) => Err(Some(format!("must be in [{lo}, {}], got {t}", u32::MAX))),
+    // As u128's parse reads them (a leading `+`), after a `-` that puts them out of range.
+    let digits = t.strip_prefix('-').unwrap_or(t);
+    let digits = digits.strip_prefix('+').unwrap_or(digits);
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(None);
     }
+    t.parse().map_err(|_| Some(format!("must be in [{lo}, {}], got {t}", u32::MAX)))
 }
 
 /// The values of `start:stop:step`, stop included up to round-off, each rounded to 1e-9 so
