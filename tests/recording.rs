@@ -10,7 +10,7 @@ use cbmot::record::blueprint::{Eye, Focus};
 use cbmot::record::{blueprint, FrameView, Recording, RunRecorder};
 use cbmot::synth::{write_dataroot, SynthConfig};
 use cbmot::tracker::config::{Choice, Preset, TrackerConfig};
-use cbmot::tracker::trace::{FrameTrace, StepKind};
+use cbmot::tracker::trace::{DeathReason, FrameTrace, StepKind};
 use cbmot::tracker::{FrameInput, OutputBox, Tracker};
 use rerun::components::{LineStrip3D, Scalar, Text};
 use rerun::log::{Chunk, LogMsg};
@@ -1974,4 +1974,131 @@ fn a_kitti_replay_records_velodyne_points_and_image_02_with_their_counts() {
     assert!(all.iter().any(|c| path_of(c) == "sensors/cameras/image_02/image"), "image_02 recorded");
     let (views, _) = views(&bp);
     assert_eq!(views.values().filter(|(class, _)| class == "2D").count(), 1);
+}
+
+/// Another tracker's decisions (`replay --results R --decisions D`) are drawn as cbmot's own:
+/// cbmot's tracker, written out as a results file and a decisions file the way a user's
+/// tracker would write its own, records the same matches (tracklet and cost), births and
+/// states of its written boxes as cbmot's own replay of the same run, and its deaths where it
+/// last wrote them.
+#[test]
+fn a_results_replay_with_decisions_draws_that_trackers_matches_births_and_deaths() {
+    let dir = tempfile::tempdir().unwrap();
+    let cli = <cbmot::cli::Cli as clap::Parser>::try_parse_from(["cbmot", "replay"]).unwrap();
+    let cbmot::cli::Command::Replay(a) = cli.command else { panic!() };
+    let frames = a.input.load_raw().unwrap().frames;
+    let scene = frames[0].scene.clone();
+    let mut tracker = Tracker::new(TrackerConfig::preset(Preset::Cbmot));
+    let (mut results, mut lines) = (serde_json::Map::new(), Vec::new());
+    for (i, f) in frames.iter().enumerate().take_while(|(_, f)| f.scene == scene) {
+        let mut tr = FrameTrace::default();
+        let out = tracker.step(FrameInput::from_frame(i, f), Some(&mut tr));
+        let boxes: Vec<serde_json::Value> = out
+            .iter()
+            .map(|b| {
+                serde_json::json!({
+                    "sample_token": f.token, "translation": b.geom.translation, "size": b.geom.size,
+                    "rotation": b.geom.rotation, "velocity": b.geom.velocity, "tracking_id": b.id.to_string(),
+                    "tracking_name": b.class.name(), "tracking_score": b.score,
+                })
+            })
+            .collect();
+        results.insert(f.token.clone(), serde_json::Value::Array(boxes));
+        // What the tracker decided about each box it wrote, as a user's tracker states it.
+        let tracks: Vec<serde_json::Value> = tr
+            .tracklets
+            .iter()
+            .filter(|s| s.output)
+            .map(|s| match s.kind {
+                StepKind::Matched { det, cost } => serde_json::json!({"tracking_id": s.id.to_string(),
+                    "state": "matched", "detection": det, "cost": cost, "score_before": s.c_prev}),
+                StepKind::Born { det, .. } => {
+                    serde_json::json!({"tracking_id": s.id.to_string(), "state": "born", "detection": det})
+                }
+                _ => {
+                    serde_json::json!({"tracking_id": s.id.to_string(), "state": "coasting", "score_before": s.c_prev})
+                }
+            })
+            .collect();
+        let deaths: Vec<serde_json::Value> = tr
+            .deaths()
+            .map(|s| match s.kind {
+                StepKind::Died { reason: DeathReason::Score, .. } => {
+                    serde_json::json!({"tracking_id": s.id, "reason": "score"})
+                }
+                StepKind::Died { reason: DeathReason::MaxAge, .. } => {
+                    serde_json::json!({"tracking_id": s.id, "reason": "max-age"})
+                }
+                _ => serde_json::json!({"tracking_id": s.id}),
+            })
+            .collect();
+        lines.push(serde_json::json!({"token": f.token, "tracks": tracks, "deaths": deaths}).to_string());
+    }
+    let meta = serde_json::json!({"use_camera": false, "use_lidar": true, "use_radar": false, "use_map": false, "use_external": false});
+    let r = dir.path().join("mine.json");
+    std::fs::write(&r, serde_json::to_vec(&serde_json::json!({"meta": meta, "results": results})).unwrap()).unwrap();
+    let d = dir.path().join("mine-decisions.jsonl");
+    std::fs::write(&d, lines.join("\n")).unwrap();
+
+    let (given, _) = record_cli(&[
+        "replay",
+        "--results",
+        r.to_str().unwrap(),
+        "--decisions",
+        d.to_str().unwrap(),
+        "--scene",
+        &scene,
+        "--label",
+        "cbmot",
+    ]);
+    let (own, _) = record_cli(&["replay", "--scene", &scene, "--label", "cbmot"]);
+    let written = field_texts(&own, "cbmot/world/tracklets", "cbmot.Tracklet:id");
+    // The IDs an entity holds in frame `f` that the tracker wrote there.
+    let of_written = |all: &[Chunk], path: &str, f: i64| -> Vec<String> {
+        let w = written.get(&f).cloned().unwrap_or_default();
+        let ids = field_texts(all, path, "cbmot.Tracklet:id").remove(&f).unwrap_or_default();
+        let mut v: Vec<String> = ids.into_iter().filter(|id| w.contains(id)).collect();
+        v.sort();
+        v
+    };
+    let (mut matches, mut births, mut deaths) = (0, 0, 0);
+    for f in 0..lines.len() as i64 {
+        // Matches: the same tracklets at the same costs.
+        let pairs = |all: &[Chunk]| {
+            let ids = field_scalars(all, "cbmot/world/matches", "cbmot.Match:tracklet").remove(&f).unwrap_or_default();
+            let costs = field_scalars(all, "cbmot/world/matches", "cbmot.Match:cost").remove(&f).unwrap_or_default();
+            let w = written.get(&f).cloned().unwrap_or_default();
+            let mut v: Vec<(u32, u64)> = ids
+                .iter()
+                .zip(costs)
+                .filter(|(x, _)| w.contains(&format!("T{x}")))
+                .map(|(x, c)| (*x as u32, c.to_bits()))
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(pairs(&given), pairs(&own), "frame {f}: matches");
+        matches += pairs(&given).len();
+        let b = of_written(&given, "cbmot/world/births", f);
+        assert_eq!(b, of_written(&own, "cbmot/world/births", f), "frame {f}: births");
+        births += b.len();
+        // Each written box's state is the tracker's.
+        let states = |all: &[Chunk]| {
+            let ids = field_texts(all, "cbmot/world/tracklets", "cbmot.Tracklet:id").remove(&f).unwrap_or_default();
+            let st = field_texts(all, "cbmot/world/tracklets", "cbmot.Tracklet:state").remove(&f).unwrap_or_default();
+            let mut v: Vec<(String, String)> = ids.into_iter().zip(st).collect();
+            v.sort();
+            v
+        };
+        assert_eq!(states(&given), states(&own), "frame {f}: states");
+        // Deaths: the tracker's, of IDs it wrote, where they were last written.
+        let dead = field_texts(&given, "cbmot/world/deaths", "cbmot.Tracklet:id").remove(&f).unwrap_or_default();
+        let own_dead = field_texts(&own, "cbmot/world/deaths", "cbmot.Tracklet:id").remove(&f).unwrap_or_default();
+        assert!(dead.iter().all(|id| own_dead.contains(id)), "frame {f}: {dead:?} not in {own_dead:?}");
+        deaths += dead.len();
+    }
+    assert!(matches > 50 && births > 5 && deaths > 2, "{matches} matches, {births} births, {deaths} deaths");
+    let log = all_texts(&given, "cbmot/events", rerun::TextLog::descriptor_text().component.as_str());
+    assert!(log.iter().any(|t| t.contains("born (started by its tracker)")), "{:?}", &log[..log.len().min(5)]);
+    assert!(log.iter().any(|t| t.contains("died: score at or below dlt-th (last written c=")), "{log:?}");
 }

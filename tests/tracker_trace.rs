@@ -74,7 +74,7 @@ fn trace_tells_births_matches_coasting_and_deaths() {
     assert_eq!((m.active_before, m.active_after), (Some(1), 2));
     // The far-away tracklet coasts: 0.3 − 0.2, inactive (active-th 1), no candidate near it.
     let c = tr.tracklets.iter().find(|s| s.id == 2).unwrap();
-    assert_eq!(c.kind, StepKind::Coasting { candidates: 0 });
+    assert_eq!(c.kind, StepKind::Coasting { candidates: Some(0) });
     assert_eq!(c.c_new, 0.3 - 0.2);
     assert!(!c.output);
     assert_eq!(tr.matches, 1);
@@ -87,7 +87,7 @@ fn trace_tells_births_matches_coasting_and_deaths() {
     assert_eq!(b.kind, StepKind::Born { det: 1, reason: BirthReason::CandidatesTaken });
     // Tracklet 2: 0.1 − 0.2 ≤ dlt-th 0 → death by score.
     let d = tr.deaths().next().unwrap();
-    assert_eq!((d.id, d.kind), (2, StepKind::Died { reason: DeathReason::Score, candidates: 0 }));
+    assert_eq!((d.id, d.kind), (2, StepKind::Died { reason: DeathReason::Score, candidates: Some(0) }));
 
     let (tr, out) = step(&mut t, 3, &frames[3]);
     assert!(tr.wiped && out.is_empty());
@@ -118,7 +118,7 @@ fn max_age_and_scene_reset_are_reported() {
         reasons.extend(tr.deaths().map(|s| (k, s.id, s.kind)));
     }
     // Missed at frames 1 and 2 (age 2, 3), deleted on the third miss (max-age 3).
-    assert_eq!(reasons, vec![(3, 2, StepKind::Died { reason: DeathReason::MaxAge, candidates: 0 })]);
+    assert_eq!(reasons, vec![(3, 2, StepKind::Died { reason: DeathReason::MaxAge, candidates: Some(0) })]);
     let (tr, _) = step(&mut t, 5, &frame(5, true, vec![anchor()]));
     assert_eq!(tr.scene_reset_ids, vec![1]);
 }

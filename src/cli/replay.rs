@@ -41,9 +41,16 @@ pub struct ReplayArgs {
     /// (AB3DMOT's rows with a score column), or on Waymo input (--waymo-frames, or --waymo-gt
     /// alone) an `Objects` file (TRACKS.bin). Recorded against GT with the failure markers,
     /// failure log and score series; what only that tracker knew (matches, predictions, score
-    /// decays, deaths) is absent. Tracker and fusion flags are refused with it.
+    /// decays, deaths) is absent unless --decisions gives it. Tracker and fusion flags are
+    /// refused with it.
     #[arg(long, value_name = "FILE|DIR")]
     pub results: Option<PathBuf>,
+    /// With --results: what that tracker decided, one JSON line per frame (`{"token": …,
+    /// "tracks": [{"tracking_id": "12", "state": "matched", "detection": 3, "cost": 0.42}],
+    /// "deaths": [{"tracking_id": "9"}]}`; docs/replay.md). Its matches, births and deaths are
+    /// drawn and logged as cbmot's own are.
+    #[arg(long, value_name = "FILE", requires = "results")]
+    pub decisions: Option<PathBuf>,
 }
 
 pub fn run(a: ReplayArgs) -> Result<()> {
@@ -93,6 +100,9 @@ pub fn record(
         Some(c) => c,
         None => a.fusion.cameras_of(&fcfg, &a.input, &prep.session.frames, &prep.session.elsewhere)?,
     };
+    if let (Some(g), Some(d)) = (prep.given.as_mut(), &a.decisions) {
+        prep.session.read_decisions(g, d)?;
+    }
     if let Some(g) = &prep.given {
         prep.session.add_results_inputs(g);
     }
@@ -115,6 +125,7 @@ pub fn record(
     recorder.failure_ids = session.failure_ids(eval.as_ref());
     recorder.thresholds = eval.as_ref().map(|e| e.thresholds.clone()).unwrap_or_default();
     recorder.stepping(prep.given.is_none().then_some(&cfg));
+    recorder.decided = a.decisions.is_some();
     recorder.class_names = session.class_names();
     let focus = focus_views(&recorder, session, &prep.focus, &prep.fused_focus, prep.given.as_ref());
     let name = format!("cbmot replay: {} ({})", session.scene_names.join(", "), label);
@@ -125,7 +136,8 @@ pub fn record(
         bp = bp.with_sensors(s.has_lidar(), &s.channels);
     }
     let recording = open(&name, &bp)?;
-    let source = Source::of(prep.given.as_ref().map(|g| g.outputs.as_slice()), &cfg, fusion, &session.frames);
+    let source = Source::of(prep.given.as_ref().map(|g| g.outputs.as_slice()), &cfg, fusion, &session.frames)
+        .with_decisions(prep.given.as_ref().and_then(|g| g.decisions.as_deref()));
     let mut runs = [Run::new(source, recorder, session.frame_events(eval.as_ref()))];
     let (n_rec, inputs, sensed) = session.record_frames(&recording, &mut runs, &stop, |_, _| Ok(()))?;
     let [run] = runs;

@@ -29,6 +29,8 @@ pub struct GivenTracks {
     pub waymo: Option<std::sync::Arc<Vec<crate::data::waymo::WaymoObject>>>,
     /// What a user should know about the file (boxes outside the input, frames it leaves empty).
     pub notes: Vec<String>,
+    /// Per frame, what the tracker said it decided (a decisions file), when given.
+    pub decisions: Option<Vec<crate::tracker::replayed::FrameDecisions>>,
 }
 
 impl GivenTracks {
@@ -173,7 +175,16 @@ impl GivenTracks {
             }
             files.push(p);
         }
-        Ok(GivenTracks { path: dir.to_owned(), files, outputs, names: None, kitti: true, waymo: None, notes })
+        Ok(GivenTracks {
+            path: dir.to_owned(),
+            files,
+            outputs,
+            names: None,
+            kitti: true,
+            waymo: None,
+            notes,
+            decisions: None,
+        })
     }
 
     /// Reads Waymo tracking results (an `Objects` file, vehicle frame) for `frames`, whose
@@ -280,13 +291,25 @@ impl GivenTracks {
             kitti: false,
             waymo,
             notes,
+            decisions: None,
         }
     }
 
     /// The tracks of the frames `keep` says (a crop to whole scenes of the frames read).
     pub fn keep(&self, keep: impl Iterator<Item = bool>) -> GivenTracks {
-        let outputs = self.outputs.iter().zip(keep).filter(|(_, k)| *k).map(|(o, _)| o.clone()).collect();
-        GivenTracks { outputs, ..self.clone() }
+        fn kept<T: Clone>(v: &[T], keep: &[bool]) -> Vec<T> {
+            v.iter().zip(keep).filter(|(_, k)| **k).map(|(o, _)| o.clone()).collect()
+        }
+        let keep: Vec<bool> = keep.collect();
+        let decisions = self.decisions.as_deref().map(|d| kept(d, &keep));
+        GivenTracks { outputs: kept(&self.outputs, &keep), decisions, ..self.clone() }
+    }
+
+    /// With the tracker's decisions on these frames ([`super::decisions::read`]); its notes said.
+    pub fn read_decisions(&mut self, path: &Path, frames: &[Frame]) -> Result<Vec<String>> {
+        let (d, notes) = super::decisions::read(path, frames, self)?;
+        self.decisions = Some(d);
+        Ok(notes)
     }
 
     /// The file's own name of tracker ID `id`.

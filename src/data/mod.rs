@@ -3,6 +3,7 @@
 
 pub mod atomic;
 pub mod camera;
+pub mod decisions;
 pub mod defaults;
 pub mod error;
 pub mod frames;

@@ -65,6 +65,14 @@ impl<'a> Source<'a> {
         }
     }
 
+    /// With the results' tracker's decisions (none: only what it wrote is known).
+    pub fn with_decisions(self, decisions: Option<&'a crate::tracker::replayed::Decisions>) -> Self {
+        match self {
+            Source::Results(r) => Source::Results(r.with_decisions(decisions)),
+            s => s,
+        }
+    }
+
     fn step(&mut self, i: usize, trace: &mut FrameTrace, ftrace: &mut FusionTrace) -> Step {
         match self {
             Source::Tracker(p) => p.step(i, Some(trace), Some(ftrace)),

@@ -183,6 +183,9 @@ pub struct RunRecorder {
     pub gates: Vec<(Class, f64)>,
     /// The run replays a results file: no matches, births or deaths to count (unknown, not 0).
     pub replays_results: bool,
+    /// The results come with their tracker's decisions (a decisions file): its matches,
+    /// births and deaths are drawn and counted.
+    pub decided: bool,
     /// How the classes are named in labels, logs and fields (Waymo's types on Waymo input).
     pub class_names: ClassNames,
     /// Tracklets with a score series of their own, and those whose scores went to the per-class
@@ -208,6 +211,7 @@ fn birth_text(r: BirthReason) -> &'static str {
         BirthReason::NoTracklets => "no tracklets to match",
         BirthReason::NoCandidate => "no tracklet of its class in the gate",
         BirthReason::CandidatesTaken => "every tracklet in its gate was taken",
+        BirthReason::Unstated => "started by its tracker",
     }
 }
 
@@ -408,6 +412,7 @@ impl RunRecorder {
             failure_ids: HashSet::new(),
             thresholds: Vec::new(),
             replays_results: false,
+            decided: false,
             class_names: ClassNames::default(),
             gates: Vec::new(),
             series_written: 0,
@@ -458,8 +463,12 @@ impl RunRecorder {
             ("cross-modal pairs", palette::PAIR),
         ] {
             // A results file's run counts what it wrote; a tracker's its decisions.
-            let tracker_only = ["tracklets", "active", "matches", "births", "deaths"].contains(&name);
-            if (self.replays_results && tracker_only) || (!self.replays_results && name == "written") {
+            let decisions = ["matches", "births", "deaths"].contains(&name);
+            let skip = match self.replays_results {
+                true => ["tracklets", "active"].contains(&name) || (decisions && !self.decided),
+                false => name == "written",
+            };
+            if skip {
                 continue;
             }
             rec.log_static(self.paths.stat(name), &SeriesLines::new().with_names([name]).with_colors([color]))?;
@@ -513,6 +522,17 @@ impl RunRecorder {
             hex(palette::FN)
         ));
         rows.push("- **lines in an ID's colour**: a focused track's trail, its written positions so far".into());
+        if self.decided {
+            rows.push(format!(
+                "- **yellow lines** {}: the results' tracker's matches, detection → where it last wrote the ID (`T17 0.42`: the cost it gave)",
+                hex(palette::MATCH)
+            ));
+            rows.push(format!(
+                "- **points**: birth {}, death {} where its last box was (`T17 died: ended by its tracker`)",
+                hex(palette::BIRTH),
+                hex(palette::DEATH)
+            ));
+        }
         if !self.replays_results {
             rows.push(format!(
                 "- **yellow lines** {}: matches, detection → the tracklet's prediction (`T17 0.42`: the cost)",
@@ -591,7 +611,10 @@ impl RunRecorder {
         self.log_detections(rec, v)?;
         self.log_tracklets(rec, v)?;
         self.log_inactive(rec, v)?;
-        self.log_predicted(rec, v)?;
+        // A results file's tracker predicted where it alone knows.
+        if !self.replays_results {
+            self.log_predicted(rec, v)?;
+        }
         self.log_velocities(rec, v)?;
         self.log_matches(rec, v)?;
         self.log_births(rec, v)?;
@@ -636,7 +659,13 @@ impl RunRecorder {
 
     fn counts(&self, v: &FrameView) -> Vec<(&'static str, f64)> {
         if self.replays_results {
-            return vec![("written", v.out.len() as f64), ("detections", v.frame.detections.len() as f64)];
+            let mut c = vec![("written", v.out.len() as f64), ("detections", v.frame.detections.len() as f64)];
+            if self.decided {
+                c.push(("matches", v.trace.matches as f64));
+                c.push(("births", v.trace.births().count() as f64));
+                c.push(("deaths", v.trace.deaths().count() as f64));
+            }
+            return c;
         }
         vec![
             ("tracklets", v.trace.alive().count() as f64),
@@ -1088,15 +1117,29 @@ impl RunRecorder {
                     );
                     Some((text, TextLogLevel::DEBUG))
                 }
+                // Another tracker's death has no decayed score: its last written one.
+                StepKind::Died { reason, .. } if s.c_new.is_nan() => Some((
+                    format!(
+                        "T{} died: {} (last written c={:.3}, age {})",
+                        s.id,
+                        reason.describe(),
+                        s.c_prev.unwrap_or(f64::NAN),
+                        s.age
+                    ),
+                    TextLogLevel::WARN,
+                )),
                 StepKind::Died { reason, .. } => Some((
                     format!("T{} died: {} (c after decay {:.3}, age {})", s.id, reason.describe(), s.c_new, s.age),
                     TextLogLevel::WARN,
                 )),
-                // A results file says only what was written: when an ID appears, and again after a gap.
-                StepKind::Written => (!self.written.contains_key(&s.id)).then(|| {
-                    let what = if s.hits == 1 { "first written" } else { "written again" };
-                    (format!("T{} {what}: {} c={:.3}", s.id, s.class, s.c_new), TextLogLevel::DEBUG)
-                }),
+                // A results file says only what was written: when an ID appears, and again after
+                // a gap (its tracker's matches and misses, when stated, have no active counter).
+                StepKind::Written | StepKind::Matched { .. } | StepKind::Coasting { .. } if self.replays_results => {
+                    (!self.written.contains_key(&s.id)).then(|| {
+                        let what = if s.hits == 1 { "first written" } else { "written again" };
+                        (format!("T{} {what}: {} c={:.3}", s.id, s.class, s.c_new), TextLogLevel::DEBUG)
+                    })
+                }
                 _ => {
                     let was = self.written.get(&s.id).copied().unwrap_or(false);
                     (was != s.output).then(|| {
@@ -1123,9 +1166,12 @@ impl RunRecorder {
                     let text = format!("T{} matched detection #{det} at cost {cost:.3}: c {:.3}", s.id, s.c_new);
                     self.focus_events.push(f, t, &text, TextLogLevel::TRACE);
                 } else if let StepKind::Coasting { candidates } = s.kind {
-                    let why =
-                        if candidates == 0 { "no detection in its gate" } else { "its candidates went to others" };
-                    let text = format!("T{} unmatched ({why}): ĉ {:.3}", s.id, s.c_new);
+                    let text = match candidates {
+                        Some(0) => format!("T{} unmatched (no detection in its gate): ĉ {:.3}", s.id, s.c_new),
+                        Some(_) => format!("T{} unmatched (its candidates went to others): ĉ {:.3}", s.id, s.c_new),
+                        // Another tracker's: its written score, not a decayed one.
+                        None => format!("T{} coasting (no detection, its tracker says): c {:.3}", s.id, s.c_new),
+                    };
                     self.focus_events.push(f, t, &text, TextLogLevel::DEBUG);
                 }
             }

@@ -383,6 +383,14 @@ impl Session {
         Ok(given)
     }
 
+    /// The results' tracker's decisions on the session's frames (`replay --decisions`).
+    pub fn read_decisions(&self, given: &mut GivenTracks, path: &Path) -> Result<()> {
+        for n in given.read_decisions(path, &self.frames)? {
+            say_once(&format!("note: {n}"));
+        }
+        Ok(())
+    }
+
     /// The session of `crop` from an input already read ([`read`]).
     fn crop(loaded: Loaded, crop: &Crop) -> Result<Session> {
         let Loaded { spec, mut frames, gt: mut nuscenes_gt, mut waymo } = loaded;

@@ -438,7 +438,7 @@ impl<'a> StepRecorder<'a> {
         if let Some(t) = self.trace.as_deref_mut() {
             t.wiped = !old.is_empty();
             for k in old {
-                let kind = StepKind::Died { reason: DeathReason::EmptyFrame, candidates: 0 };
+                let kind = StepKind::Died { reason: DeathReason::EmptyFrame, candidates: Some(0) };
                 t.tracklets.push(TrackletStep { c_prev: Some(k.c), ..step_of(k, kind, false) });
             }
         }
@@ -459,14 +459,14 @@ impl<'a> StepRecorder<'a> {
 
     fn coasting(&mut self, k: &Tracklet, before: Before, candidates: u32, written: bool) {
         if let Some(t) = self.trace.as_deref_mut() {
-            let kind = StepKind::Coasting { candidates };
+            let kind = StepKind::Coasting { candidates: Some(candidates) };
             t.tracklets.push(TrackletStep { c_hat: Some(k.c), ..with_before(k, kind, written, before) });
         }
     }
 
     fn died(&mut self, k: &Tracklet, before: Before, reason: DeathReason, candidates: u32) {
         if self.trace.is_some() {
-            let kind = StepKind::Died { reason, candidates };
+            let kind = StepKind::Died { reason, candidates: Some(candidates) };
             self.deaths.push(TrackletStep { c_hat: Some(k.c), ..with_before(k, kind, false, before) });
         }
     }

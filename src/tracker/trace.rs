@@ -17,6 +17,8 @@ pub enum DeathReason {
     SceneReset,
     /// The frame had no detections at all, which wipes every tracklet (quirk Q1).
     EmptyFrame,
+    /// Another tracker ended it (a decisions file replayed) and did not say why.
+    Unstated,
 }
 
 impl DeathReason {
@@ -26,6 +28,7 @@ impl DeathReason {
             DeathReason::MaxAge => "max-age reached",
             DeathReason::SceneReset => "scene reset",
             DeathReason::EmptyFrame => "empty frame",
+            DeathReason::Unstated => "ended by its tracker",
         }
     }
 }
@@ -40,6 +43,8 @@ pub enum BirthReason {
     NoCandidate,
     /// Every tracklet inside its gate was taken by another detection.
     CandidatesTaken,
+    /// Another tracker started it (a decisions file replayed) and did not say why.
+    Unstated,
 }
 
 /// What happened to a tracklet in this frame.
@@ -51,10 +56,11 @@ pub enum StepKind {
     /// Born from detection `det`.
     Born { det: u32, reason: BirthReason },
     /// Unmatched and kept (coasting). `candidates` = detections that had it inside their gate
-    /// (0: none was close enough; > 0: it lost them to other tracklets).
-    Coasting { candidates: u32 },
+    /// (0: none was close enough; > 0: it lost them to other tracklets; None: another tracker's
+    /// decision, whose gate is not known).
+    Coasting { candidates: Option<u32> },
     /// Unmatched and deleted.
-    Died { reason: DeathReason, candidates: u32 },
+    Died { reason: DeathReason, candidates: Option<u32> },
     /// Written by another tracker (a results file replayed): that it was written is all that
     /// is known, not why (no match, decay or death).
     Written,
