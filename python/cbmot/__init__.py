@@ -245,6 +245,11 @@ class Recorder:
     replay`` flag (``frame_range="5..9"``, ``scene=["scene-0001"]``, ``recording_id=``,
     ``spawn=True``).
 
+    Your tracker's decisions, where it has them, are recorded as cbmot's own are: give each
+    track's ``state`` (and for matches the detection and cost) and the frame's ``deaths`` to
+    :meth:`log`, and the recording draws the match lines with their costs, the births and the
+    deaths, and logs them (``cbmot replay --results … --decisions …``).
+
     Use it as a context manager: the recording is written when the block ends without an
     exception, and nothing is written otherwise.
     """
@@ -255,16 +260,33 @@ class Recorder:
         self._flags = flags
         self._tokens: List[str] = []
         self._outputs: List[Dict[str, Any]] = []
+        self._decisions: List[str] = []
         self._closed = False
         self._seen: set = set()
 
-    def log(self, frame: Union[str, Dict[str, Any]], tracks: Dict[str, Any]) -> None:
+    def log(
+        self,
+        frame: Union[str, Dict[str, Any]],
+        tracks: Dict[str, Any],
+        *,
+        deaths: Union[None, Sequence[Any], Dict[str, Any]] = None,
+    ) -> None:
         """Adds one frame's tracks: ``frame`` is a frame of :func:`read_frames` or its sample
         token; ``tracks`` has the arrays :meth:`Tracker.step` returns (``tracking_id``,
         ``translation``, ``size``, ``rotation``, ``velocity``, ``tracking_score``,
-        ``tracking_name``; other keys are ignored). Frames in the input's order. The boxes are
-        checked here (a ``ValueError`` names the field and row) and copied: changing the
-        arrays afterwards changes nothing."""
+        ``tracking_name``). Frames in the input's order.
+
+        Your tracker's decisions, optional: ``tracks["state"]``, one of ``"matched"``,
+        ``"born"``, ``"coasting"`` per track; ``tracks["detection_index"]``, the index in the
+        frame's detections (as :func:`read_frames` gives them) of the detection each matched or
+        born track took; ``tracks["cost"]``, each match's association cost (NaN where none);
+        ``tracks["score_before"]``, each track's score before this frame (NaN where none).
+        ``deaths`` are the IDs your tracker ended in this frame: a list of IDs, or a dict with
+        ``tracking_id`` and ``reason`` (``"score"``, ``"max-age"`` or None per ID). A death is
+        drawn where the ID was last written; one of an ID never written is not shown.
+
+        Everything is checked here (a ``ValueError`` names the field and row) and copied:
+        changing the arrays afterwards changes nothing."""
         if self._closed:
             raise RuntimeError("Recorder.log after close()")
         token = frame if isinstance(frame, str) else frame["token"]
@@ -276,14 +298,24 @@ class Recorder:
         if token in self._seen:
             raise ValueError(f"Recorder.log: frame {token} is logged twice")
         _cbmot.results_json([token], [copy])  # the checks, now rather than at close()
+        detections = None if isinstance(frame, str) else len(frame["detections"]["score"])
+        line = _decision_line(token, copy["tracking_id"], tracks, deaths, detections)
         self._seen.add(token)
         self._tokens.append(token)
         self._outputs.append(copy)
+        if line is not None:
+            self._decisions.append(line)
 
     @property
     def results(self) -> Dict[str, Any]:
         """The tracks logged so far, as a tracking results dict (what :func:`evaluate` takes)."""
         return json.loads(_cbmot.results_json(self._tokens, self._outputs))
+
+    @property
+    def decisions(self) -> str:
+        """The decisions logged so far, as the text of a decisions file (one JSON line per frame
+        that states any; ``cbmot replay --results … --decisions FILE`` reads it)."""
+        return "".join(line + "\n" for line in self._decisions)
 
     def close(self) -> None:
         """Writes the recording (through a results file in a temporary folder, removed after)."""
@@ -300,7 +332,12 @@ class Recorder:
             path = os.path.join(d, "tracks.json")
             with open(path, "w") as fh:
                 fh.write(text)
-            replay(out=self.out, results=path, label=self.label, **self._flags)
+            decisions = None
+            if self._decisions:
+                decisions = os.path.join(d, "decisions.jsonl")
+                with open(decisions, "w") as fh:
+                    fh.write(self.decisions)
+            replay(out=self.out, results=path, decisions=decisions, label=self.label, **self._flags)
 
     def __enter__(self) -> "Recorder":
         return self
@@ -308,6 +345,81 @@ class Recorder:
     def __exit__(self, kind: Any, value: Any, tb: Any) -> None:
         if kind is None:
             self.close()
+
+
+_STATES = ("matched", "born", "coasting")
+_REASONS = ("score", "max-age")
+
+
+def _column(tracks: Dict[str, Any], key: str, n: int, kind: type) -> Optional[np.ndarray]:
+    """``tracks[key]`` as a 1-D array of ``n`` rows, or None when absent."""
+    if key not in tracks:
+        return None
+    try:
+        a = np.asarray(tracks[key], dtype=kind).reshape(-1)
+    except (TypeError, ValueError):
+        raise TypeError(f"Recorder.log: {key}: expected {'whole numbers' if kind is np.int64 else 'numbers'}") from None
+    if len(a) != n:
+        raise ValueError(f"Recorder.log: {key} has {len(a)} rows, tracking_id {n}")
+    return a
+
+
+def _decision_line(
+    token: str, ids: np.ndarray, tracks: Dict[str, Any], deaths: Any, detections: Optional[int]
+) -> Optional[str]:
+    """One line of the decisions file (docs/replay.md) for a logged frame, or None when the
+    frame states no decision. Checked as the file's reader checks it, with the names of
+    :meth:`Recorder.log`."""
+    if "state" not in tracks and deaths is None:
+        return None
+    line: Dict[str, Any] = {"token": token}
+    n = len(ids)
+    if "state" in tracks:
+        states = list(tracks["state"])
+        if len(states) != n:
+            raise ValueError(f"Recorder.log: state has {len(states)} rows, tracking_id {n}")
+        det = _column(tracks, "detection_index", n, np.int64)
+        cost = _column(tracks, "cost", n, np.float64)
+        before = _column(tracks, "score_before", n, np.float64)
+        rows = []
+        for i, s in enumerate(states):
+            if s not in _STATES:
+                raise ValueError(f"Recorder.log: state[{i}]: {s!r} is not one of {', '.join(_STATES)}")
+            row: Dict[str, Any] = {"tracking_id": str(int(ids[i])), "state": s}
+            if s != "coasting":
+                if det is None or det[i] < 0:
+                    raise ValueError(
+                        f"Recorder.log: detection_index[{i}]: a {s} track names its detection (its index in the frame's detections)"
+                    )
+                if detections is not None and det[i] >= detections:
+                    raise ValueError(f"Recorder.log: detection_index[{i}]: {det[i]}: the frame has {detections} detections")
+                row["detection"] = int(det[i])
+            for key, a in (("cost", cost if s == "matched" else None), ("score_before", before)):
+                if a is not None and not np.isnan(a[i]):
+                    if not np.isfinite(a[i]):
+                        raise ValueError(f"Recorder.log: {key}[{i}]: {a[i]} is not a finite number")
+                    row[key] = float(a[i])
+            rows.append(row)
+        line["tracks"] = rows
+    if deaths is not None:
+        if isinstance(deaths, dict):
+            dead = np.asarray(deaths.get("tracking_id", []), dtype=np.int64).reshape(-1)
+            reasons = list(deaths.get("reason", [None] * len(dead)))
+            if len(reasons) != len(dead):
+                raise ValueError(f"Recorder.log: deaths: reason has {len(reasons)} rows, tracking_id {len(dead)}")
+        else:
+            dead = np.asarray(list(deaths), dtype=np.int64).reshape(-1)
+            reasons = [None] * len(dead)
+        written = {int(x) for x in ids}
+        rows = []
+        for i, (d, r) in enumerate(zip(dead, reasons)):
+            if int(d) in written:
+                raise ValueError(f"Recorder.log: deaths[{i}]: {int(d)} is written in this frame, so it cannot end here")
+            if r is not None and r not in _REASONS:
+                raise ValueError(f"Recorder.log: deaths: reason[{i}]: {r!r} is not one of {', '.join(_REASONS)} or None")
+            rows.append({"tracking_id": str(int(d)), **({"reason": r} if r is not None else {})})
+        line["deaths"] = rows
+    return json.dumps(line)
 
 
 def _flags(kwargs: Dict[str, Any]) -> List[str]:
