@@ -32,6 +32,7 @@ pub mod plot;
 pub mod record;
 pub mod score_map;
 pub mod session;
+pub mod stop;
 pub mod sweep;
 pub mod synth;
 pub mod tracker;

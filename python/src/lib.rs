@@ -68,7 +68,27 @@ fn warn_notes(py: Python<'_>) -> PyResult<()> {
 fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
     let out = py.detach(f);
     warn_notes(py)?;
+    // Ctrl-C during the call: Python's own exception, not the core's "interrupted" error.
+    if let Some(e) = INTERRUPT.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        return Err(e);
+    }
     Ok(out)
+}
+
+/// What Python's signal handlers raised while the core worked (Ctrl-C: KeyboardInterrupt).
+static INTERRUPT: Mutex<Option<PyErr>> = Mutex::new(None);
+
+/// Runs Python's signal handlers; the core asks between frames, the GIL released
+/// (`cbmot::stop`). An exception they raise stops the core and is raised when the call returns;
+/// Python's handlers stay Python's (cbmot installs none of its own in this process).
+fn python_interrupted() -> bool {
+    Python::attach(|py| match py.check_signals() {
+        Ok(()) => false,
+        Err(e) => {
+            *INTERRUPT.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
+            true
+        }
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -771,6 +791,7 @@ fn run_command(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
 #[pymodule]
 fn _cbmot(m: &Bound<'_, PyModule>) -> PyResult<()> {
     cbmot::notes::take_over(keep_note);
+    cbmot::stop::take_over(python_interrupted);
     m.add_class::<PyTracker>()?;
     m.add_function(wrap_pyfunction!(read_frames, m)?)?;
     m.add_function(wrap_pyfunction!(track_json, m)?)?;

@@ -247,7 +247,10 @@ pub fn interrupt_flag() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
     // A second handler cannot be installed (tests call this more than once): keep the first.
-    let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+    // None in a program that handles its signals itself (Python): it is asked instead.
+    if !crate::stop::embedded() {
+        let _ = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst));
+    }
     flag
 }
 

@@ -196,7 +196,7 @@ fn record_frames(
     let mut n_rec = 0usize;
     let mut steps: Vec<Step> = Vec::with_capacity(runs.len());
     for (i, f) in input.frames.iter().enumerate() {
-        if stop.load(Ordering::SeqCst) {
+        if stop.load(Ordering::SeqCst) || crate::stop::requested() {
             return Err(LoopError::Interrupted);
         }
         steps.clear();
