@@ -239,11 +239,15 @@ class Recorder:
     switches at each class's best-MOTA threshold), the failures log, one score series per track
     and the blueprint, as for cbmot's own runs.
 
-    ``out`` is the ``.rrd`` to write. ``label`` names the run (``/<label>/…``). The input keywords
-    (``dataroot``, ``version``, ``split``, ``frames``, ``detections``) say which frames and
-    ground truth the tracks are on, as for :func:`track`; every other keyword is a ``cbmot
-    replay`` flag (``frame_range="5..9"``, ``scene=["scene-0001"]``, ``recording_id=``,
-    ``spawn=True``).
+    ``out`` is the ``.rrd`` to write. ``label`` names the run (``/<label>/…``). ``gt`` is where
+    the ground truth is: a nuScenes dataroot (the same as ``dataroot=``) or a KITTI tracking
+    root (the same as ``kitti=``; the frames are then those of :func:`cbmot.kitti.read_frames`
+    and the recording is ``cbmot replay --kitti ROOT --results DIR`` of the sequences logged).
+    The input keywords (``dataroot``, ``version``, ``split``, ``frames``, ``detections``,
+    ``kitti``, ``kitti_split``) say which frames and ground truth the tracks are on, as for
+    :func:`track`; every other keyword is a ``cbmot replay`` flag (``frame_range="5..9"``,
+    ``scene=["scene-0001"]``, ``recording_id=``, ``spawn=True``). Without either, the bundled
+    demo.
 
     Your tracker's decisions, where it has them, are recorded as cbmot's own are: give each
     track's ``state`` (and for matches the detection and cost) and the frame's ``deaths`` to
@@ -254,10 +258,18 @@ class Recorder:
     exception, and nothing is written otherwise.
     """
 
-    def __init__(self, out: PathLike = "recording.rrd", *, label: str = "python", **flags: Any) -> None:
+    def __init__(
+        self, out: PathLike = "recording.rrd", *, label: str = "python", gt: Optional[PathLike] = None, **flags: Any
+    ) -> None:
+        if gt is not None:
+            key = "kitti" if _is_kitti_root(gt) else "dataroot"
+            if flags.get(key) is not None and os.fspath(flags[key]) != os.fspath(gt):
+                raise ValueError(f"Recorder: gt={os.fspath(gt)!r} and {key}={os.fspath(flags[key])!r} name two inputs")
+            flags[key] = gt
         self.out = out
         self.label = label
         self._flags = flags
+        self._kitti = flags.get("kitti") is not None
         self._tokens: List[str] = []
         self._outputs: List[Dict[str, Any]] = []
         self._decisions: List[str] = []
@@ -285,6 +297,12 @@ class Recorder:
         ``tracking_id`` and ``reason`` (``"score"``, ``"max-age"`` or None per ID). A death is
         drawn where the ID was last written; one of an ID never written is not shown.
 
+        On KITTI, ``tracks["detection_frame"]`` (the index of the logged frame) and
+        ``tracks["detection_index"]`` (−1: none), as :meth:`Tracker.step` returns them, name the
+        detection behind each box: its row takes that detection's 2D box and alpha. A box with
+        none gets its 3D box projected into image 2 (KITTI's evaluation ignores a row without a
+        2D box).
+
         Everything is checked here (a ``ValueError`` names the field and row) and copied:
         changing the arrays afterwards changes nothing."""
         if self._closed:
@@ -294,6 +312,8 @@ class Recorder:
         missing = [k for k in keys if k not in tracks]
         if missing:
             raise ValueError(f"Recorder.log: tracks has no {', '.join(missing)}")
+        # On KITTI a row takes the 2D box of the detection behind it (Tracker.step's columns).
+        keys += tuple(k for k in ("detection_frame", "detection_index") if self._kitti and k in tracks)
         copy = {k: (list(tracks[k]) if k == "tracking_name" else np.array(tracks[k], copy=True)) for k in keys}
         if token in self._seen:
             raise ValueError(f"Recorder.log: frame {token} is logged twice")
@@ -308,7 +328,11 @@ class Recorder:
 
     @property
     def results(self) -> Dict[str, Any]:
-        """The tracks logged so far, as a tracking results dict (what :func:`evaluate` takes)."""
+        """The tracks logged so far: a tracking results dict (what :func:`evaluate` takes), or on
+        KITTI the text of each sequence's ``<seq>.txt`` (what :func:`cbmot.kitti.evaluate` takes)."""
+        if self._kitti:
+            detector = self._flags.get("kitti_detector") or "pointrcnn"
+            return dict(_cbmot.kitti_results(self._flags["kitti"], self._tokens, self._outputs, detector=detector))
         return json.loads(_cbmot.results_json(self._tokens, self._outputs))
 
     @property
@@ -327,17 +351,28 @@ class Recorder:
             raise ValueError("Recorder.close: no frame was logged")
         self._closed = True
 
-        text = _cbmot.results_json(self._tokens, self._outputs)
+        flags = dict(self._flags)
         with tempfile.TemporaryDirectory(prefix="cbmot-recorder-") as d:
-            path = os.path.join(d, "tracks.json")
-            with open(path, "w") as fh:
-                fh.write(text)
+            if self._kitti:
+                path = os.path.join(d, "results")
+                os.mkdir(path)
+                texts = self.results
+                for seq, text in texts.items():
+                    with open(os.path.join(path, f"{seq}.txt"), "w") as fh:
+                        fh.write(text)
+                # The sequences logged, unless told which (the folder holds one file for each).
+                if flags.get("kitti_split") is None:
+                    flags["kitti_split"] = ",".join(texts)
+            else:
+                path = os.path.join(d, "tracks.json")
+                with open(path, "w") as fh:
+                    fh.write(_cbmot.results_json(self._tokens, self._outputs))
             decisions = None
             if self._decisions:
                 decisions = os.path.join(d, "decisions.jsonl")
                 with open(decisions, "w") as fh:
                     fh.write(self.decisions)
-            replay(out=self.out, results=path, decisions=decisions, label=self.label, **self._flags)
+            replay(out=self.out, results=path, decisions=decisions, label=self.label, **flags)
 
     def __enter__(self) -> "Recorder":
         return self
@@ -345,6 +380,11 @@ class Recorder:
     def __exit__(self, kind: Any, value: Any, tb: Any) -> None:
         if kind is None:
             self.close()
+
+
+def _is_kitti_root(p: PathLike) -> bool:
+    """Whether ``p`` is a KITTI tracking root (its labels in ``label_02``), not a dataroot."""
+    return os.path.isdir(os.path.join(os.fspath(p), "label_02"))
 
 
 _STATES = ("matched", "born", "coasting")

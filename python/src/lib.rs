@@ -709,6 +709,56 @@ fn waymo_evaluate_json(py: Python<'_>, gt: PathBuf, results: PathBuf) -> PyResul
 /// `cbmot track` writes for the same boxes.
 #[pyfunction]
 fn results_json(tokens: Vec<String>, outputs: Vec<Bound<'_, PyDict>>) -> PyResult<String> {
+    let (frames, boxes) = logged_frames(tokens, &outputs)?;
+    String::from_utf8(run::results_json(&frames, &boxes)).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// The KITTI counterpart of [`results_json`]: the text of each sequence's `<seq>.txt` for the
+/// frames `tokens` of `root`, as `cbmot track --kitti-out` writes the same boxes
+/// (`run::kitti_results`). A box's `detection_frame`/`detection_index` (as `Tracker.step`
+/// returns them; −1: none) name the detection whose 2D box its row takes.
+#[pyfunction]
+#[pyo3(signature = (root, tokens, outputs, *, detector = "pointrcnn"))]
+fn kitti_results(
+    py: Python<'_>,
+    root: PathBuf,
+    tokens: Vec<String>,
+    outputs: Vec<Bound<'_, PyDict>>,
+    detector: &str,
+) -> PyResult<Vec<(String, String)>> {
+    let (_, mut boxes) = logged_frames(tokens.clone(), &outputs)?;
+    for (i, (o, out)) in outputs.iter().zip(&mut boxes).enumerate() {
+        let (Some(f), Some(d)) = (o.get_item("detection_frame")?, o.get_item("detection_index")?) else {
+            for b in out.iter_mut() {
+                b.src = DetRef { frame: i as u32, index: run::NO_DETECTION };
+            }
+            continue;
+        };
+        let whole = |name: &str, v: &Bound<'_, PyAny>| -> PyResult<Vec<i64>> {
+            v.extract().map_err(|_| PyTypeError::new_err(format!("outputs[{i}]: {name}: expected whole numbers")))
+        };
+        let (f, d) = (whole("detection_frame", &f)?, whole("detection_index", &d)?);
+        if f.len() != out.len() || d.len() != out.len() {
+            return Err(PyValueError::new_err(format!(
+                "outputs[{i}]: detection_frame has {} rows, detection_index {}, tracking_id {}",
+                f.len(),
+                d.len(),
+                out.len()
+            )));
+        }
+        for (b, (f, d)) in out.iter_mut().zip(f.into_iter().zip(d)) {
+            b.src = match (u32::try_from(f), u32::try_from(d)) {
+                (Ok(frame), Ok(index)) if index != run::NO_DETECTION => DetRef { frame, index },
+                _ => DetRef { frame: i as u32, index: run::NO_DETECTION },
+            };
+        }
+    }
+    let root = cbmot::data::kitti::KittiRoot::new(root, detector);
+    detached(py, || run::kitti_results(&root, &tokens, &boxes))?.map_err(py_err)
+}
+
+/// A loop's frames (token and scene only) and their written boxes, checked.
+fn logged_frames(tokens: Vec<String>, outputs: &[Bound<'_, PyDict>]) -> PyResult<(Vec<Frame>, Vec<Vec<OutputBox>>)> {
     if tokens.len() != outputs.len() {
         return Err(PyValueError::new_err(format!("{} tokens but {} outputs", tokens.len(), outputs.len())));
     }
@@ -728,7 +778,7 @@ fn results_json(tokens: Vec<String>, outputs: Vec<Bound<'_, PyDict>>) -> PyResul
         })
         .collect();
     let boxes = outputs.iter().enumerate().map(|(i, o)| output_boxes(i, o)).collect::<PyResult<Vec<_>>>()?;
-    String::from_utf8(run::results_json(&frames, &boxes)).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    Ok((frames, boxes))
 }
 
 /// A step result back into the written boxes.
@@ -797,6 +847,7 @@ fn _cbmot(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(track_json, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_json, m)?)?;
     m.add_function(wrap_pyfunction!(results_json, m)?)?;
+    m.add_function(wrap_pyfunction!(kitti_results, m)?)?;
     m.add_function(wrap_pyfunction!(kitti_read_frames, m)?)?;
     m.add_function(wrap_pyfunction!(kitti_track, m)?)?;
     m.add_function(wrap_pyfunction!(kitti_evaluate_json, m)?)?;

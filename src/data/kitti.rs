@@ -444,6 +444,9 @@ impl Calib {
     }
 }
 
+/// The size of KITTI's image 2 in pixels (±2 px between sequences).
+pub const IMAGE_2: (f64, f64) = (1242.0, 375.0);
+
 /// A KITTI tracking root (`detections/`, `label_02/`, `calib/`, the seqmap).
 #[derive(Clone, Debug, PartialEq)]
 pub struct KittiRoot {
@@ -606,6 +609,17 @@ impl KittiRoot {
 /// `frame id type truncated occluded alpha x1 y1 x2 y2 h w l x y z ry score`, as AB3DMOT writes
 /// them (truncation and occlusion −1; the 2D box and alpha of the detection the box came from).
 pub fn render_results(frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox>]) -> Vec<(String, String)> {
+    render_results_with(frames, outputs, &|_, _| None)
+}
+
+/// [`render_results`], with `box_2d` giving the 2D box of a box whose detection has none (a
+/// box with no detection behind it): the evaluation ignores a box whose 2D box is under 25 px
+/// high, so a row of −1s is never counted.
+pub fn render_results_with(
+    frames: &[Frame],
+    outputs: &[Vec<crate::tracker::OutputBox>],
+    box_2d: &dyn Fn(&Frame, &crate::tracker::OutputBox) -> Option<[f64; 4]>,
+) -> Vec<(String, String)> {
     use std::fmt::Write as _;
     let mut files: Vec<(String, String)> = Vec::new();
     for (f, out) in frames.iter().zip(outputs) {
@@ -621,6 +635,7 @@ pub fn render_results(frames: &[Frame], outputs: &[Vec<crate::tracker::OutputBox
             let alpha = extra("alpha").and_then(|v| v.as_f64()).unwrap_or(-10.0);
             let bb: Vec<f64> = extra("bbox")
                 .and_then(|v| serde_json::from_value(v).ok())
+                .or_else(|| box_2d(f, b).map(|q| q.to_vec()))
                 .unwrap_or_else(|| vec![-1.0, -1.0, -1.0, -1.0]);
             let _ = writeln!(
                 text,

@@ -7,6 +7,7 @@ use rerun::RecordingStream;
 
 use super::run::{FrameView, FusionView, RunRecorder};
 use super::Recording;
+use crate::data::kitti::IMAGE_2 as KITTI_IMAGE;
 use crate::data::nuscenes::GtSample;
 use crate::detections::Frame;
 use crate::eval::nuscenes::FrameEvent;
@@ -124,9 +125,6 @@ pub enum LoopError {
     #[error("recording: {0}")]
     Stream(#[from] rerun::RecordingStreamError),
 }
-
-/// KITTI's image 2 is 1242 × 375 px (±2 px between sequences).
-const KITTI_IMAGE: (f64, f64) = (1242.0, 375.0);
 
 /// What the sensor data of a recording came to: bytes by kind, and the files that could not
 /// be read (the frame is recorded without them).

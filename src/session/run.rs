@@ -179,6 +179,62 @@ pub fn evaluate_kitti(
     Ok(e)
 }
 
+/// Where a box of [`kitti_results`] has no detection behind it (`src.index`).
+pub const NO_DETECTION: u32 = u32::MAX;
+
+/// A loop's written boxes as KITTI result texts (one `<seq>.txt` per sequence), as `cbmot track
+/// --kitti-out` writes them. `tokens[i]` is logged frame `i` (`<seq>:<frame>` of `root`); a box's
+/// `src` names the logged frame and detection it came from, whose 2D box and alpha the row
+/// takes, as the CLI's rows do. A box with none ([`NO_DETECTION`]) gets its 3D box projected into
+/// image 2 with the sequence's calibration: a row without a 2D box would be ignored by the
+/// evaluation (under 25 px high), never counted as a false positive.
+pub fn kitti_results(
+    root: &crate::data::kitti::KittiRoot,
+    tokens: &[String],
+    outputs: &[Vec<OutputBox>],
+) -> Result<Vec<(String, String)>> {
+    use crate::data::kitti::{read_calib, CamBox, IMAGE_2};
+    let mut seqs: Vec<String> = Vec::new();
+    for t in tokens {
+        let seq = t.split(':').next().unwrap_or_default();
+        if !seqs.iter().any(|s| s == seq) {
+            seqs.push(seq.to_string());
+        }
+    }
+    let inputs = Inputs {
+        kitti: Some(root.root().to_path_buf()),
+        kitti_split: seqs.join(","),
+        kitti_detector: root.detector().to_string(),
+        ..Default::default()
+    };
+    let all = read_frames(&inputs, &tracker_config(Preset::Cbmot, &[], Dataset::Kitti)?)?;
+    let by_token: std::collections::HashMap<&str, &Frame> = all.iter().map(|f| (f.token.as_str(), f)).collect();
+    let mut frames = Vec::with_capacity(tokens.len());
+    for (i, t) in tokens.iter().enumerate() {
+        match by_token.get(t.as_str()) {
+            Some(f) => frames.push((*f).clone()),
+            None => bail!("frames[{i}]: {t} is not a frame of {}", root.root().display()),
+        }
+    }
+    for (i, out) in outputs.iter().enumerate() {
+        for (k, b) in out.iter().enumerate().filter(|(_, b)| b.src.index != NO_DETECTION) {
+            let (f, d) = (b.src.frame as usize, b.src.index as usize);
+            if f > i || d >= frames[f].detections.len() {
+                bail!(
+                    "outputs[{i}]: detection_frame[{k}] {f}, detection_index[{k}] {d}: no such detection in the frames logged so far"
+                );
+            }
+        }
+    }
+    let mut calibs = std::collections::HashMap::new();
+    for s in &seqs {
+        calibs.insert(s.clone(), read_calib(&root.calib_file(s))?);
+    }
+    let project =
+        |f: &Frame, b: &OutputBox| calibs.get(&f.scene)?.box_2d(2, &CamBox::from_geom(&b.geom), IMAGE_2.0, IMAGE_2.1);
+    Ok(crate::data::kitti::render_results_with(&frames, outputs, &project))
+}
+
 /// The KITTI metrics as JSON (non-finite values as null), as `cbmot eval --kitti --json`
 /// prints them; with the recall curves when `curves` (as `kitti_metrics.json` has them).
 pub fn kitti_json(e: &crate::eval::kitti::KittiEval, curves: bool) -> serde_json::Value {
