@@ -206,3 +206,39 @@ fn eval_kitti_names_a_missing_results_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("0003.txt") && err.contains("no results for sequence 0003"), "{err}");
 }
+
+/// Rows without a 2D box (-1 -1 -1 -1, as a tracker that keeps only 3D boxes writes them) are
+/// under 25 px high, so the evaluation never counts them as false positives: said, with the
+/// count, and the numbers are the reference's rule (fewer false positives than with the boxes).
+#[test]
+fn eval_kitti_warns_of_rows_without_a_2d_box() {
+    let case = common::kitti_synth_case();
+    let dir = case.path();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut blanked = 0;
+    for seq in ["0000", "0003"] {
+        let text = std::fs::read_to_string(dir.join(format!("results/{seq}.txt"))).unwrap();
+        let rows: Vec<String> = text
+            .lines()
+            .map(|l| {
+                let mut c: Vec<&str> = l.split_whitespace().collect();
+                c[6..10].copy_from_slice(&["-1", "-1", "-1", "-1"]);
+                blanked += 1;
+                c.join(" ")
+            })
+            .collect();
+        std::fs::write(tmp.path().join(format!("{seq}.txt")), rows.join("\n") + "\n").unwrap();
+    }
+    let eval = |results: &std::path::Path| {
+        let out = cbmot(&["eval", "--kitti", dir.to_str().unwrap(), "--results", results.to_str().unwrap(), "--json"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let fp: i64 = v["results"].as_array().unwrap().iter().map(|r| r["best"]["fp"].as_i64().unwrap()).sum();
+        (fp, String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (fp, err) = eval(tmp.path());
+    assert!(err.contains(&format!("warning: {blanked} tracker rows have no 2D box (-1 -1 -1 -1)")), "{err}");
+    let (fp_boxes, err_boxes) = eval(&dir.join("results"));
+    assert!(!err_boxes.contains("no 2D box"), "{err_boxes}");
+    assert!(fp == 0 && fp_boxes > 0, "{fp} false positives without 2D boxes, {fp_boxes} with");
+}

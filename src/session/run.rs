@@ -169,6 +169,13 @@ pub fn evaluate_kitti(
         }
     }
     let inputs = crate::eval::kitti::eval_inputs(root, seqs, results)?;
+    // A row without a 2D box is under 25 px high: the evaluation ignores it unless it matches.
+    let no_2d = inputs.iter().flat_map(|s| &s.tracker).filter(|r| r.bbox == [-1.0; 4]).count();
+    if no_2d > 0 {
+        say_once(&format!(
+            "warning: {no_2d} tracker rows have no 2D box (-1 -1 -1 -1): the evaluation ignores a row under 25 px high unless it matches a GT object, so these are never false positives"
+        ));
+    }
     let e = crate::eval::kitti::evaluate(&inputs, classes, iou_thresholds);
     if e.tracker_rows_past_gt > 0 {
         say_once(&format!(
