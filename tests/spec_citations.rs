@@ -12,6 +12,7 @@ enum Spec {
     Tracker,
     Eval,
     Waymo,
+    Hota,
 }
 
 impl Spec {
@@ -20,6 +21,7 @@ impl Spec {
             Spec::Tracker => "tracker.md",
             Spec::Eval => "nuscenes-eval.md",
             Spec::Waymo => "waymo-eval.md",
+            Spec::Hota => "hota.md",
         }
     }
 
@@ -29,6 +31,8 @@ impl Spec {
         let path = path.replace('\\', "/");
         if path.starts_with("src/eval/waymo") {
             Spec::Waymo
+        } else if path.starts_with("src/eval/hota") {
+            Spec::Hota
         } else if path.starts_with("src/eval/") {
             Spec::Eval
         } else {
@@ -53,6 +57,8 @@ impl Spec {
         let tracker = ["tracker.md", "tracker spec"];
         if p.ends_with("waymo-eval") || p.ends_with("waymo-eval.md") {
             Some(Spec::Waymo)
+        } else if p.ends_with("hota") || p.ends_with("hota.md") {
+            Some(Spec::Hota)
         } else if eval.iter().any(|n| p.ends_with(n)) {
             Some(Spec::Eval)
         } else if tracker.iter().any(|n| p.ends_with(n)) {
@@ -203,6 +209,7 @@ struct Specs {
     tracker: Anchors,
     eval: Anchors,
     waymo: Anchors,
+    hota: Anchors,
 }
 
 impl Specs {
@@ -213,6 +220,7 @@ impl Specs {
             tracker: anchors(&read(Spec::Tracker)),
             eval: anchors(&read(Spec::Eval)),
             waymo: anchors(&read(Spec::Waymo)),
+            hota: anchors(&read(Spec::Hota)),
         }
     }
 
@@ -221,6 +229,7 @@ impl Specs {
             Spec::Tracker => &self.tracker,
             Spec::Eval => &self.eval,
             Spec::Waymo => &self.waymo,
+            Spec::Hota => &self.hota,
         }
     }
 

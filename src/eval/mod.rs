@@ -3,6 +3,7 @@
 
 pub mod clear;
 pub mod failures;
+pub mod hota;
 pub mod input;
 pub mod kitti;
 pub mod mot;
