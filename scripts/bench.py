@@ -88,6 +88,8 @@ def bench_eval(d, runs):
         subprocess.check_call([BIN, "track", "-q", "--dataroot", root, "--out", tracks], stderr=subprocess.DEVNULL)
     print(f"eval: {root}, 150 scenes (6000 samples)")
     t_big, m = measure("cbmot eval (150 scenes)", [BIN, "eval", "--dataroot", root, "--results", tracks], runs)
+    t_plain, _ = measure("cbmot eval --no-hota (150 scenes)", [BIN, "eval", "--dataroot", root, "--results", tracks, "--no-hota"], runs)
+    print(f"  HOTA and identity add {100 * (t_big / t_plain - 1):.0f} % to cbmot eval ({t_big:.2f} s against {t_plain:.2f} s)")
     # The devkit on a subset of the same density (2 scenes of the same generator settings).
     sub = os.path.join(d, "synth2")
     if not os.path.exists(os.path.join(sub, "synth_info.json")):

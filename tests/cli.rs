@@ -457,3 +457,63 @@ fn names_that_become_path_components_stay_in_their_root() {
     let e = err(&["eval", "--dataroot", d.path().to_str().unwrap()]);
     assert!(e.contains("synth_info.json: version \"../other/v1.0-synth\" is not one folder name"), "{e}");
 }
+
+/// HOTA and the identity metrics in metrics_summary.json (issue 27): per class in
+/// `label_metrics` and their means at the top level, with the threshold each class is at; the
+/// same in `--json`; `--no-hota` leaves the devkit's keys only, and is refused where it would
+/// be ignored (KITTI has no HOTA yet).
+#[test]
+fn eval_writes_hota_beside_the_devkits_metrics_and_no_hota_leaves_them_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let tracks = dir.path().join("t.json");
+    assert!(cbmot().args(["track", "--quiet", "--out"]).arg(&tracks).status().unwrap().success());
+    let eval = |out: &str, extra: &[&str]| -> (serde_json::Value, serde_json::Value) {
+        let o = cbmot()
+            .args(["eval", "--json", "--results"])
+            .arg(&tracks)
+            .arg("--eval-out")
+            .arg(dir.path().join(out))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(dir.path().join(out).join("metrics_summary.json")).unwrap();
+        (serde_json::from_str(&text.replace("NaN", "null")).unwrap(), serde_json::from_slice(&o.stdout).unwrap())
+    };
+    let (m, json) = eval("m", &[]);
+    let keys = ["hota", "deta", "assa", "loca", "detre", "detpr", "assre", "asspr", "idf1", "idr", "idp"];
+    for k in keys {
+        let car = m["label_metrics"][k]["car"].as_f64().unwrap();
+        assert!(car > 0.0 && car <= 1.0, "{k}: {car}");
+        assert!(m["label_metrics"][k]["trailer"].is_null(), "{k}: trailer has no GT in the demo");
+        // The mean over the six classes that have one.
+        let vals: Vec<f64> = m["label_metrics"][k].as_object().unwrap().values().filter_map(|v| v.as_f64()).collect();
+        assert_eq!(vals.len(), 6);
+        let mean = vals.iter().sum::<f64>() / 6.0;
+        assert!((m[k].as_f64().unwrap() - mean).abs() < 1e-12, "{k}");
+        assert_eq!(json["overall"][k], m[k], "{k}");
+        assert_eq!(json["classes"]["car"][k], m["label_metrics"][k]["car"], "{k}");
+    }
+    // HOTA² = DetA · AssA holds per α, not for the α-averages: checked on the curves.
+    let details: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("m/metrics_details.json")).unwrap().replace("NaN", "null"),
+    )
+    .unwrap();
+    let c = &details["car"]["hota_curves"];
+    for a in 0..19 {
+        let (h, d, s) =
+            (c["hota"][a].as_f64().unwrap(), c["deta"][a].as_f64().unwrap(), c["assa"][a].as_f64().unwrap());
+        assert!((h * h - d * s).abs() < 1e-12, "α {a}");
+    }
+    assert_eq!(m["hota_cfg"]["thresholds"]["car"], json["classes"]["car"]["best_threshold"]);
+    let (plain, plain_json) = eval("p", &["--no-hota"]);
+    for k in keys {
+        assert!(
+            plain.get(k).is_none() && plain["label_metrics"].get(k).is_none() && plain_json["overall"].get(k).is_none()
+        );
+    }
+    assert_eq!(plain["amota"], m["amota"]);
+    let o = cbmot().args(["eval", "--kitti", "k", "--results", "r", "--no-hota"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--no-hota applies to the nuScenes evaluation"), "{err}");
+}

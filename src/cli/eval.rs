@@ -187,6 +187,10 @@ pub struct MetricArgs {
     /// prediction once; the same numbers when IDs are unique in a sample).
     #[arg(long, value_parser = choice::<ThresholdScores>(), default_value = "devkit")]
     pub threshold_scores: ThresholdScores,
+    /// Leave out HOTA and the identity metrics (metrics_summary.json then has the devkit's keys
+    /// only). They are computed by default, at each class's best-MOTA threshold.
+    #[arg(long)]
+    pub no_hota: bool,
 }
 
 impl MetricArgs {
@@ -196,6 +200,7 @@ impl MetricArgs {
             distance: self.distance,
             threshold_scores: self.threshold_scores,
             parallel: true,
+            hota: !self.no_hota,
         }
     }
 
@@ -210,6 +215,9 @@ impl MetricArgs {
         }
         if self.threshold_scores != ThresholdScores::default() {
             v.push(("--threshold-scores", Some(self.threshold_scores.name())));
+        }
+        if self.no_hota {
+            v.push(("--no-hota", None));
         }
         v
     }

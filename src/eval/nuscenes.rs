@@ -8,6 +8,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::clear::{Accumulator, Event, EventKind, TrackStats};
+use super::hota::{Hota, Identity};
 use super::numeric::{devkit_distance, hypot_distance, np_interp, np_mean, recall_grid, slerp};
 use crate::data::nuscenes::GroundTruth;
 use crate::detections::Class;
@@ -64,6 +65,9 @@ pub struct EvalConfig {
     /// Use the thread pool inside one evaluation (off when many evaluations run in parallel).
     #[serde(skip)]
     pub parallel: bool,
+    /// Also HOTA and the identity metrics at each class's best-MOTA threshold (docs/eval.md).
+    #[serde(skip)]
+    pub hota: bool,
 }
 
 impl Default for EvalConfig {
@@ -73,6 +77,7 @@ impl Default for EvalConfig {
             distance: DistanceMode::Devkit,
             threshold_scores: ThresholdScores::Devkit,
             parallel: true,
+            hota: true,
         }
     }
 }
@@ -804,6 +809,101 @@ pub struct ClassResult {
     /// The devkit's rule collects more scores than the class has GT boxes: its
     /// `assert len(scores) / gt_box_count <= 1` stops the devkit there (cbmot evaluates).
     pub devkit_asserts: bool,
+    /// HOTA and the identity metrics at the best-MOTA threshold (none without one).
+    pub hota: Option<ClassHota>,
+}
+
+/// HOTA and the identity metrics of a class: TrackEval's (`eval::hota`) on the boxes of the
+/// devkit's pass at `threshold`, the class's best-MOTA threshold; the similarity of a GT and a
+/// predicted box is `max(0, 1 − d / 2 m)` of their centre distance d on the ground plane.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassHota {
+    pub threshold: f64,
+    pub hota: Hota,
+    pub identity: Identity,
+    /// Predictions left out because their ID was on another box of the same frame (HOTA takes
+    /// one box per ID and frame; the first is kept).
+    pub repeated_ids: usize,
+}
+
+/// The HOTA similarity of two centres: the Argoverse 2 tracking evaluation's, 1 at 0 m, 0 from
+/// the devkit's 2 m match distance on.
+pub fn hota_similarity(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (1.0 - (a[0] - b[0]).hypot(a[1] - b[1]) / DIST_TH_TP).max(0.0)
+}
+
+/// [`ClassHota`] of the class frames `cf` at `tau`: one HOTA sequence per scene.
+/// A frame's centres by id: GT and predictions.
+type Centres = (Vec<(u32, [f64; 2])>, Vec<(u32, [f64; 2])>);
+
+fn class_hota(cf: &ClassFrames, tau: f64, parallel: bool) -> ClassHota {
+    let n_scenes = cf.scene_start.len().saturating_sub(1);
+    let mut scenes: Vec<Vec<Centres>> = vec![Vec::new(); n_scenes];
+    let mut cb = |si: usize, _fi: usize, _ev: &[Event], g: &[GtItem], p: &[PredItem]| {
+        scenes[si].push((g.iter().map(|x| (x.0, x.1)).collect(), p.iter().map(|x| (x.0, x.1)).collect()));
+    };
+    run_pass(cf, Some(tau), Some(&mut cb));
+    let mut repeated_ids = 0;
+    let seqs: Vec<_> = scenes.iter().map(|frames| hota_sequence_of(frames, &mut repeated_ids)).collect();
+    let one = |seq: &crate::eval::hota::Sequence| {
+        let h = crate::eval::hota::hota_sequence(seq);
+        (h, crate::eval::hota::identity_sequence(seq, crate::eval::hota::IDENTITY_THRESHOLD))
+    };
+    // Scenes are independent: in parallel unless the evaluation runs on one thread.
+    let per: Vec<_> = if parallel { seqs.par_iter().map(one).collect() } else { seqs.iter().map(one).collect() };
+    let (hotas, idents): (Vec<_>, Vec<_>) = per.into_iter().unzip();
+    ClassHota {
+        threshold: tau,
+        hota: crate::eval::hota::combine_sequences(&hotas),
+        identity: crate::eval::hota::identity_combine(&idents),
+        repeated_ids,
+    }
+}
+
+/// The GT–prediction pairs of a frame with a non-zero similarity (centres under 2 m apart),
+/// row-major: predictions sorted by x, each GT scanning its 2 m window.
+fn near_pairs(g: &[(u32, [f64; 2])], p: &[&(u32, [f64; 2])]) -> Vec<(usize, usize, f64)> {
+    let mut by_x: Vec<(f64, usize)> = p.iter().enumerate().map(|(j, x)| (x.1[0], j)).collect();
+    by_x.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out = Vec::new();
+    let mut row = Vec::new();
+    for (i, a) in g.iter().enumerate() {
+        let lo = by_x.partition_point(|x| x.0 < a.1[0] - DIST_TH_TP);
+        row.clear();
+        for &(x, j) in &by_x[lo..] {
+            if x > a.1[0] + DIST_TH_TP {
+                break;
+            }
+            let s = hota_similarity(a.1, p[j].1);
+            if s > 0.0 {
+                row.push((i, j, s));
+            }
+        }
+        row.sort_unstable_by_key(|r| r.1);
+        out.extend_from_slice(&row);
+    }
+    out
+}
+
+/// One scene's frames as a HOTA sequence: ids renumbered from 0 in order of first sight, one
+/// box per prediction ID and frame (the others counted in `repeated`).
+fn hota_sequence_of(frames: &[Centres], repeated: &mut usize) -> crate::eval::hota::Sequence {
+    let (mut gt_ids, mut tr_ids) = (HashMap::new(), HashMap::new());
+    let mut out = Vec::with_capacity(frames.len());
+    for (g, p) in frames {
+        let mut seen = std::collections::HashSet::new();
+        let all = p.len();
+        let p: Vec<&(u32, [f64; 2])> = p.iter().filter(|x| seen.insert(x.0)).collect();
+        *repeated += all - p.len();
+        let number = |m: &mut HashMap<u32, usize>, id: u32| {
+            let n = m.len();
+            *m.entry(id).or_insert(n)
+        };
+        let gi: Vec<usize> = g.iter().map(|x| number(&mut gt_ids, x.0)).collect();
+        let ti: Vec<usize> = p.iter().map(|x| number(&mut tr_ids, x.0)).collect();
+        out.push(crate::eval::hota::Frame { gt_ids: gi, tracker_ids: ti, pairs: near_pairs(g, &p) });
+    }
+    crate::eval::hota::Sequence { num_gt_ids: gt_ids.len(), num_tracker_ids: tr_ids.len(), frames: out }
 }
 
 fn worst_value(metric: &str, gt_box_count: usize, gt_tracks: usize) -> f64 {
@@ -831,6 +931,7 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
         best: None,
         double_counted: 0,
         devkit_asserts: false,
+        hota: None,
     };
     if cf.gt_box_count == 0 {
         return res;
@@ -913,6 +1014,9 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
         }
     }
     res.best = best;
+    if cfg.hota {
+        res.hota = best.map(|b| class_hota(&cf, res.confidence[b], cfg.parallel));
+    }
     let motar = &res.arrays[idx("motar")];
     let motp = &res.arrays[idx("motp")];
     let amota = if motar.iter().all(|v| v.is_nan()) {

@@ -4,7 +4,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::nuscenes::{DistanceMode, EvalResult, Interpolation, ThresholdScores, SUMMARY_METRICS, THRESHOLD_METRICS};
+use super::hota::Hota;
+use super::numeric::np_mean;
+use super::nuscenes::{
+    ClassHota, DistanceMode, EvalResult, Interpolation, ThresholdScores, SUMMARY_METRICS, THRESHOLD_METRICS,
+};
 use crate::data::atomic::OutputSet;
 use crate::data::Result;
 
@@ -43,20 +47,81 @@ fn switches(r: &EvalResult) -> Option<String> {
     (!parts.is_empty()).then(|| format!("{{{}}}", parts.join(", ")))
 }
 
+/// The HOTA keys of `metrics_summary.json`, after the devkit's: TrackEval's HOTA fields
+/// averaged over the 19 α, and the identity metrics (docs/eval.md, "HOTA and identity").
+pub const HOTA_METRICS: [&str; 11] =
+    ["hota", "deta", "assa", "loca", "detre", "detpr", "assre", "asspr", "idf1", "idr", "idp"];
+
+/// A class's value of a [`HOTA_METRICS`] key (NaN without a best-MOTA threshold).
+pub fn hota_value(c: Option<&ClassHota>, m: &str) -> f64 {
+    let Some(c) = c else { return f64::NAN };
+    let h = &c.hota;
+    match m {
+        "hota" => Hota::mean(&h.hota),
+        "deta" => Hota::mean(&h.deta),
+        "assa" => Hota::mean(&h.assa),
+        "loca" => Hota::mean(&h.loca),
+        "detre" => Hota::mean(&h.detre),
+        "detpr" => Hota::mean(&h.detpr),
+        "assre" => Hota::mean(&h.assre),
+        "asspr" => Hota::mean(&h.asspr),
+        "idf1" => c.identity.idf1,
+        "idr" => c.identity.idr,
+        "idp" => c.identity.idp,
+        _ => f64::NAN,
+    }
+}
+
+/// The mean over the classes that have it (the devkit's rule for its own means).
+pub fn hota_mean(r: &EvalResult, m: &str) -> f64 {
+    let vals: Vec<f64> = r.classes.iter().map(|c| hota_value(c.hota.as_ref(), m)).filter(|v| !v.is_nan()).collect();
+    if vals.is_empty() {
+        f64::NAN
+    } else {
+        np_mean(&vals)
+    }
+}
+
+/// How the HOTA keys were computed, for the `hota_cfg` key.
+fn hota_cfg(r: &EvalResult) -> String {
+    let th: Vec<String> = r
+        .classes
+        .iter()
+        .map(|c| format!("\"{}\": {}", c.class.name(), py_float(c.hota.as_ref().map_or(f64::NAN, |h| h.threshold))))
+        .collect();
+    format!(
+        "\"hota_cfg\": {{\"reference\": \"TrackEval HOTA and Identity (docs/spec/hota.md)\", \"similarity\": \"center distance on the ground plane: max(0, 1 - d / 2 m)\", \"alphas\": \"0.05 to 0.95 by 0.05, averaged\", \"identity_threshold\": 0.5, \"boxes\": \"the devkit's pass at each class's best-MOTA threshold\", \"thresholds\": {{{}}}, \"means\": \"over the classes with a best-MOTA threshold\"}}",
+        th.join(", ")
+    )
+}
+
 pub fn summary_json(r: &EvalResult, extra: Option<&str>) -> String {
     let mut s = String::from("{\n  \"label_metrics\": {\n");
-    for (k, m) in SUMMARY_METRICS.iter().enumerate() {
+    let with_hota = r.config.hota;
+    let keys: Vec<&str> =
+        SUMMARY_METRICS.iter().copied().chain(HOTA_METRICS.iter().copied().filter(|_| with_hota)).collect();
+    for (k, m) in keys.iter().enumerate() {
         let _ = writeln!(s, "    \"{m}\": {{");
         for (ci, c) in r.classes.iter().enumerate() {
             let sep = if ci + 1 < r.classes.len() { "," } else { "" };
-            let _ = writeln!(s, "      \"{}\": {}{sep}", c.class.name(), py_float(c.summary.values()[k]));
+            let v = match SUMMARY_METRICS.iter().position(|x| x == m) {
+                Some(i) => c.summary.values()[i],
+                None => hota_value(c.hota.as_ref(), m),
+            };
+            let _ = writeln!(s, "      \"{}\": {}{sep}", c.class.name(), py_float(v));
         }
-        let _ = writeln!(s, "    }}{}", if k + 1 < SUMMARY_METRICS.len() { "," } else { "" });
+        let _ = writeln!(s, "    }}{}", if k + 1 < keys.len() { "," } else { "" });
     }
     let _ = writeln!(s, "  }},\n  \"eval_time\": {},", py_float(r.seconds));
     let _ = writeln!(s, "  \"cfg\": {CFG_JSON},");
     for (k, m) in SUMMARY_METRICS.iter().enumerate() {
         let _ = writeln!(s, "  \"{m}\": {},", py_float(r.overall.values()[k]));
+    }
+    if with_hota {
+        for m in HOTA_METRICS {
+            let _ = writeln!(s, "  \"{m}\": {},", py_float(hota_mean(r, m)));
+        }
+        let _ = writeln!(s, "  {},", hota_cfg(r));
     }
     if let Some(sw) = switches(r) {
         let _ = writeln!(s, "  \"cbmot_eval\": {sw},");
@@ -73,6 +138,29 @@ fn arr(v: &[f64; 40]) -> String {
     format!("[{}]", items.join(", "))
 }
 
+/// A class's HOTA fields per α, for `metrics_details.json`.
+fn hota_curves(c: &ClassHota) -> String {
+    let list = |v: &[f64]| v.iter().map(|&x| py_float(x)).collect::<Vec<_>>().join(", ");
+    let h = &c.hota;
+    let fields: [(&str, &[f64]); 13] = [
+        ("alpha", &super::hota::alphas()),
+        ("hota", &h.hota),
+        ("deta", &h.deta),
+        ("assa", &h.assa),
+        ("loca", &h.loca),
+        ("detre", &h.detre),
+        ("detpr", &h.detpr),
+        ("assre", &h.assre),
+        ("asspr", &h.asspr),
+        ("owta", &h.owta),
+        ("hota_tp", &h.hota_tp),
+        ("hota_fn", &h.hota_fn),
+        ("hota_fp", &h.hota_fp),
+    ];
+    let body: Vec<String> = fields.iter().map(|(k, v)| format!("\"{k}\": [{}]", list(v))).collect();
+    format!("{{\"threshold\": {}, {}}}", py_float(c.threshold), body.join(", "))
+}
+
 pub fn details_json(r: &EvalResult) -> String {
     let mut s = String::from("{\n");
     for (ci, c) in r.classes.iter().enumerate() {
@@ -85,6 +173,9 @@ pub fn details_json(r: &EvalResult) -> String {
         );
         for (k, m) in THRESHOLD_METRICS.iter().enumerate() {
             let _ = write!(s, ",\n    \"{m}\": {}", arr(&c.arrays[k]));
+        }
+        if let Some(h) = &c.hota {
+            let _ = write!(s, ",\n    \"hota_curves\": {}", hota_curves(h));
         }
         let _ = write!(s, "\n  }}{}\n", if ci + 1 < r.classes.len() { "," } else { "" });
     }
@@ -102,6 +193,33 @@ pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
     let details = details_json(r);
     set.write(&dir.join("metrics_details.json"), |w| w.write_all(details.as_bytes()))?;
     set.commit()
+}
+
+/// HOTA and the identity metrics per class, with the threshold each is at, and their means.
+fn hota_table(r: &EvalResult) -> String {
+    let cols = ["hota", "deta", "assa", "loca", "idf1", "idr", "idp"];
+    let fmt = |v: f64| if v.is_nan() { "-".to_string() } else { format!("{v:.3}") };
+    let mut s = String::from(
+        "\nHOTA and identity (TrackEval's; similarity max(0, 1 - d / 2 m) of the centre distance; at each class's best-MOTA threshold)\n",
+    );
+    let _ = write!(s, "{:<12}", "class");
+    for c in cols {
+        let _ = write!(s, "{:>8}", c.to_uppercase());
+    }
+    let _ = writeln!(s, "{:>11}", "THRESHOLD");
+    for c in &r.classes {
+        let _ = write!(s, "{:<12}", c.class.name());
+        for m in cols {
+            let _ = write!(s, "{:>8}", fmt(hota_value(c.hota.as_ref(), m)));
+        }
+        let _ = writeln!(s, "{:>11}", fmt(c.hota.as_ref().map_or(f64::NAN, |h| h.threshold)));
+    }
+    let _ = write!(s, "{:<12}", "mean");
+    for m in cols {
+        let _ = write!(s, "{:>8}", fmt(hota_mean(r, m)));
+    }
+    s.push('\n');
+    s
 }
 
 /// The readable table: per class and overall.
@@ -128,6 +246,9 @@ pub fn table(r: &EvalResult) -> String {
             let _ = write!(s, "{:>8}", fmt(c, vals.get(c).expect("a summary metric")));
         }
         s.push('\n');
+    }
+    if r.classes.iter().any(|c| c.hota.is_some()) {
+        s.push_str(&hota_table(r));
     }
     if let Some(sw) = switches(r) {
         let _ = writeln!(s, "note: non-default evaluation {sw}; these are not devkit numbers");
@@ -170,15 +291,22 @@ pub fn double_count_note(r: &EvalResult) -> Option<String> {
 /// The metrics as one JSON object (`cbmot eval --json`): overall and per class, NaN as null.
 pub fn json_value(r: &EvalResult) -> serde_json::Value {
     let num = |v: f64| if v.is_nan() { serde_json::Value::Null } else { serde_json::json!(v) };
+    let hota = if r.config.hota { &HOTA_METRICS[..] } else { &[] };
     let mut overall = serde_json::Map::new();
     for (k, m) in SUMMARY_METRICS.iter().enumerate() {
         overall.insert(m.to_string(), num(r.overall.values()[k]));
+    }
+    for m in hota {
+        overall.insert(m.to_string(), num(hota_mean(r, m)));
     }
     let mut classes = serde_json::Map::new();
     for c in &r.classes {
         let mut o = serde_json::Map::new();
         for (k, m) in SUMMARY_METRICS.iter().enumerate() {
             o.insert(m.to_string(), num(c.summary.values()[k]));
+        }
+        for m in hota {
+            o.insert(m.to_string(), num(hota_value(c.hota.as_ref(), m)));
         }
         o.insert("best_threshold".into(), c.best.map_or(serde_json::Value::Null, |b| num(c.confidence[b])));
         classes.insert(c.class.name().to_string(), serde_json::Value::Object(o));

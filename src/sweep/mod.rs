@@ -218,7 +218,8 @@ pub struct Study<'a> {
 impl<'a> Study<'a> {
     pub fn new(frames: &'a [Frame], gt: &'a GroundTruth, eval: EvalConfig) -> Study<'a> {
         // Points run in parallel with each other; inside one point everything is sequential.
-        let eval = EvalConfig { parallel: false, ..eval };
+        // A sweep's objectives are the devkit's metrics: HOTA is not computed per point.
+        let eval = EvalConfig { parallel: false, hota: false, ..eval };
         Study { frames, gt, prepared: prepare_gt(gt, &eval), eval, fusion: None }
     }
 
