@@ -517,3 +517,46 @@ fn eval_writes_hota_beside_the_devkits_metrics_and_no_hota_leaves_them_out() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--no-hota applies to the nuScenes evaluation"), "{err}");
 }
+
+/// `failures` prints the run's DetA, AssA and HOTA beside its counts (the evaluation's means),
+/// and `compare` says per class which run wins on DetA and on AssA (issue 27).
+#[test]
+fn failures_print_deta_and_assa_and_compare_names_the_winners() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = cbmot().args(["failures", "--top", "1"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    let tracks = dir.path().join("t.json");
+    assert!(cbmot().args(["track", "--quiet", "--out"]).arg(&tracks).status().unwrap().success());
+    let e = cbmot().args(["eval", "--json", "--results"]).arg(&tracks).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&e.stdout).unwrap();
+    let f = |k: &str| format!("{:.3}", v["overall"][k].as_f64().unwrap());
+    let want = format!("mean over classes): DetA {}, AssA {}, HOTA {}", f("deta"), f("assa"), f("hota"));
+    assert!(err.contains(&want), "{want}\n{err}");
+
+    let o = cbmot()
+        .args(["compare", "--a", "cbmot", "--b", "count-based", "--out"])
+        .arg(dir.path().join("c.rrd"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(err.contains("A is cbmot, B is count-based"), "{err}");
+    let rows: Vec<Vec<&str>> = err
+        .lines()
+        .skip_while(|l| !l.starts_with("class "))
+        .skip(1)
+        .take_while(|l| !l.starts_with("recorded"))
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    assert_eq!(rows.last().unwrap()[0], "mean");
+    assert!(rows.len() >= 4, "{rows:?}");
+    for r in &rows {
+        let pick = |a: &str, b: &str| match (a.parse::<f64>().unwrap(), b.parse::<f64>().unwrap()) {
+            (x, y) if a == b || x == y => "=",
+            (x, y) if x > y => "cbmot",
+            _ => "count-based",
+        };
+        assert_eq!((r[3], r[6]), (pick(r[1], r[2]), pick(r[4], r[5])), "{r:?}");
+    }
+}

@@ -279,6 +279,13 @@ pub fn record(
             md.push_str(&format!("\n## evaluation of {l}\n\n```\n{}```\n", e.table));
         }
     }
+    if let (Some(a), Some(b)) = (&eval_a, &eval_b) {
+        let wins = crate::session::hota_wins(&a.hota, &b.hota, &la, &lb, session.class_names());
+        if !wins.is_empty() {
+            md.push_str(&format!("\n## DetA and AssA per class: which run wins\n\n```\n{wins}```\n"));
+            eprint!("{wins}");
+        }
+    }
     recording.properties(&md)?;
     let summary = format!(
         "recorded {n_rec} frames: {la} vs {lb}; boxes only {la} writes: {only_a}, only {lb}: {only_b}, linked differently: {linked}{}",

@@ -326,5 +326,11 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         ),
         (None, _) => {}
     }
+    if let Some((_, m)) = ev.hota.iter().find(|(c, _)| c.is_none()) {
+        eprintln!(
+            "HOTA at each class's best-MOTA threshold (mean over classes): DetA {:.3}, AssA {:.3}, HOTA {:.3} (detection errors lower DetA, association errors AssA)",
+            m.deta, m.assa, m.hota
+        );
+    }
     Ok(())
 }

@@ -600,6 +600,7 @@ impl Session {
             sources,
             written: outputs,
             match_iou: Vec::new(),
+            hota: hota_parts(&result),
         }))
     }
 
@@ -677,6 +678,7 @@ impl Session {
             sources: None,
             written: w.outputs,
             match_iou: ObjectType::ALL.iter().map(|&t| (class(t), cfg.iou_thresholds[t.index()] as f64)).collect(),
+            hota: Vec::new(),
         }
     }
 
@@ -768,6 +770,7 @@ impl Session {
             sources: None,
             written: outputs,
             match_iou,
+            hota: Vec::new(),
         })
     }
 
@@ -1144,6 +1147,71 @@ pub struct Evaluation {
     /// KITTI and Waymo: per class, the 3D IoU a box needs to match a label (nuScenes matches
     /// by a 2 m centre distance: none).
     pub match_iou: Vec<(crate::detections::Class, f64)>,
+    /// nuScenes: per class with a best-MOTA threshold, HOTA's DetA, AssA and HOTA there
+    /// (α-averaged; docs/eval.md), and their means over those classes last, under `None`.
+    pub hota: Vec<(Option<crate::detections::Class>, HotaParts)>,
+}
+
+/// DetA, AssA and HOTA of a class (or their means).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HotaParts {
+    pub deta: f64,
+    pub assa: f64,
+    pub hota: f64,
+}
+
+/// Per class both runs have HOTA for, which wins on DetA and on AssA (higher is better; a tie
+/// to 3 digits is `=`), as lines of a table.
+pub fn hota_wins(
+    a: &[(Option<crate::detections::Class>, HotaParts)],
+    b: &[(Option<crate::detections::Class>, HotaParts)],
+    la: &str,
+    lb: &str,
+    names: crate::record::layout::ClassNames,
+) -> String {
+    let win = |x: f64, y: f64| match (format!("{x:.3}"), format!("{y:.3}")) {
+        (p, q) if p == q => "=",
+        _ if x > y => la,
+        _ => lb,
+    };
+    let mut s = String::new();
+    for (c, pa) in a {
+        let Some((_, pb)) = b.iter().find(|(d, _)| d == c) else { continue };
+        if s.is_empty() {
+            s.push_str(&format!("DetA and AssA (HOTA's, at each class's best-MOTA threshold): A is {la}, B is {lb}\n"));
+            s.push_str(&format!(
+                "{:<12}{:>10}{:>10}  {:<20}{:>10}{:>10}  AssA wins\n",
+                "class", "DetA A", "DetA B", "DetA wins", "AssA A", "AssA B"
+            ));
+        }
+        let name = c.map_or("mean".to_string(), |c| names.of(c).to_string());
+        s.push_str(&format!(
+            "{name:<12}{:>10.3}{:>10.3}  {:<20}{:>10.3}{:>10.3}  {}\n",
+            pa.deta,
+            pb.deta,
+            win(pa.deta, pb.deta),
+            pa.assa,
+            pb.assa,
+            win(pa.assa, pb.assa)
+        ));
+    }
+    s
+}
+
+/// [`Evaluation::hota`] of a nuScenes evaluation.
+fn hota_parts(r: &crate::eval::nuscenes::EvalResult) -> Vec<(Option<crate::detections::Class>, HotaParts)> {
+    use crate::eval::report::{hota_mean, hota_value};
+    let parts = |v: &dyn Fn(&str) -> f64| HotaParts { deta: v("deta"), assa: v("assa"), hota: v("hota") };
+    let mut out: Vec<_> = r
+        .classes
+        .iter()
+        .filter(|c| c.hota.is_some())
+        .map(|c| (Some(c.class), parts(&|m| hota_value(c.hota.as_ref(), m))))
+        .collect();
+    if !out.is_empty() {
+        out.push((None, parts(&|m| hota_mean(r, m))));
+    }
+    out
 }
 
 fn hash_file(p: &Path) -> std::io::Result<(u64, String)> {
