@@ -143,3 +143,49 @@ fn a_kitti_sweeps_printed_command_reproduces_its_best_point() {
     let mean = s.iter().sum::<f64>() / 3.0;
     assert!((mean - best).abs() < 5e-5, "printed best {best}, its command gives {mean} ({command})");
 }
+
+/// `--objective assa` (issue 27): every point carries HOTA's DetA, AssA and HOTA, the values
+/// `cbmot eval` gives for the same settings, sweep.csv has their columns, and the best point
+/// is the one with the highest AssA. Without a HOTA objective the columns stay empty.
+#[test]
+fn a_hota_objective_sweeps_the_eval_values_and_picks_the_best_assa() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    run(cbmot()
+        .args(["sweep", "-q", "--update", "multiplication", "--score-decay", "0.05,0.3", "--max-age", "2,40"])
+        .args(["--preset", "count-based", "--objective", "assa", "--out"])
+        .arg(&out));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("sweep.json")).unwrap()).unwrap();
+    let points = doc["points"].as_array().unwrap();
+    let assa: Vec<f64> = points.iter().map(|p| p["metrics"]["assa"].as_f64().unwrap()).collect();
+    let best = assa.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let best_i = doc["best"]["index"].as_u64().unwrap() as usize;
+    assert_eq!(assa[best_i], best, "{assa:?}");
+    assert!(assa.iter().any(|&a| a != best), "the grid's AssA differ: {assa:?}");
+    let p = &points[1];
+    let c = &p["config"];
+    let tracks = dir.path().join("t.json");
+    run(cbmot()
+        .args(["track", "-q", "--preset", "count-based", "--update", "multiplication"])
+        .args(["--score-decay", &c["score_decay"].to_string(), "--max-age", &c["max_age"].to_string(), "--out"])
+        .arg(&tracks));
+    let e: serde_json::Value =
+        serde_json::from_slice(&run(cbmot().args(["eval", "--json", "--results"]).arg(&tracks)).stdout).unwrap();
+    for m in ["deta", "assa", "hota"] {
+        assert_eq!(p["metrics"][m].as_f64(), e["overall"][m].as_f64(), "{m} at {c}");
+    }
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == "assa").expect("an assa column");
+    let first: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(first[k].parse::<f64>().unwrap(), assa[0]);
+    // The default objective computes no HOTA: empty cells.
+    let plain = dir.path().join("plain");
+    run(cbmot()
+        .args(["sweep", "-q", "--update", "multiplication", "--score-decay", "0.3", "--max-age", "2"])
+        .args(["--preset", "count-based", "--out"])
+        .arg(&plain));
+    let csv = std::fs::read_to_string(plain.join("sweep.csv")).unwrap();
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(row[k], "", "{csv}");
+}

@@ -31,7 +31,9 @@ pub struct SweepArgs {
     pub preset: Preset,
     #[command(flatten)]
     pub axes: AxisArgs,
-    /// The metric the best point maximises: amota or mota (nuScenes, default amota); on KITTI
+    /// The metric the best point maximises: amota or mota (nuScenes, default amota), or HOTA's
+    /// hota, assa or deta (means over the classes; then every point's evaluation computes HOTA
+    /// and sweep.csv fills the deta, assa and hota columns); on KITTI
     /// samota, amota or mota at IoU 0.25, of one class (`samota:car`) or the mean of the
     /// evaluated classes (default `samota`); on Waymo LEVEL_2 `mota` of one type
     /// (`mota:vehicle`) or the leaderboard's mean (default).
@@ -280,15 +282,19 @@ pub fn run(a: SweepArgs) -> Result<()> {
     }
     let objective = match &a.objective {
         None => Objective::Amota,
-        Some(s) => Objective::from_name(s)
-            .with_context(|| format!("--objective {s:?}: amota or mota (samota and CLASS are KITTI's)"))?,
+        Some(s) => Objective::from_name(s).with_context(|| {
+            format!("--objective {s:?}: amota, mota, hota, assa or deta (samota and CLASS are KITTI's)")
+        })?,
     };
     let (frames, gt, read_as) = load_inputs(&a, scores_for(&base, &configs))?;
     let eval = EvalConfig { parallel: false, ..a.metric.config() };
     let t_load = t0.elapsed().as_secs_f64();
     let fcfg = a.fusion.config(None)?;
     let cams = a.fusion.cameras(&fcfg, &a.input, &frames)?;
-    let mut study = Study::new(&frames, &gt, eval);
+    if a.metric.no_hota && objective.needs_hota() {
+        bail!("--no-hota leaves out what --objective {} maximises", objective.name());
+    }
+    let mut study = Study::new(&frames, &gt, eval).with_hota(objective.needs_hota());
     if let Some(f) = &fcfg {
         study = study.with_fusion(f.clone(), &cams);
     }

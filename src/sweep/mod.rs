@@ -183,15 +183,25 @@ pub struct Point {
     /// Per-class AMOTA in `Class::TRACKING` order.
     #[serde(skip)]
     pub class_amota: [f64; 7],
+    /// HOTA's DetA, AssA and HOTA, means over the classes (NaN unless the sweep computes
+    /// them: with `--objective hota`, `assa` or `deta`).
+    #[serde(skip)]
+    pub hota: [f64; 3],
     /// Wall time of this point's tracking and evaluation.
     pub seconds: f64,
     /// The output was bit-identical to an earlier point's, whose evaluation was reused.
     pub reused: bool,
 }
 
+/// The HOTA columns of a point, in [`Point::hota`]'s order.
+pub const HOTA_COLUMNS: [&str; 3] = ["deta", "assa", "hota"];
+
 impl Point {
     pub fn metric(&self, name: &str) -> f64 {
-        self.overall.get(name).expect("a summary metric")
+        match HOTA_COLUMNS.iter().position(|m| *m == name) {
+            Some(k) => self.hota[k],
+            None => self.overall.get(name).expect("a summary metric"),
+        }
     }
 }
 
@@ -201,9 +211,19 @@ impl Point {
 pub enum Objective {
     Amota,
     Mota,
+    Hota,
+    Assa,
+    Deta,
 }
 
-crate::choices!(Objective { Amota = "amota", Mota = "mota" });
+crate::choices!(Objective { Amota = "amota", Mota = "mota", Hota = "hota", Assa = "assa", Deta = "deta" });
+
+impl Objective {
+    /// Whether the objective is one of HOTA's, which each point's evaluation must then compute.
+    pub fn needs_hota(self) -> bool {
+        matches!(self, Objective::Hota | Objective::Assa | Objective::Deta)
+    }
+}
 
 /// The inputs shared by every point of a sweep.
 pub struct Study<'a> {
@@ -221,6 +241,12 @@ impl<'a> Study<'a> {
         // A sweep's objectives are the devkit's metrics: HOTA is not computed per point.
         let eval = EvalConfig { parallel: false, hota: false, ..eval };
         Study { frames, gt, prepared: prepare_gt(gt, &eval), eval, fusion: None }
+    }
+
+    /// Every point's evaluation also computes HOTA (for a HOTA objective).
+    pub fn with_hota(mut self, on: bool) -> Self {
+        self.eval.hota = on;
+        self
     }
 
     /// Every point fuses the LIDAR tracklets with `cams` by `cfg`.
@@ -269,8 +295,8 @@ impl<'a> Study<'a> {
                     eprintln!("timing: point track {t_track:.2} s, hash {:.3} s", t0.elapsed().as_secs_f64() - t_track);
                 }
                 let hit = seen.lock().expect("not poisoned").get(&key).copied();
-                let (overall, class_amota, reused) = match hit {
-                    Some((o, a)) => (o, a, true),
+                let ((overall, class_amota, hota), reused) = match hit {
+                    Some(m) => (m, true),
                     None => {
                         let r = self.score(&outputs)?;
                         let mut class_amota = [f64::NAN; 7];
@@ -278,8 +304,13 @@ impl<'a> Study<'a> {
                             let k = Class::TRACKING.iter().position(|&t| t == cr.class).expect("tracking class");
                             class_amota[k] = cr.summary.amota;
                         }
-                        seen.lock().expect("not poisoned").insert(key, (r.overall, class_amota));
-                        (r.overall, class_amota, false)
+                        let hota = match self.eval.hota {
+                            true => HOTA_COLUMNS.map(|m| crate::eval::report::hota_mean(&r, m)),
+                            false => [f64::NAN; 3],
+                        };
+                        let m = (r.overall, class_amota, hota);
+                        seen.lock().expect("not poisoned").insert(key, m);
+                        (m, false)
                     }
                 };
                 done();
@@ -288,6 +319,7 @@ impl<'a> Study<'a> {
                     config: c.clone(),
                     overall,
                     class_amota,
+                    hota,
                     seconds: t0.elapsed().as_secs_f64(),
                     reused,
                 })
@@ -296,8 +328,8 @@ impl<'a> Study<'a> {
     }
 }
 
-/// Overall metrics and per-class AMOTA of one evaluated output.
-type Metrics = (Summary, [f64; 7]);
+/// Overall metrics, per-class AMOTA and the HOTA columns of one evaluated output.
+type Metrics = (Summary, [f64; 7], [f64; 3]);
 
 /// A hash of everything the evaluation reads of an output (ids, classes, score and box bits).
 fn output_hash(outputs: &[Vec<OutputBox>]) -> [u8; 32] {
@@ -442,6 +474,7 @@ mod tests {
             config: base.clone(),
             overall: Summary::from_values([amota; 17]),
             class_amota: [f64::NAN; 7],
+            hota: [f64::NAN; 3],
             seconds: 0.0,
             reused: false,
         };

@@ -39,6 +39,9 @@ pub fn csv(points: &[Point]) -> String {
     for c in Class::TRACKING {
         let _ = write!(s, ",amota_{}", c.name());
     }
+    for m in super::HOTA_COLUMNS {
+        let _ = write!(s, ",{m}");
+    }
     s.push_str(",seconds,reused\n");
     for pt in points {
         s.push_str(stage_name(pt.stage));
@@ -49,6 +52,9 @@ pub fn csv(points: &[Point]) -> String {
             let _ = write!(s, ",{}", csv_num(pt.metric(m)));
         }
         for v in pt.class_amota {
+            let _ = write!(s, ",{}", csv_num(v));
+        }
+        for v in pt.hota {
             let _ = write!(s, ",{}", csv_num(v));
         }
         let _ = writeln!(s, ",{:.3},{}", pt.seconds, pt.reused);
@@ -66,8 +72,11 @@ fn num_json(v: f64) -> serde_json::Value {
 
 /// One point of `sweep.json`.
 pub fn point_json(p: &Point) -> serde_json::Value {
-    let metrics: serde_json::Map<String, serde_json::Value> =
+    let mut metrics: serde_json::Map<String, serde_json::Value> =
         p.overall.iter().map(|(m, v)| (m.to_string(), num_json(v))).collect();
+    for (m, v) in super::HOTA_COLUMNS.iter().zip(p.hota) {
+        metrics.insert(m.to_string(), num_json(v));
+    }
     let classes: serde_json::Map<String, serde_json::Value> =
         Class::TRACKING.iter().zip(p.class_amota).map(|(c, v)| (c.name().to_string(), num_json(v))).collect();
     serde_json::json!({
@@ -229,6 +238,7 @@ mod tests {
             config,
             overall: Summary::from_values([amota; 17]),
             class_amota: [f64::NAN; 7],
+            hota: [f64::NAN; 3],
             seconds: 0.5,
             reused: false,
         }
