@@ -560,3 +560,27 @@ fn failures_print_deta_and_assa_and_compare_names_the_winners() {
         assert_eq!((r[3], r[6]), (pick(r[1], r[2]), pick(r[4], r[5])), "{r:?}");
     }
 }
+
+/// `failures --kind assoc` (issue 27): GT tracks on several ids, worst association first, each
+/// with a key `replay --failure` crops; the default list leaves them out.
+#[test]
+fn failures_list_association_cases_on_request_and_replay_crops_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = cbmot().args(["failures", "--kind", "assoc", "--top", "50", "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let list: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cases = list.as_array().unwrap();
+    assert!(cases.len() >= 5, "{cases:?}");
+    let acc: Vec<f64> = cases.iter().map(|c| c["assoc_accuracy"].as_f64().unwrap()).collect();
+    assert!(acc.windows(2).all(|w| w[0] <= w[1]) && acc.iter().all(|&a| a > 0.0 && a < 1.0), "{acc:?}");
+    assert!(cases.iter().all(|c| c["kind"] == "assoc" && c["tracker_ids"].as_array().unwrap().len() >= 2));
+    let all = cbmot().args(["failures", "--top", "1000", "--json"]).output().unwrap();
+    let all: serde_json::Value = serde_json::from_slice(&all.stdout).unwrap();
+    assert!(all.as_array().unwrap().iter().all(|c| c["kind"] != "assoc"));
+    // Ranks after the whole list's other cases.
+    assert!(cases[0]["rank"].as_u64().unwrap() as usize > all.as_array().unwrap().len());
+    let key = cases[0]["key"].as_str().unwrap();
+    let o = cbmot().args(["replay", "--failure", key, "--out"]).arg(dir.path().join("a.rrd")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("failure case {} {key}: Assoc", cases[0]["rank"])));
+}

@@ -17,6 +17,9 @@ pub enum Kind {
     Fp,
     /// runs of misses
     Fn,
+    /// GT tracks covered by more than one tracker id, worst association first (listed only
+    /// when asked for)
+    Assoc,
 }
 
 impl Kind {
@@ -25,6 +28,7 @@ impl Kind {
             Kind::Ids => CaseKind::Ids,
             Kind::Fp => CaseKind::Fp,
             Kind::Fn => CaseKind::Fn,
+            Kind::Assoc => CaseKind::Assoc,
         }
     }
 }
@@ -123,6 +127,7 @@ fn case_json(rank: usize, c: &Case, key: &str, command: &str) -> serde_json::Val
         "tracker_ids": c.tracker_ids,
         "score": c.score,
         "distance": c.distance,
+        "assoc_accuracy": c.assoc_accuracy,
         "nearest": c.nearest,
         "switch": c.switch,
         "threshold": c.threshold,
@@ -153,6 +158,14 @@ fn case_what(c: &Case, ids: &[String]) -> String {
         CaseKind::Fp if c.frames > 1 => format!("false track {} for {} fr", ids.join(","), c.frames),
         CaseKind::Fp => format!("false positive {}", ids.join(",")),
         CaseKind::Fn => format!("missed for {} frame(s)", c.frames),
+        CaseKind::Assoc => format!(
+            "{} ids over {} fr, {} change{}, assoc {:.2}",
+            c.tracker_ids.len(),
+            c.frames,
+            c.events,
+            if c.events == 1 { "" } else { "s" },
+            c.assoc_accuracy.unwrap_or(f64::NAN)
+        ),
     }
 }
 
@@ -259,11 +272,13 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     };
     let (ids, fp, fn_) = event_counts(&cases);
     let kinds: Vec<CaseKind> = a.kind.iter().map(|k| k.case_kind()).collect();
+    // Association cases overlap the others (a switch is in both): asked for, or not shown.
+    let of_kind = |c: &Case| if kinds.is_empty() { c.kind != CaseKind::Assoc } else { kinds.contains(&c.kind) };
     let shown: Vec<(usize, &Case)> = cases
         .iter()
         .enumerate()
         .map(|(i, c)| (i + 1, c))
-        .filter(|(_, c)| kinds.is_empty() || kinds.contains(&c.kind))
+        .filter(|(_, c)| of_kind(c))
         .filter(|(_, c)| a.classes.is_empty() || a.classes.contains(&c.class))
         .take(a.top)
         .collect();
@@ -314,7 +329,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     eprintln!(
         "{} of {} cases listed; failure events at {at}: {ids} ID switches, {fp} false positives, {fn_} misses",
         shown.len(),
-        cases.len()
+        cases.iter().filter(|c| of_kind(c)).count()
     );
     match (ev.counts, session.waymo.is_some()) {
         (Some((m, fp, miss)), true) => eprintln!(

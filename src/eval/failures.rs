@@ -20,6 +20,9 @@ pub enum CaseKind {
     Fp,
     /// A run of misses: a GT object not tracked in consecutive frames.
     Fn,
+    /// A GT track covered by more than one tracker id: its association, whole (HOTA's AssA
+    /// falls with it). Listed with `--kind assoc` only; its events are the id changes.
+    Assoc,
 }
 
 impl CaseKind {
@@ -29,6 +32,7 @@ impl CaseKind {
             CaseKind::Ids => "ids",
             CaseKind::Fp => "fp",
             CaseKind::Fn => "fn",
+            CaseKind::Assoc => "assoc",
         }
     }
 }
@@ -62,6 +66,9 @@ pub struct Case {
     pub nearest: Option<Nearest>,
     /// An ID switch's kind, where the written boxes tell it (filled by the caller).
     pub switch: Option<SwitchKind>,
+    /// An association case's accuracy: Σ n_t² / N² over the tracker ids t that covered the GT
+    /// track in n_t of its N matched frames (1: one id throughout; 1/k: k ids in equal shares).
+    pub assoc_accuracy: Option<f64>,
 }
 
 /// What became of an ID switch's previous track in the switch's frame, and where the new one
@@ -237,6 +244,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
                 threshold: th(e.class),
                 nearest: None,
                 switch: None,
+                assoc_accuracy: None,
             };
             match e.kind {
                 FailureKind::IdSwitch => {
@@ -273,7 +281,75 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
     // Stable sorts: equal keys keep frame order.
     fps.sort_by(|a, b| b.score.unwrap_or(f64::NEG_INFINITY).total_cmp(&a.score.unwrap_or(f64::NEG_INFINITY)));
     runs.sort_by_key(|r| std::cmp::Reverse(r.frames));
-    ids.into_iter().chain(fps).chain(runs).collect()
+    let assoc = assoc_cases(places, events, thresholds);
+    ids.into_iter().chain(fps).chain(runs).chain(assoc).collect()
+}
+
+/// The association cases: each GT track that more than one tracker id covered (matches and ID
+/// switches at the thresholds), from its first change of id to its last matched frame, worst
+/// association accuracy first (ties: more ids first, then scene order).
+pub fn assoc_cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Class, f64)]) -> Vec<Case> {
+    let th = |c: Class| thresholds.iter().find(|x| x.0 == c).map_or(f64::NAN, |x| x.1);
+    // Per (scene, GT, class): its matched frames with their tracker id, in order.
+    type Track<'a> = ((&'a str, String, Class), Vec<(usize, u32)>);
+    let mut tracks: Vec<Track> = Vec::new();
+    let mut at: HashMap<(&str, String, Class), usize> = HashMap::new();
+    for (place, evs) in places.iter().zip(events) {
+        for e in evs.iter().filter(|e| matches!(e.kind, FailureKind::Tp | FailureKind::IdSwitch)) {
+            let (Some(g), Some(id)) = (&e.gt, e.pred.as_ref().and_then(|p| tracker_id(&p.0))) else { continue };
+            let key = (place.scene, g.0.clone(), e.class);
+            let k = *at.entry(key.clone()).or_insert_with(|| {
+                tracks.push((key, Vec::new()));
+                tracks.len() - 1
+            });
+            tracks[k].1.push((place.frame, id));
+        }
+    }
+    let mut out: Vec<Case> = tracks
+        .into_iter()
+        .filter_map(|((scene, gt, class), frames)| {
+            let mut ids: Vec<u32> = Vec::new();
+            let mut counts: Vec<usize> = Vec::new();
+            for &(_, id) in &frames {
+                match ids.iter().position(|&x| x == id) {
+                    Some(k) => counts[k] += 1,
+                    None => {
+                        ids.push(id);
+                        counts.push(1);
+                    }
+                }
+            }
+            if ids.len() < 2 {
+                return None;
+            }
+            let changes = frames.windows(2).filter(|w| w[0].1 != w[1].1).count();
+            let first_change = frames.windows(2).find(|w| w[0].1 != w[1].1).map_or(frames[0].0, |w| w[1].0);
+            let n = frames.len() as f64;
+            let accuracy = counts.iter().map(|&c| (c * c) as f64).sum::<f64>() / (n * n);
+            let last = frames.last().map_or(first_change, |f| f.0);
+            Some(Case {
+                kind: CaseKind::Assoc,
+                scene: scene.to_string(),
+                frame: first_change,
+                frames: last - first_change + 1,
+                events: changes,
+                class,
+                gt_id: Some(gt),
+                tracker_ids: ids,
+                score: None,
+                distance: None,
+                threshold: th(class),
+                nearest: None,
+                switch: None,
+                assoc_accuracy: Some(accuracy),
+            })
+        })
+        .collect();
+    out.sort_by(|a, b| {
+        let acc = |c: &Case| c.assoc_accuracy.unwrap_or(1.0);
+        acc(a).total_cmp(&acc(b)).then(b.tracker_ids.len().cmp(&a.tracker_ids.len()))
+    });
+    out
 }
 
 /// Adds `c` to the open group of `key` when that group's last frame is 1 to `gap` frames
@@ -436,5 +512,47 @@ mod tests {
         assert!(gone.find(&c, "T").unwrap_err().contains("no such case"));
         assert!("0".parse::<CaseRef>().is_err() && "x".parse::<CaseRef>().is_err());
         assert!(CaseRef::Rank(7).find(&c, "T").unwrap_err().contains("has 6 case(s)"));
+    }
+
+    #[test]
+    fn an_association_case_is_a_gt_track_on_several_ids_worst_share_first() {
+        use FailureKind::*;
+        // GT a: T1 ×3, then T2 ×1 (first change at frame 3); GT b: T5 throughout; GT c: T7, T8,
+        // T7, T8 (three changes, equal shares).
+        let frames: Vec<Vec<FrameEvent>> = vec![
+            vec![
+                ev(Tp, Some("a"), Some("1"), None, None),
+                ev(Tp, Some("b"), Some("5"), None, None),
+                ev(Tp, Some("c"), Some("7"), None, None),
+            ],
+            vec![
+                ev(Tp, Some("a"), Some("1"), None, None),
+                ev(Tp, Some("b"), Some("5"), None, None),
+                ev(IdSwitch, Some("c"), Some("8"), Some("7"), None),
+            ],
+            vec![
+                ev(Tp, Some("a"), Some("1"), None, None),
+                ev(Fn, Some("b"), None, None, None),
+                ev(IdSwitch, Some("c"), Some("7"), Some("8"), None),
+            ],
+            vec![
+                ev(IdSwitch, Some("a"), Some("2"), Some("1"), None),
+                ev(IdSwitch, Some("c"), Some("8"), Some("7"), None),
+            ],
+        ];
+        let places: Vec<SamplePlace> = (0..4).map(|f| SamplePlace { scene: "s", frame: f }).collect();
+        let refs: Vec<&[FrameEvent]> = frames.iter().map(|f| f.as_slice()).collect();
+        let got = assoc_cases(&places, &refs, &[(Class::Car, 0.4)]);
+        let summary: Vec<_> = got
+            .iter()
+            .map(|c| (c.gt_id.clone().unwrap(), c.frame, c.frames, c.events, c.tracker_ids.clone()))
+            .collect();
+        assert_eq!(summary, vec![("c".into(), 1, 3, 3, vec![7, 8]), ("a".into(), 3, 1, 1, vec![1, 2])]);
+        // c: two ids, two frames each: (4 + 4) / 16; a: (9 + 1) / 16.
+        assert_eq!(got.iter().map(|c| c.assoc_accuracy.unwrap()).collect::<Vec<_>>(), vec![0.5, 0.625]);
+        // The failure list holds them after the others, which still hold every event once.
+        let all = cases(&places, &refs, &[(Class::Car, 0.4)]);
+        assert_eq!(all.iter().filter(|c| c.kind == CaseKind::Assoc).count(), 2);
+        assert_eq!(event_counts(&all), (4, 0, 1));
     }
 }

@@ -862,8 +862,9 @@ impl Session {
         let closest = |all: Vec<Nearest>| all.into_iter().min_by(|a, b| a.distance.total_cmp(&b.distance));
         let gt_box = || gts.iter().find(|g| Some(g.0) == c.gt_id.as_deref());
         match c.kind {
-            CaseKind::Ids => {
-                let id = *c.tracker_ids.last()?;
+            CaseKind::Ids | CaseKind::Assoc => {
+                // A switch's new id; an association case's at its first change (the second seen).
+                let id = *c.tracker_ids.get(usize::from(c.kind == CaseKind::Assoc)).or(c.tracker_ids.last())?;
                 Some(measure(&gt_box()?.1, tracker_box(id)?, format!("{prefix}{id}")))
             }
             CaseKind::Fp => {
@@ -1431,7 +1432,7 @@ pub fn prepare(
         ));
         if let (Some(text), Some(n)) = (case.as_mut(), &c.nearest) {
             let what = match c.kind {
-                crate::eval::failures::CaseKind::Ids => "the pair",
+                crate::eval::failures::CaseKind::Ids | crate::eval::failures::CaseKind::Assoc => "the pair",
                 crate::eval::failures::CaseKind::Fp => "nearest GT object",
                 crate::eval::failures::CaseKind::Fn => "nearest written box",
             };
