@@ -281,8 +281,7 @@ pub fn cases(places: &[SamplePlace], events: &[&[FrameEvent]], thresholds: &[(Cl
     // Stable sorts: equal keys keep frame order.
     fps.sort_by(|a, b| b.score.unwrap_or(f64::NEG_INFINITY).total_cmp(&a.score.unwrap_or(f64::NEG_INFINITY)));
     runs.sort_by_key(|r| std::cmp::Reverse(r.frames));
-    let assoc = assoc_cases(places, events, thresholds);
-    ids.into_iter().chain(fps).chain(runs).chain(assoc).collect()
+    ids.into_iter().chain(fps).chain(runs).collect()
 }
 
 /// The association cases: each GT track that more than one tracker id covered (matches and ID
@@ -550,9 +549,10 @@ mod tests {
         assert_eq!(summary, vec![("c".into(), 1, 3, 3, vec![7, 8]), ("a".into(), 3, 1, 1, vec![1, 2])]);
         // c: two ids, two frames each: (4 + 4) / 16; a: (9 + 1) / 16.
         assert_eq!(got.iter().map(|c| c.assoc_accuracy.unwrap()).collect::<Vec<_>>(), vec![0.5, 0.625]);
-        // The failure list holds them after the others, which still hold every event once.
-        let all = cases(&places, &refs, &[(Class::Car, 0.4)]);
-        assert_eq!(all.iter().filter(|c| c.kind == CaseKind::Assoc).count(), 2);
-        assert_eq!(event_counts(&all), (4, 0, 1));
+        // The events stay those of the other cases: event_counts leaves association cases out.
+        let mut all = cases(&places, &refs, &[(Class::Car, 0.4)]);
+        let before = event_counts(&all);
+        all.extend(got);
+        assert_eq!((before, event_counts(&all)), ((4, 0, 1), (4, 0, 1)));
     }
 }

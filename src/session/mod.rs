@@ -785,7 +785,9 @@ impl Session {
                 evs.push(&ev.events[*k].events);
             }
         }
+        // The association cases after the others: their ranks follow the list's.
         let mut list = crate::eval::failures::cases(&places, &evs, &ev.thresholds);
+        list.extend(crate::eval::failures::assoc_cases(&places, &evs, &ev.thresholds));
         for c in &mut list {
             if let Some(i) = self.frame_of_case(c) {
                 c.nearest = self.nearest(ev, c, i);
@@ -864,7 +866,10 @@ impl Session {
         match c.kind {
             CaseKind::Ids | CaseKind::Assoc => {
                 // A switch's new id; an association case's at its first change (the second seen).
-                let id = *c.tracker_ids.get(usize::from(c.kind == CaseKind::Assoc)).or(c.tracker_ids.last())?;
+                let id = *match c.kind {
+                    CaseKind::Assoc => c.tracker_ids.get(1),
+                    _ => c.tracker_ids.last(),
+                }?;
                 Some(measure(&gt_box()?.1, tracker_box(id)?, format!("{prefix}{id}")))
             }
             CaseKind::Fp => {
