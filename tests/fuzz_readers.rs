@@ -72,6 +72,48 @@ const RANGE_MATRIX: &[u8] = &[
     0, 0, 0, 0x12, 6, 0x08, 2, 0x08, 2, 0x08, 4,
 ];
 const MOT: &[u8] = b"1,1,10,20,30,40,1,-1,-1,-1\n2,1,11,21,30,40,1,-1,-1,-1\n";
+/// Two frames of another tracker's decisions (`replay --decisions`) about the boxes of [`given`].
+const DECISIONS: &[u8] = br#"{"token": "t0", "tracks": [{"tracking_id": "3", "state": "born", "detection": 0}]}
+{"token": "t1", "tracks": [{"tracking_id": 3, "state": "matched", "detection": 1, "cost": 0.4, "score_before": 0.9}, {"tracking_id": "4", "state": "coasting"}], "deaths": [{"tracking_id": "9", "reason": "max-age"}]}
+"#;
+
+/// The frames and written boxes [`DECISIONS`] is about: T3 in both frames, T4 in the second.
+fn given() -> (Vec<cbmot::detections::Frame>, cbmot::data::given::GivenTracks) {
+    use cbmot::detections::{BoxGeom, Class, DetRef, Detection, Frame};
+    let geom = BoxGeom {
+        translation: [1.0, 2.0, 0.5],
+        size: [1.9, 4.5, 1.6],
+        rotation: [1.0, 0.0, 0.0, 0.0],
+        velocity: [0.0; 2],
+    };
+    let det = Detection { geom, class: Class::Car, score: 0.8, attribute: String::new(), extra: vec![] };
+    let frame = |token: &str, first: bool| Frame {
+        token: token.into(),
+        timestamp: 0.0,
+        first,
+        scene: "s".into(),
+        detections: vec![det.clone(), det.clone()],
+        skipped_unknown: 0,
+    };
+    let out = |id: u32| cbmot::tracker::OutputBox {
+        id,
+        class: Class::Car,
+        score: 0.8,
+        geom,
+        src: DetRef { frame: 0, index: 0 },
+    };
+    let given = cbmot::data::given::GivenTracks {
+        path: "r.json".into(),
+        files: vec![],
+        outputs: vec![vec![out(3)], vec![out(3), out(4)]],
+        names: None,
+        kitti: false,
+        waymo: None,
+        notes: vec![],
+        decisions: None,
+    };
+    (vec![frame("t0", true), frame("t1", false)], given)
+}
 
 proptest! {
     #![proptest_config(config())]
@@ -131,6 +173,28 @@ proptest! {
     fn kitti_seqmap_and_calibration(map in input(SEQMAP), calib in input(CALIB)) {
         let _ = cbmot::data::kitti::parse_seqmap(Path::new("s"), &String::from_utf8_lossy(&map));
         let _ = cbmot::data::kitti::parse_calib(Path::new("c.txt"), &String::from_utf8_lossy(&calib));
+    }
+
+    /// Another tracker's decisions, read against the frames and results they are about: a
+    /// value whose every box decision names a detection of its frame, or an error naming the file.
+    #[test]
+    fn decisions_files(bytes in input(DECISIONS)) {
+        let dir = tempfile::tempdir().unwrap();
+        let (frames, mut given) = given();
+        let p = file(dir.path(), "d.jsonl", &bytes);
+        match given.read_decisions(&p, &frames) {
+            Ok(_) => {
+                let d = given.decisions.as_ref().unwrap();
+                for (f, fd) in frames.iter().zip(d) {
+                    for b in fd.boxes.iter().flatten() {
+                        if let cbmot::tracker::replayed::Decided::Matched { det, .. } | cbmot::tracker::replayed::Decided::Born { det } = b.decided {
+                            prop_assert!((det as usize) < f.detections.len());
+                        }
+                    }
+                }
+            }
+            Err(e) => prop_assert!(e.to_string().contains("d.jsonl"), "{}", e),
+        }
     }
 
     #[test]

@@ -101,3 +101,109 @@ fn hota_and_identity_equal_trackeval_on_every_case() {
     }
     assert!(wrong.is_empty(), "{} differences:\n{}", wrong.len(), wrong.join("\n"));
 }
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A random sequence: up to 12 frames, 6 GT and 7 tracker ids, similarities of 0 (half of
+    /// them), of one decimal (ties) or any value in (0, 1].
+    fn sequences() -> impl Strategy<Value = Sequence> {
+        let frame = (
+            proptest::sample::subsequence((0..6).collect::<Vec<usize>>(), 0..=6),
+            proptest::sample::subsequence((0..7).collect::<Vec<usize>>(), 0..=7),
+            proptest::collection::vec((0u8..3, 0.0f64..1.0), 42),
+        );
+        proptest::collection::vec(frame, 1..12).prop_map(|frames| {
+            let frames: Vec<Frame> = frames
+                .into_iter()
+                .map(|(g, t, v)| {
+                    let sim: Vec<f64> = (0..g.len() * t.len())
+                        .map(|k| match v[k].0 {
+                            0 => 0.0,
+                            1 => (v[k].1 * 10.0).ceil() / 10.0,
+                            _ => v[k].1.max(1e-3),
+                        })
+                        .collect();
+                    Frame::dense(g, t, &sim)
+                })
+                .collect();
+            Sequence { num_gt_ids: 6, num_tracker_ids: 7, frames }
+        })
+    }
+
+    /// TrackEval's identity assignment as it builds it: the (g + t)² matrices and one
+    /// assignment of their sum (identity.py), for the counts.
+    fn trackeval_identity_counts(s: &Sequence) -> (f64, f64) {
+        let (g, t) = (s.num_gt_ids, s.num_tracker_ids);
+        let (mut gc, mut tc, mut pot) = (vec![0.0; g], vec![0.0; t], vec![0.0; g * t]);
+        for f in &s.frames {
+            for &(i, j, sim) in &f.pairs {
+                if sim >= 0.5 {
+                    pot[f.gt_ids[i] * t + f.tracker_ids[j]] += 1.0;
+                }
+            }
+            f.gt_ids.iter().for_each(|&i| gc[i] += 1.0);
+            f.tracker_ids.iter().for_each(|&j| tc[j] += 1.0);
+        }
+        let n = g + t;
+        let (mut fn_m, mut fp_m) = (vec![0.0; n * n], vec![0.0; n * n]);
+        for r in 0..n {
+            for c in 0..n {
+                if r >= g && c < t {
+                    fp_m[r * n + c] = 1e10;
+                }
+                if r < g && c >= t {
+                    fn_m[r * n + c] = 1e10;
+                }
+            }
+        }
+        for i in 0..g {
+            for c in 0..t {
+                fn_m[i * n + c] = gc[i] - pot[i * t + c];
+            }
+            fn_m[i * n + t + i] = gc[i];
+        }
+        for j in 0..t {
+            for r in 0..g {
+                fp_m[r * n + j] = tc[j] - pot[r * t + j];
+            }
+            fp_m[(j + g) * n + j] = tc[j];
+        }
+        let cost: Vec<f64> = fn_m.iter().zip(&fp_m).map(|(a, b)| a + b).collect();
+        let pairs = cbmot::assignment::linear_sum_assignment(&cost, n, n);
+        (pairs.iter().map(|&(r, c)| fn_m[r * n + c]).sum(), pairs.iter().map(|&(r, c)| fp_m[r * n + c]).sum())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// HOTA's identities per α, its bounds, and the identity counts of cbmot's grouped
+        /// computation against TrackEval's one assignment of the (g + t)² matrices.
+        #[test]
+        fn hota_holds_its_identities_and_identity_equals_trackevals_assignment(s in sequences()) {
+            let h = hota::hota_sequence(&s);
+            let gt_dets: usize = s.frames.iter().map(|f| f.gt_ids.len()).sum();
+            let tr_dets: usize = s.frames.iter().map(|f| f.tracker_ids.len()).sum();
+            for a in 0..hota::N_ALPHAS {
+                for v in [h.hota[a], h.deta[a], h.assa[a], h.detre[a], h.detpr[a], h.assre[a], h.asspr[a], h.loca[a]] {
+                    prop_assert!((0.0..=1.0 + 1e-12).contains(&v), "{v} at α {a}");
+                }
+                if gt_dets > 0 && tr_dets > 0 {
+                    prop_assert!((h.hota[a] * h.hota[a] - h.deta[a] * h.assa[a]).abs() < 1e-12);
+                    prop_assert_eq!(h.hota_tp[a] + h.hota_fn[a], gt_dets as f64);
+                    prop_assert_eq!(h.hota_tp[a] + h.hota_fp[a], tr_dets as f64);
+                }
+                // A higher α never matches more.
+                if a > 0 {
+                    prop_assert!(h.hota_tp[a] <= h.hota_tp[a - 1]);
+                }
+            }
+            let id = hota::identity_sequence(&s, hota::IDENTITY_THRESHOLD);
+            if gt_dets > 0 && tr_dets > 0 {
+                prop_assert_eq!((id.idfn, id.idfp), trackeval_identity_counts(&s));
+            }
+            prop_assert!(id.idtp <= gt_dets.min(tr_dets) as f64);
+        }
+    }
+}
