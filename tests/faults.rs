@@ -225,6 +225,27 @@ fn sigint_and_sigterm_remove_the_temporary_file() {
     assert_eq!(listing(&out), ["tracks.json"]);
 }
 
+/// Issue 28, class 10: a SIGKILL runs no clean-up, so the killed replay's temporary file
+/// stays; the next run that writes into that folder removes it and says so.
+#[test]
+fn the_temporary_file_of_a_killed_replay_is_reclaimed_by_the_next_write_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let (f, d) = demo_inputs(dir.path());
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let mut c = cbmot();
+    c.args(["replay", "--out"]).arg(out.join("r.rrd"));
+    let o = signalled(c, &out, "KILL");
+    assert_eq!(o.status.code(), None, "killed by the signal");
+    let left: Vec<String> = listing(&out).into_iter().filter(|n| n.contains(".tmp-")).collect();
+    assert_eq!(left.len(), 1, "{:?}", listing(&out));
+    let tracks = out.join("tracks.json");
+    let o = track(&f, &d, &tracks).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("removed 1 temporary file(s) that a killed cbmot left in"), "{}", stderr(&o));
+    assert_eq!(listing(&out), ["tracks.json"]);
+}
+
 #[test]
 fn two_writers_of_one_path_do_not_corrupt_each_other() {
     let dir = tempfile::tempdir().unwrap();

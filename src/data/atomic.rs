@@ -31,6 +31,8 @@ static TEMPS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 /// (device, inode, path) of every file read as input by this process.
 static INPUTS: Mutex<Vec<(u64, u64, PathBuf)>> = Mutex::new(Vec::new());
 static COUNTER: AtomicU64 = AtomicU64::new(0);
+/// Folders already searched for the temporary files of dead processes (once per process).
+static RECLAIMED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
@@ -186,6 +188,7 @@ fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File)> {
     if !dir.is_dir() {
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
     }
+    reclaim_dead_temps(&dir);
     // The unique part goes before the extension: writers that pick a format by extension
     // (the PNG encoder) see the target's.
     let stem = target.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
@@ -202,6 +205,55 @@ fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File)> {
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
             Err(e) => return Err(Error::io(shown, e)),
         }
+    }
+}
+
+/// The process id in a temporary file's name (`.<stem>.tmp-<pid>-<n><ext>`), if it is one.
+fn temp_owner(name: &str) -> Option<u32> {
+    let (head, rest) = name.strip_prefix('.')?.rsplit_once(".tmp-")?;
+    let (pid, rest) = rest.split_once('-')?;
+    let n_end = rest.find(|c: char| !c.is_ascii_digit()).unwrap_or(rest.len());
+    let ext = &rest[n_end..];
+    let plain = ext.is_empty() || (ext.starts_with('.') && !ext[1..].contains(['.', '/']));
+    (!head.is_empty() && n_end > 0 && plain && pid.bytes().all(|b| b.is_ascii_digit()))
+        .then(|| pid.parse().ok())
+        .flatten()
+}
+
+/// Removes, once per folder and process, the temporary files a killed cbmot left in `dir`
+/// (SIGKILL runs no clean-up): those named by the pattern of [`create_temp`] whose process no
+/// longer exists (Linux: no `/proc/<pid>`; elsewhere nothing is removed). Said once.
+fn reclaim_dead_temps(dir: &Path) {
+    {
+        let mut done = lock(&RECLAIMED);
+        if done.iter().any(|d| d == dir) {
+            return;
+        }
+        done.push(dir.to_owned());
+    }
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let me = std::process::id();
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = temp_owner(&name) else { continue };
+        let regular = e.file_type().is_ok_and(|t| t.is_file());
+        if pid != me
+            && regular
+            && !Path::new(&format!("/proc/{pid}")).exists()
+            && std::fs::remove_file(e.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    if removed > 0 {
+        crate::notes::say_once(&format!(
+            "note: removed {removed} temporary file(s) that a killed cbmot left in {}",
+            dir.display()
+        ));
     }
 }
 
@@ -487,6 +539,39 @@ mod tests {
             std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         v.sort();
         v
+    }
+
+    #[test]
+    fn a_temporary_files_name_gives_its_process() {
+        assert_eq!(temp_owner(".run.tmp-4242-17.rrd"), Some(4242));
+        assert_eq!(temp_owner(".metrics_summary.tmp-7-0.json"), Some(7));
+        assert_eq!(temp_owner(".x.tmp-7-0"), Some(7));
+        for other in ["run.tmp-4242-17.rrd", ".run.tmp-42a-1.rrd", ".run.tmp-42-.rrd", "..tmp-1-1", ".a.tmp-1-1.b.c"] {
+            assert_eq!(temp_owner(other), None, "{other}");
+        }
+    }
+
+    /// Issue 28, class 10: the temporary files of a process that died without cleaning up (a
+    /// SIGKILL) are removed by the next write into their folder; a live process's stay, and so
+    /// does a file that only looks like one.
+    #[test]
+    fn the_next_write_reclaims_the_temporary_files_of_dead_processes() {
+        let dir = tempfile::tempdir().unwrap();
+        // A process that has ended: its id, now free (reuse within the test is improbable).
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let stale = dir.path().join(format!(".run.tmp-{dead}-3.rrd"));
+        let live = dir.path().join(format!(".run.tmp-{}-99.rrd", std::process::id()));
+        let dir_like = dir.path().join(format!(".d.tmp-{dead}-1"));
+        for p in [&stale, &live] {
+            std::fs::write(p, b"x").unwrap();
+        }
+        std::fs::create_dir(&dir_like).unwrap();
+        let out = dir.path().join("out.json");
+        write_atomic(&out, |w| w.write_all(b"{}")).unwrap();
+        assert!(!stale.exists() && live.exists() && dir_like.exists());
+        assert_eq!(std::fs::read(&out).unwrap(), b"{}");
     }
 
     /// A file read after the output was opened (a recording's LIDAR sweeps) is not replaced:
