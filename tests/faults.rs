@@ -162,7 +162,8 @@ fn a_full_disk_leaves_the_old_output_and_no_temporary_file() {
     // The summary (a few kB) fits, the details do not: nothing is written.
     let e = fails(&eval(Some("20000")));
     assert!(e.contains("metrics_details.json: No space left on device"), "{e}");
-    assert_eq!(listing(&metrics), Vec::<String>::new());
+    // The folder the failed command created goes too (issue 28, class 10).
+    assert!(!metrics.exists(), "{:?}", listing(&metrics));
     assert!(eval(None).status.success());
     let before = std::fs::read(metrics.join("metrics_summary.json")).unwrap();
     std::fs::write(metrics.join("metrics_summary.json"), "old summary").unwrap();
@@ -182,6 +183,18 @@ fn a_full_disk_leaves_the_old_output_and_no_temporary_file() {
         .unwrap();
     let e = fails(&o);
     assert!(e.contains("No space left on device"), "{e}");
+    assert!(!sw.exists(), "{:?}", listing(&sw));
+    // A folder that existed before stays, empty.
+    std::fs::create_dir(&sw).unwrap();
+    fails(
+        &cbmot()
+            .args(["sweep", "-q", "--preset", "count-based", "--score-decay", "0.05,0.3", "--max-age", "2,40"])
+            .arg("--out")
+            .arg(&sw)
+            .env("CBMOT_FAULT_FULL_AFTER", "3000")
+            .output()
+            .unwrap(),
+    );
     assert_eq!(listing(&sw), Vec::<String>::new());
 }
 

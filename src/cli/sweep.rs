@@ -314,7 +314,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
         a.fusion.camera.as_ref().map(|p| format!(" --camera {}", q(p))).unwrap_or_default(),
         a.metric.flags()
     );
-    // The five files land together or not at all.
+    // The five files land together or not at all, and a folder made for them goes with them.
+    let made = crate::data::atomic::create_output_dir(&a.out)?;
     let mut outputs = OutputSet::new();
     let (summary, plots) = write_reports(&mut outputs, &a, objective, &points, &grid, (best_i, grid_best), &command)?;
     let doc = serde_json::json!({
@@ -332,6 +333,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     outputs
         .write(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
     outputs.commit()?;
+    made.keep();
     super::out::out!("{summary}")?;
     eprintln!(
         "wrote {}/{{sweep.csv, sweep.json, summary.md{}}} in {:.1} s",
@@ -414,7 +416,6 @@ fn write_reports(
     (best_i, grid_best): (usize, usize),
     command: &str,
 ) -> Result<(String, Vec<String>)> {
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     outputs.write(&a.out.join("sweep.csv"), |w| w.write_all(report::csv(points).as_bytes()))?;
     let mut plots = Vec::new();
     let n_grid = points.iter().filter(|p| p.stage == Stage::Grid).count();
@@ -493,8 +494,9 @@ fn changed_flags(point: &TrackerConfig, base: &TrackerConfig) -> Vec<String> {
 /// Writes `sweep.csv`, prints the best point and its command, and the grid's timing.
 fn write_and_say(a: &SweepArgs, csv: &str, best: &str, command: &str, grid_s: f64, t0: Instant) -> Result<()> {
     let n = csv.lines().count().saturating_sub(1);
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let made = crate::data::atomic::create_output_dir(&a.out)?;
     crate::data::atomic::write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
+    made.keep();
     super::out::outln!("best of {n} points: {best}\n{command}")?;
     eprintln!(
         "grid: {n} points in {grid_s:.1} s ({:.2} s per point); wrote {}/sweep.csv in {:.1} s",

@@ -208,6 +208,47 @@ fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File)> {
     }
 }
 
+/// A folder an output set writes into, created with its missing parents if need be. Unless
+/// [`CreatedDir::keep`] is called once the outputs have landed, the folders it created are
+/// removed again if empty: a command that fails leaves no empty folder behind (issue 28,
+/// class 10). A folder that held anything, or existed before, is never removed.
+#[must_use = "call keep() once the outputs have landed"]
+pub struct CreatedDir {
+    /// The folders created, deepest first.
+    created: Vec<PathBuf>,
+}
+
+/// Creates `dir` (and its missing parents) for outputs; see [`CreatedDir`].
+pub fn create_output_dir(dir: &Path) -> Result<CreatedDir> {
+    let mut created = Vec::new();
+    let mut p = dir;
+    while !p.as_os_str().is_empty() && std::fs::symlink_metadata(p).is_err() {
+        created.push(p.to_owned());
+        match p.parent() {
+            Some(q) => p = q,
+            None => break,
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    Ok(CreatedDir { created })
+}
+
+impl CreatedDir {
+    /// The outputs landed: the folders stay.
+    pub fn keep(mut self) {
+        self.created.clear();
+    }
+}
+
+impl Drop for CreatedDir {
+    fn drop(&mut self) {
+        for d in &self.created {
+            // Only an empty folder can be removed; one that holds anything stays.
+            let _ = std::fs::remove_dir(d);
+        }
+    }
+}
+
 /// The process id in a temporary file's name (`.<stem>.tmp-<pid>-<n><ext>`), if it is one.
 fn temp_owner(name: &str) -> Option<u32> {
     let (head, rest) = name.strip_prefix('.')?.rsplit_once(".tmp-")?;
@@ -539,6 +580,27 @@ mod tests {
             std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
         v.sort();
         v
+    }
+
+    /// The folders an output set creates go again unless it landed; what existed or holds a
+    /// file stays.
+    #[test]
+    fn a_created_output_folder_goes_unless_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let nested = dir.path().join("a/b/c");
+        drop(create_output_dir(&nested).unwrap());
+        assert!(!dir.path().join("a").exists());
+        create_output_dir(&nested).unwrap().keep();
+        assert!(nested.is_dir());
+        // Existing: never removed.
+        drop(create_output_dir(&nested).unwrap());
+        assert!(nested.is_dir());
+        // A created folder that got a file stays, and so do its parents.
+        let other = dir.path().join("x/y");
+        let made = create_output_dir(&other).unwrap();
+        std::fs::write(other.join("f"), b"1").unwrap();
+        drop(made);
+        assert!(other.join("f").is_file());
     }
 
     #[test]

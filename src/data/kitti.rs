@@ -663,7 +663,7 @@ pub fn render_results_with(
 /// Writes the texts of [`render_results`] into `dir` as `<seq>.txt`, atomically as a set (all
 /// or none). Returns the files written.
 pub fn write_results(dir: &Path, texts: &[(String, String)]) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let made = super::atomic::create_output_dir(dir)?;
     let mut set = super::atomic::OutputSet::new();
     let mut written = Vec::new();
     for (seq, text) in texts {
@@ -672,6 +672,7 @@ pub fn write_results(dir: &Path, texts: &[(String, String)]) -> Result<Vec<PathB
         written.push(p);
     }
     set.commit()?;
+    made.keep();
     Ok(written)
 }
 

@@ -186,13 +186,15 @@ pub fn details_json(r: &EvalResult) -> String {
 /// Writes `metrics_summary.json` and `metrics_details.json` into `dir`, atomically and as a
 /// pair: both or neither.
 pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| crate::data::Error::io(dir, e))?;
+    let made = crate::data::atomic::create_output_dir(dir)?;
     let mut set = OutputSet::new();
     let summary = summary_json(r, None);
     set.write(&dir.join("metrics_summary.json"), |w| w.write_all(summary.as_bytes()))?;
     let details = details_json(r);
     set.write(&dir.join("metrics_details.json"), |w| w.write_all(details.as_bytes()))?;
-    set.commit()
+    set.commit()?;
+    made.keep();
+    Ok(())
 }
 
 /// HOTA and the identity metrics per class, with the threshold each is at, and their means.

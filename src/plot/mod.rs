@@ -47,7 +47,7 @@ fn draw_png(
 /// One PNG per class with GT: MOTA, MOTAR and recall over the score threshold, the best-MOTA
 /// threshold marked. The files land together or not at all. Returns the files written.
 pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let made = crate::data::atomic::create_output_dir(dir).map_err(|e| e.to_string())?;
     let idx = |m: &str| THRESHOLD_METRICS.iter().position(|x| *x == m).expect("metric");
     let mut set = crate::data::atomic::OutputSet::new();
     let mut written = Vec::new();
@@ -121,5 +121,6 @@ pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
         written.push(path);
     }
     set.commit().map_err(|e| e.to_string())?;
+    made.keep();
     Ok(written)
 }
