@@ -174,27 +174,22 @@ fn a_full_disk_leaves_the_old_output_and_no_temporary_file() {
 
     // sweep --out: five files or none.
     let sw = dir.path().join("sweep");
-    let o = cbmot()
-        .args(["sweep", "-q", "--preset", "count-based", "--score-decay", "0.05,0.3", "--max-age", "2,40"])
-        .arg("--out")
-        .arg(&sw)
-        .env("CBMOT_FAULT_FULL_AFTER", "3000")
-        .output()
-        .unwrap();
-    let e = fails(&o);
-    assert!(e.contains("No space left on device"), "{e}");
-    assert!(!sw.exists(), "{:?}", listing(&sw));
-    // A folder that existed before stays, empty.
-    std::fs::create_dir(&sw).unwrap();
-    fails(
-        &cbmot()
+    let sweep_on_a_full_disk = || {
+        let o = cbmot()
             .args(["sweep", "-q", "--preset", "count-based", "--score-decay", "0.05,0.3", "--max-age", "2,40"])
             .arg("--out")
             .arg(&sw)
             .env("CBMOT_FAULT_FULL_AFTER", "3000")
             .output()
-            .unwrap(),
-    );
+            .unwrap();
+        fails(&o)
+    };
+    let e = sweep_on_a_full_disk();
+    assert!(e.contains("No space left on device"), "{e}");
+    assert!(!sw.exists(), "{:?}", listing(&sw));
+    // A folder that existed before stays, empty.
+    std::fs::create_dir(&sw).unwrap();
+    sweep_on_a_full_disk();
     assert_eq!(listing(&sw), Vec::<String>::new());
 }
 

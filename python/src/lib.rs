@@ -757,7 +757,7 @@ fn kitti_results(
     detached(py, || run::kitti_results(&root, &tokens, &boxes))?.map_err(py_err)
 }
 
-/// A loop's frames (token and scene only) and their written boxes, checked.
+/// A loop's frames (their tokens only) and their written boxes, checked.
 fn logged_frames(tokens: Vec<String>, outputs: &[Bound<'_, PyDict>]) -> PyResult<(Vec<Frame>, Vec<Vec<OutputBox>>)> {
     if tokens.len() != outputs.len() {
         return Err(PyValueError::new_err(format!("{} tokens but {} outputs", tokens.len(), outputs.len())));

@@ -38,6 +38,17 @@ pub fn np_mean(a: &[f64]) -> f64 {
     pairwise_sum(a) / a.len() as f64
 }
 
+/// The mean of the values that are not NaN, NaN when there are none (`np.nanmean`, which also
+/// gives NaN for an all-NaN list).
+pub fn np_nanmean(a: &[f64]) -> f64 {
+    let vals: Vec<f64> = a.iter().copied().filter(|v| !v.is_nan()).collect();
+    if vals.is_empty() {
+        f64::NAN
+    } else {
+        np_mean(&vals)
+    }
+}
+
 /// `np.interp(x, xp, fp, right=NaN)` for strictly increasing `xp`.
 pub fn np_interp(x: f64, xp: &[f64], fp: &[f64]) -> f64 {
     let n = xp.len();

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::clear::{Accumulator, Event, EventKind, TrackStats};
 use super::hota::{Hota, Identity};
-use super::numeric::{devkit_distance, hypot_distance, np_interp, np_mean, recall_grid, slerp};
+use super::numeric::{devkit_distance, hypot_distance, np_interp, np_mean, np_nanmean, recall_grid, slerp};
 use crate::data::nuscenes::GroundTruth;
 use crate::detections::Class;
 
@@ -821,9 +821,6 @@ pub struct ClassHota {
     pub threshold: f64,
     pub hota: Hota,
     pub identity: Identity,
-    /// Predictions left out because their ID was on another box of the same frame (HOTA takes
-    /// one box per ID and frame; the first is kept).
-    pub repeated_ids: usize,
 }
 
 /// The HOTA similarity of two centres: the Argoverse 2 tracking evaluation's, 1 at 0 m, 0 from
@@ -832,10 +829,10 @@ pub fn hota_similarity(a: [f64; 2], b: [f64; 2]) -> f64 {
     (1.0 - (a[0] - b[0]).hypot(a[1] - b[1]) / DIST_TH_TP).max(0.0)
 }
 
-/// [`ClassHota`] of the class frames `cf` at `tau`: one HOTA sequence per scene.
 /// A frame's centres by id: GT and predictions.
 type Centres = (Vec<(u32, [f64; 2])>, Vec<(u32, [f64; 2])>);
 
+/// [`ClassHota`] of the class frames `cf` at `tau`: one HOTA sequence per scene.
 fn class_hota(cf: &ClassFrames, tau: f64, parallel: bool) -> ClassHota {
     let n_scenes = cf.scene_start.len().saturating_sub(1);
     let mut scenes: Vec<Vec<Centres>> = vec![Vec::new(); n_scenes];
@@ -843,8 +840,7 @@ fn class_hota(cf: &ClassFrames, tau: f64, parallel: bool) -> ClassHota {
         scenes[si].push((g.iter().map(|x| (x.0, x.1)).collect(), p.iter().map(|x| (x.0, x.1)).collect()));
     };
     run_pass(cf, Some(tau), Some(&mut cb));
-    let mut repeated_ids = 0;
-    let seqs: Vec<_> = scenes.iter().map(|frames| hota_sequence_of(frames, &mut repeated_ids)).collect();
+    let seqs: Vec<_> = scenes.iter().map(|frames| hota_sequence_of(frames)).collect();
     let one = |seq: &crate::eval::hota::Sequence| {
         let h = crate::eval::hota::hota_sequence(seq);
         (h, crate::eval::hota::identity_sequence(seq, crate::eval::hota::IDENTITY_THRESHOLD))
@@ -856,7 +852,6 @@ fn class_hota(cf: &ClassFrames, tau: f64, parallel: bool) -> ClassHota {
         threshold: tau,
         hota: crate::eval::hota::combine_sequences(&hotas),
         identity: crate::eval::hota::identity_combine(&idents),
-        repeated_ids,
     }
 }
 
@@ -886,15 +881,13 @@ fn near_pairs(g: &[(u32, [f64; 2])], p: &[&(u32, [f64; 2])]) -> Vec<(usize, usiz
 }
 
 /// One scene's frames as a HOTA sequence: ids renumbered from 0 in order of first sight, one
-/// box per prediction ID and frame (the others counted in `repeated`).
-fn hota_sequence_of(frames: &[Centres], repeated: &mut usize) -> crate::eval::hota::Sequence {
+/// box per prediction ID and frame (TrackEval takes ids once per frame; the first box is kept).
+fn hota_sequence_of(frames: &[Centres]) -> crate::eval::hota::Sequence {
     let (mut gt_ids, mut tr_ids) = (HashMap::new(), HashMap::new());
     let mut out = Vec::with_capacity(frames.len());
     for (g, p) in frames {
         let mut seen = std::collections::HashSet::new();
-        let all = p.len();
         let p: Vec<&(u32, [f64; 2])> = p.iter().filter(|x| seen.insert(x.0)).collect();
-        *repeated += all - p.len();
         let number = |m: &mut HashMap<u32, usize>, id: u32| {
             let n = m.len();
             *m.entry(id).or_insert(n)
@@ -1055,10 +1048,8 @@ fn overall(classes: &[ClassResult]) -> Summary {
         out[k] = if matches!(*name, "mt" | "ml" | "tp" | "fp" | "fn" | "ids" | "frag") {
             // np.nansum: all-NaN gives 0.
             vals.iter().sum()
-        } else if vals.is_empty() {
-            f64::NAN
         } else {
-            np_mean(&vals)
+            np_nanmean(&vals)
         };
     }
     Summary::from_values(out)

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::hota::Hota;
-use super::numeric::np_mean;
+use super::numeric::np_nanmean;
 use super::nuscenes::{
     ClassHota, DistanceMode, EvalResult, Interpolation, ThresholdScores, SUMMARY_METRICS, THRESHOLD_METRICS,
 };
@@ -74,12 +74,8 @@ pub fn hota_value(c: Option<&ClassHota>, m: &str) -> f64 {
 
 /// The mean over the classes that have it (the devkit's rule for its own means).
 pub fn hota_mean(r: &EvalResult, m: &str) -> f64 {
-    let vals: Vec<f64> = r.classes.iter().map(|c| hota_value(c.hota.as_ref(), m)).filter(|v| !v.is_nan()).collect();
-    if vals.is_empty() {
-        f64::NAN
-    } else {
-        np_mean(&vals)
-    }
+    let vals: Vec<f64> = r.classes.iter().map(|c| hota_value(c.hota.as_ref(), m)).collect();
+    np_nanmean(&vals)
 }
 
 /// How the HOTA keys were computed, for the `hota_cfg` key.

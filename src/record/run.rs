@@ -1117,21 +1117,14 @@ impl RunRecorder {
                     );
                     Some((text, TextLogLevel::DEBUG))
                 }
-                // Another tracker's death has no decayed score: its last written one.
-                StepKind::Died { reason, .. } if s.c_new.is_nan() => Some((
-                    format!(
-                        "T{} died: {} (last written c={:.3}, age {})",
-                        s.id,
-                        reason.describe(),
-                        s.c_prev.unwrap_or(f64::NAN),
-                        s.age
-                    ),
-                    TextLogLevel::WARN,
-                )),
-                StepKind::Died { reason, .. } => Some((
-                    format!("T{} died: {} (c after decay {:.3}, age {})", s.id, reason.describe(), s.c_new, s.age),
-                    TextLogLevel::WARN,
-                )),
+                StepKind::Died { reason, .. } => {
+                    // Another tracker's death has no decayed score: its last written one.
+                    let c = match s.c_new.is_nan() {
+                        true => format!("last written c={:.3}", s.c_prev.unwrap_or(f64::NAN)),
+                        false => format!("c after decay {:.3}", s.c_new),
+                    };
+                    Some((format!("T{} died: {} ({c}, age {})", s.id, reason.describe(), s.age), TextLogLevel::WARN))
+                }
                 // A results file says only what was written: when an ID appears, and again after
                 // a gap (its tracker's matches and misses, when stated, have no active counter).
                 StepKind::Written | StepKind::Matched { .. } | StepKind::Coasting { .. } if self.replays_results => {
@@ -1167,8 +1160,10 @@ impl RunRecorder {
                     self.focus_events.push(f, t, &text, TextLogLevel::TRACE);
                 } else if let StepKind::Coasting { candidates } = s.kind {
                     let text = match candidates {
-                        Some(0) => format!("T{} unmatched (no detection in its gate): ĉ {:.3}", s.id, s.c_new),
-                        Some(_) => format!("T{} unmatched (its candidates went to others): ĉ {:.3}", s.id, s.c_new),
+                        Some(n) => {
+                            let why = if n == 0 { "no detection in its gate" } else { "its candidates went to others" };
+                            format!("T{} unmatched ({why}): ĉ {:.3}", s.id, s.c_new)
+                        }
                         // Another tracker's: its written score, not a decayed one.
                         None => format!("T{} coasting (no detection, its tracker says): c {:.3}", s.id, s.c_new),
                     };
