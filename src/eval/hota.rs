@@ -5,6 +5,10 @@
 //! docs/spec/hota.md; section numbers below cite it. Pure: the evaluators build the sequences
 //! (ids and similarity matrices per frame) from their own matching of boxes.
 
+use std::collections::{HashMap, HashSet};
+use std::hash::Hash;
+
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::assignment::linear_sum_assignment;
@@ -59,6 +63,107 @@ impl Sequence {
     fn num_tracker_dets(&self) -> usize {
         self.frames.iter().map(|f| f.tracker_ids.len()).sum()
     }
+}
+
+/// Builds a [`Sequence`] frame by frame from the evaluator's own ids (any key), numbering them
+/// from 0 in order of first sight, as TrackEval relabels ids.
+#[derive(Debug)]
+pub struct SequenceBuilder<K> {
+    gt: HashMap<K, usize>,
+    tracker: HashMap<K, usize>,
+    frames: Vec<Frame>,
+}
+
+impl<K: Hash + Eq + Copy> Default for SequenceBuilder<K> {
+    fn default() -> Self {
+        SequenceBuilder { gt: HashMap::new(), tracker: HashMap::new(), frames: Vec::new() }
+    }
+}
+
+impl<K: Hash + Eq + Copy> SequenceBuilder<K> {
+    /// One frame: its GT and tracker ids (each once; see [`first_of_each`]) and the pairs of
+    /// non-zero similarity as [`Frame::pairs`], indices into those two lists.
+    pub fn push(&mut self, gt: &[K], tracker: &[K], pairs: Vec<(usize, usize, f64)>) {
+        fn number<K: Hash + Eq + Copy>(m: &mut HashMap<K, usize>, id: K) -> usize {
+            let n = m.len();
+            *m.entry(id).or_insert(n)
+        }
+        let gt_ids = gt.iter().map(|&k| number(&mut self.gt, k)).collect();
+        let tracker_ids = tracker.iter().map(|&k| number(&mut self.tracker, k)).collect();
+        self.frames.push(Frame { gt_ids, tracker_ids, pairs });
+    }
+
+    pub fn finish(self) -> Sequence {
+        Sequence { num_gt_ids: self.gt.len(), num_tracker_ids: self.tracker.len(), frames: self.frames }
+    }
+}
+
+/// The positions of the first box of each id: TrackEval takes an id once per frame, and the
+/// evaluators keep its first box.
+pub fn first_of_each<K: Hash + Eq + Copy>(ids: impl IntoIterator<Item = K>) -> Vec<usize> {
+    let mut seen = HashSet::new();
+    ids.into_iter().enumerate().filter(|(_, k)| seen.insert(*k)).map(|(i, _)| i).collect()
+}
+
+/// The keys of the HOTA table in every evaluator's output (`metrics_summary.json`'s
+/// `label_metrics`, `kitti_metrics.json`, the Waymo metrics): TrackEval's HOTA fields averaged
+/// over the 19 α, then the identity metrics.
+pub const KEYS: [&str; 11] = ["hota", "deta", "assa", "loca", "detre", "detpr", "assre", "asspr", "idf1", "idr", "idp"];
+
+/// HOTA and the identity metrics of one class: its sequences combined (§3, §5.4), taken from the
+/// evaluator's boxes at `threshold`, the class's best-MOTA score threshold.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassHota {
+    pub threshold: f64,
+    pub hota: Hota,
+    pub identity: Identity,
+}
+
+impl ClassHota {
+    /// Every sequence evaluated (in parallel when asked: they are independent) and combined.
+    pub fn of_sequences(seqs: &[Sequence], threshold: f64, parallel: bool) -> ClassHota {
+        let one = |s: &Sequence| (hota_sequence(s), identity_sequence(s, IDENTITY_THRESHOLD));
+        let per: Vec<_> = if parallel { seqs.par_iter().map(one).collect() } else { seqs.iter().map(one).collect() };
+        let (hotas, idents): (Vec<_>, Vec<_>) = per.into_iter().unzip();
+        ClassHota { threshold, hota: combine_sequences(&hotas), identity: identity_combine(&idents) }
+    }
+
+    /// The value of one of [`KEYS`] (NaN for another name).
+    pub fn value(&self, key: &str) -> f64 {
+        let h = &self.hota;
+        match key {
+            "hota" => Hota::mean(&h.hota),
+            "deta" => Hota::mean(&h.deta),
+            "assa" => Hota::mean(&h.assa),
+            "loca" => Hota::mean(&h.loca),
+            "detre" => Hota::mean(&h.detre),
+            "detpr" => Hota::mean(&h.detpr),
+            "assre" => Hota::mean(&h.assre),
+            "asspr" => Hota::mean(&h.asspr),
+            "idf1" => self.identity.idf1,
+            "idr" => self.identity.idr,
+            "idp" => self.identity.idp,
+            _ => f64::NAN,
+        }
+    }
+
+    /// The [`KEYS`] with their values, the threshold, and the per-α curves when asked for.
+    pub fn to_json(&self, curves: bool) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        for k in KEYS {
+            m.insert(k.into(), json_number(self.value(k)));
+        }
+        m.insert("threshold".into(), json_number(self.threshold));
+        if curves {
+            m.insert("curves".into(), serde_json::to_value(&self.hota).expect("HOTA fields serialize"));
+        }
+        serde_json::Value::Object(m)
+    }
+}
+
+/// A number as JSON: null when not finite.
+fn json_number(x: f64) -> serde_json::Value {
+    serde_json::Number::from_f64(x).map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
 /// The HOTA family per α (TrackEval's field names in lower case), and the α = 0.05 values.

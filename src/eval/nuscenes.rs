@@ -8,7 +8,6 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::clear::{Accumulator, Event, EventKind, TrackStats};
-use super::hota::{Hota, Identity};
 use super::numeric::{devkit_distance, hypot_distance, np_interp, np_mean, np_nanmean, recall_grid, slerp};
 use crate::data::nuscenes::GroundTruth;
 use crate::detections::Class;
@@ -814,14 +813,9 @@ pub struct ClassResult {
 }
 
 /// HOTA and the identity metrics of a class: TrackEval's (`eval::hota`) on the boxes of the
-/// devkit's pass at `threshold`, the class's best-MOTA threshold; the similarity of a GT and a
-/// predicted box is `max(0, 1 − d / 2 m)` of their centre distance d on the ground plane.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ClassHota {
-    pub threshold: f64,
-    pub hota: Hota,
-    pub identity: Identity,
-}
+/// devkit's pass at the class's best-MOTA threshold; the similarity of a GT and a predicted box
+/// is `max(0, 1 − d / 2 m)` of their centre distance d on the ground plane.
+pub use super::hota::ClassHota;
 
 /// The HOTA similarity of two centres: the Argoverse 2 tracking evaluation's, 1 at 0 m, 0 from
 /// the devkit's 2 m match distance on.
@@ -841,18 +835,8 @@ fn class_hota(cf: &ClassFrames, tau: f64, parallel: bool) -> ClassHota {
     };
     run_pass(cf, Some(tau), Some(&mut cb));
     let seqs: Vec<_> = scenes.iter().map(|frames| hota_sequence_of(frames)).collect();
-    let one = |seq: &crate::eval::hota::Sequence| {
-        let h = crate::eval::hota::hota_sequence(seq);
-        (h, crate::eval::hota::identity_sequence(seq, crate::eval::hota::IDENTITY_THRESHOLD))
-    };
     // Scenes are independent: in parallel unless the evaluation runs on one thread.
-    let per: Vec<_> = if parallel { seqs.par_iter().map(one).collect() } else { seqs.iter().map(one).collect() };
-    let (hotas, idents): (Vec<_>, Vec<_>) = per.into_iter().unzip();
-    ClassHota {
-        threshold: tau,
-        hota: crate::eval::hota::combine_sequences(&hotas),
-        identity: crate::eval::hota::identity_combine(&idents),
-    }
+    ClassHota::of_sequences(&seqs, tau, parallel)
 }
 
 /// The GT–prediction pairs of a frame with a non-zero similarity (centres under 2 m apart),
@@ -880,23 +864,17 @@ fn near_pairs(g: &[(u32, [f64; 2])], p: &[&(u32, [f64; 2])]) -> Vec<(usize, usiz
     out
 }
 
-/// One scene's frames as a HOTA sequence: ids renumbered from 0 in order of first sight, one
-/// box per prediction ID and frame (TrackEval takes ids once per frame; the first box is kept).
+/// One scene's frames as a HOTA sequence, one box per prediction ID and frame (its first).
 fn hota_sequence_of(frames: &[Centres]) -> crate::eval::hota::Sequence {
-    let (mut gt_ids, mut tr_ids) = (HashMap::new(), HashMap::new());
-    let mut out = Vec::with_capacity(frames.len());
+    let mut b = crate::eval::hota::SequenceBuilder::default();
     for (g, p) in frames {
-        let mut seen = std::collections::HashSet::new();
-        let p: Vec<&(u32, [f64; 2])> = p.iter().filter(|x| seen.insert(x.0)).collect();
-        let number = |m: &mut HashMap<u32, usize>, id: u32| {
-            let n = m.len();
-            *m.entry(id).or_insert(n)
-        };
-        let gi: Vec<usize> = g.iter().map(|x| number(&mut gt_ids, x.0)).collect();
-        let ti: Vec<usize> = p.iter().map(|x| number(&mut tr_ids, x.0)).collect();
-        out.push(crate::eval::hota::Frame { gt_ids: gi, tracker_ids: ti, pairs: near_pairs(g, &p) });
+        let p: Vec<&(u32, [f64; 2])> =
+            crate::eval::hota::first_of_each(p.iter().map(|x| x.0)).into_iter().map(|k| &p[k]).collect();
+        let gi: Vec<u32> = g.iter().map(|x| x.0).collect();
+        let ti: Vec<u32> = p.iter().map(|x| x.0).collect();
+        b.push(&gi, &ti, near_pairs(g, &p));
     }
-    crate::eval::hota::Sequence { num_gt_ids: gt_ids.len(), num_tracker_ids: tr_ids.len(), frames: out }
+    b.finish()
 }
 
 fn worst_value(metric: &str, gt_box_count: usize, gt_tracks: usize) -> f64 {

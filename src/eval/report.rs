@@ -4,7 +4,6 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::hota::Hota;
 use super::numeric::np_nanmean;
 use super::nuscenes::{
     ClassHota, DistanceMode, EvalResult, Interpolation, ThresholdScores, SUMMARY_METRICS, THRESHOLD_METRICS,
@@ -47,29 +46,12 @@ fn switches(r: &EvalResult) -> Option<String> {
     (!parts.is_empty()).then(|| format!("{{{}}}", parts.join(", ")))
 }
 
-/// The HOTA keys of `metrics_summary.json`, after the devkit's: TrackEval's HOTA fields
-/// averaged over the 19 α, and the identity metrics (docs/eval.md, "HOTA and identity").
-pub const HOTA_METRICS: [&str; 11] =
-    ["hota", "deta", "assa", "loca", "detre", "detpr", "assre", "asspr", "idf1", "idr", "idp"];
+/// The HOTA keys of `metrics_summary.json`, after the devkit's (docs/eval.md, "HOTA and identity").
+pub use super::hota::KEYS as HOTA_METRICS;
 
 /// A class's value of a [`HOTA_METRICS`] key (NaN without a best-MOTA threshold).
 pub fn hota_value(c: Option<&ClassHota>, m: &str) -> f64 {
-    let Some(c) = c else { return f64::NAN };
-    let h = &c.hota;
-    match m {
-        "hota" => Hota::mean(&h.hota),
-        "deta" => Hota::mean(&h.deta),
-        "assa" => Hota::mean(&h.assa),
-        "loca" => Hota::mean(&h.loca),
-        "detre" => Hota::mean(&h.detre),
-        "detpr" => Hota::mean(&h.detpr),
-        "assre" => Hota::mean(&h.assre),
-        "asspr" => Hota::mean(&h.asspr),
-        "idf1" => c.identity.idf1,
-        "idr" => c.identity.idr,
-        "idp" => c.identity.idp,
-        _ => f64::NAN,
-    }
+    c.map_or(f64::NAN, |c| c.value(m))
 }
 
 /// The mean over the classes that have it (the devkit's rule for its own means).
