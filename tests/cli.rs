@@ -513,9 +513,26 @@ fn eval_writes_hota_beside_the_devkits_metrics_and_no_hota_leaves_them_out() {
         );
     }
     assert_eq!(plain["amota"], m["amota"]);
-    let o = cbmot().args(["eval", "--kitti", "k", "--results", "r", "--no-hota"]).output().unwrap();
+    // KITTI: HOTA in the table and in every row of kitti_metrics.json, none with --no-hota, and
+    // --hota-input needs HOTA.
+    let case = common::kitti_synth_case();
+    let kitti = |extra: &[&str]| {
+        let mut c = cbmot();
+        c.args(["eval", "--kitti"]).arg(case.path()).arg("--results").arg(case.path().join("results"));
+        c.args(extra).output().unwrap()
+    };
+    let (with, without) = (kitti(&["--json"]), kitti(&["--json", "--no-hota"]));
+    let rows = |o: &std::process::Output| -> Vec<serde_json::Value> {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["results"].as_array().unwrap().clone()
+    };
+    assert!(rows(&with).iter().all(|r| r["hota"]["hota"].as_f64().is_some_and(|h| h > 0.0 && h <= 1.0)));
+    assert!(rows(&without).iter().all(|r| r.get("hota").is_none()));
+    let table = String::from_utf8_lossy(&kitti(&[]).stdout).to_string();
+    assert!(table.contains("HOTA and identity (TrackEval's; similarity 3D IoU"), "{table}");
+    let o = kitti(&["--no-hota", "--hota-input", case.path().join("h.json").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("--no-hota applies to the nuScenes evaluation"), "{err}");
+    assert!(!o.status.success() && err.contains("--hota-input writes what HOTA is computed from"), "{err}");
 }
 
 /// `failures` prints the run's DetA, AssA and HOTA beside its counts (the evaluation's means),

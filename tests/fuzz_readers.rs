@@ -165,7 +165,7 @@ proptest! {
                 gt: rows.clone(),
                 tracker: rows,
             };
-            let _ = cbmot::eval::kitti::evaluate(&[seq], &cbmot::eval::kitti::EvalClass::ALL, &[0.5]);
+            let _ = cbmot::eval::kitti::evaluate(&[seq], &cbmot::eval::kitti::EvalClass::ALL, &[0.5], true);
         }
     }
 

@@ -207,3 +207,91 @@ mod properties {
         }
     }
 }
+
+/// The golden of a whole evaluation: TrackEval's HOTA and Identity on the input `cbmot eval
+/// --hota-input` wrote (scripts/hota_whole_eval.py), per class (and IoU threshold on KITTI).
+fn whole_eval_golden(name: &str) -> Vec<Value> {
+    let p = common::golden(&format!("hota/{name}"));
+    let v: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    v["classes"].as_array().unwrap().clone()
+}
+
+fn cbmot_bin() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_cbmot"))
+}
+
+fn run_ok(cmd: &mut std::process::Command) -> std::process::Output {
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{cmd:?}: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+/// Our value against TrackEval's for every key and class of a whole-evaluation golden.
+fn compare_whole(goldens: &[Value], ours: impl Fn(&Value, &str) -> f64) {
+    let mut wrong = Vec::new();
+    for g in goldens {
+        for (k, w) in g["metrics"].as_object().unwrap() {
+            let (o, w) = (ours(g, k), w.as_f64().unwrap());
+            if (o - w).abs() > 1e-9 {
+                wrong.push(format!("{} {}: {k} {o} against TrackEval's {w}", g["class"], g["iou_threshold"]));
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{} differences:\n{}", wrong.len(), wrong.join("\n"));
+}
+
+/// The demo's evaluation with cbmot's defaults: every class's HOTA keys in metrics_summary.json
+/// equal TrackEval's on the same ids and similarity matrices.
+#[test]
+fn the_demo_evaluation_is_trackevals_on_its_own_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let tracks = dir.path().join("tracks.json");
+    run_ok(cbmot_bin().args(["track", "--out"]).arg(&tracks));
+    let out = dir.path().join("eval");
+    run_ok(cbmot_bin().args(["eval", "--results"]).arg(&tracks).arg("--eval-out").arg(&out));
+    // The devkit's file writes Python's NaN for classes without GT.
+    let text = std::fs::read_to_string(out.join("metrics_summary.json")).unwrap().replace("NaN", "null");
+    let summary: Value = serde_json::from_str(&text).unwrap();
+    let goldens = whole_eval_golden("demo_eval.json");
+    assert!(goldens.len() >= 5, "every class with a best-MOTA threshold");
+    for g in &goldens {
+        let th = summary["hota_cfg"]["thresholds"][g["class"].as_str().unwrap()].as_f64().unwrap();
+        assert!((th - g["threshold"].as_f64().unwrap()).abs() < 1e-12, "{}: threshold {th}", g["class"]);
+    }
+    compare_whole(&goldens, |g, k| summary["label_metrics"][k][g["class"].as_str().unwrap()].as_f64().unwrap());
+}
+
+/// On the real KITTI data with cbmot's defaults: every row's HOTA equals TrackEval's on the same
+/// input, and the boxes HOTA counts are those the CLEAR pass at the best-MOTA threshold counts
+/// (GT: its GT objects; tracker: its TP and FP).
+#[test]
+fn the_kitti_evaluation_is_trackevals_on_its_own_input_and_counts_the_clear_boxes() {
+    let Some(shared) = common::shared_data() else { return };
+    let kitti = shared.join("kitti");
+    let dir = tempfile::tempdir().unwrap();
+    let kout = dir.path().join("kout");
+    run_ok(cbmot_bin().args(["track", "--kitti"]).arg(&kitti).arg("--kitti-out").arg(&kout));
+    let out = dir.path().join("eval");
+    run_ok(cbmot_bin().args(["eval", "--kitti"]).arg(&kitti).arg("--results").arg(&kout).arg("--eval-out").arg(&out));
+    let m: Value = serde_json::from_slice(&std::fs::read(out.join("kitti_metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["hota_cfg"]["similarity"], "3D IoU, as the CLEAR matching's");
+    let results = m["results"].as_array().unwrap();
+    let row = |g: &Value| {
+        results
+            .iter()
+            .find(|r| r["class"] == g["class"] && r["iou_threshold"] == g["iou_threshold"])
+            .unwrap_or_else(|| panic!("no row {} {}", g["class"], g["iou_threshold"]))
+    };
+    let goldens = whole_eval_golden("kitti_eval.json");
+    assert_eq!(goldens.len(), 9, "3 classes × 3 IoU thresholds");
+    compare_whole(&goldens, |g, k| row(g)["hota"][k].as_f64().unwrap());
+    for r in results {
+        let (b, c) = (&r["best"], &r["hota"]["curves"]);
+        let at = |f: &str, a: usize| c[f][a].as_f64().unwrap();
+        let n = |f: &str| b[f].as_i64().unwrap() as f64;
+        for a in [0, 9, 18] {
+            assert_eq!(at("hota_tp", a) + at("hota_fn", a), n("n_gt"), "{} {}: GT", r["class"], r["iou_threshold"]);
+            assert_eq!(at("hota_tp", a) + at("hota_fp", a), n("tp") - n("itp") + n("fp"), "{}: tracker", r["class"]);
+        }
+    }
+}

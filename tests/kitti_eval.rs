@@ -121,7 +121,7 @@ fn synthetic_case_matches_the_reference_evaluator() {
     assert_eq!(seqs, ["0000", "0003"]);
     let results = dir.join("results");
     let inputs = eval_inputs(&root, &seqs, Results::Dir(&results)).unwrap();
-    let ours = evaluate(&inputs, &EvalClass::ALL, &THRESHOLDS);
+    let ours = evaluate(&inputs, &EvalClass::ALL, &THRESHOLDS, false);
     // The case exercises the ignore rules: ignored TPs, FNs and tracker boxes, ID switches.
     let car = ours.results.iter().find(|r| r.class == EvalClass::Car && r.iou_threshold == 0.25).unwrap();
     let u = &car.unthresholded;
@@ -175,11 +175,16 @@ fn val_split_runs_match_the_reference_evaluator() {
         args.extend_from_slice(flags);
         args.extend_from_slice(&["--kitti-out", o, "--eval", "--json", "--eval-out", e]);
         cbmot(&args);
-        let ours = evaluate(&eval_inputs(&root, &seqs, Results::Dir(&out)).unwrap(), &EvalClass::ALL, &THRESHOLDS);
+        let ours =
+            evaluate(&eval_inputs(&root, &seqs, Results::Dir(&out)).unwrap(), &EvalClass::ALL, &THRESHOLDS, true);
         // `track --eval` evaluates in memory what it writes: the same numbers as the files.
         let in_memory: Value =
             serde_json::from_slice(&std::fs::read(evald.join("kitti_metrics.json")).unwrap()).unwrap();
-        assert_eq!(in_memory, serde_json::to_value(&ours).unwrap(), "{case}: track --eval vs the written files");
+        assert_eq!(
+            in_memory,
+            cbmot::session::run::kitti_json(&ours, true),
+            "{case}: track --eval vs the written files"
+        );
         let before = failures.len();
         compare(case, &ours, &mut failures);
         if failures.len() > before && failures[before].contains("n_tr") {

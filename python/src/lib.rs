@@ -661,7 +661,7 @@ fn kitti_evaluate_json(
             (None, Some(d)) => cbmot::eval::kitti::Results::Dir(d),
             (None, None) => unreachable!("one of the two"),
         };
-        run::evaluate_kitti(&root, &seqs, res, &classes, &thresholds)
+        run::evaluate_kitti(&root, &seqs, res, &classes, &thresholds, true)
     })?
     .map_err(py_err)?;
     serde_json::to_string(&run::kitti_json(&e, curves)).map_err(|e| PyRuntimeError::new_err(e.to_string()))

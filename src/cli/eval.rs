@@ -129,12 +129,17 @@ impl KittiEvalArgs {
         results: crate::eval::kitti::Results,
         opts: &EvalOptions,
     ) -> Result<crate::eval::kitti::KittiEval> {
-        let e = evaluate_kitti(root, seqs, results, &self.classes.kitti_classes, &self.iou_thresholds)?;
+        let hota = !opts.metric.no_hota;
+        let e = evaluate_kitti(root, seqs, results, &self.classes.kitti_classes, &self.iou_thresholds, hota)?;
         if opts.json {
             super::out::outln!("{}", serde_json::to_string_pretty(&kitti_json(&e, false))?)?;
         } else {
             super::out::out!("{}", crate::eval::kitti::table(&e))?;
         }
+        let classes = e.results.iter().filter_map(|r| {
+            Some((r.class.name().to_string(), serde_json::json!({"iou_threshold": r.iou_threshold}), r.hota.as_ref()?))
+        });
+        opts.write_hota_input(crate::eval::kitti::HOTA_SIMILARITY, classes)?;
         if let Some(dir) = &opts.eval_out {
             let p = dir.join("kitti_metrics.json");
             crate::data::atomic::write_atomic(&p, |w| {
@@ -165,6 +170,10 @@ pub struct EvalOptions {
     /// Score threshold of the failure events (default: each class's best-MOTA threshold).
     #[arg(long, value_name = "SCORE", value_parser = parse_finite)]
     pub events_threshold: Option<f64>,
+    /// Write what HOTA is computed from, to check it with TrackEval: per class, the threshold
+    /// and each sequence's frames (GT and tracker ids, the non-zero similarities) as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub hota_input: Option<PathBuf>,
     #[command(flatten)]
     pub metric: MetricArgs,
     /// Missing samples count as empty and extra samples are ignored (with warnings), instead of errors.
@@ -201,6 +210,7 @@ impl MetricArgs {
             threshold_scores: self.threshold_scores,
             parallel: true,
             hota: !self.no_hota,
+            hota_input: false,
         }
     }
 
@@ -282,8 +292,20 @@ pub fn refuse_ignored(run: EvalRun, dataset: Dataset, opts: &EvalOptions, k: &Ki
         let all: Vec<&str> = outputs.iter().chain(&nuscenes).chain(&kitti_only).copied().collect();
         return refuse(&all, "given without --eval");
     }
+    if opts.hota_input.is_some() && opts.metric.no_hota {
+        bail!("--hota-input writes what HOTA is computed from, and --no-hota leaves HOTA out: give one of them");
+    }
+    if let (Some(a), Some(b)) = (&opts.hota_input, &opts.events) {
+        if crate::data::atomic::same_file(a, b) {
+            bail!("--hota-input {}: the same file as --events (each output needs its own path)", a.display());
+        }
+    }
     match dataset {
-        Dataset::Kitti => return refuse(&nuscenes, NUSCENES_ONLY),
+        // Every evaluation computes HOTA: --no-hota applies to each.
+        Dataset::Kitti => {
+            let nuscenes: Vec<&str> = nuscenes.into_iter().filter(|f| *f != "--no-hota").collect();
+            return refuse(&nuscenes, NUSCENES_ONLY);
+        }
         Dataset::Waymo => {
             // --events writes the Waymo matching's events too.
             let nuscenes: Vec<&str> = nuscenes.into_iter().filter(|f| *f != "--events").collect();
@@ -317,13 +339,43 @@ pub fn refuse_with_ablation(eval: bool, opts: &EvalOptions, k: &KittiEvalArgs) -
 
 impl EvalOptions {
     pub fn config(&self) -> EvalConfig {
-        self.metric.config()
+        EvalConfig { hota_input: self.hota_input.is_some(), ..self.metric.config() }
+    }
+
+    /// Writes `--hota-input` when asked: `classes` as (name, JSON fields, the class's HOTA).
+    pub fn write_hota_input<'a>(
+        &self,
+        similarity: &str,
+        classes: impl Iterator<Item = (String, serde_json::Value, &'a crate::eval::hota::ClassHota)>,
+    ) -> Result<()> {
+        let Some(p) = &self.hota_input else { return Ok(()) };
+        let classes: Vec<serde_json::Value> = classes
+            .map(|(name, extra, h)| {
+                let mut o = serde_json::json!({"class": name, "threshold": h.threshold, "sequences": h.input_json()});
+                if let (Some(o), serde_json::Value::Object(e)) = (o.as_object_mut(), extra) {
+                    o.extend(e);
+                }
+                o
+            })
+            .collect();
+        let v = serde_json::json!({
+            "similarity": similarity,
+            "identity_threshold": crate::eval::hota::IDENTITY_THRESHOLD,
+            "classes": classes,
+        });
+        crate::data::atomic::write_atomic(p, |w| serde_json::to_writer(w, &v).map_err(std::io::Error::other))?;
+        eprintln!("wrote the HOTA input → {}", p.display());
+        Ok(())
     }
 
     /// The flags given (away from their defaults): those every evaluation writes or prints
     /// (`--eval-out`, `--json`), and the nuScenes evaluation's own.
     pub fn given(&self) -> (Vec<&'static str>, Vec<&'static str>) {
-        let outputs = flags_given(&[("--eval-out", self.eval_out.is_some()), ("--json", self.json)]);
+        let outputs = flags_given(&[
+            ("--eval-out", self.eval_out.is_some()),
+            ("--json", self.json),
+            ("--hota-input", self.hota_input.is_some()),
+        ]);
         let mut nuscenes = flags_given(&[
             ("--plots", self.plots.is_some()),
             ("--events", self.events.is_some()),
@@ -353,6 +405,11 @@ impl EvalOptions {
             let files = crate::plot::eval_curves(dir, &r).map_err(anyhow::Error::msg)?;
             eprintln!("wrote {} plots into {}", files.len(), dir.display());
         }
+        let classes = r
+            .classes
+            .iter()
+            .filter_map(|c| Some((c.class.name().to_string(), serde_json::json!({}), c.hota.as_ref()?)));
+        self.write_hota_input(crate::eval::report::HOTA_SIMILARITY, classes)?;
         if let Some(p) = &self.events {
             let ev = failure_events(gt, preds, &r, self.events_threshold);
             crate::data::atomic::write_atomic(p, |w| serde_json::to_writer(w, &ev).map_err(std::io::Error::other))?;

@@ -151,6 +151,7 @@ fn distinct_outputs(a: &TrackArgs) -> Result<()> {
         files.push(("--out", &out));
     }
     files.extend(a.eval_opts.events.as_deref().filter(|_| a.eval).map(|p| ("--events", p)));
+    files.extend(a.eval_opts.hota_input.as_deref().filter(|_| a.eval).map(|p| ("--hota-input", p)));
     files.extend(a.trace.as_deref().map(|p| ("--trace", p)));
     for (i, (flag, p)) in files.iter().enumerate() {
         if let Some((other, _)) = files[..i].iter().find(|(_, q)| crate::data::atomic::same_file(p, q)) {

@@ -27,7 +27,7 @@ pub fn alphas() -> [f64; N_ALPHAS] {
 /// One frame of a sequence: the ids present (0-based, contiguous over the sequence, each once
 /// in a frame) and the pairs of non-zero similarity, `(gt index, tracker index, similarity)`
 /// into those lists, each pair once, in row-major order; every other pair's similarity is 0.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Frame {
     pub gt_ids: Vec<usize>,
     pub tracker_ids: Vec<usize>,
@@ -49,7 +49,7 @@ impl Frame {
 }
 
 /// One sequence of one class: its frames and how many distinct ids each side has.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Sequence {
     pub num_gt_ids: usize,
     pub num_tracker_ids: usize,
@@ -117,15 +117,36 @@ pub struct ClassHota {
     pub threshold: f64,
     pub hota: Hota,
     pub identity: Identity,
+    /// The named sequences these were computed from, when kept (`--hota-input`).
+    pub input: Vec<(String, Sequence)>,
 }
 
 impl ClassHota {
-    /// Every sequence evaluated (in parallel when asked: they are independent) and combined.
-    pub fn of_sequences(seqs: &[Sequence], threshold: f64, parallel: bool) -> ClassHota {
-        let one = |s: &Sequence| (hota_sequence(s), identity_sequence(s, IDENTITY_THRESHOLD));
+    /// Every sequence evaluated (in parallel when asked: they are independent) and combined;
+    /// the sequences are kept with `keep`.
+    pub fn of_sequences(seqs: Vec<(String, Sequence)>, threshold: f64, parallel: bool, keep: bool) -> ClassHota {
+        let one = |s: &(String, Sequence)| (hota_sequence(&s.1), identity_sequence(&s.1, IDENTITY_THRESHOLD));
         let per: Vec<_> = if parallel { seqs.par_iter().map(one).collect() } else { seqs.iter().map(one).collect() };
         let (hotas, idents): (Vec<_>, Vec<_>) = per.into_iter().unzip();
-        ClassHota { threshold, hota: combine_sequences(&hotas), identity: identity_combine(&idents) }
+        let input = if keep { seqs } else { Vec::new() };
+        ClassHota { threshold, hota: combine_sequences(&hotas), identity: identity_combine(&idents), input }
+    }
+
+    /// The kept input as JSON: each sequence's name, id counts and frames (`--hota-input`).
+    pub fn input_json(&self) -> serde_json::Value {
+        let seqs: Vec<serde_json::Value> = self
+            .input
+            .iter()
+            .map(|(name, s)| {
+                serde_json::json!({
+                    "name": name,
+                    "num_gt_ids": s.num_gt_ids,
+                    "num_tracker_ids": s.num_tracker_ids,
+                    "frames": s.frames,
+                })
+            })
+            .collect();
+        serde_json::Value::Array(seqs)
     }
 
     /// The value of one of [`KEYS`] (NaN for another name).

@@ -26,6 +26,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::hota::{first_of_each, ClassHota, SequenceBuilder};
 use crate::assignment::linear_sum_assignment;
 use crate::data::error::Result;
 use crate::data::kitti::{parse_label_rows, read_label_rows, CamBox, Integers, KittiLabel, KittiRoot};
@@ -479,6 +480,17 @@ pub struct ClassEval {
     pub curve: Vec<CurvePoint>,
     pub n_gt_trajectories: usize,
     pub n_tr_trajectories: usize,
+    /// HOTA and the identity metrics on the boxes of the pass at the best-MOTA threshold
+    /// ([`ClassData::hota_frame`]; none when not asked for). In `kitti_metrics.json` under `hota`.
+    #[serde(skip)]
+    pub hota: Option<ClassHota>,
+}
+
+/// What a pass collects besides its counts.
+#[derive(Default)]
+struct Sinks<'a> {
+    events: Option<&'a mut Vec<KittiEvent>>,
+    hota: Option<&'a mut Vec<super::hota::Sequence>>,
 }
 
 /// State that outlives a pass, as the script's tracker objects do.
@@ -490,19 +502,21 @@ struct Carry {
 impl ClassData {
     /// `compute3rdPartyMetrics(threshold, recall_thres)`; returns the metrics and the TP scores.
     fn pass(&self, carry: &mut Carry, min_overlap: f64, threshold: f64, recall_thres: f64) -> (KittiMetrics, Vec<f64>) {
-        self.pass_with(carry, min_overlap, threshold, recall_thres, None)
+        self.pass_with(carry, min_overlap, threshold, recall_thres, Sinks::default())
     }
 
     /// [`Self::pass`], also collecting each counted failure (false positives, misses, ID
-    /// switches) into `events` when given: one event per unit of the counts.
+    /// switches) into `events` when given: one event per unit of the counts; and the HOTA
+    /// sequences of the boxes the counts take, one per sequence, into `hota`.
     fn pass_with(
         &self,
         carry: &mut Carry,
         min_overlap: f64,
         threshold: f64,
         recall_thres: f64,
-        mut events: Option<&mut Vec<KittiEvent>>,
+        sinks: Sinks,
     ) -> (KittiMetrics, Vec<f64>) {
+        let Sinks { mut events, mut hota } = sinks;
         let mut m = KittiMetrics::default();
         let mut tp_scores = Vec::new();
         let mut modp_t_sum = 0.0;
@@ -511,6 +525,7 @@ impl ClassData {
         let (mut mt, mut pt, mut ml) = (0i64, 0i64, 0i64);
         for seq in &self.seqs {
             let deleted = average_track_scores(seq, carry, threshold);
+            let mut hota_seq = hota.is_some().then(SequenceBuilder::<i64>::default);
             let mut traj: Vec<Vec<i64>> = vec![Vec::new(); seq.n_traj];
             // The frame of each trajectory entry (for the ID switch events).
             let mut traj_frames: Vec<Vec<usize>> = vec![Vec::new(); seq.n_traj];
@@ -584,13 +599,65 @@ impl ClassData {
                 if let Some(out) = events.as_deref_mut() {
                     self.frame_events(seq, fi, fd, &cols, &cost, &assoc, &g_tracker, carry, out);
                 }
+                if let Some(b) = hota_seq.as_mut() {
+                    self.hota_frame(fd, &cols, &cost, &assoc, carry, b);
+                }
                 modp_t_sum += if tmptp != 0 { tmpc / tmptp as f64 } else { 1.0 };
+            }
+            if let (Some(out), Some(b)) = (hota.as_deref_mut(), hota_seq) {
+                out.push(b.finish());
             }
             let t = trajectory_counts(seq, &traj, &ign, &traj_frames, &mut m, events.as_deref_mut());
             (mt, pt, ml, n_ignored_traj) = (mt + t.0, pt + t.1, ml + t.2, n_ignored_traj + t.3);
         }
         self.finish_metrics(&mut m, (mt, pt, ml, n_ignored_traj), modp_t_sum, recall_thres);
         (m, tp_scores)
+    }
+
+    /// One frame of the class's HOTA sequence: the boxes the pass counts. GT objects not
+    /// ignored; tracker boxes neither ignored (unmatched and ignorable) nor matched to an ignored
+    /// GT object, as TrackEval's KITTI preprocessing removes them; a track id once (its first
+    /// box). The similarity is the 3D IoU (hota.md §6.2).
+    fn hota_frame(
+        &self,
+        fd: &FrameData,
+        cols: &[usize],
+        cost: &[f64],
+        assoc: &[(usize, usize)],
+        carry: &Carry,
+        b: &mut SequenceBuilder<i64>,
+    ) {
+        let nt = cols.len();
+        let mut gt_of = vec![None; nt];
+        for &(r, c) in assoc {
+            if cost[r * nt + c] < MAX_COST {
+                gt_of[c] = Some(r);
+            }
+        }
+        let gts: Vec<usize> = (0..fd.gt.len()).filter(|&i| !fd.gt[i].ignorable).collect();
+        let counted: Vec<usize> = (0..nt)
+            .filter(|&c| {
+                let o = fd.trk[cols[c]];
+                let ignored = self.trk[o].ignorable && !carry.valid[o];
+                !ignored && gt_of[c].is_none_or(|r| !fd.gt[r].ignorable)
+            })
+            .collect();
+        let trks: Vec<usize> = first_of_each(counted.iter().map(|&c| self.trk[fd.trk[cols[c]]].track_id))
+            .into_iter()
+            .map(|k| counted[k])
+            .collect();
+        let mut pairs = Vec::new();
+        for (a, &i) in gts.iter().enumerate() {
+            for (k, &c) in trks.iter().enumerate() {
+                let s = fd.iou[i * fd.trk.len() + cols[c]];
+                if s > 0.0 {
+                    pairs.push((a, k, s));
+                }
+            }
+        }
+        let gt_ids: Vec<i64> = gts.iter().map(|&i| fd.gt[i].traj as i64).collect();
+        let tr_ids: Vec<i64> = trks.iter().map(|&c| self.trk[fd.trk[cols[c]]].track_id).collect();
+        b.push(&gt_ids, &tr_ids, pairs);
     }
 
     /// Unmatched tracker boxes of the neighbour class, too small or in DontCare: how many, and
@@ -647,13 +714,14 @@ impl ClassData {
         m.modp = if self.n_frames == 0 { f64::NAN } else { modp_t_sum / frames };
     }
 
-    /// The whole evaluation of the class at one IoU threshold, as the script's `evaluate()`.
-    pub fn evaluate(&self, iou_threshold: f64) -> ClassEval {
+    /// The whole evaluation of the class at one IoU threshold, as the script's `evaluate()`,
+    /// and with `hota` HOTA at its best-MOTA threshold.
+    pub fn evaluate(&self, iou_threshold: f64, hota: bool) -> ClassEval {
         let mut carry = Carry { scores: self.init_scores.clone(), valid: vec![false; self.trk.len()] };
-        self.evaluate_with(&mut carry, iou_threshold)
+        self.evaluate_with(&mut carry, iou_threshold, hota)
     }
 
-    fn evaluate_with(&self, carry: &mut Carry, iou_threshold: f64) -> ClassEval {
+    fn evaluate_with(&self, carry: &mut Carry, iou_threshold: f64, with_hota: bool) -> ClassEval {
         let carry = &mut *carry;
         let (first, scores) = self.pass(carry, iou_threshold, NO_THRESHOLD, 1.0);
         let num_gt = first.tp + first.fn_;
@@ -672,7 +740,12 @@ impl ClassData {
             }
             curve.push(CurvePoint { threshold: t, recall: r, metrics: m });
         }
-        let (best, _) = self.pass(carry, iou_threshold, best_threshold, 1.0);
+        // The last pass, as the script's: HOTA takes its boxes (the carried flags included).
+        let mut seqs = Vec::new();
+        let sinks = Sinks { events: None, hota: with_hota.then_some(&mut seqs) };
+        let (best, _) = self.pass_with(carry, iou_threshold, best_threshold, 1.0, sinks);
+        let named = self.seqs.iter().map(|s| s.name.clone()).zip(seqs).collect();
+        let hota = with_hota.then(|| ClassHota::of_sequences(named, best_threshold, false, true));
         ClassEval {
             class: self.class,
             iou_threshold,
@@ -685,6 +758,7 @@ impl ClassData {
             curve,
             n_gt_trajectories: self.n_gt_trajectories,
             n_tr_trajectories: self.n_tr_trajectories,
+            hota,
         }
     }
 
@@ -698,10 +772,10 @@ impl ClassData {
         threshold: Option<f64>,
     ) -> (ClassEval, f64, Vec<KittiEvent>, KittiMetrics) {
         let mut carry = Carry { scores: self.init_scores.clone(), valid: vec![false; self.trk.len()] };
-        let e = self.evaluate_with(&mut carry, iou_threshold);
+        let e = self.evaluate_with(&mut carry, iou_threshold, false);
         let t = threshold.unwrap_or(e.best_threshold);
         let mut events = Vec::new();
-        let (m, _) = self.pass_with(&mut carry, iou_threshold, t, 1.0, Some(&mut events));
+        let (m, _) = self.pass_with(&mut carry, iou_threshold, t, 1.0, Sinks { events: Some(&mut events), hota: None });
         (e, t, events, m)
     }
 
@@ -806,14 +880,15 @@ pub struct KittiEval {
 /// The 3D IoU thresholds evaluated by default, AB3DMOT's (`--iou-thresholds`).
 pub const IOU_THRESHOLDS: [f64; 3] = [0.25, 0.5, 0.7];
 
-/// Evaluates the classes (each prepared once) at the IoU thresholds, in parallel.
-pub fn evaluate(seqs: &[SequenceInput], classes: &[EvalClass], iou_thresholds: &[f64]) -> KittiEval {
+/// Evaluates the classes (each prepared once) at the IoU thresholds, in parallel; with `hota`
+/// also HOTA and the identity metrics of each.
+pub fn evaluate(seqs: &[SequenceInput], classes: &[EvalClass], iou_thresholds: &[f64], hota: bool) -> KittiEval {
     use rayon::prelude::*;
     let data: Vec<ClassData> = classes.par_iter().map(|&c| ClassData::prepare(c, seqs)).collect();
     let skipped: Vec<EvalClass> = data.iter().filter(|d| !d.has_tracks()).map(|d| d.class).collect();
     let jobs: Vec<(&ClassData, f64)> =
         data.iter().filter(|d| d.has_tracks()).flat_map(|d| iou_thresholds.iter().map(move |&t| (d, t))).collect();
-    let results = jobs.par_iter().map(|(d, t)| d.evaluate(*t)).collect();
+    let results = jobs.par_iter().map(|(d, t)| d.evaluate(*t, hota)).collect();
     KittiEval {
         sequences: seqs.iter().map(|s| s.name.clone()).collect(),
         results,
@@ -855,6 +930,35 @@ pub fn table(e: &KittiEval) -> String {
     }
     for c in &e.skipped {
         let _ = writeln!(s, "{:<11}no tracker boxes of this class: not evaluated", c.name());
+    }
+    if e.results.iter().any(|r| r.hota.is_some()) {
+        s.push_str(&hota_table(e));
+    }
+    s
+}
+
+/// How HOTA is computed on KITTI, for the table's title and `kitti_metrics.json`'s `hota_cfg`.
+pub const HOTA_SIMILARITY: &str = "3D IoU, as the CLEAR matching's";
+
+/// HOTA and the identity metrics of each row, with the threshold of its boxes.
+fn hota_table(e: &KittiEval) -> String {
+    use std::fmt::Write as _;
+    let cols = ["hota", "deta", "assa", "loca", "idf1", "idr", "idp"];
+    let mut s = format!(
+        "\nHOTA and identity (TrackEval's; similarity {HOTA_SIMILARITY}; on the boxes of each row's best-MOTA pass)\n"
+    );
+    let _ = write!(s, "{:<11}{:>5}", "class", "IoU");
+    for c in cols {
+        let _ = write!(s, "{:>8}", c.to_uppercase());
+    }
+    let _ = writeln!(s, "  THRESHOLD");
+    for r in &e.results {
+        let Some(h) = &r.hota else { continue };
+        let _ = write!(s, "{:<11}{:>5}", r.class.name(), r.iou_threshold);
+        for m in cols {
+            let _ = write!(s, "{:>8.3}", h.value(m));
+        }
+        let _ = writeln!(s, "  {}", threshold_text(h.threshold, 3));
     }
     s
 }

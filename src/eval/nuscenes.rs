@@ -67,6 +67,9 @@ pub struct EvalConfig {
     /// Also HOTA and the identity metrics at each class's best-MOTA threshold (docs/eval.md).
     #[serde(skip)]
     pub hota: bool,
+    /// Keep what HOTA is computed from (`--hota-input`).
+    #[serde(skip)]
+    pub hota_input: bool,
 }
 
 impl Default for EvalConfig {
@@ -77,6 +80,7 @@ impl Default for EvalConfig {
             threshold_scores: ThresholdScores::Devkit,
             parallel: true,
             hota: true,
+            hota_input: false,
         }
     }
 }
@@ -827,16 +831,16 @@ pub fn hota_similarity(a: [f64; 2], b: [f64; 2]) -> f64 {
 type Centres = (Vec<(u32, [f64; 2])>, Vec<(u32, [f64; 2])>);
 
 /// [`ClassHota`] of the class frames `cf` at `tau`: one HOTA sequence per scene.
-fn class_hota(cf: &ClassFrames, tau: f64, parallel: bool) -> ClassHota {
+fn class_hota(cf: &ClassFrames, names: &[&str], tau: f64, cfg: &EvalConfig) -> ClassHota {
     let n_scenes = cf.scene_start.len().saturating_sub(1);
     let mut scenes: Vec<Vec<Centres>> = vec![Vec::new(); n_scenes];
     let mut cb = |si: usize, _fi: usize, _ev: &[Event], g: &[GtItem], p: &[PredItem]| {
         scenes[si].push((g.iter().map(|x| (x.0, x.1)).collect(), p.iter().map(|x| (x.0, x.1)).collect()));
     };
     run_pass(cf, Some(tau), Some(&mut cb));
-    let seqs: Vec<_> = scenes.iter().map(|frames| hota_sequence_of(frames)).collect();
+    let seqs: Vec<_> = scenes.iter().zip(names).map(|(frames, n)| (n.to_string(), hota_sequence_of(frames))).collect();
     // Scenes are independent: in parallel unless the evaluation runs on one thread.
-    ClassHota::of_sequences(&seqs, tau, parallel)
+    ClassHota::of_sequences(seqs, tau, cfg.parallel, cfg.hota_input)
 }
 
 /// The GT–prediction pairs of a frame with a non-zero similarity (centres under 2 m apart),
@@ -986,7 +990,8 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
     }
     res.best = best;
     if cfg.hota {
-        res.hota = best.map(|b| class_hota(&cf, res.confidence[b], cfg.parallel));
+        let names: Vec<&str> = pg.scenes.iter().map(|s| s.name.as_str()).collect();
+        res.hota = best.map(|b| class_hota(&cf, &names, res.confidence[b], cfg));
     }
     let motar = &res.arrays[idx("motar")];
     let motp = &res.arrays[idx("motp")];

@@ -60,6 +60,9 @@ pub fn hota_mean(r: &EvalResult, m: &str) -> f64 {
     np_nanmean(&vals)
 }
 
+/// The similarity HOTA takes on nuScenes (hota.md §6.1).
+pub const HOTA_SIMILARITY: &str = "center distance on the ground plane: max(0, 1 - d / 2 m)";
+
 /// How the HOTA keys were computed, for the `hota_cfg` key.
 fn hota_cfg(r: &EvalResult) -> String {
     let th: Vec<String> = r
@@ -68,7 +71,7 @@ fn hota_cfg(r: &EvalResult) -> String {
         .map(|c| format!("\"{}\": {}", c.class.name(), py_float(c.hota.as_ref().map_or(f64::NAN, |h| h.threshold))))
         .collect();
     format!(
-        "\"hota_cfg\": {{\"reference\": \"TrackEval HOTA and Identity (docs/spec/hota.md)\", \"similarity\": \"center distance on the ground plane: max(0, 1 - d / 2 m)\", \"alphas\": \"0.05 to 0.95 by 0.05, averaged\", \"identity_threshold\": 0.5, \"boxes\": \"the devkit's pass at each class's best-MOTA threshold\", \"thresholds\": {{{}}}, \"means\": \"over the classes with a best-MOTA threshold\"}}",
+        "\"hota_cfg\": {{\"reference\": \"TrackEval HOTA and Identity (docs/spec/hota.md)\", \"similarity\": \"{HOTA_SIMILARITY}\", \"alphas\": \"0.05 to 0.95 by 0.05, averaged\", \"identity_threshold\": 0.5, \"boxes\": \"the devkit's pass at each class's best-MOTA threshold\", \"thresholds\": {{{}}}, \"means\": \"over the classes with a best-MOTA threshold\"}}",
         th.join(", ")
     )
 }

@@ -162,6 +162,7 @@ pub fn evaluate_kitti(
     results: crate::eval::kitti::Results,
     classes: &[crate::eval::kitti::EvalClass],
     iou_thresholds: &[f64],
+    hota: bool,
 ) -> Result<crate::eval::kitti::KittiEval> {
     for &t in iou_thresholds {
         if !(t > 0.0 && t <= 1.0) {
@@ -176,7 +177,7 @@ pub fn evaluate_kitti(
             "warning: {no_2d} tracker rows have no 2D box (-1 -1 -1 -1): the evaluation ignores a row under 25 px high unless it matches a GT object, so these are never false positives"
         ));
     }
-    let e = crate::eval::kitti::evaluate(&inputs, classes, iou_thresholds);
+    let e = crate::eval::kitti::evaluate(&inputs, classes, iou_thresholds, hota);
     if e.tracker_rows_past_gt > 0 {
         say_once(&format!(
             "warning: {} tracker rows lie past the last frame of their sequence and are not evaluated",
@@ -246,13 +247,29 @@ pub fn kitti_results(
 /// prints them; with the recall curves when `curves` (as `kitti_metrics.json` has them).
 pub fn kitti_json(e: &crate::eval::kitti::KittiEval, curves: bool) -> serde_json::Value {
     let mut v = serde_json::to_value(e).unwrap_or_default();
-    if !curves {
-        if let Some(rs) = v.get_mut("results").and_then(|r| r.as_array_mut()) {
-            for r in rs {
-                if let Some(o) = r.as_object_mut() {
-                    o.remove("curve");
-                }
+    if let Some(rs) = v.get_mut("results").and_then(|r| r.as_array_mut()) {
+        for (r, c) in rs.iter_mut().zip(&e.results) {
+            let Some(o) = r.as_object_mut() else { continue };
+            if !curves {
+                o.remove("curve");
             }
+            if let Some(h) = &c.hota {
+                o.insert("hota".into(), h.to_json(curves));
+            }
+        }
+    }
+    if e.results.iter().any(|r| r.hota.is_some()) {
+        if let Some(o) = v.as_object_mut() {
+            o.insert(
+                "hota_cfg".into(),
+                serde_json::json!({
+                    "reference": "TrackEval HOTA and Identity (docs/spec/hota.md)",
+                    "similarity": crate::eval::kitti::HOTA_SIMILARITY,
+                    "alphas": "0.05 to 0.95 by 0.05, averaged",
+                    "identity_threshold": crate::eval::hota::IDENTITY_THRESHOLD,
+                    "boxes": "the pass at each row's best-MOTA threshold: GT not ignored, tracker boxes neither ignored nor matched to ignored GT",
+                }),
+            );
         }
     }
     v

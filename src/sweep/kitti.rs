@@ -116,7 +116,7 @@ impl<'a> KittiStudy<'a> {
                 s.tracker = parse_rows(std::path::Path::new(&format!("<{}.txt in memory>", s.name)), text, true)?;
             }
         }
-        let mut e = evaluate(&seqs, &self.classes, &IOUS);
+        let mut e = evaluate(&seqs, &self.classes, &IOUS, false);
         for r in &mut e.results {
             r.curve.clear();
         }
