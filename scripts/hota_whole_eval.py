@@ -15,6 +15,11 @@ tests/hota_trackeval.rs compares with (regenerate them when the tracker's output
     cbmot eval --kitti ../shared/data/kitti --results /tmp/h/kout --hota-input /tmp/h/kitti.json
     /tmp/tev/bin/python scripts/hota_whole_eval.py /tmp/h/kitti.json tests/golden/hota/kitti_eval.json
 
+    for c in duplicates_nlz sparse_frames; do
+        cbmot eval --waymo-gt tests/golden/waymo/$c-gt.bin --results tests/golden/waymo/$c-pred.bin --hota-input /tmp/h/w_$c.json
+        /tmp/tev/bin/python scripts/hota_whole_eval.py /tmp/h/w_$c.json tests/golden/hota/waymo_$c.json
+    done
+
 The time TrackEval takes (the metric only, inputs already in memory) is printed on stderr, for
 docs/benchmarks.md.
 """

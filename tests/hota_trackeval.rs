@@ -295,3 +295,46 @@ fn the_kitti_evaluation_is_trackevals_on_its_own_input_and_counts_the_clear_boxe
         }
     }
 }
+
+/// Waymo: on the official library's golden cases with repeated ids, no-label-zone predictions
+/// and sparse frames, every type's HOTA equals TrackEval's on the same input, and HOTA counts
+/// the boxes the LEVEL_2 matching counts at the type's cutoff (objects; matches and FPs).
+#[test]
+fn the_waymo_evaluation_is_trackevals_on_its_own_input_and_counts_the_matchings_boxes() {
+    for case in ["duplicates_nlz", "sparse_frames"] {
+        let g = common::golden(&format!("waymo/{case}"));
+        let o = run_ok(
+            cbmot_bin()
+                .args(["eval", "--json", "--waymo-gt"])
+                .arg(g.with_file_name(format!("{case}-gt.bin")))
+                .arg("--results")
+                .arg(g.with_file_name(format!("{case}-pred.bin"))),
+        );
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        let goldens = whole_eval_golden(&format!("waymo_{case}.json"));
+        assert_eq!(goldens.len(), 4, "{case}: every type has boxes");
+        compare_whole(&goldens, |g, k| v["hota"][g["class"].as_str().unwrap()][k].as_f64().unwrap());
+        let dir = tempfile::tempdir().unwrap();
+        run_ok(
+            cbmot_bin()
+                .args(["eval", "--waymo-gt"])
+                .arg(g.with_file_name(format!("{case}-gt.bin")))
+                .arg("--results")
+                .arg(g.with_file_name(format!("{case}-pred.bin")))
+                .arg("--eval-out")
+                .arg(dir.path()),
+        );
+        let m: Value =
+            serde_json::from_slice(&std::fs::read(dir.path().join("waymo_tracking_metrics.json")).unwrap()).unwrap();
+        for (t, proto) in
+            [("vehicle", "VEHICLE"), ("pedestrian", "PEDESTRIAN"), ("sign", "SIGN"), ("cyclist", "CYCLIST")]
+        {
+            let b = &m[format!("OBJECT_TYPE_TYPE_{proto}_LEVEL_2")];
+            let c = &m["hota"][t]["curves"];
+            let at = |f: &str| c[f][0].as_f64().unwrap();
+            let n = |f: &str| b[f].as_i64().unwrap() as f64;
+            assert_eq!(at("hota_tp") + at("hota_fn"), n("objects"), "{case} {t}: GT");
+            assert_eq!(at("hota_tp") + at("hota_fp"), n("matches") + n("false_positives"), "{case} {t}: predictions");
+        }
+    }
+}

@@ -698,10 +698,10 @@ fn waymo_evaluate_json(py: Python<'_>, gt: PathBuf, results: PathBuf) -> PyResul
             cbmot::session::input::read_waymo_gt(&gt)?,
             cbmot::data::waymo::read_objects(&results, cbmot::data::waymo::Role::Results)?,
         );
-        Ok(run::evaluate_waymo(&g, &r))
+        Ok(run::evaluate_waymo(&g, &r, true, false))
     })?
     .map_err(data_err)?;
-    serde_json::to_string(&e.to_json()).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    serde_json::to_string(&e.to_json(false)).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
 /// Tracking results in the nuScenes submission format from a Python loop's outputs: `tokens[i]`

@@ -64,12 +64,14 @@ pub fn waymo_report(
     if let Some(dir) = opts.eval_out.as_ref().filter(|d| d.exists() && !d.is_dir()) {
         bail!("--eval-out {}: is a file, expected a folder", dir.display());
     }
-    let e = crate::session::run::evaluate_waymo(gt, preds);
+    let e = crate::session::run::evaluate_waymo(gt, preds, !opts.metric.no_hota, opts.hota_input.is_some());
     if opts.json {
-        super::out::outln!("{}", serde_json::to_string_pretty(&e.to_json())?)?;
+        super::out::outln!("{}", serde_json::to_string_pretty(&e.to_json(false))?)?;
     } else {
         super::out::out!("{}", crate::eval::waymo::table(&e))?;
     }
+    let types = e.hota.iter().map(|(t, h)| (t.name().to_string(), serde_json::json!({}), h));
+    opts.write_hota_input(crate::eval::waymo::HOTA_SIMILARITY, types)?;
     if let Some(p) = &opts.events {
         let contexts = crate::eval::waymo::group(preds, gt);
         let ev = crate::eval::waymo::failure_events(&contexts, &crate::eval::waymo::Config::default(), &e);
@@ -78,7 +80,7 @@ pub fn waymo_report(
     }
     if let Some(dir) = &opts.eval_out {
         let p = dir.join("waymo_tracking_metrics.json");
-        set.write(&p, |w| serde_json::to_writer_pretty(w, &e.to_json()).map_err(std::io::Error::other))?;
+        set.write(&p, |w| serde_json::to_writer_pretty(w, &e.to_json(true)).map_err(std::io::Error::other))?;
         eprintln!("metrics → {}", p.display());
     }
     Ok(e)
@@ -308,7 +310,7 @@ pub fn refuse_ignored(run: EvalRun, dataset: Dataset, opts: &EvalOptions, k: &Ki
         }
         Dataset::Waymo => {
             // --events writes the Waymo matching's events too.
-            let nuscenes: Vec<&str> = nuscenes.into_iter().filter(|f| *f != "--events").collect();
+            let nuscenes: Vec<&str> = nuscenes.into_iter().filter(|f| *f != "--events" && *f != "--no-hota").collect();
             refuse(&nuscenes, WAYMO_NOT_NUSCENES)?;
             return refuse(&kitti_only, "{apply} to the KITTI evaluation, not to Waymo's");
         }

@@ -1,11 +1,12 @@
 //! The Waymo Open Dataset tracking metric (MOTA, MOTP, miss, mismatch, false positives per
 //! breakdown), with the official library's rules: docs/spec/waymo-eval.md, cited by section (§4.2).
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::hota::{ClassHota, Sequence, SequenceBuilder};
 use crate::data::waymo::{ObjectType, WaymoBox, WaymoObject};
 
 /// The two difficulty levels every breakdown is evaluated at (§2.1).
@@ -355,6 +356,10 @@ struct Mot {
     new_at: Vec<(usize, usize, f32)>,
     /// The frame's events, when asked for (`failure_events`).
     record: Option<Vec<RawEvent>>,
+    /// The HOTA sequence of the frames, when asked for ([`hota`]).
+    hota: Option<SequenceBuilder<u32>>,
+    /// Scratch: the frame's subset of predictions (§4.1), kept for `hota`.
+    subset: Vec<usize>,
     /// What the last evaluated frame added to the counts (replayed by [`Mot::replay`]).
     delta: FrameDelta,
 }
@@ -461,6 +466,8 @@ impl Mot {
             gt_matched: Vec::new(),
             new_at: Vec::new(),
             record: None,
+            hota: None,
+            subset: Vec::new(),
             delta: FrameDelta::default(),
         }
     }
@@ -500,6 +507,9 @@ impl Mot {
         }
         for &g in &shard.gts {
             self.gt_slot[gt_id(g)] = st;
+        }
+        if self.hota.is_some() {
+            self.subset.clone_from(&self.rows);
         }
         let raw_gts = shard.gts.len() as i64;
         // §4.2: matches kept from the previous frame (a kept pair's ground truth is in the frame).
@@ -601,7 +611,31 @@ impl Mot {
         if self.record.is_some() {
             self.record_events(frame, tf);
         }
+        if self.hota.is_some() {
+            self.hota_frame(tf, shard);
+        }
         self.update_mapping();
+    }
+
+    /// One frame of the type's HOTA sequence (hota.md §6.3): the ground truth of the subset,
+    /// and its predictions except those the counts leave out (unassigned and flagged
+    /// `overlap_with_nlz`); the similarity is the float IoU.
+    fn hota_frame(&mut self, tf: &TypeFrame, shard: &ShardFrame) {
+        let matched: HashSet<usize> = self.new_at.iter().map(|m| m.1).collect();
+        let preds: Vec<usize> =
+            self.subset.iter().copied().filter(|p| matched.contains(p) || !tf.pred_nlz[*p]).collect();
+        let mut pairs = Vec::new();
+        for (i, &g) in shard.gts.iter().enumerate() {
+            for (j, &p) in preds.iter().enumerate() {
+                let x = tf.iou(p, g);
+                if x > 0.0 {
+                    pairs.push((i, j, x as f64));
+                }
+            }
+        }
+        let gt_ids: Vec<u32> = shard.gts.iter().map(|&g| tf.gt_ids[g]).collect();
+        let pd_ids: Vec<u32> = preds.iter().map(|&p| tf.pred_ids[p]).collect();
+        self.hota.as_mut().expect("asked for").push(&gt_ids, &pd_ids, pairs);
     }
 
     /// Adds a frame's counts (the duplicates are counted where they are found).
@@ -849,6 +883,52 @@ pub fn frame_event(
     }
 }
 
+/// HOTA and the identity metrics per type (hota.md §6.3): the `OBJECT_TYPE` matching at
+/// LEVEL_2, each type at [`event_cutoff`], one sequence per context. Types without a box on
+/// either side are left out; `keep` keeps the input (`--hota-input`).
+pub fn hota(contexts: &[ContextInput], cfg: &Config, e: &WaymoEval, keep: bool) -> Vec<(ObjectType, ClassHota)> {
+    let per: Vec<Vec<Sequence>> = contexts
+        .par_iter()
+        .map(|c| {
+            let tfs: Vec<[TypeFrame; 4]> = c.frames.iter().map(type_frames).collect();
+            ObjectType::ALL
+                .iter()
+                .map(|&t| {
+                    let cutoff = event_cutoff(e, t);
+                    let shard_frames = shard_frames(c, &tfs, Generator::ObjectType, t.index());
+                    let mut mot = Mot::new(c.pred_ids.len(), c.gt_ids.len());
+                    mot.hota = Some(SequenceBuilder::default());
+                    for ((f, tf), sf) in c.frames.iter().zip(&tfs).zip(&shard_frames) {
+                        let view = FrameView {
+                            frame: f,
+                            tf: &tf[t.index()],
+                            shard: sf,
+                            cutoff,
+                            threshold: cfg.iou_thresholds[t.index()],
+                        };
+                        mot.eval(&view);
+                    }
+                    mot.hota.take().expect("asked for").finish()
+                })
+                .collect()
+        })
+        .collect();
+    let mut by_type: [Vec<(String, Sequence)>; 4] = Default::default();
+    for (c, seqs) in contexts.iter().zip(per) {
+        for (k, s) in seqs.into_iter().enumerate() {
+            by_type[k].push((c.name.clone(), s));
+        }
+    }
+    let mut out = Vec::new();
+    for (t, seqs) in ObjectType::ALL.into_iter().zip(by_type) {
+        if seqs.iter().all(|(_, s)| s.num_gt_ids + s.num_tracker_ids == 0) {
+            continue;
+        }
+        out.push((t, ClassHota::of_sequences(seqs, event_cutoff(e, t) as f64, true, keep)));
+    }
+    out
+}
+
 /// The per-frame data of one shard of a context.
 fn shard_frames(c: &ContextInput, tfs: &[[TypeFrame; 4]], g: Generator, s: usize) -> Vec<ShardFrame> {
     let t = g.shard_type(s);
@@ -1030,6 +1110,8 @@ pub struct WaymoEval {
     pub frames: usize,
     /// Prediction boxes dropped for repeating an ID within a frame (§1.2).
     pub duplicate_predictions: usize,
+    /// HOTA and the identity metrics per type, when computed ([`hota`]).
+    pub hota: Vec<(ObjectType, ClassHota)>,
 }
 
 /// Evaluates grouped contexts (§5.1). Contexts run in parallel; the sums do not depend on it.
@@ -1062,6 +1144,7 @@ pub fn evaluate(contexts: &[ContextInput], cfg: &Config) -> WaymoEval {
         contexts: contexts.len(),
         frames: contexts.iter().map(|c| c.frames.len()).sum(),
         duplicate_predictions: per.iter().map(|p| p.1).sum(),
+        hota: Vec::new(),
     }
 }
 
@@ -1098,7 +1181,8 @@ fn leaderboard_mean(b: &[BreakdownMetrics], level: u8) -> BreakdownMetrics {
 
 impl WaymoEval {
     /// `waymo_tracking_metrics.json` (§7): keyed by breakdown name, in the library's order.
-    pub fn to_json(&self) -> serde_json::Value {
+    /// With `curves`, each type's HOTA fields per α too.
+    pub fn to_json(&self, curves: bool) -> serde_json::Value {
         let mut map = serde_json::Map::new();
         for m in self.breakdowns.iter().chain(&self.leaderboard) {
             let mut v = serde_json::to_value(m).expect("metrics serialize");
@@ -1109,9 +1193,43 @@ impl WaymoEval {
             }
             map.insert(m.name.clone(), v);
         }
+        if !self.hota.is_empty() {
+            let mut h = serde_json::Map::new();
+            for (t, c) in &self.hota {
+                h.insert(t.name().to_string(), c.to_json(curves));
+            }
+            let mean: serde_json::Map<String, serde_json::Value> =
+                super::hota::KEYS.iter().map(|k| (k.to_string(), serde_json::json!(self.hota_mean(k)))).collect();
+            h.insert("mean".into(), serde_json::Value::Object(mean));
+            map.insert("hota".into(), serde_json::Value::Object(h));
+            map.insert(
+                "hota_cfg".into(),
+                serde_json::json!({
+                    "reference": "TrackEval HOTA and Identity (docs/spec/hota.md)",
+                    "similarity": HOTA_SIMILARITY,
+                    "alphas": "0.05 to 0.95 by 0.05, averaged",
+                    "identity_threshold": super::hota::IDENTITY_THRESHOLD,
+                    "boxes": "the OBJECT_TYPE matching at LEVEL_2 at each type's cutoff: every ground-truth box, predictions but those unassigned in a no-label zone",
+                    "mean": "over vehicle, pedestrian and cyclist, as the leaderboard's",
+                }),
+            );
+        }
         serde_json::Value::Object(map)
     }
+
+    /// A HOTA key's mean over vehicle, pedestrian and cyclist (those with boxes; NaN for none).
+    pub fn hota_mean(&self, key: &str) -> f64 {
+        let v: Vec<f64> = self.hota.iter().filter(|(t, _)| *t != ObjectType::Sign).map(|(_, c)| c.value(key)).collect();
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    }
 }
+
+/// How HOTA is computed on Waymo, for the table's title and `hota_cfg`.
+pub const HOTA_SIMILARITY: &str = "3D IoU, as the matching's (stored as a float)";
 
 /// The printed table: every breakdown at its best cutoff, then the leaderboard's means.
 pub fn table(e: &WaymoEval) -> String {
@@ -1161,6 +1279,36 @@ pub fn table(e: &WaymoEval) -> String {
     for m in &e.leaderboard {
         s.push_str(&row(m));
     }
+    if !e.hota.is_empty() {
+        s.push_str(&hota_table(e));
+    }
+    s
+}
+
+/// HOTA and the identity metrics per type, with the cutoff of its boxes, and the mean.
+fn hota_table(e: &WaymoEval) -> String {
+    use std::fmt::Write as _;
+    let cols = ["hota", "deta", "assa", "loca", "idf1", "idr", "idp"];
+    let mut s = format!(
+        "\nHOTA and identity (TrackEval's; similarity {HOTA_SIMILARITY}; OBJECT_TYPE at LEVEL_2, each type at its cutoff)\n"
+    );
+    let _ = write!(s, "{:<12}", "type");
+    for c in cols {
+        let _ = write!(s, "{:>8}", c.to_uppercase());
+    }
+    let _ = writeln!(s, "{:>8}", "CUTOFF");
+    for (t, h) in &e.hota {
+        let _ = write!(s, "{:<12}", t.name());
+        for m in cols {
+            let _ = write!(s, "{:>8.3}", h.value(m));
+        }
+        let _ = writeln!(s, "{:>8.2}", h.threshold);
+    }
+    let _ = write!(s, "{:<12}", "mean");
+    for m in cols {
+        let _ = write!(s, "{:>8.3}", e.hota_mean(m));
+    }
+    s.push_str("   (vehicle, pedestrian, cyclist)\n");
     s
 }
 

@@ -288,9 +288,12 @@ pub fn track_waymo(inputs: &Inputs, mut cfg: TrackerConfig, motion_given: bool) 
 /// The official Waymo tracking metric of `preds` against `gt`, as `cbmot eval --waymo-gt`
 /// computes it; contexts on one side only are said once (their boxes all count as false
 /// positives or misses), as are boxes that repeat an ID in a frame.
+/// With `hota`, also HOTA and the identity metrics per type, their input kept with `keep`.
 pub fn evaluate_waymo(
     gt: &[crate::data::waymo::WaymoObject],
     preds: &[crate::data::waymo::WaymoObject],
+    hota: bool,
+    keep: bool,
 ) -> crate::eval::waymo::WaymoEval {
     use std::collections::BTreeSet;
     let gt_contexts: BTreeSet<&str> = gt.iter().map(|o| o.context.as_str()).collect();
@@ -309,7 +312,11 @@ pub fn evaluate_waymo(
         ));
     }
     let contexts = crate::eval::waymo::group(preds, gt);
-    let e = crate::eval::waymo::evaluate(&contexts, &crate::eval::waymo::Config::default());
+    let cfg = crate::eval::waymo::Config::default();
+    let mut e = crate::eval::waymo::evaluate(&contexts, &cfg);
+    if hota {
+        e.hota = crate::eval::waymo::hota(&contexts, &cfg, &e, keep);
+    }
     if e.duplicate_predictions > 0 {
         say_once(&format!(
             "warning: {} result boxes repeat a tracking ID within their frame: as the official metric does, only the first box of an ID in a frame is evaluated (waymo-eval §1.2)",
