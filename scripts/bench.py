@@ -18,6 +18,10 @@ venv in $CBMOT_WAYMO_VENV, default /tmp/wv; see scripts/waymo_goldens.py), and `
 installed: `pip install ./python`) against the tracking time of `cbmot track` on the same frames
 (CBMOT_TIMING's "track" figure, measured in the same run), and the pure-Python cost of building
 the arrays from the detections file.
+`hota` times HOTA and Identity: `cbmot eval` with and without them on the 150-scene set and on
+the Waymo set, and TrackEval's HOTA and Identity (scripts/hota_whole_eval.py, one run, in the
+venv $CBMOT_TRACKEVAL_VENV, default /tmp/tev; see scripts/hota_goldens.py) on the input cbmot
+computed from (`--hota-input`), the metric only, its inputs in memory.
 `sweep` times the paper's 270-point grid on that set (one run) against one `cbmot track` + `cbmot eval`.
 Each figure is the median of N runs (default 3) after one warm-up run, so the input is in the page cache.
 """
@@ -103,6 +107,43 @@ def bench_eval(d, runs):
     t_dk, _ = measure("nuscenes-devkit 1.2.0 (2 scenes)", [py, os.path.join(ROOT, "scripts", "devkit_eval.py"), sub, "v1.0-synth", "synth_val", os.path.join(sub, "tracks.json"), os.path.join(d, "devkit-out")], 1)
     print(f"  devkit / cbmot on the 2-scene subset: {t_dk / t_sub:.0f}x; devkit per scene {t_dk / 2:.1f} s "
           f"(x150 = {t_dk * 75 / 60:.0f} min, extrapolated); cbmot 150 scenes {t_big:.2f} s, peak {m:.0f} MB")
+
+
+def trackeval_seconds(py, inp):
+    """TrackEval's time on a `--hota-input` file, as scripts/hota_whole_eval.py reports it."""
+    out = os.path.join(os.path.dirname(inp), "trackeval-" + os.path.basename(inp))
+    r = subprocess.run([py, os.path.join(ROOT, "scripts", "hota_whole_eval.py"), inp, out], capture_output=True, text=True, check=True)
+    line = [l for l in r.stderr.splitlines() if l.startswith("TrackEval:")][0]
+    return float(line.split()[1])
+
+
+def bench_hota(d, runs):
+    root = ensure_big(d)
+    tracks = os.path.join(d, "tracks.json")
+    if not os.path.exists(tracks):
+        subprocess.check_call([BIN, "track", "-q", "--dataroot", root, "--out", tracks], stderr=subprocess.DEVNULL)
+    wroot = os.path.join(d, "waymo200")
+    wgt, wtracks = os.path.join(wroot, "gt.bin"), os.path.join(wroot, "tracks.bin")
+    sets = [("nuScenes 150 scenes", [BIN, "eval", "--dataroot", root, "--results", tracks])]
+    if os.path.exists(wtracks):
+        sets.append(("Waymo 200 contexts", [BIN, "eval", "--waymo-gt", wgt, "--results", wtracks]))
+    else:
+        print(f"  (Waymo skipped: run `bench.py waymo` first to write {wtracks})")
+    py = os.path.join(os.environ.get("CBMOT_TRACKEVAL_VENV", "/tmp/tev"), "bin", "python")
+    for name, cmd in sets:
+        print(f"hota: {name}")
+        t_with, _ = measure("cbmot eval", cmd, runs)
+        t_without, _ = measure("cbmot eval --no-hota", cmd + ["--no-hota"], runs)
+        t_hota = t_with - t_without
+        print(f"  HOTA and identity add {100 * (t_with / t_without - 1):.0f} % ({t_hota:.2f} s)")
+        if not os.path.exists(py):
+            print(f"  (TrackEval skipped: no {py}; see scripts/hota_goldens.py for the venv)")
+            continue
+        inp = os.path.join(d, "hota-input-" + name.split()[0].lower() + ".json")
+        subprocess.check_call(cmd + ["--hota-input", inp], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        t_te = trackeval_seconds(py, inp)
+        print(f"  {'TrackEval 1.3.0 HOTA + Identity (1 run)':<44} {t_te:7.2f} s")
+        print(f"  TrackEval / cbmot's HOTA part: {t_te / t_hota:.0f}x; TrackEval / whole cbmot eval: {t_te / t_with:.1f}x")
 
 
 def bench_replay(d, runs):
@@ -250,7 +291,7 @@ def bench_waymo(d, runs):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("what", nargs="?", default="all",
-                    choices=["synth", "track", "eval", "replay", "sensors", "python", "sweep", "waymo", "all"])
+                    choices=["synth", "track", "eval", "hota", "replay", "sensors", "python", "sweep", "waymo", "all"])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--dir", default=os.path.join(ROOT, "bench-out"))
     a = ap.parse_args()
@@ -263,6 +304,8 @@ def main():
         bench_track(a.dir, a.runs)
     if a.what in ("eval", "all"):
         bench_eval(a.dir, a.runs)
+    if a.what in ("hota", "all"):
+        bench_hota(a.dir, a.runs)
     if a.what in ("replay", "all"):
         bench_replay(a.dir, a.runs)
     if a.what in ("sensors", "all"):

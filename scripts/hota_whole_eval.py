@@ -10,6 +10,8 @@ tests/hota_trackeval.rs compares with (regenerate them when the tracker's output
 
     cbmot track --out /tmp/h/tracks.json && cbmot eval --results /tmp/h/tracks.json --hota-input /tmp/h/demo.json
     /tmp/tev/bin/python scripts/hota_whole_eval.py /tmp/h/demo.json tests/golden/hota/demo_eval.json
+    cbmot eval --results /tmp/h/tracks.json --hota-similarity iou3d --hota-input /tmp/h/demo_iou.json
+    /tmp/tev/bin/python scripts/hota_whole_eval.py /tmp/h/demo_iou.json tests/golden/hota/demo_eval_iou3d.json
 
     cbmot track --kitti ../shared/data/kitti --kitti-out /tmp/h/kout
     cbmot eval --kitti ../shared/data/kitti --results /tmp/h/kout --hota-input /tmp/h/kitti.json

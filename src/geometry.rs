@@ -109,6 +109,24 @@ pub fn bev_iou(a: &BoxGeom, b: &BoxGeom) -> f64 {
     }
 }
 
+/// 3D IoU of two boxes: rotated footprints' intersection times the vertical overlap.
+pub fn iou_3d(a: &BoxGeom, b: &BoxGeom) -> f64 {
+    let (pa, pb) = (bev_corners(a), bev_corners(b));
+    let (a0, a1) = z_range(a);
+    let (b0, b1) = z_range(b);
+    let overlap_h = (a1.min(b1) - a0.max(b0)).max(0.0);
+    if overlap_h == 0.0 {
+        return 0.0;
+    }
+    let inter = polygon_area(&convex_intersection(&pa, &pb)) * overlap_h;
+    let union = polygon_area(&pa) * (a1 - a0) + polygon_area(&pb) * (b1 - b0) - inter;
+    if union > 0.0 {
+        inter / union
+    } else {
+        0.0
+    }
+}
+
 /// 3D IoU and 3D GIoU of two boxes (GIoU's enclosing volume: BEV convex hull × vertical span).
 pub fn iou_giou_3d(a: &BoxGeom, b: &BoxGeom) -> (f64, f64) {
     let (pa, pb) = (bev_corners(a), bev_corners(b));
@@ -133,6 +151,27 @@ mod tests {
 
     fn bx(x: f64, y: f64, w: f64, l: f64, yaw: f64) -> BoxGeom {
         BoxGeom { translation: [x, y, 0.0], size: [w, l, 2.0], rotation: yaw_quat(yaw), velocity: [0.0, 0.0] }
+    }
+
+    #[test]
+    fn iou_3d_of_known_overlaps_and_equal_to_the_giou_pass() {
+        let a = bx(0.0, 0.0, 2.0, 2.0, 0.0);
+        assert_eq!(iou_3d(&a, &a), 1.0);
+        // Half the footprint shared: 2 / (4 + 4 − 2).
+        assert!((iou_3d(&a, &bx(1.0, 0.0, 2.0, 2.0, 0.0)) - 1.0 / 3.0).abs() < 1e-12);
+        // A square turned by 90° is itself.
+        assert!((iou_3d(&a, &bx(0.0, 0.0, 2.0, 2.0, std::f64::consts::FRAC_PI_2)) - 1.0).abs() < 1e-12);
+        // Half the height shared: the same 1/3.
+        let mut up = a;
+        up.translation[2] = 1.0;
+        assert!((iou_3d(&a, &up) - 1.0 / 3.0).abs() < 1e-12);
+        up.translation[2] = 2.5;
+        assert_eq!(iou_3d(&a, &up), 0.0);
+        for k in 0..50 {
+            let f = k as f64;
+            let (p, q) = (bx(0.1 * f, 0.05 * f, 1.8, 4.5, 0.3 * f), bx(1.0, 0.5, 2.0, 4.0, -0.2 * f));
+            assert!((iou_3d(&p, &q) - iou_giou_3d(&p, &q).0).abs() < 1e-12, "case {k}");
+        }
     }
 
     #[test]

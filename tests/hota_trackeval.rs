@@ -240,25 +240,42 @@ fn compare_whole(goldens: &[Value], ours: impl Fn(&Value, &str) -> f64) {
     assert!(wrong.is_empty(), "{} differences:\n{}", wrong.len(), wrong.join("\n"));
 }
 
-/// The demo's evaluation with cbmot's defaults: every class's HOTA keys in metrics_summary.json
-/// equal TrackEval's on the same ids and similarity matrices.
+/// The demo's evaluation with cbmot's defaults, with each similarity: every class's HOTA keys
+/// in metrics_summary.json equal TrackEval's on the same ids and similarity matrices, and the
+/// 3D IoU changes the HOTA keys only.
 #[test]
 fn the_demo_evaluation_is_trackevals_on_its_own_input() {
     let dir = tempfile::tempdir().unwrap();
     let tracks = dir.path().join("tracks.json");
     run_ok(cbmot_bin().args(["track", "--out"]).arg(&tracks));
-    let out = dir.path().join("eval");
-    run_ok(cbmot_bin().args(["eval", "--results"]).arg(&tracks).arg("--eval-out").arg(&out));
-    // The devkit's file writes Python's NaN for classes without GT.
-    let text = std::fs::read_to_string(out.join("metrics_summary.json")).unwrap().replace("NaN", "null");
-    let summary: Value = serde_json::from_str(&text).unwrap();
-    let goldens = whole_eval_golden("demo_eval.json");
-    assert!(goldens.len() >= 5, "every class with a best-MOTA threshold");
-    for g in &goldens {
-        let th = summary["hota_cfg"]["thresholds"][g["class"].as_str().unwrap()].as_f64().unwrap();
-        assert!((th - g["threshold"].as_f64().unwrap()).abs() < 1e-12, "{}: threshold {th}", g["class"]);
+    let mut summaries = Vec::new();
+    for (flags, golden, similarity) in [
+        (&[][..], "demo_eval.json", "center distance"),
+        (&["--hota-similarity", "iou3d"][..], "demo_eval_iou3d.json", "3D IoU"),
+    ] {
+        let out = dir.path().join(golden);
+        run_ok(cbmot_bin().args(["eval", "--results"]).arg(&tracks).arg("--eval-out").arg(&out).args(flags));
+        // The devkit's file writes Python's NaN for classes without GT.
+        let text = std::fs::read_to_string(out.join("metrics_summary.json")).unwrap().replace("NaN", "null");
+        let summary: Value = serde_json::from_str(&text).unwrap();
+        assert!(summary["hota_cfg"]["similarity"].as_str().unwrap().starts_with(similarity), "{golden}");
+        let goldens = whole_eval_golden(golden);
+        assert!(goldens.len() >= 5, "every class with a best-MOTA threshold");
+        for g in &goldens {
+            let th = summary["hota_cfg"]["thresholds"][g["class"].as_str().unwrap()].as_f64().unwrap();
+            assert!((th - g["threshold"].as_f64().unwrap()).abs() < 1e-12, "{}: threshold {th}", g["class"]);
+        }
+        compare_whole(&goldens, |g, k| summary["label_metrics"][k][g["class"].as_str().unwrap()].as_f64().unwrap());
+        summaries.push(summary);
     }
-    compare_whole(&goldens, |g, k| summary["label_metrics"][k][g["class"].as_str().unwrap()].as_f64().unwrap());
+    let (a, b) = (&summaries[0], &summaries[1]);
+    for k in ["amota", "mota", "ids", "fp"] {
+        assert_eq!(a[k], b[k], "{k}: the devkit's keys do not depend on HOTA's similarity");
+    }
+    assert!(a["hota"].as_f64().unwrap() > b["hota"].as_f64().unwrap(), "3D IoU is the stricter similarity here");
+    let o = cbmot_bin().args(["eval", "--kitti", "k", "--hota-similarity", "iou3d"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--hota-similarity applies to the nuScenes evaluation"), "{err}");
 }
 
 /// On the real KITTI data with cbmot's defaults: every row's HOTA equals TrackEval's on the same

@@ -8,7 +8,8 @@ use clap::Args;
 use super::args::{choice, demo_dir, flags_given};
 use crate::data::nuscenes::GroundTruth;
 use crate::eval::nuscenes::{
-    evaluate, failure_events, DistanceMode, EvalConfig, EvalResult, Interpolation, Predictions, ThresholdScores,
+    evaluate, failure_events, DistanceMode, EvalConfig, EvalResult, HotaSimilarity, Interpolation, Predictions,
+    ThresholdScores,
 };
 use crate::eval::report::{double_count_note, json_value, table, write_outputs};
 use crate::session::run::{evaluate_kitti, kitti_json, nuscenes_eval_input};
@@ -202,6 +203,11 @@ pub struct MetricArgs {
     /// only). They are computed by default, at each class's best-MOTA threshold.
     #[arg(long)]
     pub no_hota: bool,
+    /// The similarity HOTA takes on nuScenes: `center` (max(0, 1 − d / 2 m) of the centre
+    /// distance on the ground plane, as Argoverse 2's; default) or `iou3d` (the boxes' 3D IoU).
+    /// KITTI and Waymo always take the 3D IoU.
+    #[arg(long, value_parser = choice::<HotaSimilarity>(), default_value = "center")]
+    pub hota_similarity: HotaSimilarity,
 }
 
 impl MetricArgs {
@@ -213,6 +219,7 @@ impl MetricArgs {
             parallel: true,
             hota: !self.no_hota,
             hota_input: false,
+            hota_similarity: self.hota_similarity,
         }
     }
 
@@ -230,6 +237,9 @@ impl MetricArgs {
         }
         if self.no_hota {
             v.push(("--no-hota", None));
+        }
+        if self.hota_similarity != HotaSimilarity::default() {
+            v.push(("--hota-similarity", Some(self.hota_similarity.name())));
         }
         v
     }
@@ -411,7 +421,7 @@ impl EvalOptions {
             .classes
             .iter()
             .filter_map(|c| Some((c.class.name().to_string(), serde_json::json!({}), c.hota.as_ref()?)));
-        self.write_hota_input(crate::eval::report::HOTA_SIMILARITY, classes)?;
+        self.write_hota_input(r.config.hota_similarity.text(), classes)?;
         if let Some(p) = &self.events {
             let ev = failure_events(gt, preds, &r, self.events_threshold);
             crate::data::atomic::write_atomic(p, |w| serde_json::to_writer(w, &ev).map_err(std::io::Error::other))?;

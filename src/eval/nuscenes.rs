@@ -55,6 +55,36 @@ pub enum ThresholdScores {
 crate::choices!(Interpolation { Devkit = "devkit", Linear = "linear" });
 crate::choices!(ThresholdScores { Devkit = "devkit", MatchedBoxes = "matched-boxes" });
 crate::choices!(DistanceMode { Devkit = "devkit", Hypot = "hypot" });
+crate::choices!(HotaSimilarity { Center = "center", Iou3d = "iou3d" });
+
+/// The similarity of a GT and a predicted box that HOTA takes (`--hota-similarity`, hota.md §6.1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HotaSimilarity {
+    /// `max(0, 1 − d / 2 m)` of the centre distance on the ground plane (Argoverse 2's).
+    #[default]
+    Center,
+    /// The 3D IoU of the boxes (footprints rotated by their yaw, vertical extents).
+    Iou3d,
+}
+
+impl HotaSimilarity {
+    /// How outputs state it.
+    pub fn text(self) -> &'static str {
+        match self {
+            HotaSimilarity::Center => "center distance on the ground plane: max(0, 1 - d / 2 m)",
+            HotaSimilarity::Iou3d => "3D IoU of the boxes (rotated footprints times vertical overlap)",
+        }
+    }
+
+    /// As the table's title states it.
+    pub fn short(self) -> &'static str {
+        match self {
+            HotaSimilarity::Center => "max(0, 1 - d / 2 m) of the centre distance",
+            HotaSimilarity::Iou3d => "3D IoU",
+        }
+    }
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct EvalConfig {
@@ -70,6 +100,8 @@ pub struct EvalConfig {
     /// Keep what HOTA is computed from (`--hota-input`).
     #[serde(skip)]
     pub hota_input: bool,
+    #[serde(skip)]
+    pub hota_similarity: HotaSimilarity,
 }
 
 impl Default for EvalConfig {
@@ -81,6 +113,7 @@ impl Default for EvalConfig {
             parallel: true,
             hota: true,
             hota_input: false,
+            hota_similarity: HotaSimilarity::Center,
         }
     }
 }
@@ -827,20 +860,70 @@ pub fn hota_similarity(a: [f64; 2], b: [f64; 2]) -> f64 {
     (1.0 - (a[0] - b[0]).hypot(a[1] - b[1]) / DIST_TH_TP).max(0.0)
 }
 
-/// A frame's centres by id: GT and predictions.
-type Centres = (Vec<(u32, [f64; 2])>, Vec<(u32, [f64; 2])>);
+/// A box of a HOTA frame: its id, its centre and, for the 3D IoU, the box itself.
+type HotaBox<'a> = (u32, [f64; 2], Option<&'a EvalBox>);
 
-/// [`ClassHota`] of the class frames `cf` at `tau`: one HOTA sequence per scene.
-fn class_hota(cf: &ClassFrames, names: &[&str], tau: f64, cfg: &EvalConfig) -> ClassHota {
+/// A frame's boxes: GT and predictions.
+type HotaFrame<'a> = (Vec<HotaBox<'a>>, Vec<HotaBox<'a>>);
+
+/// [`ClassHota`] of `class` (its frames `cf`) at `tau`: one HOTA sequence per scene.
+fn class_hota(
+    pg: &PreparedGt,
+    pred: &[Vec<Vec<EvalBox>>],
+    cf: &ClassFrames,
+    class: Class,
+    tau: f64,
+    cfg: &EvalConfig,
+) -> ClassHota {
     let n_scenes = cf.scene_start.len().saturating_sub(1);
-    let mut scenes: Vec<Vec<Centres>> = vec![Vec::new(); n_scenes];
-    let mut cb = |si: usize, _fi: usize, _ev: &[Event], g: &[GtItem], p: &[PredItem]| {
-        scenes[si].push((g.iter().map(|x| (x.0, x.1)).collect(), p.iter().map(|x| (x.0, x.1)).collect()));
+    let mut scenes: Vec<Vec<HotaFrame>> = vec![Vec::new(); n_scenes];
+    let iou = cfg.hota_similarity == HotaSimilarity::Iou3d;
+    let mut cb = |si: usize, fi: usize, _ev: &[Event], g: &[GtItem], p: &[PredItem]| {
+        // The pass's boxes are the class's, and its predictions those at or above `tau`, in
+        // input order: the same filters over the boxes give each item's box.
+        let gb = pg.scenes[si].gt[fi].iter().filter(|b| b.class == class);
+        let pb = pred[si][fi].iter().filter(|b| b.class == class && b.score >= tau);
+        let gt = g.iter().zip(gb).map(|(x, b)| (x.0, x.1, iou.then_some(b))).collect();
+        let pd = p.iter().zip(pb).map(|(x, b)| (x.0, x.1, iou.then_some(b))).collect();
+        scenes[si].push((gt, pd));
     };
     run_pass(cf, Some(tau), Some(&mut cb));
-    let seqs: Vec<_> = scenes.iter().zip(names).map(|(frames, n)| (n.to_string(), hota_sequence_of(frames))).collect();
+    let one = |frames: &Vec<HotaFrame>| hota_sequence_of(frames, cfg.hota_similarity);
     // Scenes are independent: in parallel unless the evaluation runs on one thread.
+    let built: Vec<_> =
+        if cfg.parallel { scenes.par_iter().map(one).collect() } else { scenes.iter().map(one).collect() };
+    let seqs = pg.scenes.iter().map(|s| s.name.clone()).zip(built).collect();
     ClassHota::of_sequences(seqs, tau, cfg.parallel, cfg.hota_input)
+}
+
+/// The pairs of a frame whose 3D IoU is not 0, row-major.
+fn iou_pairs(g: &[&HotaBox], p: &[&HotaBox]) -> Vec<(usize, usize, f64)> {
+    let geom = |b: &HotaBox| {
+        let e = b.2.expect("the 3D IoU keeps the boxes");
+        crate::detections::BoxGeom {
+            translation: e.translation,
+            size: e.size,
+            rotation: e.rotation,
+            velocity: e.velocity,
+        }
+    };
+    let reach = |b: &crate::detections::BoxGeom| 0.5 * b.size[0].hypot(b.size[1]);
+    let (gg, pp): (Vec<_>, Vec<_>) = (g.iter().map(|b| geom(b)).collect(), p.iter().map(|b| geom(b)).collect());
+    let mut out = Vec::new();
+    for (i, a) in gg.iter().enumerate() {
+        for (j, b) in pp.iter().enumerate() {
+            let d = (a.translation[0] - b.translation[0]).hypot(a.translation[1] - b.translation[1]);
+            // Footprints farther apart than their reaches cannot overlap.
+            if d > (reach(a) + reach(b)) * (1.0 + 1e-9) {
+                continue;
+            }
+            let s = crate::geometry::iou_3d(a, b);
+            if s > 0.0 {
+                out.push((i, j, s));
+            }
+        }
+    }
+    out
 }
 
 /// The GT–prediction pairs of a frame with a non-zero similarity (centres under 2 m apart),
@@ -869,14 +952,22 @@ fn near_pairs(g: &[(u32, [f64; 2])], p: &[&(u32, [f64; 2])]) -> Vec<(usize, usiz
 }
 
 /// One scene's frames as a HOTA sequence, one box per prediction ID and frame (its first).
-fn hota_sequence_of(frames: &[Centres]) -> crate::eval::hota::Sequence {
+fn hota_sequence_of(frames: &[HotaFrame], similarity: HotaSimilarity) -> crate::eval::hota::Sequence {
     let mut b = crate::eval::hota::SequenceBuilder::default();
     for (g, p) in frames {
-        let p: Vec<&(u32, [f64; 2])> =
+        let p: Vec<&HotaBox> =
             crate::eval::hota::first_of_each(p.iter().map(|x| x.0)).into_iter().map(|k| &p[k]).collect();
         let gi: Vec<u32> = g.iter().map(|x| x.0).collect();
         let ti: Vec<u32> = p.iter().map(|x| x.0).collect();
-        b.push(&gi, &ti, near_pairs(g, &p));
+        let pairs = match similarity {
+            HotaSimilarity::Center => {
+                let gc: Vec<(u32, [f64; 2])> = g.iter().map(|x| (x.0, x.1)).collect();
+                let pc: Vec<(u32, [f64; 2])> = p.iter().map(|x| (x.0, x.1)).collect();
+                near_pairs(&gc, &pc.iter().collect::<Vec<_>>())
+            }
+            HotaSimilarity::Iou3d => iou_pairs(&g.iter().collect::<Vec<_>>(), &p),
+        };
+        b.push(&gi, &ti, pairs);
     }
     b.finish()
 }
@@ -990,8 +1081,7 @@ fn evaluate_class(pg: &PreparedGt, pred: &[Vec<Vec<EvalBox>>], class: Class, cfg
     }
     res.best = best;
     if cfg.hota {
-        let names: Vec<&str> = pg.scenes.iter().map(|s| s.name.as_str()).collect();
-        res.hota = best.map(|b| class_hota(&cf, &names, res.confidence[b], cfg));
+        res.hota = best.map(|b| class_hota(pg, pred, &cf, class, res.confidence[b], cfg));
     }
     let motar = &res.arrays[idx("motar")];
     let motp = &res.arrays[idx("motp")];

@@ -60,9 +60,6 @@ pub fn hota_mean(r: &EvalResult, m: &str) -> f64 {
     np_nanmean(&vals)
 }
 
-/// The similarity HOTA takes on nuScenes (hota.md §6.1).
-pub const HOTA_SIMILARITY: &str = "center distance on the ground plane: max(0, 1 - d / 2 m)";
-
 /// How the HOTA keys were computed, for the `hota_cfg` key.
 fn hota_cfg(r: &EvalResult) -> String {
     let th: Vec<String> = r
@@ -71,7 +68,8 @@ fn hota_cfg(r: &EvalResult) -> String {
         .map(|c| format!("\"{}\": {}", c.class.name(), py_float(c.hota.as_ref().map_or(f64::NAN, |h| h.threshold))))
         .collect();
     format!(
-        "\"hota_cfg\": {{\"reference\": \"TrackEval HOTA and Identity (docs/spec/hota.md)\", \"similarity\": \"{HOTA_SIMILARITY}\", \"alphas\": \"0.05 to 0.95 by 0.05, averaged\", \"identity_threshold\": 0.5, \"boxes\": \"the devkit's pass at each class's best-MOTA threshold\", \"thresholds\": {{{}}}, \"means\": \"over the classes with a best-MOTA threshold\"}}",
+        "\"hota_cfg\": {{\"reference\": \"TrackEval HOTA and Identity (docs/spec/hota.md)\", \"similarity\": \"{}\", \"alphas\": \"0.05 to 0.95 by 0.05, averaged\", \"identity_threshold\": 0.5, \"boxes\": \"the devkit's pass at each class's best-MOTA threshold\", \"thresholds\": {{{}}}, \"means\": \"over the classes with a best-MOTA threshold\"}}",
+        r.config.hota_similarity.text(),
         th.join(", ")
     )
 }
@@ -182,8 +180,9 @@ pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
 fn hota_table(r: &EvalResult) -> String {
     let cols = ["hota", "deta", "assa", "loca", "idf1", "idr", "idp"];
     let fmt = |v: f64| if v.is_nan() { "-".to_string() } else { format!("{v:.3}") };
-    let mut s = String::from(
-        "\nHOTA and identity (TrackEval's; similarity max(0, 1 - d / 2 m) of the centre distance; at each class's best-MOTA threshold)\n",
+    let mut s = format!(
+        "\nHOTA and identity (TrackEval's; similarity {}; at each class's best-MOTA threshold)\n",
+        r.config.hota_similarity.short()
     );
     let _ = write!(s, "{:<12}", "class");
     for c in cols {
