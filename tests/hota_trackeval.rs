@@ -302,6 +302,13 @@ fn the_kitti_evaluation_is_trackevals_on_its_own_input_and_counts_the_clear_boxe
     let goldens = whole_eval_golden("kitti_eval.json");
     assert_eq!(goldens.len(), 9, "3 classes × 3 IoU thresholds");
     compare_whole(&goldens, |g, k| row(g)["hota"][k].as_f64().unwrap());
+    // `failures` prints the mean over the classes at its IoU threshold (0.25 by default).
+    let o = run_ok(cbmot_bin().args(["failures", "--top", "1", "--kitti"]).arg(&kitti));
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    let at_25: Vec<&Value> = goldens.iter().filter(|g| g["iou_threshold"] == 0.25).collect();
+    let mean = |k: &str| at_25.iter().map(|g| g["metrics"][k].as_f64().unwrap()).sum::<f64>() / at_25.len() as f64;
+    let line = format!("DetA {:.3}, AssA {:.3}, HOTA {:.3}", mean("deta"), mean("assa"), mean("hota"));
+    assert!(err.contains(&line), "{line} in\n{err}");
     for r in results {
         let (b, c) = (&r["best"], &r["hota"]["curves"]);
         let at = |f: &str, a: usize| c[f][a].as_f64().unwrap();

@@ -75,7 +75,9 @@ fn synth_track_and_eval_agree_and_write_official_names() {
     assert!(veh["mota"].as_f64().unwrap() > 0.3, "{veh}");
     assert!(m["RANGE_TYPE_PEDESTRIAN_[30, 50)_LEVEL_1"].is_object());
     assert!(m["ALL_NS_LEVEL_2"]["mota"].is_number());
-    assert_eq!(m.as_object().unwrap().len(), 34);
+    // 32 breakdowns, the two leaderboard means, HOTA and how it was computed.
+    assert_eq!(m.as_object().unwrap().len(), 36);
+    assert!(m["hota"]["vehicle"]["hota"].as_f64().is_some_and(|h| h > 0.0) && m["hota_cfg"].is_object(), "{}", m["hota"]);
     // Results are in the vehicle frame, with IDs, of the tracked types only.
     let res = read_objects(&p.join("t.bin"), Role::Results).unwrap();
     assert!(!res.is_empty() && res.iter().all(|o| o.kind != cbmot::data::waymo::ObjectType::Sign));

@@ -765,14 +765,14 @@ impl ClassData {
     /// The evaluation at `iou_threshold` and the failure events of one more pass at `threshold`
     /// (default: the best-MOTA threshold), after the evaluation's passes as the script runs them:
     /// at the best-MOTA threshold their counts are those of [`ClassEval::best`].
-    /// Returns the evaluation, the threshold used, the events and the pass's metrics.
+    /// Returns the evaluation (with HOTA), the threshold used, the events and the pass's metrics.
     pub fn failure_events(
         &self,
         iou_threshold: f64,
         threshold: Option<f64>,
     ) -> (ClassEval, f64, Vec<KittiEvent>, KittiMetrics) {
         let mut carry = Carry { scores: self.init_scores.clone(), valid: vec![false; self.trk.len()] };
-        let e = self.evaluate_with(&mut carry, iou_threshold, false);
+        let e = self.evaluate_with(&mut carry, iou_threshold, true);
         let t = threshold.unwrap_or(e.best_threshold);
         let mut events = Vec::new();
         let (m, _) = self.pass_with(&mut carry, iou_threshold, t, 1.0, Sinks { events: Some(&mut events), hota: None });

@@ -624,7 +624,7 @@ impl Session {
         };
         let contexts = we::group(&preds, &wf.gt);
         let cfg = Config::default();
-        let e = we::evaluate(&contexts, &cfg);
+        let mut e = we::evaluate(&contexts, &cfg);
         let class = |t: ObjectType| tracker_class(t, true).expect("every type has a class");
         let given =
             |t: ObjectType| thresholds.and_then(|v| v.iter().find(|x| x.0 == class(t))).map(|x| x.1).or(threshold);
@@ -663,6 +663,11 @@ impl Session {
             };
             per[k].events.push(we::frame_event(ev, numbers, place));
         }
+        // HOTA at the evaluation's own cutoffs, of the listed types.
+        e.hota = we::hota(&contexts, &cfg, &e, false);
+        e.hota.retain(|(t, _)| listed.contains(t));
+        let hota_classes: Vec<_> = e.hota.iter().map(|(t, h)| (class(*t), h)).collect();
+        let hota = hota_parts_of(&hota_classes);
         let l2 = |f: fn(&we::BreakdownMetrics) -> i64| -> usize {
             listed.iter().map(|&t| f(we::type_level(&e.breakdowns, t, 2)) as usize).sum()
         };
@@ -678,7 +683,7 @@ impl Session {
             sources: None,
             written: w.outputs,
             match_iou: ObjectType::ALL.iter().map(|&t| (class(t), cfg.iou_thresholds[t.index()] as f64)).collect(),
-            hota: Vec::new(),
+            hota,
         }
     }
 
@@ -710,6 +715,7 @@ impl Session {
         let mut events: Vec<SampleEvents> =
             self.frames.iter().map(|f| SampleEvents { token: f.token.clone(), events: Vec::new() }).collect();
         let (mut used, mut counts, mut table) = (Vec::new(), (0usize, 0usize, 0usize), String::new());
+        let mut hotas = Vec::new();
         for class in EvalClass::ALL {
             let Some(c) = crate::data::kitti::class_of(match class {
                 EvalClass::Car => "Car",
@@ -725,16 +731,28 @@ impl Session {
             let given = thresholds.and_then(|t| t.iter().find(|x| x.0 == c)).map(|x| x.1).or(threshold);
             let (e, t, evs, m) = data.failure_events(iou, given);
             table.push_str(&format!(
-                "{:<11} sAMOTA {:.4}  AMOTA {:.4}  best-MOTA threshold {}: MOTA {:.4}\n",
+                "{:<11} sAMOTA {:.4}  AMOTA {:.4}  best-MOTA threshold {}: MOTA {:.4}",
                 class.name(),
                 e.samota,
                 e.amota,
                 crate::eval::kitti::threshold_text(e.best_threshold, 4),
                 e.best.mota
             ));
+            if let Some(h) = &e.hota {
+                table.push_str(&format!(
+                    "  HOTA {:.3} (DetA {:.3}, AssA {:.3}; 3D IoU)",
+                    h.value("hota"),
+                    h.value("deta"),
+                    h.value("assa")
+                ));
+            }
+            table.push('\n');
             // At the best-MOTA threshold the evaluation's own pass (`best`) is the reference; at a
             // given threshold the evaluation has no pass of its own, and the events' pass is it.
             let m = if given.is_none() { &e.best } else { &m };
+            if let Some(h) = e.hota.clone() {
+                hotas.push((c, h));
+            }
             counts.0 += m.id_switches as usize;
             counts.1 += m.fp as usize;
             counts.2 += m.fn_ as usize;
@@ -761,6 +779,8 @@ impl Session {
             }
         }
         let match_iou = used.iter().map(|&(c, _)| (c, iou)).collect();
+        let hota_classes: Vec<_> = hotas.iter().map(|(c, h)| (*c, h)).collect();
+        let hota = hota_parts_of(&hota_classes);
         Ok(Evaluation {
             table,
             events,
@@ -770,7 +790,7 @@ impl Session {
             sources: None,
             written: outputs,
             match_iou,
-            hota: Vec::new(),
+            hota,
         })
     }
 
@@ -1202,6 +1222,20 @@ pub fn hota_wins(
         ));
     }
     s
+}
+
+/// [`Evaluation::hota`] from each class's HOTA, their means last (the mean over the classes).
+fn hota_parts_of(
+    classes: &[(crate::detections::Class, &crate::eval::hota::ClassHota)],
+) -> Vec<(Option<crate::detections::Class>, HotaParts)> {
+    let parts = |v: &dyn Fn(&str) -> f64| HotaParts { deta: v("deta"), assa: v("assa"), hota: v("hota") };
+    let mut out: Vec<_> = classes.iter().map(|(c, h)| (Some(*c), parts(&|m| h.value(m)))).collect();
+    if !out.is_empty() {
+        let mean =
+            |m: &str| crate::eval::numeric::np_nanmean(&classes.iter().map(|(_, h)| h.value(m)).collect::<Vec<_>>());
+        out.push((None, parts(&mean)));
+    }
+    out
 }
 
 /// [`Evaluation::hota`] of a nuScenes evaluation.
