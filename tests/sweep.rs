@@ -144,6 +144,46 @@ fn a_kitti_sweeps_printed_command_reproduces_its_best_point() {
     assert!((mean - best).abs() < 5e-5, "printed best {best}, its command gives {mean} ({command})");
 }
 
+/// `sweep --kitti --objective hota:car`: every point's objective is its car HOTA column at IoU
+/// 0.25, and the best point's printed command gives that HOTA.
+#[test]
+fn a_kitti_hota_objective_is_the_evaluations_hota() {
+    let Some(data) = common::shared_data() else { return };
+    let kitti = data.join("kitti");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let o = run(cbmot()
+        .args(["sweep", "-q", "--kitti"])
+        .arg(&kitti)
+        .args(["--kitti-split", "0001", "--update", "multiplication", "--max-age", "10,40", "--objective", "hota:car"])
+        .arg("--out")
+        .arg(&out));
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    let mut lines = text.lines();
+    let best: f64 =
+        lines.next().unwrap().split("hota:car ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let command = lines.next().unwrap();
+    let mut track = cbmot();
+    track.args(command.split(' ').skip(1)).args(["-q", "--json", "--kitti-out"]).arg(dir.path().join("res"));
+    let v: serde_json::Value = serde_json::from_slice(&run(&mut track).stdout).unwrap();
+    let car =
+        v["results"].as_array().unwrap().iter().find(|r| r["class"] == "car" && r["iou_threshold"] == 0.25).unwrap();
+    assert!(
+        (car["hota"]["hota"].as_f64().unwrap() - best).abs() < 5e-5,
+        "printed {best}, its command gives {}",
+        car["hota"]
+    );
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap_or_else(|| panic!("no column {n}"));
+    let (obj, hota) = (col("objective"), col("car_hota_0.25"));
+    assert!(csv.lines().count() >= 3, "{csv}");
+    for row in csv.lines().skip(1) {
+        let c: Vec<&str> = row.split(',').collect();
+        assert_eq!(c[obj], c[hota], "{row}");
+    }
+}
+
 /// `--objective assa` (issue 27): every point carries HOTA's DetA, AssA and HOTA, the values
 /// `cbmot eval` gives for the same settings, sweep.csv has their columns, and the best point
 /// is the one with the highest AssA. Without a HOTA objective the columns stay empty.

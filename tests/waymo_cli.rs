@@ -77,7 +77,11 @@ fn synth_track_and_eval_agree_and_write_official_names() {
     assert!(m["ALL_NS_LEVEL_2"]["mota"].is_number());
     // 32 breakdowns, the two leaderboard means, HOTA and how it was computed.
     assert_eq!(m.as_object().unwrap().len(), 36);
-    assert!(m["hota"]["vehicle"]["hota"].as_f64().is_some_and(|h| h > 0.0) && m["hota_cfg"].is_object(), "{}", m["hota"]);
+    assert!(
+        m["hota"]["vehicle"]["hota"].as_f64().is_some_and(|h| h > 0.0) && m["hota_cfg"].is_object(),
+        "{}",
+        m["hota"]
+    );
     // Results are in the vehicle frame, with IDs, of the tracked types only.
     let res = read_objects(&p.join("t.bin"), Role::Results).unwrap();
     assert!(!res.is_empty() && res.iter().all(|o| o.kind != cbmot::data::waymo::ObjectType::Sign));
@@ -220,6 +224,41 @@ fn sweep_failures_and_events_on_waymo() {
     let csv = std::fs::read_to_string(p.join("sw/sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5);
     assert!(csv.starts_with("update,") && csv.lines().next().unwrap().contains("pedestrian_ids_l2"));
+    // --objective assa:vehicle: each point's objective is its vehicle AssA column, and the best
+    // point's command gives that AssA.
+    let (out, _) = ok(
+        p,
+        &[
+            "sweep",
+            "-q",
+            "--waymo-frames",
+            "segments",
+            "--detections",
+            "detections.bin",
+            "--score-decay",
+            "0,0.2",
+            "--update",
+            "multiplication",
+            "--objective",
+            "assa:vehicle",
+            "--out",
+            "swa",
+        ],
+    );
+    let mut lines = out.lines();
+    let best: f64 = lines.next().unwrap().split_whitespace().nth(5).unwrap().parse().unwrap();
+    let mut args: Vec<&str> = lines.next().unwrap().split_whitespace().skip(1).collect();
+    args.extend(["--json", "--out", "best-assa.bin"]);
+    let m: serde_json::Value = serde_json::from_str(&ok(p, &args).0).unwrap();
+    assert!((m["hota"]["vehicle"]["assa"].as_f64().unwrap() - best).abs() < 5e-5, "{best} vs {}", m["hota"]);
+    let csv = std::fs::read_to_string(p.join("swa/sweep.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let (obj, assa) =
+        (head.iter().position(|h| *h == "objective").unwrap(), head.iter().position(|h| *h == "vehicle_assa").unwrap());
+    for row in csv.lines().skip(1) {
+        let c: Vec<&str> = row.split(',').collect();
+        assert_eq!(c[obj], c[assa], "{row}");
+    }
     // failures: every event of the evaluation, grouped.
     let o = cbmot(p, &["failures", "--waymo-gt", "gt.bin", "--results", "best.bin", "--top", "5"]);
     assert!(o.status.success());

@@ -453,7 +453,8 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
     let (frames, read_as) = (input.frames, input.scores_read_as);
     let root = crate::data::kitti::KittiRoot::new(a.input.kitti.clone().expect("KITTI input"), &a.input.kitti_detector);
     let seqs = root.sequences(&a.input.kitti_split)?;
-    let study = KittiStudy::new(&frames, &root, &seqs, classes.clone())?;
+    let mut study = KittiStudy::new(&frames, &root, &seqs, classes.clone())?;
+    study.hota = objective.needs_hota();
     eprintln!("sweep: {} points on {} frames of {} KITTI sequences", configs.len(), frames.len(), seqs.len());
     let pb = bar(configs.len() as u64, a.quiet, "grid");
     let t_grid = Instant::now();
@@ -524,7 +525,7 @@ fn waymo(
     let gt = super::eval::waymo_gt_of(a.input.waymo_gt.as_deref(), &mut run)?;
     let contexts = run.frames.iter().filter(|f| f.first).count();
     eprintln!("sweep: {} points on {} frames of {contexts} Waymo contexts", configs.len(), run.frames.len());
-    let study = WaymoStudy { run: &run, gt: &gt };
+    let study = WaymoStudy { run: &run, gt: &gt, hota: objective.needs_hota() };
     let pb = bar(configs.len() as u64, a.quiet, "grid");
     let t_grid = Instant::now();
     let points = study.run(configs, &|| pb.inc(1));

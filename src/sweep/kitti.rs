@@ -24,6 +24,10 @@ pub enum KittiMetric {
     Samota,
     Amota,
     Mota,
+    /// HOTA's (3D IoU) HOTA, AssA and DetA at the best-MOTA threshold.
+    Hota,
+    Assa,
+    Deta,
 }
 
 impl KittiObjective {
@@ -37,7 +41,14 @@ impl KittiObjective {
             "samota" => KittiMetric::Samota,
             "amota" => KittiMetric::Amota,
             "mota" => KittiMetric::Mota,
-            _ => return Err(format!("--objective {s:?}: on KITTI one of samota, amota, mota, optionally :CLASS")),
+            "hota" => KittiMetric::Hota,
+            "assa" => KittiMetric::Assa,
+            "deta" => KittiMetric::Deta,
+            _ => {
+                return Err(format!(
+                    "--objective {s:?}: on KITTI one of samota, amota, mota, hota, assa, deta, optionally :CLASS"
+                ))
+            }
         };
         let class = match c {
             None => None,
@@ -58,13 +69,22 @@ impl KittiObjective {
         Ok(KittiObjective { metric, class })
     }
 
+    /// Whether the objective is one of HOTA's (every point then computes it).
+    pub fn needs_hota(&self) -> bool {
+        matches!(self.metric, KittiMetric::Hota | KittiMetric::Assa | KittiMetric::Deta)
+    }
+
     /// The objective's value of a point (classes without tracker boxes count 0).
     pub fn value(&self, p: &KittiPoint, evaluated: &[EvalClass]) -> f64 {
+        let hota = |r: &ClassEval, k: &str| r.hota.as_ref().map_or(0.0, |h| h.value(k));
         let one = |c: EvalClass| {
             p.result(c, IOUS[0]).map_or(0.0, |r| match self.metric {
                 KittiMetric::Samota => r.samota,
                 KittiMetric::Amota => r.amota,
                 KittiMetric::Mota => r.best.mota,
+                KittiMetric::Hota => hota(r, "hota"),
+                KittiMetric::Assa => hota(r, "assa"),
+                KittiMetric::Deta => hota(r, "deta"),
             })
         };
         match self.class {
@@ -93,6 +113,8 @@ pub struct KittiStudy<'a> {
     pub frames: &'a [Frame],
     pub classes: Vec<EvalClass>,
     gt: Vec<SequenceInput>,
+    /// Compute HOTA at every point (a HOTA objective).
+    pub hota: bool,
 }
 
 impl<'a> KittiStudy<'a> {
@@ -103,7 +125,7 @@ impl<'a> KittiStudy<'a> {
         classes: Vec<EvalClass>,
     ) -> crate::data::Result<Self> {
         let gt = eval_inputs(root, seqs, Results::Texts(&[]))?;
-        Ok(KittiStudy { frames, classes, gt })
+        Ok(KittiStudy { frames, classes, gt, hota: false })
     }
 
     /// Tracks and evaluates one configuration, as `track --kitti --eval` does (the written text).
@@ -116,7 +138,7 @@ impl<'a> KittiStudy<'a> {
                 s.tracker = parse_rows(std::path::Path::new(&format!("<{}.txt in memory>", s.name)), text, true)?;
             }
         }
-        let mut e = evaluate(&seqs, &self.classes, &IOUS, false);
+        let mut e = evaluate(&seqs, &self.classes, &IOUS, self.hota);
         for r in &mut e.results {
             r.curve.clear();
         }
@@ -130,7 +152,8 @@ impl<'a> KittiStudy<'a> {
 }
 
 /// `sweep.csv` of a KITTI sweep: every hyperparameter (as in the nuScenes sweep's CSV), the
-/// objective's value, then per class and IoU sAMOTA, MOTA, IDS, FP, FN.
+/// objective's value, then per class and IoU sAMOTA, MOTA, IDS, FP, FN, and HOTA, DetA, AssA
+/// (empty unless the objective is HOTA's).
 pub fn csv(points: &[KittiPoint], objective: &[f64], classes: &[EvalClass]) -> String {
     let mut head: Vec<String> = PARAMS.iter().map(super::column).collect();
     head.push("objective".into());
@@ -150,7 +173,7 @@ fn csv_header(classes: &[EvalClass]) -> Vec<String> {
     let mut h = Vec::new();
     for &c in classes {
         for t in IOUS {
-            for m in ["samota", "mota", "ids", "fp", "fn"] {
+            for m in ["samota", "mota", "ids", "fp", "fn", "hota", "deta", "assa"] {
                 h.push(format!("{}_{m}_{t}", c.name()));
             }
         }
@@ -163,14 +186,19 @@ fn csv_cells(p: &KittiPoint, classes: &[EvalClass]) -> Vec<String> {
     for &c in classes {
         for t in IOUS {
             match p.result(c, t) {
-                Some(r) => v.extend([
-                    format!("{:.6}", r.samota),
-                    format!("{:.6}", r.best.mota),
-                    r.best.id_switches.to_string(),
-                    r.best.fp.to_string(),
-                    r.best.fn_.to_string(),
-                ]),
-                None => v.extend(std::iter::repeat_n(String::new(), 5)),
+                Some(r) => {
+                    v.extend([
+                        format!("{:.6}", r.samota),
+                        format!("{:.6}", r.best.mota),
+                        r.best.id_switches.to_string(),
+                        r.best.fp.to_string(),
+                        r.best.fn_.to_string(),
+                    ]);
+                    for k in ["hota", "deta", "assa"] {
+                        v.push(r.hota.as_ref().map_or(String::new(), |h| format!("{:.6}", h.value(k))));
+                    }
+                }
+                None => v.extend(std::iter::repeat_n(String::new(), 8)),
             }
         }
     }

@@ -10,10 +10,12 @@ use crate::tracker::params::PARAMS;
 /// The types a Waymo sweep reports (the leaderboard's: no sign).
 pub const TYPES: [ObjectType; 3] = [ObjectType::Vehicle, ObjectType::Pedestrian, ObjectType::Cyclist];
 
-/// What a Waymo sweep maximises: LEVEL_2 MOTA of one type or the leaderboard's mean
-/// (`mota`, `mota:vehicle`, …).
+/// What a Waymo sweep maximises: LEVEL_2 MOTA, or HOTA's HOTA, AssA or DetA (3D IoU), of one
+/// type or the mean over the three (`mota`, `mota:vehicle`, `assa:cyclist`, …).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WaymoObjective {
+    /// `mota`, `hota`, `assa` or `deta`.
+    pub metric: &'static str,
     pub kind: Option<ObjectType>,
 }
 
@@ -23,11 +25,11 @@ impl WaymoObjective {
             Some((m, t)) => (m, Some(t)),
             None => (s, None),
         };
-        if m != "mota" {
+        let Some(metric) = ["mota", "hota", "assa", "deta"].into_iter().find(|k| *k == m) else {
             return Err(format!(
-                "--objective {s:?}: on Waymo `mota` (LEVEL_2), optionally :vehicle, :pedestrian or :cyclist"
+                "--objective {s:?}: on Waymo one of mota (LEVEL_2), hota, assa, deta, optionally :vehicle, :pedestrian or :cyclist"
             ));
-        }
+        };
         let kind = match t {
             None => None,
             Some(t) => Some(
@@ -37,11 +39,20 @@ impl WaymoObjective {
                     .ok_or_else(|| format!("--objective {s:?}: {t:?} is not one of vehicle, pedestrian, cyclist"))?,
             ),
         };
-        Ok(WaymoObjective { kind })
+        Ok(WaymoObjective { metric, kind })
+    }
+
+    /// Whether the objective is one of HOTA's (every point then computes it).
+    pub fn needs_hota(&self) -> bool {
+        self.metric != "mota"
     }
 
     pub fn value(&self, p: &WaymoPoint) -> f64 {
-        p.metrics(self.kind).mota as f64
+        match (self.metric, self.kind) {
+            ("mota", k) => p.metrics(k).mota as f64,
+            (m, None) => p.eval.hota_mean(m),
+            (m, Some(t)) => p.eval.hota.iter().find(|h| h.0 == t).map_or(0.0, |h| h.1.value(m)),
+        }
     }
 }
 
@@ -66,6 +77,8 @@ impl WaymoPoint {
 pub struct WaymoStudy<'a> {
     pub run: &'a WaymoRun,
     pub gt: &'a [WaymoObject],
+    /// Compute HOTA at every point (a HOTA objective).
+    pub hota: bool,
 }
 
 impl WaymoStudy<'_> {
@@ -73,7 +86,13 @@ impl WaymoStudy<'_> {
     pub fn evaluate(&self, cfg: &TrackerConfig) -> WaymoPoint {
         let outputs = crate::tracker::run(cfg, &self.run.frames, None);
         let res = results(self.run, &outputs);
-        WaymoPoint { config: cfg.clone(), eval: evaluate(&group(&res, self.gt), &Config::default()) }
+        let contexts = group(&res, self.gt);
+        let cfg_eval = Config::default();
+        let mut eval = evaluate(&contexts, &cfg_eval);
+        if self.hota {
+            eval.hota = crate::eval::waymo::hota(&contexts, &cfg_eval, &eval, false);
+        }
+        WaymoPoint { config: cfg.clone(), eval }
     }
 
     /// Every configuration, in parallel; `tick` after each.
@@ -83,13 +102,17 @@ impl WaymoStudy<'_> {
 }
 
 /// `sweep.csv` of a Waymo sweep: every hyperparameter, the objective's value, then LEVEL_2
-/// MOTA, IDS, FP and FN of the leaderboard's mean and of each type.
+/// MOTA, IDS, FP and FN of the leaderboard's mean and of each type, and their HOTA, DetA and
+/// AssA (empty unless the objective is HOTA's).
 pub fn csv(points: &[WaymoPoint], objective: &[f64]) -> String {
     let mut head: Vec<String> = PARAMS.iter().map(super::column).collect();
     head.push("objective".into());
     for name in std::iter::once("all_ns").chain(TYPES.iter().map(|t| t.name())) {
         for m in ["mota", "ids", "fp", "fn"] {
             head.push(format!("{name}_{m}_l2"));
+        }
+        for m in ["hota", "deta", "assa"] {
+            head.push(format!("{name}_{m}"));
         }
     }
     let mut text = head.join(",") + "\n";
@@ -104,6 +127,14 @@ pub fn csv(points: &[WaymoPoint], objective: &[f64]) -> String {
                 m.false_positives.to_string(),
                 m.misses.to_string(),
             ]);
+            for k in ["hota", "deta", "assa"] {
+                let v = match kind {
+                    _ if p.eval.hota.is_empty() => None,
+                    None => Some(p.eval.hota_mean(k)),
+                    Some(t) => p.eval.hota.iter().find(|h| h.0 == t).map(|h| h.1.value(k)),
+                };
+                row.push(v.map_or(String::new(), |v| format!("{v:.6}")));
+            }
         }
         text += &(row.join(",") + "\n");
     }
