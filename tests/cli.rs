@@ -340,6 +340,10 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     refused(&["synth", "--out", s, "--false-positives", "1e9"], "--false-positives 1000000000: a number in [0, 1000]");
     refused(&["synth", "--out", s, "--lidar-noise", "1e308"], "--lidar-noise");
     refused(&["synth", "--out", s, "--frames", "1000000"], "--frames 1000000: at most 10000");
+    // Class 3: the version becomes a folder of the dataroot, so it is one path component.
+    for v in ["..", ".", "../v1.0-x", "a/b", ""] {
+        refused(&["synth", "--out", s, "--version", v], &format!("version must be a folder name, got {v:?}"));
+    }
     // Class 9: a negative value is a value, out of its flag's range (not an unknown argument).
     refused(
         &["track", "--fusion", "confidence", "--decay-lidar", "-1", "--out", o],

@@ -217,6 +217,8 @@ mod tests {
         let e = KittiObjective::parse("samota:cyclist", &[EvalClass::Car]).unwrap_err();
         assert!(e.contains("--objective") && e.contains("not evaluated"), "{e}");
         assert!(KittiObjective::parse("amota:truck", &all).unwrap_err().contains("not a KITTI class"));
-        assert!(KittiObjective::parse("hota", &all).is_err());
+        assert_eq!(KittiObjective::parse("hota", &all).unwrap().metric, KittiMetric::Hota);
+        assert_eq!(KittiObjective::parse("assa:cyclist", &all).unwrap().class, Some(EvalClass::Cyclist));
+        assert!(KittiObjective::parse("idf1", &all).unwrap_err().contains("hota, assa, deta"));
     }
 }

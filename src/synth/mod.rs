@@ -134,7 +134,7 @@ impl SynthConfig {
         if !(0.0..=1.0).contains(&self.miss_rate) {
             return Err(format!("miss-rate must be in [0, 1], got {}", self.miss_rate));
         }
-        if self.version.is_empty() || self.version.contains(['/', '\\']) {
+        if !crate::data::read::is_one_component(&self.version) {
             return Err(format!("version must be a folder name, got {:?}", self.version));
         }
         Ok(())
