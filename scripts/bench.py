@@ -143,7 +143,8 @@ def bench_hota(d, runs):
         subprocess.check_call(cmd + ["--hota-input", inp], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t_te = trackeval_seconds(py, inp)
         print(f"  {'TrackEval 1.3.0 HOTA + Identity (1 run)':<44} {t_te:7.2f} s")
-        print(f"  TrackEval / cbmot's HOTA part: {t_te / t_hota:.0f}x; TrackEval / whole cbmot eval: {t_te / t_with:.1f}x")
+        part = f"{t_te / t_hota:.0f}x" if t_hota > 0 else "n/a (the HOTA part is within the runs' noise)"
+        print(f"  TrackEval / cbmot's HOTA part: {part}; TrackEval / whole cbmot eval: {t_te / t_with:.1f}x")
 
 
 def bench_replay(d, runs):

@@ -605,3 +605,48 @@ fn failures_list_association_cases_on_request_and_replay_crops_them() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("failure case {} {key}: Assoc", cases[0]["rank"])));
 }
+
+/// Issue 28, class 6: a recording that will be very large is announced with its size and time
+/// before the work. Here one stray detection at frame 299 999 of a sequence outside the seqmap
+/// (which has no bound) makes 300 000 frames; the test stops the replay once the note is out.
+#[test]
+fn a_very_large_recording_is_announced_before_it_starts() {
+    use std::io::BufRead;
+    let d = tempfile::tempdir().unwrap();
+    let row = "0,2,700,170,850,280,11.7,1.56,1.61,3.83,3.02,1.68,13.19,-1.57,-1.80\n";
+    for class in ["Car", "Pedestrian", "Cyclist"] {
+        let dir = d.path().join("detections").join(format!("pointrcnn_{class}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rows = if class == "Car" { format!("{row}{}", row.replacen("0,", "299999,", 1)) } else { String::new() };
+        std::fs::write(dir.join("0005.txt"), rows).unwrap();
+    }
+    std::fs::write(d.path().join("evaluate_tracking.seqmap.val"), "0001 empty 000000 000010\n").unwrap();
+    std::fs::create_dir_all(d.path().join("label_02")).unwrap();
+    std::fs::write(d.path().join("label_02/0005.txt"), "").unwrap();
+    let out = d.path().join("r.rrd");
+    let mut child = cbmot()
+        .args(["replay", "--kitti"])
+        .arg(d.path())
+        .args(["--kitti-split", "0005", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    let note = lines.map_while(|l| l.ok()).find(|l| l.contains("this recording holds"));
+    let _ = child.kill();
+    let _ = child.wait();
+    let note = note.expect("no size note");
+    assert!(note.starts_with("note: this recording holds 300000 frames and 4 boxes: about 180 MB and 105 s"), "{note}");
+    assert!(note.contains("--frame-range"), "{note}");
+    // A crop is small: no note.
+    let o = cbmot()
+        .args(["replay", "--kitti"])
+        .arg(d.path())
+        .args(["--kitti-split", "0005", "--frame-range", "0..10", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && !err.contains("this recording holds"), "{err}");
+}

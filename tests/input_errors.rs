@@ -247,9 +247,22 @@ fn kitti_frame_numbers_are_bounded_before_allocation() {
     let rows = "1e300 1 Car 0 0 -1.8 700 170 850 280 1.56 1.61 3.83 3.02 1.68 13.19 -1.57 0.9\n";
     let e = cbmot::eval::kitti::parse_rows(Path::new("r.txt"), rows, true).unwrap_err().to_string();
     assert!(e.contains("r.txt: line 1, field `frame`: 1e300 is past the last KITTI frame number"), "{e}");
-    // The last frame itself is fine and read sparsely enough: one million empty frames.
+    // Issue 28, class 6: a sequence of the seqmap ends at its last frame there; one stray row
+    // past it would make every frame up to it (a million here) tracked and recorded.
+    let stray = format!("{DET}{}", DET.replacen("0,", "999999,", 1));
+    let e = kitti_err(&stray, LABEL);
+    assert!(
+        e.contains("pointrcnn_Car/0000.txt: line 2, field `frame`: 999999 is past the sequence's last frame 2 (")
+            && e.contains("evaluate_tracking.seqmap.val gives sequence 0000 3 frames)"),
+        "{e}"
+    );
+    let e = kitti_err(DET, &format!("{LABEL}{}", LABEL.replacen("0 ", "3 ", 1)));
+    assert!(e.contains("label_02/0000.txt: line 2, field `frame`: 3 is past the sequence's last frame 2"), "{e}");
+    // Without a seqmap entry the last frame is fine and read sparsely enough: one million empty
+    // frames (replay prints the recording's size before it starts).
     let dir = tempfile::tempdir().unwrap();
-    let root = kitti_root(dir.path(), &DET.replacen("0,", "999999,", 1), LABEL);
+    let root = kitti_root(dir.path(), &stray, LABEL);
+    std::fs::remove_file(dir.path().join("evaluate_tracking.seqmap.val")).unwrap();
     let f = root.frames(&["0000".into()], ScoreTransform::Sigmoid { temperature: 1.0 }).unwrap();
     assert_eq!(f.len(), 1_000_000);
 }

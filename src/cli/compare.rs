@@ -192,6 +192,10 @@ pub fn record(
         prep.session.add_results_inputs(g);
     }
     let session = &prep.session;
+    let cost = session.recording_cost(2);
+    if cost.is_large() {
+        eprintln!("{}", cost.note());
+    }
     // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
     let cams = |s: &Side| s.fusion_args.cameras_of(&s.fusion, &a.input, &session.frames, &session.elsewhere);
     let cams_a = cams(&side_a)?;

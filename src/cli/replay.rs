@@ -107,6 +107,10 @@ pub fn record(
         prep.session.add_results_inputs(g);
     }
     let session = &prep.session;
+    let cost = session.recording_cost(1);
+    if cost.is_large() {
+        eprintln!("{}", cost.note());
+    }
     let t_load = t0.elapsed().as_secs_f64();
     let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
     let (threshold, thresholds, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);

@@ -90,6 +90,8 @@ pub fn wrap(a: f64) -> f64 {
 #[derive(Clone, Debug, PartialEq)]
 pub struct KittiDet {
     pub frame: u32,
+    /// The file's line, for errors found after parsing.
+    pub line: usize,
     pub class: Class,
     pub bbox2d: [f64; 4],
     /// As in the file (PointRCNN writes logits).
@@ -102,6 +104,8 @@ pub struct KittiDet {
 #[derive(Clone, Debug, PartialEq)]
 pub struct KittiLabel {
     pub frame: u32,
+    /// The file's line, for errors found after parsing.
+    pub line: usize,
     /// −1 for DontCare.
     pub track_id: i64,
     /// Car, Van, Truck, Pedestrian, Person, Cyclist, Tram, Misc, DontCare (as in the file).
@@ -242,7 +246,7 @@ pub fn parse_detections(path: &Path, text: &str) -> Result<Vec<KittiDet>> {
         let v = nums(path, ln, &c[2..], &DET_FIELDS[2..])?;
         let cam = CamBox { h: v[5], w: v[6], l: v[7], x: v[8], y: v[9], z: v[10], ry: v[11] };
         check_size(path, ln, &cam)?;
-        out.push(KittiDet { frame, class, bbox2d: [v[0], v[1], v[2], v[3]], score: v[4], cam, alpha: v[12] });
+        out.push(KittiDet { frame, line: ln, class, bbox2d: [v[0], v[1], v[2], v[3]], score: v[4], cam, alpha: v[12] });
     }
     Ok(out)
 }
@@ -312,6 +316,7 @@ pub fn parse_label_rows(path: &Path, text: &str, integers: Integers, results: bo
             }
         }
         out.push(KittiLabel {
+            line: ln,
             frame,
             track_id,
             kind: c[2].to_string(),
@@ -549,6 +554,30 @@ impl KittiRoot {
         })
     }
 
+    /// A frame past a sequence's last frame in the seqmap is an error: every frame up to the
+    /// last one is tracked and recorded, so one stray row at frame 999 999 would make a
+    /// million empty frames (issue 28, class 6). Sequences the seqmap lacks have no bound.
+    fn within_seqmap(
+        &self,
+        path: &Path,
+        seq: &str,
+        count: Option<u32>,
+        rows: impl Iterator<Item = (u32, usize)>,
+    ) -> Result<()> {
+        let Some(n) = count else { return Ok(()) };
+        for (frame, line) in rows {
+            if frame >= n {
+                let msg = format!(
+                    "{frame} is past the sequence's last frame {} ({} gives sequence {seq} {n} frames)",
+                    n.saturating_sub(1),
+                    self.seqmap_file().display()
+                );
+                return Err(Error::field(path, format!("line {line}"), "frame", msg));
+            }
+        }
+        Ok(())
+    }
+
     pub fn detection_file(&self, class: &str, seq: &str) -> PathBuf {
         self.root.join("detections").join(format!("{}_{class}", self.detector)).join(format!("{seq}.txt"))
     }
@@ -566,14 +595,24 @@ impl KittiRoot {
     /// classes, in file order Car, Pedestrian, Cyclist. Detections keep their row as `extra`.
     pub fn frames(&self, seqs: &[String], transform: ScoreTransform) -> Result<Vec<Frame>> {
         let mut out = Vec::new();
+        let counts = self.seqmap_counts()?;
         for seq in seqs {
+            let count = counts.iter().find(|(s, _)| s == seq).map(|(_, n)| *n);
             let mut dets: Vec<KittiDet> = Vec::new();
             for class in ["Car", "Pedestrian", "Cyclist"] {
                 let p = self.detection_file(class, seq);
-                dets.extend(read_detections(&p)?);
+                let d = read_detections(&p)?;
+                self.within_seqmap(&p, seq, count, d.iter().map(|d| (d.frame, d.line)))?;
+                dets.extend(d);
             }
             let lp = self.label_file(seq);
-            let last_label = if lp.is_file() { read_labels(&lp)?.iter().map(|l| l.frame).max() } else { None };
+            let last_label = if lp.is_file() {
+                let l = read_labels(&lp)?;
+                self.within_seqmap(&lp, seq, count, l.iter().map(|l| (l.frame, l.line)))?;
+                l.iter().map(|l| l.frame).max()
+            } else {
+                None
+            };
             let last_det = dets.iter().map(|d| d.frame).max();
             let n = last_label.max(last_det).map_or(0, |m| m + 1);
             let mut frames: Vec<Frame> = (0..n)

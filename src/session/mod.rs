@@ -1043,6 +1043,17 @@ impl Session {
         }
     }
 
+    /// What `runs` runs over the recorded frames will write: frames, and boxes (detections,
+    /// about as many outputs per run, the GT boxes).
+    pub fn recording_cost(&self, runs: usize) -> RecordingCost {
+        let mut cost = RecordingCost { frames: 0, boxes: 0 };
+        for (i, f) in self.frames.iter().enumerate().filter(|(i, _)| self.recorded[*i]) {
+            cost.frames += 1;
+            cost.boxes += f.detections.len() * (1 + runs) + self.sample_at(i).map_or(0, |s| s.boxes.len());
+        }
+        cost
+    }
+
     /// The span of the scores a run on this session records: the detections' (a tracker's
     /// scores stay within them, or within [0, 1]), and `given` results' own.
     pub fn score_span(&self, given: Option<&GivenTracks>) -> crate::record::blueprint::ScoreSpan {
@@ -1141,6 +1152,51 @@ impl Session {
             }
         }
         s
+    }
+}
+
+/// The size of a recording before it is made, so that a very large one is announced with its
+/// cost (issue 28, class 6: one stray KITTI row at frame 999 999 made a million frames without
+/// a word).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RecordingCost {
+    pub frames: usize,
+    pub boxes: usize,
+}
+
+impl RecordingCost {
+    // Rates measured on the project's 2-core machine (docs/replay.md, "Size and time before
+    // the recording"): 500 000 nearly empty KITTI frames made 301 MB in 175 s; the 150-scene
+    // set (6000 frames, 3.9 M boxes) 523 MB in 8.0 s of recording.
+    const BYTES_PER_FRAME: f64 = 600.0;
+    const BYTES_PER_BOX: f64 = 132.0;
+    const SECONDS_PER_FRAME: f64 = 0.35e-3;
+    const SECONDS_PER_BOX: f64 = 1.6e-6;
+
+    pub fn bytes(&self) -> f64 {
+        self.frames as f64 * Self::BYTES_PER_FRAME + self.boxes as f64 * Self::BYTES_PER_BOX
+    }
+
+    pub fn seconds(&self) -> f64 {
+        self.frames as f64 * Self::SECONDS_PER_FRAME + self.boxes as f64 * Self::SECONDS_PER_BOX
+    }
+
+    /// Over 1 GB or a minute: worth a word before the work starts.
+    pub fn is_large(&self) -> bool {
+        self.bytes() > 1e9 || self.seconds() > 60.0
+    }
+
+    /// The note printed before a large recording.
+    pub fn note(&self) -> String {
+        let (b, s) = (self.bytes(), self.seconds());
+        let size = if b >= 1e9 { format!("{:.1} GB", b / 1e9) } else { format!("{:.0} MB", b / 1e6) };
+        let time = if s >= 120.0 { format!("{:.0} min", s / 60.0) } else { format!("{s:.0} s") };
+        format!(
+            "note: this recording holds {} frames and {} boxes: about {size} and {time} of recording (at the rates \
+             of docs/replay.md); --scene, --frame-range or --failure N record less (Ctrl-C stops it and writes \
+             nothing)",
+            self.frames, self.boxes
+        )
     }
 }
 
