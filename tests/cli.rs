@@ -354,6 +354,20 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
         "--fusion-v-min -0.5: a number in [0, 100]",
     );
     refused(&["synth", "--out", s, "--miss-rate", "-1"], "miss-rate must be in [0, 1], got -1");
+    // Whole-number flags: one message with the value and the range.
+    refused(&["replay", "--max-series", "-1", "--out", o], "'--max-series <N>': -1 is not in 0..=5000");
+    refused(&["replay", "--max-series", "1e9", "--out", o], "\"1e9\" is not a whole number in 0..=5000");
+    refused(&["failures", "--top", "0"], "'--top <N>': 0 is not in 1..=1000000");
+    // Class 7: the series of a recording's runs and focus together at most 5000.
+    refused(
+        &["compare", "--max-series", "2501", "--out", o],
+        "--max-series 2501 for each of 2 runs: 5002 score series",
+    );
+    refused(
+        &["replay", "--max-series", "4999", "--focus", "T1,T2", "--out", o],
+        "--max-series 4999 and a focus of 2 tracklets: 5001 score series, more than the 5000",
+    );
+    refused(&["failures", "--top", "99999999999999999999999"], "99999999999999999999999 is not in 1..=1000000");
     refused(
         &["replay", "--frame-range", "-1..3", "--out", o],
         "expected A..B or A..=B with whole numbers, got \"-1..3\"",

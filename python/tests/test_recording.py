@@ -81,3 +81,20 @@ def test_a_recording_may_not_replace_a_sensor_file_it_reads(tmp_path):
         cbmot.replay(out=sweep, dataroot=demo)  # every key frame's sweep is read
     assert sweep.read_bytes() == before
     assert [p.name for p in sweep.parent.iterdir() if ".tmp" in p.name] == []
+
+
+def test_a_recording_at_the_series_limit_verifies_and_one_past_it_is_refused(cli, rerun_cli, tmp_path):
+    """Issue 28, class 7: with about 8500 score series Rerun's reader rejects the file's footer
+    ("TooManyTables"); cbmot caps a recording at 5000 (runs and focus together) and refuses
+    more. Eight scenes of 500 objects have over 5000 tracklets matched after birth."""
+    ds = tmp_path / "s"
+    cli("synth", "--out", ds, "--scenes", "8", "--objects", "500", "--false-positives", "10", "--sensors", "none")
+    r = cli("replay", "--dataroot", ds, "--max-series", "5000", "--out", tmp_path / "r.rrd")
+    assert "5000 score series" in r.stderr, r.stderr
+    verify(rerun_cli, tmp_path / "r.rrd")
+    cli("compare", "--dataroot", ds, "--max-series", "2500", "--out", tmp_path / "c.rrd")
+    verify(rerun_cli, tmp_path / "c.rrd")
+    with pytest.raises(subprocess.CalledProcessError) as e:
+        cli("compare", "--dataroot", ds, "--max-series", "2501", "--out", tmp_path / "c2.rrd")
+    assert "5002 score series, more than the 5000 a recording can hold" in e.value.stderr
+    assert not (tmp_path / "c2.rrd").exists()

@@ -168,6 +168,24 @@ pub fn label(s: &str) -> std::result::Result<String, String> {
     }
 }
 
+/// A clap value parser for a whole number in `LO..=HI`: one message for every such flag,
+/// with the value and the range, a negative or a too large one included (issue 28, class 9:
+/// "-1" was an unexpected argument, "invalid digit" or "too large to fit"). Pair it with
+/// `allow_hyphen_values` so that clap hands "-1" over as a value.
+pub fn whole<const LO: u64, const HI: u64>(s: &str) -> std::result::Result<u64, String> {
+    let t = s.trim();
+    match t.parse::<u64>() {
+        Ok(v) if (LO..=HI).contains(&v) => Ok(v),
+        _ if t.parse::<i128>().is_ok() => Err(format!("{t} is not in {LO}..={HI}")),
+        _ => Err(format!("{t:?} is not a whole number in {LO}..={HI}")),
+    }
+}
+
+/// [`whole`] as a `usize` (a count).
+pub fn count<const LO: u64, const HI: u64>(s: &str) -> std::result::Result<usize, String> {
+    whole::<LO, HI>(s).map(|v| v as usize)
+}
+
 /// A clap value parser for a [`Choice`]: its names are the possible values.
 pub fn choice<T: Choice + Send + Sync>() -> impl TypedValueParser<Value = T> {
     PossibleValuesParser::new(T::NAMES).map(|s| T::from_name(&s).expect("one of the possible values"))

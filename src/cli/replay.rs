@@ -107,6 +107,8 @@ pub fn record(
         prep.session.add_results_inputs(g);
     }
     let session = &prep.session;
+    crate::record::run::series_budget(1, a.crop.max_series, prep.focus.len() + prep.fused_focus.len())
+        .map_err(anyhow::Error::msg)?;
     let cost = session.recording_cost(1);
     if cost.is_large() {
         eprintln!("{}", cost.note());

@@ -22,8 +22,10 @@ pub struct CropArgs {
     /// scene start. The tracker still runs from the scene start.
     #[arg(long = "frame-range", value_name = "A..B", value_parser = parse_range, allow_hyphen_values = true)]
     pub range: Option<(usize, usize)>,
-    /// At most this many per-tracklet score series (tracklets matched at least once) per run.
-    #[arg(long, default_value_t = 2000)]
+    /// At most this many per-tracklet score series (tracklets matched at least once) per run,
+    /// 0 to 5000; the series of the runs and of --focus together at most 5000 (the viewer
+    /// cannot read a recording with about 8500).
+    #[arg(long, default_value_t = 2000, value_name = "N", value_parser = super::args::count::<0, 5000>, allow_hyphen_values = true)]
     pub max_series: usize,
     /// Do not load ground truth even when the dataroot has it (no GT boxes, no failure events).
     #[arg(long)]

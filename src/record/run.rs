@@ -146,6 +146,32 @@ impl FocusSet {
     }
 }
 
+/// The most score series of their own (one entity each) a recording may hold, over its runs
+/// and focus. Rerun 0.36's file footer lists every entity's components, and with 8500–9000
+/// series it has more flatbuffer tables than the reader's verifier allows: `rerun rrd verify`
+/// fails with "TooManyTables" and the viewer cannot read the footer (measured here: 8000
+/// series verify, 9000 fail, also as 2 × 4500 in a `compare`; issue 28, class 7).
+pub const MAX_SERIES_PER_RECORDING: usize = 5000;
+
+/// Checks that `runs` runs of at most `max_series` series each, plus `focus` tracklets per run
+/// (whose series are always written), stay within [`MAX_SERIES_PER_RECORDING`].
+pub fn series_budget(runs: usize, max_series: usize, focus: usize) -> std::result::Result<(), String> {
+    let total = runs.saturating_mul(max_series.saturating_add(focus));
+    if total <= MAX_SERIES_PER_RECORDING {
+        return Ok(());
+    }
+    let what = match (runs, focus) {
+        (1, 0) => format!("--max-series {max_series}"),
+        (1, _) => format!("--max-series {max_series} and a focus of {focus} tracklets"),
+        (_, 0) => format!("--max-series {max_series} for each of {runs} runs"),
+        _ => format!("--max-series {max_series} and a focus of {focus} tracklets, for each of {runs} runs"),
+    };
+    Err(format!(
+        "{what}: {total} score series, more than the {MAX_SERIES_PER_RECORDING} a recording can hold (the viewer \
+         cannot read a recording with about 8500 or more); lower --max-series, or focus on fewer"
+    ))
+}
+
 /// Records one run. Call [`RunRecorder::frame`] per frame, then [`RunRecorder::finish`].
 pub struct RunRecorder {
     pub paths: Paths,
