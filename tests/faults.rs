@@ -132,6 +132,43 @@ fn symlinks_are_followed_devices_and_fifos_written_directories_refused() {
     assert_eq!(listing(&outs), ["dangling.json", "link.json", "new.json", "pipe", "real.json"]);
 }
 
+/// Issue 28, class 5: a named pipe nobody is on the other end of is waited for, and said so
+/// first (it looked like a hang); once a program opens it the command goes on.
+#[test]
+fn a_named_pipe_with_nobody_on_the_other_end_is_said_and_waited_for() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    let (f, d) = demo_inputs(dir.path());
+    let waits_for = |mut c: Command, note: &str, other_end: &dyn Fn()| {
+        let mut child = c.stderr(Stdio::piped()).spawn().unwrap();
+        let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+        let first = lines.next().unwrap().unwrap();
+        assert!(first.ends_with(note), "{first}");
+        other_end();
+        let rest: Vec<String> = lines.map_while(|l| l.ok()).collect();
+        assert!(child.wait().unwrap().success(), "{rest:?}");
+    };
+    let out_pipe = dir.path().join("out-pipe");
+    assert!(Command::new("mkfifo").arg(&out_pipe).status().unwrap().success());
+    let got = std::sync::Mutex::new(Vec::new());
+    waits_for(
+        track(&f, &d, &out_pipe),
+        "out-pipe: a named pipe no program reads yet: waiting for one to open it (Ctrl-C stops)",
+        &|| *got.lock().unwrap() = std::fs::read(&out_pipe).unwrap(),
+    );
+    let v: serde_json::Value = serde_json::from_slice(&got.lock().unwrap()).unwrap();
+    assert_eq!(v["results"].as_object().unwrap().len(), 120);
+    let in_pipe = dir.path().join("in-pipe");
+    assert!(Command::new("mkfifo").arg(&in_pipe).status().unwrap().success());
+    let out = dir.path().join("tracks.json");
+    waits_for(
+        track(&f, &in_pipe, &out),
+        "in-pipe: a named pipe: waiting for a program to write into it (Ctrl-C stops)",
+        &|| std::fs::write(&in_pipe, std::fs::read(&d).unwrap()).unwrap(),
+    );
+    assert!(out.is_file());
+}
+
 #[test]
 fn a_full_disk_leaves_the_old_output_and_no_temporary_file() {
     let dir = tempfile::tempdir().unwrap();

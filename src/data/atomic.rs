@@ -344,11 +344,31 @@ pub struct AtomicFile {
     writer: Option<BufWriter<OutFile>>,
 }
 
+/// Opens a device or FIFO for writing in place. Opening a FIFO no program reads waits until
+/// one does: that is said first (issue 28, class 5), found by a non-blocking open, which
+/// fails with ENXIO when there is no reader. The wait can succeed, so there is no time-out;
+/// Ctrl-C stops it.
+fn open_direct(shown: &Path, p: &Path) -> Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let is_fifo = std::fs::metadata(p).is_ok_and(|m| m.file_type().is_fifo());
+    if is_fifo {
+        let nonblock = rustix::fs::OFlags::NONBLOCK.bits() as i32;
+        let probe = OpenOptions::new().write(true).custom_flags(nonblock).open(p);
+        if probe.as_ref().is_err_and(|e| e.raw_os_error() == Some(rustix::io::Errno::NXIO.raw_os_error())) {
+            crate::notes::say_once(&format!(
+                "{}: a named pipe no program reads yet: waiting for one to open it (Ctrl-C stops)",
+                shown.display()
+            ));
+        }
+    }
+    OpenOptions::new().write(true).open(p).map_err(|e| Error::io(shown, e))
+}
+
 impl AtomicFile {
     pub fn create(path: &Path) -> Result<Self> {
         let (target, tmp, file) = match resolve(path)? {
             Target::Direct(p) => {
-                let f = OpenOptions::new().write(true).open(&p).map_err(|e| Error::io(path, e))?;
+                let f = open_direct(path, &p)?;
                 (p, None, f)
             }
             Target::File(p) => {

@@ -81,6 +81,14 @@ pub fn read_input(path: &Path, kind: Kind) -> Result<Vec<u8>> {
 
 /// [`read_input`] with an explicit bound.
 pub fn read_bounded(path: &Path, kind: Kind, limit: u64) -> Result<Vec<u8>> {
+    // Opening a named pipe waits for a writer: say so, or it looks like a hang (issue 28,
+    // class 5). The wait can succeed, so there is no time-out; Ctrl-C stops it.
+    if std::fs::metadata(path).is_ok_and(|m| std::os::unix::fs::FileTypeExt::is_fifo(&m.file_type())) {
+        crate::notes::say_once(&format!(
+            "{}: a named pipe: waiting for a program to write into it (Ctrl-C stops)",
+            path.display()
+        ));
+    }
     let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let meta = f.metadata().map_err(|e| Error::io(path, e))?;
     if meta.is_dir() {
