@@ -357,7 +357,7 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     // Whole-number flags: one message with the value and the range.
     refused(&["replay", "--max-series", "-1", "--out", o], "'--max-series <N>': -1 is not in 0..=5000");
     refused(&["replay", "--max-series", "1e9", "--out", o], "\"1e9\" is not a whole number in 0..=5000");
-    refused(&["failures", "--top", "0"], "'--top <N>': 0 is not in 1..=1000000");
+    refused(&["failures", "--top", "-1"], "'--top <N>': -1 is not in 0..=1000000");
     // Class 7: the series of a recording's runs and focus together at most 5000.
     refused(
         &["compare", "--max-series", "2501", "--out", o],
@@ -367,7 +367,7 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
         &["replay", "--max-series", "4999", "--focus", "T1,T2", "--out", o],
         "--max-series 4999 and a focus of 2 tracklets: 5001 score series, more than the 5000",
     );
-    refused(&["failures", "--top", "99999999999999999999999"], "99999999999999999999999 is not in 1..=1000000");
+    refused(&["failures", "--top", "99999999999999999999999"], "99999999999999999999999 is not in 0..=1000000");
     refused(
         &["replay", "--frame-range", "-1..3", "--out", o],
         "expected A..B or A..=B with whole numbers, got \"-1..3\"",
@@ -663,4 +663,52 @@ fn a_very_large_recording_is_announced_before_it_starts() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success() && !err.contains("this recording holds"), "{err}");
+}
+
+/// Issue 28, class 4: `track --eval` reads the ground truth before it tracks, so a missing or
+/// broken one leaves no tracks behind.
+#[test]
+fn track_eval_reads_the_ground_truth_before_writing_the_tracks() {
+    let d = tempfile::tempdir().unwrap();
+    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
+    let out = d.path().join("t.json");
+    let o = cbmot()
+        .args(["track", "--eval", "--frames"])
+        .arg(demo.join("frames.json"))
+        .arg("--detections")
+        .arg(demo.join("detections.json"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--eval needs ground truth: give --dataroot"), "{err}");
+    assert!(!out.exists() && !err.contains("tracklets born"), "{err}");
+    // A broken instance table of a dataroot: the same.
+    let root = d.path().join("s");
+    assert!(cbmot().args(["synth", "--scenes", "1", "--out"]).arg(&root).status().unwrap().success());
+    std::fs::write(root.join("v1.0-synth/instance.json"), "[{").unwrap();
+    let o = cbmot().args(["track", "--eval", "--dataroot"]).arg(&root).arg("--out").arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("instance.json"), "{err}");
+    assert!(!out.exists() && !err.contains("tracklets born"), "{err}");
+    // KITTI without the sequence's label file: no results folder.
+    let k = d.path().join("k");
+    for class in ["Car", "Pedestrian", "Cyclist"] {
+        let dir = k.join("detections").join(format!("pointrcnn_{class}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("0005.txt"), "0,2,700,170,850,280,11.7,1.56,1.61,3.83,3.02,1.68,13.19,-1.57,-1.80\n")
+            .unwrap();
+    }
+    let kout = d.path().join("kout");
+    let o = cbmot()
+        .args(["track", "--eval", "--kitti"])
+        .arg(&k)
+        .args(["--kitti-split", "0005", "--kitti-out"])
+        .arg(&kout)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("label_02/0005.txt: No such file"), "{err}");
+    assert!(!kout.exists(), "{err}");
 }

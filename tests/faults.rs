@@ -395,3 +395,29 @@ fn a_full_or_closed_stdout_or_stderr_is_no_panic() {
     let err = stderr(&o);
     assert!(o.status.success() && !err.contains("panicked") && !err.contains("error"), "{:?}: {err}", o.status);
 }
+
+/// Issue 28, class 4: an output folder that cannot be one (a regular file, or a folder inside
+/// one) is refused before the work, naming the flag: nothing else is written.
+#[test]
+fn an_output_folder_that_cannot_be_made_is_refused_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("afile");
+    std::fs::write(&file, "x").unwrap();
+    let tracks = dir.path().join("t.json");
+    let inside = file.join("plots");
+    for (flag, path, want) in [
+        ("--eval-out", &file, "is a file, expected a folder".to_string()),
+        ("--plots", &file, "is a file, expected a folder".to_string()),
+        ("--plots", &inside, format!("{} is a file, so no folder can be made in it", file.display())),
+    ] {
+        let o = cbmot().args(["track", "--eval", "--out"]).arg(&tracks).arg(flag).arg(path).output().unwrap();
+        let e = fails(&o);
+        assert!(e.contains(&format!("{flag} {}: {want}", path.display())), "{e}");
+        assert!(!tracks.exists(), "{e}");
+        let o = cbmot().args(["eval", "--results", "data/demo/missing.json"]).arg(flag).arg(path).output().unwrap();
+        assert!(fails(&o).contains(&want), "{}", stderr(&o));
+    }
+    let o = cbmot().args(["track", "--kitti", "/nonexistent", "--kitti-out"]).arg(&file).output().unwrap();
+    assert!(fails(&o).contains(&format!("--kitti-out {}: is a file, expected a folder", file.display())));
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+}

@@ -62,9 +62,6 @@ pub fn waymo_report(
     opts: &EvalOptions,
     set: &mut crate::data::atomic::OutputSet,
 ) -> Result<crate::eval::waymo::WaymoEval> {
-    if let Some(dir) = opts.eval_out.as_ref().filter(|d| d.exists() && !d.is_dir()) {
-        bail!("--eval-out {}: is a file, expected a folder", dir.display());
-    }
     let e = crate::session::run::evaluate_waymo(gt, preds, !opts.metric.no_hota, opts.hota_input.is_some());
     if opts.json {
         super::out::outln!("{}", serde_json::to_string_pretty(&e.to_json(false))?)?;
@@ -303,6 +300,11 @@ pub fn refuse_ignored(run: EvalRun, dataset: Dataset, opts: &EvalOptions, k: &Ki
     if run == EvalRun::None {
         let all: Vec<&str> = outputs.iter().chain(&nuscenes).chain(&kitti_only).copied().collect();
         return refuse(&all, "given without --eval");
+    }
+    for (flag, dir) in [("--eval-out", &opts.eval_out), ("--plots", &opts.plots)] {
+        if let Some(d) = dir {
+            crate::data::atomic::check_output_dir(flag, d)?;
+        }
     }
     if opts.hota_input.is_some() && opts.metric.no_hota {
         bail!("--hota-input writes what HOTA is computed from, and --no-hota leaves HOTA out: give one of them");

@@ -43,8 +43,8 @@ pub struct FailuresArgs {
     pub tracker: TrackerArgs,
     #[command(flatten)]
     pub fusion: FusionArgs,
-    /// List at most this many cases (1 to 1 000 000).
-    #[arg(long, default_value_t = 20, value_name = "N", value_parser = super::args::count::<1, 1_000_000>, allow_hyphen_values = true)]
+    /// List at most this many cases (0 to 1 000 000; 0 prints the summary only).
+    #[arg(long, default_value_t = 20, value_name = "N", value_parser = super::args::count::<0, 1_000_000>, allow_hyphen_values = true)]
     pub top: usize,
     /// Only cases of this kind (repeatable). Ranks stay those of the whole list.
     #[arg(long, value_enum)]

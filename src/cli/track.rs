@@ -85,6 +85,18 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     if a.input.waymo_frames.is_some() {
         return waymo(&a, cfg, fcfg.is_some(), t0);
     }
+    // Ground truth before the work: a missing or broken one is found before the tracks are
+    // written (issue 28, class 4: the tracks were written, then --eval said it had none).
+    let gt = match a.eval {
+        false => None,
+        true => {
+            let Some(root) = a.input.dataroot() else {
+                anyhow::bail!("--eval needs ground truth: give --dataroot (a frames file has none)")
+            };
+            let (version, split) = a.input.version_split(&root)?;
+            Some(crate::data::nuscenes::load_gt(&root, &version, &split)?)
+        }
+    };
     let input = a.input.load(Some(&cfg))?;
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
@@ -128,12 +140,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         t0.elapsed().as_secs_f64(),
         out.display()
     );
-    if a.eval {
-        let Some(root) = a.input.dataroot() else {
-            anyhow::bail!("--eval needs ground truth: give --dataroot (a frames file has none)")
-        };
-        let (version, split) = a.input.version_split(&root)?;
-        let gt = crate::data::nuscenes::load_gt(&root, &version, &split)?;
+    if let Some(gt) = gt {
         let preds = crate::eval::input::from_tracker(&gt, &frames, &t.kept)?;
         let meta = serde_json::to_value(Meta::lidar(fcfg.is_some()))?;
         a.eval_opts.report(&gt, &preds, meta)?;
@@ -247,6 +254,15 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         );
     }
     let spec = a.input.spec()?;
+    crate::data::atomic::check_output_dir("--kitti-out", &a.kitti_out)?;
+    if a.eval {
+        // The labels before the work (issue 28, class 4: a missing one was found after the
+        // results were written); the evaluation reads them again, a few ms.
+        let Some((root, split)) = spec.frames.kitti() else { anyhow::bail!("--eval with KITTI needs a --kitti root") };
+        for seq in root.sequences(split)? {
+            crate::data::kitti::read_labels(&root.label_file(&seq))?;
+        }
+    }
     let frames = a.input.load(Some(cfg))?.frames;
     if a.parse_only {
         let n: usize = frames.iter().map(|f| f.detections.len()).sum();

@@ -218,6 +218,39 @@ pub struct CreatedDir {
     created: Vec<PathBuf>,
 }
 
+/// Checks, before any work, that `dir` can become an output folder (issue 28, class 4: a
+/// regular file there said "File exists (os error 17)", a read-only parent "Permission
+/// denied", both after the work): it is a folder or absent, and the folder it is or would be
+/// created in is writable. `flag` names it in the message.
+pub fn check_output_dir(flag: &str, dir: &Path) -> Result<()> {
+    let shown = format!("{flag} {}", dir.display());
+    match std::fs::metadata(dir) {
+        Ok(m) if !m.is_dir() => return Err(Error::file(Path::new(&shown), "is a file, expected a folder")),
+        _ => {}
+    }
+    // The deepest folder that exists: the outputs (or the folders for them) are made in it.
+    let mut p = dir;
+    let base = loop {
+        match std::fs::metadata(p) {
+            Ok(m) if m.is_dir() => break p.to_owned(),
+            Ok(_) => {
+                let msg = format!("{} is a file, so no folder can be made in it", p.display());
+                return Err(Error::file(Path::new(&shown), msg));
+            }
+            Err(_) => {}
+        }
+        match p.parent() {
+            Some(q) if !q.as_os_str().is_empty() => p = q,
+            _ => break PathBuf::from("."),
+        }
+    };
+    if rustix::fs::access(&base, rustix::fs::Access::WRITE_OK).is_err() {
+        let msg = format!("{} is not writable, so the outputs cannot be made there", base.display());
+        return Err(Error::file(Path::new(&shown), msg));
+    }
+    Ok(())
+}
+
 /// Creates `dir` (and its missing parents) for outputs; see [`CreatedDir`].
 pub fn create_output_dir(dir: &Path) -> Result<CreatedDir> {
     let mut created = Vec::new();
