@@ -358,6 +358,8 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     refused(&["replay", "--max-series", "-1", "--out", o], "'--max-series <N>': -1 is not in 0..=5000");
     refused(&["replay", "--max-series", "1e9", "--out", o], "\"1e9\" is not a whole number in 0..=5000");
     refused(&["failures", "--top", "-1"], "'--top <N>': -1 is not in 0..=1000000");
+    refused(&["compare", "--a", "", "--out", o], "\"\": an empty side; give a preset");
+    refused(&["compare", "--b", "  ", "--out", o], "\"  \": an empty side");
     // Class 7: the series of a recording's runs and focus together at most 5000.
     refused(
         &["compare", "--max-series", "2501", "--out", o],
@@ -711,4 +713,41 @@ fn track_eval_reads_the_ground_truth_before_writing_the_tracks() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("label_02/0005.txt: No such file"), "{err}");
     assert!(!kout.exists(), "{err}");
+}
+
+/// Issue 28, class 2: a jump to a timestamp of 1e300 inside a scene, with a Kalman filter,
+/// writes finite boxes (it wrote `null`s: an infinite time step through the prediction).
+#[test]
+fn a_huge_time_step_with_a_kalman_filter_writes_finite_boxes() {
+    let d = tempfile::tempdir().unwrap();
+    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
+    let mut frames: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(demo.join("frames.json")).unwrap()).unwrap();
+    for (i, f) in frames["frames"].as_array_mut().unwrap().iter_mut().enumerate() {
+        f["timestamp"] = serde_json::json!(if i >= 5 { 1e300 } else { i as f64 });
+    }
+    let fp = d.path().join("frames.json");
+    std::fs::write(&fp, frames.to_string()).unwrap();
+    let out = d.path().join("t.json");
+    let o = cbmot()
+        .args(["track", "-q", "--motion", "kf-3d", "--frames"])
+        .arg(&fp)
+        .arg("--detections")
+        .arg(demo.join("detections.json"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(!text.contains("null"), "a null in the tracks");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let boxes: Vec<&serde_json::Value> =
+        v["results"].as_object().unwrap().values().flat_map(|b| b.as_array().unwrap()).collect();
+    assert!(boxes.len() > 1000);
+    for b in boxes {
+        for k in ["translation", "size", "velocity"] {
+            assert!(b[k].as_array().unwrap().iter().all(|x| x.as_f64().is_some_and(f64::is_finite)), "{b}");
+        }
+    }
 }

@@ -104,6 +104,10 @@ const INPUT_FLAGS: [&str; 4] = ["--score-transform", "--score-map", "--skip-unkn
 /// "cbmot --fusion confidence --star", and its label ("cbmot_score-decay_0.1").
 pub fn parse_side(spec: &str, input: &InputArgs) -> Result<Side> {
     let mut words: Vec<&str> = spec.split_whitespace().collect();
+    if words.is_empty() {
+        // Issue 28, class 2: an empty side silently meant `cbmot`.
+        bail!("{spec:?}: an empty side; give a preset (count-based, cbmot or ab3dmot), then flags");
+    }
     let mut preset = Preset::Cbmot;
     if let Some(first) = words.first().filter(|w| !w.starts_with('-')) {
         preset = match *first {
