@@ -751,3 +751,42 @@ fn a_huge_time_step_with_a_kalman_filter_writes_finite_boxes() {
         }
     }
 }
+
+/// Issue 28, class 2: ground-truth boxes and ego poses get the checks detections get, with
+/// the table, record and field named.
+#[test]
+fn ground_truth_boxes_and_ego_poses_are_checked_like_detections() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("s");
+    assert!(cbmot().args(["synth", "--scenes", "1", "--out"]).arg(&root).status().unwrap().success());
+    let table = |name: &str| root.join(format!("v1.0-synth/{name}.json"));
+    let patch = |name: &str, record: usize, field: &str, v: serde_json::Value| {
+        let mut t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(table(name)).unwrap()).unwrap();
+        t[record][field] = v;
+        std::fs::write(table(name), t.to_string()).unwrap();
+    };
+    let eval_err = || {
+        let o =
+            cbmot().args(["eval", "--dataroot"]).arg(&root).arg("--results").arg("nonexistent.json").output().unwrap();
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let original = std::fs::read_to_string(table("sample_annotation")).unwrap();
+    patch("sample_annotation", 0, "translation", serde_json::json!([1e308, 0.0, 0.0]));
+    let e = eval_err();
+    assert!(
+        e.contains("sample_annotation.json: record 1 (token ")
+            && e.contains("field `translation`: 1e308 is outside ±1e6"),
+        "{e}"
+    );
+    std::fs::write(table("sample_annotation"), &original).unwrap();
+    patch("sample_annotation", 1, "size", serde_json::json!([-1.0, 2.0, 3.0]));
+    assert!(eval_err().contains("record 2 (token "), "{}", eval_err());
+    assert!(eval_err().contains("field `size`: negative size [-1.0, 2.0, 3.0]"));
+    std::fs::write(table("sample_annotation"), &original).unwrap();
+    patch("ego_pose", 0, "translation", serde_json::json!([0.0, -2e6, 0.0]));
+    let e = eval_err();
+    assert!(
+        e.contains("ego_pose.json: record 1 (token ") && e.contains("field `translation`: -2e6 is outside ±1e6"),
+        "{e}"
+    );
+}

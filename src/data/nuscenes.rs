@@ -103,6 +103,8 @@ struct EgoPoseRec {
 struct AnnRec<'a> {
     // Borrowed from the file's bytes: the annotation table is the largest one.
     #[serde(borrow)]
+    token: std::borrow::Cow<'a, str>,
+    #[serde(borrow)]
     sample_token: std::borrow::Cow<'a, str>,
     #[serde(borrow)]
     instance_token: std::borrow::Cow<'a, str>,
@@ -359,8 +361,13 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     }
     let poses: Vec<EgoPoseRec> = read_table(dataroot, version, "ego_pose")?;
     let needed: HashSet<&str> = pose_of.values().map(|s| s.as_str()).collect();
-    let pose: HashMap<String, [f64; 3]> =
-        poses.into_iter().filter(|p| needed.contains(p.token.as_str())).map(|p| (p.token, p.translation)).collect();
+    let pose_path = table_path(dataroot, version, "ego_pose");
+    let mut pose: HashMap<String, [f64; 3]> = HashMap::new();
+    for (i, p) in poses.into_iter().enumerate().filter(|(_, p)| needed.contains(p.token.as_str())) {
+        let at = || format!("record {} (token {})", i + 1, p.token);
+        checked(&pose_path, &at, p.translation, [0.0; 3], [1.0, 0.0, 0.0, 0.0])?;
+        pose.insert(p.token, p.translation);
+    }
 
     let cats: Vec<CategoryRec> = read_table(dataroot, version, "category")?;
     let cat: HashMap<String, String> = cats.into_iter().map(|c| (c.token, c.name)).collect();
@@ -392,10 +399,12 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     let ann_path = table_path(dataroot, version, "sample_annotation");
     let ann_bytes = super::read::read_input(&ann_path, super::read::Kind::Json)?;
     let anns: Vec<AnnRec> = serde_json::from_slice(&ann_bytes).map_err(|e| Error::json(&ann_path, e))?;
-    for a in anns {
+    for (i, a) in anns.into_iter().enumerate() {
         let Some(&k) = want.get(a.sample_token.as_ref()) else {
             continue;
         };
+        let at = || format!("record {} (token {})", i + 1, a.token);
+        checked(&ann_path, &at, a.translation, a.size, a.rotation)?;
         let cat_name = inst_cat
             .get(a.instance_token.as_ref())
             .and_then(|c| cat.get(c))
@@ -414,6 +423,14 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         }
     }
     Ok(GroundTruth { samples })
+}
+
+/// The checks a detection's box gets, for a ground-truth box or an ego position (issue 28,
+/// class 2: a 1e308 translation or a negative size was read as is): finite, within ±1e6,
+/// sizes ≥ 0, a non-zero quaternion. The error names the table, record and field.
+fn checked(path: &Path, at: &dyn Fn() -> String, t: [f64; 3], s: [f64; 3], q: [f64; 4]) -> Result<()> {
+    let g = crate::detections::BoxGeom { translation: t, size: s, rotation: q, velocity: [0.0; 2] };
+    super::results::check_geom(&g).map_err(|(field, msg)| Error::field(path, at(), field, msg))
 }
 
 #[cfg(test)]
