@@ -385,13 +385,22 @@ fn open_direct(shown: &Path, p: &Path) -> Result<File> {
     use std::os::unix::fs::OpenOptionsExt;
     let is_fifo = std::fs::metadata(p).is_ok_and(|m| m.file_type().is_fifo());
     if is_fifo {
-        let nonblock = rustix::fs::OFlags::NONBLOCK.bits() as i32;
-        let probe = OpenOptions::new().write(true).custom_flags(nonblock).open(p);
-        if probe.as_ref().is_err_and(|e| e.raw_os_error() == Some(rustix::io::Errno::NXIO.raw_os_error())) {
-            crate::notes::say_once(&format!(
-                "{}: a named pipe no program reads yet: waiting for one to open it (Ctrl-C stops)",
-                shown.display()
-            ));
+        let nonblock = rustix::fs::OFlags::NONBLOCK;
+        match OpenOptions::new().write(true).custom_flags(nonblock.bits() as i32).open(p) {
+            // A reader is there and has seen this writer open: keep this descriptor (closing
+            // it would give the reader its end of file), blocking from now on.
+            Ok(f) => {
+                let flags = rustix::fs::fcntl_getfl(&f).map_err(|e| Error::io(shown, e.into()))?;
+                rustix::fs::fcntl_setfl(&f, flags - nonblock).map_err(|e| Error::io(shown, e.into()))?;
+                return Ok(f);
+            }
+            Err(e) if e.raw_os_error() == Some(rustix::io::Errno::NXIO.raw_os_error()) => {
+                crate::notes::say_once(&format!(
+                    "{}: a named pipe no program reads yet: waiting for one to open it (Ctrl-C stops)",
+                    shown.display()
+                ));
+            }
+            Err(_) => {}
         }
     }
     OpenOptions::new().write(true).open(p).map_err(|e| Error::io(shown, e))
