@@ -667,22 +667,25 @@ fn a_very_large_recording_is_announced_before_it_starts() {
     assert!(o.status.success() && !err.contains("this recording holds"), "{err}");
 }
 
+fn demo() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo")
+}
+
+/// `cbmot track` of the demo's detections with the frames file `frames`, into `out`.
+fn track_demo_detections(frames: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let mut c = cbmot();
+    c.arg("track").args(extra).arg("--frames").arg(frames);
+    c.arg("--detections").arg(demo().join("detections.json")).arg("--out").arg(out);
+    c.output().unwrap()
+}
+
 /// Issue 28, class 4: `track --eval` reads the ground truth before it tracks, so a missing or
 /// broken one leaves no tracks behind.
 #[test]
 fn track_eval_reads_the_ground_truth_before_writing_the_tracks() {
     let d = tempfile::tempdir().unwrap();
-    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
     let out = d.path().join("t.json");
-    let o = cbmot()
-        .args(["track", "--eval", "--frames"])
-        .arg(demo.join("frames.json"))
-        .arg("--detections")
-        .arg(demo.join("detections.json"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = track_demo_detections(&demo().join("frames.json"), &out, &["--eval"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--eval needs ground truth: give --dataroot"), "{err}");
     assert!(!out.exists() && !err.contains("tracklets born"), "{err}");
@@ -720,24 +723,15 @@ fn track_eval_reads_the_ground_truth_before_writing_the_tracks() {
 #[test]
 fn a_huge_time_step_with_a_kalman_filter_writes_finite_boxes() {
     let d = tempfile::tempdir().unwrap();
-    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
     let mut frames: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(demo.join("frames.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(demo().join("frames.json")).unwrap()).unwrap();
     for (i, f) in frames["frames"].as_array_mut().unwrap().iter_mut().enumerate() {
         f["timestamp"] = serde_json::json!(if i >= 5 { 1e300 } else { i as f64 });
     }
     let fp = d.path().join("frames.json");
     std::fs::write(&fp, frames.to_string()).unwrap();
     let out = d.path().join("t.json");
-    let o = cbmot()
-        .args(["track", "-q", "--motion", "kf-3d", "--frames"])
-        .arg(&fp)
-        .arg("--detections")
-        .arg(demo.join("detections.json"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = track_demo_detections(&fp, &out, &["-q", "--motion", "kf-3d"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(!text.contains("null"), "a null in the tracks");

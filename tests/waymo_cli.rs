@@ -193,9 +193,9 @@ fn sweep_failures_and_events_on_waymo() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
     synth(p);
-    let (out, _) = ok(
-        p,
-        &[
+    // A sweep over the Waymo input: the best point's objective and its `track` command.
+    let sweep = |extra: &[&str]| -> (f64, Vec<String>) {
+        let mut args = vec![
             "sweep",
             "-q",
             "--waymo-frames",
@@ -204,19 +204,16 @@ fn sweep_failures_and_events_on_waymo() {
             "detections.bin",
             "--score-decay",
             "0,0.2",
-            "--max-age",
-            "3,6",
-            "--update",
-            "multiplication",
-            "--out",
-            "sw",
-        ],
-    );
-    let mut lines = out.lines();
-    let best: f64 = lines.next().unwrap().split_whitespace().nth(5).unwrap().parse().unwrap();
-    let command: Vec<&str> = lines.next().unwrap().split_whitespace().skip(1).collect();
-    assert_eq!(command[0], "track", "{out}");
-    let mut args = command.clone();
+        ];
+        args.extend(extra);
+        let (out, _) = ok(p, &args);
+        let mut lines = out.lines();
+        let best: f64 = lines.next().unwrap().split_whitespace().nth(5).unwrap().parse().unwrap();
+        (best, lines.next().unwrap().split_whitespace().skip(1).map(String::from).collect())
+    };
+    let (best, command) = sweep(&["--max-age", "3,6", "--update", "multiplication", "--out", "sw"]);
+    assert_eq!(command[0], "track", "{command:?}");
+    let mut args: Vec<&str> = command.iter().map(String::as_str).collect();
     args.extend(["--json", "--out", "best.bin"]);
     let (json, _) = ok(p, &args);
     let m: serde_json::Value = serde_json::from_str(&json).unwrap();
@@ -226,28 +223,8 @@ fn sweep_failures_and_events_on_waymo() {
     assert!(csv.starts_with("update,") && csv.lines().next().unwrap().contains("pedestrian_ids_l2"));
     // --objective assa:vehicle: each point's objective is its vehicle AssA column, and the best
     // point's command gives that AssA.
-    let (out, _) = ok(
-        p,
-        &[
-            "sweep",
-            "-q",
-            "--waymo-frames",
-            "segments",
-            "--detections",
-            "detections.bin",
-            "--score-decay",
-            "0,0.2",
-            "--update",
-            "multiplication",
-            "--objective",
-            "assa:vehicle",
-            "--out",
-            "swa",
-        ],
-    );
-    let mut lines = out.lines();
-    let best: f64 = lines.next().unwrap().split_whitespace().nth(5).unwrap().parse().unwrap();
-    let mut args: Vec<&str> = lines.next().unwrap().split_whitespace().skip(1).collect();
+    let (best, command) = sweep(&["--update", "multiplication", "--objective", "assa:vehicle", "--out", "swa"]);
+    let mut args: Vec<&str> = command.iter().map(String::as_str).collect();
     args.extend(["--json", "--out", "best-assa.bin"]);
     let m: serde_json::Value = serde_json::from_str(&ok(p, &args).0).unwrap();
     assert!((m["hota"]["vehicle"]["assa"].as_f64().unwrap() - best).abs() < 5e-5, "{best} vs {}", m["hota"]);
