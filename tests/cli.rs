@@ -440,6 +440,20 @@ fn outputs_never_replace_a_dataroot_table_or_each_other() {
     }
     refused(&["--out", "x.json", "--eval", "--events", "x.json"], "--events x.json: the same file as --out");
     refused(&["--out", "y.json", "--trace", "./y.json"], "--trace ./y.json: the same file as --out");
+    // The files inside --eval-out and --plots are outputs too (class 1: the events replaced
+    // the summary).
+    refused(
+        &["--out", "o/metrics_details.json", "--eval", "--eval-out", "o"],
+        "--eval-out o/metrics_details.json: the same file as --out",
+    );
+    refused(
+        &["--eval", "--eval-out", "o", "--events", "o/metrics_summary.json"],
+        "--events o/metrics_summary.json: the same file as --eval-out",
+    );
+    refused(
+        &["--eval", "--plots", "p", "--hota-input", "p/car.png"],
+        "--hota-input p/car.png: the same file as --plots",
+    );
     assert_eq!(snapshot(&root.join("v1.0-synth")), before);
     assert!(!root.join("x.json").exists() && !root.join("y.json").exists());
 }

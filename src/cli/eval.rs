@@ -294,6 +294,16 @@ pub use crate::session::run::Dataset;
 /// Refuses evaluation flags that would be ignored: any of them without an evaluation, the
 /// nuScenes evaluation's own with KITTI or Waymo, the KITTI evaluation's without KITTI,
 /// `--lenient` where no results file is read, `--events-threshold` without `--events`.
+/// Refuses two outputs on one file, before any work: the later would replace the earlier.
+pub fn distinct_files(files: &[(String, PathBuf)]) -> Result<()> {
+    for (i, (flag, p)) in files.iter().enumerate() {
+        if let Some((other, _)) = files[..i].iter().find(|(_, q)| crate::data::atomic::same_file(p, q)) {
+            bail!("{flag} {}: the same file as {other} (each output needs its own path)", p.display());
+        }
+    }
+    Ok(())
+}
+
 pub fn refuse_ignored(run: EvalRun, dataset: Dataset, opts: &EvalOptions, k: &KittiEvalArgs) -> Result<()> {
     let (outputs, nuscenes) = opts.given();
     let kitti_only = k.given();
@@ -309,11 +319,7 @@ pub fn refuse_ignored(run: EvalRun, dataset: Dataset, opts: &EvalOptions, k: &Ki
     if opts.hota_input.is_some() && opts.metric.no_hota {
         bail!("--hota-input writes what HOTA is computed from, and --no-hota leaves HOTA out: give one of them");
     }
-    if let (Some(a), Some(b)) = (&opts.hota_input, &opts.events) {
-        if crate::data::atomic::same_file(a, b) {
-            bail!("--hota-input {}: the same file as --events (each output needs its own path)", a.display());
-        }
-    }
+    distinct_files(&opts.output_files(dataset))?;
     match dataset {
         // Every evaluation computes HOTA: --no-hota applies to each.
         Dataset::Kitti => {
@@ -380,6 +386,27 @@ impl EvalOptions {
         crate::data::atomic::write_atomic(p, |w| serde_json::to_writer(w, &v).map_err(std::io::Error::other))?;
         eprintln!("wrote the HOTA input → {}", p.display());
         Ok(())
+    }
+
+    /// Every file this evaluation writes, with the flag it comes from (issue 28, class 1:
+    /// `--eval-out o --events o/metrics_summary.json` replaced the summary with the events).
+    pub fn output_files(&self, dataset: Dataset) -> Vec<(String, PathBuf)> {
+        let mut out = Vec::new();
+        if let Some(d) = &self.eval_out {
+            let names: &[&str] = match dataset {
+                Dataset::NuScenes => &["metrics_summary.json", "metrics_details.json"],
+                Dataset::Kitti => &["kitti_metrics.json"],
+                Dataset::Waymo => &["waymo_tracking_metrics.json"],
+            };
+            out.extend(names.iter().map(|n| ("--eval-out".to_string(), d.join(n))));
+        }
+        if let (Some(d), Dataset::NuScenes) = (&self.plots, dataset) {
+            let pngs = crate::detections::Class::TRACKING.map(|c| format!("{}.png", c.name()));
+            out.extend(pngs.into_iter().map(|n| ("--plots".to_string(), d.join(n))));
+        }
+        out.extend(self.events.iter().map(|p| ("--events".to_string(), p.clone())));
+        out.extend(self.hota_input.iter().map(|p| ("--hota-input".to_string(), p.clone())));
+        out
     }
 
     /// The flags given (away from their defaults): those every evaluation writes or prints

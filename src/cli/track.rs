@@ -153,19 +153,15 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
 fn distinct_outputs(a: &TrackArgs) -> Result<()> {
     let default_out = if a.input.waymo_frames.is_some() { "tracks.bin" } else { "tracks.json" };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(default_out));
-    let mut files: Vec<(&str, &std::path::Path)> = Vec::new();
+    let mut files: Vec<(String, PathBuf)> = Vec::new();
     if a.input.kitti.is_none() {
-        files.push(("--out", &out));
+        files.push(("--out".into(), out));
     }
-    files.extend(a.eval_opts.events.as_deref().filter(|_| a.eval).map(|p| ("--events", p)));
-    files.extend(a.eval_opts.hota_input.as_deref().filter(|_| a.eval).map(|p| ("--hota-input", p)));
-    files.extend(a.trace.as_deref().map(|p| ("--trace", p)));
-    for (i, (flag, p)) in files.iter().enumerate() {
-        if let Some((other, _)) = files[..i].iter().find(|(_, q)| crate::data::atomic::same_file(p, q)) {
-            anyhow::bail!("{flag} {}: the same file as {other} (each output needs its own path)", p.display());
-        }
+    if a.eval {
+        files.extend(a.eval_opts.output_files(super::eval::Dataset::of(&a.input)));
     }
-    Ok(())
+    files.extend(a.trace.iter().map(|p| ("--trace".to_string(), p.clone())));
+    super::eval::distinct_files(&files)
 }
 
 /// What tracking into a file produced.
