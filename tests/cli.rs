@@ -339,7 +339,9 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     let s = s.to_str().unwrap();
     refused(&["synth", "--out", s, "--false-positives", "1e9"], "--false-positives 1000000000: a number in [0, 1000]");
     refused(&["synth", "--out", s, "--lidar-noise", "1e308"], "--lidar-noise");
-    refused(&["synth", "--out", s, "--frames", "1000000"], "--frames 1000000: at most 10000");
+    refused(&["synth", "--out", s, "--frames", "1000000"], "'--frames <FRAMES>': 1000000 is not in 1..=10000");
+    refused(&["synth", "--out", s, "--scenes", "-1"], "'--scenes <SCENES>': -1 is not in 1..=100000");
+    refused(&["synth", "--out", s, "--seed", "-1"], "-1 is not in 0..=18446744073709551615");
     // Class 3: the version becomes a folder of the dataroot, so it is one path component.
     for v in ["..", ".", "../v1.0-x", "a/b", ""] {
         refused(&["synth", "--out", s, "--version", v], &format!("version must be a folder name, got {v:?}"));

@@ -15,15 +15,17 @@ pub struct SynthArgs {
     /// Output folder (a nuScenes dataroot plus detections.json, camera_tracks.json, frames.json).
     #[arg(long, default_value = "synth")]
     pub out: PathBuf,
-    #[arg(long, default_value_t = 0)]
+    /// Seed of the generator (0 to 2^64 − 1): the same seed, the same dataset.
+    #[arg(long, default_value_t = 0, value_parser = super::args::whole::<0, { u64::MAX }>, allow_hyphen_values = true)]
     pub seed: u64,
-    #[arg(long, default_value_t = 3)]
+    /// Scenes (1 to 100 000).
+    #[arg(long, default_value_t = 3, value_parser = super::args::count::<1, { crate::synth::MAX_SCENES }>, allow_hyphen_values = true)]
     pub scenes: usize,
-    /// Key frames per scene (2 Hz).
-    #[arg(long, default_value_t = 40)]
+    /// Key frames per scene (2 Hz; 1 to 10 000).
+    #[arg(long, default_value_t = 40, value_parser = super::args::count::<1, { crate::synth::MAX_FRAMES }>, allow_hyphen_values = true)]
     pub frames: usize,
-    /// Objects per scene.
-    #[arg(long, default_value_t = 40)]
+    /// Objects per scene (0 to 100 000).
+    #[arg(long, default_value_t = 40, value_parser = super::args::count::<0, { crate::synth::MAX_OBJECTS }>, allow_hyphen_values = true)]
     pub objects: usize,
     /// Scale of the LIDAR position noise. Default 1.0 (about 0.1 m near, 0.5 m at 50 m); with
     /// --format waymo 0.3, so that boxes clear Waymo's IoU thresholds (0.7 for vehicles) as a
@@ -54,9 +56,9 @@ pub struct SynthArgs {
     /// or `none`.
     #[arg(long, value_enum, default_value = "demo")]
     pub sensors: crate::synth::SensorLevel,
-    /// Write the sensor files of the first N scenes only (the tables name them for every
+    /// Write the sensor files of the first N scenes only (0 to 100 000; the tables name them for every
     /// scene): a large dataroot whose crop has realistic sensor data, as the benchmark uses.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::args::count::<0, { crate::synth::MAX_SCENES }>, allow_hyphen_values = true)]
     pub sensor_scenes: Option<usize>,
 }
 

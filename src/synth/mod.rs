@@ -108,6 +108,11 @@ impl Default for SynthConfig {
     }
 }
 
+/// The sizes a generated dataset may have: its own readers take it, and it stays finite.
+pub const MAX_SCENES: u64 = 100_000;
+pub const MAX_FRAMES: u64 = 10_000;
+pub const MAX_OBJECTS: u64 = 100_000;
+
 impl SynthConfig {
     pub fn validate(&self) -> Result<(), String> {
         if self.scenes == 0 || self.frames == 0 {
@@ -115,10 +120,12 @@ impl SynthConfig {
         }
         // Bounds that keep a dataset one that cbmot's own readers take, and its size finite
         // (issue 28: --false-positives 1e9 aborted, --lidar-noise 1e308 wrote boxes track refuses).
-        for (n, v, max) in
-            [("scenes", self.scenes, 100_000), ("frames", self.frames, 10_000), ("objects", self.objects, 100_000)]
-        {
-            if v > max {
+        for (n, v, max) in [
+            ("scenes", self.scenes, MAX_SCENES),
+            ("frames", self.frames, MAX_FRAMES),
+            ("objects", self.objects, MAX_OBJECTS),
+        ] {
+            if v as u64 > max {
                 return Err(format!("--{n} {v}: at most {max}"));
             }
         }
