@@ -196,12 +196,7 @@ pub fn record(
         prep.session.add_results_inputs(g);
     }
     let session = &prep.session;
-    crate::record::run::series_budget(2, a.crop.max_series, prep.focus.len() + prep.fused_focus.len())
-        .map_err(anyhow::Error::msg)?;
-    let cost = session.recording_cost(2);
-    if cost.is_large() {
-        eprintln!("{}", cost.note());
-    }
+    super::session::check_recording(session, &a.crop, 2, prep.focus.len() + prep.fused_focus.len())?;
     // Camera tracklets of each fusing side (a side's own --camera, else the dataroot's).
     let cams = |s: &Side| s.fusion_args.cameras_of(&s.fusion, &a.input, &session.frames, &session.elsewhere);
     let cams_a = cams(&side_a)?;

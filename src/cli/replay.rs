@@ -107,12 +107,7 @@ pub fn record(
         prep.session.add_results_inputs(g);
     }
     let session = &prep.session;
-    crate::record::run::series_budget(1, a.crop.max_series, prep.focus.len() + prep.fused_focus.len())
-        .map_err(anyhow::Error::msg)?;
-    let cost = session.recording_cost(1);
-    if cost.is_large() {
-        eprintln!("{}", cost.note());
-    }
+    super::session::check_recording(session, &a.crop, 1, prep.focus.len() + prep.fused_focus.len())?;
     let t_load = t0.elapsed().as_secs_f64();
     let fusion = fcfg.as_ref().map(|f| (f, cams.as_slice()));
     let (threshold, thresholds, iou) = (a.crop.threshold, prep.thresholds.as_deref(), a.crop.iou_threshold);

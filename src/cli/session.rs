@@ -243,6 +243,17 @@ pub fn prepare_reading(
     Ok(crate::session::prepare(input, &request, cfg, fusion.as_ref(), results, reader)?)
 }
 
+/// Before a recording of `runs` runs (each with `focus` tracklets in focus): refuses more
+/// score series than a recording can hold, and announces a very large one with its cost.
+pub fn check_recording(session: &crate::session::Session, crop: &CropArgs, runs: usize, focus: usize) -> Result<()> {
+    crate::record::run::series_budget(runs, crop.max_series, focus).map_err(anyhow::Error::msg)?;
+    let cost = session.recording_cost(runs);
+    if cost.is_large() {
+        eprintln!("{}", cost.note());
+    }
+    Ok(())
+}
+
 /// Set by Ctrl-C: the frame loop stops and the recording is discarded (none is better than a
 /// truncated one that looks complete).
 pub fn interrupt_flag() -> Arc<AtomicBool> {
