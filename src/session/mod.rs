@@ -750,12 +750,12 @@ impl Session {
             // At the best-MOTA threshold the evaluation's own pass (`best`) is the reference; at a
             // given threshold the evaluation has no pass of its own, and the events' pass is it.
             let m = if given.is_none() { &e.best } else { &m };
-            if let Some(h) = e.hota.clone() {
-                hotas.push((c, h));
-            }
             counts.0 += m.id_switches as usize;
             counts.1 += m.fp as usize;
             counts.2 += m.fn_ as usize;
+            if let Some(h) = e.hota {
+                hotas.push((c, h));
+            }
             used.push((c, t));
             for k in evs {
                 let Some(&i) = index.get(&(k.sequence.as_str(), k.frame as u32)) else { continue };
