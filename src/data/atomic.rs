@@ -224,15 +224,12 @@ pub struct CreatedDir {
 /// created in is writable. `flag` names it in the message.
 pub fn check_output_dir(flag: &str, dir: &Path) -> Result<()> {
     let shown = format!("{flag} {}", dir.display());
-    match std::fs::metadata(dir) {
-        Ok(m) if !m.is_dir() => return Err(Error::file(Path::new(&shown), "is a file, expected a folder")),
-        _ => {}
-    }
     // The deepest folder that exists: the outputs (or the folders for them) are made in it.
     let mut p = dir;
     let base = loop {
         match std::fs::metadata(p) {
             Ok(m) if m.is_dir() => break p.to_owned(),
+            Ok(_) if p == dir => return Err(Error::file(Path::new(&shown), "is a file, expected a folder")),
             Ok(_) => {
                 let msg = format!("{} is a file, so no folder can be made in it", p.display());
                 return Err(Error::file(Path::new(&shown), msg));
