@@ -77,7 +77,7 @@ pub fn waymo_report(
         eprintln!("failure events: {} (each type at its LEVEL_2 cutoff) → {}", ev.len(), p.display());
     }
     if let Some(dir) = &opts.eval_out {
-        let p = dir.join("waymo_tracking_metrics.json");
+        let p = dir.join(crate::eval::report::WAYMO_FILE);
         set.write(&p, |w| serde_json::to_writer_pretty(w, &e.to_json(true)).map_err(std::io::Error::other))?;
         eprintln!("metrics → {}", p.display());
     }
@@ -141,7 +141,7 @@ impl KittiEvalArgs {
         });
         opts.write_hota_input(crate::eval::kitti::HOTA_SIMILARITY, classes)?;
         if let Some(dir) = &opts.eval_out {
-            let p = dir.join("kitti_metrics.json");
+            let p = dir.join(crate::eval::report::KITTI_FILE);
             crate::data::atomic::write_atomic(&p, |w| {
                 serde_json::to_writer_pretty(w, &kitti_json(&e, true)).map_err(std::io::Error::other)
             })?;
@@ -393,16 +393,17 @@ impl EvalOptions {
     pub fn output_files(&self, dataset: Dataset) -> Vec<(String, PathBuf)> {
         let mut out = Vec::new();
         if let Some(d) = &self.eval_out {
+            use crate::eval::report::{KITTI_FILE, NUSCENES_FILES, WAYMO_FILE};
             let names: &[&str] = match dataset {
-                Dataset::NuScenes => &["metrics_summary.json", "metrics_details.json"],
-                Dataset::Kitti => &["kitti_metrics.json"],
-                Dataset::Waymo => &["waymo_tracking_metrics.json"],
+                Dataset::NuScenes => &NUSCENES_FILES,
+                Dataset::Kitti => &[KITTI_FILE],
+                Dataset::Waymo => &[WAYMO_FILE],
             };
             out.extend(names.iter().map(|n| ("--eval-out".to_string(), d.join(n))));
         }
         if let (Some(d), Dataset::NuScenes) = (&self.plots, dataset) {
-            let pngs = crate::detections::Class::TRACKING.map(|c| format!("{}.png", c.name()));
-            out.extend(pngs.into_iter().map(|n| ("--plots".to_string(), d.join(n))));
+            let pngs = crate::detections::Class::TRACKING.map(|c| crate::plot::curve_file(d, c));
+            out.extend(pngs.into_iter().map(|p| ("--plots".to_string(), p)));
         }
         out.extend(self.events.iter().map(|p| ("--events".to_string(), p.clone())));
         out.extend(self.hota_input.iter().map(|p| ("--hota-input".to_string(), p.clone())));

@@ -162,15 +162,20 @@ pub fn details_json(r: &EvalResult) -> String {
     s
 }
 
+/// The files `--eval-out` holds: the nuScenes devkit's pair, KITTI's, Waymo's.
+pub const NUSCENES_FILES: [&str; 2] = ["metrics_summary.json", "metrics_details.json"];
+pub const KITTI_FILE: &str = "kitti_metrics.json";
+pub const WAYMO_FILE: &str = "waymo_tracking_metrics.json";
+
 /// Writes `metrics_summary.json` and `metrics_details.json` into `dir`, atomically and as a
 /// pair: both or neither.
 pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
     let made = crate::data::atomic::create_output_dir(dir)?;
     let mut set = OutputSet::new();
     let summary = summary_json(r, None);
-    set.write(&dir.join("metrics_summary.json"), |w| w.write_all(summary.as_bytes()))?;
+    set.write(&dir.join(NUSCENES_FILES[0]), |w| w.write_all(summary.as_bytes()))?;
     let details = details_json(r);
-    set.write(&dir.join("metrics_details.json"), |w| w.write_all(details.as_bytes()))?;
+    set.write(&dir.join(NUSCENES_FILES[1]), |w| w.write_all(details.as_bytes()))?;
     set.commit()?;
     made.keep();
     Ok(())

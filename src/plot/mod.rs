@@ -44,6 +44,11 @@ fn draw_png(
     root.present().map_err(|e| format!("{}: {e}", shown.display()))
 }
 
+/// The file of a class's curves in the plots folder.
+pub fn curve_file(dir: &Path, class: crate::detections::Class) -> PathBuf {
+    dir.join(format!("{}.png", class.name()))
+}
+
 /// One PNG per class with GT: MOTA, MOTAR and recall over the score threshold, the best-MOTA
 /// threshold marked. The files land together or not at all. Returns the files written.
 pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
@@ -68,7 +73,7 @@ pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
             lo -= 0.05;
             hi += 0.05;
         }
-        let path = dir.join(format!("{}.png", c.class.name()));
+        let path = curve_file(dir, c.class);
         let amota = c.summary.amota;
         let draw = |root: &Area| {
             let mut chart = ChartBuilder::on(root)
