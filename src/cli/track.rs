@@ -85,19 +85,22 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     if a.input.waymo_frames.is_some() {
         return waymo(&a, cfg, fcfg.is_some(), t0);
     }
-    // Ground truth before the work: a missing or broken one is found before the tracks are
-    // written (issue 28, class 4: the tracks were written, then --eval said it had none).
-    let gt = match a.eval {
-        false => None,
-        true => {
-            let Some(root) = a.input.dataroot() else {
-                anyhow::bail!("--eval needs ground truth: give --dataroot (a frames file has none)")
-            };
-            let (version, split) = a.input.version_split(&root)?;
-            Some(crate::data::nuscenes::load_gt(&root, &version, &split)?)
-        }
+    // Ground truth before the work, read beside the detections (as `eval` reads its two
+    // inputs): a missing or broken one is found before the tracks are written (issue 28,
+    // class 4: the tracks were written, then --eval said it had none).
+    let gt_root = match (a.eval, a.input.dataroot()) {
+        (false, _) => None,
+        (true, Some(root)) => Some(root),
+        (true, None) => anyhow::bail!("--eval needs ground truth: give --dataroot (a frames file has none)"),
     };
-    let input = a.input.load(Some(&cfg))?;
+    let read_gt = || -> Result<Option<crate::data::nuscenes::GroundTruth>> {
+        let Some(root) = &gt_root else { return Ok(None) };
+        let (version, split) = a.input.version_split(root)?;
+        Ok(Some(crate::data::nuscenes::load_gt(root, &version, &split)?))
+    };
+    let (gt, input) = rayon::join(read_gt, || a.input.load(Some(&cfg)));
+    let gt = gt?;
+    let input = input?;
     for (name, n) in &input.skipped_classes {
         eprintln!("skipped {n} boxes of unknown class {name:?}");
     }
