@@ -421,3 +421,104 @@ fn an_output_folder_that_cannot_be_made_is_refused_before_the_work() {
     assert!(fails(&o).contains(&format!("--kitti-out {}: is a file, expected a folder", file.display())));
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
 }
+
+/// A KITTI root of one sequence (0005: three frames, one car) in `dir`.
+fn tiny_kitti(dir: &Path) -> PathBuf {
+    let root = dir.join("kitti");
+    let row = "0,2,700,170,850,280,11.7,1.56,1.61,3.83,3.02,1.68,13.19,-1.57,-1.80\n";
+    for class in ["Car", "Pedestrian", "Cyclist"] {
+        let d = root.join("detections").join(format!("pointrcnn_{class}"));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("0005.txt"), if class == "Car" { row } else { "" }).unwrap();
+    }
+    std::fs::create_dir_all(root.join("label_02")).unwrap();
+    let label = "2 1 Car 0 0 -1.57 700 170 850 280 1.56 1.61 3.83 3.02 1.68 13.19 -1.57\n";
+    std::fs::write(root.join("label_02/0005.txt"), label).unwrap();
+    root
+}
+
+/// Issue 28, class 1: `track --kitti`'s result files are outputs like any other. One that is a
+/// KITTI input (`--kitti-out` on the labels, not read without `--eval`) or another output
+/// (`--trace o/0005.txt`, which the results replaced) is refused before the tracking, and
+/// nothing is written.
+#[test]
+fn kitti_result_files_are_checked_before_the_tracking() {
+    let d = tempfile::tempdir().unwrap();
+    let root = tiny_kitti(d.path());
+    let labels = root.join("label_02");
+    let before = std::fs::read(labels.join("0005.txt")).unwrap();
+    let ko = d.path().join("ko");
+    let trace = ko.join("0005.txt");
+    let cases: [(Vec<&std::ffi::OsStr>, String); 3] = [
+        (vec!["--kitti-out".as_ref(), labels.as_os_str()], "0005.txt: is an input of this command".into()),
+        (
+            vec!["--kitti-out".as_ref(), ko.as_os_str(), "--trace".as_ref(), trace.as_os_str()],
+            format!("--trace {}: the same file as --kitti-out", trace.display()),
+        ),
+        (
+            vec!["--kitti-out".as_ref(), ko.as_os_str(), "--eval".as_ref(), "--hota-input".as_ref(), trace.as_os_str()],
+            format!("--hota-input {}: the same file as --kitti-out", trace.display()),
+        ),
+    ];
+    for (args, want) in cases {
+        let o =
+            cbmot().args(["track", "--kitti"]).arg(&root).args(["--kitti-split", "0005"]).args(&args).output().unwrap();
+        let e = fails(&o);
+        assert!(e.contains(&want) && !e.contains("frames of"), "{e}");
+        assert_eq!(std::fs::read(labels.join("0005.txt")).unwrap(), before);
+        assert_eq!(listing(d.path()), ["kitti"], "{e}");
+        assert_eq!(listing(&labels), ["0005.txt"]);
+    }
+    // The same flags apart: all land.
+    let o = cbmot()
+        .args(["track", "--kitti"])
+        .arg(&root)
+        .args(["--kitti-split", "0005", "--kitti-out"])
+        .arg(&ko)
+        .arg("--trace")
+        .arg(d.path().join("trace.jsonl"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(listing(&ko), ["0005.txt"]);
+}
+
+/// Issue 28, class 4: a command's outputs land together or not at all. `track --eval` with a
+/// trace that fails (a full disk after 1.5 MB; the demo's tracks, 0.9 MB, are complete): the
+/// old tracks stay, no evaluation file lands, and the folder made for the tracks goes again.
+/// Before, the tracks landed and the trace then failed.
+#[test]
+fn track_outputs_land_together_or_not_at_all() {
+    let d = tempfile::tempdir().unwrap();
+    let old = d.path().join("t.json");
+    std::fs::write(&old, "old").unwrap();
+    for tracks in [old.clone(), d.path().join("new/t.json")] {
+        let o = cbmot()
+            .env("CBMOT_FAULT_FULL_AFTER", "1500000")
+            .args(["track", "--quiet", "--eval", "--out"])
+            .arg(&tracks)
+            .arg("--trace")
+            .arg(d.path().join("trace.jsonl"))
+            .arg("--eval-out")
+            .arg(d.path().join("eo"))
+            .output()
+            .unwrap();
+        let e = fails(&o);
+        assert!(e.contains("trace.jsonl: No space left on device") && !e.contains("wrote"), "{e}");
+        assert_eq!(std::fs::read_to_string(&old).unwrap(), "old");
+        assert_eq!(listing(d.path()), ["t.json"], "{e}");
+    }
+    // With room for every file, all land and each is said once.
+    let o = cbmot()
+        .args(["track", "--quiet", "--eval", "--out"])
+        .arg(d.path().join("new/t.json"))
+        .arg("--trace")
+        .arg(d.path().join("trace.jsonl"))
+        .arg("--eval-out")
+        .arg(d.path().join("eo"))
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert!(o.status.success() && e.contains("wrote the tracks →") && e.contains("metrics_summary.json"), "{e}");
+    assert_eq!(listing(d.path()), ["eo", "new", "t.json", "trace.jsonl"]);
+}

@@ -69,17 +69,18 @@ pub fn waymo_report(
         super::out::out!("{}", crate::eval::waymo::table(&e))?;
     }
     let types = e.hota.iter().map(|(t, h)| (t.name().to_string(), serde_json::json!({}), h));
-    opts.write_hota_input(crate::eval::waymo::HOTA_SIMILARITY, types)?;
+    opts.write_hota_input(crate::eval::waymo::HOTA_SIMILARITY, types, set)?;
     if let Some(p) = &opts.events {
         let contexts = crate::eval::waymo::group(preds, gt);
         let ev = crate::eval::waymo::failure_events(&contexts, &crate::eval::waymo::Config::default(), &e);
         set.write(p, |w| serde_json::to_writer(w, &ev).map_err(std::io::Error::other))?;
-        eprintln!("failure events: {} (each type at its LEVEL_2 cutoff) → {}", ev.len(), p.display());
+        set.say(format!("failure events: {} (each type at its LEVEL_2 cutoff) → {}", ev.len(), p.display()));
     }
     if let Some(dir) = &opts.eval_out {
         let p = dir.join(crate::eval::report::WAYMO_FILE);
+        set.create_dir(dir)?;
         set.write(&p, |w| serde_json::to_writer_pretty(w, &e.to_json(true)).map_err(std::io::Error::other))?;
-        eprintln!("metrics → {}", p.display());
+        set.say(format!("metrics → {}", p.display()));
     }
     Ok(e)
 }
@@ -121,13 +122,15 @@ impl KittiEvalArgs {
         flags_given(&[("--iou-thresholds", changed), ("--kitti-classes", self.classes.given())])
     }
 
-    /// Evaluates, prints (table or JSON) and writes `kitti_metrics.json` into `--eval-out`.
+    /// Evaluates, prints (table or JSON), and adds `kitti_metrics.json` (into `--eval-out`) and
+    /// the HOTA input to `set`, for the caller to land with its own outputs.
     pub fn report(
         &self,
         root: &crate::data::kitti::KittiRoot,
         seqs: &[String],
         results: crate::eval::kitti::Results,
         opts: &EvalOptions,
+        set: &mut crate::data::atomic::OutputSet,
     ) -> Result<crate::eval::kitti::KittiEval> {
         let hota = !opts.metric.no_hota;
         let e = evaluate_kitti(root, seqs, results, &self.classes.kitti_classes, &self.iou_thresholds, hota)?;
@@ -139,13 +142,12 @@ impl KittiEvalArgs {
         let classes = e.results.iter().filter_map(|r| {
             Some((r.class.name().to_string(), serde_json::json!({"iou_threshold": r.iou_threshold}), r.hota.as_ref()?))
         });
-        opts.write_hota_input(crate::eval::kitti::HOTA_SIMILARITY, classes)?;
+        opts.write_hota_input(crate::eval::kitti::HOTA_SIMILARITY, classes, set)?;
         if let Some(dir) = &opts.eval_out {
             let p = dir.join(crate::eval::report::KITTI_FILE);
-            crate::data::atomic::write_atomic(&p, |w| {
-                serde_json::to_writer_pretty(w, &kitti_json(&e, true)).map_err(std::io::Error::other)
-            })?;
-            eprintln!("wrote {}", p.display());
+            set.create_dir(dir)?;
+            set.write(&p, |w| serde_json::to_writer_pretty(w, &kitti_json(&e, true)).map_err(std::io::Error::other))?;
+            set.say(format!("wrote {}", p.display()));
         }
         Ok(e)
     }
@@ -304,6 +306,15 @@ pub fn distinct_files(files: &[(String, PathBuf)]) -> Result<()> {
     Ok(())
 }
 
+/// Refuses, once the inputs are known and before the work, an output that is one of them or a
+/// folder (issue 28, class 1: found only when the output was written, after the work).
+pub fn outputs_clear(files: &[(String, PathBuf)]) -> Result<()> {
+    for (flag, p) in files {
+        crate::data::atomic::check_output(p).map_err(|e| anyhow::anyhow!("{flag} {e}"))?;
+    }
+    Ok(())
+}
+
 pub fn refuse_ignored(run: EvalRun, dataset: Dataset, opts: &EvalOptions, k: &KittiEvalArgs) -> Result<()> {
     let (outputs, nuscenes) = opts.given();
     let kitti_only = k.given();
@@ -367,6 +378,7 @@ impl EvalOptions {
         &self,
         similarity: &str,
         classes: impl Iterator<Item = (String, serde_json::Value, &'a crate::eval::hota::ClassHota)>,
+        set: &mut crate::data::atomic::OutputSet,
     ) -> Result<()> {
         let Some(p) = &self.hota_input else { return Ok(()) };
         let classes: Vec<serde_json::Value> = classes
@@ -383,8 +395,8 @@ impl EvalOptions {
             "identity_threshold": crate::eval::hota::IDENTITY_THRESHOLD,
             "classes": classes,
         });
-        crate::data::atomic::write_atomic(p, |w| serde_json::to_writer(w, &v).map_err(std::io::Error::other))?;
-        eprintln!("wrote the HOTA input → {}", p.display());
+        set.write(p, |w| serde_json::to_writer(w, &v).map_err(std::io::Error::other))?;
+        set.say(format!("wrote the HOTA input → {}", p.display()));
         Ok(())
     }
 
@@ -428,8 +440,15 @@ impl EvalOptions {
         (outputs, nuscenes)
     }
 
-    /// Evaluates, prints and writes what was asked for.
-    pub fn report(&self, gt: &GroundTruth, preds: &Predictions, meta: serde_json::Value) -> Result<EvalResult> {
+    /// Evaluates, prints, and adds the files asked for to `set`, for the caller to land with its
+    /// own outputs.
+    pub fn report(
+        &self,
+        gt: &GroundTruth,
+        preds: &Predictions,
+        meta: serde_json::Value,
+        set: &mut crate::data::atomic::OutputSet,
+    ) -> Result<EvalResult> {
         let r = evaluate(gt, preds, meta, &self.config());
         if self.json {
             super::out::outln!("{}", serde_json::to_string_pretty(&json_value(&r))?)?;
@@ -440,22 +459,22 @@ impl EvalOptions {
             super::out::out!("{}", table(&r))?;
         }
         if let Some(dir) = &self.eval_out {
-            write_outputs(dir, &r)?;
-            eprintln!("wrote {}/metrics_summary.json and metrics_details.json", dir.display());
+            write_outputs(dir, &r, set)?;
+            set.say(format!("wrote {}/metrics_summary.json and metrics_details.json", dir.display()));
         }
         if let Some(dir) = &self.plots {
-            let files = crate::plot::eval_curves(dir, &r).map_err(anyhow::Error::msg)?;
-            eprintln!("wrote {} plots into {}", files.len(), dir.display());
+            let files = crate::plot::eval_curves(dir, &r, set).map_err(anyhow::Error::msg)?;
+            set.say(format!("wrote {} plots into {}", files.len(), dir.display()));
         }
         let classes = r
             .classes
             .iter()
             .filter_map(|c| Some((c.class.name().to_string(), serde_json::json!({}), c.hota.as_ref()?)));
-        self.write_hota_input(r.config.hota_similarity.text(), classes)?;
+        self.write_hota_input(r.config.hota_similarity.text(), classes, set)?;
         if let Some(p) = &self.events {
             let ev = failure_events(gt, preds, &r, self.events_threshold);
-            crate::data::atomic::write_atomic(p, |w| serde_json::to_writer(w, &ev).map_err(std::io::Error::other))?;
-            eprintln!("wrote failure events → {}", p.display());
+            set.write(p, |w| serde_json::to_writer(w, &ev).map_err(std::io::Error::other))?;
+            set.say(format!("wrote failure events → {}", p.display()));
         }
         Ok(r)
     }
@@ -491,6 +510,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         if std::env::var_os("CBMOT_TIMING").is_some() {
             eprintln!("timing: inputs {:.2} s", t0.elapsed().as_secs_f64());
         }
+        outputs_clear(&a.opts.output_files(dataset))?;
         let mut set = crate::data::atomic::OutputSet::new();
         let e = waymo_report(&gt_objects, &preds, &a.opts, &mut set)?;
         set.commit()?;
@@ -506,7 +526,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
         let root = crate::data::kitti::KittiRoot::new(k, "");
         let seqs = root.sequences(&a.kitti_split)?;
         let dir = a.results.clone().unwrap_or_else(|| PathBuf::from("kitti-out"));
-        a.kitti_eval.report(&root, &seqs, crate::eval::kitti::Results::Dir(&dir), &a.opts)?;
+        crate::data::atomic::note_inputs_in(&dir);
+        outputs_clear(&a.opts.output_files(dataset))?;
+        let mut set = crate::data::atomic::OutputSet::new();
+        a.kitti_eval.report(&root, &seqs, crate::eval::kitti::Results::Dir(&dir), &a.opts, &mut set)?;
+        set.commit()?;
         eprintln!("evaluated {} KITTI sequences in {:.2} s", seqs.len(), t0.elapsed().as_secs_f64());
         return Ok(());
     }
@@ -526,7 +550,10 @@ pub fn run(a: EvalArgs) -> Result<()> {
     for w in &res.warnings {
         eprintln!("warning: {w}");
     }
-    a.opts.report(&gt, &res.predictions, res.meta)?;
+    outputs_clear(&a.opts.output_files(dataset))?;
+    let mut set = crate::data::atomic::OutputSet::new();
+    a.opts.report(&gt, &res.predictions, res.meta, &mut set)?;
+    set.commit()?;
     eprintln!("evaluated {} samples in {:.2} s", gt.samples.len(), t0.elapsed().as_secs_f64());
     Ok(())
 }

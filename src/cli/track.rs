@@ -78,12 +78,12 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     if a.trace.is_some() && (a.input.waymo_frames.is_some() || fcfg.is_some()) {
         anyhow::bail!("--trace: the trace is written for the LIDAR tracker on nuScenes or KITTI input (not with --waymo-frames or --fusion)");
     }
-    distinct_outputs(&a)?;
+    let outputs = distinct_outputs(&a)?;
     if a.input.kitti.is_some() {
-        return kitti(&a, &cfg, fcfg.is_some(), t0);
+        return kitti(&a, &cfg, fcfg.is_some(), &outputs, t0);
     }
     if a.input.waymo_frames.is_some() {
-        return waymo(&a, cfg, fcfg.is_some(), t0);
+        return waymo(&a, cfg, fcfg.is_some(), &outputs, t0);
     }
     // Ground truth before the work, read beside the detections (as `eval` reads its two
     // inputs): a missing or broken one is found before the tracks are written (issue 28,
@@ -111,6 +111,7 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
         return Ok(());
     }
     let cams = a.fusion.cameras(&fcfg, &a.input, &frames)?;
+    super::eval::outputs_clear(&outputs)?;
     let t_loaded = t0.elapsed().as_secs_f64();
     let bar = super::progress(frames.len() as u64, a.quiet, "tracking");
     let mut pipeline = Pipeline::new(&cfg, fcfg.as_ref().map(|f| (f, cams.as_slice())), &frames);
@@ -118,9 +119,12 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from("tracks.json"));
     let writer = TrackingWriter::create(&out, Meta::lidar(fcfg.is_some()))?.float_ids(float_ids);
     let mut traces = a.trace.as_ref().map(|_| Vec::new());
-    let t = track_to_file(&mut pipeline, &frames, writer, a.eval, traces.as_mut(), &bar)?;
+    let (t, tracks) = track_to_file(&mut pipeline, &frames, writer, a.eval, traces.as_mut(), &bar)?;
+    // The tracks, the trace and the evaluation's files land together, or none of them.
+    let mut set = crate::data::atomic::OutputSet::new();
+    set.add(tracks)?;
     if let (Some(p), Some(lines)) = (&a.trace, &traces) {
-        crate::data::atomic::write_atomic(p, |w| w.write_all(lines))?;
+        set.write(p, |w| w.write_all(lines))?;
     }
     bar.finish_and_clear();
     if std::env::var_os("CBMOT_TIMING").is_some() {
@@ -134,37 +138,59 @@ pub fn run_with(a: TrackArgs, default_rule: Option<FusionRule>) -> Result<()> {
     }
     let n_det: usize = frames.iter().map(|f| f.detections.len()).sum();
     eprintln!(
-        "{} frames, {} detections, {} tracklets born, {} IDs written, {} boxes, {:.2} s → {}",
+        "{} frames, {} detections, {} tracklets born, {} IDs written, {} boxes, {:.2} s",
         frames.len(),
         n_det,
         pipeline.tracker().births(),
         t.written_ids,
         t.boxes,
         t0.elapsed().as_secs_f64(),
-        out.display()
     );
+    set.say(format!("wrote the tracks → {}", out.display()));
     if let Some(gt) = gt {
         let preds = crate::eval::input::from_tracker(&gt, &frames, &t.kept)?;
         let meta = serde_json::to_value(Meta::lidar(fcfg.is_some()))?;
-        a.eval_opts.report(&gt, &preds, meta)?;
+        a.eval_opts.report(&gt, &preds, meta, &mut set)?;
     }
+    set.commit()?;
     Ok(())
 }
 
-/// Refuses two file outputs on one path before any work (issue 28: `--out x --eval --events x`
-/// replaced the tracks with the events).
-fn distinct_outputs(a: &TrackArgs) -> Result<()> {
+/// Every file `track` writes, with its flag; two on one path are refused before any work
+/// (issue 28: `--out x --eval --events x` replaced the tracks with the events, and
+/// `--kitti-out o --trace o/0001.txt` the trace with a sequence's results).
+fn distinct_outputs(a: &TrackArgs) -> Result<Vec<(String, PathBuf)>> {
     let default_out = if a.input.waymo_frames.is_some() { "tracks.bin" } else { "tracks.json" };
     let out = a.out.clone().unwrap_or_else(|| PathBuf::from(default_out));
     let mut files: Vec<(String, PathBuf)> = Vec::new();
-    if a.input.kitti.is_none() {
-        files.push(("--out".into(), out));
+    if let (Some(o), Some(_)) = (&a.out, &a.input.kitti) {
+        // Not silently ignored: the KITTI results are a folder.
+        anyhow::bail!(
+            "--out {}: KITTI results are one <seq>.txt per sequence in a folder: name it with --kitti-out DIR",
+            o.display()
+        );
+    }
+    let spec = match &a.input.kitti {
+        Some(_) => {
+            crate::data::atomic::check_output_dir("--kitti-out", &a.kitti_out)?;
+            Some(a.input.spec()?)
+        }
+        None => None,
+    };
+    match spec.as_ref().and_then(|s| s.frames.kitti()) {
+        Some((root, split)) => {
+            let seqs = root.sequences(split)?;
+            let dir = &a.kitti_out;
+            files.extend(seqs.iter().map(|s| ("--kitti-out".to_string(), crate::data::kitti::result_file(dir, s))));
+        }
+        None => files.push(("--out".into(), out)),
     }
     if a.eval {
         files.extend(a.eval_opts.output_files(super::eval::Dataset::of(&a.input)));
     }
     files.extend(a.trace.iter().map(|p| ("--trace".to_string(), p.clone())));
-    super::eval::distinct_files(&files)
+    super::eval::distinct_files(&files)?;
+    Ok(files)
 }
 
 /// What tracking into a file produced.
@@ -179,7 +205,8 @@ struct Tracked {
 }
 
 /// Runs the pipeline over `frames` and writes each frame's boxes. Writing overlaps tracking:
-/// the tracker sends each frame's boxes to a writer thread.
+/// the tracker sends each frame's boxes to a writer thread. Returns the tracks' file complete,
+/// not yet in place.
 fn track_to_file(
     pipeline: &mut Pipeline,
     frames: &[crate::detections::Frame],
@@ -187,18 +214,18 @@ fn track_to_file(
     keep: bool,
     mut traces: Option<&mut Vec<u8>>,
     bar: &indicatif::ProgressBar,
-) -> Result<Tracked> {
+) -> Result<(Tracked, crate::data::atomic::AtomicFile)> {
     let mut trace = crate::tracker::trace::FrameTrace::default();
     let t0 = Instant::now();
     let (mut written_ids, mut scene_ids, mut boxes) = (0usize, HashSet::new(), 0usize);
     let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<OutputBox>)>(1024);
     let mut kept: Vec<Vec<OutputBox>> = Vec::new();
     let (written, seconds) = std::thread::scope(|s| {
-        let w = s.spawn(move || -> crate::data::Result<()> {
+        let w = s.spawn(move || -> crate::data::Result<crate::data::atomic::AtomicFile> {
             for (i, out) in rx {
                 writer.frame(&frames[i].token, &out)?;
             }
-            writer.finish()
+            writer.into_file()
         });
         for (i, f) in frames.iter().enumerate() {
             if f.first {
@@ -229,9 +256,9 @@ fn track_to_file(
         let seconds = t0.elapsed().as_secs_f64();
         (w.join().expect("writer thread"), seconds)
     });
-    written?;
+    let file = written?;
     written_ids += scene_ids.len();
-    Ok(Tracked { written_ids, boxes, kept, seconds })
+    Ok((Tracked { written_ids, boxes, kept, seconds }, file))
 }
 
 /// One frame's trace as a JSON line.
@@ -241,19 +268,17 @@ fn trace_line(lines: &mut Vec<u8>, trace: &crate::tracker::trace::FrameTrace) {
 }
 
 /// `track --kitti`: KITTI sequences in, KITTI tracking result files out.
-fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: bool, t0: Instant) -> Result<()> {
+fn kitti(
+    a: &TrackArgs,
+    cfg: &crate::tracker::config::TrackerConfig,
+    fusion: bool,
+    files: &[(String, PathBuf)],
+    t0: Instant,
+) -> Result<()> {
     if fusion {
         anyhow::bail!("--fusion needs camera tracklets, which the KITTI input does not have");
     }
-    if let Some(o) = &a.out {
-        // Not silently ignored: the KITTI results are a folder.
-        anyhow::bail!(
-            "--out {}: KITTI results are one <seq>.txt per sequence in a folder: name it with --kitti-out DIR",
-            o.display()
-        );
-    }
     let spec = a.input.spec()?;
-    crate::data::atomic::check_output_dir("--kitti-out", &a.kitti_out)?;
     if a.eval {
         // The labels before the work (issue 28, class 4: a missing one was found after the
         // results were written); the evaluation reads them again, a few ms.
@@ -268,35 +293,46 @@ fn kitti(a: &TrackArgs, cfg: &crate::tracker::config::TrackerConfig, fusion: boo
         eprintln!("{} frames, {n} detections: valid, {:.2} s", frames.len(), t0.elapsed().as_secs_f64());
         return Ok(());
     }
+    super::eval::outputs_clear(files)?;
     let mut lines = Vec::new();
     let mut on_trace = |t: &crate::tracker::trace::FrameTrace, _: &[OutputBox]| trace_line(&mut lines, t);
     let sink: Option<&mut crate::tracker::TraceSink> = if a.trace.is_some() { Some(&mut on_trace) } else { None };
     let outputs = crate::tracker::run(cfg, &frames, sink);
+    // The results, the trace and the evaluation's files land together, or none of them.
+    let mut set = crate::data::atomic::OutputSet::new();
     if let Some(p) = &a.trace {
-        crate::data::atomic::write_atomic(p, |w| w.write_all(&lines))?;
+        set.write(p, |w| w.write_all(&lines))?;
     }
     // Rendered once: written, and with --eval evaluated as written (same rounding).
     let texts = crate::data::kitti::render_results(&frames, &outputs);
-    let files = crate::data::kitti::write_results(&a.kitti_out, &texts)?;
+    let written = crate::data::kitti::add_results(&mut set, &a.kitti_out, &texts)?;
     let n_det: usize = frames.iter().map(|f| f.detections.len()).sum();
     let n_box: usize = outputs.iter().map(|o| o.len()).sum();
     eprintln!(
-        "{} frames of {} sequences, {n_det} detections, {n_box} boxes, {:.2} s → {}/",
+        "{} frames of {} sequences, {n_det} detections, {n_box} boxes, {:.2} s",
         frames.len(),
-        files.len(),
+        written.len(),
         t0.elapsed().as_secs_f64(),
-        a.kitti_out.display()
     );
+    set.say(format!("wrote the results → {}/", a.kitti_out.display()));
     if a.eval {
         let Some((root, split)) = spec.frames.kitti() else { anyhow::bail!("--eval with KITTI needs a --kitti root") };
         let seqs = root.sequences(split)?;
-        a.kitti_eval.report(root, &seqs, crate::eval::kitti::Results::Texts(&texts), &a.eval_opts)?;
+        let results = crate::eval::kitti::Results::Texts(&texts);
+        a.kitti_eval.report(root, &seqs, results, &a.eval_opts, &mut set)?;
     }
+    set.commit()?;
     Ok(())
 }
 
 /// `track --waymo-frames`: Waymo segments and detections in, Waymo tracking results out.
-fn waymo(a: &TrackArgs, mut cfg: crate::tracker::config::TrackerConfig, fusion: bool, t0: Instant) -> Result<()> {
+fn waymo(
+    a: &TrackArgs,
+    mut cfg: crate::tracker::config::TrackerConfig,
+    fusion: bool,
+    files: &[(String, PathBuf)],
+    t0: Instant,
+) -> Result<()> {
     use crate::data::waymo::input;
     if fusion {
         anyhow::bail!("--fusion needs camera tracklets, which the Waymo input does not have");
@@ -318,6 +354,7 @@ fn waymo(a: &TrackArgs, mut cfg: crate::tracker::config::TrackerConfig, fusion: 
     let t_read = t0.elapsed().as_secs_f64();
     // The ground truth is read before anything is written (an output may not replace it).
     let gt = if a.eval { Some(super::eval::waymo_gt_of(a.input.waymo_gt.as_deref(), &mut run)?) } else { None };
+    super::eval::outputs_clear(files)?;
     let outputs = crate::tracker::run_scenes(&cfg, &run.frames);
     let t_tracked = t0.elapsed().as_secs_f64();
     let results = input::results(&run, &outputs);

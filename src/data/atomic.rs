@@ -179,15 +179,14 @@ fn resolve(shown: &Path) -> Result<Target> {
     Err(Error::file(shown, "too many levels of symbolic links"))
 }
 
-/// Creates a temporary file beside `target`, exclusively, and registers it.
-fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File)> {
+/// Creates a temporary file beside `target`, exclusively, and registers it; with the folders
+/// made for it (removed again, when empty, unless kept: issue 28, class 10).
+fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File, CreatedDir)> {
     let dir = match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
         _ => PathBuf::from("."),
     };
-    if !dir.is_dir() {
-        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    }
+    let made = if dir.is_dir() { CreatedDir { created: Vec::new() } } else { create_output_dir(&dir)? };
     reclaim_dead_temps(&dir);
     // The unique part goes before the extension: writers that pick a format by extension
     // (the PNG encoder) see the target's.
@@ -200,7 +199,7 @@ fn create_temp(shown: &Path, target: &Path) -> Result<(PathBuf, File)> {
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
             Ok(f) => {
                 temps.push(tmp.clone());
-                return Ok((tmp, f));
+                return Ok((tmp, f, made));
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
             Err(e) => return Err(Error::io(shown, e)),
@@ -351,7 +350,7 @@ fn discard(tmp: &Path) {
 /// Why writing beside `target` fails, if it does: a probe of 64 KiB written and synced in its
 /// folder (a full disk shows as "No space left on device"), then removed.
 pub fn probe_space(target: &Path) -> Option<std::io::Error> {
-    let (tmp, mut f) = match create_temp(target, target) {
+    let (tmp, mut f, _made) = match create_temp(target, target) {
         Ok(x) => x,
         Err(Error::Io { err, .. }) => return Some(err),
         Err(_) => return None,
@@ -372,6 +371,8 @@ pub struct AtomicFile {
     /// The temporary file, None for a direct output.
     tmp: Option<PathBuf>,
     writer: Option<BufWriter<OutFile>>,
+    /// The folders made for it; dropped after the temporary file, so removed when it does not land.
+    made: Option<CreatedDir>,
 }
 
 /// Opens a device or FIFO for writing in place. Opening a FIFO no program reads waits until
@@ -405,19 +406,20 @@ fn open_direct(shown: &Path, p: &Path) -> Result<File> {
 
 impl AtomicFile {
     pub fn create(path: &Path) -> Result<Self> {
-        let (target, tmp, file) = match resolve(path)? {
+        let (target, tmp, file, made) = match resolve(path)? {
             Target::Direct(p) => {
                 let f = open_direct(path, &p)?;
-                (p, None, f)
+                (p, None, f, None)
             }
             Target::File(p) => {
-                let (tmp, f) = create_temp(path, &p)?;
+                let (tmp, f, made) = create_temp(path, &p)?;
                 fault_stall();
-                (p, Some(tmp), f)
+                (p, Some(tmp), f, Some(made))
             }
         };
         let out = OutFile { file, budget: fault_budget() };
-        Ok(AtomicFile { shown: path.to_owned(), target, tmp, writer: Some(BufWriter::with_capacity(1 << 20, out)) })
+        let writer = Some(BufWriter::with_capacity(1 << 20, out));
+        Ok(AtomicFile { shown: path.to_owned(), target, tmp, writer, made })
     }
 
     /// The path as the user gave it (for messages).
@@ -476,6 +478,11 @@ impl AtomicFile {
             let _ = std::fs::remove_file(&tmp);
         }
         unregister(&tmp, &mut temps);
+        if r.is_ok() {
+            if let Some(m) = self.made.take() {
+                m.keep();
+            }
+        }
         r.map_err(|e| Error::io(&self.shown, e))
     }
 }
@@ -486,6 +493,18 @@ impl Drop for AtomicFile {
         if let Some(tmp) = self.tmp.take() {
             discard(&tmp);
         }
+    }
+}
+
+/// Checks an output path before the work, as [`AtomicFile::create`] will (issue 28, class 1:
+/// an input, or a folder, at an output's path was found only when the output was written).
+pub fn check_output(path: &Path) -> Result<()> {
+    resolve(path).map(|_| ())
+}
+
+impl Drop for OutputSet {
+    fn drop(&mut self) {
+        self.discard_files();
     }
 }
 
@@ -507,7 +526,13 @@ pub fn write_atomic(target: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Re
 /// kept aside until all have moved; if a move fails, the moved ones are put back.
 #[derive(Default)]
 pub struct OutputSet {
+    /// Declared before `dirs`: on drop the temporary files go first, so that the folders the
+    /// set created are empty and are removed too.
     files: Vec<AtomicFile>,
+    /// Folders created for the set's files, kept only when the set lands.
+    dirs: Vec<CreatedDir>,
+    /// What to say once the set has landed ("wrote …"): said only when it is true.
+    notes: Vec<String>,
 }
 
 impl OutputSet {
@@ -530,6 +555,33 @@ impl OutputSet {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// Creates an output folder of the set (and its missing parents); a set that does not land
+    /// removes the folders it created again, when empty.
+    pub fn create_dir(&mut self, dir: &Path) -> Result<()> {
+        self.dirs.push(create_output_dir(dir)?);
+        Ok(())
+    }
+
+    /// Drops the files last first: a folder made for the first is removed once the later files
+    /// in it are gone.
+    fn discard_files(&mut self) {
+        while self.files.pop().is_some() {}
+    }
+
+    /// A line for stderr once the set has landed.
+    pub fn say(&mut self, note: String) {
+        self.notes.push(note);
+    }
+
+    /// Adds a file already written through its own [`AtomicFile`] (a stream written while the
+    /// work runs): it lands with the rest of the set.
+    pub fn add(&mut self, mut a: AtomicFile) -> Result<()> {
+        self.check_distinct(&a.shown)?;
+        a.finish_writing()?;
+        self.files.push(a);
         Ok(())
     }
 
@@ -580,7 +632,7 @@ impl OutputSet {
                 continue;
             }
             match create_temp(&a.shown, &a.target) {
-                Ok((b, f)) => {
+                Ok((b, f, _)) => {
                     drop(f);
                     let linked = std::fs::remove_file(&b).and_then(|_| std::fs::hard_link(&a.target, &b));
                     match linked {
@@ -625,7 +677,15 @@ impl OutputSet {
         for b in backups.iter().flatten() {
             discard(b);
         }
-        self.files.clear();
+        self.discard_files();
+        if result.is_ok() {
+            for d in self.dirs.drain(..) {
+                d.keep();
+            }
+            for n in self.notes.drain(..) {
+                eprintln!("{n}");
+            }
+        }
         result
     }
 }
@@ -808,5 +868,35 @@ mod tests {
         assert!(set.commit().is_err());
         assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a");
         assert_eq!(names(dir.path()), ["a.json", "b.json", "c.json"]);
+    }
+
+    /// Issue 28, class 10: the folders made for a file or a set (an output path whose parents
+    /// do not exist, `create_dir`) go again when it does not land, also when several of its
+    /// files share the new folder; they stay when it lands.
+    #[test]
+    fn folders_made_for_outputs_go_unless_they_land() {
+        let dir = tempfile::tempdir().unwrap();
+        let new = dir.path().join("new/deeper");
+        let e = write_atomic(&new.join("t.json"), |_| Err(std::io::Error::from_raw_os_error(28)));
+        assert!(e.is_err());
+        assert!(names(dir.path()).is_empty(), "{:?}", names(dir.path()));
+        for fail in [true, false] {
+            let mut set = OutputSet::new();
+            set.write(&new.join("a.json"), |w| w.write_all(b"a")).unwrap();
+            set.write(&new.join("b.json"), |w| w.write_all(b"b")).unwrap();
+            set.create_dir(&dir.path().join("eo/x")).unwrap();
+            set.write(&dir.path().join("eo/x/m.json"), |w| w.write_all(b"m")).unwrap();
+            if fail {
+                let e = set.write(&dir.path().join("c.json"), |_| Err(std::io::Error::from_raw_os_error(28)));
+                assert!(e.is_err());
+                drop(set);
+                assert!(names(dir.path()).is_empty(), "{:?}", names(dir.path()));
+            } else {
+                set.commit().unwrap();
+                assert_eq!(names(dir.path()), ["eo", "new"]);
+                assert_eq!(names(&new), ["a.json", "b.json"]);
+                assert_eq!(names(&dir.path().join("eo/x")), ["m.json"]);
+            }
+        }
     }
 }

@@ -472,7 +472,7 @@ pub fn results_file(dir: &Path, seq: &str, which: &str) -> Result<PathBuf> {
         let what = if dir.exists() { "not a folder" } else { "does not exist" };
         return Err(Error::file(dir, format!("{what}: KITTI results are a folder of <seq>.txt files")));
     }
-    let p = dir.join(format!("{seq}.txt"));
+    let p = result_file(dir, seq);
     if !p.is_file() {
         let why = match std::fs::symlink_metadata(&p) {
             Err(_) => format!("no results for sequence {seq} (one <seq>.txt per {which})"),
@@ -500,8 +500,23 @@ impl KittiRoot {
 
     /// The root at `root`, reading detections of `detector` (`pointrcnn`; empty when only the
     /// labels are read).
+    /// Its files are inputs of the command from here on, read now or later (labels, calibration,
+    /// every detector's detections, the seqmap): no output replaces one (issue 28, class 1).
     pub fn new(root: impl Into<PathBuf>, detector: &str) -> Self {
-        KittiRoot { root: root.into(), detector: detector.to_string() }
+        let root = KittiRoot { root: root.into(), detector: detector.to_string() };
+        root.note_inputs();
+        root
+    }
+
+    fn note_inputs(&self) {
+        use super::atomic::note_inputs_in;
+        note_inputs_in(&self.root);
+        note_inputs_in(&self.root.join("label_02"));
+        note_inputs_in(&self.root.join("calib"));
+        let detectors = std::fs::read_dir(self.root.join("detections")).into_iter().flatten().flatten();
+        for d in detectors {
+            note_inputs_in(&d.path());
+        }
     }
 
     pub fn path(&self) -> &Path {
@@ -702,16 +717,27 @@ pub fn render_results_with(
 /// Writes the texts of [`render_results`] into `dir` as `<seq>.txt`, atomically as a set (all
 /// or none). Returns the files written.
 pub fn write_results(dir: &Path, texts: &[(String, String)]) -> Result<Vec<PathBuf>> {
-    let made = super::atomic::create_output_dir(dir)?;
     let mut set = super::atomic::OutputSet::new();
+    let written = add_results(&mut set, dir, texts)?;
+    set.commit()?;
+    Ok(written)
+}
+
+/// The result file of a sequence in a results folder.
+pub fn result_file(dir: &Path, seq: &str) -> PathBuf {
+    dir.join(format!("{seq}.txt"))
+}
+
+/// Adds the result files to `set` (they land with the command's other outputs); see
+/// [`write_results`].
+pub fn add_results(set: &mut super::atomic::OutputSet, dir: &Path, texts: &[(String, String)]) -> Result<Vec<PathBuf>> {
+    set.create_dir(dir)?;
     let mut written = Vec::new();
     for (seq, text) in texts {
-        let p = dir.join(format!("{seq}.txt"));
+        let p = result_file(dir, seq);
         set.write(&p, |w| w.write_all(text.as_bytes()))?;
         written.push(p);
     }
-    set.commit()?;
-    made.keep();
     Ok(written)
 }
 

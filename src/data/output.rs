@@ -95,10 +95,15 @@ impl TrackingWriter {
         r.map_err(|e| self.file.error(e))
     }
 
-    pub fn finish(mut self) -> Result<()> {
+    pub fn finish(self) -> Result<()> {
+        self.into_file()?.commit()
+    }
+
+    /// Ends the stream; the file is complete but not yet in place (it lands with a set).
+    pub fn into_file(mut self) -> Result<AtomicFile> {
         let r = self.stream.finish(self.file.writer());
         r.map_err(|e| self.file.error(e))?;
-        self.file.commit()
+        Ok(self.file)
     }
 }
 

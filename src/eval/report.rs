@@ -167,17 +167,14 @@ pub const NUSCENES_FILES: [&str; 2] = ["metrics_summary.json", "metrics_details.
 pub const KITTI_FILE: &str = "kitti_metrics.json";
 pub const WAYMO_FILE: &str = "waymo_tracking_metrics.json";
 
-/// Writes `metrics_summary.json` and `metrics_details.json` into `dir`, atomically and as a
-/// pair: both or neither.
-pub fn write_outputs(dir: &Path, r: &EvalResult) -> Result<()> {
-    let made = crate::data::atomic::create_output_dir(dir)?;
-    let mut set = OutputSet::new();
+/// Writes `metrics_summary.json` and `metrics_details.json` into `dir`, in `set`: they land
+/// with the command's other outputs, or none of them do.
+pub fn write_outputs(dir: &Path, r: &EvalResult, set: &mut OutputSet) -> Result<()> {
+    set.create_dir(dir)?;
     let summary = summary_json(r, None);
     set.write(&dir.join(NUSCENES_FILES[0]), |w| w.write_all(summary.as_bytes()))?;
     let details = details_json(r);
     set.write(&dir.join(NUSCENES_FILES[1]), |w| w.write_all(details.as_bytes()))?;
-    set.commit()?;
-    made.keep();
     Ok(())
 }
 

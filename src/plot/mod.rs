@@ -50,11 +50,15 @@ pub fn curve_file(dir: &Path, class: crate::detections::Class) -> PathBuf {
 }
 
 /// One PNG per class with GT: MOTA, MOTAR and recall over the score threshold, the best-MOTA
-/// threshold marked. The files land together or not at all. Returns the files written.
-pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
-    let made = crate::data::atomic::create_output_dir(dir).map_err(|e| e.to_string())?;
+/// threshold marked, added to `set` (they land with the command's other outputs, or none of
+/// them do). Returns the files written.
+pub fn eval_curves(
+    dir: &Path,
+    r: &EvalResult,
+    set: &mut crate::data::atomic::OutputSet,
+) -> Result<Vec<PathBuf>, String> {
+    set.create_dir(dir).map_err(|e| e.to_string())?;
     let idx = |m: &str| THRESHOLD_METRICS.iter().position(|x| *x == m).expect("metric");
-    let mut set = crate::data::atomic::OutputSet::new();
     let mut written = Vec::new();
     for c in &r.classes {
         let pts = |m: &str| -> Vec<(f64, f64)> {
@@ -125,7 +129,5 @@ pub fn eval_curves(dir: &Path, r: &EvalResult) -> Result<Vec<PathBuf>, String> {
             .map_err(|e| e.to_string())?;
         written.push(path);
     }
-    set.commit().map_err(|e| e.to_string())?;
-    made.keep();
     Ok(written)
 }
