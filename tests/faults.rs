@@ -71,7 +71,9 @@ fn an_output_that_is_an_input_is_refused() {
     let before = std::fs::read(&tracks).unwrap();
     let o = cbmot().args(["eval", "--results"]).arg(&tracks).arg("--events").arg(&tracks).output().unwrap();
     let e = fails(&o);
-    assert!(e.contains("is an input of this command"), "{e}");
+    assert!(e.contains("--events ") && e.contains("is an input of this command"), "{e}");
+    // Refused before the evaluation, which would print its table first.
+    assert!(o.stdout.is_empty(), "{}", String::from_utf8_lossy(&o.stdout));
     assert_eq!(std::fs::read(&tracks).unwrap(), before);
     // A score map read by track is an input too (issue 28: it was destroyed).
     let map = dir.path().join("sm.json");
