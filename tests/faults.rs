@@ -524,3 +524,27 @@ fn track_outputs_land_together_or_not_at_all() {
     assert!(o.status.success() && e.contains("wrote the tracks →") && e.contains("metrics_summary.json"), "{e}");
     assert_eq!(listing(d.path()), ["eo", "new", "t.json", "trace.jsonl"]);
 }
+
+/// Issue 28, class 4: `synth`'s dataroot lands whole or not at all. With the disk full after
+/// 200 kB (the sample_annotation table is larger), nothing of it is left: before, the tables
+/// written so far stayed, with the folders. With room, every file lands.
+#[test]
+fn a_synth_dataroot_lands_whole_or_not_at_all() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("new/root");
+    let synth = |full: Option<&str>| {
+        let mut c = cbmot();
+        if let Some(n) = full {
+            c.env("CBMOT_FAULT_FULL_AFTER", n);
+        }
+        c.args(["synth", "--scenes", "2", "--sensor-scenes", "1", "--out"]).arg(&out).output().unwrap()
+    };
+    let e = fails(&synth(Some("200000")));
+    assert!(e.contains("No space left on device"), "{e}");
+    assert!(listing(d.path()).is_empty(), "{:?}", listing(d.path()));
+    let o = synth(None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["frames.json", "detections.json", "v1.0-synth/sample_annotation.json", "samples/LIDAR_TOP"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}

@@ -315,8 +315,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
         a.metric.flags()
     );
     // The five files land together or not at all, and a folder made for them goes with them.
-    let made = crate::data::atomic::create_output_dir(&a.out)?;
     let mut outputs = OutputSet::new();
+    outputs.create_dir(&a.out)?;
     let (summary, plots) = write_reports(&mut outputs, &a, objective, &points, &grid, (best_i, grid_best), &command)?;
     let doc = serde_json::json!({
         "grid": grid,
@@ -333,7 +333,6 @@ pub fn run(a: SweepArgs) -> Result<()> {
     outputs
         .write(&a.out.join("sweep.json"), |w| serde_json::to_writer_pretty(w, &doc).map_err(std::io::Error::other))?;
     outputs.commit()?;
-    made.keep();
     super::out::out!("{summary}")?;
     eprintln!(
         "wrote {}/{{sweep.csv, sweep.json, summary.md{}}} in {:.1} s",
@@ -495,9 +494,10 @@ fn changed_flags(point: &TrackerConfig, base: &TrackerConfig) -> Vec<String> {
 /// Writes `sweep.csv`, prints the best point and its command, and the grid's timing.
 fn write_and_say(a: &SweepArgs, csv: &str, best: &str, command: &str, grid_s: f64, t0: Instant) -> Result<()> {
     let n = csv.lines().count().saturating_sub(1);
-    let made = crate::data::atomic::create_output_dir(&a.out)?;
-    crate::data::atomic::write_atomic(&a.out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
-    made.keep();
+    let mut set = OutputSet::new();
+    set.create_dir(&a.out)?;
+    set.write(&a.out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
+    set.commit()?;
     super::out::outln!("best of {n} points: {best}\n{command}")?;
     eprintln!(
         "grid: {n} points in {grid_s:.1} s ({:.2} s per point); wrote {}/sweep.csv in {:.1} s",

@@ -248,7 +248,7 @@ pub fn check_output_dir(flag: &str, dir: &Path) -> Result<()> {
 }
 
 /// Creates `dir` (and its missing parents) for outputs; see [`CreatedDir`].
-pub fn create_output_dir(dir: &Path) -> Result<CreatedDir> {
+fn create_output_dir(dir: &Path) -> Result<CreatedDir> {
     let mut created = Vec::new();
     let mut p = dir;
     while !p.as_os_str().is_empty() && std::fs::symlink_metadata(p).is_err() {
@@ -448,9 +448,9 @@ impl AtomicFile {
     }
 
     /// Flushes and syncs the temporary file (the step that fails on a full disk), without
-    /// moving it into place.
+    /// moving it into place; once (a staged file is finished already).
     fn finish_writing(&mut self) -> Result<()> {
-        let w = self.writer.take().expect("writer present until commit");
+        let Some(w) = self.writer.take() else { return Ok(()) };
         let out = w.into_inner().map_err(|e| Error::io(&self.shown, e.into_error()))?;
         if self.tmp.is_some() {
             out.file.sync_all().map_err(|e| Error::io(&self.shown, e))?;
@@ -505,6 +505,8 @@ pub fn check_output(path: &Path) -> Result<()> {
 impl Drop for OutputSet {
     fn drop(&mut self) {
         self.discard_files();
+        // Last made first: an earlier folder may hold a later one (root/, then root/maps/).
+        while self.dirs.pop().is_some() {}
     }
 }
 
@@ -521,6 +523,15 @@ pub fn write_atomic(target: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Re
     a.commit()
 }
 
+/// Writes a file of a set without landing it, for writers that run in parallel: the file is
+/// complete and lands with the set it is [added](OutputSet::add) to, or not at all.
+pub fn stage(target: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<AtomicFile> {
+    let mut a = AtomicFile::create(target)?;
+    f(a.writer()).map_err(|e| a.error(e))?;
+    a.finish_writing()?;
+    Ok(a)
+}
+
 /// Several files that land together: each is written completely first (a full disk fails here,
 /// before any target is touched); then each target is moved into place, the previous content
 /// kept aside until all have moved; if a move fails, the moved ones are put back.
@@ -529,6 +540,8 @@ pub struct OutputSet {
     /// Declared before `dirs`: on drop the temporary files go first, so that the folders the
     /// set created are empty and are removed too.
     files: Vec<AtomicFile>,
+    /// Each file's position in `files` by its resolved target (a synth dataroot has ~10⁵ files).
+    index: std::collections::HashMap<PathBuf, usize>,
     /// Folders created for the set's files, kept only when the set lands.
     dirs: Vec<CreatedDir>,
     /// What to say once the set has landed ("wrote …"): said only when it is true.
@@ -546,7 +559,7 @@ impl OutputSet {
         let t = match &resolved {
             Target::Direct(p) | Target::File(p) => p,
         };
-        if let Some(other) = self.files.iter().find(|a| &a.target == t) {
+        if let Some(other) = self.index.get(t).map(|&i| &self.files[i]) {
             return Err(Error::file(
                 target,
                 format!(
@@ -569,6 +582,12 @@ impl OutputSet {
     /// in it are gone.
     fn discard_files(&mut self) {
         while self.files.pop().is_some() {}
+        self.index.clear();
+    }
+
+    fn push(&mut self, a: AtomicFile) {
+        self.index.insert(a.target.clone(), self.files.len());
+        self.files.push(a);
     }
 
     /// A line for stderr once the set has landed.
@@ -581,7 +600,7 @@ impl OutputSet {
     pub fn add(&mut self, mut a: AtomicFile) -> Result<()> {
         self.check_distinct(&a.shown)?;
         a.finish_writing()?;
-        self.files.push(a);
+        self.push(a);
         Ok(())
     }
 
@@ -591,7 +610,7 @@ impl OutputSet {
         let mut a = AtomicFile::create(target)?;
         f(a.writer()).map_err(|e| a.error(e))?;
         a.finish_writing()?;
-        self.files.push(a);
+        self.push(a);
         Ok(())
     }
 
@@ -609,7 +628,7 @@ impl OutputSet {
             return Ok(false);
         }
         a.finish_writing()?;
-        self.files.push(a);
+        self.push(a);
         Ok(true)
     }
 

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::scene::{token, Det, SynthScene};
 use super::{generate_scene, SynthConfig};
-use crate::data::atomic::write_atomic;
+use crate::data::atomic::{stage, OutputSet};
 use crate::data::results::{write_results, Meta};
 use crate::data::Result;
 
@@ -82,8 +82,28 @@ fn tables<W: std::io::Write + ?Sized>(w: &mut W, items: impl Iterator<Item = imp
     w.write_all(b"]\n")
 }
 
-fn write_table<T: Serialize>(dir: &Path, name: &str, items: impl Iterator<Item = T>) -> Result<()> {
-    write_atomic(&dir.join(format!("{name}.json")), |w| tables(w, items))
+fn write_table<T: Serialize>(out: &Out, dir: &Path, name: &str, items: impl Iterator<Item = T>) -> Result<()> {
+    out.write(&dir.join(format!("{name}.json")), |w| tables(w, items))
+}
+
+/// The dataroot's files, written in parallel and landing together, or none of them (issue 28,
+/// class 4: a synth that failed half-way left half a dataroot).
+#[derive(Default)]
+struct Out(std::sync::Mutex<OutputSet>);
+
+impl Out {
+    fn set(&self) -> std::sync::MutexGuard<'_, OutputSet> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn write(&self, path: &Path, f: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>) -> Result<()> {
+        let file = stage(path, f)?;
+        self.set().add(file)
+    }
+
+    fn dir(&self, dir: &Path) -> Result<()> {
+        self.set().create_dir(dir)
+    }
 }
 
 #[derive(Serialize)]
@@ -125,23 +145,25 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     let scenes: Vec<SynthScene> = (0..cfg.scenes).into_par_iter().map(|k| generate_scene(cfg, k)).collect();
     let g = Globals::new(cfg.seed, cfg.sensors.spec());
     let tdir = dir.join(&cfg.version);
-    std::fs::create_dir_all(&tdir).map_err(|e| crate::data::Error::io(&tdir, e))?;
+    let out = &Out::default();
+    out.dir(&tdir)?;
     let mdir = dir.join("maps");
-    std::fs::create_dir_all(&mdir).map_err(|e| crate::data::Error::io(&mdir, e))?;
-    write_atomic(&mdir.join("synthetic.png"), |w| w.write_all(&PLACEHOLDER_PNG))?;
-    write_static_tables(&tdir, &g)?;
-    write_scene_tables(&tdir, &scenes, &g)?;
+    out.dir(&mdir)?;
+    out.write(&mdir.join("synthetic.png"), |w| w.write_all(&PLACEHOLDER_PNG))?;
+    write_static_tables(out, &tdir, &g)?;
+    write_scene_tables(out, &tdir, &scenes, &g)?;
     let names: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
-    write_atomic(&tdir.join("splits.json"), |w| {
+    out.write(&tdir.join("splits.json"), |w| {
         serde_json::to_writer(&mut *w, &serde_json::json!({ cfg.split.clone(): names }))?;
         w.write_all(b"\n")
     })?;
-    write_large_files(dir, &tdir, &scenes)?;
+    write_large_files(out, dir, &tdir, &scenes)?;
     if let Some(spec) = &g.sensors {
         let n = cfg.sensor_scenes.unwrap_or(scenes.len()).min(scenes.len());
-        write_sensor_files(dir, &scenes[..n], spec)?;
+        write_sensor_files(out, dir, &scenes[..n], spec)?;
     }
-    write_frames_and_info(dir, cfg, &scenes, names)?;
+    write_frames_and_info(out, dir, cfg, &scenes, names)?;
+    std::mem::take(&mut *out.set()).commit()?;
     Ok(Summary {
         scenes: scenes.len(),
         frames: scenes.iter().map(|s| s.samples.len()).sum(),
@@ -180,11 +202,12 @@ impl Globals {
 }
 
 /// The tables that do not depend on the scenes: categories, the sensor, the log and the map.
-fn write_static_tables(tdir: &Path, g: &Globals) -> Result<()> {
+fn write_static_tables(out: &Out, tdir: &Path, g: &Globals) -> Result<()> {
     use serde_json::json;
-    write_table(tdir, "attribute", std::iter::empty::<()>())?;
-    write_table(tdir, "visibility", std::iter::empty::<()>())?;
+    write_table(out, tdir, "attribute", std::iter::empty::<()>())?;
+    write_table(out, tdir, "visibility", std::iter::empty::<()>())?;
     write_table(
+        out,
         tdir,
         "category",
         CATEGORIES
@@ -195,12 +218,14 @@ fn write_static_tables(tdir: &Path, g: &Globals) -> Result<()> {
     use super::sensors::{camera_mount, intrinsic, CAMERAS, LIDAR_MOUNT};
     let cams = || g.cameras.iter().zip(CAMERAS);
     write_table(
+        out,
         tdir,
         "sensor",
         std::iter::once(json!({"token": g.sensor, "channel": "LIDAR_TOP", "modality": "lidar"}))
             .chain(cams().map(|((s, _), (ch, _))| json!({"token": s, "channel": ch, "modality": "camera"}))),
     )?;
     write_table(
+        out,
         tdir,
         "calibrated_sensor",
         std::iter::once(
@@ -213,6 +238,7 @@ fn write_static_tables(tdir: &Path, g: &Globals) -> Result<()> {
         })),
     )?;
     write_table(
+        out,
         tdir,
         "log",
         std::iter::once(
@@ -220,6 +246,7 @@ fn write_static_tables(tdir: &Path, g: &Globals) -> Result<()> {
         ),
     )?;
     write_table(
+        out,
         tdir,
         "map",
         std::iter::once(
@@ -230,9 +257,10 @@ fn write_static_tables(tdir: &Path, g: &Globals) -> Result<()> {
 }
 
 /// The per-scene tables: scenes, samples, sample data, ego poses and instances.
-fn write_scene_tables(tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result<()> {
+fn write_scene_tables(out: &Out, tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result<()> {
     use serde_json::json;
     write_table(
+        out,
         tdir,
         "scene",
         scenes.iter().map(|s| {
@@ -245,6 +273,7 @@ fn write_scene_tables(tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result
         (if i > 0 { f(i - 1) } else { String::new() }, if i + 1 < s.samples.len() { f(i + 1) } else { String::new() })
     };
     write_table(
+        out,
         tdir,
         "sample",
         scenes.iter().flat_map(|s| {
@@ -272,6 +301,7 @@ fn write_scene_tables(tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result
             .collect()
     };
     write_table(
+        out,
         tdir,
         "sample_data",
         scenes.iter().flat_map(|s| {
@@ -285,6 +315,7 @@ fn write_scene_tables(tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result
         }),
     )?;
     write_table(
+        out,
         tdir,
         "ego_pose",
         scenes.iter().flat_map(|s| {
@@ -295,6 +326,7 @@ fn write_scene_tables(tdir: &Path, scenes: &[SynthScene], g: &Globals) -> Result
         }),
     )?;
     write_table(
+        out,
         tdir,
         "instance",
         scenes.iter().flat_map(|s| {
@@ -323,11 +355,12 @@ struct AnnOut<'a> {
 }
 
 /// The three large files (annotations, detections, camera tracklets), written concurrently.
-fn write_large_files(dir: &Path, tdir: &Path, scenes: &[SynthScene]) -> Result<()> {
+fn write_large_files(out: &Out, dir: &Path, tdir: &Path, scenes: &[SynthScene]) -> Result<()> {
     // The three large files are independent: write them concurrently.
     let (r_ann, (r_det, r_cam)) = rayon::join(
         || -> Result<()> {
             write_table(
+                out,
                 tdir,
                 "sample_annotation",
                 scenes.iter().flat_map(|s| {
@@ -353,7 +386,7 @@ fn write_large_files(dir: &Path, tdir: &Path, scenes: &[SynthScene]) -> Result<(
         || {
             rayon::join(
                 || {
-                    write_atomic(&dir.join("detections.json"), |w| {
+                    out.write(&dir.join("detections.json"), |w| {
                         write_results(
                             w,
                             scenes.iter().flat_map(|s| {
@@ -373,7 +406,7 @@ fn write_large_files(dir: &Path, tdir: &Path, scenes: &[SynthScene]) -> Result<(
                         use_map: false,
                         use_external: false,
                     };
-                    write_atomic(&dir.join("camera_tracks.json"), |w| {
+                    out.write(&dir.join("camera_tracks.json"), |w| {
                         write_results(
                             w,
                             scenes.iter().flat_map(|s| {
@@ -396,16 +429,15 @@ fn write_large_files(dir: &Path, tdir: &Path, scenes: &[SynthScene]) -> Result<(
 
 /// Each sample's LIDAR sweep and camera images, the files the sample_data rows name, written
 /// in parallel.
-fn write_sensor_files(dir: &Path, scenes: &[SynthScene], spec: &super::sensors::SensorSpec) -> Result<()> {
+fn write_sensor_files(out: &Out, dir: &Path, scenes: &[SynthScene], spec: &super::sensors::SensorSpec) -> Result<()> {
     use super::sensors::{camera_image, lidar_sweep, CAMERAS};
     for ch in std::iter::once("LIDAR_TOP").chain(CAMERAS.iter().map(|c| c.0)) {
-        let d = dir.join("samples").join(ch);
-        std::fs::create_dir_all(&d).map_err(|e| crate::data::Error::io(&d, e))?;
+        out.dir(&dir.join("samples").join(ch))?;
     }
     let samples: Vec<&super::scene::Sample> = scenes.iter().flat_map(|s| &s.samples).collect();
     samples.par_iter().try_for_each(|x| -> Result<()> {
         let pts = lidar_sweep(x, spec);
-        write_atomic(&dir.join(format!("samples/LIDAR_TOP/{}.pcd.bin", x.sd_token)), |w| w.write_all(&pts))?;
+        out.write(&dir.join(format!("samples/LIDAR_TOP/{}.pcd.bin", x.sd_token)), |w| w.write_all(&pts))?;
         for (ch, yaw) in CAMERAS {
             let px = camera_image(x, yaw, spec);
             let mut jpg = Vec::new();
@@ -413,16 +445,22 @@ fn write_sensor_files(dir: &Path, scenes: &[SynthScene], spec: &super::sensors::
                 .encode(&px, spec.image.0, spec.image.1, image::ExtendedColorType::Rgb8)
                 .map_err(|e| crate::data::Error::file(dir, format!("encoding a camera image: {e}")))?;
             let path = dir.join(format!("samples/{ch}/{}.jpg", derived(&x.sd_token, ch)));
-            write_atomic(&path, |w| w.write_all(&jpg))?;
+            out.write(&path, |w| w.write_all(&jpg))?;
         }
         Ok(())
     })
 }
 
 /// The frames file and `synth_info.json`.
-fn write_frames_and_info(dir: &Path, cfg: &SynthConfig, scenes: &[SynthScene], names: Vec<&str>) -> Result<()> {
+fn write_frames_and_info(
+    out: &Out,
+    dir: &Path,
+    cfg: &SynthConfig,
+    scenes: &[SynthScene],
+    names: Vec<&str>,
+) -> Result<()> {
     use serde_json::json;
-    write_atomic(&dir.join("frames.json"), |w| {
+    out.write(&dir.join("frames.json"), |w| {
         w.write_all(b"{\"frames\": [")?;
         let mut first_item = true;
         for s in scenes {
@@ -439,7 +477,7 @@ fn write_frames_and_info(dir: &Path, cfg: &SynthConfig, scenes: &[SynthScene], n
         }
         w.write_all(b"]}\n")
     })?;
-    write_atomic(&dir.join("synth_info.json"), |w| {
+    out.write(&dir.join("synth_info.json"), |w| {
         serde_json::to_writer_pretty(
             &mut *w,
             &Info { version: &cfg.version, split: &cfg.split, eval_set: &cfg.split, scenes: names, generator: cfg },
