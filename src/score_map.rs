@@ -65,6 +65,7 @@ impl ScoreMap {
             .map_err(|e| format!("--score-map {e}"))?;
         let map: ScoreMap = serde_json::from_slice(&bytes)
             .map_err(|e| at(format!("not a score map (`cbmot score-map` writes one): {e}")))?;
+        crate::data::read::unique_keys(path, &bytes).map_err(|e| format!("--score-map {e}"))?;
         if map.format != FORMAT {
             return Err(at(format!("format is {:?}, expected {FORMAT:?}", map.format)));
         }

@@ -139,6 +139,27 @@ fn duplicate_tokens() {
     assert!(e.contains("frames.json: frame 1 (token t0), field `token`: duplicate frame token"), "{e}");
 }
 
+/// Issue 28, class 2: a key twice in one object is an error in every JSON input, whichever
+/// value a reader would have kept (a box field took the last, a score map the first).
+#[test]
+fn a_key_given_twice_is_an_error_in_every_json_input() {
+    let r = Run::new();
+    let twice =
+        boxj("t0", "car", "0.9").replacen(r#""detection_score""#, r#""detection_score": 0.1, "detection_score""#, 1);
+    let e = r.err(FRAMES, &dets(&[twice], &[boxj("t1", "car", "0.8")]));
+    assert!(e.contains("dets.json:1:") && e.contains(r#"the key "detection_score" is given twice"#), "{e}");
+    // A key the reader ignores, and the top level.
+    let unread =
+        boxj("t0", "car", "0.9").replacen(r#""attribute_name""#, r#""extra": 1, "extra": 2, "attribute_name""#, 1);
+    let e = r.err(FRAMES, &dets(&[unread], &[boxj("t1", "car", "0.8")]));
+    assert!(e.contains(r#"the key "extra" is given twice"#), "{e}");
+    let e = r.err(FRAMES, &good().replacen(r#"{"meta": {}, "#, r#"{"meta": {}, "meta": {}, "#, 1));
+    assert!(e.contains(r#"the key "meta" is given twice"#), "{e}");
+    let frames = FRAMES.replacen(r#""first": true"#, r#""first": true, "first": false"#, 1);
+    let e = r.err(&frames, &good());
+    assert!(e.contains("frames.json:2:") && e.contains(r#"the key "first" is given twice"#), "{e}");
+}
+
 #[test]
 fn timestamps_going_backwards_inside_a_scene() {
     let frames = FRAMES.replace("100.5", "99.0");

@@ -29,6 +29,11 @@ impl Error {
             Some(k) => msg[..k].to_string(),
             None => msg,
         };
+        // A typed record's own duplicate check: said as the scan of every object says it.
+        let msg = match msg.strip_prefix("duplicate field `").and_then(|m| m.strip_suffix('`')) {
+            Some(key) => key_twice(key),
+            None => msg,
+        };
         Error::Json { path: path.to_owned(), line: e.line(), column: e.column(), msg }
     }
 
@@ -39,6 +44,11 @@ impl Error {
     pub fn file(path: &Path, msg: impl Into<String>) -> Self {
         Error::File { path: path.to_owned(), msg: msg.into() }
     }
+}
+
+/// The message of a JSON object that names a key twice (issue 28, class 2).
+pub fn key_twice(key: &str) -> String {
+    format!("the key {key:?} is given twice in one object (each key once: which value would count?)")
 }
 
 /// Location text for a record of a results file.

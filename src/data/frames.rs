@@ -34,6 +34,7 @@ pub fn read_frames_file(path: &Path) -> Result<Vec<FrameMeta>> {
     let bytes = super::read::read_input(path, super::read::Kind::Json)?;
     let f: FramesFile = serde_json::from_slice(&bytes)
         .map_err(|e| frame_field_error(path, &bytes).unwrap_or_else(|| Error::json(path, e)))?;
+    super::read::unique_keys(path, &bytes)?;
     let mut frames = f.frames;
     let mut k = 0;
     for f in frames.iter_mut() {

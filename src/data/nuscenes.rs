@@ -49,7 +49,7 @@ pub fn split_scenes(dataroot: &Path, version: &str, split: &str) -> Result<Vec<S
         ));
     }
     let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
-    let mut custom: HashMap<String, Vec<String>> = serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))?;
+    let mut custom: HashMap<String, Vec<String>> = super::read::parse_json(&path, &bytes)?;
     custom.remove(split).ok_or_else(|| {
         let mut names: Vec<_> = custom.keys().cloned().collect();
         names.sort();
@@ -138,7 +138,7 @@ fn table_path(dataroot: &Path, version: &str, name: &str) -> PathBuf {
 pub(crate) fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
     let path = table_path(dataroot, version, name);
     let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
-    serde_json::from_slice(&bytes).map_err(|e| Error::json(&path, e))
+    super::read::parse_json(&path, &bytes)
 }
 
 /// The samples of a split in processing order: the sample table order (as the reference), each
@@ -398,7 +398,7 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
 
     let ann_path = table_path(dataroot, version, "sample_annotation");
     let ann_bytes = super::read::read_input(&ann_path, super::read::Kind::Json)?;
-    let anns: Vec<AnnRec> = serde_json::from_slice(&ann_bytes).map_err(|e| Error::json(&ann_path, e))?;
+    let anns: Vec<AnnRec> = super::read::parse_json(&ann_path, &ann_bytes)?;
     for (i, a) in anns.into_iter().enumerate() {
         let Some(&k) = want.get(a.sample_token.as_ref()) else {
             continue;

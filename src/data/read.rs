@@ -148,9 +148,134 @@ pub fn read_text(path: &Path) -> Result<String> {
     })
 }
 
+/// Parses a JSON input, and refuses an object that names a key twice (issue 28, class 2: a box
+/// field took the last value, a score map the first, a split file the last, and the files'
+/// own writers, Python's `json.load` among them, give no warning). The typed parse comes
+/// first, so its message (a field's type) wins on a file that has both faults.
+pub fn parse_json<'a, T: serde::Deserialize<'a>>(path: &Path, bytes: &'a [u8]) -> Result<T> {
+    let v = serde_json::from_slice(bytes).map_err(|e| Error::json(path, e))?;
+    unique_keys(path, bytes)?;
+    Ok(v)
+}
+
+/// Refuses a JSON object that names a key twice, at its position. The bytes are valid JSON
+/// (the typed parse ran first), so one scan of its structure does: strings found with memchr,
+/// numbers and literals skipped unparsed (a serde pass over every value added a third to the
+/// 150-scene evaluation). Keys compare as decoded: `"a"` and `"\u0061"` are one key.
+pub fn unique_keys(path: &Path, bytes: &[u8]) -> Result<()> {
+    match duplicate_key(bytes) {
+        None => Ok(()),
+        Some((at, key)) => {
+            let line = 1 + memchr::memchr_iter(b'\n', &bytes[..at]).count();
+            let column = at - bytes[..at].iter().rposition(|&b| b == b'\n').map_or(0, |k| k + 1) + 1;
+            Err(Error::Json { path: path.to_owned(), line, column, msg: super::error::key_twice(&key) })
+        }
+    }
+}
+
+/// An object being scanned: its keys so far, a list while short, a set past 32 keys (a
+/// results file's tokens, a split file).
+#[derive(Default)]
+struct Object<'a> {
+    few: Vec<std::borrow::Cow<'a, [u8]>>,
+    many: std::collections::HashSet<std::borrow::Cow<'a, [u8]>>,
+}
+
+impl<'a> Object<'a> {
+    /// Adds a key; false when it was there.
+    fn insert(&mut self, k: std::borrow::Cow<'a, [u8]>) -> bool {
+        if self.many.is_empty() && self.few.len() < 32 {
+            if self.few.contains(&k) {
+                return false;
+            }
+            self.few.push(k);
+            return true;
+        }
+        if self.many.is_empty() {
+            self.many.extend(self.few.drain(..));
+        }
+        self.many.insert(k)
+    }
+}
+
+/// The first key given twice in one object of valid JSON: its offset and the key. In valid
+/// JSON a string is a key when a `:` follows it, and only `{`, `}` and strings matter: the
+/// scan jumps from one to the next (memchr3), over numbers and arrays.
+fn duplicate_key(bytes: &[u8]) -> Option<(usize, String)> {
+    let mut objects: Vec<Object> = Vec::new();
+    let mut i = 0;
+    while let Some(k) = memchr::memchr3(b'"', b'{', b'}', &bytes[i..]) {
+        let start = i + k;
+        i = start + 1;
+        match bytes[start] {
+            b'{' => objects.push(Object::default()),
+            b'}' => {
+                objects.pop();
+            }
+            _ => {
+                // To the closing quote, past escapes.
+                let mut escaped = false;
+                loop {
+                    i += memchr::memchr2(b'"', b'\\', &bytes[i..])?;
+                    if bytes[i] == b'\\' {
+                        escaped = true;
+                        i += 2;
+                        continue;
+                    }
+                    break;
+                }
+                let end = i;
+                i += 1;
+                let colon = bytes[i..].iter().find(|b| !b.is_ascii_whitespace()) == Some(&b':');
+                let Some(o) = objects.last_mut().filter(|_| colon) else { continue };
+                let key = match escaped {
+                    false => std::borrow::Cow::Borrowed(&bytes[start + 1..end]),
+                    true => {
+                        let s: String = serde_json::from_slice(&bytes[start..=end]).ok()?;
+                        std::borrow::Cow::Owned(s.into_bytes())
+                    }
+                };
+                if !o.insert(key.clone()) {
+                    return Some((start, String::from_utf8_lossy(&key).into_owned()));
+                }
+            }
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 28, class 2: a key twice in one object is found wherever the object is, and
+    /// nothing else looks like one (a value equal to a key, one key in two objects, braces and
+    /// quotes inside strings).
+    #[test]
+    fn a_key_given_twice_in_one_object_is_found() {
+        let dup = |s: &str| duplicate_key(s.as_bytes());
+        for ok in [
+            r#"{"a": "a", "b": {"a": 1}, "c": [{"a": 1}, {"a": 2}]}"#,
+            r#"{"a": "{\"a\": 1}", "b": "}", "c": "\\", "d": "\"a\":"}"#,
+            r#"[{"a": 1}, {"a": 2}, "a", 1e5, null]"#,
+            r#"{"x": {"a": 1}, "a": 2}"#,
+        ] {
+            serde_json::from_str::<serde_json::Value>(ok).expect(ok);
+            assert_eq!(dup(ok), None, "{ok}");
+        }
+        let at = |s: &str, k: &str| (s.rfind(&format!("\"{k}\"")).unwrap(), k.to_string());
+        let s = r#"{"a": 1, "b": {"c": [1, {"d": 1, "d" : 2}]}}"#;
+        assert_eq!(dup(s), Some(at(s, "d")));
+        let s = r#"{"a": 1, "\u0061": 2}"#;
+        assert_eq!(dup(s), Some((9, "a".to_string())));
+        // Past 32 keys the set takes over.
+        let keys: Vec<String> = (0..100).map(|i| format!("\"k{i}\": {i}")).collect();
+        let s = format!("{{{}, \"k7\": 0}}", keys.join(", "));
+        assert_eq!(dup(&s), Some(at(&s, "k7")));
+        // The error names the file, line and column, and the key.
+        let e = unique_keys(Path::new("t.json"), b"{\n \"a\": 1,\n \"a\": 2}").unwrap_err().to_string();
+        assert!(e.starts_with("t.json:3:2: ") && e.contains("the key \"a\" is given twice"), "{e}");
+    }
 
     #[test]
     fn json_is_refused_at_its_first_bytes() {

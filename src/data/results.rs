@@ -256,7 +256,7 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>> {
 
 /// Parses a results file (no validation yet).
 pub fn parse_results(path: &Path, bytes: &[u8]) -> Result<RawResults> {
-    serde_json::from_slice(bytes).map_err(|e| Error::json(path, e))
+    super::read::parse_json(path, bytes)
 }
 
 /// How detection scores are read (`--score-transform`).

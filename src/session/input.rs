@@ -278,15 +278,12 @@ impl Inputs {
             (Some(v), Some(s)) => Ok((v.clone(), s.clone())),
             _ => {
                 let p = root.join("synth_info.json");
-                let info: SynthInfo = serde_json::from_slice(
-                    &crate::data::read::read_input(&p, crate::data::read::Kind::Json).with_context(|| {
-                        format!(
-                            "{}: no --version/--split given and no synth_info.json to default them from",
-                            p.display()
-                        )
-                    })?,
-                )
-                .map_err(|e| Error::Input(format!("{}: malformed: {e}", p.display())))?;
+                let bytes = crate::data::read::read_input(&p, crate::data::read::Kind::Json).with_context(|| {
+                    format!("{}: no --version/--split given and no synth_info.json to default them from", p.display())
+                })?;
+                let info: SynthInfo = serde_json::from_slice(&bytes)
+                    .map_err(|e| Error::Input(format!("{}: malformed: {e}", p.display())))?;
+                crate::data::read::unique_keys(&p, &bytes)?;
                 let split = self.split.clone().or(info.split).or(info.eval_set);
                 let split = split.with_context(|| format!("{}: no split given and none recorded", p.display()))?;
                 Ok((self.version.clone().unwrap_or(info.version), split))
