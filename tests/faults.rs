@@ -548,3 +548,64 @@ fn a_synth_dataroot_lands_whole_or_not_at_all() {
         assert!(out.join(f).exists(), "{f}");
     }
 }
+
+/// Issue 28, class 1: outputs are compared by where they lead, files not yet written too
+/// (`--trace sub/../x.json`, a link to the tracks' path), and a file inside another output
+/// file is refused (`--plots o/metrics_summary.json`). Before, each pair wrote one over the
+/// other, or failed after the first had landed.
+#[test]
+fn outputs_that_lead_to_one_file_or_into_another_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = |s: &str| d.path().join(s);
+    std::fs::create_dir(p("sub")).unwrap();
+    std::os::unix::fs::symlink("y.json", p("L")).unwrap();
+    std::os::unix::fs::symlink("o", p("Lo")).unwrap();
+    for (out, trace) in [("x.json", "sub/../x.json"), ("y.json", "L")] {
+        let o = cbmot().args(["track", "--quiet", "--out"]).arg(p(out)).arg("--trace").arg(p(trace)).output().unwrap();
+        let e = fails(&o);
+        assert!(e.contains(&format!("--trace {}: the same file as --out", p(trace).display())), "{e}");
+    }
+    assert_eq!(listing(d.path()), ["L", "Lo", "sub"]);
+    assert!(cbmot().args(["track", "--quiet", "--out"]).arg(p("t.json")).status().unwrap().success());
+    let eval =
+        |args: &[&std::ffi::OsStr]| cbmot().args(["eval", "--results"]).arg(p("t.json")).args(args).output().unwrap();
+    let (o, ms, lo) = (p("o"), p("o/metrics_summary.json"), p("Lo"));
+    let e = fails(&eval(&["--eval-out".as_ref(), o.as_os_str(), "--plots".as_ref(), ms.as_os_str()]));
+    assert!(e.contains("would be inside") && e.contains("a file of this command"), "{e}");
+    let e = fails(&eval(&["--eval-out".as_ref(), lo.as_os_str(), "--events".as_ref(), ms.as_os_str()]));
+    assert!(e.contains("the same file as --eval-out"), "{e}");
+    assert_eq!(listing(d.path()), ["L", "Lo", "sub", "t.json"]);
+}
+
+/// Issue 28, class 1: `sweep` and `fuse --ablation` check their outputs against the inputs
+/// once these are read, before the grid or the table runs (before, after it).
+#[test]
+fn sweep_and_the_ablation_refuse_an_input_as_output_before_the_work() {
+    let d = tempfile::tempdir().unwrap();
+    let (_, dets) = demo_inputs(d.path());
+    let sw = d.path().join("sw");
+    std::fs::create_dir(&sw).unwrap();
+    let inside = sw.join("sweep.json");
+    std::fs::copy(&dets, &inside).unwrap();
+    let before = std::fs::read(&inside).unwrap();
+    let o = cbmot()
+        .args(["sweep", "--quiet", "--dataroot", "data/demo", "--score-decay", "0.1,0.2", "--detections"])
+        .arg(&inside)
+        .arg("--out")
+        .arg(&sw)
+        .output()
+        .unwrap();
+    let e = fails(&o);
+    assert!(e.contains("is an input of this command") && !e.contains("grid:"), "{e}");
+    let o = cbmot()
+        .args(["fuse", "--ablation", "--dataroot", "data/demo", "--detections"])
+        .arg(&dets)
+        .arg("--ablation-out")
+        .arg(&dets)
+        .output()
+        .unwrap();
+    let e = fails(&o);
+    assert!(e.contains("--ablation-out") && e.contains("is an input of this command") && o.stdout.is_empty(), "{e}");
+    assert_eq!(std::fs::read(&inside).unwrap(), before);
+    assert_eq!(std::fs::read(&dets).unwrap(), before);
+}

@@ -297,10 +297,26 @@ pub use crate::session::run::Dataset;
 /// nuScenes evaluation's own with KITTI or Waymo, the KITTI evaluation's without KITTI,
 /// `--lenient` where no results file is read, `--events-threshold` without `--events`.
 /// Refuses two outputs on one file, before any work: the later would replace the earlier.
+/// A file inside another output file is refused too (`--eval-out o --plots o/metrics_summary.json`
+/// made one output a file and the other a folder there).
 pub fn distinct_files(files: &[(String, PathBuf)]) -> Result<()> {
+    let leads: Vec<Option<PathBuf>> = files.iter().map(|(_, p)| crate::data::atomic::leads_to(p)).collect();
     for (i, (flag, p)) in files.iter().enumerate() {
-        if let Some((other, _)) = files[..i].iter().find(|(_, q)| crate::data::atomic::same_file(p, q)) {
-            bail!("{flag} {}: the same file as {other} (each output needs its own path)", p.display());
+        let Some(a) = &leads[i] else { continue };
+        for (j, (other, q)) in files[..i].iter().enumerate() {
+            let Some(b) = &leads[j] else { continue };
+            if a == b {
+                bail!("{flag} {}: the same file as {other} (each output needs its own path)", p.display());
+            }
+            if a.starts_with(b) || b.starts_with(a) {
+                let (inner, outer) = if a.starts_with(b) { (p, q) } else { (q, p) };
+                bail!(
+                    "{flag} {}: {} would be inside {}, a file of this command (each output needs its own path)",
+                    p.display(),
+                    inner.display(),
+                    outer.display()
+                );
+            }
         }
     }
     Ok(())

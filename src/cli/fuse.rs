@@ -53,6 +53,10 @@ fn ablation(a: &FuseArgs) -> Result<()> {
         rayon::join(|| t.input.load(Some(&cfg)), || crate::data::nuscenes::load_gt(&root, &version, &split));
     let (frames, gt) = (input?.frames, gt?);
     let cams = t.fusion.load(&t.input, &frames)?;
+    // Before the rows are run (issue 28, class 1: an input there was found after the table).
+    let out: Vec<(String, std::path::PathBuf)> =
+        a.ablation_out.iter().map(|p| ("--ablation-out".into(), p.clone())).collect();
+    super::eval::outputs_clear(&out)?;
     let study = Study::new(&frames, &gt, t.eval_opts.config());
     let rows = table_iii_rows(&base);
     let results: Vec<EvalResult> = rows

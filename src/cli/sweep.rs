@@ -271,6 +271,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         if a.kitti_classes.given() {
             bail!("--kitti-classes applies to the KITTI evaluation (with --kitti)");
         }
+        outputs_clear(&a)?;
         return waymo(&a, &base, &configs, run, t0);
     }
     if a.input.kitti.is_some() {
@@ -287,6 +288,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         })?,
     };
     let (frames, gt, read_as) = load_inputs(&a, scores_for(&base, &configs))?;
+    outputs_clear(&a)?;
     let eval = EvalConfig { parallel: false, ..a.metric.config() };
     let t_load = t0.elapsed().as_secs_f64();
     let fcfg = a.fusion.config(None)?;
@@ -341,6 +343,13 @@ pub fn run(a: SweepArgs) -> Result<()> {
         t0.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The report files against the inputs, once read and before the grid (issue 28, class 1: an
+/// input in the output folder was found after the whole grid had run).
+fn outputs_clear(a: &SweepArgs) -> Result<()> {
+    let files = ["sweep.csv", "sweep.json", "summary.md"].map(|f| ("--out".to_string(), a.out.join(f)));
+    super::eval::outputs_clear(&files)
 }
 
 /// The configuration the input's scores are checked for: one input serves every point, read as
@@ -451,6 +460,7 @@ fn kitti(a: &SweepArgs, base: &TrackerConfig, configs: &[TrackerConfig], t0: Ins
     let input = a.input.load(Some(scores_for(base, configs)))?;
     let (frames, read_as) = (input.frames, input.scores_read_as);
     let root = crate::data::kitti::KittiRoot::new(a.input.kitti.clone().expect("KITTI input"), &a.input.kitti_detector);
+    outputs_clear(a)?;
     let seqs = root.sequences(&a.input.kitti_split)?;
     let mut study = KittiStudy::new(&frames, &root, &seqs, classes.clone())?;
     study.hota = objective.needs_hota();

@@ -190,6 +190,9 @@ fn distinct_outputs(a: &TrackArgs) -> Result<Vec<(String, PathBuf)>> {
     }
     files.extend(a.trace.iter().map(|p| ("--trace".to_string(), p.clone())));
     super::eval::distinct_files(&files)?;
+    // Now for what is known before reading (a KITTI root's files, a folder at an output's
+    // path), and again once the inputs are read.
+    super::eval::outputs_clear(&files)?;
     Ok(files)
 }
 

@@ -510,10 +510,40 @@ impl Drop for OutputSet {
     }
 }
 
-/// Whether two output paths name one file (symlinks followed for files that exist).
+/// Whether two output paths name one file: where each leads ([`leads_to`]).
 pub fn same_file(a: &Path, b: &Path) -> bool {
-    let norm = |p: &Path| std::fs::canonicalize(p).or_else(|_| std::path::absolute(p)).ok();
-    norm(a).is_some_and(|x| Some(x) == norm(b))
+    leads_to(a).is_some_and(|x| Some(x) == leads_to(b))
+}
+
+/// Where a path leads, for files that do not exist yet too: absolute, every symbolic link on
+/// the way followed (a dangling one to where it points), `.` and `..` taken as the kernel
+/// takes them (after the link before them). Issue 28, class 1: `--out x.json --trace
+/// sub/../x.json`, and a link to a file not yet written, compared as different paths.
+pub fn leads_to(p: &Path) -> Option<PathBuf> {
+    leads_to_within(p, 40)
+}
+
+fn leads_to_within(p: &Path, links: u32) -> Option<PathBuf> {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in std::path::absolute(p).ok()?.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out.pop();
+            }
+            c => {
+                out.push(c);
+                let Ok(m) = std::fs::symlink_metadata(&out) else { continue };
+                if m.file_type().is_symlink() {
+                    let link = std::fs::read_link(&out).ok()?;
+                    out.pop();
+                    out = leads_to_within(&out.join(link), links.checked_sub(1)?)?;
+                }
+            }
+        }
+    }
+    Some(out)
 }
 
 /// Writes a whole file atomically.
