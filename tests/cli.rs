@@ -800,3 +800,42 @@ fn ground_truth_boxes_and_ego_poses_are_checked_like_detections() {
         "{e}"
     );
 }
+
+/// Issue 28, class 3: a sample_data filename that leaves the dataroot (`../../etc/passwd`,
+/// `/etc/hostname`) is not read: the sensor data are refused, naming the table, the record
+/// and the field, and the recording goes on without them.
+#[test]
+fn a_sensor_filename_outside_the_dataroot_is_not_read() {
+    let demo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
+    for bad in ["../../../../../../etc/passwd", "/etc/hostname"] {
+        let d = tempfile::tempdir().unwrap();
+        for e in std::fs::read_dir(&demo).unwrap().map(|e| e.unwrap()) {
+            if e.file_name() != "v1.0-synth" {
+                std::os::unix::fs::symlink(e.path(), d.path().join(e.file_name())).unwrap();
+            }
+        }
+        let tables = d.path().join("v1.0-synth");
+        std::fs::create_dir(&tables).unwrap();
+        for e in std::fs::read_dir(demo.join("v1.0-synth")).unwrap().map(|e| e.unwrap()) {
+            std::fs::copy(e.path(), tables.join(e.file_name())).unwrap();
+        }
+        let sd = tables.join("sample_data.json");
+        let mut rows: Vec<serde_json::Value> = serde_json::from_slice(&std::fs::read(&sd).unwrap()).unwrap();
+        let lidar = rows.iter_mut().find(|r| r["filename"].as_str().unwrap().contains("LIDAR_TOP")).unwrap();
+        lidar["filename"] = bad.into();
+        let token = lidar["token"].as_str().unwrap().to_string();
+        std::fs::write(&sd, serde_json::to_vec(&rows).unwrap()).unwrap();
+        let o = cbmot()
+            .args(["replay", "--dataroot"])
+            .arg(d.path())
+            .arg("--out")
+            .arg(d.path().join("r.rrd"))
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        let want = format!(
+            "sample_data.json: sample_data {token}, field `filename`: {bad:?} is not a path inside the dataroot"
+        );
+        assert!(o.status.success() && e.contains(&want), "{e}");
+    }
+}

@@ -124,6 +124,21 @@ pub fn waymo(
     Sensors { frames, channels, range_images, ..Sensors::default() }
 }
 
+/// A sample_data record's file, which must lie under the dataroot (issue 28, class 3: a
+/// filename `../../etc/passwd` or `/etc/hostname` was read): a relative path of plain names.
+fn in_root(sd_path: &Path, dataroot: &Path, d: &SampleDataRec) -> Result<std::path::PathBuf> {
+    let f = Path::new(&d.filename);
+    let plain = f.components().all(|c| matches!(c, std::path::Component::Normal(_)));
+    if d.filename.is_empty() || !plain {
+        let msg = format!(
+            "{:?} is not a path inside the dataroot (a relative path of folder and file names, no `..`, not absolute)",
+            d.filename
+        );
+        return Err(Error::field(sd_path, format!("sample_data {}", d.token), "filename", msg));
+    }
+    Ok(dataroot.join(f))
+}
+
 #[derive(Deserialize)]
 struct SampleDataRec {
     token: String,
@@ -247,7 +262,7 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
             continue;
         }
         let (to_global, s, c) = place(d)?;
-        let file = dataroot.join(&d.filename);
+        let file = in_root(&sd_path, dataroot, d)?;
         if s.modality == "lidar" {
             // Without the key frame's file the frame has no points: earlier sweeps alone would
             // be counted as its own.
@@ -261,7 +276,7 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
             while sweeps.len() <= opt.sweeps {
                 let Some(p) = by_token.get(prev).filter(|p| seen.insert(p.token.as_str())) else { break };
                 let (to_global, _, _) = place(p)?;
-                sweeps.push(Sweep { file: dataroot.join(&p.filename), to_global, stride: 5 });
+                sweeps.push(Sweep { file: in_root(&sd_path, dataroot, p)?, to_global, stride: 5 });
                 prev = p.prev.as_str();
             }
             let before = sweeps.len();
