@@ -327,6 +327,18 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     refused(&["replay", "--focus", "T1,T2,T1", "--out", o], "--focus T1: given twice");
     refused(&["replay", "--cameras", "CAM_FRONT,CAM_FRONT", "--out", o], "--cameras CAM_FRONT: given twice");
     refused(&["eval", "--iou-thresholds", "0.5,0.5"], "--iou-thresholds 0.5: given twice");
+    // Numbers by value, a sweep axis too (it is one argument, expanded by the grid).
+    refused(&["eval", "--iou-thresholds", "0.5,0.50"], "--iou-thresholds 0.50: given twice");
+    let sw = d.path().join("sw");
+    let sw = sw.to_str().unwrap();
+    refused(&["sweep", "--score-decay", "0.1,1e-1", "--out", sw], "--score-decay 0.1: given twice (value 2 of the axis)");
+    refused(&["sweep", "--max-age", "3,unlimited,inf", "--out", sw], "--max-age unlimited: given twice");
+    // Class 6: a grid of 5 × 10⁴ × 10⁴ points is refused before anything per point is allocated.
+    refused(
+        &["sweep", "--score-decay", "0:0.9999:0.0001", "--max-age", "1:10000:1", "--update", "all", "--out", sw],
+        "the grid has 500000000 points (update 5 × max-age 10000 × score-decay 10000), more than the 100000",
+    );
+    assert!(!std::path::Path::new(sw).exists());
     // (One argument may hold 128 kB.)
     let many = vec!["T1"; 20_000].join(",");
     let t = std::time::Instant::now();

@@ -60,7 +60,10 @@ fn repeated_value(matches: &clap::ArgMatches) -> Option<String> {
         let Ok(Some(raw)) = sub.try_get_raw(arg.get_id().as_str()) else { continue };
         let mut seen = std::collections::HashSet::new();
         for v in raw {
-            if !seen.insert(v) {
+            // Numbers by value: 0.5 and 0.50 are one IoU threshold.
+            let text = v.to_string_lossy();
+            let key = text.trim().parse::<f64>().map_or_else(|_| text.to_string(), |x| format!("{x:e}"));
+            if !seen.insert(key) {
                 let flag = arg.get_long().map_or_else(|| arg.get_id().to_string(), |l| format!("--{l}"));
                 return Some(format!(
                     "{flag} {}: given twice (each value of a list is taken once)",

@@ -56,6 +56,10 @@ pub struct Grid {
     pub axes: Vec<Axis>,
 }
 
+/// The most points a grid may have (the paper's has 270; each point is a whole tracking run
+/// and evaluation).
+pub const MAX_POINTS: usize = 100_000;
+
 impl Grid {
     /// The paper's grid (9 decays × 6 max ages × 5 update functions = 270 points); the other
     /// hyperparameters fixed at `base`.
@@ -93,8 +97,35 @@ impl Grid {
         self.axes.iter_mut().find(|a| a.param.name == name).expect("every parameter has an axis")
     }
 
+    /// Refuses a value twice on one axis (issue 28, class 2: `--score-decay 0.1,1e-1` ran and
+    /// reported the point twice) and a grid past [`MAX_POINTS`] (class 6: a million points
+    /// aborted allocating 84 GB), before anything is allocated per point.
+    fn check(&self) -> Result<(), String> {
+        for a in &self.axes {
+            if let Some((i, v)) = a.values.iter().enumerate().find(|(i, v)| a.values[..*i].contains(v)) {
+                let shown = a.param.show(*v);
+                return Err(format!("--{} {shown}: given twice (value {} of the axis)", a.param.name, i + 1));
+            }
+        }
+        let n = self.len();
+        if n > MAX_POINTS {
+            let sizes: Vec<String> = self
+                .axes
+                .iter()
+                .filter(|a| a.values.len() > 1)
+                .map(|a| format!("{} {}", a.param.name, a.values.len()))
+                .collect();
+            return Err(format!(
+                "the grid has {n} points ({}), more than the {MAX_POINTS} a sweep runs (each point tracks and evaluates the whole split): use fewer values, or --line-search",
+                sizes.join(" × ")
+            ));
+        }
+        Ok(())
+    }
+
+    /// The number of points (saturating: a grid past [`MAX_POINTS`] is refused anyway).
     pub fn len(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
+        self.axes.iter().fold(1usize, |n, a| n.saturating_mul(a.values.len()))
     }
 
     pub fn is_empty(&self) -> bool {
@@ -104,6 +135,7 @@ impl Grid {
     /// Every point of the grid (the innermost axis varying fastest); invalid combinations are
     /// an error naming the point.
     pub fn configs(&self, base: &TrackerConfig) -> Result<Vec<TrackerConfig>, String> {
+        self.check()?;
         let n = self.len();
         let mut out = Vec::with_capacity(n);
         for k in 0..n {
