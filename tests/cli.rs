@@ -331,7 +331,10 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
     refused(&["eval", "--iou-thresholds", "0.5,0.50"], "--iou-thresholds 0.50: given twice");
     let sw = d.path().join("sw");
     let sw = sw.to_str().unwrap();
-    refused(&["sweep", "--score-decay", "0.1,1e-1", "--out", sw], "--score-decay 0.1: given twice (value 2 of the axis)");
+    refused(
+        &["sweep", "--score-decay", "0.1,1e-1", "--out", sw],
+        "--score-decay 0.1: given twice (value 2 of the axis)",
+    );
     refused(&["sweep", "--max-age", "3,unlimited,inf", "--out", sw], "--max-age unlimited: given twice");
     // Class 6: a grid of 5 × 10⁴ × 10⁴ points is refused before anything per point is allocated.
     refused(
@@ -367,7 +370,20 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
         &["track", "--fusion", "confidence", "--fusion-v-min", "-0.5", "--out", o],
         "--fusion-v-min -0.5: a number in [0, 100]",
     );
-    refused(&["synth", "--out", s, "--miss-rate", "-1"], "miss-rate must be in [0, 1], got -1");
+    refused(&["synth", "--out", s, "--miss-rate", "-1"], "--miss-rate -1: a number in [0, 1]");
+    // Class 9: a value that starts with `-` but is no number clap knows (`-inf`, `-.5`, `-NaN`)
+    // reaches the flag's own check, in a compare side too, not clap's "unexpected argument".
+    refused(&["synth", "--out", s, "--miss-rate", "-.5"], "--miss-rate -0.5: a number in [0, 1]");
+    refused(&["track", "--score-decay", "-inf"], "invalid value '-inf' for '--score-decay <SIGMA>': must be a finite number");
+    refused(&["failures", "--threshold", "-NaN"], "--threshold NaN: a score threshold is a finite number");
+    refused(&["compare", "--a", "cbmot --score-decay -inf", "--out", o], "invalid value '-inf' for '--score-decay <SIGMA>'");
+    // Whole numbers with their range, not "invalid digit" or "too large to fit".
+    refused(&["sweep", "--jobs", "1e3"], "'--jobs <JOBS>': \"1e3\" is not a whole number in 1..=1024");
+    refused(&["replay", "--lidar-sweeps", "1e9", "--out", o], "\"1e9\" is not a whole number in 0..=20");
+    refused(
+        &["sweep", "--line-search", "score-decay", "--line-steps", "99999999999999999999"],
+        "99999999999999999999 is not in 1..=10000",
+    );
     // Whole-number flags: one message with the value and the range.
     refused(&["replay", "--max-series", "-1", "--out", o], "'--max-series <N>': -1 is not in 0..=5000");
     refused(&["replay", "--max-series", "1e9", "--out", o], "\"1e9\" is not a whole number in 0..=5000");

@@ -181,6 +181,44 @@ pub fn whole<const LO: u64, const HI: u64>(s: &str) -> std::result::Result<u64, 
     }
 }
 
+/// Joins a flag that takes a value with a next word that is a number starting with `-`
+/// (`--score-decay -inf` → `--score-decay=-inf`), so that clap hands it over as the value and
+/// the flag's own parser says what is wrong with it (issue 28, class 9: `-inf`, `-NaN` and
+/// `-.5` gave clap's "unexpected argument '-i' found", which names neither flag nor range).
+/// `cmd` is the command the words are for; its subcommand is found by the first word that
+/// names one.
+pub fn join_hyphen_numbers(cmd: &clap::Command, words: Vec<String>) -> Vec<String> {
+    let mut cmd = cmd;
+    let mut out: Vec<String> = Vec::with_capacity(words.len());
+    let mut words = words.into_iter().peekable();
+    while let Some(w) = words.next() {
+        if let Some(sub) = cmd.find_subcommand(&w) {
+            cmd = sub;
+        }
+        let takes_value = w.strip_prefix("--").filter(|l| !l.contains('=')).is_some_and(|long| {
+            cmd.get_arguments().any(|a| a.get_long() == Some(long) && a.get_action().takes_values())
+        });
+        let negative = words.peek().is_some_and(|n| n.len() > 1 && n.starts_with('-') && n[1..].parse::<f64>().is_ok());
+        if takes_value && negative {
+            let v = words.next().expect("peeked");
+            out.push(format!("{w}={v}"));
+        } else {
+            out.push(w);
+        }
+    }
+    out
+}
+
+/// [`whole`] as a `u32`.
+pub fn whole32<const LO: u64, const HI: u64>(s: &str) -> std::result::Result<u32, String> {
+    whole::<LO, HI>(s).map(|v| v as u32)
+}
+
+/// [`whole`] as a `u8`.
+pub fn whole8<const LO: u64, const HI: u64>(s: &str) -> std::result::Result<u8, String> {
+    whole::<LO, HI>(s).map(|v| v as u8)
+}
+
 /// [`whole`] as a `usize` (a count).
 pub fn count<const LO: u64, const HI: u64>(s: &str) -> std::result::Result<usize, String> {
     whole::<LO, HI>(s).map(|v| v as usize)

@@ -124,6 +124,8 @@ pub fn parse_side(spec: &str, input: &InputArgs) -> Result<Side> {
              --a/--b (cbmot compare {w} … --a … --b …)"
         );
     }
+    let words = words.iter().map(|w| w.to_string()).collect();
+    let words = super::args::join_hyphen_numbers(&<SideSpec as clap::CommandFactory>::command(), words);
     let side = SideSpec::try_parse_from(&words).map_err(|e| anyhow::anyhow!("{spec:?}: {e}"))?;
     let mut cfg = side.tracker.config_for(preset, input).with_context(|| format!("{spec:?}"))?;
     super::args::waymo_motion_of_file(input, &mut cfg, side.tracker.gives("motion"))?;

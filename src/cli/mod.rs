@@ -77,7 +77,13 @@ fn repeated_value(matches: &clap::ArgMatches) -> Option<String> {
 
 pub fn main() -> ExitCode {
     use clap::{CommandFactory, FromArgMatches};
-    let matches = Cli::command().get_matches();
+    let cmd = Cli::command();
+    // Words that are not UTF-8 go to clap as they are (its message names them).
+    let words: Option<Vec<String>> = std::env::args_os().map(|a| a.into_string().ok()).collect();
+    let matches = match words {
+        Some(words) => cmd.get_matches_from(args::join_hyphen_numbers(&Cli::command(), words)),
+        None => cmd.get_matches(),
+    };
     if let Some(e) = repeated_value(&matches) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
@@ -143,7 +149,9 @@ pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(
         clap::error::ErrorKind::UnknownArgument => CommandError::UnknownFlag(e.render().to_string()),
         _ => CommandError::Failed(e.render().to_string()),
     };
-    let matches = Cli::command().try_get_matches_from(args).map_err(clap_error)?;
+    let cmd = Cli::command();
+    let args = args::join_hyphen_numbers(&Cli::command(), args.into_iter().collect());
+    let matches = cmd.try_get_matches_from(args).map_err(clap_error)?;
     if let Some(e) = repeated_value(&matches) {
         return Err(CommandError::Failed(e));
     }

@@ -75,8 +75,8 @@ pub struct SensorArgs {
     #[arg(long)]
     pub no_sensors: bool,
     /// Add this many earlier LIDAR sweeps to each key frame's, as the nuScenes devkit's
-    /// renderer does (its nsweeps − 1; the sweeps/ folder).
-    #[arg(long, default_value_t = 0, value_name = "N", value_parser = clap::value_parser!(u8).range(0..=20))]
+    /// renderer does (its nsweeps − 1; the sweeps/ folder); 0..=20.
+    #[arg(long, default_value_t = 0, value_name = "N", allow_hyphen_values = true, value_parser = super::args::whole8::<0, 20>)]
     pub lidar_sweeps: u8,
     /// Record these cameras only (e.g. CAM_FRONT,CAM_BACK). Default: every camera.
     #[arg(long, value_name = "LIST", value_delimiter = ',')]

@@ -45,14 +45,14 @@ pub struct SweepArgs {
     /// score-decay, det-th, active-th or dlt-th.
     #[arg(long, value_name = "PARAM", value_parser = line_param)]
     pub line_search: Option<&'static Param>,
-    /// Intervals of the line search between the best value's grid neighbours.
-    #[arg(long, default_value_t = 10, requires = "line_search", value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    /// Intervals of the line search between the best value's grid neighbours, 1..=10000.
+    #[arg(long, default_value_t = 10, requires = "line_search", allow_hyphen_values = true, value_parser = super::args::whole32::<1, 10_000>)]
     pub line_steps: u32,
     /// Output folder: sweep.csv, sweep.json, summary.md, amota.png, mota.png.
     #[arg(long, value_name = "DIR", default_value = "sweep-out")]
     pub out: PathBuf,
-    /// Worker threads (default: one per core).
-    #[arg(long, short, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    /// Worker threads, 1..=1024 (default: one per core).
+    #[arg(long, short, allow_hyphen_values = true, value_parser = super::args::whole32::<1, 1024>)]
     pub jobs: Option<u32>,
     #[command(flatten)]
     pub metric: MetricArgs,

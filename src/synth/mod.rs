@@ -130,6 +130,7 @@ impl SynthConfig {
             }
         }
         for (n, v, max) in [
+            ("miss-rate", self.miss_rate, 1.0),
             ("lidar-noise", self.lidar_noise, 10.0),
             ("camera-noise", self.camera_noise, 10.0),
             ("false-positives", self.false_positives, 1000.0),
@@ -137,9 +138,6 @@ impl SynthConfig {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
                 return Err(format!("--{n} {v}: a number in [0, {max}]"));
             }
-        }
-        if !(0.0..=1.0).contains(&self.miss_rate) {
-            return Err(format!("miss-rate must be in [0, 1], got {}", self.miss_rate));
         }
         if !crate::data::read::is_one_component(&self.version) {
             return Err(format!("version must be a folder name, got {:?}", self.version));
