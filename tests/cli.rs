@@ -371,12 +371,34 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
         "--fusion-v-min -0.5: a number in [0, 100]",
     );
     refused(&["synth", "--out", s, "--miss-rate", "-1"], "--miss-rate -1: a number in [0, 1]");
+    // Each size within its bound, their product not (it aborted allocating); a predefined
+    // split name, which the dataroot's own `track` then refused.
+    refused(
+        &["synth", "--out", s, "--scenes", "1", "--frames", "10000", "--objects", "100000"],
+        "is 1000040000 boxes, more than the 15000000 a dataroot may have",
+    );
+    refused(&["synth", "--out", s, "--split", "val"], "--split val: that is a predefined nuScenes split");
+    refused(&["synth", "--out", s, "--split", "a\nb"], "a split name is one or more printable characters");
+    // An empty seqmap evaluated nothing and passed; the input bound's variable is checked.
+    let k = d.path().join("k");
+    std::fs::create_dir_all(&k).unwrap();
+    std::fs::write(k.join("evaluate_tracking.seqmap.val"), "").unwrap();
+    refused(&["eval", "--kitti", k.to_str().unwrap()], "evaluate_tracking.seqmap.val: lists no sequence");
+    let o2 = cbmot().env("CBMOT_MAX_INPUT_BYTES", "abc").args(["track", "--out", o]).output().unwrap();
+    let e = String::from_utf8_lossy(&o2.stderr);
+    assert!(!o2.status.success() && e.contains("CBMOT_MAX_INPUT_BYTES: \"abc\" is not a whole number of bytes"), "{e}");
     // Class 9: a value that starts with `-` but is no number clap knows (`-inf`, `-.5`, `-NaN`)
     // reaches the flag's own check, in a compare side too, not clap's "unexpected argument".
     refused(&["synth", "--out", s, "--miss-rate", "-.5"], "--miss-rate -0.5: a number in [0, 1]");
-    refused(&["track", "--score-decay", "-inf"], "invalid value '-inf' for '--score-decay <SIGMA>': must be a finite number");
+    refused(
+        &["track", "--score-decay", "-inf"],
+        "invalid value '-inf' for '--score-decay <SIGMA>': must be a finite number",
+    );
     refused(&["failures", "--threshold", "-NaN"], "--threshold NaN: a score threshold is a finite number");
-    refused(&["compare", "--a", "cbmot --score-decay -inf", "--out", o], "invalid value '-inf' for '--score-decay <SIGMA>'");
+    refused(
+        &["compare", "--a", "cbmot --score-decay -inf", "--out", o],
+        "invalid value '-inf' for '--score-decay <SIGMA>'",
+    );
     // Whole numbers with their range, not "invalid digit" or "too large to fit".
     refused(&["sweep", "--jobs", "1e3"], "'--jobs <JOBS>': \"1e3\" is not a whole number in 1..=1024");
     refused(&["replay", "--lidar-sweeps", "1e9", "--out", o], "\"1e9\" is not a whole number in 0..=20");

@@ -102,7 +102,8 @@ pub fn main() -> ExitCode {
     // SIGINT and SIGTERM remove every partial output before the process ends (after the
     // environment edit above: the handler runs on a thread of its own).
     crate::data::atomic::install_interrupt_cleanup();
-    match dispatch(cli.command) {
+    let run = crate::data::read::max_bytes().map_err(anyhow::Error::from).and_then(|_| dispatch(cli.command));
+    match run {
         Ok(()) => ExitCode::SUCCESS,
         // The reader of stdout has gone (`| head`): nothing more to say.
         Err(e) if e.is::<out::Closed>() => ExitCode::SUCCESS,

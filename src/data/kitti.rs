@@ -365,7 +365,16 @@ pub fn parse_seqmap(path: &Path, text: &str) -> Result<Vec<(String, u32)>> {
         }
         let first = frame_number(path, k + 1, c[2], Integers::Strict)?;
         let last = frame_number(path, k + 1, c[3], Integers::Strict)?;
+        // Twice, it would be tracked and written twice (issue 28: found as an output clash).
+        if out.iter().any(|(s, _)| s == c[0]) {
+            let msg = format!("sequence {} is listed twice", c[0]);
+            return Err(Error::field(path, format!("line {}", k + 1), "seq", msg));
+        }
         out.push((c[0].to_string(), (last as i64 - first as i64 + 1).max(0) as u32));
+    }
+    // Empty, the val split would be evaluated on nothing and pass (issue 28, class 2).
+    if out.is_empty() {
+        return Err(Error::file(path, "lists no sequence (each line: `<seq> empty <first> <last>`)"));
     }
     Ok(out)
 }

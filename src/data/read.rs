@@ -12,9 +12,18 @@ use super::error::{Error, Result};
 /// The default bound on one input file: 4 GiB (nuScenes' largest table is about 0.6 GB).
 pub const DEFAULT_MAX_BYTES: u64 = 4 << 30;
 
-/// The bound in force: `CBMOT_MAX_INPUT_BYTES` or [`DEFAULT_MAX_BYTES`].
-pub fn max_bytes() -> u64 {
-    std::env::var("CBMOT_MAX_INPUT_BYTES").ok().and_then(|v| v.parse().ok()).unwrap_or(DEFAULT_MAX_BYTES)
+/// The bound in force: `CBMOT_MAX_INPUT_BYTES` or [`DEFAULT_MAX_BYTES`]. A value that is no
+/// whole number is an error, not the default (issue 28, class 2: `abc` was ignored).
+pub fn max_bytes() -> Result<u64> {
+    match std::env::var("CBMOT_MAX_INPUT_BYTES") {
+        Err(std::env::VarError::NotPresent) => Ok(DEFAULT_MAX_BYTES),
+        Ok(v) if v.trim().parse::<u64>().is_ok() => Ok(v.trim().parse().expect("checked")),
+        Ok(v) => Err(Error::file(
+            Path::new("CBMOT_MAX_INPUT_BYTES"),
+            format!("{v:?} is not a whole number of bytes (0..={})", u64::MAX),
+        )),
+        Err(_) => Err(Error::file(Path::new("CBMOT_MAX_INPUT_BYTES"), "is not valid UTF-8")),
+    }
 }
 
 /// What a file is expected to hold.
@@ -76,7 +85,7 @@ pub fn is_one_component(s: &str) -> bool {
 
 /// Reads a whole input file within the bound. The UTF-8 byte order mark, if any, is dropped.
 pub fn read_input(path: &Path, kind: Kind) -> Result<Vec<u8>> {
-    read_bounded(path, kind, max_bytes())
+    read_bounded(path, kind, max_bytes()?)
 }
 
 /// [`read_input`] with an explicit bound.

@@ -278,9 +278,10 @@ impl Inputs {
             (Some(v), Some(s)) => Ok((v.clone(), s.clone())),
             _ => {
                 let p = root.join("synth_info.json");
-                let bytes = crate::data::read::read_input(&p, crate::data::read::Kind::Json).with_context(|| {
-                    format!("{}: no --version/--split given and no synth_info.json to default them from", p.display())
-                })?;
+                if !p.exists() {
+                    bail!("{}: no --version/--split given and no synth_info.json to default them from", p.display());
+                }
+                let bytes = crate::data::read::read_input(&p, crate::data::read::Kind::Json)?;
                 let info: SynthInfo = serde_json::from_slice(&bytes)
                     .map_err(|e| Error::Input(format!("{}: malformed: {e}", p.display())))?;
                 crate::data::read::unique_keys(&p, &bytes)?;

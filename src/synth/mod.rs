@@ -112,6 +112,11 @@ impl Default for SynthConfig {
 pub const MAX_SCENES: u64 = 100_000;
 pub const MAX_FRAMES: u64 = 10_000;
 pub const MAX_OBJECTS: u64 = 100_000;
+/// Boxes of all scenes and frames together (objects and false positives): about 15 M
+/// annotations make a sample_annotation table of 4 GiB, the input bound of cbmot's readers
+/// (the 150-scene benchmark set has 3.1 M). Issue 28, class 6: --frames 10000 --objects
+/// 100000, each within its own bound, aborted allocating.
+pub const MAX_BOXES: u64 = 15_000_000;
 
 impl SynthConfig {
     pub fn validate(&self) -> Result<(), String> {
@@ -139,8 +144,27 @@ impl SynthConfig {
                 return Err(format!("--{n} {v}: a number in [0, {max}]"));
             }
         }
+        let per_frame = self.objects as f64 + self.false_positives.max(0.0);
+        let boxes = self.scenes as f64 * self.frames as f64 * per_frame;
+        if boxes > MAX_BOXES as f64 {
+            return Err(format!(
+                "--scenes {} × --frames {} × (--objects {} + --false-positives {}) is {boxes:.0} boxes, more than the {MAX_BOXES} a dataroot may have (its annotation table would pass the 4 GiB input bound)",
+                self.scenes, self.frames, self.objects, self.false_positives
+            ));
+        }
         if !crate::data::read::is_one_component(&self.version) {
             return Err(format!("version must be a folder name, got {:?}", self.version));
+        }
+        // Its own `track` takes a predefined nuScenes split by its scenes (issue 28, class 2:
+        // `--split val` wrote a dataroot that `track` then refused).
+        if self.split.is_empty() || self.split.chars().any(char::is_control) {
+            return Err(format!("--split {:?}: a split name is one or more printable characters", self.split));
+        }
+        if crate::data::nuscenes::predefined_split(&self.split).is_some() {
+            return Err(format!(
+                "--split {}: that is a predefined nuScenes split, whose scenes a synthetic dataroot does not have: name it otherwise (default synth_val)",
+                self.split
+            ));
         }
         Ok(())
     }
