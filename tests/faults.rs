@@ -237,7 +237,7 @@ fn a_full_disk_leaves_the_old_output_and_no_temporary_file() {
 fn signalled(mut c: Command, dir: &Path, signal: &str) -> Output {
     let child = c.env("CBMOT_FAULT_STALL_MS", "20000").stderr(Stdio::piped()).spawn().unwrap();
     let t0 = Instant::now();
-    while !listing(dir).iter().any(|n| n.contains(".tmp-")) {
+    while !(dir.is_dir() && listing(dir).iter().any(|n| n.contains(".tmp-"))) {
         assert!(t0.elapsed() < Duration::from_secs(60), "no temporary file appeared in {}", dir.display());
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -270,6 +270,20 @@ fn sigint_and_sigterm_remove_the_temporary_file() {
     let o = signalled(c, &out, "TERM");
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     assert_eq!(listing(&out), ["tracks.json"]);
+    // Issue 28, class 10: the folders made for the outputs go too (they stayed).
+    let made = out.join("new/deeper");
+    let mut c = cbmot();
+    c.args(["eval", "--results"]).arg(&tracks_of_demo(dir.path())).arg("--eval-out").arg(&made);
+    let o = signalled(c, &made, "INT");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert_eq!(listing(&out), ["tracks.json"]);
+}
+
+/// The demo's tracks, written once into `dir`.
+fn tracks_of_demo(dir: &Path) -> PathBuf {
+    let t = dir.join("demo-tracks.json");
+    assert!(cbmot().args(["track", "--quiet", "--out"]).arg(&t).status().unwrap().success());
+    t
 }
 
 /// Issue 28, class 10: a SIGKILL runs no clean-up, so the killed replay's temporary file

@@ -31,6 +31,9 @@ static TEMPS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 /// (device, inode, path) of every file read as input by this process.
 static INPUTS: Mutex<Vec<(u64, u64, PathBuf)>> = Mutex::new(Vec::new());
 static COUNTER: AtomicU64 = AtomicU64::new(0);
+/// Folders this process created for outputs that have not landed yet; removed by the
+/// interrupt handler when empty (issue 28, class 10: SIGINT left them).
+static DIRS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 /// Folders already searched for the temporary files of dead processes (once per process).
 static RECLAIMED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
@@ -76,6 +79,12 @@ pub fn install_interrupt_cleanup() {
         let temps = lock(&TEMPS);
         for p in temps.iter() {
             let _ = std::fs::remove_file(p);
+        }
+        // Then the folders made for the outputs, deepest first; only empty ones go.
+        let mut dirs = lock(&DIRS).clone();
+        dirs.sort_by_key(|d| std::cmp::Reverse(d.components().count()));
+        for d in &dirs {
+            let _ = std::fs::remove_dir(d);
         }
         eprintln!("interrupted: stopped without writing any output (partial files removed)");
         std::process::exit(130);
@@ -259,12 +268,14 @@ fn create_output_dir(dir: &Path) -> Result<CreatedDir> {
         }
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    lock(&DIRS).extend(created.iter().cloned());
     Ok(CreatedDir { created })
 }
 
 impl CreatedDir {
     /// The outputs landed: the folders stay.
     pub fn keep(mut self) {
+        forget_dirs(&self.created);
         self.created.clear();
     }
 }
@@ -275,6 +286,14 @@ impl Drop for CreatedDir {
             // Only an empty folder can be removed; one that holds anything stays.
             let _ = std::fs::remove_dir(d);
         }
+        forget_dirs(&self.created);
+    }
+}
+
+/// Takes folders off the interrupt handler's list (they landed, or are gone).
+fn forget_dirs(dirs: &[PathBuf]) {
+    if !dirs.is_empty() {
+        lock(&DIRS).retain(|d| !dirs.contains(d));
     }
 }
 
