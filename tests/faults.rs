@@ -273,7 +273,7 @@ fn sigint_and_sigterm_remove_the_temporary_file() {
     // Issue 28, class 10: the folders made for the outputs go too (they stayed).
     let made = out.join("new/deeper");
     let mut c = cbmot();
-    c.args(["eval", "--results"]).arg(&tracks_of_demo(dir.path())).arg("--eval-out").arg(&made);
+    c.args(["eval", "--results"]).arg(tracks_of_demo(dir.path())).arg("--eval-out").arg(&made);
     let o = signalled(c, &made, "INT");
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     assert_eq!(listing(&out), ["tracks.json"]);
