@@ -849,6 +849,11 @@ fn ground_truth_boxes_and_ego_poses_are_checked_like_detections() {
         e.contains("ego_pose.json: record 1 (token ") && e.contains("field `translation`: -2e6 is outside ±1e6"),
         "{e}"
     );
+    // The rotation too, which the evaluation does not use (it was not read at all).
+    patch("ego_pose", 0, "translation", serde_json::json!([0.0, 0.0, 0.0]));
+    patch("ego_pose", 0, "rotation", serde_json::json!([0.0, 0.0, 0.0, 0.0]));
+    let e = eval_err();
+    assert!(e.contains("ego_pose.json: record 1 (token ") && e.contains("field `rotation`"), "{e}");
 }
 
 /// Issue 28, class 3: a sample_data filename that leaves the dataroot (`../../etc/passwd`,

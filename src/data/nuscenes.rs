@@ -97,6 +97,11 @@ struct SensorRec {
 struct EgoPoseRec {
     token: String,
     translation: [f64; 3],
+    // Not used by the evaluation (the devkit's minimal test tables have none), but checked
+    // when there, as the sensors' reader checks it (issue 28, class 2: a zero or 3-number
+    // rotation was accepted by `track --eval`).
+    #[serde(default)]
+    rotation: Option<[f64; 4]>,
 }
 
 #[derive(Deserialize)]
@@ -365,7 +370,7 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     let mut pose: HashMap<String, [f64; 3]> = HashMap::new();
     for (i, p) in poses.into_iter().enumerate().filter(|(_, p)| needed.contains(p.token.as_str())) {
         let at = || format!("record {} (token {})", i + 1, p.token);
-        checked(&pose_path, &at, p.translation, [0.0; 3], [1.0, 0.0, 0.0, 0.0])?;
+        checked(&pose_path, &at, p.translation, [0.0; 3], p.rotation.unwrap_or([1.0, 0.0, 0.0, 0.0]))?;
         pose.insert(p.token, p.translation);
     }
 
