@@ -508,32 +508,22 @@ fn track_outputs_land_together_or_not_at_all() {
     let d = tempfile::tempdir().unwrap();
     let old = d.path().join("t.json");
     std::fs::write(&old, "old").unwrap();
+    let track = |tracks: &Path, full: Option<&str>| {
+        let mut c = cbmot();
+        if let Some(n) = full {
+            c.env("CBMOT_FAULT_FULL_AFTER", n);
+        }
+        c.args(["track", "--quiet", "--eval", "--out"]).arg(tracks).arg("--trace").arg(d.path().join("trace.jsonl"));
+        c.arg("--eval-out").arg(d.path().join("eo")).output().unwrap()
+    };
     for tracks in [old.clone(), d.path().join("new/t.json")] {
-        let o = cbmot()
-            .env("CBMOT_FAULT_FULL_AFTER", "1500000")
-            .args(["track", "--quiet", "--eval", "--out"])
-            .arg(&tracks)
-            .arg("--trace")
-            .arg(d.path().join("trace.jsonl"))
-            .arg("--eval-out")
-            .arg(d.path().join("eo"))
-            .output()
-            .unwrap();
-        let e = fails(&o);
+        let e = fails(&track(&tracks, Some("1500000")));
         assert!(e.contains("trace.jsonl: No space left on device") && !e.contains("wrote"), "{e}");
         assert_eq!(std::fs::read_to_string(&old).unwrap(), "old");
         assert_eq!(listing(d.path()), ["t.json"], "{e}");
     }
     // With room for every file, all land and each is said once.
-    let o = cbmot()
-        .args(["track", "--quiet", "--eval", "--out"])
-        .arg(d.path().join("new/t.json"))
-        .arg("--trace")
-        .arg(d.path().join("trace.jsonl"))
-        .arg("--eval-out")
-        .arg(d.path().join("eo"))
-        .output()
-        .unwrap();
+    let o = track(&d.path().join("new/t.json"), None);
     let e = stderr(&o);
     assert!(o.status.success() && e.contains("wrote the tracks →") && e.contains("metrics_summary.json"), "{e}");
     assert_eq!(listing(d.path()), ["eo", "new", "t.json", "trace.jsonl"]);

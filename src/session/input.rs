@@ -279,7 +279,10 @@ impl Inputs {
             _ => {
                 let p = root.join("synth_info.json");
                 if !p.exists() {
-                    bail!("{}: no --version/--split given and no synth_info.json to default them from", p.display());
+                    // A missing file, as the reader would say (Python: FileNotFoundError).
+                    let why = "no --version/--split given and no synth_info.json to default them from";
+                    let err = std::io::Error::new(std::io::ErrorKind::NotFound, why);
+                    return Err(crate::data::Error::io(&p, err).into());
                 }
                 let bytes = crate::data::read::read_input(&p, crate::data::read::Kind::Json)?;
                 let info: SynthInfo = serde_json::from_slice(&bytes)
