@@ -399,6 +399,13 @@ fn repeated_list_values_long_labels_and_unbounded_synth_sizes_are_refused() {
         &["compare", "--a", "cbmot --score-decay -inf", "--out", o],
         "invalid value '-inf' for '--score-decay <SIGMA>'",
     );
+    // The tracker's real-valued flags state their range in --help.
+    let help = String::from_utf8(cbmot().args(["track", "--help"]).output().unwrap().stdout).unwrap();
+    assert!(help.contains("each frame (in [0, 1])"), "{help}");
+    assert!(
+        help.contains("start inactive (any finite number: on the scores' own scale, raw logits included)"),
+        "{help}"
+    );
     // Whole numbers with their range, not "invalid digit" or "too large to fit".
     refused(&["sweep", "--jobs", "1e3"], "'--jobs <JOBS>': \"1e3\" is not a whole number in 1..=1024");
     refused(&["replay", "--lidar-sweeps", "1e9", "--out", o], "\"1e9\" is not a whole number in 0..=20");

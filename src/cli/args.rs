@@ -240,6 +240,10 @@ pub struct TrackerArgs {
 
 /// The flag of one hyperparameter, parsed and range-checked by its definition.
 pub fn param_arg(p: &'static Param, help: String) -> Arg {
+    let help = match p.range_text() {
+        Some(r) => format!("{help} ({r})"),
+        None => help,
+    };
     let arg = Arg::new(p.name).long(p.name).help(help).value_name(p.value_name);
     match p.kind {
         Kind::Choice(names) => arg.value_parser(PossibleValuesParser::new(names).try_map(move |s| p.parse(&s))),

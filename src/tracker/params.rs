@@ -231,6 +231,18 @@ impl Param {
         Ok(v)
     }
 
+    /// The values it takes, for its help (issue 28, class 9: `--help` stated no range).
+    pub fn range_text(&self) -> Option<String> {
+        match self.kind {
+            Kind::Real { lo, hi } if lo.is_infinite() && hi.is_infinite() => {
+                Some("any finite number: on the scores' own scale, raw logits included".into())
+            }
+            Kind::Real { lo, hi } => Some(format!("in [{lo}, {hi}]")),
+            // Its help says it already (a number, or `unlimited`).
+            Kind::MaxAge | Kind::Count | Kind::Choice(_) => None,
+        }
+    }
+
     /// Whether `v` is a valid value of this parameter.
     pub fn check(&self, v: Value) -> Result<(), String> {
         match (v, self.kind) {
