@@ -110,7 +110,8 @@ pub fn inactive_color(scene: u32, id: u32) -> Rgba32 {
     Rgba32::from_unmultiplied_rgba(r / 2 + 60, g / 2 + 60, b / 2 + 60, 140)
 }
 
-/// Entity path parts may not contain `/` or spaces; keep names readable.
+/// Entity path parts may not contain `/` or spaces; keep names readable. A part of dots only
+/// (`.`, `..`) would read as a path step in the viewer (issue 28, class 3): its dots become `_`.
 pub fn sanitize(s: &str) -> String {
     let out: String = s
         .chars()
@@ -118,6 +119,8 @@ pub fn sanitize(s: &str) -> String {
         .collect();
     if out.is_empty() {
         "run".into()
+    } else if out.bytes().all(|b| b == b'.') {
+        "_".repeat(out.len())
     } else {
         out
     }
@@ -182,6 +185,18 @@ pub fn class_id(c: Class) -> u16 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 28, class 3: a label of dots only is no path step (`compare --a-label ..` made
+    /// `/../…`); `/`, spaces and control characters become `_`, as before.
+    #[test]
+    fn an_entity_path_part_is_never_a_path_step() {
+        assert_eq!(sanitize(".."), "__");
+        assert_eq!(sanitize("."), "_");
+        assert_eq!(sanitize("../x"), ".._x");
+        assert_eq!(sanitize("a b/c\n"), "a_b_c_");
+        assert_eq!(sanitize("v1.0"), "v1.0");
+        assert_eq!(sanitize(""), "run");
+    }
 
     #[test]
     fn id_colours_are_those_of_the_fmod_formula() {
