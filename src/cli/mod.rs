@@ -110,7 +110,7 @@ pub fn main() -> ExitCode {
         Err(e) => {
             use std::io::Write;
             // Stderr itself may be full or closed: the exit code still tells.
-            let _ = writeln!(std::io::stderr(), "error: {e:#}");
+            let _ = writeln!(std::io::stderr(), "error: {}", shown(&format!("{e:#}")));
             ExitCode::FAILURE
         }
     }
@@ -166,6 +166,30 @@ pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(
     }
 }
 
+/// An error as printed: control characters of the input escaped (an ESC in a token would
+/// drive the terminal; issue 28, class 9), and at most 2000 characters (a 100 kB token was
+/// printed whole), with the count of the rest. Newlines stay: clap's messages have them.
+fn shown(msg: &str) -> String {
+    const MAX: usize = 2000;
+    let mut out = String::new();
+    let mut n = 0;
+    for c in msg.chars() {
+        n += 1;
+        if n > MAX {
+            continue;
+        }
+        match c {
+            '\n' => out.push(c),
+            c if c.is_control() => out.extend(c.escape_default()),
+            c => out.push(c),
+        }
+    }
+    if n > MAX {
+        out.push_str(&format!("… ({} more characters)", n - MAX));
+    }
+    out
+}
+
 /// Whether an error is, at its root, a file that is not there.
 fn is_not_found(e: &anyhow::Error) -> bool {
     let missing = |d: &crate::data::Error| matches!(d, crate::data::Error::Io { err, .. } if err.kind() == std::io::ErrorKind::NotFound);
@@ -193,4 +217,19 @@ pub fn progress(len: u64, quiet: bool, what: &str) -> indicatif::ProgressBar {
     );
     bar.set_message(what.to_string());
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    /// Issue 28, class 9: an error line escapes the input's control characters and stops at
+    /// 2000 characters, saying how many more there were.
+    #[test]
+    fn an_error_is_shown_escaped_and_bounded() {
+        assert_eq!(super::shown("token \u{1b}[31mred\u{7}"), "token \\u{1b}[31mred\\u{7}");
+        assert_eq!(super::shown("line 1\nline 2"), "line 1\nline 2");
+        let long = format!("t{}", "x".repeat(100_000));
+        let s = super::shown(&long);
+        assert!(s.starts_with("txx") && s.ends_with("… (98001 more characters)"), "{}", &s[s.len() - 40..]);
+        assert_eq!(s.chars().count(), 2000 + "… (98001 more characters)".chars().count());
+    }
 }
