@@ -81,7 +81,10 @@ pub fn main() -> ExitCode {
     // Words that are not UTF-8 go to clap as they are (its message names them).
     let words: Option<Vec<String>> = std::env::args_os().map(|a| a.into_string().ok()).collect();
     let matches = match words {
-        Some(words) => cmd.get_matches_from(args::join_hyphen_numbers(&Cli::command(), words)),
+        Some(words) => {
+            let words = args::join_hyphen_numbers(&cmd, words);
+            cmd.get_matches_from(words)
+        }
         None => cmd.get_matches(),
     };
     if let Some(e) = repeated_value(&matches) {
@@ -151,7 +154,7 @@ pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(
         _ => CommandError::Failed(e.render().to_string()),
     };
     let cmd = Cli::command();
-    let args = args::join_hyphen_numbers(&Cli::command(), args.into_iter().collect());
+    let args = args::join_hyphen_numbers(&cmd, args.into_iter().collect());
     let matches = cmd.try_get_matches_from(args).map_err(clap_error)?;
     if let Some(e) = repeated_value(&matches) {
         return Err(CommandError::Failed(e));
