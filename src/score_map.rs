@@ -75,9 +75,12 @@ impl ScoreMap {
                 map.detector
             )));
         }
-        for c in &map.classes {
+        for (i, c) in map.classes.iter().enumerate() {
             let q = &c.quantiles;
             let name = c.class.name();
+            if map.classes[..i].iter().any(|o| o.class == c.class) {
+                return Err(at(format!("class {name} is given twice (each class once: which quantiles would count?)")));
+            }
             if q.len() != LEVELS {
                 return Err(at(format!("class {name}: {} quantiles, expected {LEVELS}", q.len())));
             }
@@ -196,5 +199,14 @@ mod tests {
         bad.classes[0].quantiles[5] = -1.0;
         std::fs::write(&p, serde_json::to_string(&bad).unwrap()).unwrap();
         assert!(ScoreMap::read(&p, "pvrcnn").unwrap_err().contains("non-decreasing"));
+        // Issue 28, class 2: a class given twice (which quantiles?) was read, the first won.
+        let mut twice = map.clone();
+        twice.classes.push(map.classes[0].clone());
+        std::fs::write(&p, serde_json::to_string(&twice).unwrap()).unwrap();
+        let e = ScoreMap::read(&p, "pvrcnn").unwrap_err();
+        assert!(
+            e.ends_with("map.json: class car is given twice (each class once: which quantiles would count?)"),
+            "{e}"
+        );
     }
 }

@@ -420,3 +420,166 @@ fn dataroot_structure_errors_name_the_real_fault() {
     });
     assert!(e.contains("field `next`") && e.contains("is the last sample of scene"), "{e}");
 }
+
+fn gt_err(edit: impl Fn(&str, &mut Vec<serde_json::Value>)) -> String {
+    let dir = dataroot_with(edit);
+    cbmot::data::nuscenes::load_gt(dir.path(), "v1.0-synth", "synth_val").unwrap_err().to_string()
+}
+
+/// The sensor data of the demo's first frames, from its tables as `edit` leaves them (the
+/// sample files linked in).
+fn sensors_err(edit: impl Fn(&str, &mut Vec<serde_json::Value>)) -> String {
+    let dir = dataroot_with(edit);
+    std::os::unix::fs::symlink(common::root().join("data/demo/samples"), dir.path().join("samples")).unwrap();
+    let order = cbmot::data::nuscenes::split_samples(dir.path(), "v1.0-synth", "synth_val").unwrap();
+    let tokens: Vec<&str> = order.frames.iter().take(3).map(|f| f.token.as_str()).collect();
+    let cameras = match cbmot::data::sensors::nuscenes_cameras(dir.path(), "v1.0-synth") {
+        Ok(c) => c,
+        Err(e) => return e.to_string(),
+    };
+    let opt = cbmot::data::sensors::SensorOptions { sweeps: 0, cameras };
+    match cbmot::data::sensors::nuscenes(dir.path(), "v1.0-synth", &tokens, &opt) {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// Issue 28, class 2: every table record is there once, by token (and a scene by name, a
+/// sensor by channel, a category by name); an instance has one box per sample; a sample has
+/// one key frame per sensor. One rule for every table, each case named by table, record and
+/// field.
+#[test]
+fn a_record_given_twice_is_an_error_in_every_table() {
+    for table in [
+        "scene",
+        "sample",
+        "sample_data",
+        "calibrated_sensor",
+        "sensor",
+        "ego_pose",
+        "sample_annotation",
+        "instance",
+        "category",
+    ] {
+        let e = gt_err(|t, l| {
+            if t == table {
+                let r = l[0].clone();
+                l.push(r);
+            }
+        });
+        let want = format!("v1.0-synth/{table}.json: record ");
+        assert!(e.contains(&want) && e.contains("field `token`") && e.contains("is record 1's too"), "{table}: {e}");
+    }
+    // A scene's name, a sensor's channel: a second record of one name under a new token.
+    for (table, field) in [("scene", "name"), ("sensor", "channel"), ("category", "name")] {
+        let e = gt_err(|t, l| {
+            if t == table {
+                let mut r = l[0].clone();
+                r["token"] = "another".into();
+                l.push(r);
+            }
+        });
+        assert!(
+            e.contains(&format!("{table}.json: record ")) && e.contains(&format!("field `{field}`")),
+            "{table}: {e}"
+        );
+    }
+    // The same object annotated twice in one sample, under a new token: counted twice before.
+    let e = gt_err(|t, l| {
+        if t == "sample_annotation" {
+            let mut r = l[0].clone();
+            r["token"] = "another".into();
+            l.push(r);
+        }
+    });
+    assert!(e.contains("field `instance_token`") && e.contains("is annotated twice in sample"), "{e}");
+    // A second key-frame LIDAR_TOP record of one sample: which ego pose?
+    let e = gt_err(|t, l| {
+        if t == "sample_data" {
+            let mut r = l
+                .iter()
+                .find(|r| r["is_key_frame"] == true && r["filename"].as_str().unwrap().contains("LIDAR_TOP"))
+                .unwrap()
+                .clone();
+            r["token"] = "another".into();
+            l.push(r);
+        }
+    });
+    assert!(e.contains("sample_data another, field `sample_token`") && e.contains("second key-frame LIDAR_TOP"), "{e}");
+    let e = sensors_err(|t, l| {
+        if t == "sample_data" {
+            let mut r = l
+                .iter()
+                .find(|r| r["is_key_frame"] == true && r["filename"].as_str().unwrap().contains("CAM_"))
+                .unwrap()
+                .clone();
+            r["token"] = "another".into();
+            l.push(r);
+        }
+    });
+    assert!(e.contains("sample_data another, field `is_key_frame`") && e.contains("a second key-frame CAM_"), "{e}");
+    // A split that lists a scene twice.
+    let e = split_err(|t, l| {
+        if t == "splits" {
+            let first = l[0][0].clone();
+            l[0].as_array_mut().unwrap().push(first);
+        }
+    });
+    assert!(e.contains("splits.json: split \"synth_val\": scene ") && e.contains("is listed twice"), "{e}");
+}
+
+/// Issue 28, class 2: values the tables' types allow but no recording has: a negative count of
+/// points, an annotation of a sample that is not there, a negative timestamp, a sensor offset
+/// beyond the boxes' bound, a camera matrix that cannot project.
+#[test]
+fn table_values_no_recording_has_are_refused() {
+    let e = gt_err(|t, l| {
+        if t == "sample_annotation" {
+            l[3]["num_lidar_pts"] = (-5).into();
+        }
+    });
+    assert!(
+        e.contains("sample_annotation.json: record 4 (token ") && e.contains("field `num_lidar_pts`: -5 is negative"),
+        "{e}"
+    );
+    let e = gt_err(|t, l| {
+        if t == "sample_annotation" {
+            l[1]["sample_token"] = "nope".into();
+        }
+    });
+    assert!(
+        e.contains("record 2 (token ") && e.contains("field `sample_token`: \"nope\" is no sample of sample.json"),
+        "{e}"
+    );
+    let e = split_err(|t, l| {
+        if t == "sample" {
+            l[0]["timestamp"] = (-1).into();
+        }
+    });
+    assert!(e.contains("field `timestamp`: -1 is negative"), "{e}");
+    let e = sensors_err(|t, l| {
+        if t == "calibrated_sensor" {
+            for r in l.iter_mut() {
+                r["translation"] = serde_json::json!([1e308, 0, 0]);
+            }
+        }
+    });
+    assert!(
+        e.contains("calibrated_sensor.json: calibrated_sensor ")
+            && e.contains("field `translation`: 1e308 is outside ±1e6"),
+        "{e}"
+    );
+    for (k, want) in [
+        (serde_json::json!([[0, 0, 0], [0, 0, 0], [0, 0, 0]]), "focal lengths fx = 0 and fy = 0 must be > 0"),
+        (serde_json::json!([[1000, 0, 800], [0, 1000, 450], [0, 1, 1]]), "last row is [0.0, 1.0, 1.0]"),
+    ] {
+        let e = sensors_err(|t, l| {
+            if t == "calibrated_sensor" {
+                for r in l.iter_mut().filter(|r| r["camera_intrinsic"].as_array().is_some_and(|a| !a.is_empty())) {
+                    r["camera_intrinsic"] = k.clone();
+                }
+            }
+        });
+        assert!(e.contains("field `camera_intrinsic`: ") && e.contains(want), "{e}");
+    }
+}

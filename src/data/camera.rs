@@ -36,9 +36,15 @@ pub fn read_camera_of(path: &Path, frames: &[Frame], elsewhere: &HashSet<String>
         };
         used.insert(k);
         let (token, boxes) = &set.samples[k];
-        let mut v = Vec::with_capacity(boxes.len());
+        let mut v: Vec<CameraBox> = Vec::with_capacity(boxes.len());
         for (i, b) in boxes.iter().enumerate() {
             let id = parse_id(&b.id).map_err(|m| Error::field(path, record(token, i), "tracking_id", m))?;
+            // One tracklet, one box per frame: the fusion binds a camera ID to one LIDAR
+            // tracklet (issue 28, class 2: a second box of an ID was fused as well).
+            if let Some(first) = v.iter().position(|c| c.id == id) {
+                let msg = format!("ID {id} is given twice in this sample (records {first} and {i})");
+                return Err(Error::field(path, record(token, i), "tracking_id", msg));
+            }
             let out_class = match &b.detection_name {
                 None => b.class,
                 Some(n) => Class::from_name(n).ok_or_else(|| {
@@ -74,6 +80,38 @@ fn parse_id(s: &str) -> std::result::Result<u64, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 28, class 2: one camera ID, two boxes in one frame (fused twice before).
+    #[test]
+    fn an_id_twice_in_a_frame_is_an_error() {
+        let b = |id: &str| {
+            format!(
+                r#"{{"sample_token": "t", "translation": [1, 2, 0], "size": [4, 2, 1.5], "rotation": [1, 0, 0, 0],
+                "velocity": [0, 0], "tracking_id": "{id}", "tracking_name": "car", "tracking_score": 0.5}}"#
+            )
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("cam.json");
+        let frame = Frame {
+            token: "t".into(),
+            timestamp: 0.0,
+            first: true,
+            scene: "s".into(),
+            detections: Vec::new(),
+            skipped_unknown: 0,
+        };
+        let file = |boxes: &[String]| format!(r#"{{"results": {{"t": [{}]}}}}"#, boxes.join(", "));
+        std::fs::write(&p, file(&[b("1"), b("2")])).unwrap();
+        assert_eq!(read_camera(&p, std::slice::from_ref(&frame)).unwrap().frames[0].len(), 2);
+        std::fs::write(&p, file(&[b("1"), b("2"), b("1")])).unwrap();
+        let e = read_camera(&p, &[frame]).err().unwrap().to_string();
+        assert!(
+            e.ends_with(
+                "sample t, record 2, field `tracking_id`: ID 1 is given twice in this sample (records 0 and 2)"
+            ),
+            "{e}"
+        );
+    }
 
     #[test]
     fn ids() {

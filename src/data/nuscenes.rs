@@ -50,11 +50,20 @@ pub fn split_scenes(dataroot: &Path, version: &str, split: &str) -> Result<Vec<S
     }
     let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
     let mut custom: HashMap<String, Vec<String>> = super::read::parse_json(&path, &bytes)?;
-    custom.remove(split).ok_or_else(|| {
+    let scenes = custom.remove(split).ok_or_else(|| {
         let mut names: Vec<_> = custom.keys().cloned().collect();
         names.sort();
         Error::file(&path, format!("no split named {split:?} (it has: {})", names.join(", ")))
-    })
+    })?;
+    // A scene listed twice would be one scene to the evaluation but twice the user's count.
+    let mut seen: HashMap<&str, usize> = HashMap::new();
+    for (i, s) in scenes.iter().enumerate() {
+        if let Some(first) = seen.insert(s.as_str(), i) {
+            let msg = format!("split {split:?}: scene {s:?} is listed twice (items {} and {})", first + 1, i + 1);
+            return Err(Error::file(&path, msg));
+        }
+    }
+    Ok(scenes)
 }
 
 #[derive(Deserialize)]
@@ -75,6 +84,7 @@ struct SampleRec {
 
 #[derive(Deserialize)]
 struct SampleDataRec {
+    token: String,
     sample_token: String,
     ego_pose_token: String,
     calibrated_sensor_token: String,
@@ -140,11 +150,68 @@ fn table_path(dataroot: &Path, version: &str, name: &str) -> PathBuf {
     dir.join(format!("{name}.json"))
 }
 
-pub(crate) fn read_table<T: DeserializeOwned>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
+pub(crate) fn read_table<T: DeserializeOwned + Record>(dataroot: &Path, version: &str, name: &str) -> Result<Vec<T>> {
     let path = table_path(dataroot, version, name);
     let bytes = super::read::read_input(&path, super::read::Kind::Json)?;
-    super::read::parse_json(&path, &bytes)
+    let records: Vec<T> = super::read::parse_json(&path, &bytes)?;
+    unique_records(&path, &records)?;
+    Ok(records)
 }
+
+/// A table's record: its token, and the field besides it that names one record in the table
+/// (a scene's name, a sensor's channel), if there is one.
+pub(crate) trait Record {
+    fn token(&self) -> &str;
+    fn name(&self) -> Option<(&'static str, &str)> {
+        None
+    }
+}
+
+/// Each record once (issue 28, class 2: an annotation given twice was evaluated twice, a second
+/// ego pose or scene of one token silently replaced the first). The same rule for every table.
+pub(crate) fn unique_records<T: Record>(path: &Path, records: &[T]) -> Result<()> {
+    let mut seen: HashMap<(&str, &str), usize> = HashMap::with_capacity(records.len());
+    for (i, r) in records.iter().enumerate() {
+        for (field, v) in std::iter::once(("token", r.token())).chain(r.name()) {
+            if let Some(first) = seen.insert((field, v), i) {
+                let msg = format!("{v:?} is record {}'s too (each record once: which one would count?)", first + 1);
+                return Err(Error::field(path, format!("record {}", i + 1), field, msg));
+            }
+        }
+    }
+    Ok(())
+}
+
+macro_rules! record {
+    ($t:ty) => {
+        impl Record for $t {
+            fn token(&self) -> &str {
+                &self.token
+            }
+        }
+    };
+    ($t:ty, $field:ident) => {
+        impl Record for $t {
+            fn token(&self) -> &str {
+                &self.token
+            }
+            fn name(&self) -> Option<(&'static str, &str)> {
+                Some((stringify!($field), &self.$field))
+            }
+        }
+    };
+}
+pub(crate) use record;
+
+record!(SceneRec, name);
+record!(SampleRec);
+record!(SampleDataRec);
+record!(CalibRec);
+record!(SensorRec, channel);
+record!(EgoPoseRec);
+record!(AnnRec<'_>);
+record!(InstanceRec);
+record!(CategoryRec, name);
 
 /// The samples of a split in processing order: the sample table order (as the reference), each
 /// scene's samples checked to be contiguous, chained by `next` and in time order.
@@ -153,6 +220,8 @@ pub struct SplitSamples {
     pub frames: Vec<FrameMeta>,
     /// Timestamps in µs, parallel to `frames`.
     pub timestamps_us: Vec<i64>,
+    /// Every sample token of the sample table, in the split or not.
+    pub all: HashSet<String>,
 }
 
 pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<SplitSamples> {
@@ -206,6 +275,15 @@ pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<Spli
         };
         let first = s.token == scene.first_sample_token;
         let loc = || format!("sample {}", s.token);
+        if s.timestamp < 0 {
+            // µs since 1970: a negative one is no time a log was recorded at (issue 28, class 2).
+            return Err(Error::field(
+                &sample_path,
+                loc(),
+                "timestamp",
+                format!("{} is negative (µs since 1970)", s.timestamp),
+            ));
+        }
         match prev {
             Some(p) if p.scene_token == s.scene_token => {
                 if first || p.next != s.token {
@@ -256,7 +334,8 @@ pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<Spli
         prev = Some(s);
     }
     chain_ends(&sample_path, prev, &in_split)?;
-    Ok(SplitSamples { frames, timestamps_us: ts })
+    let all = samples.into_iter().map(|s| s.token).collect();
+    Ok(SplitSamples { frames, timestamps_us: ts, all })
 }
 
 /// The last sample of a scene has an empty `next` (one pointing back into the scene would be a
@@ -355,17 +434,29 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     let lidar_calib: HashSet<String> =
         calib.into_iter().filter(|c| lidar.contains(&c.sensor_token)).map(|c| c.token).collect();
     let sd: Vec<SampleDataRec> = read_table(dataroot, version, "sample_data")?;
-    let mut pose_of: HashMap<String, String> = HashMap::new();
+    let mut pose_of: HashMap<String, (String, String)> = HashMap::new();
     for r in sd {
         if r.is_key_frame
             && want.contains_key(r.sample_token.as_str())
             && lidar_calib.contains(&r.calibrated_sensor_token)
         {
-            pose_of.insert(r.sample_token, r.ego_pose_token);
+            if let Some((other, _)) = pose_of.get(&r.sample_token) {
+                let msg = format!(
+                    "sample {} has a second key-frame LIDAR_TOP sample_data (the first is {other}): which ego pose would count?",
+                    r.sample_token
+                );
+                return Err(Error::field(
+                    &table_path(dataroot, version, "sample_data"),
+                    format!("sample_data {}", r.token),
+                    "sample_token",
+                    msg,
+                ));
+            }
+            pose_of.insert(r.sample_token, (r.token, r.ego_pose_token));
         }
     }
     let poses: Vec<EgoPoseRec> = read_table(dataroot, version, "ego_pose")?;
-    let needed: HashSet<&str> = pose_of.values().map(|s| s.as_str()).collect();
+    let needed: HashSet<&str> = pose_of.values().map(|(_, p)| p.as_str()).collect();
     let pose_path = table_path(dataroot, version, "ego_pose");
     let mut pose: HashMap<String, [f64; 3]> = HashMap::new();
     for (i, p) in poses.into_iter().enumerate().filter(|(_, p)| needed.contains(p.token.as_str())) {
@@ -384,7 +475,7 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         .iter()
         .zip(&order.timestamps_us)
         .map(|(f, &ts)| {
-            let ego = pose_of.get(&f.token).and_then(|p| pose.get(p)).copied().ok_or_else(|| {
+            let ego = pose_of.get(&f.token).and_then(|(_, p)| pose.get(p)).copied().ok_or_else(|| {
                 Error::file(
                     &table_path(dataroot, version, "sample_data"),
                     format!("sample {} has no key-frame LIDAR_TOP sample_data with an ego pose", f.token),
@@ -404,6 +495,33 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     let ann_path = table_path(dataroot, version, "sample_annotation");
     let ann_bytes = super::read::read_input(&ann_path, super::read::Kind::Json)?;
     let anns: Vec<AnnRec> = super::read::parse_json(&ann_path, &ann_bytes)?;
+    unique_records(&ann_path, &anns)?;
+    // Each instance once per sample: a second box of one object in one frame is a duplicate
+    // the metrics would count as a second object (issue 28, class 2).
+    let mut annotated: HashMap<(&str, &str), usize> = HashMap::new();
+    for (i, a) in anns.iter().enumerate() {
+        let at = || format!("record {} (token {})", i + 1, a.token);
+        if !order.all.contains(a.sample_token.as_ref()) {
+            let msg = format!("{:?} is no sample of sample.json", a.sample_token);
+            return Err(Error::field(&ann_path, at(), "sample_token", msg));
+        }
+        for (field, n) in [("num_lidar_pts", a.num_lidar_pts), ("num_radar_pts", a.num_radar_pts)] {
+            if n < 0 {
+                return Err(Error::field(&ann_path, at(), field, format!("{n} is negative (a count of points)")));
+            }
+        }
+        if let Some(first) = annotated.insert((a.sample_token.as_ref(), a.instance_token.as_ref()), i) {
+            let msg = format!(
+                "instance {} is annotated twice in sample {} (records {} and {}): one object, one box per sample",
+                a.instance_token,
+                a.sample_token,
+                first + 1,
+                i + 1
+            );
+            return Err(Error::field(&ann_path, at(), "instance_token", msg));
+        }
+    }
+    drop(annotated);
     for (i, a) in anns.into_iter().enumerate() {
         let Some(&k) = want.get(a.sample_token.as_ref()) else {
             continue;

@@ -162,9 +162,60 @@ pub fn read_text(path: &Path) -> Result<String> {
 /// own writers, Python's `json.load` among them, give no warning). The typed parse comes
 /// first, so its message (a field's type) wins on a file that has both faults.
 pub fn parse_json<'a, T: serde::Deserialize<'a>>(path: &Path, bytes: &'a [u8]) -> Result<T> {
-    let v = serde_json::from_slice(bytes).map_err(|e| Error::json(path, e))?;
+    let v = serde_json::from_slice(bytes).map_err(|e| typed_error::<T>(path, bytes, e))?;
     unique_keys(path, bytes)?;
     Ok(v)
+}
+
+/// A typed parse's error, with where in the document it is when the value (not the syntax) is
+/// wrong (issue 28, class 9: a string timestamp in a table named only line and column). The
+/// path comes from a second parse that tracks it, on this error path only.
+fn typed_error<'a, T: serde::Deserialize<'a>>(path: &Path, bytes: &'a [u8], e: serde_json::Error) -> Error {
+    let plain = Error::json(path, e);
+    let Error::Json { line, column, msg, .. } = &plain else { return plain };
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    let Err(traced) = serde_path_to_error::deserialize::<_, T>(&mut de) else { return plain };
+    if traced.inner().classify() != serde_json::error::Category::Data {
+        return plain;
+    }
+    match where_in(traced.path()) {
+        Some(at) => Error::Json { path: path.to_owned(), line: *line, column: *column, msg: format!("{at}: {msg}") },
+        None => plain,
+    }
+}
+
+/// A value's place as the other messages say it: `record N` of a table (1-based), then the
+/// field's path (`record 3, field `num_lidar_pts``, `field `results.tok[2].tracking_score``).
+fn where_in(p: &serde_path_to_error::Path) -> Option<String> {
+    use serde_path_to_error::Segment;
+    let mut segs = p.iter().peekable();
+    let record = match segs.peek() {
+        Some(Segment::Seq { index }) => {
+            let i = *index;
+            segs.next();
+            Some(i + 1)
+        }
+        _ => None,
+    };
+    let mut field = String::new();
+    for s in segs {
+        match s {
+            Segment::Seq { index } => field.push_str(&format!("[{index}]")),
+            Segment::Map { key } | Segment::Enum { variant: key } => {
+                if !field.is_empty() {
+                    field.push('.');
+                }
+                field.push_str(key);
+            }
+            Segment::Unknown => field.push_str(".?"),
+        }
+    }
+    match (record, field.is_empty()) {
+        (None, true) => None,
+        (Some(r), true) => Some(format!("record {r}")),
+        (None, false) => Some(format!("field `{field}`")),
+        (Some(r), false) => Some(format!("record {r}, field `{field}`")),
+    }
 }
 
 /// Refuses a JSON object that names a key twice, at its position. The bytes are valid JSON
@@ -284,6 +335,34 @@ mod tests {
         // The error names the file, line and column, and the key.
         let e = unique_keys(Path::new("t.json"), b"{\n \"a\": 1,\n \"a\": 2}").unwrap_err().to_string();
         assert!(e.starts_with("t.json:3:2: ") && e.contains("the key \"a\" is given twice"), "{e}");
+    }
+
+    /// Issue 28, class 9: a value of the wrong type is named by its record and field, as well
+    /// as its line and column; a syntax error keeps the plain message.
+    #[test]
+    fn a_wrong_value_names_its_record_and_field() {
+        #[derive(Debug, serde::Deserialize)]
+        #[allow(dead_code)]
+        struct Rec<'a> {
+            #[serde(borrow)]
+            token: std::borrow::Cow<'a, str>,
+            n: i64,
+            xs: Vec<[f64; 2]>,
+        }
+        let p = Path::new("t.json");
+        let e = |s: &'static str| parse_json::<Vec<Rec>>(p, s.as_bytes()).unwrap_err().to_string();
+        let table = r#"[{"token": "a", "n": 1, "xs": []}, {"token": "b", "n": 3.5, "xs": []}]"#;
+        assert_eq!(
+            e(table),
+            "t.json:1:58: malformed JSON: record 2, field `n`: invalid type: floating point `3.5`, expected i64"
+        );
+        let nested = r#"[{"token": "a", "n": 1, "xs": [[1, 2], [1, "x"]]}]"#;
+        assert!(e(nested).contains(": record 1, field `xs[1][1]`: invalid type: string"), "{}", e(nested));
+        let missing = r#"[{"token": "a", "n": 1, "xs": []}, {"token": "b"}]"#;
+        assert!(e(missing).contains(": record 2: missing field `n`"), "{}", e(missing));
+        let map = parse_json::<std::collections::HashMap<String, Vec<u32>>>(p, br#"{"s": [1, -2]}"#);
+        assert!(map.unwrap_err().to_string().contains(": field `s[1]`: invalid value"));
+        assert_eq!(e(r#"[{"token": "a", "n": 1,"#), "t.json:1:23: malformed JSON: EOF while parsing a value");
     }
 
     #[test]

@@ -23,13 +23,39 @@ pub fn rigid(translation: [f64; 3], rotation: [f64; 4]) -> Rigid {
     )
 }
 
-/// Why a pose's translation and [w, x, y, z] rotation are not a rigid transform, if not.
-fn pose_defect(translation: [f64; 3], rotation: [f64; 4]) -> Option<String> {
+/// Why a pose's translation and [w, x, y, z] rotation are not a rigid transform, if not: the
+/// field and the reason.
+fn pose_defect(translation: [f64; 3], rotation: [f64; 4]) -> Option<(&'static str, String)> {
+    if let Some(x) = translation.iter().find(|x| !x.is_finite()) {
+        return Some(("translation", format!("not a finite number: {x}")));
+    }
+    // A box's bound (issue 28, class 2: a 1e308 sensor offset put every point beyond the
+    // viewer's reach, and overflowed the arithmetic after it).
+    let max = super::results::MAX_ABS;
+    if let Some(x) = translation.iter().find(|x| x.abs() > max) {
+        return Some(("translation", format!("{x:e} is outside ±{max:e}")));
+    }
+    if !rotation.iter().all(|v| v.is_finite()) {
+        return Some(("rotation", "holds a number that is not finite".into()));
+    }
     let n = rotation.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if !translation.iter().chain(&rotation).all(|v| v.is_finite()) {
+    ((n - 1.0).abs() > 1e-3).then(|| ("rotation", format!("is not a unit quaternion (norm {n})")))
+}
+
+/// Why a camera's 3×3 intrinsic matrix cannot project, if not (issue 28, class 2: an all-zero
+/// matrix was recorded, and the viewer drew nothing): finite, focal lengths > 0, last row
+/// [0, 0, 1].
+fn intrinsic_defect(k: &[[f64; 3]]) -> Option<String> {
+    if k.len() != 3 {
+        return Some(format!("a camera needs a 3×3 matrix, found {} rows", k.len()));
+    }
+    if !k.iter().flatten().all(|v| v.is_finite()) {
         return Some("holds a number that is not finite".into());
     }
-    ((n - 1.0).abs() > 1e-3).then(|| format!("rotation is not a unit quaternion (norm {n})"))
+    if !(k[0][0] > 0.0 && k[1][1] > 0.0) {
+        return Some(format!("focal lengths fx = {} and fy = {} must be > 0", k[0][0], k[1][1]));
+    }
+    (k[2] != [0.0, 0.0, 1.0]).then(|| format!("last row is {:?}, a pinhole's is [0, 0, 1]", k[2]))
 }
 
 /// One LIDAR sweep: its file and where the sensor was.
@@ -179,7 +205,11 @@ struct EgoPoseRec {
     rotation: [f64; 4],
 }
 
-use super::nuscenes::read_table as table;
+use super::nuscenes::{read_table as table, record, Record};
+record!(SampleDataRec);
+record!(CalibRec);
+record!(SensorRec, channel);
+record!(EgoPoseRec);
 
 /// The camera channels of a dataroot's sensor table, in its order.
 pub fn nuscenes_cameras(dataroot: &Path, version: &str) -> Result<Vec<String>> {
@@ -236,14 +266,14 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
             .get(d.ego_pose_token.as_str())
             .ok_or_else(|| Error::field(&sd_path, at(), "ego_pose_token", "names no ego_pose record"))?;
         let table = |t: &str| dataroot.join(version).join(format!("{t}.json"));
-        if let Some(why) = pose_defect(p.translation, p.rotation) {
-            return Err(Error::field(&table("ego_pose"), format!("ego_pose {}", p.token), "rotation", why));
+        if let Some((field, why)) = pose_defect(p.translation, p.rotation) {
+            return Err(Error::field(&table("ego_pose"), format!("ego_pose {}", p.token), field, why));
         }
-        if let Some(why) = pose_defect(c.translation, c.rotation) {
+        if let Some((field, why)) = pose_defect(c.translation, c.rotation) {
             return Err(Error::field(
                 &table("calibrated_sensor"),
                 format!("calibrated_sensor {}", c.token),
-                "rotation",
+                field,
                 why,
             ));
         }
@@ -256,10 +286,17 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
         let lidar = s.modality == "lidar" && s.channel == "LIDAR_TOP";
         (lidar || (s.modality == "camera" && channels.contains(&s.channel))).then_some(*s)
     };
+    let mut key_of: HashMap<(usize, &str), &str> = HashMap::new();
     for d in data.iter().filter(|d| d.is_key_frame && want.contains_key(d.sample_token.as_str())) {
         let i = want[d.sample_token.as_str()];
-        if wanted(d).is_none() {
-            continue;
+        let Some(s) = wanted(d) else { continue };
+        // One key frame per sensor and sample: a second would be drawn over the first.
+        if let Some(first) = key_of.insert((i, s.channel.as_str()), d.token.as_str()) {
+            let msg = format!(
+                "sample {} has a second key-frame {} record (the first is {first}): which would count?",
+                d.sample_token, s.channel
+            );
+            return Err(Error::field(&sd_path, format!("sample_data {}", d.token), "is_key_frame", msg));
         }
         let (to_global, s, c) = place(d)?;
         let file = in_root(&sd_path, dataroot, d)?;
@@ -289,12 +326,12 @@ pub fn nuscenes(dataroot: &Path, version: &str, tokens: &[&str], opt: &SensorOpt
                 continue;
             }
             let k = &c.camera_intrinsic;
-            if k.len() != 3 {
+            if let Some(why) = intrinsic_defect(k) {
                 return Err(Error::field(
                     &dataroot.join(version).join("calibrated_sensor.json"),
                     format!("calibrated_sensor {}", c.token),
                     "camera_intrinsic",
-                    format!("a camera needs a 3×3 matrix, found {} rows", k.len()),
+                    why,
                 ));
             }
             frames[i].shots.push(Shot {
