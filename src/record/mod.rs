@@ -63,8 +63,8 @@ impl Sinks {
         if let Some(url) = self.connect.clone() {
             let uri = proxy_uri(&url, "--connect")?;
             let addr = format!("{}:{}", uri.origin.host, uri.origin.port);
-            if !listening(&addr) {
-                let why = format!("--connect {url}: no viewer listens at {addr}");
+            if let Err(why) = viewer_answers(&addr) {
+                let why = format!("--connect {url}: {why}");
                 if self.out.is_none() {
                     return Err(Error::Viewer(format!(
                         "{why} (start one with `rerun`, or save the recording with --out)"
@@ -90,10 +90,11 @@ impl Sinks {
         Ok(())
     }
 
-    fn live(&self) -> Result<Vec<Box<dyn rerun::sink::LogSink>>> {
+    fn live(&self, lost: &Lost) -> Result<Vec<Box<dyn rerun::sink::LogSink>>> {
         let mut v: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
         let grpc = |url: &str, what: &str| -> Result<Box<dyn rerun::sink::LogSink>> {
-            Ok(Box::new(rerun::sink::GrpcSink::new(proxy_uri(url, what)?)))
+            let sink = rerun::sink::GrpcSink::new(proxy_uri(url, what)?);
+            Ok(Box::new(Live { sink, name: format!("{what} {url}"), lost: lost.clone() }))
         };
         if self.spawn {
             let opts = rerun::SpawnOptions::default();
@@ -109,17 +110,97 @@ impl Sinks {
 
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// What the live viewers did not take: one line per viewer.
+type Lost = std::sync::Arc<std::sync::Mutex<Vec<String>>>;
+
+/// A viewer's stream beside the file: its failure to take the recording is said (and kept in
+/// `lost`), not returned, so that the file still lands; it is waited for at most
+/// [`VIEWER_FLUSH`] at the end (issue 28, class 5: a viewer that stopped answering held the
+/// flush for 30–45 s, and its error discarded the `--out` file it had nothing to do with).
+struct Live {
+    sink: rerun::sink::GrpcSink,
+    name: String,
+    lost: Lost,
+}
+
+/// The longest the end of a recording waits for a live viewer to take the rest.
+const VIEWER_FLUSH: std::time::Duration = std::time::Duration::from_secs(10);
+
+impl rerun::sink::LogSink for Live {
+    fn send(&self, msg: rerun::log::LogMsg) {
+        self.sink.send(msg);
+    }
+
+    fn flush_blocking(&self, timeout: std::time::Duration) -> std::result::Result<(), rerun::sink::SinkFlushError> {
+        if let Err(e) = self.sink.flush_blocking(timeout.min(VIEWER_FLUSH)) {
+            let why = match e {
+                rerun::sink::SinkFlushError::Timeout => {
+                    format!("did not take the rest in {} s", VIEWER_FLUSH.as_secs())
+                }
+                e => format!("stopped taking it ({e})"),
+            };
+            self.lost.lock().unwrap_or_else(|p| p.into_inner()).push(format!("{}: the viewer {why}", self.name));
+        }
+        Ok(())
+    }
+
+    fn default_batcher_config(&self) -> rerun::log::ChunkBatcherConfig {
+        self.sink.default_batcher_config()
+    }
+}
+
 fn proxy_uri(url: &str, flag: &str) -> Result<rerun::external::re_uri::ProxyUri> {
     url.parse().map_err(|e| Error::Viewer(format!("{flag} {url}: {e}")))
 }
 
-/// Whether something accepts a TCP connection at `addr` (host:port) within a second.
-fn listening(addr: &str) -> bool {
+/// How long a viewer may take to accept the connection, and then to answer it.
+const VIEWER_WAIT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// Whether a gRPC server answers at `addr` (host:port), or why not. A TCP accept is not
+/// enough (issue 28, class 5: a listener that never answered made the stream wait 30–45 s at
+/// the end and then lose the `--out` file; a plain HTTP server was blamed on the file): the
+/// HTTP/2 preface is sent, and a viewer answers it with its SETTINGS frame at once.
+fn viewer_answers(addr: &str) -> std::result::Result<(), String> {
+    use std::io::{Read, Write};
     use std::net::ToSocketAddrs;
-    let timeout = std::time::Duration::from_secs(1);
-    addr.to_socket_addrs()
-        .map(|mut a| a.any(|sa| std::net::TcpStream::connect_timeout(&sa, timeout).is_ok()))
-        .unwrap_or(false)
+    let addrs: Vec<_> = addr.to_socket_addrs().map_err(|e| format!("{addr} is not an address ({e})"))?.collect();
+    let mut conn = addrs
+        .iter()
+        .find_map(|sa| std::net::TcpStream::connect_timeout(sa, std::time::Duration::from_secs(1)).ok())
+        .ok_or_else(|| format!("no viewer listens at {addr}"))?;
+    // The client preface (RFC 9113, section 3.4) and an empty SETTINGS frame.
+    let mut hello = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n".to_vec();
+    hello.extend_from_slice(&[0, 0, 0, 4, 0, 0, 0, 0, 0]);
+    let silent = || {
+        format!(
+            "something at {addr} accepted the connection but did not answer in {} s (not a Rerun viewer?)",
+            VIEWER_WAIT.as_secs()
+        )
+    };
+    conn.set_write_timeout(Some(VIEWER_WAIT)).and_then(|_| conn.write_all(&hello)).map_err(|_| silent())?;
+    conn.set_read_timeout(Some(VIEWER_WAIT)).map_err(|e| e.to_string())?;
+    let mut head = [0u8; 9];
+    let mut got = 0;
+    while got < head.len() {
+        match conn.read(&mut head[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(_) if got == 0 => return Err(silent()),
+            Err(_) => break,
+        }
+    }
+    if got == head.len() && head[3] == 4 {
+        return Ok(());
+    }
+    let said = String::from_utf8_lossy(&head[..got]);
+    Err(if said.starts_with("HTTP/") {
+        format!("the server at {addr} speaks HTTP/1, not gRPC: not a Rerun viewer")
+    } else if got == 0 {
+        format!("the server at {addr} closed the connection without answering: not a Rerun viewer")
+    } else {
+        format!("the server at {addr} does not answer as a gRPC server does: not a Rerun viewer")
+    })
 }
 
 /// An executable file of this name in a directory of the PATH.
@@ -139,6 +220,8 @@ pub struct Recording {
     rec: Option<RecordingStream>,
     /// The output file (None in memory); the stream writes to its temporary path.
     file: Option<crate::data::atomic::AtomicFile>,
+    /// What live viewers did not take.
+    lost: Lost,
 }
 
 /// The deepest cause of an error, which is what a user can act on.
@@ -182,7 +265,8 @@ impl Recording {
         if let Some(id) = &sinks.recording_id {
             builder = builder.recording_id(id.clone());
         }
-        let mut live = sinks.live()?;
+        let lost = Lost::default();
+        let mut live = sinks.live(&lost)?;
         let rec = match (&partial, live.is_empty()) {
             (Some(p), true) => {
                 // Rerun's sink error repeats its chain at each level: say the root, with the path.
@@ -203,7 +287,7 @@ impl Recording {
         };
         blueprint.send(&rec, APP_ID)?;
         rec.set_log_time_enabled(false);
-        Ok(Recording { rec: Some(rec), file })
+        Ok(Recording { rec: Some(rec), file, lost })
     }
 
     /// An in-memory recording (tests).
@@ -211,7 +295,7 @@ impl Recording {
         let (rec, storage) = RecordingStreamBuilder::new(APP_ID).recording_name(name).enabled(true).memory()?;
         blueprint.send(&rec, APP_ID)?;
         rec.set_log_time_enabled(false);
-        Ok((Recording { rec: Some(rec), file: None }, storage))
+        Ok((Recording { rec: Some(rec), file: None, lost: Lost::default() }, storage))
     }
 
     pub fn stream(&self) -> &RecordingStream {
@@ -236,9 +320,17 @@ impl Recording {
         let rec = self.rec.take().expect("stream open until finish");
         let flushed = rec.flush_blocking();
         drop(rec);
+        let lost = std::mem::take(&mut *self.lost.lock().unwrap_or_else(|p| p.into_inner()));
         let Some(file) = self.file.take() else {
-            return flushed.map(|_| None).map_err(|e| Error::File { path: PathBuf::new(), msg: e.to_string() });
+            // Live only: a viewer that did not take it is the error (it named no file before).
+            if let Some(first) = lost.first() {
+                return Err(Error::Viewer(first.clone()));
+            }
+            return flushed.map(|_| None).map_err(|e| Error::Viewer(format!("the recording stream: {e}")));
         };
+        for l in &lost {
+            crate::notes::say_once(&format!("warning: {l}; the whole recording is in {}", file.path().display()));
+        }
         let target = file.path().to_owned();
         if let Err(e) = flushed {
             // The file sink reports a failed write as its thread ending; say why if we can.
