@@ -355,31 +355,40 @@ pub struct FusionArgs {
     /// Camera tracklets (tracking-results format). Default: <dataroot>/camera_tracks.json.
     #[arg(long, value_name = "FILE")]
     pub camera: Option<PathBuf>,
-    /// σ₁: decay of LIDAR tracklet scores in the fusion.
-    #[arg(long, value_name = "SIGMA")]
+    #[arg(long, value_name = "SIGMA", help = fusion_help("decay-lidar", "σ₁: decay of LIDAR tracklet scores in the fusion"))]
     pub decay_lidar: Option<f64>,
-    /// σ₂: decay of camera tracklet scores in the fusion.
-    #[arg(long, value_name = "SIGMA")]
+    #[arg(long, value_name = "SIGMA", help = fusion_help("decay-camera", "σ₂: decay of camera tracklet scores in the fusion"))]
     pub decay_camera: Option<f64>,
     /// ★: decay only tracklets the other modality did not confirm (the authors' fusion run).
     #[arg(long)]
     pub star: bool,
-    /// θ_f: fused items scoring below it are dropped.
-    #[arg(long, value_name = "TH")]
+    #[arg(long, value_name = "TH", help = fusion_help("fusion-dlt-th", "θ_f: fused items scoring below it are dropped"))]
     pub fusion_dlt_th: Option<f64>,
-    /// Velocity gate: minimum factor.
-    #[arg(long)]
+    #[arg(long, value_name = "FACTOR", help = fusion_help("fusion-v-min", "Velocity gate: minimum factor"))]
     pub fusion_v_min: Option<f64>,
-    /// Velocity gate: maximum factor.
-    #[arg(long)]
+    #[arg(long, value_name = "FACTOR", help = fusion_help("fusion-v-max", "Velocity gate: maximum factor (≥ --fusion-v-min)"))]
     pub fusion_v_max: Option<f64>,
-    /// Velocity gate: exponent w of (speed / median speed).
-    #[arg(long)]
+    #[arg(long, value_name = "W", help = fusion_help("fusion-v-weight", "Velocity gate: exponent w of (speed / median speed)"))]
     pub fusion_v_weight: Option<f64>,
     /// Reproduce the reference implementation's fusion exactly, ID defects included (IDs "3.0",
     /// lost ID merges, duplicate IDs in a frame).
     #[arg(long)]
     pub reference_compat: bool,
+}
+
+/// A fusion flag's help: what it is, its range and its default, from the fusion's own
+/// definitions (issue 28, class 2: every numeric flag states its range in `--help`).
+fn fusion_help(flag: &str, what: &str) -> String {
+    let d = crate::fusion::FusionConfig::default();
+    let default = match flag {
+        "decay-lidar" => d.decay_lidar,
+        "decay-camera" => d.decay_camera,
+        "fusion-dlt-th" => d.dlt_th,
+        "fusion-v-min" => d.v_min,
+        "fusion-v-max" => d.v_max,
+        _ => d.v_weight,
+    };
+    format!("{what}; in [0, {}] (default {default})", crate::fusion::FusionConfig::max_of(flag))
 }
 
 impl FusionArgs {

@@ -169,6 +169,26 @@ fn case_what(c: &Case, ids: &[String]) -> String {
     }
 }
 
+/// Refuses a `--class` the input's evaluation has no cases of (issue 28: `--class barrier`
+/// listed 0 cases, as if the tracker had no failure there): nuScenes' seven tracking classes,
+/// KITTI's three, Waymo's four types.
+fn evaluated_classes(input: &super::args::InputArgs, classes: &[crate::detections::Class]) -> Result<()> {
+    use crate::detections::Class;
+    let (set, names): (Vec<Class>, String) = if input.kitti.is_some() {
+        (vec![Class::Car, Class::Pedestrian, Class::Bicycle], "KITTI's classes (car, pedestrian, cyclist)".into())
+    } else if input.waymo_frames.is_some() || input.waymo_gt.is_some() {
+        (WAYMO_CLASSES.to_vec(), "Waymo's types (vehicle, pedestrian, cyclist, sign)".into())
+    } else {
+        let t: Vec<Class> = Class::ALL.into_iter().filter(|c| c.is_tracking()).collect();
+        let n: Vec<&str> = t.iter().map(|c| c.name()).collect();
+        (t, format!("the nuScenes tracking classes ({})", n.join(", ")))
+    };
+    match classes.iter().find(|c| !set.contains(c)) {
+        Some(c) => bail!("--class {c}: not one of {names}: the evaluation has no cases of it"),
+        None => Ok(()),
+    }
+}
+
 /// The classes Waymo's types become (vehicle, pedestrian, cyclist, sign).
 const WAYMO_CLASSES: [crate::detections::Class; 4] = [
     crate::detections::Class::Car,
@@ -231,6 +251,7 @@ pub fn run(a: FailuresArgs) -> Result<()> {
         sensors: super::session::SensorArgs::default(),
     };
     crop.check()?;
+    evaluated_classes(&a.input, &a.classes)?;
     let ev = match &a.results {
         Some(p) => {
             refuse_tracker_flags(&a.tracker, &a.fusion)?;
@@ -260,9 +281,6 @@ pub fn run(a: FailuresArgs) -> Result<()> {
     let Some((session, ev, given)) = ev else {
         bail!("no ground truth: `cbmot failures` needs a dataroot with annotations, --kitti labels or Waymo's (--waymo-gt)");
     };
-    if let (Some(_), Some(c)) = (&session.waymo, a.classes.iter().find(|c| !WAYMO_CLASSES.contains(c))) {
-        bail!("--class {c}: not a Waymo type (vehicle, pedestrian, cyclist, sign)");
-    }
     let cases = session.cases(&ev);
     let prefix = crate::record::run::id_prefix(ev.sources.is_some());
     // A results file's own IDs, when the list numbers them (they are not whole numbers).

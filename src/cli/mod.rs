@@ -75,6 +75,25 @@ fn repeated_value(matches: &clap::ArgMatches) -> Option<String> {
     None
 }
 
+/// Flags that act on one kind of input only, and that input's flag.
+const KITTI_ONLY: [&str; 4] = ["kitti_split", "kitti_detector", "kitti_out", "iou_threshold"];
+
+/// A flag given on the command line that has no effect on this input (issue 28: `--kitti-out`
+/// or `--iou-threshold` on nuScenes input were accepted and did nothing). clap's own `requires`
+/// cannot say it: it drops the requirement of `--kitti` as soon as `--dataroot`, which
+/// conflicts with it, is given.
+fn ignored_flag(matches: &clap::ArgMatches) -> Option<String> {
+    use clap::parser::ValueSource;
+    let (_, sub) = matches.subcommand()?;
+    let given =
+        |id: &str| matches!(sub.try_get_raw(id), Ok(Some(_))) && sub.value_source(id) == Some(ValueSource::CommandLine);
+    if matches!(sub.try_get_raw("kitti"), Ok(Some(_))) {
+        return None;
+    }
+    let id = KITTI_ONLY.into_iter().find(|id| given(id))?;
+    Some(format!("--{}: applies to KITTI input only (--kitti DIR)", id.replace('_', "-")))
+}
+
 pub fn main() -> ExitCode {
     use clap::{CommandFactory, FromArgMatches};
     let cmd = Cli::command();
@@ -87,7 +106,7 @@ pub fn main() -> ExitCode {
         }
         None => cmd.get_matches(),
     };
-    if let Some(e) = repeated_value(&matches) {
+    if let Some(e) = repeated_value(&matches).or_else(|| ignored_flag(&matches)) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
@@ -156,7 +175,7 @@ pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(
     let cmd = Cli::command();
     let args = args::join_hyphen_numbers(&cmd, args.into_iter().collect());
     let matches = cmd.try_get_matches_from(args).map_err(clap_error)?;
-    if let Some(e) = repeated_value(&matches) {
+    if let Some(e) = repeated_value(&matches).or_else(|| ignored_flag(&matches)) {
         return Err(CommandError::Failed(e));
     }
     let cli = Cli::from_arg_matches(&matches).map_err(clap_error)?;

@@ -41,14 +41,14 @@ pub struct CropArgs {
     /// changed the case is an error): its scene, a window of frames around it (unless
     /// --frame-range is given), its tracklets in focus (with --fusion its common IDs and the
     /// LIDAR tracklets behind them).
-    #[arg(long, value_name = "N|KEY")]
+    #[arg(long, value_name = "N|KEY", conflicts_with = "no_gt")]
     pub failure: Option<crate::eval::failures::CaseRef>,
     /// Score threshold of the failure events, on the written scores' scale (any threshold the
     /// evaluation prints). Default: each class's best-MOTA threshold.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "no_gt")]
     pub threshold: Option<f64>,
     /// KITTI input: the 3D IoU a box needs to match a label in the failure events' evaluation.
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = 0.25, conflicts_with = "no_gt")]
     pub iou_threshold: f64,
     /// Stream the recording live to a Rerun viewer started for it (needs `rerun` on the PATH;
     /// with --out, the file is written as well).
@@ -76,17 +76,17 @@ pub struct SensorArgs {
     pub no_sensors: bool,
     /// Add this many earlier LIDAR sweeps to each key frame's, as the nuScenes devkit's
     /// renderer does (its nsweeps − 1; the sweeps/ folder); 0..=20.
-    #[arg(long, default_value_t = 0, value_name = "N", allow_hyphen_values = true, value_parser = super::args::whole8::<0, 20>)]
+    #[arg(long, default_value_t = 0, value_name = "N", allow_hyphen_values = true, value_parser = super::args::whole8::<0, 20>, conflicts_with = "no_sensors")]
     pub lidar_sweeps: u8,
     /// Record these cameras only (e.g. CAM_FRONT,CAM_BACK). Default: every camera.
-    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', conflicts_with = "no_sensors")]
     pub cameras: Vec<String>,
     /// Keep one LIDAR point per cube of this side in metres (e.g. 0.2): the points are most of
     /// a recording's size. Per-box point counts use every point.
-    #[arg(long, value_name = "METRES", value_parser = positive_metres)]
+    #[arg(long, value_name = "METRES", value_parser = positive_metres, conflicts_with = "no_sensors")]
     pub lidar_voxel: Option<f64>,
     /// Colour the points by height above the ground or by intensity.
-    #[arg(long, value_enum, default_value = "height")]
+    #[arg(long, value_enum, default_value = "height", conflicts_with = "no_sensors")]
     pub lidar_color: crate::record::sensors::PointColor,
 }
 

@@ -77,6 +77,18 @@ impl Default for FusionConfig {
 }
 
 impl FusionConfig {
+    /// The upper bound of a fusion flag's range, which starts at 0 (stated in `--help`, checked
+    /// by [`Self::validate`]). Decays and the deletion threshold act on scores in [0, 1]; the
+    /// gate's factors and exponent are non-negative (a negative decay wrote tracking scores of
+    /// 2.2), and bounded far past any useful value.
+    pub fn max_of(flag: &str) -> f64 {
+        match flag {
+            "fusion-v-min" | "fusion-v-max" => 100.0,
+            "fusion-v-weight" => 10.0,
+            _ => 1.0,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), String> {
         for (n, v) in [
             ("decay-lidar", self.decay_lidar),
@@ -90,16 +102,15 @@ impl FusionConfig {
                 return Err(format!("--{n} must be a finite number, got {v}"));
             }
         }
-        // Decays and the deletion threshold act on scores in [0, 1]; the gate factor bounds and
-        // its exponent are non-negative (a negative decay wrote tracking scores of 2.2).
-        for (n, v, max) in [
-            ("decay-lidar", self.decay_lidar, 1.0),
-            ("decay-camera", self.decay_camera, 1.0),
-            ("fusion-dlt-th", self.dlt_th, 1.0),
-            ("fusion-v-min", self.v_min, 100.0),
-            ("fusion-v-max", self.v_max, 100.0),
-            ("fusion-v-weight", self.v_weight, 10.0),
+        for (n, v) in [
+            ("decay-lidar", self.decay_lidar),
+            ("decay-camera", self.decay_camera),
+            ("fusion-dlt-th", self.dlt_th),
+            ("fusion-v-min", self.v_min),
+            ("fusion-v-max", self.v_max),
+            ("fusion-v-weight", self.v_weight),
         ] {
+            let max = Self::max_of(n);
             if !(0.0..=max).contains(&v) {
                 return Err(format!("--{n} {v}: a number in [0, {max}]"));
             }
