@@ -901,3 +901,171 @@ fn a_sensor_filename_outside_the_dataroot_is_not_read() {
         assert!(o.status.success() && e.contains(&want), "{e}");
     }
 }
+
+/// Issue 28, class 5: a listener that accepts and never answers, and a server that is no
+/// viewer (plain HTTP), are found at the start within seconds; the recording still goes to
+/// `--out`, and without it the error names the address.
+#[test]
+fn a_connect_address_that_is_no_viewer_is_found_at_the_start() {
+    use std::io::{Read, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let http = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let (s_port, h_port) = (silent.local_addr().unwrap().port(), http.local_addr().unwrap().port());
+    // The silent one accepts and holds every connection; the HTTP one answers as an HTTP/1 server.
+    std::thread::spawn(move || {
+        let held: Vec<_> = silent.incoming().take(4).collect();
+        std::thread::sleep(std::time::Duration::from_secs(60));
+        drop(held);
+    });
+    std::thread::spawn(move || {
+        for c in http.incoming().take(4) {
+            let mut c = c.unwrap();
+            let mut buf = [0u8; 64];
+            let _ = c.read(&mut buf);
+            let _ = c.write_all(b"HTTP/1.1 400 Bad Request\r\ncontent-length: 0\r\n\r\n");
+        }
+    });
+    for (port, want) in [
+        (s_port, "accepted the connection but did not answer in 3 s"),
+        (h_port, "speaks HTTP/1, not gRPC: not a Rerun viewer"),
+    ] {
+        let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+        let out = dir.path().join(format!("{port}.rrd"));
+        let start = std::time::Instant::now();
+        let o = cbmot()
+            .args(["replay", "--frame-range", "0..2", "--no-sensors", "--connect", &url, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success() && err.contains(want) && err.contains("the recording goes to --out only"), "{err}");
+        assert!(out.is_file(), "{err}");
+        // Not a timing assertion on speed: a bound on a wait that was 30–45 s.
+        assert!(start.elapsed() < std::time::Duration::from_secs(25), "{:?}", start.elapsed());
+        let o = cbmot().args(["replay", "--frame-range", "0..2", "--no-sensors", "--connect", &url]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(&format!("--connect {url}: ")) && err.contains(want), "{err}");
+    }
+}
+
+/// Issue 28: a flag that has no effect on this input is an error, not silently ignored:
+/// KITTI's flags on nuScenes input, sensor flags with --no-sensors, failure-event flags with
+/// --no-gt, a `failures --class` the evaluation has no cases of.
+#[test]
+fn flags_without_effect_on_this_input_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let refused = |args: &[&str], want: &str| {
+        let o = cbmot().args(args).current_dir(dir.path()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+    };
+    let demo = demo();
+    let d = demo.to_str().unwrap();
+    for (flag, v) in [("--kitti-out", "ko"), ("--kitti-detector", "x"), ("--kitti-split", "val")] {
+        refused(
+            &["track", "--dataroot", d, flag, v, "--out", "t.json"],
+            &format!("{flag}: applies to KITTI input only"),
+        );
+    }
+    refused(
+        &["replay", "--dataroot", d, "--iou-threshold", "0.5", "--out", "r.rrd"],
+        "--iou-threshold: applies to KITTI input only",
+    );
+    refused(&["failures", "--dataroot", d, "--iou-threshold", "0.5"], "--iou-threshold: applies to KITTI input only");
+    for (flag, v) in
+        [("--cameras", "CAM_FRONT"), ("--lidar-voxel", "0.2"), ("--lidar-sweeps", "2"), ("--lidar-color", "intensity")]
+    {
+        refused(
+            &["replay", "--dataroot", d, "--no-sensors", flag, v, "--out", "r.rrd"],
+            "'--no-sensors' cannot be used with",
+        );
+    }
+    refused(
+        &["replay", "--dataroot", d, "--no-gt", "--threshold", "0.5", "--out", "r.rrd"],
+        "'--no-gt' cannot be used with",
+    );
+    refused(
+        &["replay", "--dataroot", d, "--no-gt", "--failure", "1", "--out", "r.rrd"],
+        "'--no-gt' cannot be used with",
+    );
+    refused(
+        &["failures", "--dataroot", d, "--class", "barrier"],
+        "--class barrier: not one of the nuScenes tracking classes",
+    );
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
+
+/// Issue 28: a Waymo synth into a folder that holds other segments is refused before any is
+/// written (the old ones were read with the new ones by `track --waymo-frames DIR/segments`).
+#[test]
+fn a_waymo_synth_refuses_a_folder_with_other_segments() {
+    let dir = tempfile::tempdir().unwrap();
+    let synth = |scenes: &str| {
+        cbmot()
+            .args([
+                "synth",
+                "--format",
+                "waymo",
+                "--sensors",
+                "none",
+                "--frames",
+                "4",
+                "--objects",
+                "3",
+                "--scenes",
+                scenes,
+                "--out",
+            ])
+            .arg(dir.path().join("wy"))
+            .output()
+            .unwrap()
+    };
+    assert!(synth("2").status.success());
+    let seg = dir.path().join("wy/segments");
+    let before: Vec<_> = std::fs::read_dir(&seg).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(synth("2").status.success(), "the same synth again replaces its own segments");
+    let o = synth("1");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("holds segments this synth does not write (segment-synth"), "{err}");
+    let after: Vec<_> = std::fs::read_dir(&seg).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(before.len(), 2);
+    assert_eq!(after.len(), 2);
+}
+
+/// Issue 28, class 5: a viewer that answers at the start and then drops the stream costs the
+/// `--out` file nothing (its error discarded the file before): the file lands, and the
+/// warning names the viewer. Without --out the error names the address, not an empty path.
+#[test]
+fn a_viewer_that_drops_the_stream_does_not_cost_the_file() {
+    use std::io::{Read, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let fake = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = fake.local_addr().unwrap().port();
+    std::thread::spawn(move || {
+        for c in fake.incoming() {
+            let mut c = c.unwrap();
+            let mut buf = [0u8; 64];
+            let _ = c.read(&mut buf);
+            // An HTTP/2 SETTINGS frame, then the connection closes.
+            let _ = c.write_all(&[0, 0, 0, 4, 0, 0, 0, 0, 0]);
+        }
+    });
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let out = dir.path().join("r.rrd");
+    let o = cbmot()
+        .args(["replay", "--frame-range", "0..2", "--no-sensors", "--connect", &url, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("warning: --connect {url}: the viewer ")) && err.contains("the whole recording is in"),
+        "{err}"
+    );
+    assert!(out.is_file());
+    let o = cbmot().args(["replay", "--frame-range", "0..2", "--no-sensors", "--connect", &url]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains(&format!("error: --connect {url}: the viewer ")), "{err}");
+}

@@ -41,7 +41,12 @@ fn draw_png(
     let root = BitMapBackend::new(temp, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     draw(&root)?;
-    root.present().map_err(|e| format!("{}: {e}", shown.display()))
+    // The caller names the file; plotters' error wraps the I/O error three deep, so a full disk
+    // is said as the file system says it (issue 28: the path twice, then a Debug chain).
+    root.present().map_err(|e| match crate::data::atomic::probe_space(shown) {
+        Some(io) => io.to_string(),
+        None => format!("writing the PNG failed: {e}"),
+    })
 }
 
 /// The file of a class's curves in the plots folder.

@@ -165,6 +165,30 @@ pub struct WaymoSummary {
     pub detections: usize,
 }
 
+/// Refuses a segments folder that holds segment files this run does not write (issue 28: an
+/// earlier, larger synth's segments stayed, and `track --waymo-frames DIR/segments` read them
+/// with the new ones). They are the user's to remove: a synth replaces, never deletes.
+fn no_other_segments(segments: &Path, ours: &std::collections::HashSet<String>) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(segments) else { return Ok(()) };
+    let mut others: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tfrecord") && !ours.contains(n))
+        .collect();
+    if others.is_empty() {
+        return Ok(());
+    }
+    others.sort();
+    let more = if others.len() > 3 { format!(" and {} more", others.len() - 3) } else { String::new() };
+    Err(crate::data::Error::file(
+        segments,
+        format!(
+            "holds segments this synth does not write ({}{more}): a folder of segments is read whole, so remove them or write elsewhere",
+            others[..others.len().min(3)].join(", ")
+        ),
+    ))
+}
+
 /// Writes `DIR/segments/segment-<context>.tfrecord` (one per scene), `DIR/gt.bin` (the labels
 /// as an `Objects` file) and `DIR/detections.bin`, all landing together.
 pub fn write_waymo(dir: &Path, cfg: &SynthConfig) -> Result<WaymoSummary> {
@@ -175,16 +199,18 @@ pub fn write_waymo(dir: &Path, cfg: &SynthConfig) -> Result<WaymoSummary> {
         _ => s,
     });
     let with_sensors = cfg.sensor_scenes.unwrap_or(cfg.scenes);
+    let name_of = |k: usize| format!("synth{:05}_{:04}_000_{:04}_000", cfg.seed % 100_000, k, k + 20);
+    let segments = dir.join("segments");
+    no_other_segments(&segments, &(0..cfg.scenes).map(|k| format!("segment-{}.tfrecord", name_of(k))).collect())?;
     let contexts: Vec<(String, Vec<WaymoFrame>, Vec<WaymoObject>, SynthScene)> = (0..cfg.scenes)
         .into_par_iter()
         .map(|k| {
-            let name = format!("synth{:05}_{:04}_000_{:04}_000", cfg.seed % 100_000, k, k + 20);
+            let name = name_of(k);
             let scene = generate_scene(&cfg, k);
             let (frames, dets) = context(&scene, &name);
             (name, frames, dets, scene)
         })
         .collect();
-    let segments = dir.join("segments");
     std::fs::create_dir_all(&segments).map_err(|e| crate::data::Error::io(&segments, e))?;
     let mut set = OutputSet::new();
     let (mut labels, mut detections, mut n_frames) = (Vec::new(), Vec::new(), 0);
