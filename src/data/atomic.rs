@@ -253,6 +253,14 @@ pub fn check_output_dir(flag: &str, dir: &Path) -> Result<()> {
         let msg = format!("{} is not writable, so the outputs cannot be made there", base.display());
         return Err(Error::file(Path::new(&shown), msg));
     }
+    // Permission bits do not tell it all (issue 28, class 4: under /proc, root passes the
+    // check and the folder failed after the work): a folder is made there and removed.
+    let probe = base.join(format!(".cbmot-check-{}-{}", std::process::id(), COUNTER.fetch_add(1, Ordering::Relaxed)));
+    if let Err(e) = std::fs::create_dir(&probe) {
+        let msg = format!("no folder can be made in {} ({e}), so the outputs cannot be made there", base.display());
+        return Err(Error::file(Path::new(&shown), msg));
+    }
+    let _ = std::fs::remove_dir(&probe);
     Ok(())
 }
 
@@ -965,6 +973,19 @@ mod tests {
                 assert_eq!(names(&new), ["a.json", "b.json"]);
                 assert_eq!(names(&dir.path().join("eo/x")), ["m.json"]);
             }
+        }
+    }
+
+    /// Issue 28, class 4: a folder where none can be made (under /proc, which root's
+    /// permission check passes) is found before the work; the check leaves nothing behind.
+    #[test]
+    fn an_output_folder_where_none_can_be_made_is_found_before_the_work() {
+        let dir = tempfile::tempdir().unwrap();
+        check_output_dir("--eval-out", &dir.path().join("a/b")).unwrap();
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        if Path::new("/proc/self").exists() {
+            let e = check_output_dir("--eval-out", Path::new("/proc/cbmot-o")).unwrap_err().to_string();
+            assert!(e.starts_with("--eval-out /proc/cbmot-o: no folder can be made in /proc ("), "{e}");
         }
     }
 }
