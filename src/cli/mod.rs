@@ -99,12 +99,16 @@ pub fn main() -> ExitCode {
     let cmd = Cli::command();
     // Words that are not UTF-8 go to clap as they are (its message names them).
     let words: Option<Vec<String>> = std::env::args_os().map(|a| a.into_string().ok()).collect();
-    let matches = match words {
+    let parsed = match words {
         Some(words) => {
             let words = args::join_hyphen_numbers(&cmd, words);
-            cmd.get_matches_from(words)
+            cmd.try_get_matches_from(words)
         }
-        None => cmd.get_matches(),
+        None => cmd.try_get_matches(),
+    };
+    let matches = match parsed {
+        Ok(m) => m,
+        Err(e) => return clap_exit(e),
     };
     if let Some(e) = repeated_value(&matches).or_else(|| ignored_flag(&matches)) {
         eprintln!("error: {e}");
@@ -136,6 +140,48 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The most characters of an error line.
+const SHOWN_MAX: usize = 2000;
+
+/// Ends on a clap error (or --help) as clap does, unless its message quotes a long or
+/// control-character token: then bounded and escaped as every other error is (issue 28,
+/// class 9: a 100 kB --recording-id was echoed whole by clap).
+fn clap_exit(e: clap::Error) -> ExitCode {
+    let plain = e.render().to_string();
+    let tame = plain.len() <= SHOWN_MAX && !plain.chars().any(|c| c.is_control() && c != '\n' && c != '\t');
+    if tame || !e.use_stderr() {
+        e.exit()
+    }
+    use std::io::Write;
+    let text = shown(&long_words_cut(&plain));
+    let _ = writeln!(std::io::stderr(), "{}", text.trim_end());
+    ExitCode::from(2)
+}
+
+/// Each word of more than 200 characters cut to its first 100 (and the count of the rest), so
+/// that what clap says after a quoted value (the range, the reason) is still shown.
+fn long_words_cut(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len().min(4 * SHOWN_MAX));
+    for (i, line) in msg.split('\n').enumerate() {
+        if i > 0 {
+            out.push('\n');
+        }
+        for (j, w) in line.split(' ').enumerate() {
+            if j > 0 {
+                out.push(' ');
+            }
+            let n = w.chars().count();
+            if n > 200 {
+                out.extend(w.chars().take(100));
+                out.push_str(&format!("… ({} more characters)", n - 100));
+            } else {
+                out.push_str(w);
+            }
+        }
+    }
+    out
 }
 
 fn dispatch(command: Command) -> anyhow::Result<()> {
@@ -192,7 +238,7 @@ pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(
 /// drive the terminal; issue 28, class 9), and at most 2000 characters (a 100 kB token was
 /// printed whole), with the count of the rest. Newlines stay: clap's messages have them.
 fn shown(msg: &str) -> String {
-    const MAX: usize = 2000;
+    const MAX: usize = SHOWN_MAX;
     let mut out = String::new();
     let mut n = 0;
     for c in msg.chars() {

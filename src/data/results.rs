@@ -294,7 +294,7 @@ impl ScoreTransform {
                 if temperature == 1.0 {
                     "sigmoid".into()
                 } else {
-                    format!("sigmoid:{temperature}")
+                    format!("sigmoid:{}", crate::tracker::params::number_text(temperature))
                 }
             }
         }

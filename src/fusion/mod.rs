@@ -112,7 +112,7 @@ impl FusionConfig {
         ] {
             let max = Self::max_of(n);
             if !(0.0..=max).contains(&v) {
-                return Err(format!("--{n} {v}: a number in [0, {max}]"));
+                return Err(format!("--{n} {}: a number in [0, {max}]", crate::tracker::params::number_text(v)));
             }
         }
         if self.v_min > self.v_max {

@@ -251,7 +251,7 @@ impl Param {
                     return Err(format!("must be a finite number, got {x}"));
                 }
                 if x < lo || x > hi {
-                    return Err(format!("must be in [{lo}, {hi}], got {x}"));
+                    return Err(format!("must be in [{lo}, {hi}], got {}", number_text(x)));
                 }
                 Ok(())
             }
@@ -320,6 +320,17 @@ pub fn check_all(c: &TrackerConfig) -> Result<(), String> {
     Ok(())
 }
 
+/// A number as a message says it: as Rust prints it, unless that is long (1e308 is 309
+/// digits, 1e-320 over 300; issue 28, class 9), then in exponent form. Both parse back.
+pub fn number_text(x: f64) -> String {
+    let plain = format!("{x}");
+    if plain.len() > 24 {
+        format!("{x:e}")
+    } else {
+        plain
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -378,5 +389,16 @@ mod tests {
         let f = flags(&TrackerConfig::preset(Preset::Cbmot));
         assert!(f.starts_with("--update multiplication --score-decay 0.2 --max-age 40 "), "{f}");
         assert_eq!(f.matches("--").count(), PARAMS.len());
+    }
+
+    #[test]
+    fn numbers_in_messages_stay_short_and_parse_back() {
+        for x in [0.1, 4294967296.0, 1e308, 1e-320, -2.5e-7, 123456.789] {
+            let t = number_text(x);
+            assert!(t.len() <= 24, "{t}");
+            assert_eq!(t.parse::<f64>().unwrap(), x);
+        }
+        assert_eq!(number_text(0.1), "0.1");
+        assert_eq!(number_text(1e308), "1e308");
     }
 }
