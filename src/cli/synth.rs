@@ -79,6 +79,20 @@ pub fn run(a: SynthArgs) -> Result<()> {
         sensor_scenes: a.sensor_scenes,
     };
     cfg.validate().map_err(anyhow::Error::msg)?;
+    // Said before a large write starts (issue 28, class 6: a dense synth began ~14 GB unsaid).
+    let (bytes, sensors) = cfg.estimated_bytes(a.format == "waymo");
+    if bytes > 1e9 {
+        let less = if sensors > bytes / 2.0 {
+            "; --sensor-scenes N records sensor data in the first N scenes only, --sensors demo or none writes less"
+        } else {
+            ""
+        };
+        eprintln!(
+            "note: this synth writes about {:.1} GB ({:.1} GB of it sensor files){less}",
+            bytes / 1e9,
+            sensors / 1e9
+        );
+    }
     let t0 = Instant::now();
     if a.format == "waymo" {
         let s = crate::synth::waymo::write_waymo(&a.out, &cfg)?;

@@ -119,6 +119,25 @@ pub const MAX_OBJECTS: u64 = 100_000;
 pub const MAX_BOXES: u64 = 15_000_000;
 
 impl SynthConfig {
+    /// About how many bytes the dataset takes, and the sensor files' share, from sizes measured
+    /// on this generator (`du -sb`): per frame of sensor data 1.38 MB dense and 34 kB demo in
+    /// the nuScenes format, 715 kB and 17 kB in Waymo's (1 scene of 20 frames); per box of the
+    /// tables about 600 bytes (from 370 on long scenes, where objects come and go, to 870 on
+    /// short ones). Within a factor of two, to say before a large write.
+    pub fn estimated_bytes(&self, waymo: bool) -> (f64, f64) {
+        let per_frame = match (self.sensors, waymo) {
+            (SensorLevel::None, _) => 0.0,
+            (SensorLevel::Demo, false) => 34e3,
+            (SensorLevel::Demo, true) => 17e3,
+            (SensorLevel::Dense, false) => 1.38e6,
+            (SensorLevel::Dense, true) => 715e3,
+        };
+        let sensor_frames = self.sensor_scenes.unwrap_or(self.scenes).min(self.scenes) as f64 * self.frames as f64;
+        let boxes = self.scenes as f64 * self.frames as f64 * (self.objects as f64 + self.false_positives.max(0.0));
+        let sensors = sensor_frames * per_frame;
+        (sensors + boxes * 600.0, sensors)
+    }
+
     pub fn validate(&self) -> Result<(), String> {
         if self.scenes == 0 || self.frames == 0 {
             return Err("scenes and frames must be at least 1".into());
