@@ -1069,3 +1069,81 @@ fn a_viewer_that_drops_the_stream_does_not_cost_the_file() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains(&format!("error: --connect {url}: the viewer ")), "{err}");
 }
+
+/// Issue 28, class 9: a message clap writes about a 100 kB token is bounded, and still says
+/// why the value was refused; a huge number is said in exponent form, not in 309 digits.
+#[test]
+fn clap_messages_about_huge_tokens_and_numbers_are_short() {
+    let long = "x".repeat(100_000);
+    let o = cbmot().args(["replay", "--recording-id", &long]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.len() < 1000
+            && err.contains("(99902 more characters)")
+            && err.contains("a label is 1 to 100 characters, got 100000"),
+        "{err}"
+    );
+    let o = cbmot().args(["track", "--score-decay", "1e308", "--print-config"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("must be in [0, 1], got 1e308") && err.len() < 300, "{err}");
+}
+
+/// Issue 28, class 6: a synth of more than 1 GB says its size before the work; the estimate
+/// is within a factor of two of what a small synth writes (each sensor level, both formats).
+#[test]
+fn a_large_synth_says_its_size_first_and_the_estimate_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("afile"), b"").unwrap();
+    let o = cbmot()
+        .args(["synth", "--scenes", "100", "--frames", "100", "--sensors", "dense", "--out"])
+        .arg(dir.path().join("afile/x"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("note: this synth writes about 14.1 GB (13.8 GB of it sensor files)"),
+        "{err}"
+    );
+    let size = |p: &std::path::Path| -> u64 {
+        fn walk(p: &std::path::Path) -> u64 {
+            std::fs::read_dir(p)
+                .unwrap()
+                .map(|e| {
+                    let e = e.unwrap();
+                    let m = e.metadata().unwrap();
+                    if m.is_dir() {
+                        walk(&e.path())
+                    } else {
+                        m.len()
+                    }
+                })
+                .sum()
+        }
+        walk(p)
+    };
+    for (format, sensors) in
+        [("nuscenes", "dense"), ("nuscenes", "demo"), ("nuscenes", "none"), ("waymo", "dense"), ("waymo", "demo")]
+    {
+        let out = dir.path().join(format!("{format}-{sensors}"));
+        let o = cbmot()
+            .args(["synth", "--format", format, "--sensors", sensors, "--scenes", "2", "--frames", "6", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let cfg = cbmot::synth::SynthConfig {
+            scenes: 2,
+            frames: 6,
+            sensors: match sensors {
+                "dense" => cbmot::synth::SensorLevel::Dense,
+                "demo" => cbmot::synth::SensorLevel::Demo,
+                _ => cbmot::synth::SensorLevel::None,
+            },
+            ..Default::default()
+        };
+        let (est, _) = cfg.estimated_bytes(format == "waymo");
+        let real = size(&out) as f64;
+        assert!(est / real < 2.0 && real / est < 2.0, "{format} {sensors}: estimated {est}, wrote {real}");
+    }
+}

@@ -61,6 +61,9 @@ const POINTS: &[u8] = &[
     0, 0, 128, 63, 0, 0, 0, 64, 0, 0, 0, 63, 0, 0, 32, 65, 0, 0, 0, 0, 0, 0, 64, 64, 0, 0, 128, 64, 0, 0, 0, 0, 0, 0,
     200, 66, 0, 0, 128, 63,
 ];
+/// A JPEG's start: SOI, an APP0 (JFIF) segment, then a baseline frame header (SOF0) of
+/// 1600 × 900, 3 components.
+const JPEG_HEAD: &[u8] = b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01\x01\x00\x00\x01\x00\x01\x00\x00\xff\xc0\x00\x11\x08\x03\x84\x06\x40\x03\x01\x22\x00\x02\x11\x01\x03\x11\x01";
 /// A PNG's signature and the start of its header.
 const PNG_HEAD: &[u8] = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\x04\xda\0\0\x01\x77\x08\x02";
 /// The one-frame segment of tests/golden/waymo_sensors (official protos): one TFRecord record.
@@ -230,6 +233,17 @@ proptest! {
             Ok((data, kind)) => prop_assert!(data == bytes && kind.starts_with("image/")),
             Err(e) => prop_assert!(e.to_string().contains("i.png")),
         }
+        // The size is read from the header when the tables do not give it.
+        let _ = cbmot::data::sensors::image_size(&bytes);
+    }
+
+    #[test]
+    fn camera_images_jpeg(bytes in input(JPEG_HEAD)) {
+        let dir = tempfile::tempdir().unwrap();
+        if let Ok((data, kind)) = cbmot::data::sensors::read_image(&file(dir.path(), "i.jpg", &bytes)) {
+            prop_assert!(data == bytes && kind == "image/jpeg");
+        }
+        let _ = cbmot::data::sensors::image_size(&bytes);
     }
 
     /// The calibration of a KITTI sequence as the sensor data uses it: a matrix that is not a
