@@ -1147,3 +1147,41 @@ fn a_large_synth_says_its_size_first_and_the_estimate_holds() {
         assert!(est / real < 2.0 && real / est < 2.0, "{format} {sensors}: estimated {est}, wrote {real}");
     }
 }
+
+/// Issue 28 (D07, D08, D13): an output file or folder where none can be made (under /proc, or
+/// under a regular file) is refused before the work, naming what is in the way; `--focus T1,t1`
+/// names one tracklet twice.
+#[test]
+fn outputs_where_nothing_can_be_made_and_focus_repeats_are_refused_first() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("afile"), b"").unwrap();
+    let refused = |args: &[&str], want: &str| {
+        let o = cbmot().args(args).current_dir(dir.path()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+        // Refused before the tracking: its summary line never came.
+        assert!(!err.contains("tracklets born") && !err.contains("grid:"), "{args:?}: {err}");
+    };
+    refused(
+        &["track", "--out", "t.json", "--trace", "afile/x"],
+        "--trace afile/x: afile is a file, so no file can be made in it",
+    );
+    refused(
+        &["track", "--out", "afile/sub/t.json"],
+        "--out afile/sub/t.json: afile is a file, so no file can be made in it",
+    );
+    if std::path::Path::new("/proc/self").exists() {
+        refused(
+            &["track", "--out", "t.json", "--trace", "/proc/x.jsonl"],
+            "--trace /proc/x.jsonl: no folder can be made in /proc",
+        );
+        refused(
+            &["sweep", "--score-decay", "0.1", "--out", "/proc/sw"],
+            "--out /proc/sw: no folder can be made in /proc",
+        );
+    }
+    refused(&["replay", "--focus", "T1,t1", "--out", "r.rrd"], "--focus t1: given twice");
+    refused(&["replay", "--focus", "T1,1", "--out", "r.rrd"], "--focus 1: given twice");
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left, ["afile"]);
+}

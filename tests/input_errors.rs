@@ -583,3 +583,41 @@ fn table_values_no_recording_has_are_refused() {
         assert!(e.contains("field `camera_intrinsic`: ") && e.contains(want), "{e}");
     }
 }
+
+/// Issue 28 (D24): a token that names no record is said as that, at the record that names it
+/// (a missing calibrated sensor read as "no key-frame LIDAR_TOP sample_data", a missing
+/// instance or category as "instance X has no category").
+#[test]
+fn a_dangling_token_names_its_record_and_field() {
+    let e = gt_err(|t, l| {
+        if t == "sample_annotation" {
+            l[0]["instance_token"] = "nope".into();
+        }
+    });
+    assert!(
+        e.contains("record 1 (token ") && e.contains("field `instance_token`: \"nope\" is no record of instance.json"),
+        "{e}"
+    );
+    let e = gt_err(|t, l| {
+        if t == "instance" {
+            for r in l.iter_mut() {
+                r["category_token"] = "nope".into();
+            }
+        }
+    });
+    assert!(
+        e.contains("instance.json: instance ")
+            && e.contains("field `category_token`: \"nope\" is no record of category.json"),
+        "{e}"
+    );
+    let e = gt_err(|t, l| {
+        if t == "sample_data" {
+            l[0]["calibrated_sensor_token"] = "nope".into();
+        }
+    });
+    assert!(
+        e.contains("sample_data.json: sample_data ")
+            && e.contains("field `calibrated_sensor_token`: \"nope\" is no record of calibrated_sensor.json"),
+        "{e}"
+    );
+}

@@ -168,6 +168,10 @@ impl CropArgs {
                     "--focus {t:?}: expected tracklet ids like T17,T23 (or with --fusion common IDs like F5)"
                 )
             })?;
+            // T1, t1 and 1 name one tracklet: a list flag takes each value once (issue 28).
+            if list.contains(&id) {
+                anyhow::bail!("--focus {t}: given twice (T{id}, t{id} and {id} name one tracklet; F{id} a common ID)");
+            }
             list.push(id);
         }
         Ok((tracklets, fused))

@@ -238,6 +238,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
     if a.out.exists() && !a.out.is_dir() {
         bail!("--out {}: is a file, expected a folder (sweep.csv and the rest go into it)", a.out.display());
     }
+    // A folder that cannot be made there (under /proc, a read-only one), also before the grid.
+    crate::data::atomic::check_output_dir("--out", &a.out)?;
     if let Some(j) = a.jobs {
         rayon::ThreadPoolBuilder::new().num_threads(j as usize).build_global().context("--jobs")?;
     }

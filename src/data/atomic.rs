@@ -157,6 +157,14 @@ fn resolve(shown: &Path) -> Result<Target> {
         let meta = match std::fs::symlink_metadata(&p) {
             Ok(m) => m,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Target::File(p)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotADirectory => {
+                // Name the file on the way (`--trace afile/x` said "Not a directory").
+                let file = p.ancestors().skip(1).find(|a| std::fs::metadata(a).is_ok_and(|m| !m.is_dir()));
+                return Err(match file {
+                    Some(f) => Error::file(shown, format!("{} is a file, so no file can be made in it", f.display())),
+                    None => Error::io(shown, e),
+                });
+            }
             Err(e) => return Err(Error::io(shown, e)),
         };
         let ft = meta.file_type();
@@ -526,7 +534,19 @@ impl Drop for AtomicFile {
 /// Checks an output path before the work, as [`AtomicFile::create`] will (issue 28, class 1:
 /// an input, or a folder, at an output's path was found only when the output was written).
 pub fn check_output(path: &Path) -> Result<()> {
-    resolve(path).map(|_| ())
+    if let Target::File(p) = resolve(path)? {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        // Where the file (or the folders for it) will be made: as for an output folder, so that
+        // `--events /proc/x.jsonl` is refused before the work, not after it (issue 28, class 4).
+        check_output_dir("", dir).map_err(|e| match e {
+            Error::File { msg, .. } if msg.starts_with("is a file") => {
+                Error::file(path, format!("{} is a file, so no file can be made in it", dir.display()))
+            }
+            Error::File { msg, .. } => Error::file(path, msg),
+            e => e,
+        })?;
+    }
+    Ok(())
 }
 
 impl Drop for OutputSet {

@@ -431,14 +431,27 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     let sensors: Vec<SensorRec> = read_table(dataroot, version, "sensor")?;
     let lidar: HashSet<String> = sensors.into_iter().filter(|s| s.channel == "LIDAR_TOP").map(|s| s.token).collect();
     let calib: Vec<CalibRec> = read_table(dataroot, version, "calibrated_sensor")?;
-    let lidar_calib: HashSet<String> =
-        calib.into_iter().filter(|c| lidar.contains(&c.sensor_token)).map(|c| c.token).collect();
+    let known_calib: HashSet<&str> = calib.iter().map(|c| c.token.as_str()).collect();
+    let lidar_calib: HashSet<&str> =
+        calib.iter().filter(|c| lidar.contains(&c.sensor_token)).map(|c| c.token.as_str()).collect();
     let sd: Vec<SampleDataRec> = read_table(dataroot, version, "sample_data")?;
     let mut pose_of: HashMap<String, (String, String)> = HashMap::new();
     for r in sd {
+        // A dangling token is said as what it is (issue 28, class 9: it read as "no key-frame
+        // LIDAR_TOP sample_data").
+        if want.contains_key(r.sample_token.as_str()) && !known_calib.contains(r.calibrated_sensor_token.as_str()) {
+            let msg = format!("{:?} is no record of calibrated_sensor.json", r.calibrated_sensor_token);
+            let at = format!("sample_data {}", r.token);
+            return Err(Error::field(
+                &table_path(dataroot, version, "sample_data"),
+                at,
+                "calibrated_sensor_token",
+                msg,
+            ));
+        }
         if r.is_key_frame
             && want.contains_key(r.sample_token.as_str())
-            && lidar_calib.contains(&r.calibrated_sensor_token)
+            && lidar_calib.contains(r.calibrated_sensor_token.as_str())
         {
             if let Some((other, _)) = pose_of.get(&r.sample_token) {
                 let msg = format!(
@@ -528,10 +541,15 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         };
         let at = || format!("record {} (token {})", i + 1, a.token);
         checked(&ann_path, &at, a.translation, a.size, a.rotation)?;
-        let cat_name = inst_cat
-            .get(a.instance_token.as_ref())
-            .and_then(|c| cat.get(c))
-            .ok_or_else(|| Error::file(&ann_path, format!("instance {} has no category", a.instance_token)))?;
+        let cat_token = inst_cat.get(a.instance_token.as_ref()).ok_or_else(|| {
+            let msg = format!("{:?} is no record of instance.json", a.instance_token);
+            Error::field(&ann_path, at(), "instance_token", msg)
+        })?;
+        let cat_name = cat.get(cat_token).ok_or_else(|| {
+            let msg = format!("{cat_token:?} is no record of category.json");
+            let at = format!("instance {}", a.instance_token);
+            Error::field(&table_path(dataroot, version, "instance"), at, "category_token", msg)
+        })?;
         if cat_name == "static_object.bicycle_rack" {
             samples[k].bike_racks.push((a.translation, a.size, a.rotation));
         } else if let Some(class) = category_class(cat_name) {
