@@ -1185,3 +1185,43 @@ fn outputs_where_nothing_can_be_made_and_focus_repeats_are_refused_first() {
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left, ["afile"]);
 }
+
+/// Issue 28, class 5: a server that answers the probe's SETTINGS and then takes nothing (no
+/// flow-control window) held the replay for ever; it is given up after 10 s, said, and the
+/// file lands. A port 0 or an address without its scheme is refused with the form to use.
+#[test]
+fn a_viewer_that_takes_nothing_is_given_up_and_the_file_lands() {
+    use std::io::{Read, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let fake = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = fake.local_addr().unwrap().port();
+    std::thread::spawn(move || {
+        for c in fake.incoming() {
+            let mut c = c.unwrap();
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 4096];
+                let _ = c.read(&mut buf);
+                let _ = c.write_all(&[0, 0, 0, 4, 0, 0, 0, 0, 0]);
+                while matches!(c.read(&mut buf), Ok(n) if n > 0) {}
+            });
+        }
+    });
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let out = dir.path().join("r.rrd");
+    let o = cbmot().args(["replay", "--no-sensors", "--connect", &url, "--out"]).arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success()
+            && err.contains("the viewer took nothing for 10 s, and was given up; the whole recording is in"),
+        "{err}"
+    );
+    assert!(out.is_file());
+    for (url, want) in [
+        ("rerun+http://127.0.0.1:0/proxy", "port 0 is no port a viewer listens on"),
+        ("127.0.0.1:9876", "(a viewer's address is rerun+http://HOST:PORT/proxy)"),
+    ] {
+        let o = cbmot().args(["replay", "--connect", url]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{err}");
+    }
+}

@@ -94,12 +94,20 @@ impl Sinks {
         let mut v: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
         let grpc = |url: &str, what: &str| -> Result<Box<dyn rerun::sink::LogSink>> {
             let sink = rerun::sink::GrpcSink::new(proxy_uri(url, what)?);
-            Ok(Box::new(Live { sink, name: format!("{what} {url}"), lost: lost.clone() }))
+            Ok(Box::new(Live::new(sink, format!("{what} {url}"), lost.clone())?))
         };
         if self.spawn {
             let opts = rerun::SpawnOptions::default();
             rerun::spawn(&opts).map_err(|e| Error::Viewer(format!("--spawn: {e}")))?;
-            v.push(grpc(&format!("rerun+http://127.0.0.1:{}/proxy", opts.port), "--spawn")?);
+            // A viewer that cannot start (no display) exits at once: waited for a few seconds,
+            // not for ever (issue 28, class 5).
+            match spawned_answers(&format!("127.0.0.1:{}", opts.port)) {
+                Ok(()) => v.push(grpc(&format!("rerun+http://127.0.0.1:{}/proxy", opts.port), "--spawn")?),
+                Err(why) if self.out.is_some() => {
+                    crate::notes::say_once(&format!("warning: --spawn: {why}: the recording goes to --out only"))
+                }
+                Err(why) => return Err(Error::Viewer(format!("--spawn: {why} (save the recording with --out)"))),
+            }
         }
         if let Some(url) = &self.connect {
             v.push(grpc(url, "--connect")?);
@@ -117,40 +125,130 @@ type Lost = std::sync::Arc<std::sync::Mutex<Vec<String>>>;
 /// `lost`), not returned, so that the file still lands; it is waited for at most
 /// [`VIEWER_FLUSH`] at the end (issue 28, class 5: a viewer that stopped answering held the
 /// flush for 30–45 s, and its error discarded the `--out` file it had nothing to do with).
+///
+/// The gRPC sink runs on a thread of its own behind a bounded queue: its `send` blocks while
+/// the viewer grants no flow-control window, and a viewer that answered the probe and then
+/// took nothing held the replay forever. A viewer that takes nothing for [`VIEWER_STALL`] is
+/// given up (said once); the file goes on.
 struct Live {
-    sink: rerun::sink::GrpcSink,
+    tx: crossbeam_channel::Sender<ToViewer>,
     name: String,
     lost: Lost,
+    gone: std::sync::atomic::AtomicBool,
+    batcher: rerun::log::ChunkBatcherConfig,
+}
+
+/// What the recording hands a viewer's thread.
+enum ToViewer {
+    Msg(rerun::log::LogMsg),
+    Flush(std::time::Duration, crossbeam_channel::Sender<std::result::Result<(), rerun::sink::SinkFlushError>>),
 }
 
 /// The longest the end of a recording waits for a live viewer to take the rest.
 const VIEWER_FLUSH: std::time::Duration = std::time::Duration::from_secs(10);
+/// The longest a live viewer may take nothing before it is given up.
+const VIEWER_STALL: std::time::Duration = std::time::Duration::from_secs(10);
+
+impl Live {
+    fn new(sink: rerun::sink::GrpcSink, name: String, lost: Lost) -> Result<Live> {
+        use rerun::sink::LogSink as _;
+        let batcher = sink.default_batcher_config();
+        let (tx, rx) = crossbeam_channel::bounded::<ToViewer>(64);
+        std::thread::Builder::new()
+            .name("cbmot-viewer".into())
+            .spawn(move || {
+                for m in rx {
+                    match m {
+                        ToViewer::Msg(msg) => sink.send(msg),
+                        ToViewer::Flush(t, done) => {
+                            let _ = done.send(sink.flush_blocking(t));
+                        }
+                    }
+                }
+            })
+            .map_err(|e| Error::Viewer(format!("{name}: {e}")))?;
+        Ok(Live { tx, name, lost, gone: false.into(), batcher })
+    }
+
+    /// Gives the viewer up, saying why once.
+    fn give_up(&self, why: &str) {
+        if !self.gone.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            self.lost.lock().unwrap_or_else(|p| p.into_inner()).push(format!("{}: the viewer {why}", self.name));
+        }
+    }
+
+    fn is_gone(&self) -> bool {
+        self.gone.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    fn hand(&self, m: ToViewer) -> bool {
+        match self.tx.send_timeout(m, VIEWER_STALL) {
+            Ok(()) => true,
+            Err(_) => {
+                self.give_up(&format!("took nothing for {} s, and was given up", VIEWER_STALL.as_secs()));
+                false
+            }
+        }
+    }
+}
 
 impl rerun::sink::LogSink for Live {
     fn send(&self, msg: rerun::log::LogMsg) {
-        self.sink.send(msg);
+        if !self.is_gone() {
+            self.hand(ToViewer::Msg(msg));
+        }
     }
 
     fn flush_blocking(&self, timeout: std::time::Duration) -> std::result::Result<(), rerun::sink::SinkFlushError> {
-        if let Err(e) = self.sink.flush_blocking(timeout.min(VIEWER_FLUSH)) {
-            let why = match e {
-                rerun::sink::SinkFlushError::Timeout => {
-                    format!("did not take the rest in {} s", VIEWER_FLUSH.as_secs())
-                }
-                e => format!("stopped taking it ({e})"),
-            };
-            self.lost.lock().unwrap_or_else(|p| p.into_inner()).push(format!("{}: the viewer {why}", self.name));
+        let wait = timeout.min(VIEWER_FLUSH);
+        let (done, result) = crossbeam_channel::bounded(1);
+        if self.is_gone() || !self.hand(ToViewer::Flush(wait, done)) {
+            return Ok(());
+        }
+        match result.recv_timeout(wait + std::time::Duration::from_secs(1)) {
+            Ok(Ok(())) => {}
+            Ok(Err(rerun::sink::SinkFlushError::Timeout)) | Err(_) => {
+                self.give_up(&format!("did not take the rest in {} s", wait.as_secs()))
+            }
+            Ok(Err(e)) => self.give_up(&format!("stopped taking it ({e})")),
         }
         Ok(())
     }
 
     fn default_batcher_config(&self) -> rerun::log::ChunkBatcherConfig {
-        self.sink.default_batcher_config()
+        self.batcher
     }
 }
 
 fn proxy_uri(url: &str, flag: &str) -> Result<rerun::external::re_uri::ProxyUri> {
-    url.parse().map_err(|e| Error::Viewer(format!("{flag} {url}: {e}")))
+    let uri = url.parse::<rerun::external::re_uri::ProxyUri>().map_err(|e| {
+        let e = e.to_string().replace(":: ", ": ");
+        Error::Viewer(format!("{flag} {url}: {e} (a viewer's address is rerun+http://HOST:PORT/proxy)"))
+    })?;
+    if uri.origin.port == 0 {
+        return Err(Error::Viewer(format!("{flag} {url}: port 0 is no port a viewer listens on")));
+    }
+    Ok(uri)
+}
+
+/// How long a spawned viewer may take to start answering.
+const SPAWN_WAIT: std::time::Duration = std::time::Duration::from_secs(8);
+
+/// Whether the viewer `--spawn` started answers at `addr` within [`SPAWN_WAIT`].
+fn spawned_answers(addr: &str) -> std::result::Result<(), String> {
+    let start = std::time::Instant::now();
+    loop {
+        match viewer_answers(addr) {
+            Ok(()) => return Ok(()),
+            Err(_) if start.elapsed() < SPAWN_WAIT => std::thread::sleep(std::time::Duration::from_millis(250)),
+            Err(why) => {
+                return Err(format!(
+                    "the viewer it started did not answer in {} s ({why}; did it exit? `rerun` alone shows why)",
+                    SPAWN_WAIT.as_secs()
+                ))
+            }
+        }
+    }
 }
 
 /// How long a viewer may take to accept the connection, and then to answer it.
@@ -177,7 +275,14 @@ fn viewer_answers(addr: &str) -> std::result::Result<(), String> {
             VIEWER_WAIT.as_secs()
         )
     };
-    conn.set_write_timeout(Some(VIEWER_WAIT)).and_then(|_| conn.write_all(&hello)).map_err(|_| silent())?;
+    let closed = || format!("the server at {addr} closed the connection without answering: not a Rerun viewer");
+    conn.set_write_timeout(Some(VIEWER_WAIT)).and_then(|_| conn.write_all(&hello)).map_err(|e| {
+        if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) {
+            silent()
+        } else {
+            closed()
+        }
+    })?;
     conn.set_read_timeout(Some(VIEWER_WAIT)).map_err(|e| e.to_string())?;
     let mut head = [0u8; 9];
     let mut got = 0;
@@ -186,7 +291,9 @@ fn viewer_answers(addr: &str) -> std::result::Result<(), String> {
             Ok(0) => break,
             Ok(n) => got += n,
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(_) if got == 0 => return Err(silent()),
+            Err(e) if got == 0 && matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+                return Err(silent())
+            }
             Err(_) => break,
         }
     }
@@ -197,7 +304,7 @@ fn viewer_answers(addr: &str) -> std::result::Result<(), String> {
     Err(if said.starts_with("HTTP/") {
         format!("the server at {addr} speaks HTTP/1, not gRPC: not a Rerun viewer")
     } else if got == 0 {
-        format!("the server at {addr} closed the connection without answering: not a Rerun viewer")
+        closed()
     } else {
         format!("the server at {addr} does not answer as a gRPC server does: not a Rerun viewer")
     })
