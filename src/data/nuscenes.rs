@@ -170,7 +170,10 @@ pub(crate) trait Record {
 /// Each record once (issue 28, class 2: an annotation given twice was evaluated twice, a second
 /// ego pose or scene of one token silently replaced the first). The same rule for every table.
 pub(crate) fn unique_records<T: Record>(path: &Path, records: &[T]) -> Result<()> {
-    let mut seen: HashMap<(&str, &str), usize> = HashMap::with_capacity(records.len());
+    // Fx, not SipHash: the annotation table has millions of records (the tokens are no
+    // attacker's choice that a flooding of one hash bucket would matter for).
+    let mut seen: rustc_hash::FxHashMap<(&str, &str), usize> = rustc_hash::FxHashMap::default();
+    seen.reserve(records.len());
     for (i, r) in records.iter().enumerate() {
         for (field, v) in std::iter::once(("token", r.token())).chain(r.name()) {
             if let Some(first) = seen.insert((field, v), i) {
@@ -221,7 +224,7 @@ pub struct SplitSamples {
     /// Timestamps in µs, parallel to `frames`.
     pub timestamps_us: Vec<i64>,
     /// Every sample token of the sample table, in the split or not.
-    pub all: HashSet<String>,
+    pub all: rustc_hash::FxHashSet<String>,
 }
 
 pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<SplitSamples> {
@@ -511,7 +514,8 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     unique_records(&ann_path, &anns)?;
     // Each instance once per sample: a second box of one object in one frame is a duplicate
     // the metrics would count as a second object (issue 28, class 2).
-    let mut annotated: HashMap<(&str, &str), usize> = HashMap::new();
+    let mut annotated: rustc_hash::FxHashMap<(&str, &str), usize> = rustc_hash::FxHashMap::default();
+    annotated.reserve(anns.len());
     for (i, a) in anns.iter().enumerate() {
         let at = || format!("record {} (token {})", i + 1, a.token);
         if !order.all.contains(a.sample_token.as_ref()) {

@@ -18,44 +18,54 @@ use crate::tracker::OutputBox;
 /// infinities stay distinct from NaN ([`crate::data::results::PyNum`]). Returns None when there
 /// are none.
 pub fn python_json_to_strict(bytes: &[u8]) -> Option<Vec<u8>> {
+    // Jumps between the bytes that matter with memchr (the byte loop was 9 % of the CPU of a
+    // 150-scene evaluation): outside strings a quote, `N` or `I`; inside, a quote or backslash.
     let mut out: Option<Vec<u8>> = None;
-    let (mut i, mut in_str, mut last) = (0usize, false, 0usize);
-    while i < bytes.len() {
-        let c = bytes[i];
-        if in_str {
-            if c == b'\\' {
-                i += 2;
-                continue;
+    let (mut i, mut last) = (0usize, 0usize);
+    while let Some(k) = memchr::memchr3(b'"', b'N', b'I', &bytes[i..]) {
+        i += k;
+        match bytes[i] {
+            b'"' => {
+                i += 1;
+                // To the string's closing quote, escapes skipped.
+                loop {
+                    // An escape may end the file: `get` past its end finds nothing.
+                    let Some(k) = bytes.get(i..).and_then(|r| memchr::memchr2(b'"', b'\\', r)) else {
+                        i = bytes.len();
+                        break;
+                    };
+                    i += k;
+                    if bytes[i] == b'\\' {
+                        i += 2;
+                        continue;
+                    }
+                    i += 1;
+                    break;
+                }
+                if i >= bytes.len() {
+                    break;
+                }
             }
-            if c == b'"' {
-                in_str = false;
+            c => {
+                let (at, n, with): (usize, usize, &[u8]) = if c == b'N' && bytes[i..].starts_with(b"NaN") {
+                    (i, 3, b"null")
+                } else if c == b'I' && bytes[i..].starts_with(b"Infinity") {
+                    if i > 0 && bytes[i - 1] == b'-' {
+                        (i - 1, 9, b"\"-Infinity\"")
+                    } else {
+                        (i, 8, b"\"Infinity\"")
+                    }
+                } else {
+                    i += 1;
+                    continue;
+                };
+                let o = out.get_or_insert_with(|| Vec::with_capacity(bytes.len() + 64));
+                o.extend_from_slice(&bytes[last..at]);
+                o.extend_from_slice(with);
+                i = at + n;
+                last = i;
             }
-            i += 1;
-            continue;
         }
-        if c == b'"' {
-            in_str = true;
-            i += 1;
-            continue;
-        }
-        let tok: Option<(usize, &[u8])> = if bytes[i..].starts_with(b"NaN") {
-            Some((3, b"null"))
-        } else if bytes[i..].starts_with(b"Infinity") {
-            Some((8, b"\"Infinity\""))
-        } else if bytes[i..].starts_with(b"-Infinity") {
-            Some((9, b"\"-Infinity\""))
-        } else {
-            None
-        };
-        if let Some((n, with)) = tok {
-            let o = out.get_or_insert_with(|| Vec::with_capacity(bytes.len() + 64));
-            o.extend_from_slice(&bytes[last..i]);
-            o.extend_from_slice(with);
-            i += n;
-            last = i;
-            continue;
-        }
-        i += 1;
     }
     out.map(|mut o| {
         o.extend_from_slice(&bytes[last..]);
@@ -286,11 +296,75 @@ pub fn from_tracker(gt: &GroundTruth, frames: &[Frame], outputs: &[Vec<OutputBox
 mod tests {
     use super::*;
 
+    /// The byte-by-byte loop this module had before the memchr version: the reference the
+    /// property test compares with.
+    fn byte_loop(bytes: &[u8]) -> Option<Vec<u8>> {
+        let mut out: Option<Vec<u8>> = None;
+        let (mut i, mut in_str, mut last) = (0usize, false, 0usize);
+        while i < bytes.len() {
+            let c = bytes[i];
+            if in_str {
+                if c == b'\\' {
+                    i += 2;
+                    continue;
+                }
+                if c == b'"' {
+                    in_str = false;
+                }
+                i += 1;
+                continue;
+            }
+            if c == b'"' {
+                in_str = true;
+                i += 1;
+                continue;
+            }
+            let tok: Option<(usize, &[u8])> = if bytes[i..].starts_with(b"NaN") {
+                Some((3, b"null"))
+            } else if bytes[i..].starts_with(b"Infinity") {
+                Some((8, b"\"Infinity\""))
+            } else if bytes[i..].starts_with(b"-Infinity") {
+                Some((9, b"\"-Infinity\""))
+            } else {
+                None
+            };
+            if let Some((n, with)) = tok {
+                let o = out.get_or_insert_with(|| Vec::with_capacity(bytes.len() + 64));
+                o.extend_from_slice(&bytes[last..i]);
+                o.extend_from_slice(with);
+                i += n;
+                last = i;
+                continue;
+            }
+            i += 1;
+        }
+        out.map(|mut o| {
+            o.extend_from_slice(&bytes[last..]);
+            o
+        })
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 2000, ..Default::default() })]
+        /// The memchr version rewrites exactly what the byte loop did, on text made of the
+        /// tokens, quotes, escapes and digits that matter.
+        #[test]
+        fn the_memchr_rewrite_is_the_byte_loop(parts in proptest::collection::vec(
+            proptest::sample::select(vec!["NaN", "Infinity", "-Infinity", "-", "\"", "\\", "\\\"", "N", "I", "a", "1", ", ", "[", "]", "{", "}", ":"]), 0..40)) {
+            let s: String = parts.concat();
+            proptest::prop_assert_eq!(python_json_to_strict(s.as_bytes()), byte_loop(s.as_bytes()), "{}", s);
+        }
+    }
+
     #[test]
     fn python_tokens_become_null_outside_strings() {
         let s = br#"{"a": NaN, "b": [Infinity, -Infinity], "c": "NaN inside", "d": "esc \" NaN"}"#;
         let o = String::from_utf8(python_json_to_strict(s).unwrap()).unwrap();
         assert_eq!(o, r#"{"a": null, "b": ["Infinity", "-Infinity"], "c": "NaN inside", "d": "esc \" NaN"}"#);
         assert!(python_json_to_strict(br#"{"a": 1}"#).is_none());
+        // An escape at the very end (the property test's first find: the memchr version read
+        // past the end there).
+        assert!(python_json_to_strict(b"\"\"\"\\").is_none());
+        assert_eq!(python_json_to_strict(b"[-Infinity]").unwrap(), b"[\"-Infinity\"]");
     }
 }
