@@ -63,9 +63,12 @@ impl ScoreMap {
         // Through the bounded reader, which also notes it as an input no output may replace.
         let bytes = crate::data::read::read_input(path, crate::data::read::Kind::Json)
             .map_err(|e| format!("--score-map {e}"))?;
-        let map: ScoreMap = serde_json::from_slice(&bytes)
-            .map_err(|e| at(format!("not a score map (`cbmot score-map` writes one): {e}")))?;
-        crate::data::read::unique_keys(path, &bytes).map_err(|e| format!("--score-map {e}"))?;
+        // The reader of every JSON input: a value of the wrong type is named by its field.
+        let map: ScoreMap = crate::data::read::parse_json(path, &bytes).map_err(|e| {
+            let e = e.to_string();
+            let e = e.strip_prefix(&format!("{}:", path.display())).unwrap_or(&e).trim_start().to_string();
+            at(format!("not a score map (`cbmot score-map` writes one): {e}"))
+        })?;
         if map.format != FORMAT {
             return Err(at(format!("format is {:?}, expected {FORMAT:?}", map.format)));
         }

@@ -1225,3 +1225,54 @@ fn a_viewer_that_takes_nothing_is_given_up_and_the_file_lands() {
         assert!(!o.status.success() && err.contains(want), "{err}");
     }
 }
+
+/// Issue 28 (second probe): outputs of replay, compare, score-map and synth where nothing can
+/// be made are refused naming what is in the way; a synth that cannot fit on its file system
+/// even at half its estimate is refused before it starts; a clap message cuts a 500-character
+/// token.
+#[test]
+fn every_command_checks_where_its_outputs_go_and_synth_checks_the_space() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("regfile"), b"hi").unwrap();
+    let refused = |args: &[&str], want: &str| {
+        let o = cbmot().args(args).current_dir(dir.path()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+    };
+    let file = "regfile is a file, so no file can be made in it";
+    refused(
+        &["replay", "--no-sensors", "--frame-range", "0..2", "--out", "regfile/r.rrd"],
+        &format!("--out regfile/r.rrd: {file}"),
+    );
+    refused(
+        &["compare", "--no-sensors", "--frame-range", "0..2", "--out", "regfile/r.rrd"],
+        &format!("--out regfile/r.rrd: {file}"),
+    );
+    refused(&["score-map", "--out", "regfile/m.json"], &format!("--out regfile/m.json: {file}"));
+    refused(&["synth", "--out", "regfile/x"], "--out regfile/x: regfile is a file, so no folder can be made in it");
+    // 15 M frames of dense sensor data (~20 TB): no disk has the half of it.
+    refused(
+        &[
+            "synth",
+            "--out",
+            "big",
+            "--scenes",
+            "100000",
+            "--frames",
+            "150",
+            "--objects",
+            "1",
+            "--false-positives",
+            "0",
+            "--sensors",
+            "dense",
+        ],
+        "GB, and the file system there has",
+    );
+    let long = "a".repeat(500);
+    let o = cbmot().args(["track", "--motion", &long]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.len() < 400 && err.contains("(402 more characters)"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left, ["regfile"]);
+}

@@ -621,3 +621,44 @@ fn a_dangling_token_names_its_record_and_field() {
         "{e}"
     );
 }
+
+/// Issue 28 (second probe): a dangling sensor or ego pose token names its record; a frame or
+/// sample timestamp that is negative or past the year 5000 is refused, in exponent form.
+#[test]
+fn dangling_sensor_and_pose_tokens_and_absurd_timestamps_are_refused() {
+    let e = gt_err(|t, l| {
+        if t == "calibrated_sensor" {
+            l[0]["sensor_token"] = "nope".into();
+        }
+    });
+    assert!(
+        e.contains("calibrated_sensor.json: calibrated_sensor ")
+            && e.contains("field `sensor_token`: \"nope\" is no record of sensor.json"),
+        "{e}"
+    );
+    let e = gt_err(|t, l| {
+        if t == "sample_data" {
+            for r in l.iter_mut() {
+                r["ego_pose_token"] = "nope".into();
+            }
+        }
+    });
+    assert!(
+        e.contains("sample_data.json: sample_data ")
+            && e.contains("field `ego_pose_token`: \"nope\" is no record of ego_pose.json"),
+        "{e}"
+    );
+    let e = split_err(|t, l| {
+        if t == "sample" {
+            l[0]["timestamp"] = serde_json::json!(9_000_000_000_000_000_000i64);
+        }
+    });
+    assert!(e.contains("field `timestamp`: 9000000000000000000 µs is past the year 5000"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    for (t, want) in [("-1", "-1 s is outside [0, 1e11]"), ("1e300", "1e300 s is outside [0, 1e11]")] {
+        let frames = format!(r#"{{"frames": [{{"token": "t0", "timestamp": {t}, "first": true}}]}}"#);
+        let p = common::write(dir.path(), "f.json", &frames);
+        let e = cbmot::data::frames::read_frames_file(&p).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("frame 0 (token t0), field `timestamp`: ") && e.contains(want), "{e}");
+    }
+}

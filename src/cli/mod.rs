@@ -150,7 +150,9 @@ const SHOWN_MAX: usize = 2000;
 /// class 9: a 100 kB --recording-id was echoed whole by clap).
 fn clap_exit(e: clap::Error) -> ExitCode {
     let plain = e.render().to_string();
-    let tame = plain.len() <= SHOWN_MAX && !plain.chars().any(|c| c.is_control() && c != '\n' && c != '\t');
+    let long_word = plain.split([' ', '\n']).any(|w| w.chars().count() > 200);
+    let tame =
+        !long_word && plain.len() <= SHOWN_MAX && !plain.chars().any(|c| c.is_control() && c != '\n' && c != '\t');
     if tame || !e.use_stderr() {
         e.exit()
     }
@@ -238,22 +240,23 @@ pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(
 /// drive the terminal; issue 28, class 9), and at most 2000 characters (a 100 kB token was
 /// printed whole), with the count of the rest. Newlines stay: clap's messages have them.
 fn shown(msg: &str) -> String {
-    const MAX: usize = SHOWN_MAX;
+    // The bound holds for what is printed: escapes and the marker of the rest count in it.
+    const MAX: usize = SHOWN_MAX - 40;
     let mut out = String::new();
-    let mut n = 0;
-    for c in msg.chars() {
-        n += 1;
-        if n > MAX {
-            continue;
+    let mut len = 0;
+    for (k, c) in msg.chars().enumerate() {
+        let piece: String = match c {
+            '\n' => "\n".into(),
+            c if c.is_control() => c.escape_default().collect(),
+            c => c.into(),
+        };
+        let n = piece.chars().count();
+        if len + n > MAX {
+            out.push_str(&format!("… ({} more characters)", msg.chars().count() - k));
+            return out;
         }
-        match c {
-            '\n' => out.push(c),
-            c if c.is_control() => out.extend(c.escape_default()),
-            c => out.push(c),
-        }
-    }
-    if n > MAX {
-        out.push_str(&format!("… ({} more characters)", n - MAX));
+        out.push_str(&piece);
+        len += n;
     }
     out
 }
@@ -297,7 +300,10 @@ mod tests {
         assert_eq!(super::shown("line 1\nline 2"), "line 1\nline 2");
         let long = format!("t{}", "x".repeat(100_000));
         let s = super::shown(&long);
-        assert!(s.starts_with("txx") && s.ends_with("… (98001 more characters)"), "{}", &s[s.len() - 40..]);
-        assert_eq!(s.chars().count(), 2000 + "… (98001 more characters)".chars().count());
+        assert!(s.starts_with("txx") && s.ends_with("… (98041 more characters)"), "{}", &s[s.len() - 40..]);
+        assert!(s.chars().count() <= 2000, "{}", s.chars().count());
+        // Escapes count: 1000 ESC characters escape to 6000.
+        let s = super::shown(&"\u{1b}".repeat(1000));
+        assert!(s.chars().count() <= 2000 && s.ends_with("(674 more characters)"), "{}", &s[s.len() - 40..]);
     }
 }

@@ -25,7 +25,11 @@ pub fn run(a: ScoreMapArgs) -> Result<()> {
     if a.input.score_map.is_some() || a.input.score_transform.is_some() {
         bail!("score-map fits on the raw scores: drop --score-map and --score-transform");
     }
+    let out = vec![("--out".to_string(), a.out.clone())];
+    super::eval::outputs_clear(&out)?;
     let frames = a.input.load_raw()?.frames;
+    // Once more with the inputs known: the map may not replace one of them.
+    super::eval::outputs_clear(&out)?;
     let fitted_on = match &a.input.kitti {
         Some(_) => format!("kitti {}", a.input.kitti_split),
         None => a.input.spec()?.detections.display().to_string(),

@@ -129,6 +129,11 @@ impl CropArgs {
         if let Some(p) = out.as_ref().filter(|p| !given && p.is_file()) {
             eprintln!("note: {} exists and will be replaced (--out FILE writes elsewhere)", p.display());
         }
+        if let Some(p) = &out {
+            // Where nothing can be made (under a regular file, under /proc): said as for every
+            // output, before the work (issue 28: "regfile: File exists (os error 17)").
+            crate::data::atomic::check_output(p).map_err(|e| anyhow::anyhow!("--out {e}"))?;
+        }
         let mut sinks = crate::record::Sinks {
             out,
             spawn: self.spawn,

@@ -62,6 +62,34 @@ pub struct SynthArgs {
     pub sensor_scenes: Option<usize>,
 }
 
+/// Refuses a synth that cannot fit on the file system of `out` even at half its estimate (the
+/// estimate is within a factor of two), and warns when the estimate passes the free space
+/// (issue 28: a 140 GB synth began on a disk with 35 GB free).
+fn free_space_for(out: &std::path::Path, bytes: f64) -> Result<()> {
+    let base = out.ancestors().find(|p| p.is_dir()).map_or_else(|| std::path::PathBuf::from("."), |p| p.to_path_buf());
+    let base = if base.as_os_str().is_empty() { std::path::PathBuf::from(".") } else { base };
+    let Ok(fs) = rustix::fs::statvfs(&base) else { return Ok(()) };
+    let free = fs.f_bavail as f64 * fs.f_frsize as f64;
+    let gb = |b: f64| b / 1e9;
+    if bytes / 2.0 > free {
+        anyhow::bail!(
+            "--out {}: this synth writes about {:.1} GB, and the file system there has {:.1} GB free",
+            out.display(),
+            gb(bytes),
+            gb(free)
+        );
+    }
+    if bytes > free {
+        eprintln!(
+            "warning: about {:.1} GB to write and {:.1} GB free under {}: it may not fit (nothing is left if it does not)",
+            gb(bytes),
+            gb(free),
+            base.display()
+        );
+    }
+    Ok(())
+}
+
 pub fn run(a: SynthArgs) -> Result<()> {
     let cfg = SynthConfig {
         seed: a.seed,
@@ -79,6 +107,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
         sensor_scenes: a.sensor_scenes,
     };
     cfg.validate().map_err(anyhow::Error::msg)?;
+    crate::data::atomic::check_output_dir("--out", &a.out)?;
     // Said before a large write starts (issue 28, class 6: a dense synth began ~14 GB unsaid).
     let (bytes, sensors) = cfg.estimated_bytes(a.format == "waymo");
     if bytes > 1e9 {
@@ -93,6 +122,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
             sensors / 1e9
         );
     }
+    free_space_for(&a.out, bytes)?;
     let t0 = Instant::now();
     if a.format == "waymo" {
         let s = crate::synth::waymo::write_waymo(&a.out, &cfg)?;

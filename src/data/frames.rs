@@ -77,6 +77,9 @@ fn frame_field_error(path: &Path, bytes: &[u8]) -> Option<Error> {
     None
 }
 
+/// The latest timestamp a frame may have, in seconds (the year ~5100).
+pub const MAX_TIMESTAMP_S: f64 = 1e11;
+
 /// The checks every frame order must pass (spec §2, §13).
 pub fn check_order(path: &Path, frames: &[FrameMeta]) -> Result<()> {
     let mut seen = HashSet::with_capacity(frames.len());
@@ -88,6 +91,17 @@ pub fn check_order(path: &Path, frames: &[FrameMeta]) -> Result<()> {
         if !f.timestamp.is_finite() {
             return Err(Error::field(path, loc(), "timestamp", "not a finite number"));
         }
+        // Seconds since 1970 (or since a log's start): none is negative or past the year 5000
+        // (issue 28, class 2: 1e300 was tracked, and changed the tracking; -1 was accepted).
+        if !(0.0..=MAX_TIMESTAMP_S).contains(&f.timestamp) {
+            let t = crate::tracker::params::number_text(f.timestamp);
+            return Err(Error::field(
+                path,
+                loc(),
+                "timestamp",
+                format!("{t} s is outside [0, {MAX_TIMESTAMP_S:e}] (seconds since 1970)"),
+            ));
+        }
         if !seen.insert(f.token.as_str()) {
             return Err(Error::field(path, loc(), "token", "duplicate frame token"));
         }
@@ -96,7 +110,11 @@ pub fn check_order(path: &Path, frames: &[FrameMeta]) -> Result<()> {
                 path,
                 loc(),
                 "timestamp",
-                format!("goes backwards inside a scene ({} after {})", f.timestamp, frames[i - 1].timestamp),
+                format!(
+                    "goes backwards inside a scene ({} after {})",
+                    f.timestamp,
+                    crate::tracker::params::number_text(frames[i - 1].timestamp)
+                ),
             ));
         }
     }

@@ -287,6 +287,10 @@ pub fn split_samples(dataroot: &Path, version: &str, split: &str) -> Result<Spli
                 format!("{} is negative (µs since 1970)", s.timestamp),
             ));
         }
+        if s.timestamp as f64 > super::frames::MAX_TIMESTAMP_S * 1e6 {
+            let msg = format!("{} µs is past the year 5000 (µs since 1970)", s.timestamp);
+            return Err(Error::field(&sample_path, loc(), "timestamp", msg));
+        }
         match prev {
             Some(p) if p.scene_token == s.scene_token => {
                 if first || p.next != s.token {
@@ -432,8 +436,14 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
     let want: HashMap<&str, usize> = order.frames.iter().enumerate().map(|(i, f)| (f.token.as_str(), i)).collect();
 
     let sensors: Vec<SensorRec> = read_table(dataroot, version, "sensor")?;
-    let lidar: HashSet<String> = sensors.into_iter().filter(|s| s.channel == "LIDAR_TOP").map(|s| s.token).collect();
+    let lidar: HashSet<String> = sensors.iter().filter(|s| s.channel == "LIDAR_TOP").map(|s| s.token.clone()).collect();
     let calib: Vec<CalibRec> = read_table(dataroot, version, "calibrated_sensor")?;
+    let known_sensor: HashSet<&str> = sensors.iter().map(|s| s.token.as_str()).collect();
+    if let Some(c) = calib.iter().find(|c| !known_sensor.contains(c.sensor_token.as_str())) {
+        let msg = format!("{:?} is no record of sensor.json", c.sensor_token);
+        let at = format!("calibrated_sensor {}", c.token);
+        return Err(Error::field(&table_path(dataroot, version, "calibrated_sensor"), at, "sensor_token", msg));
+    }
     let known_calib: HashSet<&str> = calib.iter().map(|c| c.token.as_str()).collect();
     let lidar_calib: HashSet<&str> =
         calib.iter().filter(|c| lidar.contains(&c.sensor_token)).map(|c| c.token.as_str()).collect();
@@ -472,6 +482,20 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         }
     }
     let poses: Vec<EgoPoseRec> = read_table(dataroot, version, "ego_pose")?;
+    let known_pose: HashSet<&str> = poses.iter().map(|p| p.token.as_str()).collect();
+    let mut dangling: Vec<(&String, &String)> =
+        pose_of.values().filter(|(_, p)| !known_pose.contains(p.as_str())).map(|(sd, p)| (sd, p)).collect();
+    dangling.sort();
+    if let Some((sd, p)) = dangling.first() {
+        let msg = format!("{p:?} is no record of ego_pose.json");
+        return Err(Error::field(
+            &table_path(dataroot, version, "sample_data"),
+            format!("sample_data {sd}"),
+            "ego_pose_token",
+            msg,
+        ));
+    }
+    drop(known_pose);
     let needed: HashSet<&str> = pose_of.values().map(|(_, p)| p.as_str()).collect();
     let pose_path = table_path(dataroot, version, "ego_pose");
     let mut pose: HashMap<String, [f64; 3]> = HashMap::new();

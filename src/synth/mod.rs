@@ -160,7 +160,7 @@ impl SynthConfig {
             ("false-positives", self.false_positives, 1000.0),
         ] {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
-                return Err(format!("--{n} {v}: a number in [0, {max}]"));
+                return Err(format!("--{n} {}: a number in [0, {max}]", crate::tracker::params::number_text(v)));
             }
         }
         let per_frame = self.objects as f64 + self.false_positives.max(0.0);
