@@ -791,15 +791,16 @@ fn track_eval_reads_the_ground_truth_before_writing_the_tracks() {
     assert!(!kout.exists(), "{err}");
 }
 
-/// Issue 28, class 2: a jump to a timestamp of 1e300 inside a scene, with a Kalman filter,
-/// writes finite boxes (it wrote `null`s: an infinite time step through the prediction).
+/// Issue 28, class 2: a jump to the latest timestamp a frame may have (1e11 s) inside a scene,
+/// with a Kalman filter, writes finite boxes (a jump to 1e300 wrote `null`s: an infinite time
+/// step through the prediction; 1e300 is now refused as a timestamp).
 #[test]
 fn a_huge_time_step_with_a_kalman_filter_writes_finite_boxes() {
     let d = tempfile::tempdir().unwrap();
     let mut frames: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(demo().join("frames.json")).unwrap()).unwrap();
     for (i, f) in frames["frames"].as_array_mut().unwrap().iter_mut().enumerate() {
-        f["timestamp"] = serde_json::json!(if i >= 5 { 1e300 } else { i as f64 });
+        f["timestamp"] = serde_json::json!(if i >= 5 { 1e11 } else { i as f64 });
     }
     let fp = d.path().join("frames.json");
     std::fs::write(&fp, frames.to_string()).unwrap();
@@ -1275,4 +1276,34 @@ fn every_command_checks_where_its_outputs_go_and_synth_checks_the_space() {
     assert!(err.len() < 400 && err.contains("(402 more characters)"), "{err}");
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left, ["regfile"]);
+}
+
+/// Issue 28 (second probe): a synth over an earlier dataset of another seed is refused before
+/// anything lands (its sensor files stayed beside the new tables, and with `--sensors none` the
+/// tables named the old ones); the same synth again replaces its own files.
+#[test]
+fn a_synth_over_another_dataset_is_refused_and_the_same_one_replaces_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let synth = |extra: &[&str]| {
+        cbmot()
+            .args(["synth", "--scenes", "1", "--frames", "3", "--objects", "5", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = synth(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let tables = std::fs::read(out.join("v1.0-synth/sample.json")).unwrap();
+    assert!(synth(&[]).status.success(), "the same synth again");
+    let o = synth(&["--seed", "7", "--sensors", "none"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains("sensor files this synth does not write")
+            && err.contains("from an earlier dataset"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(out.join("v1.0-synth/sample.json")).unwrap(), tables, "nothing landed");
 }

@@ -107,7 +107,6 @@ pub fn run(a: SynthArgs) -> Result<()> {
         sensor_scenes: a.sensor_scenes,
     };
     cfg.validate().map_err(anyhow::Error::msg)?;
-    crate::data::atomic::check_output_dir("--out", &a.out)?;
     // Said before a large write starts (issue 28, class 6: a dense synth began ~14 GB unsaid).
     let (bytes, sensors) = cfg.estimated_bytes(a.format == "waymo");
     if bytes > 1e9 {
@@ -122,6 +121,7 @@ pub fn run(a: SynthArgs) -> Result<()> {
             sensors / 1e9
         );
     }
+    crate::data::atomic::check_output_dir("--out", &a.out)?;
     free_space_for(&a.out, bytes)?;
     let t0 = Instant::now();
     if a.format == "waymo" {

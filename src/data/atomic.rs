@@ -630,6 +630,14 @@ impl OutputSet {
         OutputSet::default()
     }
 
+    /// Whether `path` is one of the set's targets.
+    pub fn holds(&self, path: &Path) -> bool {
+        match resolve(path) {
+            Ok(Target::Direct(p) | Target::File(p)) => self.index.contains_key(&p),
+            Err(_) => false,
+        }
+    }
+
     /// Refuses a second output to the same file: the later one would replace the earlier.
     fn check_distinct(&self, target: &Path) -> Result<()> {
         let resolved = resolve(target)?;

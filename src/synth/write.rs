@@ -140,6 +140,47 @@ fn det_out<'a>(tok: &'a str, d: &'a Det, cam_id: Option<u64>) -> DetOut<'a> {
     }
 }
 
+/// Refuses, before anything lands, sensor files under `dir` that this synth does not write
+/// (issue 28: a synth over an earlier one of another seed left its 120 LIDAR files beside the
+/// new tables, and with `--sensors none` the tables named files of the old scenes). A synth
+/// replaces its own files and deletes none: the user removes them.
+fn no_stale_sensor_files(set: &crate::data::atomic::OutputSet, dir: &Path) -> Result<()> {
+    fn walk(p: &Path, set: &crate::data::atomic::OutputSet, stale: &mut Vec<std::path::PathBuf>, n: &mut usize) {
+        let Ok(entries) = std::fs::read_dir(p) else { return };
+        for e in entries.flatten() {
+            let path = e.path();
+            match e.file_type() {
+                Ok(t) if t.is_dir() => walk(&path, set, stale, n),
+                // Temporary files: the set's own, staged beside their targets, or another run's.
+                _ if e.file_name().to_string_lossy().starts_with('.') => {}
+                Ok(_) if !set.holds(&path) => {
+                    *n += 1;
+                    if stale.len() < 3 {
+                        stale.push(path);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let (mut stale, mut n) = (Vec::new(), 0usize);
+    for sub in ["samples", "sweeps"] {
+        walk(&dir.join(sub), set, &mut stale, &mut n);
+    }
+    if n == 0 {
+        return Ok(());
+    }
+    let shown: Vec<String> = stale.iter().map(|p| p.display().to_string()).collect();
+    let more = if n > stale.len() { format!(" and {} more", n - stale.len()) } else { String::new() };
+    Err(crate::data::Error::file(
+        dir,
+        format!(
+            "holds {n} sensor files this synth does not write ({}{more}), from an earlier dataset: remove samples/ and sweeps/, or write elsewhere",
+            shown.join(", ")
+        ),
+    ))
+}
+
 /// Generates and writes a dataset into `dir`.
 pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
     let scenes: Vec<SynthScene> = (0..cfg.scenes).into_par_iter().map(|k| generate_scene(cfg, k)).collect();
@@ -163,6 +204,7 @@ pub fn write_dataroot(dir: &Path, cfg: &SynthConfig) -> Result<Summary> {
         write_sensor_files(out, dir, &scenes[..n], spec)?;
     }
     write_frames_and_info(out, dir, cfg, &scenes, names)?;
+    no_stale_sensor_files(&out.set(), dir)?;
     std::mem::take(&mut *out.set()).commit()?;
     Ok(Summary {
         scenes: scenes.len(),
