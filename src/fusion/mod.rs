@@ -101,15 +101,6 @@ impl FusionConfig {
             if !v.is_finite() {
                 return Err(format!("--{n} must be a finite number, got {v}"));
             }
-        }
-        for (n, v) in [
-            ("decay-lidar", self.decay_lidar),
-            ("decay-camera", self.decay_camera),
-            ("fusion-dlt-th", self.dlt_th),
-            ("fusion-v-min", self.v_min),
-            ("fusion-v-max", self.v_max),
-            ("fusion-v-weight", self.v_weight),
-        ] {
             let max = Self::max_of(n);
             if !(0.0..=max).contains(&v) {
                 return Err(format!("--{n} {}: a number in [0, {max}]", crate::tracker::params::number_text(v)));
