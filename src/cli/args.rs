@@ -379,15 +379,8 @@ pub struct FusionArgs {
 /// A fusion flag's help: what it is, its range and its default, from the fusion's own
 /// definitions (issue 28, class 2: every numeric flag states its range in `--help`).
 fn fusion_help(flag: &str, what: &str) -> String {
-    let d = crate::fusion::FusionConfig::default();
-    let default = match flag {
-        "decay-lidar" => d.decay_lidar,
-        "decay-camera" => d.decay_camera,
-        "fusion-dlt-th" => d.dlt_th,
-        "fusion-v-min" => d.v_min,
-        "fusion-v-max" => d.v_max,
-        _ => d.v_weight,
-    };
+    let defaults = crate::fusion::FusionConfig::default().numeric_flags();
+    let default = defaults.iter().find(|(n, _)| *n == flag).map_or(f64::NAN, |(_, v)| *v);
     format!("{what}; in [0, {}] (default {default})", crate::fusion::FusionConfig::max_of(flag))
 }
 

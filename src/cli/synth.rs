@@ -66,8 +66,8 @@ pub struct SynthArgs {
 /// estimate is within a factor of two), and warns when the estimate passes the free space
 /// (issue 28: a 140 GB synth began on a disk with 35 GB free).
 fn free_space_for(out: &std::path::Path, bytes: f64) -> Result<()> {
+    // "" is no folder (`big` has the ancestors `big` and ""): then the current one.
     let base = out.ancestors().find(|p| p.is_dir()).map_or_else(|| std::path::PathBuf::from("."), |p| p.to_path_buf());
-    let base = if base.as_os_str().is_empty() { std::path::PathBuf::from(".") } else { base };
     let Ok(fs) = rustix::fs::statvfs(&base) else { return Ok(()) };
     let free = fs.f_bavail as f64 * fs.f_frsize as f64;
     let gb = |b: f64| b / 1e9;

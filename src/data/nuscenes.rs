@@ -482,20 +482,6 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         }
     }
     let poses: Vec<EgoPoseRec> = read_table(dataroot, version, "ego_pose")?;
-    let known_pose: HashSet<&str> = poses.iter().map(|p| p.token.as_str()).collect();
-    let mut dangling: Vec<(&String, &String)> =
-        pose_of.values().filter(|(_, p)| !known_pose.contains(p.as_str())).map(|(sd, p)| (sd, p)).collect();
-    dangling.sort();
-    if let Some((sd, p)) = dangling.first() {
-        let msg = format!("{p:?} is no record of ego_pose.json");
-        return Err(Error::field(
-            &table_path(dataroot, version, "sample_data"),
-            format!("sample_data {sd}"),
-            "ego_pose_token",
-            msg,
-        ));
-    }
-    drop(known_pose);
     let needed: HashSet<&str> = pose_of.values().map(|(_, p)| p.as_str()).collect();
     let pose_path = table_path(dataroot, version, "ego_pose");
     let mut pose: HashMap<String, [f64; 3]> = HashMap::new();
@@ -515,11 +501,15 @@ pub fn load_gt(dataroot: &Path, version: &str, split: &str) -> Result<GroundTrut
         .iter()
         .zip(&order.timestamps_us)
         .map(|(f, &ts)| {
-            let ego = pose_of.get(&f.token).and_then(|(_, p)| pose.get(p)).copied().ok_or_else(|| {
-                Error::file(
-                    &table_path(dataroot, version, "sample_data"),
-                    format!("sample {} has no key-frame LIDAR_TOP sample_data with an ego pose", f.token),
-                )
+            let sd_path = table_path(dataroot, version, "sample_data");
+            let (sd, p) = pose_of.get(&f.token).ok_or_else(|| {
+                let msg = format!("sample {} has no key-frame LIDAR_TOP sample_data with an ego pose", f.token);
+                Error::file(&sd_path, msg)
+            })?;
+            // Every pose a sample needs is in `pose` once read: one missing is a dangling token.
+            let ego = pose.get(p).copied().ok_or_else(|| {
+                let msg = format!("{p:?} is no record of ego_pose.json");
+                Error::field(&sd_path, format!("sample_data {sd}"), "ego_pose_token", msg)
             })?;
             Ok(GtSample {
                 token: f.token.clone(),

@@ -89,15 +89,21 @@ impl FusionConfig {
         }
     }
 
-    pub fn validate(&self) -> Result<(), String> {
-        for (n, v) in [
+    /// The numeric fusion flags and their values here: what `validate` checks, and with the
+    /// defaults what `--help` states.
+    pub fn numeric_flags(&self) -> [(&'static str, f64); 6] {
+        [
             ("decay-lidar", self.decay_lidar),
             ("decay-camera", self.decay_camera),
             ("fusion-dlt-th", self.dlt_th),
             ("fusion-v-min", self.v_min),
             ("fusion-v-max", self.v_max),
             ("fusion-v-weight", self.v_weight),
-        ] {
+        ]
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        for (n, v) in self.numeric_flags() {
             if !v.is_finite() {
                 return Err(format!("--{n} must be a finite number, got {v}"));
             }
