@@ -362,3 +362,179 @@ fn the_waymo_evaluation_is_trackevals_on_its_own_input_and_counts_the_matchings_
         }
     }
 }
+
+/// `cbmot hota --input FILE --out OUT`: the written result.
+fn hota_command(input: &std::path::Path, dir: &std::path::Path) -> Value {
+    let out = dir.join("hota-result.json");
+    run_ok(cbmot_bin().args(["hota", "--input"]).arg(input).arg("--out").arg(&out));
+    serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap()
+}
+
+/// Every key of every class and of both class combinations (per IoU threshold on KITTI) of
+/// `cbmot hota`'s result against TrackEval's on the same file (scripts/hota_whole_eval.py).
+fn hota_command_equals(ours: &Value, golden: &str) {
+    let p = common::golden(&format!("hota/{golden}"));
+    let want: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    let same_row = |a: &Value, b: &Value, key: &str| a["iou_threshold"] == b["iou_threshold"] && a[key] == b[key];
+    let mut wrong = Vec::new();
+    let mut check = |at: String, o: &Value, w: &Value| {
+        for (k, w) in w.as_object().unwrap() {
+            let o = o[k].as_f64().unwrap_or(f64::NAN);
+            if !((o - w.as_f64().unwrap()).abs() <= 1e-9) {
+                wrong.push(format!("{golden} {at}: {k} {o} against TrackEval's {w}"));
+            }
+        }
+    };
+    let (oc, wc) = (ours["classes"].as_array().unwrap(), want["classes"].as_array().unwrap());
+    assert_eq!(oc.len(), wc.len(), "{golden}: classes");
+    for w in wc {
+        let o = oc.iter().find(|o| same_row(o, w, "class")).unwrap_or_else(|| panic!("{golden}: no row {w}"));
+        assert_eq!(o["threshold"], w["threshold"], "{golden}: the class's threshold is carried");
+        check(format!("{} {}", w["class"], w["iou_threshold"]), &o["metrics"], &w["metrics"]);
+    }
+    let (oc, wc) = (ours["combined"].as_array().unwrap(), want["combined"].as_array().unwrap());
+    assert_eq!(oc.len(), wc.len(), "{golden}: one combination per IoU threshold");
+    for w in wc {
+        let o = oc.iter().find(|o| o["iou_threshold"] == w["iou_threshold"]).unwrap();
+        for kind in ["class_averaged", "detection_averaged"] {
+            check(format!("{kind} {}", w["iou_threshold"]), &o[kind], &w[kind]);
+        }
+    }
+    assert!(wrong.is_empty(), "{} differences:\n{}", wrong.len(), wrong.join("\n"));
+}
+
+/// `cbmot hota` on the input each evaluation wrote (the demo with both similarities, two Waymo
+/// cases, and KITTI val with the real data) gives TrackEval's classes and combinations.
+#[test]
+fn the_hota_command_is_trackevals_on_each_evaluations_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let tracks = dir.path().join("tracks.json");
+    run_ok(cbmot_bin().args(["track", "--out"]).arg(&tracks));
+    let mut runs: Vec<(Vec<std::ffi::OsString>, &str)> = vec![
+        (vec!["--results".into(), tracks.clone().into()], "demo_eval.json"),
+        (vec!["--results".into(), tracks.into(), "--hota-similarity".into(), "iou3d".into()], "demo_eval_iou3d.json"),
+    ];
+    let waymo = |case: &str| {
+        let g = common::golden(&format!("waymo/{case}"));
+        let gt = g.with_file_name(format!("{case}-gt.bin"));
+        vec!["--waymo-gt".into(), gt.into(), "--results".into(), g.with_file_name(format!("{case}-pred.bin")).into()]
+    };
+    runs.push((waymo("duplicates_nlz"), "waymo_duplicates_nlz.json"));
+    runs.push((waymo("sparse_frames"), "waymo_sparse_frames.json"));
+    if let Some(shared) = common::shared_data() {
+        let kout = dir.path().join("kout");
+        let kitti = shared.join("kitti");
+        run_ok(cbmot_bin().args(["track", "--kitti"]).arg(&kitti).arg("--kitti-out").arg(&kout));
+        runs.push((vec!["--kitti".into(), kitti.into(), "--results".into(), kout.into()], "kitti_eval.json"));
+    }
+    for (args, golden) in runs {
+        let input = dir.path().join(format!("input-{golden}"));
+        run_ok(cbmot_bin().arg("eval").args(&args).arg("--hota-input").arg(&input).arg("--json"));
+        hota_command_equals(&hota_command(&input, dir.path()), golden);
+    }
+}
+
+/// The hand-written and random cases as one file, each of the five golden combinations a
+/// class (its frames alternately as non-zero `pairs` and as the whole `similarity` matrix):
+/// every class's per-α curves and scalars, and both class combinations, equal TrackEval's.
+#[test]
+fn the_hota_command_is_trackevals_on_every_case_in_both_frame_forms() {
+    let g = golden();
+    let cases = g["cases"].as_array().unwrap();
+    let groups = g["sequences_combined"].as_array().unwrap();
+    let mut k = 0;
+    let classes: Vec<Value> = groups
+        .iter()
+        .enumerate()
+        .map(|(n, group)| {
+            let seqs: Vec<Value> = group["members"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|m| {
+                    let c = &cases[m.as_u64().unwrap() as usize];
+                    let frames: Vec<Value> = c["frames"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|f| {
+                            k += 1;
+                            if k % 2 == 0 {
+                                return f.clone();
+                            }
+                            let nt = f["tracker_ids"].as_array().unwrap().len();
+                            let pairs: Vec<Value> = f["similarity"]
+                                .as_array()
+                                .unwrap()
+                                .iter()
+                                .enumerate()
+                                .filter(|(_, v)| v.as_f64().unwrap() != 0.0)
+                                .map(|(i, v)| serde_json::json!([i / nt, i % nt, v]))
+                                .collect();
+                            serde_json::json!({"gt_ids": f["gt_ids"], "tracker_ids": f["tracker_ids"], "pairs": pairs})
+                        })
+                        .collect();
+                    serde_json::json!({"name": c["name"], "num_gt_ids": c["num_gt_ids"],
+                        "num_tracker_ids": c["num_tracker_ids"], "frames": frames})
+                })
+                .collect();
+            serde_json::json!({"class": format!("group {n}"), "sequences": seqs})
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("cases.json");
+    std::fs::write(&input, serde_json::to_vec(&serde_json::json!({"classes": classes})).unwrap()).unwrap();
+    let ours = hota_command(&input, dir.path());
+    let mut wrong = Vec::new();
+    for (n, group) in groups.iter().enumerate() {
+        let row = &ours["classes"][n];
+        assert_eq!(row["class"], format!("group {n}"));
+        assert_eq!(row["threshold"], Value::Null, "no threshold in the file");
+        compare(&format!("group {n}"), row["curves"].clone(), &group["hota"], &mut wrong);
+        compare(&format!("group {n}"), row["identity"].clone(), &group["identity"], &mut wrong);
+    }
+    // The combinations as means over α of TrackEval's curves (TrackEval's identity is scalar).
+    let cc = &g["classes_combined"];
+    let alpha_mean = |v: &Value| {
+        let a = v.as_array().unwrap();
+        a.iter().map(|x| x.as_f64().unwrap()).sum::<f64>() / a.len() as f64
+    };
+    for (ours_key, hota_key, ident_key) in [
+        ("class_averaged", "hota_class_averaged", "identity_class_averaged"),
+        ("detection_averaged", "hota_det_averaged", "identity_det_averaged"),
+    ] {
+        let want: serde_json::Map<String, Value> = ["HOTA", "DetA", "AssA", "LocA", "DetRe", "DetPr", "AssRe", "AssPr"]
+            .iter()
+            .map(|k| (k.to_string(), serde_json::json!(alpha_mean(&cc[hota_key][k]))))
+            .chain(["IDF1", "IDR", "IDP"].iter().map(|k| (k.to_string(), cc[ident_key][k].clone())))
+            .collect();
+        compare(ours_key, ours["combined"][0][ours_key].clone(), &Value::Object(want), &mut wrong);
+    }
+    assert!(wrong.is_empty(), "{} differences:\n{}", wrong.len(), wrong.join("\n"));
+}
+
+/// A bad input is refused at its file and field, with nothing written; the result may not
+/// replace its input.
+#[test]
+fn the_hota_command_refuses_a_bad_input_at_its_field_and_keeps_its_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in.json");
+    let text = r#"{"classes": [{"class": "car", "sequences": [{"frames": [{"gt_ids": [0], "tracker_ids": [0], "pairs": [[0, 0, 1.5]]}]}]}]}"#;
+    std::fs::write(&input, text).unwrap();
+    let out = dir.path().join("out.json");
+    let o = cbmot_bin().args(["hota", "--input"]).arg(&input).arg("--out").arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("in.json: classes[0] (car), sequences[0], frames[0], field `pairs[0]`: similarity 1.5 is not in [0, 1]"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    std::fs::write(&input, text.replace("1.5", "0.5")).unwrap();
+    let o = cbmot_bin().args(["hota", "--input"]).arg(&input).arg("--out").arg(&input).output().unwrap();
+    assert!(!o.status.success());
+    assert_eq!(std::fs::read_to_string(&input).unwrap(), text.replace("1.5", "0.5"), "the input is kept");
+    let o = run_ok(cbmot_bin().args(["hota", "--input"]).arg(&input));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("similarity not named in the file") && table.lines().count() == 5, "{table}");
+}

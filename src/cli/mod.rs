@@ -5,6 +5,7 @@ pub mod compare;
 pub mod eval;
 pub mod failures;
 pub mod fuse;
+pub mod hota;
 pub mod out;
 pub mod replay;
 pub mod score_map;
@@ -40,6 +41,9 @@ pub enum Command {
     Failures(failures::FailuresArgs),
     /// Evaluate tracking results with the nuScenes tracking metrics (identical to the devkit).
     Eval(eval::EvalArgs),
+    /// HOTA and the identity metrics (TrackEval's, to 1e-9) of a file of per-frame ids and
+    /// similarities: what `eval --hota-input` writes, or your own 3D similarities.
+    Hota(hota::HotaArgs),
     /// The paper's ablation study: a grid over tracker hyperparameters, tracked and evaluated per point.
     Sweep(sweep::SweepArgs),
     /// Fit a quantile score map on a split's raw detection scores (for `--score-map`).
@@ -197,6 +201,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Sweep(a) => sweep::run(a),
         Command::Fuse(a) => fuse::run(a),
         Command::ScoreMap(a) => score_map::run(a),
+        Command::Hota(a) => hota::run(a),
     }
 }
 

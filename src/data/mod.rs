@@ -8,6 +8,7 @@ pub mod defaults;
 pub mod error;
 pub mod frames;
 pub mod given;
+pub mod hota_input;
 pub mod input;
 pub mod kitti;
 pub mod nuscenes;

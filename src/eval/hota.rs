@@ -125,7 +125,18 @@ impl ClassHota {
     /// Every sequence evaluated (in parallel when asked: they are independent) and combined;
     /// the sequences are kept with `keep`.
     pub fn of_sequences(seqs: Vec<(String, Sequence)>, threshold: f64, parallel: bool, keep: bool) -> ClassHota {
-        let one = |s: &(String, Sequence)| (hota_sequence(&s.1), identity_sequence(&s.1, IDENTITY_THRESHOLD));
+        Self::of_sequences_at(seqs, threshold, IDENTITY_THRESHOLD, parallel, keep)
+    }
+
+    /// [`Self::of_sequences`] with the identity metrics at `identity_threshold` (§5.1).
+    pub fn of_sequences_at(
+        seqs: Vec<(String, Sequence)>,
+        threshold: f64,
+        identity_threshold: f64,
+        parallel: bool,
+        keep: bool,
+    ) -> ClassHota {
+        let one = |s: &(String, Sequence)| (hota_sequence(&s.1), identity_sequence(&s.1, identity_threshold));
         let per: Vec<_> = if parallel { seqs.par_iter().map(one).collect() } else { seqs.iter().map(one).collect() };
         let (hotas, idents): (Vec<_>, Vec<_>) = per.into_iter().unzip();
         let input = if keep { seqs } else { Vec::new() };
@@ -179,6 +190,42 @@ impl ClassHota {
             m.insert("curves".into(), serde_json::to_value(&self.hota).expect("HOTA fields serialize"));
         }
         serde_json::Value::Object(m)
+    }
+}
+
+/// A whole input's table (`cbmot hota`): each class, then the classes combined as TrackEval's
+/// evaluator combines them, class-averaged and detection-averaged (§4; its
+/// `cls_comb_cls_av` and `cls_comb_det_av`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HotaTable {
+    pub classes: Vec<(String, ClassHota)>,
+    pub class_averaged: ClassHota,
+    pub detection_averaged: ClassHota,
+}
+
+impl HotaTable {
+    /// `classes` as (name, score threshold or NaN, sequences); each class's sequences in
+    /// parallel when asked.
+    pub fn of_classes(
+        classes: Vec<(String, f64, Vec<(String, Sequence)>)>,
+        identity_threshold: f64,
+        parallel: bool,
+    ) -> HotaTable {
+        let classes: Vec<(String, ClassHota)> = classes
+            .into_iter()
+            .map(|(name, th, seqs)| (name, ClassHota::of_sequences_at(seqs, th, identity_threshold, parallel, false)))
+            .collect();
+        let hotas: Vec<Hota> = classes.iter().map(|c| c.1.hota.clone()).collect();
+        let idents: Vec<Identity> = classes.iter().map(|c| c.1.identity.clone()).collect();
+        let combined = |hota, identity| ClassHota { threshold: f64::NAN, hota, identity, input: Vec::new() };
+        HotaTable {
+            class_averaged: combined(
+                combine_classes_class_averaged(&hotas, false),
+                identity_class_averaged(&idents, false),
+            ),
+            detection_averaged: combined(combine_classes_det_averaged(&hotas), identity_combine(&idents)),
+            classes,
+        }
     }
 }
 

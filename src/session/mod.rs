@@ -5,6 +5,7 @@
 //! (the Python package) can build them itself.
 
 pub mod error;
+pub mod hota;
 pub mod input;
 pub mod run;
 
