@@ -19,9 +19,10 @@ installed: `pip install ./python`) against the tracking time of `cbmot track` on
 (CBMOT_TIMING's "track" figure, measured in the same run), and the pure-Python cost of building
 the arrays from the detections file.
 `hota` times HOTA and Identity: `cbmot eval` with and without them on the 150-scene set and on
-the Waymo set, and TrackEval's HOTA and Identity (scripts/hota_whole_eval.py, one run, in the
-venv $CBMOT_TRACKEVAL_VENV, default /tmp/tev; see scripts/hota_goldens.py) on the input cbmot
-computed from (`--hota-input`), the metric only, its inputs in memory.
+the Waymo set; then, on the input cbmot computed from (`--hota-input`), `cbmot hota --input`
+against TrackEval's HOTA and Identity (scripts/hota_whole_eval.py, one run, in the venv
+$CBMOT_TRACKEVAL_VENV, default /tmp/tev; see scripts/hota_goldens.py), both as whole processes,
+and TrackEval's metric alone (its inputs in memory) against the HOTA part of `cbmot eval`.
 `sweep` times the paper's 270-point grid on that set (one run) against one `cbmot track` + `cbmot eval`.
 Each figure is the median of N runs (default 3) after one warm-up run, so the input is in the page cache.
 """
@@ -141,10 +142,16 @@ def bench_hota(d, runs):
             continue
         inp = os.path.join(d, "hota-input-" + name.split()[0].lower() + ".json")
         subprocess.check_call(cmd + ["--hota-input", inp], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        print(f"  the same matrices: {inp} ({os.path.getsize(inp) / 1e6:.0f} MB)")
+        t_cli, _ = measure("cbmot hota --input (whole process)", [BIN, "hota", "--input", inp], runs)
+        t0 = time.perf_counter()
         t_te = trackeval_seconds(py, inp)
-        print(f"  {'TrackEval 1.3.0 HOTA + Identity (1 run)':<44} {t_te:7.2f} s")
+        t_script = time.perf_counter() - t0
+        print(f"  {'TrackEval 1.3.0 script, whole process (1 run)':<44} {t_script:7.2f} s")
+        print(f"  {'  of which HOTA + Identity, inputs in memory':<44} {t_te:7.2f} s")
         part = f"{t_te / t_hota:.0f}x" if t_hota > 0 else "n/a (the HOTA part is within the runs' noise)"
-        print(f"  TrackEval / cbmot's HOTA part: {part}; TrackEval / whole cbmot eval: {t_te / t_with:.1f}x")
+        print(f"  same input, whole process each: TrackEval script / cbmot hota: {t_script / t_cli:.0f}x")
+        print(f"  TrackEval's metric alone / cbmot's HOTA part of eval: {part}; / whole cbmot eval: {t_te / t_with:.1f}x")
 
 
 def bench_replay(d, runs):
