@@ -52,6 +52,7 @@ fn file(dir: &Path, name: &str, bytes: &[u8]) -> std::path::PathBuf {
 const FRAMES: &[u8] = br#"{"frames": [{"token": "t0", "timestamp": 100.0, "first": true}, {"token": "t1", "timestamp": 100.5, "first": false}]}"#;
 const DETS: &[u8] = br#"{"meta": {"use_lidar": true}, "results": {"t0": [{"sample_token": "t0", "translation": [1.0, 2.0, 0.5], "size": [1.9, 4.5, 1.6], "rotation": [1, 0, 0, 0], "velocity": [1.0, 0.0], "detection_name": "car", "detection_score": 0.9, "attribute_name": ""}], "t1": []}}"#;
 const TRACKS: &[u8] = br#"{"meta": {}, "results": {"t0": [{"sample_token": "t0", "translation": [1.0, 2.0, 0.5], "size": [1.9, 4.5, 1.6], "rotation": [1, 0, 0, 0], "velocity": [NaN, 0.0], "tracking_id": "3", "tracking_name": "car", "tracking_score": Infinity}]}}"#;
+const HOTA_INPUT: &[u8] = br#"{"similarity": "3D IoU", "identity_threshold": 0.5, "classes": [{"class": "car", "threshold": 0.4, "iou_threshold": 0.25, "sequences": [{"name": "a", "num_gt_ids": 2, "num_tracker_ids": 3, "frames": [{"gt_ids": [0, 1], "tracker_ids": [2, 0], "pairs": [[0, 1, 0.8], [1, 0, 0.5]]}, {"gt_ids": [1], "tracker_ids": [1], "similarity": [0.7]}, {"gt_ids": [], "tracker_ids": [1], "pairs": []}]}]}]}"#;
 const KITTI_DET: &[u8] = b"0,2,700,170,850,280,11.7,1.56,1.61,3.83,3.02,1.68,13.19,-1.57,-1.80\n1,2,701,171,851,281,1.7,1.56,1.61,3.83,3.02,1.68,13.29,-1.57,-1.80\n";
 const KITTI_LABEL: &[u8] = b"0 1 Car 0 0 -1.8 700 170 850 280 1.56 1.61 3.83 3.02 1.68 13.19 -1.57 0.5\n0 -1 DontCare -1 -1 -10 100 150 220 230 -1000 -1000 -1000 -10 -10 -10 -10\n";
 const SEQMAP: &[u8] = b"0000 empty 000000 000059\n0003 empty 000000 000044\n";
@@ -144,6 +145,16 @@ proptest! {
     fn tracking_results_as_the_evaluation_reads_them(bytes in input(TRACKS)) {
         let dir = tempfile::tempdir().unwrap();
         let _ = cbmot::eval::input::parse_tracking_file(&file(dir.path(), "t.json", &bytes));
+    }
+
+    /// Read, and what passes evaluated: the metric must take whatever the reader lets through.
+    #[test]
+    fn hota_input_files_read_and_evaluated(bytes in input(HOTA_INPUT)) {
+        let dir = tempfile::tempdir().unwrap();
+        if let Ok(h) = cbmot::data::hota_input::read(&file(dir.path(), "h.json", &bytes)) {
+            let r = cbmot::session::hota::evaluate_hota_file(h);
+            let _ = cbmot::session::hota::hota_file_table(&r);
+        }
     }
 
     #[test]
@@ -372,4 +383,14 @@ fn the_waymo_fuzz_seeds_are_valid() {
     let m = ws::MatrixFloat::decode(RANGE_MATRIX).unwrap();
     assert_eq!(m.shape.unwrap().dims, [2, 2, 4]);
     assert_eq!(m.data.iter().step_by(4).filter(|r| **r > 0.0).count(), 3);
+}
+
+/// The HOTA input target starts from a valid file: one class, both frame forms, an empty side.
+#[test]
+fn the_hota_input_seed_is_valid() {
+    let dir = tempfile::tempdir().unwrap();
+    let h = cbmot::data::hota_input::read(&file(dir.path(), "h.json", HOTA_INPUT)).unwrap();
+    let s = &h.classes[0].sequences[0].1;
+    assert_eq!((s.num_gt_ids, s.num_tracker_ids, s.frames.len()), (2, 3, 3));
+    assert_eq!(s.frames[1].pairs, vec![(0, 0, 0.7)]);
 }
