@@ -27,6 +27,7 @@ __all__ = [
     "read_frames",
     "track",
     "evaluate",
+    "hota",
     "results",
     "replay",
     "compare",
@@ -214,6 +215,26 @@ def evaluate(
     return json.loads(
         _cbmot.evaluate_json(results, None, dataroot=dataroot, version=version, split=split, lenient=lenient)
     )
+
+
+def hota(input: Union[PathLike, Dict[str, Any]]) -> Dict[str, Any]:
+    """``cbmot hota``: TrackEval's HOTA and Identity (to 1e-9) of a HOTA input, a file (what
+    ``cbmot eval --hota-input`` writes) or a dict of that form: per class, per sequence, per frame
+    ``gt_ids``, ``tracker_ids`` and the similarities, as non-zero ``pairs`` or the whole
+    ``similarity`` matrix (a numpy array is taken as it is, flattened row-major). Returns each
+    class's ``metrics``, ``curves`` (per α) and ``identity``, and the classes ``combined``
+    (class- and detection-averaged), as ``cbmot hota --out`` writes them (docs/hota.md)."""
+    if isinstance(input, dict):
+        content = json.dumps(input, default=_flat).encode()
+        return json.loads(_cbmot.hota_json("<hota input dict>", content))
+    return json.loads(_cbmot.hota_json(input, None))
+
+
+def _flat(o: Any) -> Any:
+    """numpy values in a HOTA input dict: a matrix row-major, as the file holds it."""
+    if hasattr(o, "ravel"):
+        return o.ravel().tolist()
+    return _plain(o)
 
 
 def _plain(o: Any) -> Any:

@@ -557,6 +557,21 @@ fn evaluate_json(
     Ok(e.0)
 }
 
+/// `cbmot hota`: the result JSON of a HOTA input, from its file or its bytes.
+#[pyfunction]
+#[pyo3(signature = (input, content = None))]
+fn hota_json(py: Python<'_>, input: PathBuf, content: Option<Vec<u8>>) -> PyResult<String> {
+    use cbmot::session::hota::{evaluate_hota_file, hota_file_json};
+    detached(py, || {
+        let h = match &content {
+            Some(bytes) => cbmot::data::hota_input::parse(&input, bytes),
+            None => cbmot::data::hota_input::read(&input),
+        }?;
+        Ok::<_, cbmot::data::Error>(hota_file_json(&evaluate_hota_file(h)).to_string())
+    })?
+    .map_err(|e| py_err(e.into()))
+}
+
 #[pyfunction]
 #[pyo3(signature = (root, split = "val", *, detector = "pointrcnn", tracker = None))]
 fn kitti_read_frames<'py>(
@@ -846,6 +861,7 @@ fn _cbmot(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_frames, m)?)?;
     m.add_function(wrap_pyfunction!(track_json, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_json, m)?)?;
+    m.add_function(wrap_pyfunction!(hota_json, m)?)?;
     m.add_function(wrap_pyfunction!(results_json, m)?)?;
     m.add_function(wrap_pyfunction!(kitti_results, m)?)?;
     m.add_function(wrap_pyfunction!(kitti_read_frames, m)?)?;

@@ -83,9 +83,12 @@ struct FrameDoc {
 
 /// Reads and checks a HOTA input file.
 pub fn read(path: &Path) -> Result<HotaInput> {
-    let bytes = read_input(path, Kind::Json)?;
-    let doc: FileDoc = parse_json(path, &bytes)?;
-    of_doc(path, doc)
+    parse(path, &read_input(path, Kind::Json)?)
+}
+
+/// Checks a HOTA input given as bytes (the Python package's dict); `path` names it in errors.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<HotaInput> {
+    of_doc(path, parse_json(path, bytes)?)
 }
 
 fn of_doc(path: &Path, doc: FileDoc) -> Result<HotaInput> {
