@@ -380,7 +380,8 @@ fn hota_command_equals(ours: &Value, golden: &str) {
     let mut check = |at: String, o: &Value, w: &Value| {
         for (k, w) in w.as_object().unwrap() {
             let o = o[k].as_f64().unwrap_or(f64::NAN);
-            if !((o - w.as_f64().unwrap()).abs() <= 1e-9) {
+            // A missing value (NaN) is a difference too.
+            if (o - w.as_f64().unwrap()).abs().is_nan() || (o - w.as_f64().unwrap()).abs() > 1e-9 {
                 wrong.push(format!("{golden} {at}: {k} {o} against TrackEval's {w}"));
             }
         }
@@ -526,7 +527,9 @@ fn the_hota_command_refuses_a_bad_input_at_its_field_and_keeps_its_input() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{err}");
     assert!(
-        err.contains("in.json: classes[0] (car), sequences[0], frames[0], field `pairs[0]`: similarity 1.5 is not in [0, 1]"),
+        err.contains(
+            "in.json: classes[0] (car), sequences[0], frames[0], field `pairs[0]`: similarity 1.5 is not in [0, 1]"
+        ),
         "{err}"
     );
     assert!(!out.exists());

@@ -94,7 +94,12 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<HotaInput> {
 fn of_doc(path: &Path, doc: FileDoc) -> Result<HotaInput> {
     let identity_threshold = doc.identity_threshold.unwrap_or(IDENTITY_THRESHOLD);
     if !(0.0..=1.0).contains(&identity_threshold) {
-        return Err(Error::field(path, "the file", "identity_threshold", format!("{identity_threshold} is not in [0, 1]")));
+        return Err(Error::field(
+            path,
+            "the file",
+            "identity_threshold",
+            format!("{identity_threshold} is not in [0, 1]"),
+        ));
     }
     if doc.classes.is_empty() {
         return Err(Error::field(path, "the file", "classes", "no class to evaluate"));
@@ -150,7 +155,12 @@ fn sequence_of(path: &Path, at: &str, s: SequenceDoc) -> Result<Sequence> {
         let n = given.unwrap_or(used);
         if n < used {
             let ids = if k == 0 { "gt_ids" } else { "tracker_ids" };
-            return Err(Error::field(path, at, field, format!("{n}, but {ids} holds id {} (ids are 0 .. count − 1)", used - 1)));
+            return Err(Error::field(
+                path,
+                at,
+                field,
+                format!("{n}, but {ids} holds id {} (ids are 0 .. count − 1)", used - 1),
+            ));
         }
         counts[k] = usize::try_from(n).unwrap_or(usize::MAX);
     }
@@ -177,7 +187,12 @@ fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<Frame> {
     for (field, ids) in [("gt_ids", &f.gt_ids), ("tracker_ids", &f.tracker_ids)] {
         let mut seen = HashSet::with_capacity(ids.len());
         if let Some(id) = ids.iter().find(|&&id| !seen.insert(id)) {
-            return Err(Error::field(path, at, field, format!("id {id} is given twice (an id is present once in a frame)")));
+            return Err(Error::field(
+                path,
+                at,
+                field,
+                format!("id {id} is given twice (an id is present once in a frame)"),
+            ));
         }
     }
     let (ng, nt) = (f.gt_ids.len(), f.tracker_ids.len());
@@ -213,7 +228,8 @@ fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<Frame> {
     for (k, &(i, j, v)) in pairs.iter().enumerate() {
         let field = format!("pairs[{k}]");
         if i >= ng as u64 || j >= nt as u64 {
-            let msg = format!("[{i}, {j}] is not a pair of the frame's {ng} GT and {nt} tracker ids (indices into them)");
+            let msg =
+                format!("[{i}, {j}] is not a pair of the frame's {ng} GT and {nt} tracker ids (indices into them)");
             return Err(Error::field(path, at, &field, msg));
         }
         in_range(&field, v)?;

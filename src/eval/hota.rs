@@ -193,6 +193,9 @@ impl ClassHota {
     }
 }
 
+/// A class to evaluate: its name, its score threshold (NaN when unknown) and named sequences.
+pub type ClassSequences = (String, f64, Vec<(String, Sequence)>);
+
 /// A whole input's table (`cbmot hota`): each class, then the classes combined as TrackEval's
 /// evaluator combines them, class-averaged and detection-averaged (§4; its
 /// `cls_comb_cls_av` and `cls_comb_det_av`).
@@ -204,13 +207,8 @@ pub struct HotaTable {
 }
 
 impl HotaTable {
-    /// `classes` as (name, score threshold or NaN, sequences); each class's sequences in
-    /// parallel when asked.
-    pub fn of_classes(
-        classes: Vec<(String, f64, Vec<(String, Sequence)>)>,
-        identity_threshold: f64,
-        parallel: bool,
-    ) -> HotaTable {
+    /// Every class, its sequences in parallel when asked.
+    pub fn of_classes(classes: Vec<ClassSequences>, identity_threshold: f64, parallel: bool) -> HotaTable {
         let classes: Vec<(String, ClassHota)> = classes
             .into_iter()
             .map(|(name, th, seqs)| (name, ClassHota::of_sequences_at(seqs, th, identity_threshold, parallel, false)))

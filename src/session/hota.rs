@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use crate::data::hota_input::HotaInput;
-use crate::eval::hota::{ClassHota, HotaTable, KEYS};
+use crate::eval::hota::{ClassHota, ClassSequences, HotaTable, KEYS};
 
 /// The result of one input file: the similarity named in it, the identity threshold, and one
 /// table per IoU threshold (one table when the file has none).
@@ -18,7 +18,7 @@ pub struct HotaFileResult {
 
 /// Evaluates every class of `input`, its sequences in parallel.
 pub fn evaluate_hota_file(input: HotaInput) -> HotaFileResult {
-    let mut groups: Vec<(Option<f64>, Vec<(String, f64, Vec<(String, crate::eval::hota::Sequence)>)>)> = Vec::new();
+    let mut groups: Vec<(Option<f64>, Vec<ClassSequences>)> = Vec::new();
     for c in input.classes {
         let row = (c.class, c.threshold.unwrap_or(f64::NAN), c.sequences);
         match groups.iter_mut().find(|g| g.0 == c.iou_threshold) {
@@ -26,8 +26,10 @@ pub fn evaluate_hota_file(input: HotaInput) -> HotaFileResult {
             None => groups.push((c.iou_threshold, vec![row])),
         }
     }
-    let tables =
-        groups.into_iter().map(|(iou, rows)| (iou, HotaTable::of_classes(rows, input.identity_threshold, true))).collect();
+    let tables = groups
+        .into_iter()
+        .map(|(iou, rows)| (iou, HotaTable::of_classes(rows, input.identity_threshold, true)))
+        .collect();
     HotaFileResult { similarity: input.similarity, identity_threshold: input.identity_threshold, tables }
 }
 
