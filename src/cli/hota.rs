@@ -35,7 +35,8 @@ pub fn run(a: HotaArgs) -> Result<()> {
     let json = hota_file_json(&r);
     if let Some(p) = &a.out {
         let text = serde_json::to_string_pretty(&json)? + "\n";
-        crate::data::atomic::write_atomic(p, |w| w.write_all(text.as_bytes()))?;
+        crate::data::atomic::write_atomic(p, |w| w.write_all(text.as_bytes()))
+            .map_err(|e| anyhow::anyhow!("--out {e}"))?;
     }
     if a.json {
         super::out::outln!("{}", serde_json::to_string_pretty(&json)?)?;

@@ -137,10 +137,19 @@ impl ClassHota {
         keep: bool,
     ) -> ClassHota {
         let one = |s: &(String, Sequence)| (hota_sequence(&s.1), identity_sequence(&s.1, identity_threshold));
-        let per: Vec<_> = if parallel { seqs.par_iter().map(one).collect() } else { seqs.iter().map(one).collect() };
-        let (hotas, idents): (Vec<_>, Vec<_>) = per.into_iter().unzip();
+        // In chunks, each combined in order as it comes: the results held at once stay bounded
+        // however many sequences a class has (a HOTA input of 700 000 empty sequences held 2.8 GB).
+        let (mut hota, mut identity) = (SequenceSum::default(), IdentitySum::default());
+        for chunk in seqs.chunks(1024) {
+            let per: Vec<_> =
+                if parallel { chunk.par_iter().map(one).collect() } else { chunk.iter().map(one).collect() };
+            for (h, i) in &per {
+                hota.push(h);
+                identity.push(i);
+            }
+        }
         let input = if keep { seqs } else { Vec::new() };
-        ClassHota { threshold, hota: combine_sequences(&hotas), identity: identity_combine(&idents), input }
+        ClassHota { threshold, hota: hota.finish(), identity: identity.finish(), input }
     }
 
     /// The kept input as JSON: each sequence's name, id counts and frames (`--hota-input`).
@@ -320,15 +329,14 @@ pub fn hota_sequence(s: &Sequence) -> Hota {
         }
         return r;
     }
-    let (g_ids, t_ids) = (s.num_gt_ids, s.num_tracker_ids);
+    let t_ids = s.num_tracker_ids;
     let (gt_count, tr_count, potential) = global_counts(s);
-    // §2.3: the global alignment score of each id pair.
-    let align: Vec<f64> = (0..g_ids * t_ids)
-        .map(|k| {
-            let (g, t) = (k / t_ids, k % t_ids);
-            potential[k] / (gt_count[g] + tr_count[t] - potential[k])
-        })
-        .collect();
+    // §2.3: the global alignment score of an id pair; 0 for a pair that never has a non-zero
+    // similarity (TrackEval's dense matrix holds that 0 too).
+    let align = |g: usize, t: usize| {
+        let p = potential.get(&(g * t_ids + t)).copied().unwrap_or(0.0);
+        p / (gt_count[g] + tr_count[t] - p)
+    };
     let alphas = alphas();
     let mut r = Hota::default();
     // Per id pair that matched at some α, the matches per α (row-major order, as TrackEval sums).
@@ -344,7 +352,7 @@ pub fn hota_sequence(s: &Sequence) -> Hota {
         }
         // §2.4: the assignment that maximises alignment × similarity; only its pairs of
         // non-zero similarity can match, in increasing row order as scipy returns them.
-        let assigned = assign(f, &|i, j, sim| align[f.gt_ids[i] * t_ids + f.tracker_ids[j]] * sim);
+        let assigned = assign(f, &|i, j, sim| align(f.gt_ids[i], f.tracker_ids[j]) * sim);
         for (a, alpha) in alphas.iter().enumerate() {
             let kept = assigned.iter().filter(|p| p.2 >= alpha - EPS);
             let (mut n, mut loc) = (0usize, 0.0);
@@ -437,12 +445,14 @@ fn assign(f: &Frame, score: &dyn Fn(usize, usize, f64) -> f64) -> Vec<(usize, us
     out
 }
 
-/// §2.2: per id, the frames it is in; per id pair, the similarity-weighted potential matches.
-fn global_counts(s: &Sequence) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+/// §2.2: per id, the frames it is in; per id pair (`g · num_tracker_ids + t`), the
+/// similarity-weighted potential matches, kept for the pairs that have any: memory follows the
+/// pairs the frames hold, not GT ids × tracker ids.
+fn global_counts(s: &Sequence) -> (Vec<f64>, Vec<f64>, rustc_hash::FxHashMap<usize, f64>) {
     let (g_ids, t_ids) = (s.num_gt_ids, s.num_tracker_ids);
     let mut gt_count = vec![0.0; g_ids];
     let mut tr_count = vec![0.0; t_ids];
-    let mut potential = vec![0.0; g_ids * t_ids];
+    let mut potential = rustc_hash::FxHashMap::default();
     for f in &s.frames {
         let (ng, nt) = (f.gt_ids.len(), f.tracker_ids.len());
         let (mut row, mut col) = (vec![0.0; ng], vec![0.0; nt]);
@@ -453,7 +463,7 @@ fn global_counts(s: &Sequence) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         for &(i, j, sim) in &f.pairs {
             let denom = col[j] + row[i] - sim;
             if denom > EPS {
-                potential[f.gt_ids[i] * t_ids + f.tracker_ids[j]] += sim / denom;
+                *potential.entry(f.gt_ids[i] * t_ids + f.tracker_ids[j]).or_insert(0.0) += sim / denom;
             }
         }
         for &g in &f.gt_ids {
@@ -469,19 +479,45 @@ fn global_counts(s: &Sequence) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 /// HOTA over the sequences of a class (`combine_sequences`, §3): counts summed, association
 /// weighted by each sequence's TP, LocA by its TP too.
 pub fn combine_sequences(all: &[Hota]) -> Hota {
-    let mut r = Hota::default();
-    for a in 0..N_ALPHAS {
-        r.hota_tp[a] = all.iter().map(|h| h.hota_tp[a]).sum();
-        r.hota_fn[a] = all.iter().map(|h| h.hota_fn[a]).sum();
-        r.hota_fp[a] = all.iter().map(|h| h.hota_fp[a]).sum();
-        let weighted = |f: fn(&Hota) -> &[f64; N_ALPHAS]| all.iter().map(|h| f(h)[a] * h.hota_tp[a]).sum::<f64>();
-        let tp = r.hota_tp[a].max(1.0);
-        r.assre[a] = weighted(|h| &h.assre) / tp;
-        r.asspr[a] = weighted(|h| &h.asspr) / tp;
-        r.assa[a] = weighted(|h| &h.assa) / tp;
-        r.loca[a] = weighted(|h| &h.loca).max(1e-10) / r.hota_tp[a].max(1e-10);
+    let mut sum = SequenceSum::default();
+    all.iter().for_each(|h| sum.push(h));
+    sum.finish()
+}
+
+/// [`combine_sequences`] one sequence at a time, in order: the same sums in the same order,
+/// so that a class of many sequences need not keep every sequence's result.
+#[derive(Default)]
+struct SequenceSum {
+    r: Hota,
+    assa_w: [f64; N_ALPHAS],
+    loca_w: [f64; N_ALPHAS],
+}
+
+impl SequenceSum {
+    fn push(&mut self, h: &Hota) {
+        let r = &mut self.r;
+        for a in 0..N_ALPHAS {
+            r.hota_tp[a] += h.hota_tp[a];
+            r.hota_fn[a] += h.hota_fn[a];
+            r.hota_fp[a] += h.hota_fp[a];
+            r.assre[a] += h.assre[a] * h.hota_tp[a];
+            r.asspr[a] += h.asspr[a] * h.hota_tp[a];
+            self.assa_w[a] += h.assa[a] * h.hota_tp[a];
+            self.loca_w[a] += h.loca[a] * h.hota_tp[a];
+        }
     }
-    r.final_fields()
+
+    fn finish(self) -> Hota {
+        let mut r = self.r;
+        for a in 0..N_ALPHAS {
+            let tp = r.hota_tp[a].max(1.0);
+            r.assre[a] /= tp;
+            r.asspr[a] /= tp;
+            r.assa[a] = self.assa_w[a] / tp;
+            r.loca[a] = self.loca_w[a].max(1e-10) / r.hota_tp[a].max(1e-10);
+        }
+        r.final_fields()
+    }
 }
 
 /// Classes combined by detection (`combine_classes_det_averaged`, §4.2): as sequences are.
@@ -558,11 +594,12 @@ pub fn identity_sequence(s: &Sequence, threshold: f64) -> Identity {
     let (g, t) = (s.num_gt_ids, s.num_tracker_ids);
     let mut gt_count = vec![0.0; g];
     let mut tr_count = vec![0.0; t];
-    let mut potential = vec![0.0; g * t];
+    // Per id pair (row-major), the frames it matches in; only pairs that do.
+    let mut potential: std::collections::BTreeMap<(usize, usize), f64> = std::collections::BTreeMap::new();
     for f in &s.frames {
         for &(i, j, sim) in &f.pairs {
             if sim >= threshold {
-                potential[f.gt_ids[i] * t + f.tracker_ids[j]] += 1.0;
+                *potential.entry((f.gt_ids[i], f.tracker_ids[j])).or_insert(0.0) += 1.0;
             }
         }
         for &gi in &f.gt_ids {
@@ -586,18 +623,33 @@ pub fn identity_sequence(s: &Sequence, threshold: f64) -> Identity {
 
 /// The largest Σ potential of a one-to-one pairing of GT ids (rows) with tracker ids (columns),
 /// over each connected group of non-zero entries (whole numbers: exact in f64).
-fn max_total_potential(potential: &[f64], g: usize, t: usize) -> f64 {
-    let pairs: Vec<(usize, usize, f64)> =
-        potential.iter().enumerate().filter(|(_, &p)| p > 0.0).map(|(k, &p)| (k / t, k % t, p)).collect();
+fn max_total_potential(potential: &std::collections::BTreeMap<(usize, usize), f64>, g: usize, t: usize) -> f64 {
+    let pairs: Vec<(usize, usize, f64)> = potential.iter().map(|(&(i, j), &p)| (i, j, p)).collect();
     let f = Frame { gt_ids: (0..g).collect(), tracker_ids: (0..t).collect(), pairs };
     assign(&f, &|_, _, p| p).iter().map(|p| p.2).sum::<f64>()
 }
 
 /// The identity metrics over sequences, or classes by detection (§5.4): counts summed.
 pub fn identity_combine(all: &[Identity]) -> Identity {
-    let sum = |f: fn(&Identity) -> f64| all.iter().map(f).sum::<f64>();
-    Identity { idtp: sum(|i| i.idtp), idfn: sum(|i| i.idfn), idfp: sum(|i| i.idfp), ..Identity::default() }
-        .final_fields()
+    let mut sum = IdentitySum::default();
+    all.iter().for_each(|i| sum.push(i));
+    sum.finish()
+}
+
+/// [`identity_combine`] one at a time, in order (see [`SequenceSum`]).
+#[derive(Default)]
+struct IdentitySum(Identity);
+
+impl IdentitySum {
+    fn push(&mut self, i: &Identity) {
+        self.0.idtp += i.idtp;
+        self.0.idfn += i.idfn;
+        self.0.idfp += i.idfp;
+    }
+
+    fn finish(self) -> Identity {
+        Identity { idtp: self.0.idtp, idfn: self.0.idfn, idfp: self.0.idfp, ..Identity::default() }.final_fields()
+    }
 }
 
 /// Classes averaged (§5.4): counts summed, ratios the classes' mean.

@@ -77,12 +77,23 @@ fn number(x: f64) -> serde_json::Value {
     serde_json::Number::from_f64(x).map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
+/// A name from the file as the table shows it: control characters escaped (an ESC would drive
+/// the terminal, a newline forge a row), at most `max` characters.
+fn printable(name: &str, max: usize) -> String {
+    let escaped: String =
+        name.chars().flat_map(|c| if c.is_control() { c.escape_default().collect() } else { vec![c] }).collect();
+    match escaped.char_indices().nth(max) {
+        None => escaped,
+        Some((at, _)) => format!("{}…", &escaped[..at]),
+    }
+}
+
 /// The readable table: every key per class, its threshold, and the two combinations.
 pub fn hota_file_table(r: &HotaFileResult) -> String {
     let fmt = |v: f64| if v.is_nan() { "-".to_string() } else { format!("{v:.3}") };
     let mut s = format!(
         "HOTA and identity (TrackEval's; similarity {}; identity threshold {})\n",
-        r.similarity.as_deref().unwrap_or("not named in the file"),
+        r.similarity.as_deref().map_or("not named in the file".to_string(), |s| printable(s, 200)),
         r.identity_threshold
     );
     let iou = r.tables.iter().any(|t| t.0.is_some());
@@ -95,9 +106,9 @@ pub fn hota_file_table(r: &HotaFileResult) -> String {
     }
     let _ = writeln!(s, "{:>11}", "THRESHOLD");
     for (th, t) in &r.tables {
-        let rows = t.classes.iter().map(|(n, c)| (n.as_str(), c, fmt(c.threshold)));
+        let rows = t.classes.iter().map(|(n, c)| (printable(n, 40), c, fmt(c.threshold)));
         let combined = [("class avg", &t.class_averaged), ("det avg", &t.detection_averaged)];
-        for (name, c, threshold) in rows.chain(combined.map(|(n, c)| (n, c, String::new()))) {
+        for (name, c, threshold) in rows.chain(combined.map(|(n, c)| (n.to_string(), c, String::new()))) {
             let _ = write!(s, "{name:<14}");
             if iou {
                 let _ = write!(s, "{:>6}", th.map_or("-".to_string(), |v| format!("{v}")));
