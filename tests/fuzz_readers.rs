@@ -152,8 +152,28 @@ proptest! {
     fn hota_input_files_read_and_evaluated(bytes in input(HOTA_INPUT)) {
         let dir = tempfile::tempdir().unwrap();
         if let Ok(h) = cbmot::data::hota_input::read(&file(dir.path(), "h.json", &bytes)) {
+            // Per class, its GT and tracker boxes: what every α's TP + FN and TP + FP must be.
+            let boxes: std::collections::HashMap<(String, Option<u64>), (f64, f64)> = h.classes.iter().map(|c| {
+                let n = |side: fn(&cbmot::eval::hota::Frame) -> usize| {
+                    c.sequences.iter().flat_map(|s| s.1.frames.iter()).map(side).sum::<usize>() as f64
+                };
+                ((c.class.clone(), c.iou_threshold.map(f64::to_bits)), (n(|f| f.gt_ids.len()), n(|f| f.tracker_ids.len())))
+            }).collect();
             let r = cbmot::session::hota::evaluate_hota_file(h);
             let _ = cbmot::session::hota::hota_file_table(&r);
+            for (iou, t) in &r.tables {
+                for (name, c) in &t.classes {
+                let (gt, tr) = boxes[&(name.clone(), iou.map(f64::to_bits))];
+                for a in 0..cbmot::eval::hota::N_ALPHAS {
+                    prop_assert_eq!(c.hota.hota_tp[a] + c.hota.hota_fn[a], gt, "{} at α {}", name, a);
+                    prop_assert_eq!(c.hota.hota_tp[a] + c.hota.hota_fp[a], tr, "{} at α {}", name, a);
+                }
+                for k in cbmot::eval::hota::KEYS {
+                    let v = c.value(k);
+                    prop_assert!(v.is_nan() || (0.0..=1.0 + 1e-12).contains(&v), "{} {}: {}", name, k, v);
+                }
+                }
+            }
         }
     }
 

@@ -541,3 +541,14 @@ fn the_hota_command_refuses_a_bad_input_at_its_field_and_keeps_its_input() {
     let table = String::from_utf8_lossy(&o.stdout);
     assert!(table.contains("similarity not named in the file") && table.lines().count() == 5, "{table}");
 }
+
+/// Sparse, unsorted ids (renumbered by the reader; TrackEval's run took them raw, unused ids
+/// included), counts past the largest id, both frame forms, empty frames and nine classes
+/// (numpy's pairwise means): `cbmot hota` gives TrackEval's result (scripts/hota_renumber_case.py).
+#[test]
+fn the_hota_command_is_trackevals_on_sparse_unsorted_ids() {
+    let dir = tempfile::tempdir().unwrap();
+    let ours = hota_command(&common::golden("hota/renumbered_input.json"), dir.path());
+    assert_eq!(ours["classes"].as_array().unwrap().len(), 9);
+    hota_command_equals(&ours, "renumbered_eval.json");
+}

@@ -225,9 +225,27 @@ def hota(input: Union[PathLike, Dict[str, Any]]) -> Dict[str, Any]:
     class's ``metrics``, ``curves`` (per α) and ``identity``, and the classes ``combined``
     (class- and detection-averaged), as ``cbmot hota --out`` writes them (docs/hota.md)."""
     if isinstance(input, dict):
+        _matrix_shapes(input)
         content = json.dumps(input, default=_flat).encode()
         return json.loads(_cbmot.hota_json("<hota input dict>", content))
     return json.loads(_cbmot.hota_json(input, None))
+
+
+def _matrix_shapes(doc: Dict[str, Any]) -> None:
+    """A numpy ``similarity`` matrix must be GT × tracker: flattened, a transposed one would
+    have the right length and give wrong numbers."""
+    for c, cls in enumerate(doc.get("classes") or []):
+        for s, seq in enumerate(cls.get("sequences") or [] if isinstance(cls, dict) else []):
+            for f, frame in enumerate(seq.get("frames") or [] if isinstance(seq, dict) else []):
+                m = frame.get("similarity") if isinstance(frame, dict) else None
+                if m is None or not hasattr(m, "ndim") or m.ndim == 1:
+                    continue
+                want = (len(frame.get("gt_ids", [])), len(frame.get("tracker_ids", [])))
+                if tuple(m.shape) != want:
+                    raise ValueError(
+                        f"<hota input dict>: classes[{c}], sequences[{s}], frames[{f}], field `similarity`: "
+                        f"a matrix of shape {tuple(m.shape)}, not GT × tracker {want}"
+                    )
 
 
 def _flat(o: Any) -> Any:

@@ -66,5 +66,8 @@ def test_a_bad_hota_input_names_its_field():
     doc = {"classes": [{"class": "car", "sequences": [{"frames": [{"gt_ids": [0, 0], "tracker_ids": [], "pairs": []}]}]}]}
     with pytest.raises(ValueError, match=r"<hota input dict>: classes\[0\] \(car\), sequences\[0\], frames\[0\], field `gt_ids`: id 0 is given twice"):
         cbmot.hota(doc)
+    frame = {"gt_ids": [0, 1, 2], "tracker_ids": [0, 1], "similarity": np.zeros((2, 3))}
+    with pytest.raises(ValueError, match=r"frames\[0\], field `similarity`: a matrix of shape \(2, 3\), not GT × tracker \(3, 2\)"):
+        cbmot.hota({"classes": [{"class": "car", "sequences": [{"frames": [frame]}]}]})
     with pytest.raises(FileNotFoundError):
         cbmot.hota("no-such-file.json")

@@ -237,7 +237,9 @@ fn class_of(path: &Path, at: &str, c: ClassDoc, identity_threshold: f64) -> Resu
         let name = s.name.clone().unwrap_or_else(|| format!("sequence {k}"));
         let at = format!("{at}, sequences[{k}]");
         if !names.insert(name.clone()) {
-            return Err(Error::field(path, at, "name", format!("{} is given twice in the class", quoted(&name))));
+            let unnamed = if s.name.is_none() { " (the name a sequence without one gets)" } else { "" };
+            let msg = format!("{}{unnamed} is given twice in the class", quoted(&name));
+            return Err(Error::field(path, at, "name", msg));
         }
         sequences.push((name, sequence_of(path, &at, s, identity_threshold)?));
     }
@@ -260,19 +262,16 @@ fn sequence_of(path: &Path, at: &str, s: SequenceDoc, identity_threshold: f64) -
         if let (Some(n), Some(&max)) = (given, ids.last()) {
             if max >= n {
                 let list = if field == "num_gt_ids" { "gt_ids" } else { "tracker_ids" };
-                return Err(Error::field(
-                    path,
-                    at,
-                    field,
-                    format!("{n}, but {list} holds id {max} (ids are 0 .. count − 1)"),
-                ));
+                let k = frames.iter().position(|f| side(f).contains(&max)).unwrap_or(0);
+                let msg = format!("{n}, but the {list} of frames[{k}] hold id {max} (ids are 0 .. count − 1)");
+                return Err(Error::field(path, at, field, msg));
             }
         }
         maps.push(ids);
     }
     let number = |ids: &[u64], map: &[u64]| -> Vec<usize> {
         // The ids of a file cbmot wrote are 0 .. n − 1 already.
-        if map.last().is_none_or(|&m| m + 1 == map.len() as u64) {
+        if map.last().is_none_or(|&m| m == map.len() as u64 - 1) {
             ids.iter().map(|&i| i as usize).collect()
         } else {
             ids.iter().map(|i| map.binary_search(i).expect("an id of the sequence")).collect()
@@ -281,7 +280,7 @@ fn sequence_of(path: &Path, at: &str, s: SequenceDoc, identity_threshold: f64) -
     let mut out = Vec::with_capacity(frames.len());
     for (k, f) in frames.into_iter().enumerate() {
         let at = format!("{at}, frames[{k}]");
-        let mut frame = frame_of(path, &at, f)?;
+        let (mut frame, form) = frame_of(path, &at, f)?;
         frame.gt_ids = number(&frame.gt_ids.iter().map(|&i| i as u64).collect::<Vec<_>>(), &maps[0]);
         frame.tracker_ids = number(&frame.tracker_ids.iter().map(|&i| i as u64).collect::<Vec<_>>(), &maps[1]);
         let (nr, nc) =
@@ -292,7 +291,7 @@ fn sequence_of(path: &Path, at: &str, s: SequenceDoc, identity_threshold: f64) -
                  at once, more than its {MAX_GROUP_CELLS}",
                 nr * nc
             );
-            return Err(Error::field(path, at, "pairs", msg));
+            return Err(Error::field(path, at, form, msg));
         }
         out.push(frame);
     }
@@ -347,8 +346,8 @@ fn largest_group(rows: usize, cols: usize, edges: impl Iterator<Item = (usize, u
 }
 
 /// One frame: each id once, the similarities in [0, 1], each pair once; the pairs in
-/// row-major order as [`Frame`] holds them, zeros left out.
-fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<Frame> {
+/// row-major order as [`Frame`] holds them, zeros left out. Also the field they came in.
+fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<(Frame, &'static str)> {
     for (field, ids) in [("gt_ids", &f.gt_ids), ("tracker_ids", &f.tracker_ids)] {
         let mut seen = HashSet::with_capacity(ids.len());
         if let Some(id) = ids.iter().find(|&&id| !seen.insert(id)) {
@@ -385,7 +384,7 @@ fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<Frame> {
             for (k, &v) in m.iter().enumerate() {
                 in_range(&format!("similarity[{k}]"), v)?;
             }
-            return Ok(Frame::dense(to_usize(f.gt_ids), to_usize(f.tracker_ids), &m));
+            return Ok((Frame::dense(to_usize(f.gt_ids), to_usize(f.tracker_ids), &m), "similarity"));
         }
         (Some(p), None) => p,
     };
@@ -405,7 +404,7 @@ fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<Frame> {
     pairs.retain(|p| p.2 != 0.0);
     pairs.sort_by_key(|p| (p.0, p.1));
     let pairs = pairs.into_iter().map(|Pair(i, j, v)| (i as usize, j as usize, v)).collect();
-    Ok(Frame { gt_ids: to_usize(f.gt_ids), tracker_ids: to_usize(f.tracker_ids), pairs })
+    Ok((Frame { gt_ids: to_usize(f.gt_ids), tracker_ids: to_usize(f.tracker_ids), pairs }, "pairs"))
 }
 
 /// Ids as they are until [`sequence_of`] numbers them (a u64 fits a usize on the 64-bit
@@ -472,7 +471,7 @@ mod tests {
             ),
             (
                 r#"{"classes": [{"class": "car", "sequences": [{"num_gt_ids": 1, "frames": [{"gt_ids": [3], "tracker_ids": [], "pairs": []}]}]}]}"#.into(),
-                "classes[0] (car), sequences[0], field `num_gt_ids`: 1, but gt_ids holds id 3",
+                "classes[0] (car), sequences[0], field `num_gt_ids`: 1, but the gt_ids of frames[0] hold id 3",
             ),
             (one_frame(r#"{"gt_ids": [0], "tracker_ids": [0], "pairs": [[0, 0, 0.5, 1]]}"#), "field `classes[0].sequences[0].frames[0].pairs[0]`: invalid length 4"),
             (r#"{"classes": [{"class": "car", "sequences": [{"frames": [[[0], [0], [[0, 0, 0.7]]]]}]}]}"#.into(), "expected a frame object"),

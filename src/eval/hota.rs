@@ -65,8 +65,9 @@ impl Sequence {
     }
 }
 
-/// Builds a [`Sequence`] frame by frame from the evaluator's own ids (any key), numbering them
-/// from 0 in order of first sight, as TrackEval relabels ids.
+/// Builds a [`Sequence`] frame by frame from the evaluator's own ids (any key: tokens,
+/// strings), numbering them from 0 in order of first sight. TrackEval numbers its integer ids
+/// in sorted order; the numbering changes only the order of its sums, not which pairs match.
 #[derive(Debug)]
 pub struct SequenceBuilder<K> {
     gt: HashMap<K, usize>,
@@ -237,7 +238,7 @@ impl HotaTable {
 }
 
 /// A number as JSON: null when not finite.
-fn json_number(x: f64) -> serde_json::Value {
+pub fn json_number(x: f64) -> serde_json::Value {
     serde_json::Number::from_f64(x).map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
@@ -289,9 +290,10 @@ impl Default for Hota {
 }
 
 impl Hota {
-    /// The α-average of a field, as the summary prints it (`np.mean` over the 19 values).
+    /// The α-average of a field, as the summary prints it (`np.mean` over the 19 values, with
+    /// numpy's pairwise summation: an in-order sum differed in the last digit).
     pub fn mean(a: &[f64; N_ALPHAS]) -> f64 {
-        a.iter().sum::<f64>() / N_ALPHAS as f64
+        crate::eval::numeric::np_mean(a)
     }
 
     /// The fields that follow from the counts and AssA (§2.5).
@@ -530,7 +532,9 @@ pub fn combine_classes_det_averaged(all: &[Hota]) -> Hota {
 pub fn combine_classes_class_averaged(all: &[Hota], ignore_empty: bool) -> Hota {
     let used: Vec<&Hota> = all.iter().filter(|h| !ignore_empty || !h.is_empty()).collect();
     let n = used.len() as f64;
-    let mean = |f: fn(&Hota) -> f64| used.iter().map(|h| f(h)).sum::<f64>() / n;
+    // The scalar fields by `np.mean` of a list (pairwise); the per-α rows below by `np.mean(axis=0)`,
+    // which adds the classes' rows in order.
+    let mean = |f: fn(&Hota) -> f64| crate::eval::numeric::np_mean(&used.iter().map(|h| f(h)).collect::<Vec<_>>());
     let mut r = Hota::default();
     for a in 0..N_ALPHAS {
         r.hota_tp[a] = used.iter().map(|h| h.hota_tp[a]).sum();
@@ -655,15 +659,16 @@ impl IdentitySum {
 /// Classes averaged (§5.4): counts summed, ratios the classes' mean.
 pub fn identity_class_averaged(all: &[Identity], ignore_empty: bool) -> Identity {
     let used: Vec<&Identity> = all.iter().filter(|i| !ignore_empty || !i.is_empty()).collect();
-    let n = used.len() as f64;
     let sum = |f: fn(&Identity) -> f64| used.iter().map(|i| f(i)).sum::<f64>();
+    // The ratios by `np.mean` (pairwise), the counts by Python's `sum` (in order).
+    let mean = |f: fn(&Identity) -> f64| crate::eval::numeric::np_mean(&used.iter().map(|i| f(i)).collect::<Vec<_>>());
     Identity {
         idtp: sum(|i| i.idtp),
         idfn: sum(|i| i.idfn),
         idfp: sum(|i| i.idfp),
-        idf1: sum(|i| i.idf1) / n,
-        idr: sum(|i| i.idr) / n,
-        idp: sum(|i| i.idp) / n,
+        idf1: mean(|i| i.idf1),
+        idr: mean(|i| i.idr),
+        idp: mean(|i| i.idp),
     }
 }
 

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use crate::data::hota_input::HotaInput;
-use crate::eval::hota::{ClassHota, ClassSequences, HotaTable, KEYS};
+use crate::eval::hota::{json_number, ClassHota, ClassSequences, HotaTable, KEYS};
 
 /// The result of one input file: the similarity named in it, the identity threshold, and one
 /// table per IoU threshold (one table when the file has none).
@@ -48,9 +48,9 @@ pub fn hota_file_json(r: &HotaFileResult) -> serde_json::Value {
         for (name, c) in &t.classes {
             let row = serde_json::json!({
                 "class": name,
-                "threshold": number(c.threshold),
+                "threshold": json_number(c.threshold),
                 "metrics": metrics(c),
-                "curves": c.to_json(true)["curves"],
+                "curves": serde_json::to_value(&c.hota).expect("HOTA fields serialize"),
                 "identity": serde_json::to_value(&c.identity).expect("identity fields serialize"),
             });
             classes.push(with_iou(row, *iou));
@@ -69,12 +69,13 @@ pub fn hota_file_json(r: &HotaFileResult) -> serde_json::Value {
     })
 }
 
+/// The [`KEYS`] of a class or a combination (its threshold is said beside it, where it has one).
 fn metrics(c: &ClassHota) -> serde_json::Value {
-    KEYS.iter().map(|&k| (k.to_string(), number(c.value(k)))).collect::<serde_json::Map<_, _>>().into()
-}
-
-fn number(x: f64) -> serde_json::Value {
-    serde_json::Number::from_f64(x).map_or(serde_json::Value::Null, serde_json::Value::Number)
+    let mut v = c.to_json(false);
+    if let Some(o) = v.as_object_mut() {
+        o.remove("threshold");
+    }
+    v
 }
 
 /// A name from the file as the table shows it: control characters escaped (an ESC would drive
@@ -116,7 +117,10 @@ pub fn hota_file_table(r: &HotaFileResult) -> String {
             for k in KEYS {
                 let _ = write!(s, "{:>7}", fmt(c.value(k)));
             }
-            let _ = writeln!(s, "{threshold:>11}");
+            let _ = write!(s, "{threshold:>11}");
+            // The combinations' THRESHOLD cell is empty: no trailing spaces.
+            s.truncate(s.trim_end().len());
+            s.push('\n');
         }
     }
     s
