@@ -5,6 +5,8 @@
 //! in a frame, a similarity outside [0, 1], a pair twice).
 
 use std::collections::HashSet;
+
+use rustc_hash::FxHashSet;
 use std::path::Path;
 
 use serde::Deserialize;
@@ -332,24 +334,23 @@ fn largest_group(rows: usize, cols: usize, edges: impl Iterator<Item = (usize, u
     if !any {
         return (0, 0);
     }
-    let mut size = std::collections::HashMap::<usize, (usize, usize)>::new();
+    let mut size = vec![(0usize, 0usize); rows + cols];
     for x in 0..rows + cols {
         let r = root(&mut parent, x);
-        let e = size.entry(r).or_default();
         if x < rows {
-            e.0 += 1;
+            size[r].0 += 1;
         } else {
-            e.1 += 1;
+            size[r].1 += 1;
         }
     }
-    size.into_values().max_by_key(|&(r, c)| r * c).unwrap_or((0, 0))
+    size.into_iter().max_by_key(|&(r, c)| r * c).unwrap_or((0, 0))
 }
 
 /// One frame: each id once, the similarities in [0, 1], each pair once; the pairs in
 /// row-major order as [`Frame`] holds them, zeros left out. Also the field they came in.
 fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<(Frame, &'static str)> {
     for (field, ids) in [("gt_ids", &f.gt_ids), ("tracker_ids", &f.tracker_ids)] {
-        let mut seen = HashSet::with_capacity(ids.len());
+        let mut seen = FxHashSet::with_capacity_and_hasher(ids.len(), Default::default());
         if let Some(id) = ids.iter().find(|&&id| !seen.insert(id)) {
             return Err(Error::field(
                 path,
@@ -388,7 +389,7 @@ fn frame_of(path: &Path, at: &str, f: FrameDoc) -> Result<(Frame, &'static str)>
         }
         (Some(p), None) => p,
     };
-    let mut seen = HashSet::with_capacity(pairs.len());
+    let mut seen = FxHashSet::with_capacity_and_hasher(pairs.len(), Default::default());
     for (k, &Pair(i, j, v)) in pairs.iter().enumerate() {
         let field = format!("pairs[{k}]");
         if i >= ng as u64 || j >= nt as u64 {
