@@ -1307,3 +1307,26 @@ fn a_synth_over_another_dataset_is_refused_and_the_same_one_replaces_itself() {
     );
     assert_eq!(std::fs::read(out.join("v1.0-synth/sample.json")).unwrap(), tables, "nothing landed");
 }
+
+/// A flag given its default value explicitly is given: refused where it would have no effect,
+/// as any other value is (issue 28's leftover: the refusals compared with the default, so
+/// `--iou-thresholds 0.25,0.5,0.7` without `--eval` was accepted and ignored).
+#[test]
+fn a_flag_given_its_default_value_is_refused_where_it_has_no_effect() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.json");
+    for (flag, value) in
+        [("--iou-thresholds", "0.25,0.5,0.7"), ("--kitti-classes", "car,pedestrian,cyclist"), ("--distance", "devkit")]
+    {
+        let o = cbmot().args(["track", flag, value, "--out"]).arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(&format!("{flag} given without --eval")), "{flag}: {err}");
+        assert!(!out.exists(), "{flag}: nothing written");
+    }
+    let o = cbmot().args(["eval", "--kitti", "k", "--distance", "devkit"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--distance applies to the nuScenes evaluation, not to KITTI's"), "{err}");
+    // Where it has its effect, the default value given is the default.
+    let o = cbmot().args(["track", "--eval", "--distance", "devkit", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -341,6 +341,25 @@ pub fn results_label(p: &Path) -> String {
     crate::record::layout::sanitize(&format!("results_{name}"))
 }
 
+/// The arguments (clap ids) the last parsed command line gave, whatever their values: a flag
+/// given its default value is still given. The refusals of flags without effect compared with
+/// the default, so `track --iou-thresholds 0.25,0.5,0.7` without `--eval` slipped them.
+static ON_COMMAND_LINE: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+/// Notes the subcommand's arguments that came from the command line (not defaults).
+pub fn note_command_line(matches: &clap::ArgMatches) {
+    use clap::parser::ValueSource;
+    let Some((_, sub)) = matches.subcommand() else { return };
+    let ids = sub.ids().filter(|id| sub.value_source(id.as_str()) == Some(ValueSource::CommandLine));
+    let ids: Vec<String> = ids.map(|id| id.to_string()).collect();
+    *ON_COMMAND_LINE.lock().unwrap_or_else(|e| e.into_inner()) = ids;
+}
+
+/// Whether the command line gave the argument `id` (see [`note_command_line`]).
+pub fn on_command_line(id: &str) -> bool {
+    ON_COMMAND_LINE.lock().unwrap_or_else(|e| e.into_inner()).iter().any(|g| g == id)
+}
+
 /// The names of the flags whose condition holds (the flags a command line set), in order.
 pub fn flags_given(flags: &[(&'static str, bool)]) -> Vec<&'static str> {
     flags.iter().filter_map(|&(name, set)| set.then_some(name)).collect()

@@ -108,17 +108,18 @@ pub struct KittiClasses {
 }
 
 impl KittiClasses {
-    /// Whether the flag was given away from its default.
+    /// Whether the flag was given (on the command line, or away from its default).
     pub fn given(&self) -> bool {
         let default: Vec<_> = KITTI_CLASSES.split(',').filter_map(crate::eval::kitti::EvalClass::from_name).collect();
-        self.kitti_classes != default
+        self.kitti_classes != default || super::args::on_command_line("kitti_classes")
     }
 }
 
 impl KittiEvalArgs {
     /// The flags given (away from their defaults), by name.
     fn given(&self) -> Vec<&'static str> {
-        let changed = self.iou_thresholds != crate::eval::kitti::IOU_THRESHOLDS;
+        let changed =
+            self.iou_thresholds != crate::eval::kitti::IOU_THRESHOLDS || super::args::on_command_line("iou_thresholds");
         flags_given(&[("--iou-thresholds", changed), ("--kitti-classes", self.classes.given())])
     }
 
@@ -249,9 +250,21 @@ impl MetricArgs {
         self.set().iter().map(|(n, v)| v.map_or(format!(" {n}"), |v| format!(" {n} {v}"))).collect()
     }
 
-    /// The flags given (away from their defaults), by name.
+    /// The flags given (on the command line, or away from their defaults), by name.
     fn given(&self) -> Vec<&'static str> {
-        self.set().into_iter().map(|(n, _)| n).collect()
+        let mut v: Vec<&'static str> = self.set().into_iter().map(|(n, _)| n).collect();
+        for (id, flag) in [
+            ("fixed_interpolation", "--fixed-interpolation"),
+            ("distance", "--distance"),
+            ("threshold_scores", "--threshold-scores"),
+            ("no_hota", "--no-hota"),
+            ("hota_similarity", "--hota-similarity"),
+        ] {
+            if !v.contains(&flag) && super::args::on_command_line(id) {
+                v.push(flag);
+            }
+        }
+        v
     }
 
     /// Refuses these flags where the KITTI evaluation would ignore them.

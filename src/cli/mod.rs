@@ -118,6 +118,7 @@ pub fn main() -> ExitCode {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
+    args::note_command_line(&matches);
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     // RERUN=off would make the Rerun SDK drop everything silently (and its blueprint sender panic):
     // a user who asks for a recording gets one. Done first, while the process has one thread.
@@ -231,6 +232,7 @@ pub fn run_args(args: impl IntoIterator<Item = String>) -> std::result::Result<(
     if let Some(e) = repeated_value(&matches).or_else(|| ignored_flag(&matches)) {
         return Err(CommandError::Failed(e));
     }
+    args::note_command_line(&matches);
     let cli = Cli::from_arg_matches(&matches).map_err(clap_error)?;
     match dispatch(cli.command) {
         Err(e) if !e.is::<out::Closed>() => {
