@@ -4,6 +4,55 @@
 //! scipy's `linear_sum_assignment`, including its iteration order and tie rules, so that ties
 //! break the way the nuScenes devkit's do.
 
+/// The connected groups of a bipartite graph (union-find over rows `0..rows` and columns
+/// `rows..rows + cols`): no edge links two groups, so the evaluators solve each group's
+/// assignment on its own.
+pub struct Groups {
+    parent: Vec<usize>,
+    rows: usize,
+}
+
+impl Groups {
+    /// The groups that `edges` (row, column) link.
+    pub fn new(rows: usize, cols: usize, edges: impl IntoIterator<Item = (usize, usize)>) -> Groups {
+        let mut g = Groups { parent: (0..rows + cols).collect(), rows };
+        for (r, c) in edges {
+            let (a, b) = (g.root(r), g.root(rows + c));
+            if a != b {
+                g.parent[a.max(b)] = a.min(b);
+            }
+        }
+        g
+    }
+
+    /// The group of row `r`, named by one of its nodes.
+    pub fn of_row(&mut self, r: usize) -> usize {
+        self.root(r)
+    }
+
+    /// Each group's rows and columns, by the node that names it (zeros for other nodes).
+    pub fn sizes(&mut self) -> Vec<(usize, usize)> {
+        let mut size = vec![(0, 0); self.parent.len()];
+        for x in 0..self.parent.len() {
+            let r = self.root(x);
+            if x < self.rows {
+                size[r].0 += 1;
+            } else {
+                size[r].1 += 1;
+            }
+        }
+        size
+    }
+
+    fn root(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+}
+
 /// Minimum-cost assignment of a dense row-major `rows × cols` cost matrix. Returns `(row, col)`
 /// pairs sorted by row; `min(rows, cols)` pairs. Costs must be finite.
 pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usize, usize)> {

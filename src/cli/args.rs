@@ -355,9 +355,11 @@ pub fn note_command_line(matches: &clap::ArgMatches) {
     *ON_COMMAND_LINE.lock().unwrap_or_else(|e| e.into_inner()) = ids;
 }
 
-/// Whether the command line gave the argument `id` (see [`note_command_line`]).
-pub fn on_command_line(id: &str) -> bool {
-    ON_COMMAND_LINE.lock().unwrap_or_else(|e| e.into_inner()).iter().any(|g| g == id)
+/// Whether the command line gave the flag `--some-flag` (its clap id is `some_flag`; see
+/// [`note_command_line`]).
+pub fn on_command_line(flag: &str) -> bool {
+    let id = flag.trim_start_matches('-').replace('-', "_");
+    ON_COMMAND_LINE.lock().unwrap_or_else(|e| e.into_inner()).contains(&id)
 }
 
 /// The names of the flags whose condition holds (the flags a command line set), in order.

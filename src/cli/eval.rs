@@ -111,15 +111,15 @@ impl KittiClasses {
     /// Whether the flag was given (on the command line, or away from its default).
     pub fn given(&self) -> bool {
         let default: Vec<_> = KITTI_CLASSES.split(',').filter_map(crate::eval::kitti::EvalClass::from_name).collect();
-        self.kitti_classes != default || super::args::on_command_line("kitti_classes")
+        self.kitti_classes != default || super::args::on_command_line("--kitti-classes")
     }
 }
 
 impl KittiEvalArgs {
     /// The flags given (away from their defaults), by name.
     fn given(&self) -> Vec<&'static str> {
-        let changed =
-            self.iou_thresholds != crate::eval::kitti::IOU_THRESHOLDS || super::args::on_command_line("iou_thresholds");
+        let changed = self.iou_thresholds != crate::eval::kitti::IOU_THRESHOLDS
+            || super::args::on_command_line("--iou-thresholds");
         flags_given(&[("--iou-thresholds", changed), ("--kitti-classes", self.classes.given())])
     }
 
@@ -253,14 +253,8 @@ impl MetricArgs {
     /// The flags given (on the command line, or away from their defaults), by name.
     fn given(&self) -> Vec<&'static str> {
         let mut v: Vec<&'static str> = self.set().into_iter().map(|(n, _)| n).collect();
-        for (id, flag) in [
-            ("fixed_interpolation", "--fixed-interpolation"),
-            ("distance", "--distance"),
-            ("threshold_scores", "--threshold-scores"),
-            ("no_hota", "--no-hota"),
-            ("hota_similarity", "--hota-similarity"),
-        ] {
-            if !v.contains(&flag) && super::args::on_command_line(id) {
+        for flag in ["--fixed-interpolation", "--distance", "--threshold-scores", "--no-hota", "--hota-similarity"] {
+            if !v.contains(&flag) && super::args::on_command_line(flag) {
                 v.push(flag);
             }
         }

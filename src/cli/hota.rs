@@ -32,14 +32,13 @@ pub fn run(a: HotaArgs) -> Result<()> {
     // Once more with the input known: the result may not replace it.
     super::eval::outputs_clear(&out)?;
     let r = evaluate_hota_file(input);
-    let json = hota_file_json(&r);
+    let text = serde_json::to_string_pretty(&hota_file_json(&r))? + "\n";
     if let Some(p) = &a.out {
-        let text = serde_json::to_string_pretty(&json)? + "\n";
         crate::data::atomic::write_atomic(p, |w| w.write_all(text.as_bytes()))
             .map_err(|e| anyhow::anyhow!("--out {e}"))?;
     }
     if a.json {
-        super::out::outln!("{}", serde_json::to_string_pretty(&json)?)?;
+        super::out::out!("{text}")?;
     } else {
         super::out::out!("{}", hota_file_table(&r))?;
     }

@@ -271,20 +271,18 @@ fn sequence_of(path: &Path, at: &str, s: SequenceDoc, identity_threshold: f64) -
         }
         maps.push(ids);
     }
-    let number = |ids: &[u64], map: &[u64]| -> Vec<usize> {
+    let renumber = |ids: &mut [usize], map: &[u64]| {
         // The ids of a file cbmot wrote are 0 .. n − 1 already.
-        if map.last().is_none_or(|&m| m == map.len() as u64 - 1) {
-            ids.iter().map(|&i| i as usize).collect()
-        } else {
-            ids.iter().map(|i| map.binary_search(i).expect("an id of the sequence")).collect()
+        if map.last().is_some_and(|&m| m != map.len() as u64 - 1) {
+            ids.iter_mut().for_each(|i| *i = map.binary_search(&(*i as u64)).expect("an id of the sequence"));
         }
     };
     let mut out = Vec::with_capacity(frames.len());
     for (k, f) in frames.into_iter().enumerate() {
         let at = format!("{at}, frames[{k}]");
         let (mut frame, form) = frame_of(path, &at, f)?;
-        frame.gt_ids = number(&frame.gt_ids.iter().map(|&i| i as u64).collect::<Vec<_>>(), &maps[0]);
-        frame.tracker_ids = number(&frame.tracker_ids.iter().map(|&i| i as u64).collect::<Vec<_>>(), &maps[1]);
+        renumber(&mut frame.gt_ids, &maps[0]);
+        renumber(&mut frame.tracker_ids, &maps[1]);
         let (nr, nc) =
             largest_group(frame.gt_ids.len(), frame.tracker_ids.len(), frame.pairs.iter().map(|p| (p.0, p.1)));
         if (nr * nc) as u64 > MAX_GROUP_CELLS {
@@ -314,36 +312,10 @@ fn sequence_of(path: &Path, at: &str, s: SequenceDoc, identity_threshold: f64) -
 }
 
 /// The rows × columns of the largest connected group of `edges` (row, column), by cells.
+/// These are the groups the assignments solve (`assignment::Groups`, as `eval::hota` forms them).
 fn largest_group(rows: usize, cols: usize, edges: impl Iterator<Item = (usize, usize)>) -> (usize, usize) {
-    fn root(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    let mut parent: Vec<usize> = (0..rows + cols).collect();
-    let mut any = false;
-    for (i, j) in edges {
-        any = true;
-        let (a, b) = (root(&mut parent, i), root(&mut parent, rows + j));
-        if a != b {
-            parent[a.max(b)] = a.min(b);
-        }
-    }
-    if !any {
-        return (0, 0);
-    }
-    let mut size = vec![(0usize, 0usize); rows + cols];
-    for x in 0..rows + cols {
-        let r = root(&mut parent, x);
-        if x < rows {
-            size[r].0 += 1;
-        } else {
-            size[r].1 += 1;
-        }
-    }
-    size.into_iter().max_by_key(|&(r, c)| r * c).unwrap_or((0, 0))
+    let sizes = crate::assignment::Groups::new(rows, cols, edges).sizes();
+    sizes.into_iter().max_by_key(|&(r, c)| r * c).unwrap_or((0, 0))
 }
 
 /// One frame: each id once, the similarities in [0, 1], each pair once; the pairs in

@@ -396,25 +396,10 @@ pub fn hota_sequence(s: &Sequence) -> Hota {
 /// the goldens' ties do not show).
 fn assign(f: &Frame, score: &dyn Fn(usize, usize, f64) -> f64) -> Vec<(usize, usize, f64)> {
     let (ng, nt) = (f.gt_ids.len(), f.tracker_ids.len());
-    // Union-find over the frame's rows (0..ng) and columns (ng..ng + nt).
-    let mut parent: Vec<usize> = (0..ng + nt).collect();
-    fn root(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    for &(i, j, _) in &f.pairs {
-        let (a, b) = (root(&mut parent, i), root(&mut parent, ng + j));
-        if a != b {
-            parent[a.max(b)] = a.min(b);
-        }
-    }
+    let mut linked = crate::assignment::Groups::new(ng, nt, f.pairs.iter().map(|p| (p.0, p.1)));
     let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = std::collections::BTreeMap::new();
     for (k, &(i, _, _)) in f.pairs.iter().enumerate() {
-        let r = root(&mut parent, i);
-        groups.entry(r).or_default().push(k);
+        groups.entry(linked.of_row(i)).or_default().push(k);
     }
     let mut out = Vec::new();
     for pairs in groups.values() {
@@ -652,7 +637,8 @@ impl IdentitySum {
     }
 
     fn finish(self) -> Identity {
-        Identity { idtp: self.0.idtp, idfn: self.0.idfn, idfp: self.0.idfp, ..Identity::default() }.final_fields()
+        // `push` adds the counts only; the ratios follow from them.
+        self.0.final_fields()
     }
 }
 

@@ -367,23 +367,10 @@ struct Mot {
 /// The maximum-weight assignment (§4.3) of matchable pairs `(row, column, IoU)`, solved per
 /// connected group: each pair weighs `round(IoU × 10⁶)`, pairs not listed weigh 0.
 fn matched_groups(edges: &[(u32, u32, f32)], rows: usize, cols: usize) -> Vec<(usize, usize)> {
-    // Union-find over rows 0..rows and columns rows..rows+cols.
-    let mut parent: Vec<usize> = (0..rows + cols).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
-    for &(r, c, _) in edges {
-        let (a, b) = (root(&mut parent, r as usize), root(&mut parent, rows + c as usize));
-        parent[a] = b;
-    }
+    let mut linked = crate::assignment::Groups::new(rows, cols, edges.iter().map(|e| (e.0 as usize, e.1 as usize)));
     let mut groups: HashMap<usize, Vec<(u32, u32, f32)>> = HashMap::new();
     for &e in edges {
-        let k = root(&mut parent, e.0 as usize);
-        groups.entry(k).or_default().push(e);
+        groups.entry(linked.of_row(e.0 as usize)).or_default().push(e);
     }
     let mut out = Vec::with_capacity(groups.len());
     for (_, g) in groups {
